@@ -1,0 +1,47 @@
+# transeg: labelling-selection and segmentation services for off-road robot
+# video (OffRoadTranSeg). The link graph below is the architecture:
+#   client -> proto;  server -> proto, core;  core -> Eigen, OpenCV, Abseil, SQLite.
+# core/ never links gRPC or protobuf.
+cmake_minimum_required(VERSION 3.25)
+project(transeg VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(TRANSEG_BUILD_TESTS "Build unit, integration and e2e tests" ON)
+option(TRANSEG_BUILD_BENCHMARKS "Build Google Benchmark programs" ON)
+option(TRANSEG_WERROR "Treat compiler warnings as errors (CI)" ON)
+option(TRANSEG_NATIVE "Optimise for the build machine's CPU (-march=native)" ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(TransegTargets)
+
+# Third-party dependencies, all from Debian 12 packages (deploy/install-deps.sh).
+find_package(Threads REQUIRED)
+find_package(absl CONFIG REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenCVModules REQUIRED COMPONENTS core imgproc imgcodecs videoio dnn)
+find_package(SQLite3 REQUIRED)
+find_package(OpenSSL REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(Protobuf REQUIRED)  # module mode: Debian's 3.21 has no config
+find_package(gRPC CONFIG REQUIRED)
+find_package(prometheus-cpp CONFIG REQUIRED)
+
+add_subdirectory(core)
+
+if(TRANSEG_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,4 @@
+# The core library, one target per concern, added in layer order: a module may
+# only link the ones above it. None of them links gRPC or protobuf.
+add_subdirectory(util)
+add_subdirectory(io)

@@ -1,0 +1,41 @@
+// File: core/io/image.h
+//
+// Encoded-image decoding shared by ingest, datasets and the CLI. Frames enter
+// the system as encoded JPEG or PNG bytes; these functions turn them into
+// 8-bit BGR cv::Mat (OpenCV's channel order) or fail with a precise status.
+#ifndef TRANSEG_CORE_IO_IMAGE_H_
+#define TRANSEG_CORE_IO_IMAGE_H_
+
+#include <filesystem>
+#include <string>
+#include <string_view>
+
+#include "absl/status/statusor.h"
+#include "opencv2/core.hpp"
+
+namespace transeg::io {
+
+enum class ImageFormat { kUnknown, kJpeg, kPng };
+
+// Returns the container format from the leading magic bytes (no decoding).
+ImageFormat SniffImageFormat(std::string_view bytes);
+
+// "jpeg", "png" or "unknown".
+const char* ImageFormatName(ImageFormat format);
+
+// Decodes JPEG or PNG `bytes` into an 8-bit, 3-channel BGR image.
+// Grey and 16-bit inputs are converted; alpha is dropped.
+// Errors: INVALID_ARGUMENT when `bytes` is empty, is not JPEG/PNG, or does
+// not decode (truncated, corrupt).
+absl::StatusOr<cv::Mat> DecodeImage(std::string_view bytes);
+
+// Reads a whole file into memory.
+// Errors: NOT_FOUND when the file does not exist, INTERNAL on read failure.
+absl::StatusOr<std::string> ReadFileBytes(const std::filesystem::path& path);
+
+// ReadFileBytes + DecodeImage; error messages name the file.
+absl::StatusOr<cv::Mat> ReadImageFile(const std::filesystem::path& path);
+
+}  // namespace transeg::io
+
+#endif  // TRANSEG_CORE_IO_IMAGE_H_

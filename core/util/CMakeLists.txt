@@ -1,0 +1,2 @@
+transeg_cc_library(NAME transeg_core_util
+  DEPS absl::status absl::statusor absl::strings)

@@ -1,0 +1,1 @@
+transeg_cc_test(NAME status_macros_test SRCS status_macros_test.cc DEPS transeg_core_util)
