@@ -2,3 +2,4 @@
 # only link the ones above it. None of them links gRPC or protobuf.
 add_subdirectory(util)
 add_subdirectory(io)
+add_subdirectory(data)

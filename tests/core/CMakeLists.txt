@@ -1,2 +1,3 @@
 add_subdirectory(util)
 add_subdirectory(io)
+add_subdirectory(data)
