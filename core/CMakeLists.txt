@@ -3,3 +3,4 @@
 add_subdirectory(util)
 add_subdirectory(io)
 add_subdirectory(data)
+add_subdirectory(store)

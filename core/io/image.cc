@@ -81,8 +81,9 @@ absl::StatusOr<cv::Mat> ReadImageFile(const std::filesystem::path& path) {
   TRANSEG_ASSIGN_OR_RETURN(std::string bytes, ReadFileBytes(path));
   absl::StatusOr<cv::Mat> image = DecodeImage(bytes);
   if (!image.ok()) {
-    return absl::Status(image.status().code(),
-                        absl::StrCat(path.string(), ": ", image.status().message()));
+    return absl::Status(
+        image.status().code(),
+        absl::StrCat(path.string(), ": ", image.status().message()));
   }
   return image;
 }

@@ -20,10 +20,10 @@
 
 // Evaluates `expr` (an absl::Status) once and returns it from the enclosing
 // function when it is not OK.
-#define TRANSEG_RETURN_IF_ERROR(expr)                          \
-  do {                                                         \
-    ::absl::Status transeg_status_ = (expr);                   \
-    if (!transeg_status_.ok()) return transeg_status_;         \
+#define TRANSEG_RETURN_IF_ERROR(expr)                  \
+  do {                                                 \
+    ::absl::Status transeg_status_ = (expr);           \
+    if (!transeg_status_.ok()) return transeg_status_; \
   } while (false)
 
 #define TRANSEG_STATUS_CONCAT_INNER_(a, b) a##b
@@ -37,8 +37,8 @@
 // Evaluates `expr` (an absl::StatusOr<T>) once; on error returns its status
 // from the enclosing function, otherwise move-assigns the value to `lhs`,
 // which may be a declaration (`auto x`, `std::string s`) or an lvalue.
-#define TRANSEG_ASSIGN_OR_RETURN(lhs, expr)                                   \
-  TRANSEG_ASSIGN_OR_RETURN_IMPL_(                                             \
+#define TRANSEG_ASSIGN_OR_RETURN(lhs, expr) \
+  TRANSEG_ASSIGN_OR_RETURN_IMPL_(           \
       TRANSEG_STATUS_CONCAT_(transeg_statusor_, __LINE__), lhs, expr)
 
 #endif  // TRANSEG_CORE_UTIL_STATUS_MACROS_H_

@@ -1,3 +1,4 @@
 add_subdirectory(util)
 add_subdirectory(io)
+add_subdirectory(store)
 add_subdirectory(data)

@@ -34,12 +34,12 @@ class ScopedTempDir {
 
 // Declares `const std::filesystem::path var` holding the sample-data root, or
 // skips the current test with the reason when it is absent.
-#define TRANSEG_REQUIRE_SAMPLE_DATA(var)                                     \
-  const auto var##_opt_ = ::transeg::testing::SampleDataDir();               \
-  if (!var##_opt_) {                                                         \
+#define TRANSEG_REQUIRE_SAMPLE_DATA(var)                                       \
+  const auto var##_opt_ = ::transeg::testing::SampleDataDir();                 \
+  if (!var##_opt_) {                                                           \
     GTEST_SKIP() << "sample data not found: set TRANSEG_SAMPLE_DATA (default " \
-                    "../shared/data from the repository root)";              \
-  }                                                                          \
+                    "../shared/data from the repository root)";                \
+  }                                                                            \
   const std::filesystem::path var = *var##_opt_
 
 #endif  // TRANSEG_TESTS_TESTING_SAMPLE_DATA_H_

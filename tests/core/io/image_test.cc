@@ -38,7 +38,8 @@ TEST(ImageTest, RejectsBadBytes) {
     std::string bytes;
     std::string why;
   };
-  const std::string png = Encode(cv::Mat(8, 8, CV_8UC3, cv::Scalar(1, 2, 3)), ".png");
+  const std::string png =
+      Encode(cv::Mat(8, 8, CV_8UC3, cv::Scalar(1, 2, 3)), ".png");
   const Case cases[] = {
       {"", "empty"},
       {"GIF89a....", "not jpeg/png"},
@@ -47,13 +48,16 @@ TEST(ImageTest, RejectsBadBytes) {
   };
   for (const Case& c : cases) {
     absl::StatusOr<cv::Mat> decoded = DecodeImage(c.bytes);
-    EXPECT_EQ(decoded.status().code(), absl::StatusCode::kInvalidArgument) << c.why;
+    EXPECT_EQ(decoded.status().code(), absl::StatusCode::kInvalidArgument)
+        << c.why;
   }
 }
 
 TEST(ImageTest, SniffsFormat) {
-  EXPECT_EQ(SniffImageFormat(Encode(cv::Mat(2, 2, CV_8UC3), ".jpg")), ImageFormat::kJpeg);
-  EXPECT_EQ(SniffImageFormat(Encode(cv::Mat(2, 2, CV_8UC3), ".png")), ImageFormat::kPng);
+  EXPECT_EQ(SniffImageFormat(Encode(cv::Mat(2, 2, CV_8UC3), ".jpg")),
+            ImageFormat::kJpeg);
+  EXPECT_EQ(SniffImageFormat(Encode(cv::Mat(2, 2, CV_8UC3), ".png")),
+            ImageFormat::kPng);
   EXPECT_EQ(SniffImageFormat("xx"), ImageFormat::kUnknown);
 }
 

@@ -24,7 +24,8 @@ absl::Status Chain(bool fail_first, int* steps) {
 
 absl::StatusOr<std::string> Assign(bool fail) {
   TRANSEG_ASSIGN_OR_RETURN(int v, ValueOrError(fail, 7));
-  TRANSEG_ASSIGN_OR_RETURN(int w, ValueOrError(false, 5));  // second use, same scope
+  TRANSEG_ASSIGN_OR_RETURN(int w,
+                           ValueOrError(false, 5));  // second use, same scope
   return std::to_string(v + w);
 }
 

@@ -1,0 +1,449 @@
+#include "core/store/sqlite_store.h"
+
+#include <sqlite3.h>
+
+#include <chrono>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/strings/str_cat.h"
+#include "absl/synchronization/mutex.h"
+#include "core/io/image.h"
+#include "core/store/blob_store.h"
+#include "core/util/status_macros.h"
+
+namespace transeg::store {
+namespace {
+
+constexpr int kSchemaVersion = 1;
+
+// Durability settings: WAL lets readers run beside the writer; FULL makes
+// every commit fsync the WAL, which PutFrame's acknowledgement relies on.
+constexpr const char* kSchema = R"sql(
+PRAGMA journal_mode = WAL;
+PRAGMA synchronous = FULL;
+PRAGMA foreign_keys = ON;
+CREATE TABLE IF NOT EXISTS sequences (
+  id          TEXT PRIMARY KEY,
+  width       INTEGER NOT NULL,
+  height      INTEGER NOT NULL,
+  created_ns  INTEGER NOT NULL,
+  updated_ns  INTEGER NOT NULL
+) WITHOUT ROWID;
+CREATE TABLE IF NOT EXISTS frames (
+  sequence_id      TEXT NOT NULL REFERENCES sequences(id),
+  idx              INTEGER NOT NULL,
+  sha256           TEXT NOT NULL,
+  format           TEXT NOT NULL,
+  size_bytes       INTEGER NOT NULL,
+  capture_time_ns  INTEGER NOT NULL,
+  camera_id        TEXT NOT NULL,
+  robot_id         TEXT NOT NULL,
+  stored_ns        INTEGER NOT NULL,
+  PRIMARY KEY (sequence_id, idx)
+) WITHOUT ROWID;
+)sql";
+
+int64_t NowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+std::string FrameName(const std::string& sequence, int64_t index) {
+  return absl::StrCat(sequence, "/", index);
+}
+
+// A prepared statement, finalized on destruction.
+class Statement {
+ public:
+  Statement(sqlite3* db, const char* sql) : db_(db) {
+    rc_ = sqlite3_prepare_v2(db, sql, -1, &stmt_, nullptr);
+  }
+  ~Statement() { sqlite3_finalize(stmt_); }
+  Statement(const Statement&) = delete;
+  Statement& operator=(const Statement&) = delete;
+
+  absl::Status prepared() const {
+    if (rc_ == SQLITE_OK) return absl::OkStatus();
+    return absl::InternalError(
+        absl::StrCat("sqlite prepare: ", sqlite3_errmsg(db_)));
+  }
+  void Bind(int i, int64_t v) { sqlite3_bind_int64(stmt_, i, v); }
+  void Bind(int i, const std::string& v) {
+    sqlite3_bind_text(stmt_, i, v.data(), static_cast<int>(v.size()),
+                      SQLITE_TRANSIENT);
+  }
+  // Advances; returns true while a row is available.
+  absl::StatusOr<bool> Step() {
+    const int rc = sqlite3_step(stmt_);
+    if (rc == SQLITE_ROW) return true;
+    if (rc == SQLITE_DONE) return false;
+    return absl::InternalError(
+        absl::StrCat("sqlite step: ", sqlite3_errmsg(db_)));
+  }
+  int64_t Int(int col) const { return sqlite3_column_int64(stmt_, col); }
+  std::string Text(int col) const {
+    const auto* p =
+        reinterpret_cast<const char*>(sqlite3_column_text(stmt_, col));
+    return p == nullptr ? std::string()
+                        : std::string(p, sqlite3_column_bytes(stmt_, col));
+  }
+
+ private:
+  sqlite3* db_;
+  sqlite3_stmt* stmt_ = nullptr;
+  int rc_;
+};
+
+class SqliteStore final : public Store {
+ public:
+  SqliteStore(sqlite3* db, std::unique_ptr<BlobStore> blobs,
+              int64_t max_frame_bytes)
+      : db_(db), blobs_(std::move(blobs)), max_frame_bytes_(max_frame_bytes) {}
+  ~SqliteStore() override { sqlite3_close(db_); }
+
+  absl::StatusOr<PutOutcome> PutFrame(const FrameUpload& frame) override;
+  absl::StatusOr<SequenceInfo> GetSequence(
+      const std::string& id) const override;
+  absl::StatusOr<std::vector<SequenceInfo>> ListSequences() const override;
+  absl::StatusOr<std::vector<FrameRecord>> ListFrames(
+      const std::string& id, int64_t begin, int64_t end) const override;
+  absl::StatusOr<std::string> ReadFrame(const std::string& id,
+                                        int64_t index) const override;
+
+ private:
+  // Digest stored at (id, index), or "" when the index is free.
+  absl::StatusOr<std::string> StoredDigest(const std::string& id,
+                                           int64_t index) const
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  absl::Status Exec(const char* sql) const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  absl::StatusOr<SequenceInfo> LoadSequence(const std::string& id, int width,
+                                            int height, int64_t created,
+                                            int64_t updated) const
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  absl::StatusOr<PutOutcome> InsertRow(const FrameUpload& frame,
+                                       const FrameRecord& record)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+
+  mutable absl::Mutex mu_;
+  sqlite3* const db_ ABSL_GUARDED_BY(mu_);
+  const std::unique_ptr<BlobStore> blobs_;
+  const int64_t max_frame_bytes_;
+};
+
+absl::Status SqliteStore::Exec(const char* sql) const {
+  char* error = nullptr;
+  if (sqlite3_exec(db_, sql, nullptr, nullptr, &error) != SQLITE_OK) {
+    absl::Status status =
+        absl::InternalError(absl::StrCat("sqlite: ", error ? error : "?"));
+    sqlite3_free(error);
+    return status;
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::string> SqliteStore::StoredDigest(const std::string& id,
+                                                      int64_t index) const {
+  Statement q(db_,
+              "SELECT sha256 FROM frames WHERE sequence_id = ?1 AND idx = ?2");
+  TRANSEG_RETURN_IF_ERROR(q.prepared());
+  q.Bind(1, id);
+  q.Bind(2, index);
+  TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
+  return row ? q.Text(0) : std::string();
+}
+
+absl::StatusOr<PutOutcome> SqliteStore::PutFrame(const FrameUpload& frame) {
+  const std::string name = FrameName(frame.sequence_id, frame.index);
+  if (absl::Status s = ValidateSequenceId(frame.sequence_id); !s.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("frame ", name, ": ", s.message()));
+  }
+  if (frame.index < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("frame ", name, ": index is negative"));
+  }
+  if (frame.encoded.empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("frame ", name, ": image bytes are empty"));
+  }
+  if (static_cast<int64_t>(frame.encoded.size()) > max_frame_bytes_) {
+    return absl::ResourceExhaustedError(
+        absl::StrCat("frame ", name, ": ", frame.encoded.size(),
+                     " bytes exceed the limit of ", max_frame_bytes_));
+  }
+  const std::string digest = Sha256Hex(frame.encoded);
+  {
+    // Cheap early answer for re-sent frames: no decode, no blob write.
+    absl::MutexLock lock(&mu_);
+    TRANSEG_ASSIGN_OR_RETURN(std::string stored,
+                             StoredDigest(frame.sequence_id, frame.index));
+    if (stored == digest) return PutOutcome::kAlreadyPresent;
+    if (!stored.empty()) {
+      return absl::AlreadyExistsError(absl::StrCat(
+          "frame ", name, " is already stored with different bytes"));
+    }
+  }
+  absl::StatusOr<cv::Mat> image = io::DecodeImage(frame.encoded);
+  if (!image.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("frame ", name, ": ", image.status().message()));
+  }
+  FrameRecord record;
+  record.sha256 = digest;
+  record.format = io::ImageFormatName(io::SniffImageFormat(frame.encoded));
+  record.width = image->cols;
+  record.height = image->rows;
+
+  // The blob is durable before any row names it (see blob_store.h).
+  TRANSEG_RETURN_IF_ERROR(blobs_->Put(frame.encoded).status());
+  absl::MutexLock lock(&mu_);
+  return InsertRow(frame, record);
+}
+
+absl::StatusOr<PutOutcome> SqliteStore::InsertRow(const FrameUpload& frame,
+                                                  const FrameRecord& record) {
+  const std::string name = FrameName(frame.sequence_id, frame.index);
+  TRANSEG_RETURN_IF_ERROR(Exec("BEGIN IMMEDIATE"));
+  // Everything below runs in the transaction; any early return rolls back.
+  auto rollback = [this](absl::Status status) {
+    Exec("ROLLBACK").IgnoreError();
+    return status;
+  };
+  // Re-check under the transaction: another upload may have won the race.
+  absl::StatusOr<std::string> stored =
+      StoredDigest(frame.sequence_id, frame.index);
+  if (!stored.ok()) return rollback(stored.status());
+  if (*stored == record.sha256) {
+    TRANSEG_RETURN_IF_ERROR(Exec("COMMIT"));
+    return PutOutcome::kAlreadyPresent;
+  }
+  if (!stored->empty()) {
+    return rollback(absl::AlreadyExistsError(absl::StrCat(
+        "frame ", name, " is already stored with different bytes")));
+  }
+  const int64_t now = NowNs();
+  {
+    Statement q(db_, "SELECT width, height FROM sequences WHERE id = ?1");
+    if (absl::Status s = q.prepared(); !s.ok()) return rollback(s);
+    q.Bind(1, frame.sequence_id);
+    absl::StatusOr<bool> row = q.Step();
+    if (!row.ok()) return rollback(row.status());
+    if (*row && (q.Int(0) != record.width || q.Int(1) != record.height)) {
+      return rollback(absl::InvalidArgumentError(
+          absl::StrCat("frame ", name, " is ", record.width, "x", record.height,
+                       " but sequence '", frame.sequence_id, "' holds ",
+                       q.Int(0), "x", q.Int(1), " frames")));
+    }
+    Statement upsert(
+        db_, *row ? "UPDATE sequences SET updated_ns = ?2 WHERE id = ?1"
+                  : "INSERT INTO sequences (id, updated_ns, created_ns, width, "
+                    "height) VALUES (?1, ?2, ?2, ?3, ?4)");
+    if (absl::Status s = upsert.prepared(); !s.ok()) return rollback(s);
+    upsert.Bind(1, frame.sequence_id);
+    upsert.Bind(2, now);
+    if (!*row) {
+      upsert.Bind(3, record.width);
+      upsert.Bind(4, record.height);
+    }
+    if (absl::StatusOr<bool> r = upsert.Step(); !r.ok())
+      return rollback(r.status());
+  }
+  Statement insert(
+      db_,
+      "INSERT INTO frames (sequence_id, idx, sha256, format, size_bytes, "
+      "capture_time_ns, camera_id, robot_id, stored_ns) "
+      "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)");
+  if (absl::Status s = insert.prepared(); !s.ok()) return rollback(s);
+  insert.Bind(1, frame.sequence_id);
+  insert.Bind(2, frame.index);
+  insert.Bind(3, record.sha256);
+  insert.Bind(4, record.format);
+  insert.Bind(5, static_cast<int64_t>(frame.encoded.size()));
+  insert.Bind(6, frame.capture_time_ns);
+  insert.Bind(7, frame.camera_id);
+  insert.Bind(8, frame.robot_id);
+  insert.Bind(9, now);
+  if (absl::StatusOr<bool> r = insert.Step(); !r.ok())
+    return rollback(r.status());
+  // With synchronous=FULL the commit returns after the WAL is fsynced.
+  if (absl::Status s = Exec("COMMIT"); !s.ok()) return rollback(s);
+  return PutOutcome::kStored;
+}
+
+absl::StatusOr<SequenceInfo> SqliteStore::LoadSequence(const std::string& id,
+                                                       int width, int height,
+                                                       int64_t created,
+                                                       int64_t updated) const {
+  SequenceInfo info;
+  info.id = id;
+  info.width = width;
+  info.height = height;
+  info.created_time_ns = created;
+  info.updated_time_ns = updated;
+  Statement q(
+      db_,
+      "SELECT idx, size_bytes FROM frames WHERE sequence_id = ?1 ORDER BY idx");
+  TRANSEG_RETURN_IF_ERROR(q.prepared());
+  q.Bind(1, id);
+  std::vector<int64_t> indices;
+  while (true) {
+    TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
+    if (!row) break;
+    indices.push_back(q.Int(0));
+    info.total_bytes += q.Int(1);
+  }
+  info.frame_count = static_cast<int64_t>(indices.size());
+  info.stored_ranges = IndicesToRanges(indices);
+  return info;
+}
+
+absl::StatusOr<SequenceInfo> SqliteStore::GetSequence(
+    const std::string& id) const {
+  absl::MutexLock lock(&mu_);
+  Statement q(db_,
+              "SELECT width, height, created_ns, updated_ns FROM sequences "
+              "WHERE id = ?1");
+  TRANSEG_RETURN_IF_ERROR(q.prepared());
+  q.Bind(1, id);
+  TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
+  if (!row)
+    return absl::NotFoundError(
+        absl::StrCat("sequence '", id, "' does not exist"));
+  return LoadSequence(id, static_cast<int>(q.Int(0)),
+                      static_cast<int>(q.Int(1)), q.Int(2), q.Int(3));
+}
+
+absl::StatusOr<std::vector<SequenceInfo>> SqliteStore::ListSequences() const {
+  absl::MutexLock lock(&mu_);
+  Statement q(db_,
+              "SELECT id, width, height, created_ns, updated_ns FROM sequences "
+              "ORDER BY id");
+  TRANSEG_RETURN_IF_ERROR(q.prepared());
+  std::vector<SequenceInfo> result;
+  while (true) {
+    TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
+    if (!row) break;
+    TRANSEG_ASSIGN_OR_RETURN(
+        SequenceInfo info,
+        LoadSequence(q.Text(0), static_cast<int>(q.Int(1)),
+                     static_cast<int>(q.Int(2)), q.Int(3), q.Int(4)));
+    result.push_back(std::move(info));
+  }
+  return result;
+}
+
+absl::StatusOr<std::vector<FrameRecord>> SqliteStore::ListFrames(
+    const std::string& id, int64_t begin, int64_t end) const {
+  absl::MutexLock lock(&mu_);
+  Statement s(db_, "SELECT width, height FROM sequences WHERE id = ?1");
+  TRANSEG_RETURN_IF_ERROR(s.prepared());
+  s.Bind(1, id);
+  TRANSEG_ASSIGN_OR_RETURN(bool exists, s.Step());
+  if (!exists)
+    return absl::NotFoundError(
+        absl::StrCat("sequence '", id, "' does not exist"));
+  Statement q(
+      db_,
+      "SELECT idx, sha256, format, size_bytes, capture_time_ns, camera_id, "
+      "robot_id, "
+      "stored_ns FROM frames WHERE sequence_id = ?1 AND idx >= ?2 AND idx < ?3 "
+      "ORDER BY idx");
+  TRANSEG_RETURN_IF_ERROR(q.prepared());
+  q.Bind(1, id);
+  q.Bind(2, begin);
+  q.Bind(3, end);
+  std::vector<FrameRecord> records;
+  while (true) {
+    TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
+    if (!row) break;
+    FrameRecord r;
+    r.sequence_id = id;
+    r.index = q.Int(0);
+    r.sha256 = q.Text(1);
+    r.format = q.Text(2);
+    r.size_bytes = q.Int(3);
+    r.capture_time_ns = q.Int(4);
+    r.camera_id = q.Text(5);
+    r.robot_id = q.Text(6);
+    r.stored_time_ns = q.Int(7);
+    r.width = static_cast<int>(s.Int(0));
+    r.height = static_cast<int>(s.Int(1));
+    records.push_back(std::move(r));
+  }
+  return records;
+}
+
+absl::StatusOr<std::string> SqliteStore::ReadFrame(const std::string& id,
+                                                   int64_t index) const {
+  std::string digest;
+  {
+    absl::MutexLock lock(&mu_);
+    TRANSEG_ASSIGN_OR_RETURN(digest, StoredDigest(id, index));
+  }
+  if (digest.empty()) {
+    return absl::NotFoundError(
+        absl::StrCat("frame ", FrameName(id, index), " is not stored"));
+  }
+  return blobs_->Get(digest);
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<Store>> OpenSqliteStore(
+    const SqliteStoreOptions& options) {
+  if (options.data_dir.empty())
+    return absl::InvalidArgumentError("data_dir is empty");
+  std::error_code ec;
+  std::filesystem::create_directories(options.data_dir, ec);
+  if (ec) {
+    return absl::InternalError(absl::StrCat("cannot create data directory ",
+                                            options.data_dir.string(), ": ",
+                                            ec.message()));
+  }
+  TRANSEG_ASSIGN_OR_RETURN(std::unique_ptr<BlobStore> blobs,
+                           BlobStore::Open(options.data_dir / "blobs"));
+  const std::filesystem::path db_path = options.data_dir / "transeg.db";
+  sqlite3* db = nullptr;
+  if (sqlite3_open_v2(
+          db_path.c_str(), &db,
+          SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
+          nullptr) != SQLITE_OK) {
+    absl::Status status = absl::InternalError(
+        absl::StrCat("cannot open ", db_path.string(), ": ",
+                     db ? sqlite3_errmsg(db) : "out of memory"));
+    sqlite3_close(db);
+    return status;
+  }
+  sqlite3_busy_timeout(db, 10000);
+  auto store = std::make_unique<SqliteStore>(db, std::move(blobs),
+                                             options.max_frame_bytes);
+  // The schema version guards against an older binary misreading newer data.
+  int version = 0;
+  {
+    Statement q(db, "PRAGMA user_version");
+    TRANSEG_RETURN_IF_ERROR(q.prepared());
+    TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
+    if (row) version = static_cast<int>(q.Int(0));
+  }
+  if (version > kSchemaVersion) {
+    return absl::FailedPreconditionError(
+        absl::StrCat(db_path.string(), " has schema version ", version,
+                     "; this build understands up to ", kSchemaVersion));
+  }
+  char* error = nullptr;
+  const std::string script =
+      absl::StrCat(kSchema, "PRAGMA user_version = ", kSchemaVersion, ";");
+  if (sqlite3_exec(db, script.c_str(), nullptr, nullptr, &error) != SQLITE_OK) {
+    absl::Status status = absl::InternalError(absl::StrCat(
+        "cannot initialise ", db_path.string(), ": ", error ? error : "?"));
+    sqlite3_free(error);
+    return status;
+  }
+  return store;
+}
+
+}  // namespace transeg::store

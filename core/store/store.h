@@ -1,0 +1,132 @@
+// File: core/store/store.h
+//
+// The Store holds uploaded frame sequences durably: metadata rows plus the
+// encoded frame bytes. It is the only place the services keep state. The
+// embedded default is the SQLite implementation (sqlite_store.h); the
+// interface is the seam for other back ends (PostgreSQL + object storage).
+//
+// Contract shared by every implementation:
+//   - PutFrame returns OK only after the frame's bytes and its row are
+//     durable (survive a process crash or power loss), never before.
+//   - (sequence, index) is write-once: the same bytes again are a no-op,
+//     different bytes are ALREADY_EXISTS.
+//   - All frames of a sequence have the size of its first stored frame.
+//   - Every method is thread-safe.
+#ifndef TRANSEG_CORE_STORE_STORE_H_
+#define TRANSEG_CORE_STORE_STORE_H_
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+
+namespace transeg::store {
+
+// One frame as a client uploads it.
+struct FrameUpload {
+  // Sequence name: 1-128 characters of [A-Za-z0-9._-].
+  std::string sequence_id;
+  // Position of the frame in its sequence, >= 0. Need not be contiguous.
+  int64_t index = -1;
+  // Capture time in nanoseconds since the Unix epoch; 0 when unknown.
+  int64_t capture_time_ns = 0;
+  // Optional identity of the camera and the robot that recorded the frame.
+  std::string camera_id;
+  std::string robot_id;
+  // The encoded image, JPEG or PNG, stored byte for byte as sent.
+  std::string encoded;
+};
+
+// A stored frame's metadata.
+struct FrameRecord {
+  std::string sequence_id;
+  int64_t index = 0;
+  int64_t capture_time_ns = 0;
+  std::string camera_id;
+  std::string robot_id;
+  // Lowercase hex SHA-256 of the encoded bytes (the blob's name).
+  std::string sha256;
+  // "jpeg" or "png".
+  std::string format;
+  // Decoded size in pixels.
+  int width = 0;
+  int height = 0;
+  // Size of the encoded bytes.
+  int64_t size_bytes = 0;
+  // When the store made the frame durable, ns since the Unix epoch.
+  int64_t stored_time_ns = 0;
+};
+
+// Half-open range of frame indices [begin, end).
+struct IndexRange {
+  int64_t begin = 0;
+  int64_t end = 0;
+  bool operator==(const IndexRange&) const = default;
+};
+
+struct SequenceInfo {
+  std::string id;
+  // Number of stored frames.
+  int64_t frame_count = 0;
+  // Frame size in pixels (that of every stored frame).
+  int width = 0;
+  int height = 0;
+  // The stored indices as sorted, disjoint, non-adjacent ranges.
+  std::vector<IndexRange> stored_ranges;
+  // Sum of the encoded frame sizes.
+  int64_t total_bytes = 0;
+  // Time of the first and of the latest stored frame, ns since the epoch.
+  int64_t created_time_ns = 0;
+  int64_t updated_time_ns = 0;
+};
+
+enum class PutOutcome {
+  kStored,          // The frame was new and is now durable.
+  kAlreadyPresent,  // The same bytes were already stored: nothing changed.
+};
+
+class Store {
+ public:
+  virtual ~Store() = default;
+
+  // Validates and durably stores one frame.
+  // Errors, each message naming the frame as "<sequence>/<index>":
+  //   INVALID_ARGUMENT: bad sequence id, negative index, empty bytes, bytes
+  //     that are not a decodable JPEG/PNG, or a size that differs from the
+  //     sequence's;
+  //   RESOURCE_EXHAUSTED: the encoded frame exceeds the store's size limit;
+  //   ALREADY_EXISTS: the index holds different bytes;
+  //   INTERNAL: I/O or database failure (nothing is then acknowledged).
+  virtual absl::StatusOr<PutOutcome> PutFrame(const FrameUpload& frame) = 0;
+
+  // Errors: NOT_FOUND for an unknown sequence.
+  virtual absl::StatusOr<SequenceInfo> GetSequence(
+      const std::string& id) const = 0;
+
+  // All sequences, ordered by id.
+  virtual absl::StatusOr<std::vector<SequenceInfo>> ListSequences() const = 0;
+
+  // Records of the stored frames with begin <= index < end, in index order.
+  // Errors: NOT_FOUND for an unknown sequence.
+  virtual absl::StatusOr<std::vector<FrameRecord>> ListFrames(
+      const std::string& id, int64_t begin, int64_t end) const = 0;
+
+  // The encoded bytes of one frame, verified against its digest.
+  // Errors: NOT_FOUND (sequence or index), DATA_LOSS when the bytes on disk
+  // no longer match the digest.
+  virtual absl::StatusOr<std::string> ReadFrame(const std::string& id,
+                                                int64_t index) const = 0;
+};
+
+// Returns OK when `id` is a valid sequence id, INVALID_ARGUMENT saying why not.
+absl::Status ValidateSequenceId(const std::string& id);
+
+// Turns a sorted list of distinct indices into maximal ranges.
+std::vector<IndexRange> IndicesToRanges(
+    const std::vector<int64_t>& sorted_indices);
+
+}  // namespace transeg::store
+
+#endif  // TRANSEG_CORE_STORE_STORE_H_

@@ -1,0 +1,62 @@
+#include "core/store/blob_store.h"
+
+#include <fstream>
+
+#include "gtest/gtest.h"
+#include "tests/testing/sample_data.h"
+
+namespace transeg::store {
+namespace {
+
+TEST(BlobStoreTest, Sha256MatchesKnownVectors) {
+  EXPECT_EQ(Sha256Hex(""),
+            "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  EXPECT_EQ(Sha256Hex("abc"),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+}
+
+TEST(BlobStoreTest, PutThenGetRoundTrips) {
+  testing::ScopedTempDir dir;
+  auto blobs = BlobStore::Open(dir.path());
+  ASSERT_TRUE(blobs.ok()) << blobs.status();
+  absl::StatusOr<std::string> digest = (*blobs)->Put("hello frame");
+  ASSERT_TRUE(digest.ok()) << digest.status();
+  EXPECT_EQ(*digest, Sha256Hex("hello frame"));
+  EXPECT_TRUE((*blobs)->Contains(*digest));
+  EXPECT_EQ(*(*blobs)->Get(*digest), "hello frame");
+  // Same bytes again: same name, still one file.
+  EXPECT_EQ(*(*blobs)->Put("hello frame"), *digest);
+  EXPECT_TRUE(std::filesystem::is_regular_file((*blobs)->PathFor(*digest)));
+}
+
+TEST(BlobStoreTest, MissingAndMalformedDigests) {
+  testing::ScopedTempDir dir;
+  auto blobs = BlobStore::Open(dir.path());
+  ASSERT_TRUE(blobs.ok());
+  EXPECT_EQ((*blobs)->Get(Sha256Hex("absent")).status().code(),
+            absl::StatusCode::kNotFound);
+  EXPECT_EQ((*blobs)->Get("../../etc/passwd").status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_FALSE((*blobs)->Contains("zz"));
+}
+
+TEST(BlobStoreTest, CorruptedBlobIsDataLoss) {
+  testing::ScopedTempDir dir;
+  auto blobs = BlobStore::Open(dir.path());
+  ASSERT_TRUE(blobs.ok());
+  const std::string digest = *(*blobs)->Put("original bytes");
+  std::ofstream((*blobs)->PathFor(digest), std::ios::binary | std::ios::trunc)
+      << "tampered";
+  EXPECT_EQ((*blobs)->Get(digest).status().code(), absl::StatusCode::kDataLoss);
+}
+
+TEST(BlobStoreTest, OpenRemovesInterruptedWrites) {
+  testing::ScopedTempDir dir;
+  std::filesystem::create_directories(dir.path() / "tmp");
+  std::ofstream(dir.path() / "tmp" / "partial.123") << "half";
+  ASSERT_TRUE(BlobStore::Open(dir.path()).ok());
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path() / "tmp"));
+}
+
+}  // namespace
+}  // namespace transeg::store

@@ -1,0 +1,112 @@
+// Crash safety of the SQLite store: a child process writes frames and reports
+// each acknowledged index over a pipe; the parent kills it with SIGKILL at
+// random moments (between and during writes), reopens the store and checks
+// that (a) every acknowledged frame is present with its exact bytes and (b)
+// every visible frame is complete (its blob hashes to its digest).
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <random>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/store/sqlite_store.h"
+#include "gtest/gtest.h"
+#include "opencv2/core.hpp"
+#include "opencv2/imgcodecs.hpp"
+#include "tests/testing/sample_data.h"
+
+namespace transeg::store {
+namespace {
+
+// Frames large enough (~200 KB of noise PNG) that a kill often lands inside
+// a blob write, not only between frames.
+std::string FrameBytes(int64_t index) {
+  cv::Mat image(160, 400, CV_8UC3);
+  cv::RNG rng(static_cast<uint64_t>(index) + 1);
+  rng.fill(image, cv::RNG::UNIFORM, 0, 256);
+  std::vector<uchar> buffer;
+  cv::imencode(".png", image, buffer);
+  return std::string(buffer.begin(), buffer.end());
+}
+
+[[noreturn]] void RunWriter(const std::filesystem::path& dir,
+                            int64_t first_index, int ack_fd) {
+  auto store = OpenSqliteStore({.data_dir = dir});
+  if (!store.ok()) _exit(2);
+  for (int64_t index = first_index;; ++index) {
+    FrameUpload frame;
+    frame.sequence_id = "crash";
+    frame.index = index;
+    frame.encoded = FrameBytes(index);
+    if (!(*store)->PutFrame(frame).ok()) _exit(3);
+    // Only now is the frame acknowledged.
+    if (write(ack_fd, &index, sizeof(index)) != sizeof(index)) _exit(4);
+  }
+}
+
+TEST(SqliteStoreCrashTest, KilledWriterLosesNothingAcknowledged) {
+  testing::ScopedTempDir dir;
+  std::mt19937 rng(12345);
+  std::set<int64_t> acknowledged;
+  int64_t next_index = 0;
+  constexpr int kKills = 12;
+  for (int round = 0; round < kKills; ++round) {
+    int fds[2];
+    ASSERT_EQ(pipe(fds), 0);
+    const pid_t child = fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) {
+      close(fds[0]);
+      RunWriter(dir.path(), next_index, fds[1]);
+    }
+    close(fds[1]);
+    // Let the writer store a few frames, then kill it at a random moment.
+    std::this_thread::sleep_for(std::chrono::milliseconds(
+        std::uniform_int_distribution<int>(20, 200)(rng)));
+    ASSERT_EQ(kill(child, SIGKILL), 0);
+    int status = 0;
+    ASSERT_EQ(waitpid(child, &status, 0), child);
+    ASSERT_TRUE(WIFSIGNALED(status))
+        << "writer exited by itself with " << WEXITSTATUS(status);
+    int64_t index;
+    while (read(fds[0], &index, sizeof(index)) == sizeof(index)) {
+      acknowledged.insert(index);
+      next_index = std::max(next_index, index + 1);
+    }
+    close(fds[0]);
+    // The frame being written when killed may or may not be stored: the next
+    // writer starts after it, so both outcomes are exercised.
+    next_index += 1;
+
+    auto store = OpenSqliteStore({.data_dir = dir.path()});
+    ASSERT_TRUE(store.ok()) << store.status();
+    for (int64_t acked : acknowledged) {
+      absl::StatusOr<std::string> bytes = (*store)->ReadFrame("crash", acked);
+      ASSERT_TRUE(bytes.ok())
+          << "acknowledged frame " << acked << " lost: " << bytes.status();
+      ASSERT_EQ(*bytes, FrameBytes(acked)) << "frame " << acked;
+    }
+    absl::StatusOr<std::vector<FrameRecord>> visible =
+        (*store)->ListFrames("crash", 0, next_index + 1);
+    if (acknowledged.empty() && !visible.ok())
+      continue;  // killed before any commit
+    ASSERT_TRUE(visible.ok()) << visible.status();
+    for (const FrameRecord& record : *visible) {
+      absl::StatusOr<std::string> bytes =
+          (*store)->ReadFrame("crash", record.index);
+      ASSERT_TRUE(bytes.ok()) << "visible frame " << record.index
+                              << " is half-written: " << bytes.status();
+      EXPECT_EQ(*bytes, FrameBytes(record.index));
+    }
+  }
+  EXPECT_GT(acknowledged.size(), static_cast<size_t>(kKills))
+      << "the writer made no progress";
+}
+
+}  // namespace
+}  // namespace transeg::store
