@@ -39,6 +39,8 @@ find_package(gRPC CONFIG REQUIRED)
 find_package(prometheus-cpp CONFIG REQUIRED)
 
 add_subdirectory(core)
+add_subdirectory(proto)
+add_subdirectory(server)
 
 if(TRANSEG_BUILD_TESTS)
   enable_testing()

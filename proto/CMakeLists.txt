@@ -1,0 +1,21 @@
+# The wire API: generated protobuf + gRPC code, nothing else. Only server/ and
+# client/ link it; core/ never does.
+set(TRANSEG_PROTOS
+  ${CMAKE_CURRENT_SOURCE_DIR}/transeg/v1/common.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/transeg/v1/labelling.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/transeg/v1/segmentation.proto)
+
+add_library(transeg_proto STATIC ${TRANSEG_PROTOS})
+target_link_libraries(transeg_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
+set(TRANSEG_PROTO_OUT "${CMAKE_CURRENT_BINARY_DIR}/gen")
+file(MAKE_DIRECTORY "${TRANSEG_PROTO_OUT}")
+target_include_directories(transeg_proto PUBLIC "${TRANSEG_PROTO_OUT}")
+
+protobuf_generate(TARGET transeg_proto LANGUAGE cpp
+  IMPORT_DIRS "${CMAKE_CURRENT_SOURCE_DIR}"
+  PROTOC_OUT_DIR "${TRANSEG_PROTO_OUT}")
+protobuf_generate(TARGET transeg_proto LANGUAGE grpc
+  GENERATE_EXTENSIONS .grpc.pb.h .grpc.pb.cc
+  PLUGIN "protoc-gen-grpc=$<TARGET_FILE:gRPC::grpc_cpp_plugin>"
+  IMPORT_DIRS "${CMAKE_CURRENT_SOURCE_DIR}"
+  PROTOC_OUT_DIR "${TRANSEG_PROTO_OUT}")

@@ -1,0 +1,21 @@
+# The gRPC edge: thin services translating proto <-> core, health,
+# reflection, metrics. Status mapping lives only in grpc_status.
+transeg_cc_library(NAME transeg_grpc_status
+  SRCS grpc_status.cc
+  DEPS absl::status gRPC::grpc++)
+
+transeg_cc_library(NAME transeg_server_lib
+  SRCS
+    get_frames_reactor.cc
+    labelling_service.cc
+    proto_convert.cc
+    server.cc
+    telemetry.cc
+    upload_sequence_reactor.cc
+  DEPS transeg_proto transeg_grpc_status transeg_core_store transeg_core_util
+       absl::statusor absl::time absl::synchronization absl::strings
+       gRPC::grpc++ gRPC::grpc++_reflection prometheus-cpp::core prometheus-cpp::pull)
+
+transeg_cc_binary(NAME transeg-server
+  SRCS main.cc
+  DEPS transeg_server_lib absl::flags absl::flags_parse absl::flags_usage absl::strings)

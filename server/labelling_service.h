@@ -1,0 +1,45 @@
+// File: server/labelling_service.h
+//
+// transeg.v1.LabellingService: a thin translator between the wire API and
+// core/store. Every handler converts the request, calls core, converts the
+// answer back and maps the absl::Status with ToGrpcStatus.
+// Implemented: UploadSequence, ListSequences, GetSequence, GetFrames.
+// SelectFrames, SubmitMasks and GetAnnotationStatus answer UNIMPLEMENTED
+// until their issues land.
+#ifndef TRANSEG_SERVER_LABELLING_SERVICE_H_
+#define TRANSEG_SERVER_LABELLING_SERVICE_H_
+
+#include "core/store/store.h"
+#include "server/telemetry.h"
+#include "transeg/v1/labelling.grpc.pb.h"
+
+namespace transeg::server {
+
+class LabellingService final : public v1::LabellingService::CallbackService {
+ public:
+  // `store` and `metrics` are not owned and must outlive the service.
+  LabellingService(store::Store* store, ServerMetrics* metrics)
+      : store_(store), metrics_(metrics) {}
+
+  grpc::ServerReadReactor<v1::Frame>* UploadSequence(
+      grpc::CallbackServerContext* context,
+      v1::UploadSummary* summary) override;
+  grpc::ServerUnaryReactor* ListSequences(
+      grpc::CallbackServerContext* context,
+      const v1::ListSequencesRequest* request,
+      v1::ListSequencesResponse* response) override;
+  grpc::ServerUnaryReactor* GetSequence(grpc::CallbackServerContext* context,
+                                        const v1::GetSequenceRequest* request,
+                                        v1::SequenceInfo* response) override;
+  grpc::ServerWriteReactor<v1::Frame>* GetFrames(
+      grpc::CallbackServerContext* context,
+      const v1::GetFramesRequest* request) override;
+
+ private:
+  store::Store* const store_;
+  ServerMetrics* const metrics_;
+};
+
+}  // namespace transeg::server
+
+#endif  // TRANSEG_SERVER_LABELLING_SERVICE_H_

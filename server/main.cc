@@ -1,0 +1,103 @@
+// transeg-server: the LabellingService and SegmentationService over the
+// embedded store. Flags are read here only and become ServerOptions.
+#include <signal.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <thread>
+
+#include "absl/flags/flag.h"
+#include "absl/flags/parse.h"
+#include "absl/flags/usage.h"
+#include "absl/strings/str_split.h"
+#include "server/server.h"
+
+ABSL_FLAG(
+    std::string, listen, "127.0.0.1:50051",
+    "gRPC listen address, host:port or unix:/path (port 0 picks a free port)");
+ABSL_FLAG(std::string, metrics_listen, "127.0.0.1:9464",
+          "Prometheus metrics HTTP address host:port; empty disables metrics");
+ABSL_FLAG(std::string, data_dir, "",
+          "Store directory (default: $XDG_DATA_HOME/transeg)");
+ABSL_FLAG(std::string, services, "labelling,segmentation",
+          "Comma-separated services to enable: labelling, segmentation");
+ABSL_FLAG(int64_t, max_frame_bytes, int64_t{32} << 20,
+          "Largest encoded frame accepted, bytes");
+ABSL_FLAG(double, shutdown_grace_seconds, 10.0,
+          "On SIGTERM/SIGINT, how long calls in flight may finish before "
+          "cancellation");
+
+namespace {
+
+std::string DefaultDataDir() {
+  if (const char* xdg = std::getenv("XDG_DATA_HOME");
+      xdg != nullptr && *xdg != '\0') {
+    return std::string(xdg) + "/transeg";
+  }
+  const char* home = std::getenv("HOME");
+  return std::string(home != nullptr ? home : ".") + "/.local/share/transeg";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  absl::SetProgramUsageMessage(
+      "transeg-server --listen HOST:PORT --data_dir DIR");
+  absl::ParseCommandLine(argc, argv);
+
+  transeg::server::ServerOptions options;
+  options.listen_address = absl::GetFlag(FLAGS_listen);
+  options.metrics_address = absl::GetFlag(FLAGS_metrics_listen);
+  options.data_dir = absl::GetFlag(FLAGS_data_dir).empty()
+                         ? DefaultDataDir()
+                         : absl::GetFlag(FLAGS_data_dir);
+  options.max_frame_bytes = absl::GetFlag(FLAGS_max_frame_bytes);
+  options.enable_labelling = false;
+  options.enable_segmentation = false;
+  for (absl::string_view name :
+       absl::StrSplit(absl::GetFlag(FLAGS_services), ',')) {
+    if (name == "labelling") {
+      options.enable_labelling = true;
+    } else if (name == "segmentation") {
+      options.enable_segmentation = true;
+    } else {
+      std::fprintf(stderr,
+                   "transeg-server: unknown service '%s' in --services\n",
+                   std::string(name).c_str());
+      return 2;
+    }
+  }
+
+  // Block the shutdown signals in every thread (gRPC's included) and take
+  // them synchronously in one waiter thread.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  absl::StatusOr<std::unique_ptr<transeg::server::Server>> server =
+      transeg::server::Server::Start(options);
+  if (!server.ok()) {
+    std::fprintf(stderr, "transeg-server: %s\n",
+                 server.status().ToString().c_str());
+    return 1;
+  }
+  std::fprintf(stderr,
+               "transeg-server: serving on %s (metrics port %d), data in %s\n",
+               (*server)->target().c_str(), (*server)->metrics_port(),
+               options.data_dir.c_str());
+  std::thread signal_waiter([&] {
+    int received = 0;
+    sigwait(&signals, &received);
+    std::fprintf(stderr, "transeg-server: signal %d, draining (up to %.1f s)\n",
+                 received, absl::GetFlag(FLAGS_shutdown_grace_seconds));
+    (*server)->Shutdown(
+        absl::Seconds(absl::GetFlag(FLAGS_shutdown_grace_seconds)));
+  });
+  (*server)->Wait();
+  signal_waiter.join();
+  std::fprintf(stderr, "transeg-server: stopped\n");
+  return 0;
+}

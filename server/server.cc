@@ -1,0 +1,134 @@
+#include "server/server.h"
+
+#include <exception>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "absl/synchronization/mutex.h"
+#include "core/store/sqlite_store.h"
+#include "core/util/status_macros.h"
+#include "grpcpp/ext/proto_server_reflection_plugin.h"
+#include "grpcpp/grpcpp.h"
+#include "grpcpp/health_check_service_interface.h"
+#include "prometheus/exposer.h"
+#include "server/labelling_service.h"
+#include "server/segmentation_service.h"
+#include "server/telemetry.h"
+
+namespace transeg::server {
+
+struct Server::State {
+  ServerOptions options;
+  std::unique_ptr<store::Store> store;
+  ServerMetrics metrics;
+  std::unique_ptr<LabellingService> labelling;
+  std::unique_ptr<SegmentationService> segmentation;
+  std::unique_ptr<prometheus::Exposer> exposer;
+  std::unique_ptr<grpc::Server> grpc_server;
+  int port = 0;
+  int metrics_port = 0;
+  std::vector<std::string> service_names;
+
+  absl::Mutex mu;
+  bool shut_down ABSL_GUARDED_BY(mu) = false;
+};
+
+Server::Server(std::unique_ptr<State> state) : state_(std::move(state)) {}
+
+Server::~Server() {
+  Shutdown(absl::Seconds(5));
+  Wait();
+}
+
+absl::StatusOr<std::unique_ptr<Server>> Server::Start(
+    const ServerOptions& options) {
+  auto state = std::make_unique<State>();
+  state->options = options;
+  TRANSEG_ASSIGN_OR_RETURN(
+      state->store,
+      store::OpenSqliteStore({.data_dir = options.data_dir,
+                              .max_frame_bytes = options.max_frame_bytes}));
+
+  if (!options.metrics_address.empty()) {
+    try {
+      state->exposer =
+          std::make_unique<prometheus::Exposer>(options.metrics_address);
+    } catch (const std::exception& e) {
+      return absl::UnavailableError(absl::StrCat(
+          "cannot serve metrics on ", options.metrics_address, ": ", e.what()));
+    }
+    state->exposer->RegisterCollectable(state->metrics.registry());
+    const std::vector<int> ports = state->exposer->GetListeningPorts();
+    state->metrics_port = ports.empty() ? 0 : ports.front();
+  }
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort(options.listen_address,
+                           grpc::InsecureServerCredentials(), &state->port);
+  // Room for one maximal frame plus its other fields.
+  builder.SetMaxReceiveMessageSize(
+      static_cast<int>(options.max_frame_bytes + (64 << 10)));
+  builder.SetMaxSendMessageSize(
+      static_cast<int>(options.max_frame_bytes + (64 << 10)));
+  if (options.enable_labelling) {
+    state->labelling =
+        std::make_unique<LabellingService>(state->store.get(), &state->metrics);
+    builder.RegisterService(state->labelling.get());
+    state->service_names.push_back(v1::LabellingService::service_full_name());
+  }
+  if (options.enable_segmentation) {
+    state->segmentation = std::make_unique<SegmentationService>();
+    builder.RegisterService(state->segmentation.get());
+    state->service_names.push_back(
+        v1::SegmentationService::service_full_name());
+  }
+  std::vector<
+      std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>>
+      interceptors;
+  interceptors.push_back(state->metrics.NewRpcInterceptorFactory());
+  builder.experimental().SetInterceptorCreators(std::move(interceptors));
+
+  state->grpc_server = builder.BuildAndStart();
+  if (state->grpc_server == nullptr) {
+    return absl::UnavailableError(absl::StrCat(
+        "cannot listen on ", options.listen_address, " (address in use?)"));
+  }
+  grpc::HealthCheckServiceInterface* health =
+      state->grpc_server->GetHealthCheckService();
+  for (const std::string& name : state->service_names)
+    health->SetServingStatus(name, true);
+  health->SetServingStatus("", true);
+  return std::unique_ptr<Server>(new Server(std::move(state)));
+}
+
+int Server::port() const { return state_->port; }
+
+std::string Server::target() const {
+  const std::string& address = state_->options.listen_address;
+  if (address.rfind("unix:", 0) == 0) return address;
+  const size_t colon = address.rfind(':');
+  std::string host = address.substr(0, colon);
+  if (host.empty() || host == "0.0.0.0" || host == "[::]") host = "127.0.0.1";
+  return absl::StrCat(host, ":", state_->port);
+}
+
+int Server::metrics_port() const { return state_->metrics_port; }
+
+void Server::Shutdown(absl::Duration drain) {
+  {
+    absl::MutexLock lock(&state_->mu);
+    if (state_->shut_down) return;
+    state_->shut_down = true;
+  }
+  // Load balancers and health probes see NOT_SERVING before calls are refused.
+  grpc::HealthCheckServiceInterface* health =
+      state_->grpc_server->GetHealthCheckService();
+  health->SetServingStatus(false);
+  state_->grpc_server->Shutdown(absl::ToChronoTime(absl::Now() + drain));
+}
+
+void Server::Wait() { state_->grpc_server->Wait(); }
+
+}  // namespace transeg::server

@@ -1,0 +1,75 @@
+// File: server/server.h
+//
+// The transeg gRPC server: LabellingService and SegmentationService over one
+// Store, with grpc.health.v1, server reflection and a Prometheus exposer on
+// its own HTTP port. Used by transeg-server (main.cc) and, in-process, by the
+// `transeg` CLI's embedded mode.
+#ifndef TRANSEG_SERVER_SERVER_H_
+#define TRANSEG_SERVER_SERVER_H_
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "absl/time/time.h"
+
+namespace transeg::server {
+
+struct ServerOptions {
+  // gRPC listen address: "host:port" (port 0 picks a free one) or
+  // "unix:/path/to/socket".
+  std::string listen_address = "127.0.0.1:50051";
+  // Prometheus HTTP address "host:port" (port 0 picks a free one); empty
+  // disables the exposer.
+  std::string metrics_address = "127.0.0.1:9464";
+  // Directory of the embedded store (database + blobs).
+  std::filesystem::path data_dir;
+  // Which services to register.
+  bool enable_labelling = true;
+  bool enable_segmentation = true;
+  // Largest encoded frame accepted, in bytes. The gRPC receive limit is set
+  // a little above it, so frames up to this size get a precise error from
+  // the store and larger messages RESOURCE_EXHAUSTED from gRPC. Default 32 MiB.
+  int64_t max_frame_bytes = int64_t{32} << 20;
+};
+
+class Server {
+ public:
+  // Opens the store, binds both ports, starts serving and marks the enabled
+  // services SERVING.
+  // Errors: what opening the store returns; UNAVAILABLE when an address
+  // cannot be bound.
+  static absl::StatusOr<std::unique_ptr<Server>> Start(
+      const ServerOptions& options);
+
+  // Shuts down (with a 5 s drain) if still running.
+  ~Server();
+  Server(const Server&) = delete;
+  Server& operator=(const Server&) = delete;
+
+  // The bound gRPC port (0 for a unix socket).
+  int port() const;
+  // "host:port" clients can dial (or the unix: address as given).
+  std::string target() const;
+  // The bound metrics port, 0 when the exposer is disabled.
+  int metrics_port() const;
+
+  // Graceful shutdown: health NOT_SERVING, stop accepting calls, let calls in
+  // flight finish until `drain` has passed, then cancel the rest.
+  // Idempotent; thread-safe.
+  void Shutdown(absl::Duration drain);
+
+  // Blocks until Shutdown has completed.
+  void Wait();
+
+ private:
+  struct State;
+  explicit Server(std::unique_ptr<State> state);
+  std::unique_ptr<State> state_;
+};
+
+}  // namespace transeg::server
+
+#endif  // TRANSEG_SERVER_SERVER_H_
