@@ -1,0 +1,8 @@
+transeg_cc_library(NAME transeg_core_eval
+  SRCS
+    confusion_matrix.cc
+    davis.cc
+    score.cc
+  DEPS transeg_core_data transeg_core_util opencv_core opencv_imgproc
+       absl::status absl::statusor absl::strings absl::str_format Threads::Threads
+  PRIVATE_DEPS nlohmann_json::nlohmann_json)
