@@ -1,4 +1,13 @@
+find_package(ZLIB REQUIRED)  # crc32 for the torch zip reader
 transeg_cc_library(NAME transeg_core_io
   SRCS
+    dtype.cc
     image.cc
-  DEPS transeg_core_util opencv_core opencv_imgcodecs opencv_imgproc absl::status absl::statusor absl::strings)
+    npy.cc
+    pickle.cc
+    random_access_file.cc
+    safetensors.cc
+    torch_checkpoint.cc
+    zip_archive.cc
+  DEPS transeg_core_util opencv_core opencv_imgcodecs opencv_imgproc absl::status absl::statusor absl::strings
+    absl::str_format nlohmann_json::nlohmann_json ZLIB::ZLIB)
