@@ -94,6 +94,7 @@ const char* DTypeName(DType dtype) {
 }
 
 void DecodeToFloat(DType dtype, const void* src, int64_t count, float* dst) {
+  if (count <= 0) return;  // src/dst may be null for empty tensors
   const char* bytes = static_cast<const char*>(src);
   switch (dtype) {
     case DType::kF32:

@@ -30,17 +30,12 @@ namespace {
 
 using Kind = PickleValue::Kind;
 
-PickleRef Make(Kind kind) {
-  auto value = std::make_shared<PickleValue>();
-  value->kind = kind;
-  return value;
-}
-
 // The pickle virtual machine of Python's pickle.py (_Unpickler), restricted to
 // building values: the stack, the mark stack and the memo.
 class Unpickler {
  public:
-  explicit Unpickler(std::string_view bytes) : bytes_(bytes) {}
+  Unpickler(std::string_view bytes, std::deque<PickleValue>* arena)
+      : bytes_(bytes), arena_(arena) {}
 
   absl::StatusOr<PickleRef> Run() {
     while (true) {
@@ -59,6 +54,12 @@ class Unpickler {
   }
 
  private:
+  PickleRef Make(Kind kind) {
+    PickleValue& value = arena_->emplace_back();
+    value.kind = kind;
+    return &value;
+  }
+
   absl::Status Error(const std::string& why) const {
     return absl::DataLossError(absl::StrFormat(
         "malformed pickle at byte %d (opcode 0x%02x): %s", op_pos_, op_, why));
@@ -460,6 +461,7 @@ class Unpickler {
   }
 
   std::string_view bytes_;
+  std::deque<PickleValue>* arena_;
   size_t pos_ = 0;
   size_t op_pos_ = 0;
   uint8_t op_ = 0;
@@ -470,8 +472,12 @@ class Unpickler {
 
 }  // namespace
 
-absl::StatusOr<PickleRef> ParsePickle(const std::string& bytes) {
-  return Unpickler(bytes).Run();
+absl::StatusOr<std::unique_ptr<PickleGraph>> ParsePickle(
+    const std::string& bytes) {
+  auto graph = std::make_unique<PickleGraph>();
+  TRANSEG_ASSIGN_OR_RETURN(graph->root_,
+                           Unpickler(bytes, &graph->values_).Run());
+  return graph;
 }
 
 }  // namespace transeg::io

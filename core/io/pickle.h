@@ -11,6 +11,7 @@
 #define TRANSEG_CORE_IO_PICKLE_H_
 
 #include <cstdint>
+#include <deque>
 #include <memory>
 #include <string>
 #include <utility>
@@ -21,8 +22,9 @@
 namespace transeg::io {
 
 struct PickleValue;
-// Values are shared: the memo and containers may hold the same object.
-using PickleRef = std::shared_ptr<PickleValue>;
+// Values point at each other (the memo lets a container hold one object
+// twice, or itself); a PickleGraph owns them all.
+using PickleRef = PickleValue*;
 
 struct PickleValue {
   enum class Kind {
@@ -66,13 +68,29 @@ struct PickleValue {
   PickleRef Find(const std::string& key) const;
 };
 
+// The values one pickle decodes to, owned together (so cycles and deep
+// nesting cost no recursion and leak nothing). Immutable after ParsePickle;
+// thread-compatible.
+class PickleGraph {
+ public:
+  // The object the pickle's STOP returned.
+  const PickleValue& root() const { return *root_; }
+
+ private:
+  friend absl::StatusOr<std::unique_ptr<PickleGraph>> ParsePickle(
+      const std::string& bytes);
+  std::deque<PickleValue> values_;
+  PickleRef root_ = nullptr;
+};
+
 // Decodes one pickle from `bytes` up to its STOP opcode.
 // Errors: DATA_LOSS when the stream is truncated or malformed (stack
 // underflow, a MARK missing, a bad memo index, an unknown opcode byte,
 // containers of the wrong kind); UNIMPLEMENTED for valid opcodes outside the
 // subset (EXT1/2/4, INST, OBJ, PERSID text ids). Messages give the byte offset
 // and opcode.
-absl::StatusOr<PickleRef> ParsePickle(const std::string& bytes);
+absl::StatusOr<std::unique_ptr<PickleGraph>> ParsePickle(
+    const std::string& bytes);
 
 }  // namespace transeg::io
 

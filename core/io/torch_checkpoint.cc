@@ -81,12 +81,12 @@ absl::StatusOr<std::vector<int64_t>> IntTupleArg(const PickleRef& value,
 // value is not a tensor.
 const PickleValue* TensorCall(const PickleRef& value) {
   if (value == nullptr || value->kind != Kind::kObject) return nullptr;
-  const PickleValue* call = value.get();
+  const PickleValue* call = value;
   if ((call->IsGlobal("torch._utils", "_rebuild_parameter") ||
        call->IsGlobal("torch._utils", "_rebuild_parameter_with_state")) &&
       !call->items.empty() && call->items[0] != nullptr &&
       call->items[0]->kind == Kind::kObject) {
-    call = call->items[0].get();
+    call = call->items[0];
   }
   if (call->IsGlobal("torch._utils", "_rebuild_tensor_v2") ||
       call->IsGlobal("torch._utils", "_rebuild_tensor")) {
@@ -300,12 +300,12 @@ absl::StatusOr<const PickleValue*> SelectDict(const PickleValue& top,
       return absl::InvalidArgumentError(
           absl::StrCat("\"", options.key, "\" is not a dict"));
     }
-    return value.get();
+    return value;
   }
   if (HasTensorValue(top)) return &top;
   for (const char* key : kDefaultKeys) {
     const PickleRef value = top.Find(key);
-    if (value != nullptr && value->kind == Kind::kDict) return value.get();
+    if (value != nullptr && value->kind == Kind::kDict) return value;
   }
   return absl::InvalidArgumentError(absl::StrCat(
       "no dict of tensors: the top level holds none and has none of the keys "
@@ -340,8 +340,10 @@ absl::StatusOr<TensorMap> ReadArchive(const ZipArchive& zip,
   }
   TRANSEG_ASSIGN_OR_RETURN(const std::string pickle,
                            zip.ReadEntryString(pickles[0]));
-  TRANSEG_ASSIGN_OR_RETURN(const PickleRef top, ParsePickle(pickle));
-  TRANSEG_ASSIGN_OR_RETURN(const PickleValue* dict, SelectDict(*top, options));
+  TRANSEG_ASSIGN_OR_RETURN(const std::unique_ptr<PickleGraph> graph,
+                           ParsePickle(pickle));
+  TRANSEG_ASSIGN_OR_RETURN(const PickleValue* dict,
+                           SelectDict(graph->root(), options));
 
   CheckpointReader reader(zip, options.verify_crc);
   TensorMap tensors;

@@ -285,22 +285,23 @@ TEST(PickleTest, MutatedPicklesNeverCrash) {
   absl::StatusOr<std::string> pickle =
       (*zip)->ReadEntryString("dino_checkpoint/data.pkl");
   ASSERT_TRUE(pickle.ok()) << pickle.status();
-  absl::StatusOr<PickleRef> top = ParsePickle(*pickle);
-  ASSERT_TRUE(top.ok()) << top.status();
-  ASSERT_EQ((*top)->kind, PickleValue::Kind::kDict);
+  absl::StatusOr<std::unique_ptr<PickleGraph>> graph = ParsePickle(*pickle);
+  ASSERT_TRUE(graph.ok()) << graph.status();
+  const PickleValue& top = (*graph)->root();
+  ASSERT_EQ(top.kind, PickleValue::Kind::kDict);
   // Opaque values survive: argparse.Namespace with its state, ints, None.
-  const PickleRef args = (*top)->Find("args");
+  const PickleValue* args = top.Find("args");
   ASSERT_NE(args, nullptr);
   EXPECT_TRUE(args->IsGlobal("argparse", "Namespace"));
   ASSERT_NE(args->state, nullptr);
-  const PickleRef patch = args->state->Find("patch_size");
+  const PickleValue* patch = args->state->Find("patch_size");
   ASSERT_NE(patch, nullptr);
   EXPECT_EQ(patch->int_value, 8);
   EXPECT_EQ(args->state->Find("negative")->int_value, -123456789);
   EXPECT_EQ(args->state->Find("big")->kind, PickleValue::Kind::kBigInt);
   EXPECT_DOUBLE_EQ(args->state->Find("lr")->float_value, 0.0005);
-  EXPECT_EQ((*top)->Find("epoch")->int_value, 100);
-  EXPECT_EQ((*top)->Find("fp16_scaler")->kind, PickleValue::Kind::kNone);
+  EXPECT_EQ(top.Find("epoch")->int_value, 100);
+  EXPECT_EQ(top.Find("fp16_scaler")->kind, PickleValue::Kind::kNone);
 
   for (size_t n = 0; n < pickle->size(); ++n) {
     EXPECT_FALSE(ParsePickle(pickle->substr(0, n)).ok()) << "cut at " << n;
