@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "core/data/label_png.h"
+#include "core/data/synthetic.h"
 #include "gtest/gtest.h"
 #include "nlohmann/json.hpp"
 #include "opencv2/imgcodecs.hpp"
@@ -214,6 +215,108 @@ TEST(ScoreTest, VideoScoringNeedsNoFirstOrLastPrediction) {
   fs::remove(pred / "00020.png");
   EXPECT_EQ(ScoreVideoObjects(pred, gt).status().code(),
             absl::StatusCode::kNotFound);
+}
+
+TEST(ScoreTest, ThreadCountDoesNotChangeTheMatrix) {
+  // Synthetic GT against the labels of a neighbouring frame, over 12 files.
+  transeg::testing::ScopedTempDir dir;
+  data::SyntheticOptions options;
+  options.num_frames = 14;
+  options.width = 96;
+  options.height = 64;
+  absl::StatusOr<data::SyntheticSequence> seq =
+      data::SyntheticSequence::Create(options);
+  ASSERT_TRUE(seq.ok());
+  for (int i = 0; i < 12; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "%05d.png", i);
+    WriteIds(dir.path() / "gt" / name, seq->Frame(i)->labels);
+    WriteIds(dir.path() / "pred" / name, seq->Frame(i + 2)->labels);
+  }
+  ScoreOptions one, many;
+  one.num_threads = 1;
+  many.num_threads = 5;
+  absl::StatusOr<MiouReport> a = ScoreSegmentation(
+      dir.path() / "pred", dir.path() / "gt", data::Ontology::Rellis3d(), one);
+  absl::StatusOr<MiouReport> b = ScoreSegmentation(
+      dir.path() / "pred", dir.path() / "gt", data::Ontology::Rellis3d(), many);
+  ASSERT_TRUE(a.ok()) << a.status();
+  ASSERT_TRUE(b.ok()) << b.status();
+  ASSERT_EQ(a->scores.classes.size(), b->scores.classes.size());
+  for (size_t i = 0; i < a->scores.classes.size(); ++i) {
+    EXPECT_EQ(a->scores.classes[i].tp, b->scores.classes[i].tp);
+    EXPECT_EQ(a->scores.classes[i].fp, b->scores.classes[i].fp);
+    EXPECT_EQ(a->scores.classes[i].fn, b->scores.classes[i].fn);
+  }
+  EXPECT_EQ(a->scores.valid_pixels, 12 * 96 * 64);  // the generator has no void
+  EXPECT_GT(a->scores.mean_iou, 0.0);
+  EXPECT_LT(a->scores.mean_iou, 1.0);
+}
+
+TEST(ScoreTest, RugdColourLabelsScoreAgainstIdPredictions) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  // The colour-coded GT against its own ids written as a grey PNG: perfect,
+  // and void (8 px in village_00003) stays out of the counts.
+  transeg::testing::ScopedTempDir dir;
+  const fs::path gt = data / "rugd/RUGD_annotations";
+  std::int64_t void_pixels = 0;
+  for (const char* seq :
+       {"creek", "park-1", "park-2", "trail-3", "trail-7", "village"}) {
+    for (const fs::directory_entry& e : fs::directory_iterator(gt / seq)) {
+      absl::StatusOr<cv::Mat> ids =
+          data::ReadLabelMap(e.path(), data::Ontology::Rugd());
+      ASSERT_TRUE(ids.ok()) << ids.status();
+      void_pixels += cv::countNonZero(*ids == 0);
+      WriteIds(dir.path() / seq / e.path().filename(), *ids);
+    }
+  }
+  absl::StatusOr<MiouReport> report =
+      ScoreSegmentation(dir.path(), gt, data::Ontology::Rugd());
+  ASSERT_TRUE(report.ok()) << report.status();
+  EXPECT_EQ(report->files, 6);
+  EXPECT_EQ(report->scores.mean_iou, 1.0);
+  EXPECT_EQ(report->scores.pixel_accuracy, 1.0);
+  EXPECT_GE(void_pixels, 8);  // village_00003 alone has 8
+  EXPECT_EQ(report->scores.valid_pixels, 6 * 688 * 550 - void_pixels);
+}
+
+TEST(ScoreTest, Davis2017IndexedMultiObjectSequence) {
+  // Two objects in palette PNGs (void 255 in the GT); the prediction is
+  // right on frame 1 and drops object 2 on frame 2; frames 0 and 3 are not
+  // scored.
+  transeg::testing::ScopedTempDir dir;
+  const cv::Size size(64, 48);
+  auto frame = [&](bool with_second) {
+    cv::Mat ids(size, CV_8UC1, cv::Scalar(0));
+    ids(cv::Rect(4, 4, 20, 20)).setTo(1);
+    if (with_second) ids(cv::Rect(36, 20, 16, 16)).setTo(2);
+    ids(cv::Rect(0, 40, 8, 8)).setTo(255);  // void in the GT
+    return ids;
+  };
+  for (int i = 0; i < 4; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "%05d.png", i);
+    fs::create_directories(dir.path() / "gt/seq");
+    fs::create_directories(dir.path() / "pred/seq");
+    ASSERT_TRUE(data::WriteIndexedPng(dir.path() / "gt/seq" / name, frame(true),
+                                      data::DavisPalette())
+                    .ok());
+    cv::Mat pred = frame(i != 2);
+    pred.setTo(0, pred == 255);
+    ASSERT_TRUE(data::WriteIndexedPng(dir.path() / "pred/seq" / name, pred,
+                                      data::DavisPalette())
+                    .ok());
+  }
+  absl::StatusOr<JfReport> report =
+      ScoreVideoObjects(dir.path() / "pred", dir.path() / "gt");
+  ASSERT_TRUE(report.ok()) << report.status();
+  ASSERT_EQ(report->objects.size(), 2u);
+  EXPECT_EQ(report->objects[0].name, "seq_1");
+  EXPECT_EQ(report->objects[0].j, (std::vector<double>{1.0, 1.0}));
+  EXPECT_EQ(report->objects[1].j, (std::vector<double>{1.0, 0.0}));
+  EXPECT_EQ(report->objects[1].f, (std::vector<double>{1.0, 0.0}));
+  EXPECT_NEAR(report->summary.j.mean, 0.75, 1e-12);
+  EXPECT_NEAR(report->summary.j_and_f, 0.75, 1e-12);
 }
 
 }  // namespace
