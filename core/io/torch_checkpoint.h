@@ -24,8 +24,9 @@ struct TorchReadOptions {
   // Empty: the top-level dict itself when any of its values is a tensor,
   // else the first of "teacher", "student", "state_dict", "model" present.
   std::string key;
-  // Check every storage against its CRC-32 from the zip directory (zlib's
-  // crc32, about 1-2 ms per MB); off skips that pass over the data.
+  // Check every storage against its CRC-32 from the zip directory (one
+  // extra pass over the bytes with zlib's crc32); false skips it. data.pkl is
+  // always checked.
   bool verify_crc = true;
 };
 
