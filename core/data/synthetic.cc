@@ -262,35 +262,39 @@ absl::StatusOr<SyntheticFrame> SyntheticSequence::Frame(int index) const {
   cv::Mat colour(h, w, CV_64FC3);
 
   // Background: sky, far tree line, textured ground.
+  // The tree line's outline depends on the column only.
+  std::vector<double> ray(w), azimuth(w), tree_top(w);
+  for (int px = 0; px < w; ++px) {
+    ray[px] = (px + 0.5 - cx) / f;
+    azimuth[px] = yaw + std::atan(ray[px]);
+    const double top_m = 6 + 10 * Fbm(azimuth[px] * 12, 0.5, o.seed + 50);
+    tree_top[px] = horizon - f * (top_m - kCameraHeight) / kTreeLine;
+  }
+  const double tree_bottom = horizon + f * kCameraHeight / kTreeLine;
   for (int py = 0; py < h; ++py) {
     for (int px = 0; px < w; ++px) {
-      const double ray = (px + 0.5 - cx) / f;
-      const double azimuth = yaw + std::atan(ray);
-      const double tree_top_m = 6 + 10 * Fbm(azimuth * 12, 0.5, o.seed + 50);
-      const double tree_top =
-          horizon - f * (tree_top_m - kCameraHeight) / kTreeLine;
-      const double tree_bottom = horizon + f * kCameraHeight / kTreeLine;
       const double row = py + 0.5;
       std::uint8_t id;
       float depth;
       cv::Vec3d c;
-      if (row < tree_top) {
+      if (row < tree_top[px]) {
         id = kSky;
         depth = 0;
         const double up = std::clamp(row / std::max(horizon, 1.0), 0.0, 1.0);
         const double cloud =
-            Fbm(azimuth * 3 + t * 0.01, row / h * 4, o.seed + 60);
+            Fbm(azimuth[px] * 3 + t * 0.01, row / h * 4, o.seed + 60);
         c = cv::Vec3d(235, 195, 140) * (1 - up) + cv::Vec3d(240, 225, 210) * up;
-        if (cloud > 0.55)
+        if (cloud > 0.55) {
           c += (cloud - 0.55) * 2.2 * (cv::Vec3d(250, 250, 250) - c);
+        }
       } else if (row < tree_bottom) {
         id = kTree;
-        depth = static_cast<float>(kTreeLine * std::cos(azimuth - yaw));
+        depth = static_cast<float>(kTreeLine * std::cos(azimuth[px] - yaw));
         c = cv::Vec3d(30, 75, 40) *
-            (0.7 + 0.6 * Fbm(azimuth * 150, row / f * 60, o.seed + 70));
+            (0.7 + 0.6 * Fbm(azimuth[px] * 150, row / f * 60, o.seed + 70));
       } else {
         const double zc = kCameraHeight * f / (row - horizon);
-        const double xc = ray * zc;
+        const double xc = ray[px] * zc;
         const double wx = cam_x + xc * cos_yaw + zc * sin_yaw;
         const double wz = cam_z - xc * sin_yaw + zc * cos_yaw;
         depth = static_cast<float>(zc);
