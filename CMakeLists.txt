@@ -41,6 +41,7 @@ find_package(prometheus-cpp CONFIG REQUIRED)
 add_subdirectory(core)
 add_subdirectory(proto)
 add_subdirectory(server)
+add_subdirectory(client)
 
 if(TRANSEG_BUILD_TESTS)
   enable_testing()

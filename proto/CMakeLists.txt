@@ -3,7 +3,8 @@
 set(TRANSEG_PROTOS
   ${CMAKE_CURRENT_SOURCE_DIR}/transeg/v1/common.proto
   ${CMAKE_CURRENT_SOURCE_DIR}/transeg/v1/labelling.proto
-  ${CMAKE_CURRENT_SOURCE_DIR}/transeg/v1/segmentation.proto)
+  ${CMAKE_CURRENT_SOURCE_DIR}/transeg/v1/segmentation.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/grpc/health/v1/health.proto)
 
 add_library(transeg_proto STATIC ${TRANSEG_PROTOS})
 target_link_libraries(transeg_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)

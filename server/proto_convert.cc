@@ -37,6 +37,7 @@ void ToProto(const store::FrameRecord& record, v1::Frame* out) {
   out->set_capture_time_ns(record.capture_time_ns);
   out->set_camera_id(record.camera_id);
   out->set_robot_id(record.robot_id);
+  out->set_sha256(record.sha256);
 }
 
 }  // namespace transeg::server

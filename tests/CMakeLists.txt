@@ -4,3 +4,11 @@ target_include_directories(transeg_testing PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(transeg_testing PUBLIC GTest::gtest)
 
 add_subdirectory(core)
+
+if(TRANSEG_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()
+add_subdirectory(server)
+add_subdirectory(client)
+add_subdirectory(e2e)

@@ -1,6 +1,7 @@
 #include "core/data/ontology.h"
 
 #include <algorithm>
+#include <cstdlib>
 #include <set>
 #include <utility>
 

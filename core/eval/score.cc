@@ -9,6 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "core/util/status_macros.h"
 #include "nlohmann/json.hpp"
 
@@ -166,7 +167,10 @@ absl::StatusOr<JfReport> ScoreVideoObjects(const fs::path& pred_dir,
   // A folder of PNGs is one sequence; otherwise each sub-folder is one.
   std::vector<std::pair<std::string, fs::path>> sequences;
   if (!PngFilesIn(gt_dir).empty()) {
-    sequences.emplace_back(gt_dir.filename().string(), fs::path());
+    // "a/seq/" has an empty filename(); the sequence is its last component.
+    const fs::path dir =
+        gt_dir.filename().empty() ? gt_dir.parent_path() : gt_dir;
+    sequences.emplace_back(dir.filename().string(), fs::path());
   } else {
     for (const fs::directory_entry& e : fs::directory_iterator(gt_dir)) {
       if (e.is_directory()) {
@@ -229,13 +233,28 @@ std::string FormatTable(const MiouReport& report) {
       report.files, report.ontology.name());
   out += absl::StrFormat("%-4s %-26s %8s %14s %14s %14s\n", "id", "class",
                          "IoU", "tp", "fp", "fn");
+  std::vector<std::string> absent;
   for (const ClassScore& c : s.classes) {
-    if (report.ontology.Find(c.id) == nullptr && !c.present) continue;
-    out += absl::StrFormat("%-4d %-26s %8s %14d %14d %14d\n", c.id,
-                           ClassName(report.ontology, c.id),
-                           c.present ? absl::StrFormat("%.2f", 100 * c.iou)
-                                     : std::string("absent"),
-                           c.tp, c.fp, c.fn);
+    if (!c.present) {
+      if (report.ontology.Find(c.id) != nullptr) {
+        absent.push_back(ClassName(report.ontology, c.id));
+      }
+      continue;
+    }
+    out += absl::StrFormat("%-4d %-26s %8.2f %14d %14d %14d\n", c.id,
+                           ClassName(report.ontology, c.id), 100 * c.iou, c.tp,
+                           c.fp, c.fn);
+  }
+  // Large ontologies (DAVIS has 255 ids) would drown the table in absent
+  // classes, so only a short list is spelled out.
+  if (!absent.empty() && absent.size() <= 30) {
+    out +=
+        absl::StrCat("absent from GT and prediction (left out of the mean): ",
+                     absl::StrJoin(absent, ", "), "\n");
+  } else if (!absent.empty()) {
+    out += absl::StrFormat(
+        "%d classes absent from GT and prediction (left out of the mean)\n",
+        absent.size());
   }
   out += absl::StrFormat("mIoU %.2f over %d present class(es)\n",
                          100 * s.mean_iou, s.present_ids.size());

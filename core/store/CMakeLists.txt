@@ -4,4 +4,4 @@ transeg_cc_library(NAME transeg_core_store
     sqlite_store.cc
     store.cc
   DEPS transeg_core_util absl::status absl::statusor
-  PRIVATE_DEPS transeg_core_io absl::strings absl::synchronization SQLite::SQLite3 OpenSSL::Crypto)
+  PRIVATE_DEPS transeg_core_io absl::strings absl::synchronization SQLite::SQLite3)

@@ -21,11 +21,9 @@
 #include <string_view>
 
 #include "absl/status/statusor.h"
+#include "core/util/sha256.h"
 
 namespace transeg::store {
-
-// Lowercase hex SHA-256 of `bytes` (64 characters).
-std::string Sha256Hex(std::string_view bytes);
 
 class BlobStore {
  public:

@@ -1,2 +1,4 @@
 transeg_cc_library(NAME transeg_core_util
-  DEPS absl::status absl::statusor absl::strings)
+  SRCS sha256.cc
+  DEPS absl::status absl::statusor absl::strings
+  PRIVATE_DEPS OpenSSL::Crypto)

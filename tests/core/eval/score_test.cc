@@ -52,7 +52,10 @@ TEST(ScoreTest, SegmentationOverFoldersMatchesHandCounts) {
   EXPECT_EQ(json["present"].size(), 2u);
   const std::string table = FormatTable(*report);
   EXPECT_NE(table.find("grass"), std::string::npos);
-  EXPECT_NE(table.find("absent"), std::string::npos);
+  EXPECT_NE(table.find("absent from GT and prediction (left out of the mean): "
+                       "dirt, tree"),
+            std::string::npos)
+      << table;
   EXPECT_NE(table.find("mIoU 50.00 over 2 present class(es)"),
             std::string::npos)
       << table;
@@ -211,7 +214,14 @@ TEST(ScoreTest, VideoScoringNeedsNoFirstOrLastPrediction) {
   }
   absl::StatusOr<JfReport> report = ScoreVideoObjects(pred, gt);
   ASSERT_TRUE(report.ok()) << report.status();
-  EXPECT_EQ(report->objects.size(), 1u);
+  ASSERT_EQ(report->objects.size(), 1u);
+  EXPECT_EQ(report->objects[0].name, "car-shadow_1");
+  EXPECT_EQ(report->objects[0].j.size(), 38u);
+  // A trailing slash names the same sequence.
+  absl::StatusOr<JfReport> slash =
+      ScoreVideoObjects(pred, fs::path(gt.string() + "/"));
+  ASSERT_TRUE(slash.ok()) << slash.status();
+  EXPECT_EQ(slash->objects[0].name, "car-shadow_1");
   fs::remove(pred / "00020.png");
   EXPECT_EQ(ScoreVideoObjects(pred, gt).status().code(),
             absl::StatusCode::kNotFound);

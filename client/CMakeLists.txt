@@ -1,0 +1,19 @@
+# The `transeg` CLI. Talks to servers only through the generated stubs; the
+# embedded mode links the server library to start one in-process.
+transeg_cc_library(NAME transeg_client_lib
+  SRCS
+    client.cc
+    command_line.cc
+    command_support.cc
+    connection.cc
+    embedded_server.cc
+    frame_source.cc
+    progress_bar.cc
+    uploader.cc
+  DEPS transeg_proto transeg_grpc_status transeg_server_lib transeg_core_io transeg_core_util
+       absl::statusor absl::strings absl::time gRPC::grpc++ opencv_core opencv_imgcodecs
+       opencv_videoio)
+
+transeg_cc_binary(NAME transeg
+  SRCS main.cc demo_command.cc sequence_commands.cc
+  DEPS transeg_client_lib absl::strings)

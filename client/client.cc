@@ -1,0 +1,106 @@
+#include "client/client.h"
+
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "grpcpp/create_channel.h"
+#include "grpcpp/grpcpp.h"
+#include "server/grpc_status.h"
+
+namespace transeg::client {
+
+using server::FromGrpcStatus;
+
+std::unique_ptr<Client> Client::Connect(const std::string& target,
+                                        const ClientOptions& options) {
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(options.max_receive_bytes);
+  args.SetMaxSendMessageSize(options.max_receive_bytes);
+  return std::unique_ptr<Client>(
+      new Client(grpc::CreateCustomChannel(
+                     target, grpc::InsecureChannelCredentials(), args),
+                 options));
+}
+
+Client::Client(std::shared_ptr<grpc::Channel> channel,
+               const ClientOptions& options)
+    : options_(options),
+      channel_(std::move(channel)),
+      labelling_(v1::LabellingService::NewStub(channel_)) {}
+
+std::unique_ptr<grpc::ClientContext> Client::UnaryContext() const {
+  auto context = std::make_unique<grpc::ClientContext>();
+  context->set_deadline(
+      absl::ToChronoTime(absl::Now() + options_.unary_timeout));
+  return context;
+}
+
+absl::StatusOr<v1::SequenceInfo> Client::GetSequence(
+    const std::string& sequence_id) {
+  v1::GetSequenceRequest request;
+  request.set_sequence_id(sequence_id);
+  v1::SequenceInfo info;
+  auto context = UnaryContext();
+  grpc::Status status = labelling_->GetSequence(context.get(), request, &info);
+  if (!status.ok()) return FromGrpcStatus(status);
+  return info;
+}
+
+absl::StatusOr<std::vector<v1::SequenceInfo>> Client::ListSequences() {
+  v1::ListSequencesResponse response;
+  auto context = UnaryContext();
+  grpc::Status status = labelling_->ListSequences(
+      context.get(), v1::ListSequencesRequest(), &response);
+  if (!status.ok()) return FromGrpcStatus(status);
+  return std::vector<v1::SequenceInfo>(response.sequences().begin(),
+                                       response.sequences().end());
+}
+
+std::unique_ptr<Client::UploadStream> Client::StartUpload() {
+  std::unique_ptr<UploadStream> stream(new UploadStream());
+  stream->context_.set_deadline(
+      absl::ToChronoTime(absl::Now() + options_.stream_timeout));
+  stream->writer_ =
+      labelling_->UploadSequence(&stream->context_, &stream->summary_);
+  return stream;
+}
+
+bool Client::UploadStream::Write(const v1::Frame& frame) {
+  return writer_->Write(frame);
+}
+
+absl::StatusOr<v1::UploadSummary> Client::UploadStream::Finish() {
+  writer_->WritesDone();
+  grpc::Status status = writer_->Finish();
+  if (!status.ok()) return FromGrpcStatus(status);
+  return summary_;
+}
+
+absl::Status Client::GetFrames(
+    const v1::GetFramesRequest& request,
+    const std::function<bool(v1::Frame&)>& on_frame) {
+  grpc::ClientContext context;
+  context.set_deadline(
+      absl::ToChronoTime(absl::Now() + options_.stream_timeout));
+  std::unique_ptr<grpc::ClientReader<v1::Frame>> reader =
+      labelling_->GetFrames(&context, request);
+  v1::Frame frame;
+  while (reader->Read(&frame)) {
+    if (!on_frame(frame)) {
+      context.TryCancel();
+      break;
+    }
+  }
+  return FromGrpcStatus(reader->Finish());
+}
+
+absl::StatusOr<bool> Client::IsServing(const std::string& service) {
+  auto stub = grpc::health::v1::Health::NewStub(channel_);
+  grpc::health::v1::HealthCheckRequest request;
+  request.set_service(service);
+  grpc::health::v1::HealthCheckResponse response;
+  auto context = UnaryContext();
+  grpc::Status status = stub->Check(context.get(), request, &response);
+  if (!status.ok()) return FromGrpcStatus(status);
+  return response.status() == grpc::health::v1::HealthCheckResponse::SERVING;
+}
+
+}  // namespace transeg::client

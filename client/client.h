@@ -1,0 +1,80 @@
+// File: client/client.h
+//
+// A typed wrapper over the transeg stubs: every call sets a deadline and
+// returns absl::Status / StatusOr with the server's code and message.
+#ifndef TRANSEG_CLIENT_CLIENT_H_
+#define TRANSEG_CLIENT_CLIENT_H_
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "absl/time/time.h"
+#include "grpcpp/channel.h"
+#include "transeg/v1/labelling.grpc.pb.h"
+#include "transeg/v1/segmentation.grpc.pb.h"
+
+namespace transeg::client {
+
+struct ClientOptions {
+  // Deadline of unary calls.
+  absl::Duration unary_timeout = absl::Seconds(30);
+  // Deadline of streaming calls (uploads of long sequences take a while).
+  absl::Duration stream_timeout = absl::Hours(12);
+  // Largest message accepted from the server, bytes (one frame). Default 64
+  // MiB.
+  int max_receive_bytes = 64 << 20;
+};
+
+class Client {
+ public:
+  // Connects (lazily) to `target`, "host:port" or "unix:/path".
+  static std::unique_ptr<Client> Connect(const std::string& target,
+                                         const ClientOptions& options = {});
+
+  // Errors: the server's (NOT_FOUND for an unknown sequence), or UNAVAILABLE
+  // when it cannot be reached.
+  absl::StatusOr<v1::SequenceInfo> GetSequence(const std::string& sequence_id);
+  absl::StatusOr<std::vector<v1::SequenceInfo>> ListSequences();
+
+  // One open UploadSequence stream. Write frames, then Finish.
+  class UploadStream {
+   public:
+    // Sends one frame; false when the stream broke (Finish tells why).
+    bool Write(const v1::Frame& frame);
+    // Closes the stream; the server's summary or its error.
+    absl::StatusOr<v1::UploadSummary> Finish();
+
+   private:
+    friend class Client;
+    UploadStream() = default;
+    grpc::ClientContext context_;
+    v1::UploadSummary summary_;
+    std::unique_ptr<grpc::ClientWriter<v1::Frame>> writer_;
+  };
+  std::unique_ptr<UploadStream> StartUpload();
+
+  // Streams frames, calling `on_frame` for each; stops early (CANCELLED) when
+  // it returns false.
+  absl::Status GetFrames(const v1::GetFramesRequest& request,
+                         const std::function<bool(v1::Frame&)>& on_frame);
+
+  // Health of `service` ("" = the whole server): SERVING or not.
+  absl::StatusOr<bool> IsServing(const std::string& service);
+
+  const std::shared_ptr<grpc::Channel>& channel() const { return channel_; }
+
+ private:
+  Client(std::shared_ptr<grpc::Channel> channel, const ClientOptions& options);
+  std::unique_ptr<grpc::ClientContext> UnaryContext() const;
+
+  const ClientOptions options_;
+  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<v1::LabellingService::Stub> labelling_;
+};
+
+}  // namespace transeg::client
+
+#endif  // TRANSEG_CLIENT_CLIENT_H_

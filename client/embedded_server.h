@@ -1,0 +1,46 @@
+// File: client/embedded_server.h
+//
+// The CLI's embedded mode: without --server, the client starts the real
+// transeg server in-process, listening on a unix socket in a private
+// (mode 0700) temporary directory, and talks to it over gRPC exactly as it
+// would to a remote one.
+#ifndef TRANSEG_CLIENT_EMBEDDED_SERVER_H_
+#define TRANSEG_CLIENT_EMBEDDED_SERVER_H_
+
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "server/server.h"
+
+namespace transeg::client {
+
+// $XDG_DATA_HOME/transeg, else ~/.local/share/transeg.
+std::filesystem::path DefaultDataDir();
+
+class EmbeddedServer {
+ public:
+  // Errors: those of server::Server::Start, INTERNAL when the socket
+  // directory cannot be made.
+  static absl::StatusOr<std::unique_ptr<EmbeddedServer>> Start(
+      const std::filesystem::path& data_dir);
+  // Drains the server and removes the socket directory.
+  ~EmbeddedServer();
+  EmbeddedServer(const EmbeddedServer&) = delete;
+  EmbeddedServer& operator=(const EmbeddedServer&) = delete;
+
+  // The "unix:/..." target to dial.
+  std::string target() const { return server_->target(); }
+
+ private:
+  EmbeddedServer(std::filesystem::path socket_dir,
+                 std::unique_ptr<server::Server> server)
+      : socket_dir_(std::move(socket_dir)), server_(std::move(server)) {}
+  const std::filesystem::path socket_dir_;
+  std::unique_ptr<server::Server> server_;
+};
+
+}  // namespace transeg::client
+
+#endif  // TRANSEG_CLIENT_EMBEDDED_SERVER_H_

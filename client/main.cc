@@ -1,0 +1,49 @@
+// transeg: the command-line client (contract: docs/cli-contract.md).
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "client/commands.h"
+
+namespace {
+
+struct Command {
+  const char* name;
+  int (*run)(const std::vector<std::string>&);
+  const char* summary;
+};
+
+constexpr Command kCommands[] = {
+    {"demo", transeg::client::RunDemo,
+     "run the whole pipeline on a synthetic sequence"},
+    {"upload", transeg::client::RunUpload,
+     "upload a folder of frames or a video (resumable)"},
+    {"sequences", transeg::client::RunSequences, "list stored sequences"},
+};
+
+void PrintUsage(std::FILE* out) {
+  std::fprintf(
+      out,
+      "usage: transeg COMMAND [--server HOST:PORT] [flags]\n\ncommands:\n");
+  for (const Command& c : kCommands)
+    std::fprintf(out, "  %-12s %s\n", c.name, c.summary);
+  std::fprintf(out, "\n'transeg COMMAND --help' lists a command's flags.\n");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2 || std::strcmp(argv[1], "--help") == 0 ||
+      std::strcmp(argv[1], "help") == 0) {
+    PrintUsage(argc < 2 ? stderr : stdout);
+    return argc < 2 ? 2 : 0;
+  }
+  const std::vector<std::string> args(argv + 2, argv + argc);
+  for (const Command& c : kCommands) {
+    if (std::strcmp(argv[1], c.name) == 0) return c.run(args);
+  }
+  std::fprintf(stderr, "transeg: unknown command '%s'\n", argv[1]);
+  PrintUsage(stderr);
+  return 2;
+}

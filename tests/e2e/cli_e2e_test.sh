@@ -1,0 +1,74 @@
+#!/usr/bin/env bash
+# End-to-end test of the `transeg` CLI and `transeg-server` binaries:
+# embedded mode upload / resume / listing, errors and exit codes, then a
+# separate server process over a unix socket with graceful shutdown and a
+# restart. Usage: cli_e2e_test.sh TRANSEG TRANSEG_SERVER (run from the repo root).
+set -uo pipefail
+transeg=$1
+server=$2
+data=${TRANSEG_SAMPLE_DATA:-../shared/data}
+frames=$data/davis2016/JPEGImages/480p/blackswan
+if [[ ! -d $frames ]]; then
+  echo "SKIP: sample data not found at $data (set TRANSEG_SAMPLE_DATA)"
+  exit 77
+fi
+work=$(mktemp -d)
+server_pid=""
+cleanup() {
+  [[ -n $server_pid ]] && kill -9 "$server_pid" 2>/dev/null
+  rm -rf "$work"
+}
+trap cleanup EXIT
+passes=0
+failures=0
+check() {  # check DESCRIPTION COMMAND...: the command must succeed
+  if "${@:2}"; then
+    echo "ok   - $1"; passes=$((passes + 1))
+  else
+    echo "FAIL - $1"; failures=$((failures + 1))
+  fi
+}
+
+# Embedded mode: a fresh data dir, a full upload, then a resume that sends nothing.
+out=$("$transeg" upload "$frames" --sequence blackswan --data-dir "$work/store" --no-progress 2>"$work/err")
+check "upload exits 0" test $? -eq 0
+check "upload stores 50 new frames" grep -q "50 frames stored, 854x480; this run sent 50 frames" <<<"$out"
+out=$("$transeg" upload "$frames" --sequence blackswan --data-dir "$work/store" --no-progress)
+check "re-upload sends nothing" grep -q "this run sent 0 frames (0.0 MB), 0 newly stored, 50 already there" <<<"$out"
+out=$("$transeg" sequences --data-dir "$work/store")
+check "sequences lists blackswan" grep -Eq "^blackswan +50 +854x480 .* 0-49$" <<<"$out"
+
+# Errors: one line on stderr, non-zero exit.
+"$transeg" upload "$work/missing" --sequence x --data-dir "$work/store" >/dev/null 2>"$work/err"
+rc=$?
+check "missing folder exits 1" test $rc -eq 1
+check "missing folder error is one line naming it" \
+  bash -c "[[ \$(wc -l <'$work/err') -eq 1 ]] && grep -q 'NOT_FOUND: .*missing' '$work/err'"
+"$transeg" upload "$frames" --sequense typo --data-dir "$work/store" >/dev/null 2>"$work/err"
+check "unknown flag exits 2" test $? -eq 2
+"$transeg" upload "$data/davis2016/JPEGImages/480p/cows" --sequence blackswan \
+  --data-dir "$work/store" --no-progress >/dev/null 2>"$work/err"
+check "another recording under the same name is refused" grep -q "ALREADY_EXISTS" "$work/err"
+
+# A separate server process; upload over its socket; SIGTERM drains; restart keeps data.
+sock="unix:$work/server.sock"
+"$server" --listen "$sock" --metrics_listen "" --data_dir "$work/remote" 2>"$work/server.log" &
+server_pid=$!
+for _ in $(seq 50); do [[ -S $work/server.sock ]] && break; sleep 0.1; done
+out=$("$transeg" upload "$frames" --sequence swan --server "$sock" --no-progress)
+check "upload to a server process" grep -q "this run sent 50 frames" <<<"$out"
+kill -TERM "$server_pid"
+wait "$server_pid"
+check "server exits 0 on SIGTERM" test $? -eq 0
+check "server logged the drain" grep -q "draining" "$work/server.log"
+"$server" --listen "$sock" --metrics_listen "" --data_dir "$work/remote" 2>>"$work/server.log" &
+server_pid=$!
+for _ in $(seq 50); do "$transeg" sequences --server "$sock" >/dev/null 2>&1 && break; sleep 0.1; done
+out=$("$transeg" sequences --server "$sock")
+check "frames survive a server restart" grep -Eq "^swan +50 " <<<"$out"
+out=$("$transeg" upload "$frames" --sequence swan --server "$sock" --no-progress)
+check "re-upload after restart sends nothing" grep -q "this run sent 0 frames" <<<"$out"
+kill -TERM "$server_pid"; wait "$server_pid"; server_pid=""
+
+echo "$passes passed, $failures failed"
+[[ $failures -eq 0 ]]

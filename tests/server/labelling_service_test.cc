@@ -1,0 +1,361 @@
+// Integration test: the real server on 127.0.0.1:0, driven through the
+// generated stubs and the typed client, uploading the real DAVIS blackswan
+// sequence (50 frames) and a catalogue of bad inputs.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "client/client.h"
+#include "client/frame_source.h"
+#include "client/uploader.h"
+#include "core/io/image.h"
+#include "gmock/gmock.h"
+#include "grpcpp/grpcpp.h"
+#include "gtest/gtest.h"
+#include "opencv2/imgcodecs.hpp"
+#include "server/server.h"
+#include "tests/testing/sample_data.h"
+#include "transeg/v1/labelling.grpc.pb.h"
+
+namespace transeg::server {
+namespace {
+
+using ::testing::HasSubstr;
+
+constexpr int64_t kMaxFrameBytes = 1
+                                   << 20;  // small, to test the limits cheaply
+
+std::string Png(int width, int height, int seed) {
+  cv::Mat image(height, width, CV_8UC3);
+  cv::RNG rng(seed);
+  rng.fill(image, cv::RNG::UNIFORM, 0, 256);
+  std::vector<uchar> buffer;
+  cv::imencode(".png", image, buffer);
+  return std::string(buffer.begin(), buffer.end());
+}
+
+v1::Frame MakeFrame(const std::string& sequence, int64_t index,
+                    std::string image) {
+  v1::Frame frame;
+  frame.set_sequence_id(sequence);
+  frame.set_index(index);
+  frame.set_image(std::move(image));
+  return frame;
+}
+
+// Plain HTTP/1.0 GET of the metrics page.
+std::string HttpGet(int port, const std::string& path) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<uint16_t>(port));
+  inet_pton(AF_INET, "127.0.0.1", &addr.sin_addr);
+  if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0) {
+    close(fd);
+    return "";
+  }
+  const std::string request = absl::StrCat("GET ", path, " HTTP/1.0\r\n\r\n");
+  if (write(fd, request.data(), request.size()) < 0) {
+    close(fd);
+    return "";
+  }
+  std::string response;
+  char buffer[4096];
+  ssize_t n;
+  while ((n = read(fd, buffer, sizeof(buffer))) > 0) response.append(buffer, n);
+  close(fd);
+  return response;
+}
+
+class LabellingServiceTest : public ::testing::Test {
+ protected:
+  void SetUp() override { StartServer(); }
+
+  void StartServer() {
+    ServerOptions options;
+    options.listen_address = "127.0.0.1:0";
+    options.metrics_address = "127.0.0.1:0";
+    options.data_dir = data_dir_.path();
+    options.max_frame_bytes = kMaxFrameBytes;
+    absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
+    ASSERT_TRUE(server.ok()) << server.status();
+    server_ = std::move(*server);
+    channel_ = grpc::CreateChannel(server_->target(),
+                                   grpc::InsecureChannelCredentials());
+    stub_ = v1::LabellingService::NewStub(channel_);
+    client_ = client::Client::Connect(server_->target());
+  }
+
+  void StopServer() {
+    client_.reset();
+    stub_.reset();
+    channel_.reset();
+    server_.reset();
+  }
+
+  // Uploads `frames` on one stream; returns the final status and summary.
+  grpc::Status Upload(const std::vector<v1::Frame>& frames,
+                      v1::UploadSummary* summary) {
+    grpc::ClientContext context;
+    std::unique_ptr<grpc::ClientWriter<v1::Frame>> writer =
+        stub_->UploadSequence(&context, summary);
+    for (const v1::Frame& frame : frames) {
+      if (!writer->Write(frame)) break;
+    }
+    writer->WritesDone();
+    return writer->Finish();
+  }
+
+  std::vector<v1::Frame> BlackswanFrames(const std::filesystem::path& data) {
+    std::vector<v1::Frame> frames;
+    const auto dir = data / "davis2016/JPEGImages/480p/blackswan";
+    for (int i = 0; i < 50; ++i) {
+      absl::StatusOr<std::string> bytes =
+          io::ReadFileBytes(dir / absl::StrFormat("%05d.jpg", i));
+      EXPECT_TRUE(bytes.ok()) << bytes.status();
+      frames.push_back(MakeFrame("blackswan", i, *bytes));
+    }
+    return frames;
+  }
+
+  testing::ScopedTempDir data_dir_;
+  std::unique_ptr<Server> server_;
+  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<v1::LabellingService::Stub> stub_;
+  std::unique_ptr<client::Client> client_;
+};
+
+TEST_F(LabellingServiceTest, UploadsBlackswanAndServesItBack) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const std::vector<v1::Frame> frames = BlackswanFrames(data);
+  v1::UploadSummary summary;
+  grpc::Status status = Upload(frames, &summary);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  EXPECT_EQ(summary.frames_stored(), 50);
+  EXPECT_EQ(summary.frames_already_present(), 0);
+  ASSERT_EQ(summary.sequences_size(), 1);
+  EXPECT_EQ(summary.sequences(0).frame_count(), 50);
+
+  absl::StatusOr<v1::SequenceInfo> info = client_->GetSequence("blackswan");
+  ASSERT_TRUE(info.ok()) << info.status();
+  EXPECT_EQ(info->width(), 854);
+  EXPECT_EQ(info->height(), 480);
+  ASSERT_EQ(info->stored_ranges_size(), 1);
+  EXPECT_EQ(info->stored_ranges(0).begin(), 0);
+  EXPECT_EQ(info->stored_ranges(0).end(), 50);
+
+  // GetFrames returns the exact bytes, in order.
+  int64_t expected = 0;
+  v1::GetFramesRequest request;
+  request.set_sequence_id("blackswan");
+  absl::Status streamed = client_->GetFrames(request, [&](v1::Frame& frame) {
+    EXPECT_EQ(frame.index(), expected);
+    EXPECT_EQ(frame.image(), frames[expected].image()) << "frame " << expected;
+    ++expected;
+    return true;
+  });
+  ASSERT_TRUE(streamed.ok()) << streamed;
+  EXPECT_EQ(expected, 50);
+
+  // Explicit indices; an index that is not stored is OUT_OF_RANGE.
+  request.add_indices(7);
+  request.add_indices(3);
+  std::vector<int64_t> got;
+  ASSERT_TRUE(client_
+                  ->GetFrames(request,
+                              [&](v1::Frame& f) {
+                                got.push_back(f.index());
+                                return true;
+                              })
+                  .ok());
+  EXPECT_EQ(got, (std::vector<int64_t>{3, 7}));
+  request.add_indices(50);
+  EXPECT_EQ(client_->GetFrames(request, [](v1::Frame&) { return true; }).code(),
+            absl::StatusCode::kOutOfRange);
+
+  // Re-sending the same frames is a no-op.
+  v1::UploadSummary again;
+  ASSERT_TRUE(Upload({frames[0], frames[1]}, &again).ok());
+  EXPECT_EQ(again.frames_stored(), 0);
+  EXPECT_EQ(again.frames_already_present(), 2);
+}
+
+TEST_F(LabellingServiceTest, FramesSurviveRestartAndReuploadSendsNothing) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const auto dir = data / "davis2016/JPEGImages/480p/blackswan";
+  absl::StatusOr<std::unique_ptr<client::FrameSource>> source =
+      client::OpenFrameSource(dir);
+  ASSERT_TRUE(source.ok());
+  client::UploadOptions options;
+  options.sequence_id = "blackswan";
+  options.show_progress = false;
+  absl::StatusOr<client::UploadReport> first =
+      client::UploadFrames(*client_, **source, options);
+  ASSERT_TRUE(first.ok()) << first.status();
+  EXPECT_EQ(first->frames_sent, 50);
+  EXPECT_EQ(first->frames_stored, 50);
+
+  StopServer();
+  StartServer();
+  absl::StatusOr<v1::SequenceInfo> info = client_->GetSequence("blackswan");
+  ASSERT_TRUE(info.ok()) << info.status();
+  EXPECT_EQ(info->frame_count(), 50);
+
+  source = client::OpenFrameSource(dir);
+  ASSERT_TRUE(source.ok());
+  absl::StatusOr<client::UploadReport> second =
+      client::UploadFrames(*client_, **source, options);
+  ASSERT_TRUE(second.ok()) << second.status();
+  EXPECT_EQ(second->frames_sent, 0);
+  EXPECT_EQ(second->frames_skipped, 50);
+  EXPECT_EQ(second->sequence.frame_count(), 50);
+}
+
+TEST_F(LabellingServiceTest, ResumesAPartialUpload) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const std::vector<v1::Frame> frames = BlackswanFrames(data);
+  v1::UploadSummary summary;
+  ASSERT_TRUE(Upload({frames.begin(), frames.begin() + 20}, &summary).ok());
+  absl::StatusOr<std::unique_ptr<client::FrameSource>> source =
+      client::OpenFrameSource(data / "davis2016/JPEGImages/480p/blackswan");
+  ASSERT_TRUE(source.ok());
+  client::UploadOptions options;
+  options.sequence_id = "blackswan";
+  options.show_progress = false;
+  absl::StatusOr<client::UploadReport> report =
+      client::UploadFrames(*client_, **source, options);
+  ASSERT_TRUE(report.ok()) << report.status();
+  EXPECT_EQ(report->frames_skipped, 20);
+  EXPECT_EQ(report->frames_sent, 30);
+  EXPECT_EQ(report->sequence.frame_count(), 50);
+}
+
+TEST_F(LabellingServiceTest, BadInputsGetPreciseCodesAndKeepEarlierFrames) {
+  const std::string good = Png(64, 48, 1);
+  v1::UploadSummary summary;
+  ASSERT_TRUE(Upload({MakeFrame("seq", 0, good)}, &summary).ok());
+
+  struct Case {
+    const char* why;
+    v1::Frame frame;
+    grpc::StatusCode code;
+    const char* names;  // text the message must contain ("" = gRPC's own)
+  };
+  const std::string oversized(2 * kMaxFrameBytes, 'x');
+  std::string below_limit = Png(64, 48, 2);
+  below_limit.resize(kMaxFrameBytes - 1000,
+                     '\0');  // valid PNG header, junk tail
+  const Case cases[] = {
+      {"undecodable", MakeFrame("seq", 5, "definitely not an image"),
+       grpc::StatusCode::INVALID_ARGUMENT, "seq/5"},
+      {"empty", MakeFrame("seq", 6, ""), grpc::StatusCode::INVALID_ARGUMENT,
+       "seq/6"},
+      {"negative index", MakeFrame("seq", -3, good),
+       grpc::StatusCode::INVALID_ARGUMENT, "seq/-3"},
+      {"other size", MakeFrame("seq", 7, Png(65, 48, 3)),
+       grpc::StatusCode::INVALID_ARGUMENT, "seq/7"},
+      {"bad sequence id", MakeFrame("no spaces", 1, good),
+       grpc::StatusCode::INVALID_ARGUMENT, "no spaces/1"},
+      {"different bytes", MakeFrame("seq", 0, Png(64, 48, 9)),
+       grpc::StatusCode::ALREADY_EXISTS, "seq/0"},
+      {"oversized message", MakeFrame("seq", 8, oversized),
+       grpc::StatusCode::RESOURCE_EXHAUSTED, ""},
+  };
+  for (const Case& c : cases) {
+    // Two good frames first: they must stay stored after the bad one.
+    const int64_t base = 100 + 10 * (&c - cases);
+    std::vector<v1::Frame> stream = {
+        MakeFrame("seq", base, Png(64, 48, base)),
+        MakeFrame("seq", base + 1, Png(64, 48, base + 1)), c.frame};
+    v1::UploadSummary s;
+    grpc::Status status = Upload(stream, &s);
+    EXPECT_EQ(status.error_code(), c.code)
+        << c.why << ": " << status.error_message();
+    EXPECT_THAT(status.error_message(), HasSubstr(c.names)) << c.why;
+    absl::StatusOr<v1::SequenceInfo> info = client_->GetSequence("seq");
+    ASSERT_TRUE(info.ok()) << c.why;
+    v1::GetFramesRequest request;
+    request.set_sequence_id("seq");
+    request.add_indices(base);
+    request.add_indices(base + 1);
+    request.set_metadata_only(true);
+    EXPECT_TRUE(
+        client_->GetFrames(request, [](v1::Frame&) { return true; }).ok())
+        << c.why << ": frames acknowledged before the bad one were lost";
+  }
+  // The server keeps serving, and nothing bad was stored.
+  absl::StatusOr<v1::SequenceInfo> info = client_->GetSequence("seq");
+  ASSERT_TRUE(info.ok());
+  EXPECT_EQ(info->frame_count(),
+            1 + 2 * static_cast<int64_t>(std::size(cases)));
+  v1::GetFramesRequest request;
+  request.set_sequence_id("seq");
+  request.add_indices(0);
+  std::string stored;
+  ASSERT_TRUE(client_
+                  ->GetFrames(request,
+                              [&](v1::Frame& f) {
+                                stored = f.image();
+                                return true;
+                              })
+                  .ok());
+  EXPECT_EQ(stored, good);
+}
+
+TEST_F(LabellingServiceTest, UnknownSequenceIsNotFound) {
+  EXPECT_EQ(client_->GetSequence("ghost").status().code(),
+            absl::StatusCode::kNotFound);
+  v1::GetFramesRequest request;
+  request.set_sequence_id("ghost");
+  EXPECT_EQ(client_->GetFrames(request, [](v1::Frame&) { return true; }).code(),
+            absl::StatusCode::kNotFound);
+}
+
+TEST_F(LabellingServiceTest, HealthReportsEachService) {
+  EXPECT_TRUE(*client_->IsServing(""));
+  EXPECT_TRUE(*client_->IsServing("transeg.v1.LabellingService"));
+  EXPECT_TRUE(*client_->IsServing("transeg.v1.SegmentationService"));
+  EXPECT_EQ(client_->IsServing("transeg.v1.Nope").status().code(),
+            absl::StatusCode::kNotFound);
+}
+
+TEST_F(LabellingServiceTest, NotYetLandedRpcsAreUnimplemented) {
+  grpc::ClientContext context;
+  v1::SelectRequest request;
+  std::unique_ptr<grpc::ClientReader<v1::Pick>> reader =
+      stub_->SelectFrames(&context, request);
+  v1::Pick pick;
+  EXPECT_FALSE(reader->Read(&pick));
+  EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::UNIMPLEMENTED);
+}
+
+TEST_F(LabellingServiceTest, ExportsPrometheusMetrics) {
+  v1::UploadSummary summary;
+  ASSERT_TRUE(Upload({MakeFrame("m", 0, Png(16, 16, 1)),
+                      MakeFrame("m", 1, Png(16, 16, 2))},
+                     &summary)
+                  .ok());
+  ASSERT_FALSE(client_->GetSequence("absent").ok());
+  const std::string page = HttpGet(server_->metrics_port(), "/metrics");
+  EXPECT_THAT(page, HasSubstr("transeg_frames_ingested_total 2"));
+  EXPECT_THAT(page, HasSubstr("transeg_ingested_bytes_total"));
+  EXPECT_THAT(
+      page,
+      HasSubstr(
+          "transeg_rpc_duration_seconds_count{code=\"OK\",method="
+          "\"UploadSequence\",service=\"transeg.v1.LabellingService\"} 1"));
+  EXPECT_THAT(
+      page,
+      HasSubstr("transeg_rpc_duration_seconds_count{code=\"NOT_FOUND\",method="
+                "\"GetSequence\",service=\"transeg.v1.LabellingService\"} 1"));
+}
+
+}  // namespace
+}  // namespace transeg::server
