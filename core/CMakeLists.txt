@@ -2,6 +2,8 @@
 # only link the ones above it. None of them links gRPC or protobuf.
 add_subdirectory(util)
 add_subdirectory(io)
+add_subdirectory(nn)
+add_subdirectory(vit)
 add_subdirectory(data)
 add_subdirectory(store)
 add_subdirectory(eval)

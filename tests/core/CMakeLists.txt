@@ -1,5 +1,7 @@
 add_subdirectory(util)
 add_subdirectory(io)
+add_subdirectory(nn)
+add_subdirectory(vit)
 add_subdirectory(store)
 add_subdirectory(data)
 add_subdirectory(eval)

@@ -1,0 +1,51 @@
+// File: core/nn/attention.h
+//
+// Multi-head scaled dot-product self-attention in the layout of timm/DINO's
+// Attention module: one fused projection qkv [T, 3C] whose columns are
+// [q (all heads) | k | v], head h at columns h*d .. (h+1)*d of each part.
+//
+// The default path is tiled in the manner of FlashAttention: for each block
+// of queries it walks the keys in blocks, keeping a running row maximum m,
+// running sum l and unnormalised output O ("online softmax"):
+//   S = (Q_i K_j^T) * scale,  m' = max(m, rowmax S),  P = exp(S - m'),
+//   l' = l * exp(m - m') + rowsum P,  O' = O * exp(m - m') + P V_j,
+// and at the end O / l = softmax(Q K^T * scale) V. Working memory is
+// O(T * d + tile^2) per thread; no [T, T] matrix exists. Only when the caller
+// asks for the attention probabilities is the full [heads, T, T] tensor built.
+#ifndef TRANSEG_CORE_NN_ATTENTION_H_
+#define TRANSEG_CORE_NN_ATTENTION_H_
+
+#include <cstdint>
+#include <vector>
+
+#include "core/nn/matrix.h"
+
+namespace transeg::nn {
+
+struct AttentionOptions {
+  // Number of heads; qkv.cols() must be 3 * num_heads * head_dim.
+  int num_heads = 1;
+  // Channels per head (64 for every DINO ViT).
+  int head_dim = 64;
+  // Multiplier of Q K^T (DINO: head_dim^-0.5 = 0.125).
+  float scale = 0.125f;
+  // Queries per tile.
+  int query_tile = 128;
+  // Keys per tile.
+  int key_tile = 256;
+  // Threads over (head, query tile) work items.
+  int num_threads = 1;
+};
+
+// Computes out [T, num_heads * head_dim] = concat_h softmax(Q_h K_h^T * scale)
+// V_h, heads side by side as torch's transpose(1,2).reshape(B,N,C). When
+// `probabilities` is non-null it receives the softmaxed attention
+// [num_heads, T, T] in C order (rows sum to 1) and the untiled path runs.
+// Preconditions: qkv.cols() == 3 * num_heads * head_dim; `out` does not alias
+// `qkv`.
+void SelfAttention(const RowMatrix& qkv, const AttentionOptions& options,
+                   RowMatrix* out, std::vector<float>* probabilities);
+
+}  // namespace transeg::nn
+
+#endif  // TRANSEG_CORE_NN_ATTENTION_H_

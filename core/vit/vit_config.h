@@ -1,0 +1,55 @@
+// File: core/vit/vit_config.h
+//
+// The hyper-parameters of a DINO vision transformer (design.md §1.1,
+// ../shared/docs/research/dino.md §1), inferred from the weight tensors so a
+// file is self-describing: vit_tiny/small/base with patch 8 or 16 at depth 12
+// are the official ones, and any depth or width that is a multiple of the head
+// size 64 loads the same way (the test fixtures use shallow models).
+#ifndef TRANSEG_CORE_VIT_VIT_CONFIG_H_
+#define TRANSEG_CORE_VIT_VIT_CONFIG_H_
+
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "core/io/tensor.h"
+
+namespace transeg::vit {
+
+struct VitConfig {
+  // Token width D (192 tiny, 384 small, 768 base).
+  int embed_dim = 384;
+  // Number of transformer blocks (12 for every official model).
+  int depth = 12;
+  // Channels per head; DINO fixes it at 64, so num_heads = D / 64.
+  int head_dim = 64;
+  // D / head_dim.
+  int num_heads = 6;
+  // Hidden width of the MLP (4 D officially).
+  int mlp_hidden = 1536;
+  // Patch side p (kernel and stride of the patch embedding).
+  int patch_size = 8;
+  // Side of the square position-embedding grid learnt at training
+  // (224 / p): pos_embed holds 1 + pos_grid^2 rows.
+  int pos_grid = 28;
+  // LayerNorm epsilon of norm1, norm2 and the final norm. DINO's factories
+  // set 1e-6; the Hugging Face hub configs' 1e-12 is not used.
+  float layer_norm_eps = 1e-6f;
+
+  // "vit_small/8" for the official widths at depth 12, otherwise
+  // "vit(dim=64,depth=2,heads=1)/8".
+  std::string Name() const;
+};
+
+// Infers the configuration from tensors named as DINO names them
+// (vit_weights.h maps the other namings first): D from cls_token [1,1,D], p
+// from patch_embed.proj.weight [D,3,p,p], the grid from pos_embed
+// [1,1+g^2,D], depth from the block indices blocks.0 .. blocks.(depth-1), the
+// MLP width from blocks.0.mlp.fc1.weight [H,D].
+// Errors: INVALID_ARGUMENT naming the tensor when one of those is missing or
+// has a shape that fits no ViT (D not a multiple of 64, a non-square kernel,
+// a non-square position grid, no blocks).
+absl::StatusOr<VitConfig> InferVitConfig(const io::TensorMap& dino_named);
+
+}  // namespace transeg::vit
+
+#endif  // TRANSEG_CORE_VIT_VIT_CONFIG_H_

@@ -1,0 +1,205 @@
+// File: core/vit/vit_model.cc
+#include "core/vit/vit_model.h"
+
+#include <cmath>
+#include <utility>
+
+#include "absl/status/status.h"
+#include "absl/strings/str_cat.h"
+#include "core/nn/attention.h"
+#include "core/nn/gelu.h"
+#include "core/nn/layer_norm.h"
+#include "core/nn/linear.h"
+#include "core/nn/parallel.h"
+#include "core/nn/resize.h"
+#include "core/util/status_macros.h"
+
+namespace transeg::vit {
+
+namespace {
+
+// im2col of the patch embedding: row y * grid_w + x holds patch (y, x) in the
+// (channel, ky, kx) order of the flattened conv weight, so the stride-p conv
+// becomes one GEMM.
+nn::RowMatrix Patches(const ImageTensor& image, int p) {
+  const int grid_h = image.height / p;
+  const int grid_w = image.width / p;
+  nn::RowMatrix patches(static_cast<Eigen::Index>(grid_h) * grid_w, 3 * p * p);
+  const size_t plane = static_cast<size_t>(image.height) * image.width;
+  for (int gy = 0; gy < grid_h; ++gy) {
+    for (int gx = 0; gx < grid_w; ++gx) {
+      float* dst =
+          patches.row(static_cast<Eigen::Index>(gy) * grid_w + gx).data();
+      for (int c = 0; c < 3; ++c) {
+        for (int ky = 0; ky < p; ++ky) {
+          const float* src = image.values.data() + c * plane +
+                             static_cast<size_t>(gy * p + ky) * image.width +
+                             static_cast<size_t>(gx) * p;
+          std::copy(src, src + p, dst);
+          dst += p;
+        }
+      }
+    }
+  }
+  return patches;
+}
+
+absl::Status CheckOptions(const ForwardOptions& options, int depth) {
+  if (options.num_intermediate_layers < 0 ||
+      options.num_intermediate_layers > depth) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "num_intermediate_layers ", options.num_intermediate_layers,
+        " outside [0, ", depth, "]"));
+  }
+  if (options.num_threads < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("num_threads ", options.num_threads, " < 1"));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<VitModel>> VitModel::Load(
+    const std::filesystem::path& path, const VitLoadOptions& options) {
+  auto tensors = ReadWeightFile(path, options);
+  if (!tensors.ok()) return tensors.status();
+  auto model = FromTensors(*std::move(tensors));
+  if (!model.ok()) {
+    return absl::Status(
+        model.status().code(),
+        absl::StrCat(path.string(), ": ", model.status().message()));
+  }
+  return model;
+}
+
+absl::StatusOr<std::unique_ptr<VitModel>> VitModel::FromTensors(
+    io::TensorMap tensors) {
+  TRANSEG_ASSIGN_OR_RETURN(VitWeights weights,
+                           VitWeightsFromTensors(std::move(tensors)));
+  return std::unique_ptr<VitModel>(new VitModel(std::move(weights)));
+}
+
+nn::RowMatrix VitModel::PositionEmbedding(int grid_h, int grid_w) const {
+  const int g = weights_.config.pos_grid;
+  // DINO returns pos_embed untouched only when npatch == N and w == h.
+  if (grid_h == g && grid_w == g) return weights_.pos_embed;
+  const Eigen::Index d = weights_.pos_embed.cols();
+  const nn::RowMatrix grid =
+      weights_.pos_embed.bottomRows(weights_.pos_embed.rows() - 1);
+  // scale_factor = ((H/p + 0.1) / sqrt(N), (W/p + 0.1) / sqrt(N)), the +0.1
+  // of DINO issue #8; the kernel samples at (dst + 0.5) / scale - 0.5.
+  const double sqrt_n = std::sqrt(static_cast<double>(g) * g);
+  nn::RowMatrix resized;
+  nn::BicubicResizeScaleFactor(grid, g, g, grid_h, grid_w,
+                               (grid_h + 0.1) / sqrt_n, (grid_w + 0.1) / sqrt_n,
+                               &resized);
+  nn::RowMatrix pos(1 + resized.rows(), d);
+  pos.row(0) = weights_.pos_embed.row(0);
+  pos.bottomRows(resized.rows()) = resized;
+  return pos;
+}
+
+absl::StatusOr<VitOutput> VitModel::Forward(
+    const cv::Mat& image, const ForwardOptions& options) const {
+  TRANSEG_ASSIGN_OR_RETURN(
+      ImageTensor tensor,
+      PreprocessImage(image, weights_.config.patch_size, options.preprocess));
+  return ForwardTensor(tensor, options);
+}
+
+absl::StatusOr<VitOutput> VitModel::ForwardTensor(
+    const ImageTensor& image, const ForwardOptions& options) const {
+  const VitConfig& c = weights_.config;
+  const int p = c.patch_size;
+  TRANSEG_RETURN_IF_ERROR(CheckOptions(options, c.depth));
+  if (image.height < p || image.width < p || image.height % p != 0 ||
+      image.width % p != 0 ||
+      image.values.size() !=
+          static_cast<size_t>(3) * image.height * image.width) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("image tensor of ", image.height, "x", image.width,
+                     " with ", image.values.size(),
+                     " values is not 3 planes of a positive multiple of ", p));
+  }
+  const int threads = options.num_threads;
+  VitOutput out;
+  out.grid_h = image.height / p;
+  out.grid_w = image.width / p;
+  const Eigen::Index n = static_cast<Eigen::Index>(out.grid_h) * out.grid_w;
+
+  // Tokens: x = [cls; PatchEmbed(img)] + pos_embed (interpolated).
+  nn::RowMatrix patch_tokens;
+  nn::Linear(Patches(image, p), weights_.patch_embed, threads, &patch_tokens);
+  nn::RowMatrix x(1 + n, c.embed_dim);
+  x.row(0) = weights_.cls_token.transpose();
+  x.bottomRows(n) = patch_tokens;
+  x += PositionEmbedding(out.grid_h, out.grid_w);
+
+  nn::AttentionOptions attention;
+  attention.num_heads = c.num_heads;
+  attention.head_dim = c.head_dim;
+  attention.scale = 1.0f / std::sqrt(static_cast<float>(c.head_dim));
+  attention.num_threads = threads;
+
+  nn::RowMatrix normed, qkv, mixed, projected, hidden;
+  for (int b = 0; b < c.depth; ++b) {
+    const BlockWeights& w = weights_.blocks[b];
+    const bool last = b + 1 == c.depth;
+    // x = x + proj(Attention(norm1(x)))
+    nn::LayerNorm(x, w.norm1, c.layer_norm_eps, &normed);
+    nn::Linear(normed, w.qkv, threads, &qkv);
+    std::vector<float>* probabilities = nullptr;
+    if (last && options.attention) {
+      out.attention.emplace();
+      out.attention->num_heads = c.num_heads;
+      out.attention->num_tokens = static_cast<int>(1 + n);
+      probabilities = &out.attention->values;
+    }
+    nn::SelfAttention(qkv, attention, &mixed, probabilities);
+    nn::Linear(mixed, w.proj, threads, &projected);
+    x += projected;
+    // x = x + fc2(GELU(fc1(norm2(x))))
+    nn::LayerNorm(x, w.norm2, c.layer_norm_eps, &normed);
+    nn::Linear(normed, w.fc1, threads, &hidden);
+    nn::GeluInPlace(threads, &hidden);
+    nn::Linear(hidden, w.fc2, threads, &projected);
+    x += projected;
+    if (b >= c.depth - options.num_intermediate_layers) {
+      nn::RowMatrix layer;
+      nn::LayerNorm(x, weights_.norm, c.layer_norm_eps, &layer);
+      out.intermediate_layers.push_back(std::move(layer));
+    }
+  }
+  nn::LayerNorm(x, weights_.norm, c.layer_norm_eps, &x);
+  out.cls_token = x.row(0).transpose();
+  out.patch_tokens = x.bottomRows(n);
+  return out;
+}
+
+absl::StatusOr<std::vector<VitOutput>> VitModel::ForwardBatch(
+    const std::vector<cv::Mat>& images, const ForwardOptions& options) const {
+  TRANSEG_RETURN_IF_ERROR(CheckOptions(options, weights_.config.depth));
+  std::vector<absl::StatusOr<VitOutput>> results(images.size());
+  ForwardOptions per_frame = options;
+  per_frame.num_threads = 1;
+  nn::ParallelFor(static_cast<int64_t>(images.size()), options.num_threads, 1,
+                  [&](int64_t begin, int64_t end) {
+                    for (int64_t i = begin; i < end; ++i) {
+                      results[i] = Forward(images[i], per_frame);
+                    }
+                  });
+  std::vector<VitOutput> outputs;
+  outputs.reserve(images.size());
+  for (size_t i = 0; i < results.size(); ++i) {
+    if (!results[i].ok()) {
+      return absl::Status(
+          results[i].status().code(),
+          absl::StrCat("frame ", i, ": ", results[i].status().message()));
+    }
+    outputs.push_back(*std::move(results[i]));
+  }
+  return outputs;
+}
+
+}  // namespace transeg::vit

@@ -1,0 +1,5 @@
+# Google Benchmark programs (timing lives here, never in unit tests).
+transeg_cc_binary(NAME vit_bench SRCS vit_bench.cc
+  DEPS transeg_core_vit transeg_core_nn benchmark::benchmark)
+transeg_cc_binary(NAME weights_read_bench SRCS weights_read_bench.cc
+  DEPS transeg_core_io benchmark::benchmark)

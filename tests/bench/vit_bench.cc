@@ -1,0 +1,124 @@
+// File: tests/bench/vit_bench.cc
+//
+// Throughput of the ViT engine against the machine's sgemm rate, for
+// docs/benchmarks.md. Counters: GFLOP/s (multiply-adds count 2), peak_rss_MB
+// (getrusage ru_maxrss of the whole process so far: run one benchmark per
+// process, --benchmark_filter, to read one case's peak).
+//
+//   build-vit/tests/bench/vit_bench --benchmark_filter=Sgemm
+//   build-vit/tests/bench/vit_bench --benchmark_filter='VitForward/384/8/224'
+#include <sys/resource.h>
+
+#include <memory>
+#include <vector>
+
+#include "benchmark/benchmark.h"
+#include "core/nn/linear.h"
+#include "core/vit/vit_model.h"
+#include "tests/core/vit/deterministic_weights.h"
+
+namespace transeg::vit {
+namespace {
+
+double PeakRssMb() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_maxrss / 1024.0;  // kilobytes on Linux
+}
+
+// FLOPs of one forward pass: patch GEMM, then per block qkv, proj, fc1, fc2
+// and the two attention products (Q K^T, P V) per head.
+double ForwardFlops(const VitConfig& c, int grid_h, int grid_w) {
+  const double n = static_cast<double>(grid_h) * grid_w, t = n + 1,
+               d = c.embed_dim, h = c.mlp_hidden, p = c.patch_size;
+  const double block = 2 * t * d * (3 * d + d + 2 * h) + 4 * t * t * d;
+  return 2 * n * 3 * p * p * d + c.depth * block;
+}
+
+// ArgPair sgemm: y[M, N] = x[M, K] W^T, M = tokens of ViT-S/8 at 224 or 480.
+void BM_Sgemm(benchmark::State& state) {
+  const int m = static_cast<int>(state.range(0));
+  const int k = 384, n = 1536;
+  const int threads = static_cast<int>(state.range(1));
+  const nn::RowMatrix x = nn::RowMatrix::Random(m, k);
+  const nn::LinearWeights w{nn::RowMatrix::Random(n, k), nn::Vector::Zero(n)};
+  nn::RowMatrix y;
+  for (auto _ : state) {
+    nn::Linear(x, w, threads, &y);
+    benchmark::DoNotOptimize(y.data());
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(
+      2.0 * m * k * n * state.iterations() / 1e9, benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_Sgemm)
+    ->ArgsProduct({{785, 3601}, {1, 2}})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+
+std::unique_ptr<VitModel> Model(int dim, int patch) {
+  auto model = VitModel::FromTensors(
+      testing::DeterministicWeights(5, dim, 12, patch, 224 / patch));
+  return model.ok() ? *std::move(model) : nullptr;
+}
+
+// Args: dim, patch, side, threads. One square frame, Forward() end to end
+// (preprocessing included).
+void BM_VitForward(benchmark::State& state) {
+  const auto model =
+      Model(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+  const int side = static_cast<int>(state.range(2));
+  const cv::Mat image = testing::DeterministicImageBgr(9, side, side);
+  ForwardOptions options;
+  options.num_threads = static_cast<int>(state.range(3));
+  for (auto _ : state) {
+    auto out = model->Forward(image, options);
+    if (!out.ok())
+      state.SkipWithError(std::string(out.status().message()).c_str());
+    benchmark::DoNotOptimize(out->patch_tokens.data());
+  }
+  const int grid = side / model->config().patch_size;
+  state.counters["GFLOP/s"] = benchmark::Counter(
+      ForwardFlops(model->config(), grid, grid) * state.iterations() / 1e9,
+      benchmark::Counter::kIsRate);
+  state.counters["peak_rss_MB"] = PeakRssMb();
+}
+BENCHMARK(BM_VitForward)
+    ->ArgsProduct({{384}, {8}, {224, 480}, {1, 2}})
+    ->ArgNames({"dim", "patch", "side", "threads"})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+
+// Args: frames, threads. ViT-S/8 at 224 on a batch, frames spread over
+// threads by ForwardBatch; time per batch.
+void BM_VitBatch(benchmark::State& state) {
+  const auto model = Model(384, 8);
+  std::vector<cv::Mat> frames;
+  for (int i = 0; i < state.range(0); ++i) {
+    frames.push_back(testing::DeterministicImageBgr(20 + i, 224, 224));
+  }
+  ForwardOptions options;
+  options.num_threads = static_cast<int>(state.range(1));
+  for (auto _ : state) {
+    auto out = model->ForwardBatch(frames, options);
+    if (!out.ok())
+      state.SkipWithError(std::string(out.status().message()).c_str());
+    benchmark::DoNotOptimize(out->data());
+  }
+  state.counters["frames/s"] = benchmark::Counter(
+      static_cast<double>(frames.size()) * state.iterations(),
+      benchmark::Counter::kIsRate);
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(ForwardFlops(model->config(), 28, 28) * frames.size() *
+                             state.iterations() / 1e9,
+                         benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_VitBatch)
+    ->ArgsProduct({{4}, {1, 2}})
+    ->ArgNames({"frames", "threads"})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace transeg::vit
+
+BENCHMARK_MAIN();

@@ -1,0 +1,79 @@
+// File: tests/core/vit/features_export_test.cc
+#include "core/vit/features_export.h"
+
+#include "core/io/npy.h"
+#include "gtest/gtest.h"
+#include "opencv2/imgcodecs.hpp"
+#include "tests/core/vit/deterministic_weights.h"
+#include "tests/testing/sample_data.h"
+
+namespace transeg::vit {
+namespace {
+
+TEST(FeaturesExportTest, WritesTheCliContractFiles) {
+  transeg::testing::ScopedTempDir dir;
+  const cv::Mat image = testing::DeterministicImageBgr(104, 64, 80);
+  ASSERT_TRUE(cv::imwrite((dir.path() / "frame.png").string(), image));
+  FeaturesOptions options;
+  options.attention = true;
+  const std::filesystem::path out = dir.path() / "out" / "nested";
+  absl::Status status =
+      RunFeaturesCommand("tests/testdata/vit/mini_state_dict.pth",
+                         dir.path() / "frame.png", out, options);
+  ASSERT_TRUE(status.ok()) << status;
+  auto tokens = io::ReadNpy(out / "patch_tokens.npy");
+  auto cls = io::ReadNpy(out / "cls_token.npy");
+  auto attention = io::ReadNpy(out / "attention.npy");
+  ASSERT_TRUE(tokens.ok() && cls.ok() && attention.ok());
+  EXPECT_EQ(tokens->shape, (std::vector<int64_t>{80, 64}));
+  EXPECT_EQ(cls->shape, (std::vector<int64_t>{64}));
+  EXPECT_EQ(attention->shape, (std::vector<int64_t>{1, 81, 81}));
+  // PNG is lossless, so these are the PyTorch golden outputs.
+  auto golden = io::ReadNpy("tests/testdata/vit/mini_64x80_patch_tokens.npy");
+  ASSERT_TRUE(golden.ok());
+  double m = 0;
+  for (size_t i = 0; i < golden->values.size(); ++i) {
+    m = std::max(m, std::abs(double{tokens->values[i]} - golden->values[i]));
+  }
+  EXPECT_LE(m, 1e-4);
+}
+
+TEST(FeaturesExportTest, ResizeArgumentAndNoAttentionFile) {
+  FeaturesOptions options;
+  EXPECT_TRUE(ParseResizeArgument("48x40", &options).ok());
+  EXPECT_EQ(options.resize_height, 48);
+  EXPECT_EQ(options.resize_width, 40);
+  for (const char* bad : {"", "48", "48x", "x40", "-8x8", "8x8x8", "axb"}) {
+    FeaturesOptions o;
+    EXPECT_EQ(ParseResizeArgument(bad, &o).code(),
+              absl::StatusCode::kInvalidArgument)
+        << bad;
+  }
+  auto model =
+      VitModel::FromTensors(testing::DeterministicWeights(1, 64, 2, 8, 8));
+  ASSERT_TRUE(model.ok());
+  transeg::testing::ScopedTempDir dir;
+  ASSERT_TRUE(WriteFeatures(**model, testing::DeterministicImageBgr(1, 30, 30),
+                            options, dir.path())
+                  .ok());
+  auto tokens = io::ReadNpy(dir.path() / "patch_tokens.npy");
+  ASSERT_TRUE(tokens.ok());
+  EXPECT_EQ(tokens->shape, (std::vector<int64_t>{6 * 5, 64}));
+  EXPECT_FALSE(std::filesystem::exists(dir.path() / "attention.npy"));
+}
+
+TEST(FeaturesExportTest, ErrorsNameTheFile) {
+  transeg::testing::ScopedTempDir dir;
+  absl::Status status =
+      RunFeaturesCommand("tests/testdata/vit/mini_state_dict.pth",
+                         dir.path() / "missing.png", dir.path(), {});
+  EXPECT_FALSE(status.ok());
+  EXPECT_NE(std::string(status.message()).find("missing.png"),
+            std::string::npos);
+  status = RunFeaturesCommand(dir.path() / "nope.pth",
+                              dir.path() / "missing.png", dir.path(), {});
+  EXPECT_EQ(status.code(), absl::StatusCode::kNotFound);
+}
+
+}  // namespace
+}  // namespace transeg::vit
