@@ -16,4 +16,4 @@ transeg_cc_library(NAME transeg_client_lib
 
 transeg_cc_binary(NAME transeg
   SRCS main.cc demo_command.cc sequence_commands.cc
-  DEPS transeg_client_lib absl::strings)
+  DEPS transeg_client_lib transeg_core_data absl::strings)

@@ -1,7 +1,5 @@
 #include "client/embedded_server.h"
 
-#include <stdlib.h>
-
 #include <cstdlib>
 
 #include "absl/strings/str_cat.h"
@@ -21,33 +19,17 @@ std::filesystem::path DefaultDataDir() {
 
 absl::StatusOr<std::unique_ptr<EmbeddedServer>> EmbeddedServer::Start(
     const std::filesystem::path& data_dir) {
-  std::string pattern =
-      (std::filesystem::temp_directory_path() / "transeg-XXXXXX").string();
-  if (::mkdtemp(pattern.data()) == nullptr) {
-    return absl::InternalError(
-        absl::StrCat("cannot create a socket directory like ", pattern));
-  }
-  const std::filesystem::path socket_dir = pattern;
+  TRANSEG_ASSIGN_OR_RETURN(std::unique_ptr<TempDir> socket_dir,
+                           TempDir::Create("transeg-"));
   server::ServerOptions options;
   options.listen_address =
-      absl::StrCat("unix:", (socket_dir / "grpc.sock").string());
+      absl::StrCat("unix:", (socket_dir->path() / "grpc.sock").string());
   options.metrics_address = "";  // a CLI run has no one scraping it
   options.data_dir = data_dir;
-  absl::StatusOr<std::unique_ptr<server::Server>> server =
-      server::Server::Start(options);
-  if (!server.ok()) {
-    std::error_code ec;
-    std::filesystem::remove_all(socket_dir, ec);
-    return server.status();
-  }
+  TRANSEG_ASSIGN_OR_RETURN(std::unique_ptr<server::Server> server,
+                           server::Server::Start(options));
   return std::unique_ptr<EmbeddedServer>(
-      new EmbeddedServer(socket_dir, std::move(*server)));
-}
-
-EmbeddedServer::~EmbeddedServer() {
-  server_.reset();  // drains and waits
-  std::error_code ec;
-  std::filesystem::remove_all(socket_dir_, ec);
+      new EmbeddedServer(std::move(socket_dir), std::move(server)));
 }
 
 }  // namespace transeg::client

@@ -12,6 +12,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "core/util/temp_dir.h"
 #include "server/server.h"
 
 namespace transeg::client {
@@ -25,8 +26,8 @@ class EmbeddedServer {
   // directory cannot be made.
   static absl::StatusOr<std::unique_ptr<EmbeddedServer>> Start(
       const std::filesystem::path& data_dir);
-  // Drains the server and removes the socket directory.
-  ~EmbeddedServer();
+  // Drains the server, then removes the socket directory.
+  ~EmbeddedServer() = default;
   EmbeddedServer(const EmbeddedServer&) = delete;
   EmbeddedServer& operator=(const EmbeddedServer&) = delete;
 
@@ -34,10 +35,11 @@ class EmbeddedServer {
   std::string target() const { return server_->target(); }
 
  private:
-  EmbeddedServer(std::filesystem::path socket_dir,
+  EmbeddedServer(std::unique_ptr<TempDir> socket_dir,
                  std::unique_ptr<server::Server> server)
       : socket_dir_(std::move(socket_dir)), server_(std::move(server)) {}
-  const std::filesystem::path socket_dir_;
+  // Declared first: destroyed after the server has stopped using the socket.
+  const std::unique_ptr<TempDir> socket_dir_;
   std::unique_ptr<server::Server> server_;
 };
 

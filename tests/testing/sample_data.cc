@@ -1,9 +1,6 @@
 #include "tests/testing/sample_data.h"
 
-#include <unistd.h>
-
 #include <cstdlib>
-#include <random>
 #include <string>
 
 namespace transeg::testing {
@@ -19,16 +16,11 @@ std::optional<std::filesystem::path> SampleDataDir() {
 }
 
 ScopedTempDir::ScopedTempDir() {
-  std::string pattern =
-      (std::filesystem::temp_directory_path() / "transeg_test_XXXXXX").string();
-  char* made = ::mkdtemp(pattern.data());
-  if (made == nullptr) std::abort();  // A test machine without /tmp is broken.
-  path_ = made;
-}
-
-ScopedTempDir::~ScopedTempDir() {
-  std::error_code ec;
-  std::filesystem::remove_all(path_, ec);
+  absl::StatusOr<std::unique_ptr<TempDir>> dir =
+      TempDir::Create("transeg_test_");
+  if (!dir.ok())
+    std::abort();  // A test machine without a writable /tmp is broken.
+  dir_ = std::move(*dir);
 }
 
 }  // namespace transeg::testing

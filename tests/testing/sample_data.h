@@ -8,8 +8,10 @@
 #define TRANSEG_TESTS_TESTING_SAMPLE_DATA_H_
 
 #include <filesystem>
+#include <memory>
 #include <optional>
 
+#include "core/util/temp_dir.h"
 #include "gtest/gtest.h"
 
 namespace transeg::testing {
@@ -17,17 +19,15 @@ namespace transeg::testing {
 // Returns the sample-data root if it exists, std::nullopt otherwise.
 std::optional<std::filesystem::path> SampleDataDir();
 
-// A temporary directory removed (recursively) when the object dies.
+// A temporary directory removed (recursively) when the object dies; aborts
+// the test binary when none can be made.
 class ScopedTempDir {
  public:
   ScopedTempDir();
-  ~ScopedTempDir();
-  ScopedTempDir(const ScopedTempDir&) = delete;
-  ScopedTempDir& operator=(const ScopedTempDir&) = delete;
-  const std::filesystem::path& path() const { return path_; }
+  const std::filesystem::path& path() const { return dir_->path(); }
 
  private:
-  std::filesystem::path path_;
+  std::unique_ptr<TempDir> dir_;
 };
 
 }  // namespace transeg::testing
