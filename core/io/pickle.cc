@@ -178,11 +178,18 @@ class Unpickler {
     if (target->kind == Kind::kObject) return absl::OkStatus();
     return Error("APPEND(S) on a value that is not a list");
   }
-  // callable(*args): collections.OrderedDict() becomes a Dict, everything
-  // else an opaque Object.
+  // callable(*args): collections.OrderedDict() and OrderedDict(pairs)
+  // become a Dict, everything else an opaque Object.
   absl::Status PushCall(PickleRef callable, std::vector<PickleRef> args) {
-    if (callable->IsGlobal("collections", "OrderedDict") && args.empty()) {
-      Push(Make(Kind::kDict));
+    if (callable->IsGlobal("collections", "OrderedDict") &&
+        (args.empty() || IsPairSequence(args[0])) && args.size() <= 1) {
+      PickleRef dict = Make(Kind::kDict);
+      if (!args.empty()) {
+        for (PickleRef pair : args[0]->items) {
+          dict->entries.emplace_back(pair->items[0], pair->items[1]);
+        }
+      }
+      Push(dict);
       return absl::OkStatus();
     }
     PickleRef object = Make(Kind::kObject);
@@ -190,6 +197,13 @@ class Unpickler {
     object->items = std::move(args);
     Push(std::move(object));
     return absl::OkStatus();
+  }
+  static bool IsPairSequence(PickleRef value) {
+    if (value->kind != Kind::kList && value->kind != Kind::kTuple) return false;
+    for (PickleRef pair : value->items) {
+      if (pair->kind != Kind::kTuple || pair->items.size() != 2) return false;
+    }
+    return true;
   }
   absl::StatusOr<std::vector<PickleRef>> TupleItems(const PickleRef& value) {
     if (value->kind != Kind::kTuple) return Error("arguments are not a tuple");

@@ -138,7 +138,7 @@ def write_torch():
                               out_dim=65536, norm_last_layer=True,
                               momentum_teacher=0.996, warmup_teacher_temp_epochs=0,
                               data_path="/path/to/imagenet", big=2 ** 70,
-                              negative=-123456789, crops=(0.4, 1.0), tags={"a", "b"})
+                              negative=-123456789, crops=(0.4, 1.0), tags={"a"})
     optimizer = {"state": {0: {"step": 3, "exp_avg": t((12, 4), 5.0)}},
                  "param_groups": [{"lr": 0.1, "params": [0, 1], "betas": (0.9, 0.999)}]}
     checkpoint = {"student": student, "teacher": teacher, "optimizer": optimizer,
@@ -180,6 +180,22 @@ def write_torch():
     torch.save(dtypes, path("legacy.pth"), _use_new_zipfile_serialization=False)
 
 
+# --- plain pickles of protocols 2, 4 and 5 (tests/core/io/pickle_test.cc) ----
+def write_pickles():
+    import pickle
+    shared = [7, 8]
+    obj = {"int": 1, "neg": -5, "i16": 40000, "i32": -2 ** 31, "long": -2 ** 40,
+           "huge": 2 ** 70, "float": 1.5, "str": "h\u00e9llo", "bytes": b"xy",
+           "tuple": (1, 2, 3, 4), "pair": (1, 2), "nested": [1, [2]],
+           "set": {1}, "frozen": frozenset({2}),
+           "ordered": collections.OrderedDict([("x", 1), ("y", 2)]),
+           "namespace": argparse.Namespace(x=1), "none": None, "true": True,
+           "false": False, "shared_a": shared, "shared_b": shared}
+    for protocol in (2, 4, 5):
+        with open(path(f"protocol{protocol}.pkl"), "wb") as f:
+            pickle.dump(obj, f, protocol=protocol)
+
+
 def rewrite_zip(source, target, compress=False, zip64=False, edit=None):
     """Copies a torch archive, deflating its entries, forcing ZIP64 records,
     or passing the (name, bytes) list through `edit` first."""
@@ -191,7 +207,9 @@ def rewrite_zip(source, target, compress=False, zip64=False, edit=None):
         with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED if compress
                              else zipfile.ZIP_STORED) as dst:
             for name, data in entries:
-                dst.writestr(name, data)
+                # A fixed timestamp keeps regenerated fixtures byte-identical.
+                dst.writestr(zipfile.ZipInfo(name, date_time=(2020, 1, 1, 0, 0, 0)),
+                             data, zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED)
         return
     # Hand-written ZIP64: every size and offset saturated in the 32-bit fields
     # and carried in the 0x0001 extra field, plus ZIP64 end records.
@@ -224,6 +242,7 @@ def rewrite_zip(source, target, compress=False, zip64=False, edit=None):
 
 def main():
     write_npy()
+    write_pickles()
     write_safetensors()
     write_torch()
     rewrite_zip(path("state_dict.pth"), path("state_dict_deflated.pth"), compress=True)
