@@ -275,6 +275,13 @@ const ClassInfo* Ontology::Find(int id) const {
   return &classes_[index_of_id_[id]];
 }
 
+const ClassInfo* Ontology::FindColour(const Rgb& colour) const {
+  for (const ClassInfo& c : classes_) {
+    if (c.colour == colour) return &c;
+  }
+  return nullptr;
+}
+
 bool Ontology::IsIgnored(int id) const {
   return id >= 0 && id <= 255 && ignored_[id];
 }
@@ -405,12 +412,36 @@ absl::StatusOr<cv::Mat> ReadLabelMap(const std::filesystem::path& path,
       const int nonzero = cv::countNonZero(ids);
       if (max_value == 255 && objects == nonzero) ids.setTo(1, ids == 255);
     }
-    // Every stored id must be a class of the ontology.
     std::array<bool, 256> seen{};
     for (int y = 0; y < ids.rows; ++y) {
       const std::uint8_t* row = ids.ptr<std::uint8_t>(y);
       for (int x = 0; x < ids.cols; ++x) seen[row[x]] = true;
     }
+    const std::vector<Rgb>& palette = labels->palette;
+    if (!palette.empty()) {
+      bool indices_agree = true, colours_known = true;
+      IdMapping by_colour;
+      by_colour.fill(-1);
+      for (int index = 0; index < 256; ++index) {
+        if (!seen[index]) continue;
+        const ClassInfo* as_id = ontology.Find(index);
+        const ClassInfo* as_colour = index < static_cast<int>(palette.size())
+                                         ? ontology.FindColour(palette[index])
+                                         : nullptr;
+        if (as_id == nullptr || as_id != as_colour) indices_agree = false;
+        if (as_colour == nullptr) {
+          colours_known = false;
+        } else {
+          by_colour[index] = as_colour->id;
+        }
+      }
+      if (!indices_agree && colours_known) {
+        absl::StatusOr<cv::Mat> mapped = MapIds(ids, by_colour);
+        if (!mapped.ok()) return with_path(mapped.status());
+        return *mapped;
+      }
+    }
+    // Every stored id must be a class of the ontology.
     for (int id = 0; id < 256; ++id) {
       if (seen[id] && ontology.Find(id) == nullptr) {
         return absl::InvalidArgumentError(

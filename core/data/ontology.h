@@ -77,6 +77,8 @@ class Ontology {
   const std::vector<ClassInfo>& classes() const { return classes_; }
   // The class with `id`, or nullptr.
   const ClassInfo* Find(int id) const;
+  // The class with `colour`, or nullptr.
+  const ClassInfo* FindColour(const Rgb& colour) const;
   // True for void / ignore ids (excluded from every score).
   bool IsIgnored(int id) const;
   // The largest class id.
@@ -121,10 +123,13 @@ struct LabelReadOptions {
   bool binary_255_is_object = true;
 };
 
-// Reads a label file as ids in `ontology`: grey or palette PNGs give their
-// stored ids (the palette is not consulted); RGB PNGs are converted with
-// ColoursToIds. Errors: NOT_FOUND, INVALID_ARGUMENT (undecodable, unknown
-// colour); messages name the file.
+// Reads a label file as ids in `ontology`: grey PNGs give their stored ids;
+// RGB PNGs are converted with ColoursToIds. A palette PNG gives its indices,
+// unless the palette disagrees with the ontology's colours for the indices
+// used while every colour used is some class's colour: then the file is a
+// colour-coded label that happens to be palette-encoded, and its colours
+// decide. Errors: NOT_FOUND, INVALID_ARGUMENT (undecodable, an unknown
+// colour, an id that is no class); messages name the file.
 absl::StatusOr<cv::Mat> ReadLabelMap(const std::filesystem::path& path,
                                      const Ontology& ontology,
                                      const LabelReadOptions& options = {});

@@ -163,5 +163,35 @@ TEST(OntologyTest, Davis2016BinaryMaskReadsAsOneObject) {
   EXPECT_EQ(hi, 255);
 }
 
+TEST(OntologyTest, PaletteLabelsUseIndicesUnlessTheColoursSayOtherwise) {
+  transeg::testing::ScopedTempDir dir;
+  const cv::Mat ids = (cv::Mat_<std::uint8_t>(1, 3) << 0, 1, 2);
+  // Indices with the ontology's own palette: read as ids.
+  ASSERT_TRUE(
+      WriteIndexedPng(dir.path() / "own.png", ids, Ontology::Rugd().Palette())
+          .ok());
+  absl::StatusOr<cv::Mat> own =
+      ReadLabelMap(dir.path() / "own.png", Ontology::Rugd());
+  ASSERT_TRUE(own.ok()) << own.status();
+  EXPECT_EQ(cv::norm(*own, ids, cv::NORM_INF), 0.0);
+  // A colour-coded label saved with an arbitrary palette order: index 0 is
+  // sky, 1 grass, 2 void; the colours decide.
+  const std::vector<Rgb> shuffled = {{0, 0, 255}, {0, 102, 0}, {0, 0, 0}};
+  ASSERT_TRUE(WriteIndexedPng(dir.path() / "colour.png", ids, shuffled).ok());
+  absl::StatusOr<cv::Mat> colour =
+      ReadLabelMap(dir.path() / "colour.png", Ontology::Rugd());
+  ASSERT_TRUE(colour.ok()) << colour.status();
+  EXPECT_EQ(colour->at<std::uint8_t>(0, 0), 7);
+  EXPECT_EQ(colour->at<std::uint8_t>(0, 1), 3);
+  EXPECT_EQ(colour->at<std::uint8_t>(0, 2), 0);
+  // A palette of unrelated colours (the DAVIS palette under RUGD): indices.
+  ASSERT_TRUE(
+      WriteIndexedPng(dir.path() / "davis.png", ids, DavisPalette()).ok());
+  absl::StatusOr<cv::Mat> davis =
+      ReadLabelMap(dir.path() / "davis.png", Ontology::Rugd());
+  ASSERT_TRUE(davis.ok()) << davis.status();
+  EXPECT_EQ(cv::norm(*davis, ids, cv::NORM_INF), 0.0);
+}
+
 }  // namespace
 }  // namespace transeg::data
