@@ -26,7 +26,8 @@ namespace transeg::eval {
 // matrix per thread and Merge them.
 class ConfusionMatrix {
  public:
-  // Ids 0..num_classes-1 (1..256); `ignore_ids` are void in the ground truth.
+  // Ids 0..num_classes-1; num_classes is clamped to 1..256 (8-bit labels).
+  // `ignore_ids` are void in the ground truth.
   // Out-of-range ignore ids are dropped.
   ConfusionMatrix(int num_classes, const std::vector<int>& ignore_ids);
 
