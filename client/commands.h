@@ -14,6 +14,7 @@ namespace transeg::client {
 int RunUpload(const std::vector<std::string>& args);
 int RunSequences(const std::vector<std::string>& args);
 int RunDemo(const std::vector<std::string>& args);
+int RunScore(const std::vector<std::string>& args);
 
 }  // namespace transeg::client
 

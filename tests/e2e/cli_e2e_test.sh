@@ -50,6 +50,20 @@ check "unknown flag exits 2" test $? -eq 2
   --data-dir "$work/store" --no-progress >/dev/null 2>"$work/err"
 check "another recording under the same name is refused" grep -q "ALREADY_EXISTS" "$work/err"
 
+# Scoring: DAVIS J&F of the published OSVOS results, and mIoU of a label set against itself.
+"$transeg" score --pred "$data/davis2016/osvos-results" --gt "$data/davis2016/Annotations/480p" \
+  --metric jf --json "$work/jf.json" >"$work/jf.txt"
+check "score jf exits 0" test $? -eq 0
+check "score jf prints J&F" grep -Eq "^J&F 0\.[0-9]+" "$work/jf.txt"
+check "score jf writes the contract's JSON" grep -q '"J&F"' "$work/jf.json"
+rellis=$data/rellis3d/00000/pylon_camera_node_label_id
+"$transeg" score --pred "$rellis" --gt "$rellis" --metric miou --ontology rellis \
+  --json "$work/miou.json" >"$work/miou.txt"
+check "score miou of GT against itself is 100" grep -q "^mIoU 100.00 over 10 present" "$work/miou.txt"
+check "score miou JSON has per_class" grep -q '"per_class"' "$work/miou.json"
+"$transeg" score --pred "$rellis" --gt "$rellis" --metric nope >/dev/null 2>&1
+check "unknown metric exits 1" test $? -eq 1
+
 # A separate server process; upload over its socket; SIGTERM drains; restart keeps data.
 sock="unix:$work/server.sock"
 "$server" --listen "$sock" --metrics_listen "" --data_dir "$work/remote" 2>"$work/server.log" &

@@ -1,0 +1,87 @@
+// `transeg score`: per-class IoU / mIoU or DAVIS J&F of a prediction folder
+// against a ground-truth folder (docs/cli-contract.md). A readable table goes
+// to stdout and, with --json, the contract's JSON to a file.
+//
+// The scoring runs in this process through core/eval, the same engine the
+// Score RPC will serve; --server is accepted for the contract's uniformity
+// and is not needed (both folders are local).
+#include <cstdio>
+#include <fstream>
+
+#include "absl/strings/str_cat.h"
+#include "client/command_support.h"
+#include "client/commands.h"
+#include "core/data/ontology.h"
+#include "core/eval/score.h"
+
+namespace transeg::client {
+namespace {
+
+absl::Status WriteText(const std::filesystem::path& path,
+                       const std::string& text) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out << text;
+  out.close();
+  if (!out)
+    return absl::InternalError(absl::StrCat("cannot write ", path.string()));
+  return absl::OkStatus();
+}
+
+absl::Status Score(const CommandLine& line) {
+  absl::StatusOr<std::string> pred = line.Require("pred");
+  if (!pred.ok()) return pred.status();
+  absl::StatusOr<std::string> gt = line.Require("gt");
+  if (!gt.ok()) return gt.status();
+  const std::string metric = line.Get("metric", "miou");
+  eval::ScoreOptions options;
+  std::string table;
+  std::string json;
+  if (metric == "miou") {
+    absl::StatusOr<data::Ontology> ontology =
+        data::Ontology::FromNameOrFile(line.Get("ontology", "rellis"));
+    if (!ontology.ok()) return ontology.status();
+    absl::StatusOr<eval::MiouReport> report =
+        eval::ScoreSegmentation(*pred, *gt, *ontology, options);
+    if (!report.ok()) return report.status();
+    table = eval::FormatTable(*report);
+    json = eval::ToJson(*report);
+  } else if (metric == "jf") {
+    absl::StatusOr<eval::JfReport> report =
+        eval::ScoreVideoObjects(*pred, *gt, options);
+    if (!report.ok()) return report.status();
+    table = eval::FormatTable(*report);
+    json = eval::ToJson(*report);
+  } else {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--metric must be miou or jf, got '", metric, "'"));
+  }
+  std::fputs(table.c_str(), stdout);
+  if (line.Has("json")) return WriteText(line.Get("json"), json + "\n");
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+int RunScore(const std::vector<std::string>& args) {
+  const CommandSpec spec{
+      "score",
+      "--pred DIR --gt DIR --metric miou|jf [--ontology "
+      "rellis|rugd|davis|FILE] [--json OUT]",
+      {
+          {"pred", "DIR", "predicted label PNGs"},
+          {"gt", "DIR",
+           "ground-truth label PNGs (matched by relative path or name)"},
+          {"metric", "miou|jf",
+           "per-class IoU / mIoU, or DAVIS J&F (default miou)"},
+          {"ontology", "NAME|FILE",
+           "rellis (default), rugd, davis or an ontology JSON file"},
+          {"json", "OUT", "also write the report as JSON"},
+      }};
+  int exit_code = 0;
+  std::optional<CommandLine> line = ParseCommand(spec, args, &exit_code);
+  if (!line) return exit_code;
+  absl::Status status = Score(*line);
+  return status.ok() ? 0 : ReportError(spec.name, status);
+}
+
+}  // namespace transeg::client
