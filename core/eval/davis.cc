@@ -52,18 +52,20 @@ double RegionSimilarity(const cv::Mat& gt, const cv::Mat& pred,
 
 cv::Mat BoundaryMap(const cv::Mat& mask) {
   const int h = mask.rows, w = mask.cols;
+  const cv::Mat seg = mask != 0;  // 0 / 255
   cv::Mat b(h, w, CV_8UC1, cv::Scalar(0));
-  auto at = [&mask](int y, int x) -> int {
-    return mask.at<std::uint8_t>(y, x) != 0 ? 1 : 0;
-  };
   for (int y = 0; y < h; ++y) {
+    const std::uint8_t* row = seg.ptr<std::uint8_t>(y);
+    // Shifted copies are zero beyond the image, as seg2bmap's e, s, se.
+    const std::uint8_t* below =
+        y + 1 < h ? seg.ptr<std::uint8_t>(y + 1) : nullptr;
     std::uint8_t* out = b.ptr<std::uint8_t>(y);
     for (int x = 0; x < w; ++x) {
-      const int s = at(y, x);
-      // Shifted copies are zero beyond the image, as seg2bmap's e, s, se.
-      const int east = x + 1 < w ? at(y, x + 1) : 0;
-      const int south = y + 1 < h ? at(y + 1, x) : 0;
-      const int south_east = (x + 1 < w && y + 1 < h) ? at(y + 1, x + 1) : 0;
+      const int s = row[x] != 0;
+      const int east = x + 1 < w ? row[x + 1] != 0 : 0;
+      const int south = below != nullptr ? below[x] != 0 : 0;
+      const int south_east =
+          below != nullptr && x + 1 < w ? below[x + 1] != 0 : 0;
       int value;
       if (y == h - 1 && x == w - 1) {
         value = 0;  // b[-1, -1] = 0
