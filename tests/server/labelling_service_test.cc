@@ -78,10 +78,11 @@ class LabellingServiceTest : public ::testing::Test {
  protected:
   void SetUp() override { StartServer(); }
 
-  void StartServer() {
+  // The exposer is off unless asked for: its HTTP server takes ~2 s to stop.
+  void StartServer(bool with_metrics = false) {
     ServerOptions options;
     options.listen_address = "127.0.0.1:0";
-    options.metrics_address = "127.0.0.1:0";
+    options.metrics_address = with_metrics ? "127.0.0.1:0" : "";
     options.data_dir = data_dir_.path();
     options.max_frame_bytes = kMaxFrameBytes;
     absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
@@ -337,6 +338,8 @@ TEST_F(LabellingServiceTest, NotYetLandedRpcsAreUnimplemented) {
 }
 
 TEST_F(LabellingServiceTest, ExportsPrometheusMetrics) {
+  StopServer();
+  StartServer(/*with_metrics=*/true);
   v1::UploadSummary summary;
   ASSERT_TRUE(Upload({MakeFrame("m", 0, Png(16, 16, 1)),
                       MakeFrame("m", 1, Png(16, 16, 2))},
