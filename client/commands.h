@@ -15,6 +15,7 @@ int RunUpload(const std::vector<std::string>& args);
 int RunSequences(const std::vector<std::string>& args);
 int RunDemo(const std::vector<std::string>& args);
 int RunScore(const std::vector<std::string>& args);
+int RunFeatures(const std::vector<std::string>& args);
 
 }  // namespace transeg::client
 

@@ -20,6 +20,8 @@ constexpr Command kCommands[] = {
     {"upload", transeg::client::RunUpload,
      "upload a folder of frames or a video (resumable)"},
     {"sequences", transeg::client::RunSequences, "list stored sequences"},
+    {"features", transeg::client::RunFeatures,
+     "DINO ViT features of an image as .npy"},
     {"score", transeg::client::RunScore,
      "score predictions: per-class IoU, mIoU or J&F"},
 };

@@ -64,6 +64,17 @@ check "score miou JSON has per_class" grep -q '"per_class"' "$work/miou.json"
 "$transeg" score --pred "$rellis" --gt "$rellis" --metric nope >/dev/null 2>&1
 check "unknown metric exits 1" test $? -eq 1
 
+# ViT features of a real frame with the committed mini checkpoint (patch 8).
+"$transeg" features --model tests/testdata/vit/mini_full_checkpoint.pth \
+  --image "$frames/00000.jpg" --resize 64x80 --attention --out "$work/features"
+check "features exits 0" test $? -eq 0
+check "patch_tokens.npy is [80, 64] float32" \
+  grep -aq "'descr': '<f4', 'fortran_order': False, 'shape': (80, 64)" "$work/features/patch_tokens.npy"
+check "attention.npy is [heads, 81, 81]" \
+  grep -aq "'shape': (1, 81, 81)" "$work/features/attention.npy"
+"$transeg" features --model "$frames/00000.jpg" --image "$frames/00000.jpg" --out "$work/f2" 2>"$work/err"
+check "a non-weight file is a one-line error" bash -c "[[ \$(wc -l <'$work/err') -eq 1 ]]"
+
 # A separate server process; upload over its socket; SIGTERM drains; restart keeps data.
 sock="unix:$work/server.sock"
 "$server" --listen "$sock" --metrics_listen "" --data_dir "$work/remote" 2>"$work/server.log" &

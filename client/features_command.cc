@@ -1,0 +1,61 @@
+// `transeg features`: DINO ViT features of one image as .npy files
+// (docs/cli-contract.md). Runs locally through core/vit; the ExtractFeatures
+// RPC, which needs the server's model directory, comes with the services
+// issue, and --server is not needed here.
+#include <thread>
+
+#include "client/command_support.h"
+#include "client/commands.h"
+#include "core/vit/features_export.h"
+
+namespace transeg::client {
+namespace {
+
+absl::Status Features(const CommandLine& line) {
+  absl::StatusOr<std::string> model = line.Require("model");
+  if (!model.ok()) return model.status();
+  absl::StatusOr<std::string> image = line.Require("image");
+  if (!image.ok()) return image.status();
+  absl::StatusOr<std::string> out = line.Require("out");
+  if (!out.ok()) return out.status();
+  vit::FeaturesOptions options;
+  options.attention = line.Has("attention");
+  if (line.Has("resize")) {
+    absl::Status parsed =
+        vit::ParseResizeArgument(line.Get("resize"), &options);
+    if (!parsed.ok()) return parsed;
+  }
+  absl::StatusOr<int64_t> threads =
+      line.GetInt("threads", std::max(1u, std::thread::hardware_concurrency()));
+  if (!threads.ok()) return threads.status();
+  options.num_threads = static_cast<int>(*threads);
+  return vit::RunFeaturesCommand(*model, *image, *out, options);
+}
+
+}  // namespace
+
+int RunFeatures(const std::vector<std::string>& args) {
+  const CommandSpec spec{
+      "features",
+      "--model FILE --image IMG --out DIR [--attention] [--resize HxW] "
+      "[--threads N]",
+      {
+          {"model", "FILE",
+           "ViT weights: .safetensors (DINO or HF names) or DINO .pth"},
+          {"image", "IMG",
+           "JPEG/PNG image, used at its size cropped to the patch grid"},
+          {"out", "DIR",
+           "writes patch_tokens.npy, cls_token.npy (and attention.npy)"},
+          {"attention", "",
+           "also write the last block's attention [heads, 1+N, 1+N]"},
+          {"resize", "HxW", "resize bilinearly to H x W first"},
+          {"threads", "N", "threads for the forward pass (default: all cores)"},
+      }};
+  int exit_code = 0;
+  std::optional<CommandLine> line = ParseCommand(spec, args, &exit_code);
+  if (!line) return exit_code;
+  absl::Status status = Features(*line);
+  return status.ok() ? 0 : ReportError(spec.name, status);
+}
+
+}  // namespace transeg::client
