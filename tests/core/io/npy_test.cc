@@ -174,6 +174,11 @@ TEST(NpyTest, RejectsMalformedHeaders) {
     EXPECT_EQ(tensor.status().code(), c.code) << tensor.status();
     EXPECT_THAT(tensor.status().message(), HasSubstr(c.why));
   }
+  std::string many_dims = "{'descr': '<f4', 'fortran_order': False, 'shape': (";
+  for (int i = 0; i < 65; ++i) many_dims += "1,";
+  many_dims += "), }\n";
+  EXPECT_EQ(ParseNpy(WithHeader(many_dims, 4)).status().code(),
+            absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(ParseNpy("not numpy").status().code(),
             absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(
@@ -182,11 +187,16 @@ TEST(NpyTest, RejectsMalformedHeaders) {
 }
 
 TEST(NpyTest, EveryTruncationIsAnError) {
-  for (const char* file : {"npy_f32_2x3x4.npy", "npy_v2_2x3.npy"}) {
+  transeg::testing::ScopedTempDir dir;
+  const auto path = dir.path() / "cut.npy";
+  for (const char* file :
+       {"npy_f32_2x3x4.npy", "npy_v2_2x3.npy", "npy_fortran_2x3x4.npy"}) {
     const std::string bytes = FileBytes(Fixture(file));
     for (size_t n : testing::TruncationLengths(bytes.size())) {
       EXPECT_FALSE(ParseNpy(bytes.substr(0, n)).ok())
           << file << " cut at " << n;
+      testing::WriteBytes(path, bytes.substr(0, n));
+      EXPECT_FALSE(ReadNpy(path).ok()) << file << " cut at " << n;
     }
   }
 }
