@@ -18,9 +18,12 @@ option(TRANSEG_BUILD_BENCHMARKS "Build Google Benchmark programs" ON)
 option(TRANSEG_WERROR "Treat compiler warnings as errors (CI)" ON)
 option(TRANSEG_NATIVE "Optimise for the build machine's CPU (-march=native)" ON)
 
+# ccache keyed on paths relative to the source tree, so that every fresh
+# clone (CI builds one per run) hits the cache of the previous one.
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
-  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+  set(CMAKE_CXX_COMPILER_LAUNCHER
+      env "CCACHE_BASEDIR=${CMAKE_SOURCE_DIR}" CCACHE_NOHASHDIR=1 "${CCACHE_PROGRAM}")
 endif()
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
