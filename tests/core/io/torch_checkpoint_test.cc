@@ -229,6 +229,54 @@ TEST(TorchCheckpointTest, BrokenStoragesNameTheTensor) {
   EXPECT_THAT(short_storage.status().message(), HasSubstr("8 bytes"));
 }
 
+// make_fixtures.py's write_crafted_archives(): tensor records written by
+// hand over one storage of Value(12).
+TEST(TorchCheckpointTest, CraftedViewsOfOneStorage) {
+  absl::StatusOr<TensorMap> tensors =
+      ReadTorchCheckpoint(Fixture("crafted_ok.pth"));
+  ASSERT_TRUE(tensors.ok()) << tensors.status();
+  std::vector<float> column_major;
+  for (int64_t r = 0; r < 3; ++r) {
+    for (int64_t c = 0; c < 4; ++c)
+      column_major.push_back(FixtureValue(r + 3 * c));
+  }
+  EXPECT_THAT(tensors->at("column_major").values,
+              ElementsAreArray(column_major));
+  EXPECT_THAT(tensors->at("window").values,
+              ElementsAreArray({FixtureValue(5), FixtureValue(6),
+                                FixtureValue(9), FixtureValue(10)}));
+}
+
+TEST(TorchCheckpointTest, InconsistentTensorRecordsNameTheTensor) {
+  struct Case {
+    const char* tensor;
+    absl::StatusCode code;
+    const char* why;
+  };
+  const Case cases[] = {
+      {"past_end", absl::StatusCode::kDataLoss, "reaches past its storage"},
+      {"overflow", absl::StatusCode::kDataLoss, "reaches past its storage"},
+      {"numel_mismatch", absl::StatusCode::kDataLoss, "48 bytes"},
+      {"negative_stride", absl::StatusCode::kInvalidArgument, "negative"},
+      {"rank_mismatch", absl::StatusCode::kInvalidArgument, "2 dimensions"},
+      {"complex", absl::StatusCode::kInvalidArgument, "ComplexFloatStorage"},
+      {"not_an_int", absl::StatusCode::kInvalidArgument, "not an integer"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.tensor);
+    absl::StatusOr<TensorMap> tensors = ReadTorchCheckpoint(
+        Fixture(std::string("crafted_") + c.tensor + ".pth"));
+    EXPECT_EQ(tensors.status().code(), c.code) << tensors.status();
+    EXPECT_THAT(tensors.status().message(),
+                HasSubstr(std::string("tensor \"") + c.tensor + "\""));
+    EXPECT_THAT(tensors.status().message(), HasSubstr(c.why));
+  }
+  absl::StatusOr<TensorMap> big_endian =
+      ReadTorchCheckpoint(Fixture("crafted_big_endian.pth"));
+  EXPECT_EQ(big_endian.status().code(), absl::StatusCode::kUnimplemented);
+  EXPECT_THAT(big_endian.status().message(), HasSubstr("big"));
+}
+
 TEST(TorchCheckpointTest, EveryTruncationIsDataLoss) {
   const std::string bytes = FileBytes(Fixture("state_dict.pth"));
   transeg::testing::ScopedTempDir dir;

@@ -180,6 +180,64 @@ def write_torch():
     torch.save(dtypes, path("legacy.pth"), _use_new_zipfile_serialization=False)
 
 
+# --- hand-crafted torch archives with inconsistent tensor records -------------
+class FakeStorage:
+    def __init__(self, storage_type, key, numel):
+        self.storage_type, self.key, self.numel = storage_type, key, numel
+
+
+class FakeTensor:
+    """Pickles as torch does, with whatever offset/size/stride it is given."""
+
+    def __init__(self, storage, offset, size, stride):
+        self.args = (storage, offset, size, stride)
+
+    def __reduce__(self):
+        return (torch._utils._rebuild_tensor_v2,
+                self.args + (False, collections.OrderedDict()))
+
+
+def write_crafted(name, tensors, byteorder=b"little"):
+    import io
+    import pickle
+
+    class Pickler(pickle.Pickler):
+        def persistent_id(self, obj):
+            if isinstance(obj, FakeStorage):
+                return ("storage", obj.storage_type, obj.key, "cpu", obj.numel)
+            return None
+
+    buffer = io.BytesIO()
+    Pickler(buffer, protocol=2).dump(collections.OrderedDict(tensors))
+    with zipfile.ZipFile(path(name + ".pth"), "w", zipfile.ZIP_STORED) as z:
+        def add(entry, data):
+            z.writestr(zipfile.ZipInfo(f"{name}/{entry}", date_time=(2020, 1, 1, 0, 0, 0)), data)
+        add("data.pkl", buffer.getvalue())
+        add("byteorder", byteorder)
+        add("data/0", value((12,)).tobytes())
+
+
+def write_crafted_archives():
+    storage = FakeStorage(torch.FloatStorage, "0", 12)
+    # Valid: a column-major (3, 4) view and a (2, 2) window at offset 5.
+    write_crafted("crafted_ok", [("column_major", FakeTensor(storage, 0, (3, 4), (1, 3))),
+                                 ("window", FakeTensor(storage, 5, (2, 2), (4, 1)))])
+    bad = {
+        "past_end": FakeTensor(storage, 2, (3, 4), (4, 1)),
+        "negative_stride": FakeTensor(storage, 11, (3,), (-1,)),
+        "rank_mismatch": FakeTensor(storage, 0, (3, 4), (4,)),
+        "overflow": FakeTensor(storage, 0, (2 ** 62, 2 ** 62), (1, 1)),
+        "complex": FakeTensor(FakeStorage(torch.ComplexFloatStorage, "0", 6), 0, (6,), (1,)),
+        "numel_mismatch": FakeTensor(FakeStorage(torch.FloatStorage, "0", 13), 0, (13,), (1,)),
+        "not_an_int": FakeTensor(storage, 0.5, (12,), (1,)),
+    }
+    for key, tensor in bad.items():
+        write_crafted("crafted_" + key, [("good", FakeTensor(storage, 0, (12,), (1,))),
+                                         (key, tensor)])
+    write_crafted("crafted_big_endian", [("good", FakeTensor(storage, 0, (12,), (1,)))],
+                  byteorder=b"big")
+
+
 # --- plain pickles of protocols 2, 4 and 5 (tests/core/io/pickle_test.cc) ----
 def write_pickles():
     import pickle
@@ -245,6 +303,7 @@ def main():
     write_pickles()
     write_safetensors()
     write_torch()
+    write_crafted_archives()
     rewrite_zip(path("state_dict.pth"), path("state_dict_deflated.pth"), compress=True)
     rewrite_zip(path("state_dict.pth"), path("state_dict_zip64.pth"), zip64=True)
     # Broken archives (valid ZIPs, CRCs correct): a storage entry missing, and
