@@ -1,0 +1,3 @@
+transeg_cc_test(NAME selection_fps_test SRCS fps_test.cc DEPS transeg_core_selection)
+transeg_cc_test(NAME selection_sequence_test SRCS sequence_selection_test.cc
+  DEPS transeg_core_selection)
