@@ -12,8 +12,6 @@ namespace {
 
 using ConstStridedBlock =
     Eigen::Map<const RowMatrix, Eigen::Unaligned, Eigen::OuterStride<>>;
-using StridedBlock =
-    Eigen::Map<RowMatrix, Eigen::Unaligned, Eigen::OuterStride<>>;
 using ArrayRows = Eigen::Array<float, Eigen::Dynamic, 1>;
 
 // The [rows, d] slice of head `head` in part `part` (0 = q, 1 = k, 2 = v)
@@ -28,8 +26,10 @@ ConstStridedBlock HeadSlice(const RowMatrix& qkv, int part, int head, int d,
 
 // One (head, query tile) of the tiled path: the online softmax of the file
 // comment over key tiles of `options.key_tile`.
+// Writes rows q0 .. q0 + q_rows of head `head` into `out_head` [q_rows, d].
 void TiledTile(const RowMatrix& qkv, const AttentionOptions& options, int head,
-               Eigen::Index q0, Eigen::Index q_rows, RowMatrix* out) {
+               Eigen::Index q0, Eigen::Index q_rows,
+               Eigen::Ref<RowMatrix> out_head) {
   const int d = options.head_dim;
   const Eigen::Index tokens = qkv.rows();
   // The scale is folded into Q: (Q s) K^T equals (Q K^T) s up to rounding, and
@@ -55,10 +55,7 @@ void TiledTile(const RowMatrix& qkv, const AttentionOptions& options, int head,
     acc.noalias() += scores * HeadSlice(qkv, 2, head, d, k0, k_rows);
     row_max = new_max;
   }
-  acc.array().colwise() /= row_sum;
-  StridedBlock(
-      out->data() + q0 * out->cols() + static_cast<Eigen::Index>(head) * d,
-      q_rows, d, Eigen::OuterStride<>(out->cols())) = acc;
+  out_head = acc.array().colwise() / row_sum;
 }
 
 // One (head, query tile) with the full score rows kept: softmax over all
@@ -67,8 +64,8 @@ void TiledTile(const RowMatrix& qkv, const AttentionOptions& options, int head,
 // to the address alignment, so working in the caller's buffer would make the
 // rounding depend on where malloc put it.
 void FullTile(const RowMatrix& qkv, const AttentionOptions& options, int head,
-              Eigen::Index q0, Eigen::Index q_rows, RowMatrix* out,
-              float* probabilities) {
+              Eigen::Index q0, Eigen::Index q_rows,
+              Eigen::Ref<RowMatrix> out_head, float* probabilities) {
   const int d = options.head_dim;
   const Eigen::Index tokens = qkv.rows();
   const RowMatrix q = HeadSlice(qkv, 0, head, d, q0, q_rows) * options.scale;
@@ -78,10 +75,7 @@ void FullTile(const RowMatrix& qkv, const AttentionOptions& options, int head,
   probs.array() = probs.array().exp();
   const ArrayRows row_sum = probs.rowwise().sum().array();
   probs.array().colwise() /= row_sum;
-  StridedBlock(
-      out->data() + q0 * out->cols() + static_cast<Eigen::Index>(head) * d,
-      q_rows, d, Eigen::OuterStride<>(out->cols())) =
-      probs * HeadSlice(qkv, 2, head, d, 0, tokens);
+  out_head.noalias() = probs * HeadSlice(qkv, 2, head, d, 0, tokens);
   Eigen::Map<RowMatrix>(
       probabilities + (static_cast<Eigen::Index>(head) * tokens + q0) * tokens,
       q_rows, tokens) = probs;
@@ -90,32 +84,33 @@ void FullTile(const RowMatrix& qkv, const AttentionOptions& options, int head,
 }  // namespace
 
 void SelfAttention(const RowMatrix& qkv, const AttentionOptions& options,
-                   RowMatrix* out, std::vector<float>* probabilities) {
-  const Eigen::Index tokens = qkv.rows();
-  const int heads = options.num_heads;
-  out->resize(tokens, static_cast<Eigen::Index>(heads) * options.head_dim);
-  if (probabilities != nullptr) {
-    probabilities->assign(static_cast<size_t>(heads) * tokens * tokens, 0.0f);
-  }
+                   Eigen::Index query_begin, Eigen::Index query_end,
+                   Eigen::Ref<RowMatrix> out, float* probabilities) {
+  const Eigen::Index queries = query_end - query_begin;
+  const int d = options.head_dim;
   const int64_t q_tiles =
-      (tokens + options.query_tile - 1) / options.query_tile;
+      (queries + options.query_tile - 1) / options.query_tile;
   // Work items are (head, query tile) pairs; each writes a disjoint block of
   // `out` (and of `probabilities`), so threads share nothing mutable.
-  ParallelFor(heads * q_tiles, options.num_threads, 1,
-              [&](int64_t begin, int64_t end) {
-                for (int64_t item = begin; item < end; ++item) {
-                  const int head = static_cast<int>(item / q_tiles);
-                  const Eigen::Index q0 = (item % q_tiles) * options.query_tile;
-                  const Eigen::Index q_rows =
-                      std::min<Eigen::Index>(options.query_tile, tokens - q0);
-                  if (probabilities != nullptr) {
-                    FullTile(qkv, options, head, q0, q_rows, out,
-                             probabilities->data());
-                  } else {
-                    TiledTile(qkv, options, head, q0, q_rows, out);
-                  }
-                }
-              });
+  ParallelFor(
+      options.num_heads * q_tiles, options.num_threads, 1,
+      [&](int64_t begin, int64_t end) {
+        for (int64_t item = begin; item < end; ++item) {
+          const int head = static_cast<int>(item / q_tiles);
+          const Eigen::Index local = (item % q_tiles) * options.query_tile;
+          const Eigen::Index q_rows =
+              std::min<Eigen::Index>(options.query_tile, queries - local);
+          auto out_head =
+              out.block(local, static_cast<Eigen::Index>(head) * d, q_rows, d);
+          if (probabilities != nullptr) {
+            FullTile(qkv, options, head, query_begin + local, q_rows, out_head,
+                     probabilities);
+          } else {
+            TiledTile(qkv, options, head, query_begin + local, q_rows,
+                      out_head);
+          }
+        }
+      });
 }
 
 }  // namespace transeg::nn

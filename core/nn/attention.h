@@ -15,9 +15,6 @@
 #ifndef TRANSEG_CORE_NN_ATTENTION_H_
 #define TRANSEG_CORE_NN_ATTENTION_H_
 
-#include <cstdint>
-#include <vector>
-
 #include "core/nn/matrix.h"
 
 namespace transeg::nn {
@@ -30,21 +27,25 @@ struct AttentionOptions {
   // Multiplier of Q K^T (DINO: head_dim^-0.5 = 0.125).
   float scale = 0.125f;
   // Queries per tile.
-  int query_tile = 128;
-  // Keys per tile.
-  int key_tile = 256;
+  int query_tile = 256;
+  // Keys per tile (scores tile: query_tile x key_tile floats, 512 KB).
+  int key_tile = 512;
   // Threads over (head, query tile) work items.
   int num_threads = 1;
 };
 
-// Computes out [T, num_heads * head_dim] = concat_h softmax(Q_h K_h^T * scale)
-// V_h, heads side by side as torch's transpose(1,2).reshape(B,N,C). When
-// `probabilities` is non-null it receives the softmaxed attention
-// [num_heads, T, T] in C order (rows sum to 1) and the untiled path runs.
-// Preconditions: qkv.cols() == 3 * num_heads * head_dim; `out` does not alias
-// `qkv`.
+// For the queries [query_begin, query_end) of the T = qkv.rows() tokens,
+// computes out [query_end - query_begin, num_heads * head_dim] =
+// concat_h softmax(Q_h K_h^T * scale) V_h over all T keys, heads side by side
+// as torch's transpose(1,2).reshape(B,N,C). `out` is caller-sized. When
+// `probabilities` is non-null it points to a [num_heads, T, T] C-order buffer
+// whose rows of these queries receive the softmaxed attention (rows sum to 1)
+// and the untiled path runs. Disjoint query ranges may run concurrently on
+// one qkv. Preconditions: qkv.cols() == 3 * num_heads * head_dim,
+// 0 <= query_begin <= query_end <= T; `out` does not alias `qkv`.
 void SelfAttention(const RowMatrix& qkv, const AttentionOptions& options,
-                   RowMatrix* out, std::vector<float>* probabilities);
+                   Eigen::Index query_begin, Eigen::Index query_end,
+                   Eigen::Ref<RowMatrix> out, float* probabilities);
 
 }  // namespace transeg::nn
 

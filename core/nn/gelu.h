@@ -10,9 +10,8 @@
 
 namespace transeg::nn {
 
-// Applies exact-erf GELU to every element of x in place, rows split over
-// `num_threads` threads.
-void GeluInPlace(int num_threads, RowMatrix* x);
+// Applies exact-erf GELU to every element of x in place.
+void GeluInPlace(Eigen::Ref<RowMatrix> x);
 
 }  // namespace transeg::nn
 

@@ -5,10 +5,9 @@
 
 namespace transeg::nn {
 
-void LayerNorm(const RowMatrix& x, const LayerNormWeights& w, float eps,
-               RowMatrix* y) {
+void LayerNorm(const Eigen::Ref<const RowMatrix>& x, const LayerNormWeights& w,
+               float eps, Eigen::Ref<RowMatrix> y) {
   const Eigen::Index channels = x.cols();
-  if (y != &x) y->resize(x.rows(), channels);
   const auto gamma = w.gamma.transpose().array();
   const auto beta = w.beta.transpose().array();
   for (Eigen::Index r = 0; r < x.rows(); ++r) {
@@ -19,7 +18,7 @@ void LayerNorm(const RowMatrix& x, const LayerNormWeights& w, float eps,
     const float var =
         (row - mean).square().sum() / static_cast<float>(channels);
     const float inv_std = 1.0f / std::sqrt(var + eps);
-    y->row(r).array() = (row - mean) * inv_std * gamma + beta;
+    y.row(r).array() = (row - mean) * inv_std * gamma + beta;
   }
 }
 

@@ -9,10 +9,11 @@
 namespace transeg::nn {
 
 // Each row r of x [rows, C]: y_r = (x_r - mean) / sqrt(var + eps) * gamma +
-// beta, with the biased variance (divide by C) as PyTorch. y is resized to
-// x's shape and may alias x. Precondition: gamma and beta have C entries.
-void LayerNorm(const RowMatrix& x, const LayerNormWeights& w, float eps,
-               RowMatrix* y);
+// beta, with the biased variance (divide by C) as PyTorch. `y` is caller-sized
+// like x and may be the same block (in place). Preconditions: gamma and beta
+// have C entries.
+void LayerNorm(const Eigen::Ref<const RowMatrix>& x, const LayerNormWeights& w,
+               float eps, Eigen::Ref<RowMatrix> y);
 
 }  // namespace transeg::nn
 

@@ -6,20 +6,24 @@
 namespace transeg::nn {
 
 namespace {
-// Below this many rows per thread the second GEMM's packing of W costs more
-// than the split saves.
-constexpr int64_t kMinRowsPerThread = 32;
+// Below this many rows per chunk, packing W again for the chunk's GEMM costs
+// more than the split saves.
+constexpr int64_t kMinRowsPerChunk = 64;
 }  // namespace
+
+void LinearInto(const Eigen::Ref<const RowMatrix>& x, const LinearWeights& w,
+                Eigen::Ref<RowMatrix> y) {
+  y.noalias() = x * w.weight.transpose();
+  y.rowwise() += w.bias.transpose();
+}
 
 void Linear(const RowMatrix& x, const LinearWeights& w, int num_threads,
             RowMatrix* y) {
   y->resize(x.rows(), w.weight.rows());
-  ParallelFor(x.rows(), num_threads, kMinRowsPerThread,
+  ParallelFor(x.rows(), num_threads, kMinRowsPerChunk,
               [&](int64_t begin, int64_t end) {
-                auto out = y->middleRows(begin, end - begin);
-                out.noalias() =
-                    x.middleRows(begin, end - begin) * w.weight.transpose();
-                out.rowwise() += w.bias.transpose();
+                LinearInto(x.middleRows(begin, end - begin), w,
+                           y->middleRows(begin, end - begin));
               });
 }
 

@@ -10,10 +10,15 @@
 
 namespace transeg::nn {
 
-// y = x W^T + b for x [rows, in], W [out, in], b [out]; y is resized to
-// [rows, out]. Rows are split over `num_threads` threads. Preconditions
-// (checked by the weight loader, not here): x.cols() == W.cols() and
-// b.size() == W.rows(). `y` must not alias `x`.
+// y = x W^T + b for x [rows, in], W [out, in], b [out], on the calling
+// thread. `y` is a caller-sized [rows, out] block (e.g. middleRows of a
+// larger matrix) that must not alias `x`. Preconditions (checked by the
+// weight loader, not here): x.cols() == W.cols(), b.size() == W.rows().
+void LinearInto(const Eigen::Ref<const RowMatrix>& x, const LinearWeights& w,
+                Eigen::Ref<RowMatrix> y);
+
+// LinearInto with y resized to [rows, out] and the rows split over
+// `num_threads` threads.
 void Linear(const RowMatrix& x, const LinearWeights& w, int num_threads,
             RowMatrix* y);
 

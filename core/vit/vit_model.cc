@@ -1,7 +1,10 @@
 // File: core/vit/vit_model.cc
 #include "core/vit/vit_model.h"
 
+#include <algorithm>
+#include <barrier>
 #include <cmath>
+#include <thread>
 #include <utility>
 
 #include "absl/status/status.h"
@@ -43,6 +46,10 @@ nn::RowMatrix Patches(const ImageTensor& image, int p) {
   }
   return patches;
 }
+
+// Fewer token rows than this per worker thread and the per-block barrier
+// costs more than the split saves.
+constexpr Eigen::Index kMinRowsPerWorker = 64;
 
 absl::Status CheckOptions(const ForwardOptions& options, int depth) {
   if (options.num_intermediate_layers < 0 ||
@@ -122,56 +129,88 @@ absl::StatusOr<VitOutput> VitModel::ForwardTensor(
                      " with ", image.values.size(),
                      " values is not 3 planes of a positive multiple of ", p));
   }
-  const int threads = options.num_threads;
   VitOutput out;
   out.grid_h = image.height / p;
   out.grid_w = image.width / p;
   const Eigen::Index n = static_cast<Eigen::Index>(out.grid_h) * out.grid_w;
+  const Eigen::Index tokens = 1 + n;
 
   // Tokens: x = [cls; PatchEmbed(img)] + pos_embed (interpolated).
   nn::RowMatrix patch_tokens;
-  nn::Linear(Patches(image, p), weights_.patch_embed, threads, &patch_tokens);
-  nn::RowMatrix x(1 + n, c.embed_dim);
+  nn::Linear(Patches(image, p), weights_.patch_embed, options.num_threads,
+             &patch_tokens);
+  nn::RowMatrix x(tokens, c.embed_dim);
   x.row(0) = weights_.cls_token.transpose();
   x.bottomRows(n) = patch_tokens;
   x += PositionEmbedding(out.grid_h, out.grid_w);
 
+  // Shared across the row workers: the residual stream x (each worker owns a
+  // row range), the fused qkv (double-buffered by block parity, see below)
+  // and the outputs.
+  nn::RowMatrix qkv[2] = {nn::RowMatrix(tokens, 3 * c.embed_dim),
+                          nn::RowMatrix(tokens, 3 * c.embed_dim)};
+  out.intermediate_layers.assign(options.num_intermediate_layers,
+                                 nn::RowMatrix(tokens, c.embed_dim));
+  float* probabilities = nullptr;
+  if (options.attention) {
+    out.attention.emplace();
+    out.attention->num_heads = c.num_heads;
+    out.attention->num_tokens = static_cast<int>(tokens);
+    out.attention->values.assign(
+        static_cast<size_t>(c.num_heads) * tokens * tokens, 0.0f);
+    probabilities = out.attention->values.data();
+  }
   nn::AttentionOptions attention;
   attention.num_heads = c.num_heads;
   attention.head_dim = c.head_dim;
   attention.scale = 1.0f / std::sqrt(static_cast<float>(c.head_dim));
-  attention.num_threads = threads;
 
-  nn::RowMatrix normed, qkv, mixed, projected, hidden;
-  for (int b = 0; b < c.depth; ++b) {
-    const BlockWeights& w = weights_.blocks[b];
-    const bool last = b + 1 == c.depth;
-    // x = x + proj(Attention(norm1(x)))
-    nn::LayerNorm(x, w.norm1, c.layer_norm_eps, &normed);
-    nn::Linear(normed, w.qkv, threads, &qkv);
-    std::vector<float>* probabilities = nullptr;
-    if (last && options.attention) {
-      out.attention.emplace();
-      out.attention->num_heads = c.num_heads;
-      out.attention->num_tokens = static_cast<int>(1 + n);
-      probabilities = &out.attention->values;
+  const int workers = static_cast<int>(std::clamp<Eigen::Index>(
+      tokens / kMinRowsPerWorker, 1, options.num_threads));
+  std::barrier sync(workers);
+  // One worker's share: every step of a block is row-local except attention,
+  // which reads all tokens' k and v. So a block needs one barrier, after qkv:
+  // block b writes qkv[b % 2] and block b + 1 the other buffer, and no worker
+  // can reach block b + 2 (overwriting qkv[b % 2]) before all have passed
+  // block b + 1's barrier, i.e. finished block b's attention.
+  auto run_rows = [&](Eigen::Index r0, Eigen::Index r1) {
+    const Eigen::Index rows = r1 - r0;
+    auto x_rows = x.middleRows(r0, rows);
+    nn::RowMatrix normed(rows, c.embed_dim), mixed(rows, c.embed_dim),
+        projected(rows, c.embed_dim), hidden(rows, c.mlp_hidden);
+    for (int b = 0; b < c.depth; ++b) {
+      const BlockWeights& w = weights_.blocks[b];
+      nn::RowMatrix& block_qkv = qkv[b % 2];
+      // x = x + proj(Attention(norm1(x)))
+      nn::LayerNorm(x_rows, w.norm1, c.layer_norm_eps, normed);
+      nn::LinearInto(normed, w.qkv, block_qkv.middleRows(r0, rows));
+      sync.arrive_and_wait();
+      nn::SelfAttention(block_qkv, attention, r0, r1, mixed,
+                        b + 1 == c.depth ? probabilities : nullptr);
+      nn::LinearInto(mixed, w.proj, projected);
+      x_rows += projected;
+      // x = x + fc2(GELU(fc1(norm2(x))))
+      nn::LayerNorm(x_rows, w.norm2, c.layer_norm_eps, normed);
+      nn::LinearInto(normed, w.fc1, hidden);
+      nn::GeluInPlace(hidden);
+      nn::LinearInto(hidden, w.fc2, projected);
+      x_rows += projected;
+      const int layer = b - (c.depth - options.num_intermediate_layers);
+      if (layer >= 0) {
+        nn::LayerNorm(x_rows, weights_.norm, c.layer_norm_eps,
+                      out.intermediate_layers[layer].middleRows(r0, rows));
+      }
     }
-    nn::SelfAttention(qkv, attention, &mixed, probabilities);
-    nn::Linear(mixed, w.proj, threads, &projected);
-    x += projected;
-    // x = x + fc2(GELU(fc1(norm2(x))))
-    nn::LayerNorm(x, w.norm2, c.layer_norm_eps, &normed);
-    nn::Linear(normed, w.fc1, threads, &hidden);
-    nn::GeluInPlace(threads, &hidden);
-    nn::Linear(hidden, w.fc2, threads, &projected);
-    x += projected;
-    if (b >= c.depth - options.num_intermediate_layers) {
-      nn::RowMatrix layer;
-      nn::LayerNorm(x, weights_.norm, c.layer_norm_eps, &layer);
-      out.intermediate_layers.push_back(std::move(layer));
-    }
+    nn::LayerNorm(x_rows, weights_.norm, c.layer_norm_eps, x_rows);
+  };
+  std::vector<std::thread> threads;
+  for (int t = 1; t < workers; ++t) {
+    threads.emplace_back(run_rows, t * tokens / workers,
+                         (t + 1) * tokens / workers);
   }
-  nn::LayerNorm(x, weights_.norm, c.layer_norm_eps, &x);
+  run_rows(0, tokens / workers);
+  for (std::thread& t : threads) t.join();
+
   out.cls_token = x.row(0).transpose();
   out.patch_tokens = x.bottomRows(n);
   return out;

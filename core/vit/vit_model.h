@@ -38,7 +38,8 @@ struct ForwardOptions {
   // Also return the outputs of the last n blocks (0 <= n <= depth), each
   // through the final LayerNorm, as DINO's get_intermediate_layers(x, n).
   int num_intermediate_layers = 0;
-  // Threads for this call (GEMM rows, attention heads x query tiles).
+  // Threads for this call: each owns a range of token rows for every step
+  // of every block (one barrier per block, before attention).
   int num_threads = 1;
 };
 

@@ -62,15 +62,23 @@ TEST_P(AttentionTest, TiledAndFullMatchTheDefinition) {
   std::vector<double> ref_probs;
   const RowMatrix ref = Reference(qkv, c.heads, c.d, options.scale, &ref_probs);
 
-  RowMatrix tiled;
-  SelfAttention(qkv, options, &tiled, nullptr);
-  ASSERT_EQ(tiled.rows(), c.tokens);
-  ASSERT_EQ(tiled.cols(), c.heads * c.d);
+  RowMatrix tiled(c.tokens, c.heads * c.d);
+  SelfAttention(qkv, options, 0, c.tokens, tiled, nullptr);
   EXPECT_LT((tiled - ref).cwiseAbs().maxCoeff(), 2e-5);
 
-  RowMatrix full;
-  std::vector<float> probs;
-  SelfAttention(qkv, options, &full, &probs);
+  // Query ranges computed separately (as the ViT's row workers do) give the
+  // same rows.
+  RowMatrix split(c.tokens, c.heads * c.d);
+  const int mid = c.tokens / 3;
+  SelfAttention(qkv, options, 0, mid, split.topRows(mid), nullptr);
+  SelfAttention(qkv, options, mid, c.tokens, split.bottomRows(c.tokens - mid),
+                nullptr);
+  EXPECT_LT((split - ref).cwiseAbs().maxCoeff(), 2e-5);
+
+  RowMatrix full(c.tokens, c.heads * c.d);
+  std::vector<float> probs(static_cast<size_t>(c.heads) * c.tokens * c.tokens,
+                           -1.0f);
+  SelfAttention(qkv, options, 0, c.tokens, full, probs.data());
   EXPECT_LT((full - ref).cwiseAbs().maxCoeff(), 2e-5);
   ASSERT_EQ(probs.size(), ref_probs.size());
   double max_diff = 0;

@@ -13,7 +13,7 @@ TEST(GeluTest, ExactErfFormOverWideRange) {
   for (int i = 0; i < x.size(); ++i)
     x.data()[i] = -12.0f + 24.0f * i / (x.size() - 1);
   RowMatrix y = x;
-  GeluInPlace(2, &y);
+  GeluInPlace(y);
   for (int i = 0; i < x.size(); ++i) {
     const double v = x.data()[i];
     const double ref = 0.5 * v * (1.0 + std::erf(v / std::sqrt(2.0)));
@@ -25,7 +25,7 @@ TEST(GeluTest, DiffersFromTanhApproximation) {
   // The tanh form differs by up to 4.7e-4 near x = -2.7 (dino.md §1): the
   // kernel must be the erf one, so it must be measurably closer to it.
   RowMatrix x = RowMatrix::Constant(1, 1, -2.7f);
-  GeluInPlace(1, &x);
+  GeluInPlace(x);
   const double v = -2.7;
   const double tanh_form =
       0.5 * v *

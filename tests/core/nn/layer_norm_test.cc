@@ -14,8 +14,8 @@ TEST(LayerNormTest, MatchesDoubleReference) {
   const RowMatrix x =
       (RowMatrix::Random(7, 384).array() * 3.0f + 100.0f).matrix();
   const LayerNormWeights w{Vector::Random(384), Vector::Random(384)};
-  RowMatrix y;
-  LayerNorm(x, w, 1e-6f, &y);
+  RowMatrix y(7, 384);
+  LayerNorm(x, w, 1e-6f, y);
   for (int r = 0; r < 7; ++r) {
     double mean = 0, var = 0;
     for (int c = 0; c < 384; ++c) mean += x(r, c);
@@ -33,9 +33,9 @@ TEST(LayerNormTest, MatchesDoubleReference) {
 TEST(LayerNormTest, InPlaceEqualsOutOfPlace) {
   RowMatrix x = RowMatrix::Random(5, 64);
   const LayerNormWeights w{Vector::Random(64), Vector::Random(64)};
-  RowMatrix y;
-  LayerNorm(x, w, 1e-6f, &y);
-  LayerNorm(x, w, 1e-6f, &x);
+  RowMatrix y(5, 64);
+  LayerNorm(x, w, 1e-6f, y);
+  LayerNorm(x, w, 1e-6f, x);
   EXPECT_EQ(x, y);
 }
 
@@ -43,8 +43,8 @@ TEST(LayerNormTest, ConstantRowGivesBeta) {
   // var = 0: the epsilon keeps the result finite and equal to beta.
   const RowMatrix x = RowMatrix::Constant(1, 8, 3.0f);
   const LayerNormWeights w{Vector::Ones(8), Vector::LinSpaced(8, 0.0f, 7.0f)};
-  RowMatrix y;
-  LayerNorm(x, w, 1e-6f, &y);
+  RowMatrix y(1, 8);
+  LayerNorm(x, w, 1e-6f, y);
   for (int c = 0; c < 8; ++c) EXPECT_FLOAT_EQ(y(0, c), static_cast<float>(c));
 }
 
