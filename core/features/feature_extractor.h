@@ -7,6 +7,7 @@
 #ifndef TRANSEG_CORE_FEATURES_FEATURE_EXTRACTOR_H_
 #define TRANSEG_CORE_FEATURES_FEATURE_EXTRACTOR_H_
 
+#include <memory>
 #include <string>
 
 #include "absl/status/statusor.h"
@@ -47,6 +48,14 @@ class FeatureExtractor {
   // smaller than a patch. Thread-safe.
   virtual absl::StatusOr<FeatureMap> Extract(const cv::Mat& bgr) const = 0;
 };
+
+// "builtin" or "" gives the BuiltinFeatureExtractor with default options;
+// anything else is a ViT weight file for VitFeatureExtractor::Load (DINO's
+// video-segmentation normalisation, `num_threads` threads per frame).
+// Errors: those of the chosen factory (NOT_FOUND for a missing file,
+// INVALID_ARGUMENT / DATA_LOSS for a bad one).
+absl::StatusOr<std::unique_ptr<FeatureExtractor>> CreateFeatureExtractor(
+    const std::string& model, int num_threads = 1);
 
 }  // namespace transeg::features
 

@@ -1,0 +1,60 @@
+// File: core/features/vit_feature_extractor.h
+//
+// FeatureExtractor over the DINO ViT (core/vit): patches are the last
+// block's patch tokens after the final norm, global is the CLS token, as
+// DINO's eval_video_segmentation.py and eval_knn.py take them.
+#ifndef TRANSEG_CORE_FEATURES_VIT_FEATURE_EXTRACTOR_H_
+#define TRANSEG_CORE_FEATURES_VIT_FEATURE_EXTRACTOR_H_
+
+#include <array>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "core/features/feature_extractor.h"
+#include "core/vit/preprocess.h"
+#include "core/vit/vit_model.h"
+
+namespace transeg::features {
+
+struct VitFeatureOptions {
+  // Normalisation std, RGB order. DINO's video segmentation uses 0.228 for
+  // red (dino.md §3), the default here, so that its DAVIS numbers reproduce.
+  std::array<float, 3> std = vit::kDavisStd;
+  // Normalisation mean, RGB order.
+  std::array<float, 3> mean = vit::kImageNetMean;
+  // Threads per Extract call.
+  int num_threads = 1;
+};
+
+class VitFeatureExtractor : public FeatureExtractor {
+ public:
+  // Loads a weight file (VitModel::Load). Errors: those of VitModel::Load.
+  static absl::StatusOr<std::unique_ptr<VitFeatureExtractor>> Load(
+      const std::filesystem::path& path, const VitFeatureOptions& options = {});
+  // Takes ownership of a built model. Errors: INVALID_ARGUMENT for null.
+  static absl::StatusOr<std::unique_ptr<VitFeatureExtractor>> FromModel(
+      std::unique_ptr<vit::VitModel> model,
+      const VitFeatureOptions& options = {});
+
+  // The architecture, e.g. "vit_small/8".
+  std::string name() const override { return model_->config().Name(); }
+  int patch_size() const override { return model_->config().patch_size; }
+  int dim() const override { return model_->config().embed_dim; }
+  // Runs the network on `bgr` at its own size (no resize; the crop to a
+  // multiple of the patch size as DINO). Errors: those of VitModel::Forward.
+  absl::StatusOr<FeatureMap> Extract(const cv::Mat& bgr) const override;
+
+ private:
+  VitFeatureExtractor(std::unique_ptr<vit::VitModel> model,
+                      const VitFeatureOptions& options)
+      : model_(std::move(model)), options_(options) {}
+
+  std::unique_ptr<vit::VitModel> model_;
+  VitFeatureOptions options_;
+};
+
+}  // namespace transeg::features
+
+#endif  // TRANSEG_CORE_FEATURES_VIT_FEATURE_EXTRACTOR_H_

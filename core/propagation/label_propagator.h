@@ -1,0 +1,97 @@
+// File: core/propagation/label_propagator.h
+//
+// Streaming DINO label propagation: set a keyframe (features + labels), then
+// push frames one at a time and get each frame's label map, soft labels and
+// confidence. The context of every pushed frame is the keyframe plus a FIFO
+// of the last n pushed frames with their soft labels (dino.md §3): memory is
+// the keyframe plus n frames whatever the sequence length. The live RPC and
+// the folder runner (propagate_folder.h) both use this class.
+//
+// Example:
+//   TRANSEG_ASSIGN_OR_RETURN(auto prop, LabelPropagator::Create({}, {0, 1}));
+//   TRANSEG_RETURN_IF_ERROR(prop->SetKeyframe(key_features, key_labels));
+//   for (...) {
+//     TRANSEG_ASSIGN_OR_RETURN(PropagatedFrame f,
+//                              prop->Push(features, frame.size()));
+//   }
+#ifndef TRANSEG_CORE_PROPAGATION_LABEL_PROPAGATOR_H_
+#define TRANSEG_CORE_PROPAGATION_LABEL_PROPAGATOR_H_
+
+#include <deque>
+#include <memory>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/features/feature_extractor.h"
+#include "core/propagation/label_propagation.h"
+#include "opencv2/core.hpp"
+
+namespace transeg::propagation {
+
+// The result for one pushed frame.
+struct PropagatedFrame {
+  // CV_8UC1 class ids at the requested output size.
+  cv::Mat labels;
+  // [grid_h * grid_w, C] soft labels on the feature grid, channel c is
+  // class_ids()[c]; rows sum to 1 where no void source was picked.
+  nn::RowMatrix soft;
+  // Mean over grid positions of the largest soft label, in [0, 1].
+  float confidence = 0.0f;
+};
+
+// Class ids present (not void under `is_void`) in `grid_labels`, ascending:
+// the channels DINO's to_one_hot keeps (a class absent from the keyframe's
+// grid cannot appear).
+std::vector<int> PresentClassIds(const cv::Mat& grid_labels,
+                                 const std::vector<bool>& is_void);
+
+class LabelPropagator {
+ public:
+  // `class_ids`: the label channels (1..256 distinct ids 0..255), in the
+  // order ties are broken (the first maximum wins, as torch.argmax).
+  // Errors: INVALID_ARGUMENT for bad options or class ids.
+  static absl::StatusOr<std::unique_ptr<LabelPropagator>> Create(
+      const PropagationOptions& options, std::vector<int> class_ids);
+
+  // Makes `features` / `labels` the keyframe and empties the FIFO. `labels`
+  // (CV_8UC1, any size: typically the original frame) is resized to the
+  // feature grid with PIL's nearest rule; ids not in class_ids are void
+  // (they give no label to the frames they are picked for).
+  // Errors: INVALID_ARGUMENT for empty or non-8-bit labels or empty features.
+  absl::Status SetKeyframe(const features::FeatureMap& features,
+                           const cv::Mat& labels);
+
+  // Soft labels of the next frame, and pushes it into the FIFO (the oldest
+  // entry leaves first when n_last_frames are held).
+  // Errors: FAILED_PRECONDITION before SetKeyframe; INVALID_ARGUMENT when
+  // the grid or feature width differs from the keyframe's.
+  absl::StatusOr<nn::RowMatrix> PushSoft(const features::FeatureMap& features);
+
+  // PushSoft, then decodes the label map at `output_size`.
+  absl::StatusOr<PropagatedFrame> Push(const features::FeatureMap& features,
+                                       cv::Size output_size);
+
+  // Label map of soft labels on the keyframe's grid (DecodeSoftLabels), e.g.
+  // after fusing two directions. Precondition: a keyframe is set.
+  cv::Mat Decode(const nn::RowMatrix& soft, cv::Size output_size) const;
+
+  const std::vector<int>& class_ids() const { return class_ids_; }
+  const PropagationOptions& options() const { return options_; }
+
+ private:
+  LabelPropagator(const PropagationOptions& options, std::vector<int> class_ids)
+      : options_(options), class_ids_(std::move(class_ids)) {}
+
+  PropagationOptions options_;
+  std::vector<int> class_ids_;
+  bool has_keyframe_ = false;
+  int grid_h_ = 0;
+  int grid_w_ = 0;
+  int patch_size_ = 0;
+  ContextFrame keyframe_;
+  std::deque<ContextFrame> fifo_;
+};
+
+}  // namespace transeg::propagation
+
+#endif  // TRANSEG_CORE_PROPAGATION_LABEL_PROPAGATOR_H_

@@ -1,0 +1,4 @@
+transeg_cc_test(NAME builtin_feature_extractor_test SRCS builtin_feature_extractor_test.cc
+  DEPS transeg_core_features)
+transeg_cc_test(NAME vit_feature_extractor_test SRCS vit_feature_extractor_test.cc
+  DEPS transeg_core_features transeg_core_io)

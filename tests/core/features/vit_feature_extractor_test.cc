@@ -1,0 +1,40 @@
+// File: tests/core/features/vit_feature_extractor_test.cc
+#include "core/features/vit_feature_extractor.h"
+
+#include "gtest/gtest.h"
+#include "tests/core/vit/deterministic_weights.h"
+
+namespace transeg::features {
+namespace {
+
+TEST(VitFeatureExtractorTest, PatchTokensAndClsOfTheModel) {
+  auto model = vit::VitModel::FromTensors(
+      vit::testing::DeterministicWeights(5, 64, 2, 8, 4));
+  ASSERT_TRUE(model.ok()) << model.status();
+  auto reference = vit::VitModel::FromTensors(
+      vit::testing::DeterministicWeights(5, 64, 2, 8, 4));
+  ASSERT_TRUE(reference.ok());
+  const cv::Mat image = vit::testing::DeterministicImageBgr(3, 40, 56);
+  auto extractor = VitFeatureExtractor::FromModel(std::move(*model));
+  ASSERT_TRUE(extractor.ok()) << extractor.status();
+  EXPECT_EQ((*extractor)->patch_size(), 8);
+  EXPECT_EQ((*extractor)->dim(), 64);
+  auto map = (*extractor)->Extract(image);
+  ASSERT_TRUE(map.ok()) << map.status();
+  vit::ForwardOptions forward;
+  forward.preprocess.std = vit::kDavisStd;
+  auto out = (*reference)->Forward(image, forward);
+  ASSERT_TRUE(out.ok());
+  EXPECT_EQ(map->grid_h, 5);
+  EXPECT_EQ(map->grid_w, 7);
+  EXPECT_EQ(map->patch_size, 8);
+  EXPECT_EQ((map->patches - out->patch_tokens).cwiseAbs().maxCoeff(), 0.0f);
+  EXPECT_EQ((map->global - out->cls_token).cwiseAbs().maxCoeff(), 0.0f);
+}
+
+TEST(VitFeatureExtractorTest, RejectsNullModel) {
+  EXPECT_FALSE(VitFeatureExtractor::FromModel(nullptr).ok());
+}
+
+}  // namespace
+}  // namespace transeg::features
