@@ -6,9 +6,8 @@
 
 namespace transeg::client {
 
-std::optional<CommandLine> ParseCommand(const CommandSpec& spec,
-                                        const std::vector<std::string>& args,
-                                        int* exit_code) {
+int RunCommand(const CommandSpec& spec, const std::vector<std::string>& args,
+               const std::function<absl::Status(const CommandLine&)>& body) {
   std::vector<FlagSpec> flags = spec.flags;
   for (FlagSpec& f : ConnectionFlags()) flags.push_back(std::move(f));
   flags.push_back({"help", "", "show this help"});
@@ -18,19 +17,15 @@ std::optional<CommandLine> ParseCommand(const CommandSpec& spec,
   if (!line.ok()) {
     std::fprintf(stderr, "transeg %s: %s\n%s", spec.name.c_str(),
                  std::string(line.status().message()).c_str(), usage.c_str());
-    *exit_code = 2;
-    return std::nullopt;
+    return 2;
   }
   if (line->Has("help")) {
     std::printf("%s", usage.c_str());
-    *exit_code = 0;
-    return std::nullopt;
+    return 0;
   }
-  return std::move(*line);
-}
-
-int ReportError(const std::string& command, const absl::Status& status) {
-  std::fprintf(stderr, "transeg %s: %s: %s\n", command.c_str(),
+  const absl::Status status = body(*line);
+  if (status.ok()) return 0;
+  std::fprintf(stderr, "transeg %s: %s: %s\n", spec.name.c_str(),
                absl::StatusCodeToString(status.code()).c_str(),
                std::string(status.message()).c_str());
   return 1;

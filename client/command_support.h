@@ -5,7 +5,7 @@
 #ifndef TRANSEG_CLIENT_COMMAND_SUPPORT_H_
 #define TRANSEG_CLIENT_COMMAND_SUPPORT_H_
 
-#include <optional>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -23,15 +23,12 @@ struct CommandSpec {
   std::vector<FlagSpec> flags;
 };
 
-// Parses `args`. On --help prints usage and sets *exit_code to 0; on a parse
-// error prints it with the usage and sets *exit_code to 2. Returns the parsed
-// line only when the command should run.
-std::optional<CommandLine> ParseCommand(const CommandSpec& spec,
-                                        const std::vector<std::string>& args,
-                                        int* exit_code);
-
-// Prints "transeg <command>: <message>" on stderr and returns 1.
-int ReportError(const std::string& command, const absl::Status& status);
+// Parses `args` against the spec and runs `body`. Returns the exit code:
+// 0 on success or --help (usage on stdout); 2 on a usage error (the error and
+// the usage on stderr); 1 when `body` fails ("transeg <command>: CODE:
+// message" on stderr, one line).
+int RunCommand(const CommandSpec& spec, const std::vector<std::string>& args,
+               const std::function<absl::Status(const CommandLine&)>& body);
 
 }  // namespace transeg::client
 

@@ -11,6 +11,7 @@
 #include "client/connection.h"
 #include "client/uploader.h"
 #include "core/data/synthetic.h"
+#include "core/util/status_macros.h"
 #include "core/util/temp_dir.h"
 
 namespace transeg::client {
@@ -18,74 +19,60 @@ namespace {
 
 absl::Status Demo(const CommandLine& line) {
   data::SyntheticOptions synthetic;
-  absl::StatusOr<int64_t> frames = line.GetInt("frames", 30);
-  absl::StatusOr<int64_t> width = line.GetInt("width", synthetic.width);
-  absl::StatusOr<int64_t> height = line.GetInt("height", synthetic.height);
-  absl::StatusOr<int64_t> seed = line.GetInt("seed", 1);
-  absl::StatusOr<double> difficulty =
-      line.GetDouble("difficulty", synthetic.difficulty);
-  for (const absl::Status& s :
-       {frames.status(), width.status(), height.status(), seed.status(),
-        difficulty.status()}) {
-    if (!s.ok()) return s;
-  }
-  synthetic.num_frames = static_cast<int>(*frames);
-  synthetic.width = static_cast<int>(*width);
-  synthetic.height = static_cast<int>(*height);
-  synthetic.seed = static_cast<uint64_t>(*seed);
-  synthetic.difficulty = *difficulty;
-  absl::StatusOr<data::SyntheticSequence> sequence =
-      data::SyntheticSequence::Create(synthetic);
-  if (!sequence.ok()) return sequence.status();
+  TRANSEG_ASSIGN_OR_RETURN(const int64_t frames, line.GetInt("frames", 30));
+  TRANSEG_ASSIGN_OR_RETURN(const int64_t width,
+                           line.GetInt("width", synthetic.width));
+  TRANSEG_ASSIGN_OR_RETURN(const int64_t height,
+                           line.GetInt("height", synthetic.height));
+  TRANSEG_ASSIGN_OR_RETURN(const int64_t seed, line.GetInt("seed", 1));
+  TRANSEG_ASSIGN_OR_RETURN(const double difficulty,
+                           line.GetDouble("difficulty", synthetic.difficulty));
+  synthetic.num_frames = static_cast<int>(frames);
+  synthetic.width = static_cast<int>(width);
+  synthetic.height = static_cast<int>(height);
+  synthetic.seed = static_cast<uint64_t>(seed);
+  synthetic.difficulty = difficulty;
+  TRANSEG_ASSIGN_OR_RETURN(const data::SyntheticSequence sequence,
+                           data::SyntheticSequence::Create(synthetic));
 
   // The rendered frames, ground truth and depth go to --out (kept) or to a
   // temporary folder removed at the end.
   std::unique_ptr<TempDir> scratch;
   std::filesystem::path out = line.Get("out");
   if (out.empty()) {
-    absl::StatusOr<std::unique_ptr<TempDir>> made =
-        TempDir::Create("transeg-demo-");
-    if (!made.ok()) return made.status();
-    scratch = std::move(*made);
+    TRANSEG_ASSIGN_OR_RETURN(scratch, TempDir::Create("transeg-demo-"));
     out = scratch->path();
   }
   std::printf(
       "[1/3] rendering %d synthetic off-road frames (%dx%d, difficulty %.2f, "
-      "seed %llu)"
-      " into %s\n",
+      "seed %llu) into %s\n",
       synthetic.num_frames, synthetic.width, synthetic.height,
       synthetic.difficulty, static_cast<unsigned long long>(synthetic.seed),
       out.c_str());
-  if (absl::Status s = data::WriteSyntheticSequence(*sequence, out); !s.ok())
-    return s;
+  TRANSEG_RETURN_IF_ERROR(data::WriteSyntheticSequence(sequence, out));
 
-  absl::StatusOr<Connection> connection = OpenConnection(line);
-  if (!connection.ok()) return connection.status();
+  TRANSEG_ASSIGN_OR_RETURN(Connection connection, OpenConnection(line));
   const std::string sequence_id =
       absl::StrCat("demo-offroad-seed", synthetic.seed);
   std::printf("[2/3] uploading to sequence %s (%s server)\n",
-              sequence_id.c_str(),
-              connection->embedded ? "embedded" : "remote");
-  absl::StatusOr<std::unique_ptr<FrameSource>> source =
-      OpenFrameSource(out / "images");
-  if (!source.ok()) return source.status();
+              sequence_id.c_str(), connection.embedded ? "embedded" : "remote");
+  TRANSEG_ASSIGN_OR_RETURN(std::unique_ptr<FrameSource> source,
+                           OpenFrameSource(out / "images"));
   UploadOptions upload;
   upload.sequence_id = sequence_id;
   upload.camera_id = "synthetic";
   upload.show_progress = !line.Has("no-progress");
-  absl::StatusOr<UploadReport> report =
-      UploadFrames(*connection->client, **source, upload);
-  if (!report.ok()) return report.status();
+  TRANSEG_ASSIGN_OR_RETURN(const UploadReport report,
+                           UploadFrames(*connection.client, *source, upload));
   std::printf("      sent %lld frames (%.1f MB), %lld already stored\n",
-              static_cast<long long>(report->frames_sent),
-              report->bytes_sent / 1e6,
-              static_cast<long long>(report->frames_skipped));
+              static_cast<long long>(report.frames_sent),
+              report.bytes_sent / 1e6,
+              static_cast<long long>(report.frames_skipped));
 
   std::printf("[3/3] sequences on the server:\n");
-  absl::StatusOr<std::vector<v1::SequenceInfo>> all =
-      connection->client->ListSequences();
-  if (!all.ok()) return all.status();
-  for (const v1::SequenceInfo& info : *all) {
+  TRANSEG_ASSIGN_OR_RETURN(const std::vector<v1::SequenceInfo> all,
+                           connection.client->ListSequences());
+  for (const v1::SequenceInfo& info : all) {
     std::printf("      %-32s %6lld frames  %dx%d\n", info.sequence_id().c_str(),
                 static_cast<long long>(info.frame_count()), info.width(),
                 info.height());
@@ -111,11 +98,7 @@ int RunDemo(const std::vector<std::string>& args) {
           {"out", "DIR", "keep the rendered frames, labels and depth here"},
           {"no-progress", "", "do not draw the progress bar"},
       }};
-  int exit_code = 0;
-  std::optional<CommandLine> line = ParseCommand(spec, args, &exit_code);
-  if (!line) return exit_code;
-  absl::Status status = Demo(*line);
-  return status.ok() ? 0 : ReportError(spec.name, status);
+  return RunCommand(spec, args, Demo);
 }
 
 }  // namespace transeg::client

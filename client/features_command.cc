@@ -2,34 +2,33 @@
 // (docs/cli-contract.md). Runs locally through core/vit; the ExtractFeatures
 // RPC, which needs the server's model directory, comes with the services
 // issue, and --server is not needed here.
+#include <algorithm>
 #include <thread>
 
 #include "client/command_support.h"
 #include "client/commands.h"
+#include "core/util/status_macros.h"
 #include "core/vit/features_export.h"
 
 namespace transeg::client {
 namespace {
 
 absl::Status Features(const CommandLine& line) {
-  absl::StatusOr<std::string> model = line.Require("model");
-  if (!model.ok()) return model.status();
-  absl::StatusOr<std::string> image = line.Require("image");
-  if (!image.ok()) return image.status();
-  absl::StatusOr<std::string> out = line.Require("out");
-  if (!out.ok()) return out.status();
+  TRANSEG_ASSIGN_OR_RETURN(const std::string model, line.Require("model"));
+  TRANSEG_ASSIGN_OR_RETURN(const std::string image, line.Require("image"));
+  TRANSEG_ASSIGN_OR_RETURN(const std::string out, line.Require("out"));
   vit::FeaturesOptions options;
   options.attention = line.Has("attention");
   if (line.Has("resize")) {
-    absl::Status parsed =
-        vit::ParseResizeArgument(line.Get("resize"), &options);
-    if (!parsed.ok()) return parsed;
+    TRANSEG_RETURN_IF_ERROR(
+        vit::ParseResizeArgument(line.Get("resize"), &options));
   }
-  absl::StatusOr<int64_t> threads =
-      line.GetInt("threads", std::max(1u, std::thread::hardware_concurrency()));
-  if (!threads.ok()) return threads.status();
-  options.num_threads = static_cast<int>(*threads);
-  return vit::RunFeaturesCommand(*model, *image, *out, options);
+  TRANSEG_ASSIGN_OR_RETURN(
+      const int64_t threads,
+      line.GetInt("threads",
+                  std::max(1u, std::thread::hardware_concurrency())));
+  options.num_threads = static_cast<int>(threads);
+  return vit::RunFeaturesCommand(model, image, out, options);
 }
 
 }  // namespace
@@ -51,11 +50,7 @@ int RunFeatures(const std::vector<std::string>& args) {
           {"resize", "HxW", "resize bilinearly to H x W first"},
           {"threads", "N", "threads for the forward pass (default: all cores)"},
       }};
-  int exit_code = 0;
-  std::optional<CommandLine> line = ParseCommand(spec, args, &exit_code);
-  if (!line) return exit_code;
-  absl::Status status = Features(*line);
-  return status.ok() ? 0 : ReportError(spec.name, status);
+  return RunCommand(spec, args, Features);
 }
 
 }  // namespace transeg::client

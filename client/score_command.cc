@@ -13,6 +13,7 @@
 #include "client/commands.h"
 #include "core/data/ontology.h"
 #include "core/eval/score.h"
+#include "core/util/status_macros.h"
 
 namespace transeg::client {
 namespace {
@@ -28,29 +29,26 @@ absl::Status WriteText(const std::filesystem::path& path,
 }
 
 absl::Status Score(const CommandLine& line) {
-  absl::StatusOr<std::string> pred = line.Require("pred");
-  if (!pred.ok()) return pred.status();
-  absl::StatusOr<std::string> gt = line.Require("gt");
-  if (!gt.ok()) return gt.status();
+  TRANSEG_ASSIGN_OR_RETURN(const std::string pred, line.Require("pred"));
+  TRANSEG_ASSIGN_OR_RETURN(const std::string gt, line.Require("gt"));
   const std::string metric = line.Get("metric", "miou");
-  eval::ScoreOptions options;
+  const eval::ScoreOptions options;
   std::string table;
   std::string json;
   if (metric == "miou") {
-    absl::StatusOr<data::Ontology> ontology =
-        data::Ontology::FromNameOrFile(line.Get("ontology", "rellis"));
-    if (!ontology.ok()) return ontology.status();
-    absl::StatusOr<eval::MiouReport> report =
-        eval::ScoreSegmentation(*pred, *gt, *ontology, options);
-    if (!report.ok()) return report.status();
-    table = eval::FormatTable(*report);
-    json = eval::ToJson(*report);
+    TRANSEG_ASSIGN_OR_RETURN(
+        const data::Ontology ontology,
+        data::Ontology::FromNameOrFile(line.Get("ontology", "rellis")));
+    TRANSEG_ASSIGN_OR_RETURN(
+        const eval::MiouReport report,
+        eval::ScoreSegmentation(pred, gt, ontology, options));
+    table = eval::FormatTable(report);
+    json = eval::ToJson(report);
   } else if (metric == "jf") {
-    absl::StatusOr<eval::JfReport> report =
-        eval::ScoreVideoObjects(*pred, *gt, options);
-    if (!report.ok()) return report.status();
-    table = eval::FormatTable(*report);
-    json = eval::ToJson(*report);
+    TRANSEG_ASSIGN_OR_RETURN(const eval::JfReport report,
+                             eval::ScoreVideoObjects(pred, gt, options));
+    table = eval::FormatTable(report);
+    json = eval::ToJson(report);
   } else {
     return absl::InvalidArgumentError(
         absl::StrCat("--metric must be miou or jf, got '", metric, "'"));
@@ -77,11 +75,7 @@ int RunScore(const std::vector<std::string>& args) {
            "rellis (default), rugd, davis or an ontology JSON file"},
           {"json", "OUT", "also write the report as JSON"},
       }};
-  int exit_code = 0;
-  std::optional<CommandLine> line = ParseCommand(spec, args, &exit_code);
-  if (!line) return exit_code;
-  absl::Status status = Score(*line);
-  return status.ok() ? 0 : ReportError(spec.name, status);
+  return RunCommand(spec, args, Score);
 }
 
 }  // namespace transeg::client

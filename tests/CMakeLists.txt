@@ -1,7 +1,8 @@
 # Tests mirror the source tree. Labels: unit, integration, e2e.
-add_library(transeg_testing STATIC testing/sample_data.cc)
+add_library(transeg_testing STATIC testing/sample_data.cc testing/test_images.cc)
 target_include_directories(transeg_testing PUBLIC "${PROJECT_SOURCE_DIR}")
-target_link_libraries(transeg_testing PUBLIC transeg_core_util GTest::gtest)
+target_link_libraries(transeg_testing PUBLIC transeg_core_util GTest::gtest
+  PRIVATE opencv_core opencv_imgcodecs)
 
 add_subdirectory(core)
 

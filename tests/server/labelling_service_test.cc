@@ -22,6 +22,7 @@
 #include "opencv2/imgcodecs.hpp"
 #include "server/server.h"
 #include "tests/testing/sample_data.h"
+#include "tests/testing/test_images.h"
 #include "transeg/v1/labelling.grpc.pb.h"
 
 namespace transeg::server {
@@ -33,12 +34,7 @@ constexpr int64_t kMaxFrameBytes = 1
                                    << 20;  // small, to test the limits cheaply
 
 std::string Png(int width, int height, int seed) {
-  cv::Mat image(height, width, CV_8UC3);
-  cv::RNG rng(seed);
-  rng.fill(image, cv::RNG::UNIFORM, 0, 256);
-  std::vector<uchar> buffer;
-  cv::imencode(".png", image, buffer);
-  return std::string(buffer.begin(), buffer.end());
+  return testing::NoisePng(width, height, seed);
 }
 
 v1::Frame MakeFrame(const std::string& sequence, int64_t index,

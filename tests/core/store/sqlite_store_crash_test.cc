@@ -19,6 +19,7 @@
 #include "opencv2/core.hpp"
 #include "opencv2/imgcodecs.hpp"
 #include "tests/testing/sample_data.h"
+#include "tests/testing/test_images.h"
 
 namespace transeg::store {
 namespace {
@@ -26,12 +27,7 @@ namespace {
 // Frames large enough (~200 KB of noise PNG) that a kill often lands inside
 // a blob write, not only between frames.
 std::string FrameBytes(int64_t index) {
-  cv::Mat image(160, 400, CV_8UC3);
-  cv::RNG rng(static_cast<uint64_t>(index) + 1);
-  rng.fill(image, cv::RNG::UNIFORM, 0, 256);
-  std::vector<uchar> buffer;
-  cv::imencode(".png", image, buffer);
-  return std::string(buffer.begin(), buffer.end());
+  return testing::NoisePng(400, 160, static_cast<uint64_t>(index) + 1);
 }
 
 [[noreturn]] void RunWriter(const std::filesystem::path& dir,

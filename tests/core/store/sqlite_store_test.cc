@@ -11,18 +11,14 @@
 #include "opencv2/core.hpp"
 #include "opencv2/imgcodecs.hpp"
 #include "tests/testing/sample_data.h"
+#include "tests/testing/test_images.h"
 
 namespace transeg::store {
 namespace {
 
 // A deterministic PNG of `width` x `height` whose pixels depend on `seed`.
 std::string MakePng(int seed, int width = 32, int height = 24) {
-  cv::Mat image(height, width, CV_8UC3);
-  cv::RNG rng(seed);
-  rng.fill(image, cv::RNG::UNIFORM, 0, 256);
-  std::vector<uchar> buffer;
-  cv::imencode(".png", image, buffer);
-  return std::string(buffer.begin(), buffer.end());
+  return testing::NoisePng(width, height, seed);
 }
 
 FrameUpload Frame(const std::string& sequence, int64_t index,

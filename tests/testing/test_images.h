@@ -1,0 +1,18 @@
+// File: tests/testing/test_images.h
+//
+// Deterministic encoded images for tests.
+#ifndef TRANSEG_TESTS_TESTING_TEST_IMAGES_H_
+#define TRANSEG_TESTS_TESTING_TEST_IMAGES_H_
+
+#include <cstdint>
+#include <string>
+
+namespace transeg::testing {
+
+// A PNG of uniform noise, width x height x 3, fully determined by `seed`
+// (equal seeds give identical bytes; noise makes it ~3 bytes a pixel).
+std::string NoisePng(int width, int height, uint64_t seed);
+
+}  // namespace transeg::testing
+
+#endif  // TRANSEG_TESTS_TESTING_TEST_IMAGES_H_
