@@ -6,6 +6,7 @@
 #include <fstream>
 #include <map>
 #include <optional>
+#include <set>
 #include <utility>
 
 #include "absl/status/status.h"
@@ -196,11 +197,11 @@ absl::StatusOr<Renamed> Rename(io::TensorMap tensors) {
   }
   // Merge Hugging Face's separate query/key/value into DINO's fused qkv
   // (rows [q | k | v], dino.md §2). Their width comes from the CLS token.
-  std::map<std::string, bool> merge_blocks;  // "blocks.N." -> present
+  std::set<std::string> merge_blocks;  // "blocks.N." prefixes
   for (const auto& [dino, file] : out.file_name) {
     for (absl::string_view part : {".attn.q.", ".attn.k.", ".attn.v."}) {
       const size_t at = dino.find(std::string(part));
-      if (at != std::string::npos) merge_blocks[dino.substr(0, at + 1)] = true;
+      if (at != std::string::npos) merge_blocks.insert(dino.substr(0, at + 1));
     }
   }
   if (merge_blocks.empty()) return out;
@@ -211,7 +212,7 @@ absl::StatusOr<Renamed> Rename(io::TensorMap tensors) {
         "query/key/value");
   }
   const int64_t dim = cls->second.shape[2];
-  for (const auto& [block, unused] : merge_blocks) {
+  for (const std::string& block : merge_blocks) {
     for (absl::string_view kind : {"weight", "bias"}) {
       const std::vector<int64_t> part_shape =
           kind == "weight" ? std::vector<int64_t>{dim, dim}

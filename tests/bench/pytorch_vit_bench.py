@@ -1,19 +1,27 @@
 #!/usr/bin/python3
-"""PyTorch reference timings for docs/benchmarks.md (the C++ side is vit_bench).
+"""PyTorch reference timings for docs/benchmarks.md, interleaved with the C++.
 
 Runs the DINO ViT of tests/testdata/vit/make_fixtures.py (written from
 dino.md §1) with Debian's PyTorch on one frame, the same computation as
 VitModel::Forward: get_intermediate_layers(x, n=1), i.e. all blocks and the
 final norm. Weights are the fixtures' deterministic ones (values do not change
-the time). Run from the repository root, as docs/benchmarks.md says:
+the time). With --cxx, each PyTorch repetition is followed by one run of the
+C++ benchmark (vit_bench, BM_VitForward at the same size, 1 and 2 threads), so
+both see the same machine load, and the medians and ratios are printed.
+Run from the repository root, as docs/benchmarks.md says (LD_LIBRARY_PATH
+selects OpenBLAS where the libblas.so.3 alternative is the reference BLAS):
 
     env -u OPENBLAS_CORETYPE OMP_NUM_THREADS=2 OPENBLAS_NUM_THREADS=2 \
-        /usr/bin/python3 tests/bench/pytorch_vit_bench.py [--sides 224 480] [--reps 5]
+        LD_LIBRARY_PATH=/usr/lib/x86_64-linux-gnu/openblas-pthread \
+        /usr/bin/python3 tests/bench/pytorch_vit_bench.py --sides 224 480 --reps 5 \
+        --cxx build-vit/tests/bench/vit_bench
 """
 import argparse
+import json
 import os
 import resource
 import statistics
+import subprocess
 import sys
 import time
 
@@ -23,29 +31,54 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 import make_fixtures  # noqa: E402
 
 
+def run_cxx(binary, arch, side, threads):
+    """One BM_VitForward run in a fresh process: (seconds, peak RSS MB)."""
+    dim, _, patch, _, _ = make_fixtures.ARCHS[arch]
+    name = f"BM_VitForward/dim:{dim}/patch:{patch}/side:{side}/threads:{threads}/real_time"
+    out = subprocess.run([binary, f"--benchmark_filter=^{name}$", "--benchmark_min_time=0.01",
+                          "--benchmark_format=json"], check=True, capture_output=True, text=True).stdout
+    run = json.loads(out)["benchmarks"][0]
+    assert run["time_unit"] == "ms", run["time_unit"]
+    return run["real_time"] / 1e3, run["peak_rss_MB"]
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--arch", default="vit_small8", choices=["vit_tiny8", "vit_small8", "vit_small16"])
     parser.add_argument("--sides", type=int, nargs="+", default=[224, 480])
     parser.add_argument("--reps", type=int, default=5)
+    parser.add_argument("--cxx", help="path of vit_bench to interleave with (optional)")
     args = parser.parse_args()
     print(f"torch {torch.__version__}, threads {torch.get_num_threads()}, "
           f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}, "
           f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}, "
-          f"OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE')}")
+          f"OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE')}, "
+          f"load {os.getloadavg()[0]:.1f}")
     model, _ = make_fixtures.build(args.arch)
     for side in args.sides:
         x = torch.randn(1, 3, side, side)
-        times = []
+        times, cxx = [], {1: [], 2: []}
         with torch.no_grad():
             model.get_intermediate_layers(x, n=1)  # warm-up
             for _ in range(args.reps):
                 t0 = time.perf_counter()
                 model.get_intermediate_layers(x, n=1)
                 times.append(time.perf_counter() - t0)
+                if args.cxx:
+                    for threads in (1, 2):
+                        cxx[threads].append(run_cxx(args.cxx, args.arch, side, threads))
         rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        print(f"{args.arch} {side}x{side}: median {statistics.median(times) * 1e3:.0f} ms, "
-              f"min {min(times) * 1e3:.0f} ms over {args.reps} runs; peak RSS so far {rss_mb:.0f} MB")
+        torch_median = statistics.median(times)
+        print(f"{args.arch} {side}x{side}: PyTorch median {torch_median * 1e3:.0f} ms "
+              f"(min {min(times) * 1e3:.0f}, {args.reps} runs), peak RSS so far {rss_mb:.0f} MB; "
+              f"load {os.getloadavg()[0]:.1f}")
+        for threads, runs in cxx.items():
+            if not runs:
+                continue
+            median = statistics.median(t for t, _ in runs)
+            print(f"  C++ {threads} thread(s): median {median * 1e3:.0f} ms "
+                  f"(min {min(t for t, _ in runs) * 1e3:.0f}), ratio {median / torch_median:.3f}, "
+                  f"peak RSS {max(r for _, r in runs):.0f} MB")
 
 
 if __name__ == "__main__":

@@ -2,14 +2,14 @@
 //
 // Throughput of the ViT engine against the machine's sgemm rate, for
 // docs/benchmarks.md. Counters: GFLOP/s (multiply-adds count 2), peak_rss_MB
-// (getrusage ru_maxrss of the whole process so far: run one benchmark per
-// process, --benchmark_filter, to read one case's peak).
+// (VmHWM of the whole process so far: run one benchmark per process,
+// --benchmark_filter, to read one case's peak).
 //
 //   build-vit/tests/bench/vit_bench --benchmark_filter=Sgemm
 //   build-vit/tests/bench/vit_bench --benchmark_filter='VitForward/384/8/224'
-#include <sys/resource.h>
-
+#include <fstream>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "benchmark/benchmark.h"
@@ -20,10 +20,15 @@
 namespace transeg::vit {
 namespace {
 
+// VmHWM of /proc/self/status (kB): the peak resident set of this address
+// space. getrusage's ru_maxrss would carry a parent's peak across exec.
 double PeakRssMb() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return usage.ru_maxrss / 1024.0;  // kilobytes on Linux
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line)) {
+    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  }
+  return -1;
 }
 
 // FLOPs of one forward pass: patch GEMM, then per block qkv, proj, fc1, fc2

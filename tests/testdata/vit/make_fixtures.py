@@ -2,8 +2,9 @@
 """Golden fixtures for tests/core/vit: DINO's ViT run by PyTorch.
 
 Run with Debian's PyTorch (apt-get install python3-torch), from the repo root:
-    /usr/bin/python3 tests/testdata/vit/make_fixtures.py
-It rewrites tests/testdata/vit/ deterministically (same bytes every run).
+    /usr/bin/python3 tests/testdata/vit/make_fixtures.py [--out DIR]
+It rewrites tests/testdata/vit/ (or DIR) deterministically: the same bytes
+every run (checked with --out /tmp/x and cmp).
 
 The model below is written from ../shared/docs/research/dino.md §1 (DINO's
 vision_transformer.py): conv patch embedding, CLS first, interpolate_pos_encoding
@@ -36,7 +37,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-OUT = os.path.dirname(os.path.abspath(__file__))
+OUT = os.path.dirname(os.path.abspath(__file__))  # --out replaces it
 MASK = 0xFFFFFFFF
 
 
@@ -303,6 +304,11 @@ def hf_names(weights):
 
 
 def main():
+    global OUT
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--out", default=OUT)
+    OUT = parser.parse_args().out
+    os.makedirs(OUT, exist_ok=True)
     torch.set_num_threads(1)
     torch.manual_seed(0)
     images = {size: deterministic_image(IMAGE_SEED[size], *size) for size in IMAGE_SEED}
