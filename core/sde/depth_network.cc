@@ -182,37 +182,43 @@ absl::StatusOr<DepthOutput> DepthNetwork::RunLocked(const cv::Mat& bgr) const {
   return out;
 }
 
-absl::StatusOr<std::vector<float>> PoolFeatures(const DepthOutput& output,
-                                                int grid_h, int grid_w) {
-  if (grid_h < 1 || grid_w < 1 || grid_h > output.height ||
-      grid_w > output.width) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "pool grid ", grid_h, "x", grid_w, " does not fit features of ",
-        output.height, "x", output.width));
+absl::StatusOr<std::vector<float>> AdaptiveAveragePool(
+    const float* values, int channels, int height, int width,
+    int64_t channel_stride, int64_t pixel_stride, int grid_h, int grid_w) {
+  if (grid_h < 1 || grid_w < 1 || grid_h > height || grid_w > width) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("pool grid ", grid_h, "x", grid_w,
+                     " does not fit a field of ", height, "x", width));
   }
-  const int h = output.height;
-  const int w = output.width;
   std::vector<float> out;
-  out.reserve(static_cast<size_t>(output.channels) * grid_h * grid_w);
-  for (int ch = 0; ch < output.channels; ++ch) {
-    const float* plane =
-        output.features.data() + static_cast<size_t>(ch) * h * w;
+  out.reserve(static_cast<size_t>(channels) * grid_h * grid_w);
+  for (int ch = 0; ch < channels; ++ch) {
+    const float* plane = values + ch * channel_stride;
     for (int gy = 0; gy < grid_h; ++gy) {
-      // torch adaptive_avg_pool2d: start = floor(i*H/g), end = ceil((i+1)*H/g).
-      const int y0 = (gy * h) / grid_h;
-      const int y1 = ((gy + 1) * h + grid_h - 1) / grid_h;
+      // torch: start = floor(i*H/g), end = ceil((i+1)*H/g).
+      const int y0 = (gy * height) / grid_h;
+      const int y1 = ((gy + 1) * height + grid_h - 1) / grid_h;
       for (int gx = 0; gx < grid_w; ++gx) {
-        const int x0 = (gx * w) / grid_w;
-        const int x1 = ((gx + 1) * w + grid_w - 1) / grid_w;
+        const int x0 = (gx * width) / grid_w;
+        const int x1 = ((gx + 1) * width + grid_w - 1) / grid_w;
         double sum = 0.0;
         for (int y = y0; y < y1; ++y) {
-          for (int x = x0; x < x1; ++x) sum += plane[y * w + x];
+          for (int x = x0; x < x1; ++x) {
+            sum += plane[(static_cast<int64_t>(y) * width + x) * pixel_stride];
+          }
         }
         out.push_back(static_cast<float>(sum / ((y1 - y0) * (x1 - x0))));
       }
     }
   }
   return out;
+}
+
+absl::StatusOr<std::vector<float>> PoolFeatures(const DepthOutput& output,
+                                                int grid_h, int grid_w) {
+  return AdaptiveAveragePool(
+      output.features.data(), output.channels, output.height, output.width,
+      static_cast<int64_t>(output.height) * output.width, 1, grid_h, grid_w);
 }
 
 }  // namespace transeg::sde

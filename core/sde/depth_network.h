@@ -17,6 +17,7 @@
 #define TRANSEG_CORE_SDE_DEPTH_NETWORK_H_
 
 #include <array>
+#include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <mutex>
@@ -95,10 +96,20 @@ class DepthNetwork {
   mutable cv::dnn::Net net_;
 };
 
-// Hoyer's descriptor before standardisation: adaptive average pooling of the
-// features to grid_h x grid_w (torch.nn.functional.adaptive_avg_pool2d bins:
-// [floor(i*H/g), ceil((i+1)*H/g))), flattened channel-major [C * gh * gw].
-// Errors: INVALID_ARGUMENT for a grid < 1 or larger than the feature map.
+// torch.nn.functional.adaptive_avg_pool2d of a [channels, height, width]
+// field to grid_h x grid_w (bin i covers [floor(i*H/g), ceil((i+1)*H/g))),
+// flattened channel-major [channels * grid_h * grid_w]. Element (c, y, x) is
+// values[c * channel_stride + (y * width + x) * pixel_stride], so both
+// channel-major maps (stride h*w, 1) and row-per-position matrices (1, dim)
+// are read in place.
+// Errors: INVALID_ARGUMENT for a grid < 1 or larger than the field.
+absl::StatusOr<std::vector<float>> AdaptiveAveragePool(
+    const float* values, int channels, int height, int width,
+    int64_t channel_stride, int64_t pixel_stride, int grid_h, int grid_w);
+
+// Hoyer's descriptor before standardisation: AdaptiveAveragePool of the
+// decoder features (he uses 4 x 8).
+// Errors: those of AdaptiveAveragePool.
 absl::StatusOr<std::vector<float>> PoolFeatures(const DepthOutput& output,
                                                 int grid_h, int grid_w);
 

@@ -1,6 +1,8 @@
 transeg_cc_library(NAME transeg_core_selection
   SRCS
+    descriptors.cc
     fps.cc
     sequence_selection.cc
-  DEPS transeg_core_nn transeg_core_util absl::status absl::statusor absl::strings
-       absl::span Threads::Threads)
+    students.cc
+  DEPS transeg_core_sde transeg_core_nn transeg_core_util opencv_core opencv_imgproc
+       absl::status absl::statusor absl::strings absl::span Threads::Threads)
