@@ -3,23 +3,28 @@
 // Farthest point sampling, eq. 2 and eq. 3 of design.md §1.2.
 //
 // Hoyer's label_selection.py builds the N x N distance matrix; we keep only
-// min_sq[i] = min_{j in R_A} ||Phi_i - Phi_j||^2 and update it with each new
-// pick p: min_sq[i] = min(min_sq[i], ||Phi_i - Phi_p||^2). That is O(N * d)
-// per pick and O(N) extra memory.
+// min_sq[i] = min_{j in R_A} ||Phi_i - Phi_j||^2, O(N) beside the pool.
 //
-// Most of those N distances cannot change the minimum: with a(i) the pick
-// nearest to i, the triangle inequality gives ||Phi_i - Phi_p|| >=
-// ||Phi_a - Phi_p|| - ||Phi_i - Phi_a||, so when ||Phi_a - Phi_p|| >= 2 *
-// ||Phi_i - Phi_a|| the new pick is no closer and row i need not be read. The
-// pick-to-pick distances cost O(k * d) per pick. A small relative slack keeps
-// the skip exact under float rounding, so the min-distance array, and hence
-// every pick, is the same as without the skip.
+// Updating min_sq for all N rows after every pick streams the whole pool
+// (N * d floats) k times: at 100k x 384 x 744 that is 114 GB of memory
+// traffic. Instead the update is lazy (as in lazy greedy submodular
+// maximisation): min_sq only decreases as R_A grows, so a stale value is an
+// upper bound of the true one, and so is the score sqrt(min_sq) + lambda * E.
+// A max-heap holds every candidate with its last computed score; the top is
+// brought up to date (distances to the picks made since its last update,
+// which stay in cache) and re-inserted, until the top is up to date: its
+// exact score is then >= every other bound >= every other exact score, and
+// the heap order (score, then lower index) makes it eq. 3's argmax with ties
+// to the lowest index. The distances are the same float expressions as an
+// eager update, so the picks are identical; only fewer of them are computed
+// (a new pick rarely becomes a row's nearest). Worst case: O(N * k * d)
+// time, as eager. Stale tops are refreshed in batches over the threads.
 #include "core/selection/fps.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
-#include <mutex>
 #include <string>
 
 #include "absl/status/status.h"
@@ -28,10 +33,6 @@
 
 namespace transeg::selection {
 namespace {
-
-// Skip row i only when ||a - p||^2 > 4 * min_sq[i] * (1 + kSkipSlack): far
-// above float rounding of d-term sums, far below any useful margin.
-constexpr float kSkipSlack = 1e-3f;
 
 absl::Status CheckInputs(const nn::RowMatrix& descriptors,
                          absl::Span<const float> uncertainty, int budget,
@@ -101,18 +102,15 @@ absl::Status CheckInputs(const nn::RowMatrix& descriptors,
   return absl::OkStatus();
 }
 
-// The best candidate so far: the higher score wins, equal scores go to the
-// lower index, so merging chunk results in any order gives the same answer.
-struct Best {
-  double score = -std::numeric_limits<double>::infinity();
-  int64_t index = -1;
-  void Offer(double s, int64_t i) {
-    if (index < 0 || s > score || (s == score && i < index)) {
-      score = s;
-      index = i;
-    }
-  }
+// A heap entry: the candidate's score as of its last update. The max-heap's
+// top is the highest score, equal scores the lowest index.
+struct Entry {
+  double score;
+  int64_t index;
 };
+bool Below(const Entry& a, const Entry& b) {
+  return a.score < b.score || (a.score == b.score && a.index > b.index);
+}
 
 }  // namespace
 
@@ -132,65 +130,78 @@ absl::StatusOr<std::vector<Pick>> FarthestPointSampling(
   };
 
   std::vector<float> min_sq(n, std::numeric_limits<float>::infinity());
-  std::vector<int> nearest(n, -1);  // Position in `picks` of a(i).
+  // updated[i]: how many entries of `picks` min_sq[i] accounts for.
+  std::vector<int> updated(n, 0);
   std::vector<uint8_t> in_set(n, 0);
   std::vector<Pick> picks;
   picks.reserve(budget);
-  // pick_sq[a] = ||Phi_{picks[a]} - Phi_p||^2 for the pick p being added.
-  std::vector<float> pick_sq;
-  pick_sq.reserve(budget);
-
-  // Adds row p to R_A, updates min_sq and returns the next argmax of eq. 3
-  // (index -1 when every frame is in R_A).
-  auto add_and_find_next = [&](int64_t p) -> Best {
-    const int position = static_cast<int>(picks.size()) - 1;
-    const auto phi_p = descriptors.row(p);
-    pick_sq.resize(position);
-    for (int a = 0; a < position; ++a) {
-      pick_sq[a] = (descriptors.row(picks[a].index) - phi_p).squaredNorm();
-    }
-    in_set[p] = 1;
-    min_sq[p] = 0.0f;
-    nearest[p] = position;
-    Best best;
-    std::mutex best_mutex;
-    nn::ParallelFor(
-        n, options.num_threads, 4096, [&](int64_t begin, int64_t end) {
-          Best local;
-          for (int64_t i = begin; i < end; ++i) {
-            if (in_set[i]) continue;
-            const float m = min_sq[i];
-            const int a = nearest[i];
-            if (a < 0 || !(pick_sq[a] > 4.0f * m * (1.0f + kSkipSlack))) {
-              const float d = (descriptors.row(i) - phi_p).squaredNorm();
-              if (d < m) {
-                min_sq[i] = d;
-                nearest[i] = position;
-              }
-            }
-            local.Offer(std::sqrt(static_cast<double>(min_sq[i])) +
-                            options.lambda * uncertainty_of(i),
-                        i);
-          }
-          if (local.index >= 0) {
-            std::lock_guard<std::mutex> lock(best_mutex);
-            best.Offer(local.score, local.index);
-          }
-        });
-    return best;
-  };
-
-  Best next;
   for (int s : seeds) {
     picks.push_back(Pick{s, 0.0, uncertainty_of(s), 0.0});
-    next = add_and_find_next(s);
+    in_set[s] = 1;
   }
+  auto score_of = [&](int64_t i) {
+    return std::sqrt(static_cast<double>(min_sq[i])) +
+           options.lambda * uncertainty_of(i);
+  };
+  // Brings row i up to date with picks[updated[i]..].
+  auto refresh = [&](int64_t i) {
+    const auto phi_i = descriptors.row(i);
+    float m = min_sq[i];
+    const int k = static_cast<int>(picks.size());
+    for (int a = updated[i]; a < k; ++a) {
+      m = std::min(m, (phi_i - descriptors.row(picks[a].index)).squaredNorm());
+    }
+    min_sq[i] = m;
+    updated[i] = k;
+  };
+
+  // Every row against the seeds (one streaming pass over the pool), then the
+  // heap of all candidates.
+  nn::ParallelFor(n, options.num_threads, 1024,
+                  [&](int64_t begin, int64_t end) {
+                    for (int64_t i = begin; i < end; ++i) {
+                      if (!in_set[i]) refresh(i);
+                    }
+                  });
+  std::vector<Entry> heap;
+  heap.reserve(n - seeds.size());
+  for (int64_t i = 0; i < n; ++i) {
+    if (!in_set[i]) heap.push_back(Entry{score_of(i), i});
+  }
+  std::make_heap(heap.begin(), heap.end(), Below);
+
+  const size_t max_batch =
+      16 * static_cast<size_t>(std::max(1, options.num_threads));
+  std::vector<int64_t> stale;
   while (static_cast<int>(picks.size()) < budget) {
-    const int64_t i = next.index;  // Valid: budget <= N leaves a candidate.
-    const double diversity = std::sqrt(static_cast<double>(min_sq[i]));
-    picks.push_back(
-        Pick{static_cast<int>(i), diversity, uncertainty_of(i), next.score});
-    if (static_cast<int>(picks.size()) < budget) next = add_and_find_next(i);
+    // Pop stale tops; an up-to-date top with nothing pending is the argmax.
+    const int k = static_cast<int>(picks.size());
+    stale.clear();
+    while (!heap.empty() && updated[heap.front().index] != k &&
+           stale.size() < max_batch) {
+      stale.push_back(heap.front().index);
+      std::pop_heap(heap.begin(), heap.end(), Below);
+      heap.pop_back();
+    }
+    if (!stale.empty()) {
+      nn::ParallelFor(static_cast<int64_t>(stale.size()), options.num_threads,
+                      8, [&](int64_t begin, int64_t end) {
+                        for (int64_t b = begin; b < end; ++b) refresh(stale[b]);
+                      });
+      for (int64_t i : stale) {
+        heap.push_back(Entry{score_of(i), i});
+        std::push_heap(heap.begin(), heap.end(), Below);
+      }
+      continue;
+    }
+    // Non-empty: budget <= N leaves a candidate for every pick.
+    const Entry top = heap.front();
+    std::pop_heap(heap.begin(), heap.end(), Below);
+    heap.pop_back();
+    picks.push_back(Pick{static_cast<int>(top.index),
+                         std::sqrt(static_cast<double>(min_sq[top.index])),
+                         uncertainty_of(top.index), top.score});
+    in_set[top.index] = 1;
   }
   return picks;
 }

@@ -3,11 +3,10 @@
 // Automatic data selection (design.md §1.2, Hoyer et al. 2021): iterative
 // farthest point sampling on frame descriptors Phi (eq. 2) and its
 // uncertainty-weighted form (eq. 3 with the + sign):
-//   pick = argmax_{i in R_U} [ min_{j in R_A} ||Phi_i - Phi_j||_2 + lambda *
-//   E(i) ]
-// Time O(N * k * d), memory O(N * d): one incremental min-distance array,
-// never an N x N matrix. Ties go to the lowest index; results are identical
-// for every thread count.
+//   pick = argmax_{i in R_U} [min_{j in R_A} ||Phi_i - Phi_j||_2 + lambda E(i)]
+// Time O(N * k * d) at worst, memory O(N * d): a lazily updated min-distance
+// array and a heap of candidates, never an N x N matrix. Ties go to the
+// lowest index; results are identical for every thread count.
 //
 // Example (one sequence, 25 keyframes, pure diversity):
 //   TRANSEG_ASSIGN_OR_RETURN(std::vector<Pick> picks,

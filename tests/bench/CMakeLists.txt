@@ -5,3 +5,5 @@ transeg_cc_binary(NAME weights_read_bench SRCS weights_read_bench.cc
   DEPS transeg_core_io benchmark::benchmark)
 transeg_cc_binary(NAME eval_bench SRCS eval_bench.cc
   DEPS transeg_core_eval transeg_core_data benchmark::benchmark)
+transeg_cc_binary(NAME selection_bench SRCS selection_bench.cc
+  DEPS transeg_core_selection benchmark::benchmark)
