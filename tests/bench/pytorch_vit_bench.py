@@ -32,14 +32,14 @@ import make_fixtures  # noqa: E402
 
 
 def run_cxx(binary, arch, side, threads):
-    """One BM_VitForward run in a fresh process: (seconds, peak RSS MB)."""
+    """One BM_VitForward run in a fresh process: (wall s, process CPU s, peak RSS MB)."""
     dim, _, patch, _, _ = make_fixtures.ARCHS[arch]
-    name = f"BM_VitForward/dim:{dim}/patch:{patch}/side:{side}/threads:{threads}/real_time"
+    name = f"BM_VitForward/dim:{dim}/patch:{patch}/side:{side}/threads:{threads}/process_time/real_time"
     out = subprocess.run([binary, f"--benchmark_filter=^{name}$", "--benchmark_min_time=0.01",
                           "--benchmark_format=json"], check=True, capture_output=True, text=True).stdout
     run = json.loads(out)["benchmarks"][0]
     assert run["time_unit"] == "ms", run["time_unit"]
-    return run["real_time"] / 1e3, run["peak_rss_MB"]
+    return run["real_time"] / 1e3, run["cpu_time"] / 1e3, run["peak_rss_MB"]
 
 
 def main():
@@ -57,28 +57,31 @@ def main():
     model, _ = make_fixtures.build(args.arch)
     for side in args.sides:
         x = torch.randn(1, 3, side, side)
-        times, cxx = [], {1: [], 2: []}
+        times, cpu, cxx = [], [], {1: [], 2: []}
         with torch.no_grad():
             model.get_intermediate_layers(x, n=1)  # warm-up
             for _ in range(args.reps):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 model.get_intermediate_layers(x, n=1)
                 times.append(time.perf_counter() - t0)
+                cpu.append(time.process_time() - c0)
                 if args.cxx:
                     for threads in (1, 2):
                         cxx[threads].append(run_cxx(args.cxx, args.arch, side, threads))
         rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        torch_median = statistics.median(times)
-        print(f"{args.arch} {side}x{side}: PyTorch median {torch_median * 1e3:.0f} ms "
-              f"(min {min(times) * 1e3:.0f}, {args.reps} runs), peak RSS so far {rss_mb:.0f} MB; "
-              f"load {os.getloadavg()[0]:.1f}")
+        torch_median, torch_cpu = statistics.median(times), statistics.median(cpu)
+        print(f"{args.arch} {side}x{side}: PyTorch median {torch_median * 1e3:.0f} ms wall "
+              f"(min {min(times) * 1e3:.0f}, {args.reps} runs), {torch_cpu * 1e3:.0f} ms CPU, "
+              f"peak RSS so far {rss_mb:.0f} MB; load {os.getloadavg()[0]:.1f}")
         for threads, runs in cxx.items():
             if not runs:
                 continue
-            median = statistics.median(t for t, _ in runs)
-            print(f"  C++ {threads} thread(s): median {median * 1e3:.0f} ms "
-                  f"(min {min(t for t, _ in runs) * 1e3:.0f}), ratio {median / torch_median:.3f}, "
-                  f"peak RSS {max(r for _, r in runs):.0f} MB")
+            median = statistics.median(t for t, _, _ in runs)
+            median_cpu = statistics.median(c for _, c, _ in runs)
+            print(f"  C++ {threads} thread(s): median {median * 1e3:.0f} ms wall "
+                  f"(min {min(t for t, _, _ in runs) * 1e3:.0f}), ratio {median / torch_median:.3f}; "
+                  f"{median_cpu * 1e3:.0f} ms CPU, ratio {median_cpu / torch_cpu:.3f}; "
+                  f"peak RSS {max(r for _, _, r in runs):.0f} MB")
 
 
 if __name__ == "__main__":

@@ -90,6 +90,7 @@ void BM_VitForward(benchmark::State& state) {
 BENCHMARK(BM_VitForward)
     ->ArgsProduct({{384}, {8}, {224, 480}, {1, 2}})
     ->ArgNames({"dim", "patch", "side", "threads"})
+    ->MeasureProcessCPUTime()
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 
