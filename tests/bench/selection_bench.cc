@@ -7,16 +7,42 @@
 //   video     descriptors of frames of many videos: each sequence is a random
 //             walk (consecutive frames are similar) around its own centre, as
 //             real frame descriptors are.
-// Arguments: N, d, budget, threads. Counters: ns per (frame x pick),
-// distance rows evaluated per pick (fraction of N), peak resident memory.
+// Arguments: N, d, budget, threads. Counters: ns per (frame x pick), the
+// pool's size and the process's peak resident memory (a running maximum over
+// the process: run one benchmark alone to read its own peak).
 //
-//   build-sel/tests/bench/selection_bench --benchmark_filter=...
+// BM_KeyframesVsRandom/<clip>/<K> measures whether selection beats random
+// keyframes downstream: K keyframes per sequence from FPS on builtin pooled
+// patch descriptors (4 x 8, standardised per channel), from K evenly spaced
+// frames, and from frame 0 plus K-1 random frames (seeds 1..5); each set
+// gets its ground-truth labels, which DINO label propagation (core/
+// propagation, builtin features) carries through every batch: forward from
+// the keyframe to the next one, backward to the previous batch's end for
+// frames before the first keyframe. Score over all frames (keyframes
+// included, with their own labels): mIoU on synthetic off-road sequences
+// (RELLIS-3D ids, void excluded), J&F mean (region J, boundary F) on DAVIS.
+//
+//   build-sel/tests/bench/selection_bench --benchmark_filter=Fps
+//   build-sel/tests/bench/selection_bench --benchmark_filter=Keyframes
 #include <sys/resource.h>
 
+#include <algorithm>
+#include <filesystem>
+#include <map>
 #include <random>
+#include <string>
 
 #include "benchmark/benchmark.h"
+#include "core/data/synthetic.h"
+#include "core/eval/confusion_matrix.h"
+#include "core/eval/davis.h"
+#include "core/features/feature_extractor.h"
+#include "core/propagation/label_propagator.h"
+#include "core/selection/descriptors.h"
 #include "core/selection/fps.h"
+#include "core/selection/sequence_selection.h"
+#include "opencv2/imgcodecs.hpp"
+#include "opencv2/imgproc.hpp"
 
 namespace transeg::selection {
 namespace {
@@ -91,6 +117,190 @@ void Args(benchmark::internal::Benchmark* b) {
 
 BENCHMARK(BM_Fps<false>)->Name("BM_FpsGaussian")->Apply(Args);
 BENCHMARK(BM_Fps<true>)->Name("BM_FpsVideo")->Apply(Args);
+
+// One video with per-frame ground truth.
+struct Clip {
+  std::vector<cv::Mat> images;  // BGR.
+  std::vector<cv::Mat> labels;  // CV_8UC1 ids.
+  bool davis = false;           // Binary object masks: score J&F.
+};
+
+absl::StatusOr<Clip> SyntheticClip(uint64_t seed) {
+  data::SyntheticOptions o;
+  o.num_frames = 120;
+  o.width = 320;
+  o.height = 192;
+  o.difficulty = 0.5;
+  o.seed = seed;
+  auto seq = data::SyntheticSequence::Create(o);
+  if (!seq.ok()) return seq.status();
+  Clip clip;
+  for (int i = 0; i < o.num_frames; ++i) {
+    auto f = seq->Frame(i);
+    if (!f.ok()) return f.status();
+    clip.images.push_back(f->image);
+    clip.labels.push_back(f->labels);
+  }
+  return clip;
+}
+
+// A DAVIS-2016 sequence at half resolution (427 x 240), masks 255 -> 1.
+absl::StatusOr<Clip> DavisClip(const std::string& name) {
+  const char* env = std::getenv("TRANSEG_SAMPLE_DATA");
+  const std::filesystem::path root =
+      std::filesystem::path(env ? env : "../shared/data") / "davis2016";
+  Clip clip;
+  clip.davis = true;
+  for (int i = 0;; ++i) {
+    char stem[16];
+    std::snprintf(stem, sizeof(stem), "%05d", i);
+    const auto jpg =
+        root / "JPEGImages/480p" / name / (std::string(stem) + ".jpg");
+    if (!std::filesystem::exists(jpg)) break;
+    cv::Mat img = cv::imread(jpg.string(), cv::IMREAD_COLOR);
+    cv::Mat mask = cv::imread(
+        (root / "Annotations/480p" / name / (std::string(stem) + ".png"))
+            .string(),
+        cv::IMREAD_GRAYSCALE);
+    if (img.empty() || mask.empty()) {
+      return absl::NotFoundError("unreadable DAVIS frame " + jpg.string());
+    }
+    cv::resize(img, img, cv::Size(427, 240), 0, 0, cv::INTER_AREA);
+    cv::resize(mask, mask, cv::Size(427, 240), 0, 0, cv::INTER_NEAREST);
+    clip.images.push_back(img);
+    clip.labels.push_back(mask > 127);
+    clip.labels.back() /= 255;
+  }
+  if (clip.images.empty()) {
+    return absl::NotFoundError("DAVIS sequence not found: " + name +
+                               " (set TRANSEG_SAMPLE_DATA)");
+  }
+  return clip;
+}
+
+// Propagates the keyframes' ground truth through their batches and scores
+// every frame: mIoU (synthetic) or J&F mean (DAVIS).
+absl::StatusOr<double> PropagateAndScore(
+    const Clip& clip, const std::vector<features::FeatureMap>& feats,
+    const std::vector<int>& keyframes) {
+  const int n = static_cast<int>(clip.images.size());
+  auto batches = SplitIntoBatches(n, keyframes);
+  if (!batches.ok()) return batches.status();
+  std::vector<int> ids;
+  std::vector<bool> seen(256, false);
+  for (const cv::Mat& l : clip.labels) {
+    for (auto it = l.begin<uint8_t>(); it != l.end<uint8_t>(); ++it) {
+      if (!seen[*it] && (clip.davis || *it != 0)) ids.push_back(*it);
+      seen[*it] = true;
+    }
+  }
+  std::sort(ids.begin(), ids.end());
+  propagation::PropagationOptions po;
+  po.num_threads = 2;
+  auto prop = propagation::LabelPropagator::Create(po, ids);
+  if (!prop.ok()) return prop.status();
+  std::vector<cv::Mat> pred(n);
+  for (const Batch& b : *batches) {
+    pred[b.keyframe] = clip.labels[b.keyframe];
+    for (int dir : {+1, -1}) {
+      auto st =
+          (*prop)->SetKeyframe(feats[b.keyframe], clip.labels[b.keyframe]);
+      if (!st.ok()) return st;
+      for (int t = b.keyframe + dir; t >= b.begin && t < b.end; t += dir) {
+        auto f = (*prop)->Push(feats[t], clip.labels[t].size());
+        if (!f.ok()) return f.status();
+        pred[t] = f->labels;
+      }
+    }
+  }
+  if (clip.davis) {
+    double j = 0, f = 0;
+    for (int t = 0; t < n; ++t) {
+      j += eval::RegionSimilarity(clip.labels[t], pred[t]);
+      f += eval::BoundaryMeasure(clip.labels[t], pred[t]);
+    }
+    return (j + f) / (2.0 * n);
+  }
+  eval::ConfusionMatrix cm(35, {0});
+  for (int t = 0; t < n; ++t) {
+    auto st = cm.Add(clip.labels[t], pred[t]);
+    if (!st.ok()) return st;
+  }
+  return eval::ComputeScores(cm).mean_iou;
+}
+
+const Clip* GetClip(int id) {
+  // 0..2: synthetic seeds 1..3; 3..5: DAVIS blackswan, car-shadow, cows.
+  static std::map<int, Clip>* cache = new std::map<int, Clip>();
+  auto it = cache->find(id);
+  if (it != cache->end()) return &it->second;
+  static const char* kDavis[] = {"blackswan", "car-shadow", "cows"};
+  absl::StatusOr<Clip> clip = id < 3
+                                  ? SyntheticClip(static_cast<uint64_t>(id + 1))
+                                  : DavisClip(kDavis[id - 3]);
+  if (!clip.ok()) return nullptr;
+  return &cache->emplace(id, std::move(*clip)).first->second;
+}
+
+void BM_KeyframesVsRandom(benchmark::State& state) {
+  const Clip* clip = GetClip(static_cast<int>(state.range(0)));
+  const int k = static_cast<int>(state.range(1));
+  if (clip == nullptr) {
+    state.SkipWithError("clip unavailable (DAVIS needs ../shared/data)");
+    return;
+  }
+  auto extractor = features::CreateFeatureExtractor("builtin");
+  if (!extractor.ok()) {
+    state.SkipWithError("no builtin extractor");
+    return;
+  }
+  const int n = static_cast<int>(clip->images.size());
+  std::vector<features::FeatureMap> feats;
+  for (const cv::Mat& img : clip->images)
+    feats.push_back(*(*extractor)->Extract(img));
+  auto describer = CreateFrameDescriber({DescriptorKind::kPooledPatches, 4, 8},
+                                        nullptr, extractor->get());
+  auto phi = DescribeFrames(**describer, clip->images, 2);
+  if (!describer.ok() || !phi.ok() ||
+      !StandardisePerChannel((*describer)->cells_per_channel(), &*phi).ok()) {
+    state.SkipWithError("descriptors failed");
+    return;
+  }
+  for (auto _ : state) {
+    auto picks = FarthestPointSampling(*phi, {}, k, {});
+    std::vector<int> selected;
+    for (const Pick& p : *picks) selected.push_back(p.index);
+    std::vector<int> uniform;
+    for (int i = 0; i < k; ++i) uniform.push_back(i * n / k);
+    const double s_sel = *PropagateAndScore(*clip, feats, selected);
+    const double s_uni = *PropagateAndScore(*clip, feats, uniform);
+    std::vector<double> rnd;
+    for (unsigned seed = 1; seed <= 5; ++seed) {
+      std::mt19937 rng(seed);
+      std::vector<int> rest(n - 1);
+      for (int i = 1; i < n; ++i) rest[i - 1] = i;
+      std::shuffle(rest.begin(), rest.end(), rng);
+      std::vector<int> keys = {0};
+      keys.insert(keys.end(), rest.begin(), rest.begin() + (k - 1));
+      rnd.push_back(*PropagateAndScore(*clip, feats, keys));
+    }
+    double mean = 0;
+    for (double r : rnd) mean += r / rnd.size();
+    double var = 0;
+    for (double r : rnd) var += (r - mean) * (r - mean) / (rnd.size() - 1);
+    state.counters["selected"] = s_sel;
+    state.counters["uniform"] = s_uni;
+    state.counters["random_mean"] = mean;
+    state.counters["random_sd"] = std::sqrt(var);
+    state.counters["random_min"] = *std::min_element(rnd.begin(), rnd.end());
+    state.counters["random_max"] = *std::max_element(rnd.begin(), rnd.end());
+    state.counters["frames"] = n;
+  }
+}
+BENCHMARK(BM_KeyframesVsRandom)
+    ->ArgsProduct({{0, 1, 2, 3, 4, 5}, {3, 6}})
+    ->Unit(benchmark::kSecond)
+    ->Iterations(1);
 
 }  // namespace
 }  // namespace transeg::selection

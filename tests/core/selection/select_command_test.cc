@@ -1,0 +1,118 @@
+// File: tests/core/selection/select_command_test.cc
+//
+// `transeg select` both forms (../shared/docs/cli-contract.md).
+#include "core/selection/select_command.h"
+
+#include <fstream>
+#include <random>
+
+#include "core/data/synthetic.h"
+#include "core/io/npy.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "nlohmann/json.hpp"
+#include "opencv2/imgcodecs.hpp"
+#include "tests/testing/sample_data.h"
+
+namespace transeg::selection {
+namespace {
+
+using ::testing::HasSubstr;
+
+nlohmann::json ReadJson(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  return nlohmann::json::parse(in);
+}
+
+TEST(SelectCommandTest, FeaturesFormWritesPicksAndScoresInPickOrder) {
+  transeg::testing::ScopedTempDir tmp;
+  std::mt19937 rng(4);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  nn::RowMatrix x(30, 5);
+  for (int i = 0; i < 150; ++i) x.data()[i] = g(rng);
+  std::vector<float> e(30);
+  for (int i = 0; i < 30; ++i) e[i] = 0.1f * static_cast<float>(i % 4);
+  ASSERT_TRUE(io::WriteNpy(tmp.path() / "f.npy", {30, 5}, x.data()).ok());
+  ASSERT_TRUE(io::WriteNpy(tmp.path() / "e.npy", {30}, e.data()).ok());
+
+  SelectCommandOptions o;
+  o.features = tmp.path() / "f.npy";
+  o.uncertainty = tmp.path() / "e.npy";
+  o.lambda = 2.0;
+  o.first = 3;
+  o.budget = 7;
+  o.json_out = tmp.path() / "out.json";
+  auto picks = RunSelectCommand(o);
+  ASSERT_TRUE(picks.ok()) << picks.status();
+  FpsOptions fps;
+  fps.first = 3;
+  fps.lambda = 2.0;
+  auto want = FarthestPointSampling(x, e, 7, fps);
+  ASSERT_TRUE(want.ok());
+  const nlohmann::json j = ReadJson(o.json_out);
+  ASSERT_EQ(j["picks"].size(), 7u);
+  for (int k = 0; k < 7; ++k) {
+    EXPECT_EQ(j["picks"][k].get<int>(), (*want)[k].index);
+    EXPECT_DOUBLE_EQ(j["scores"][k].get<double>(), (*want)[k].score);
+  }
+  EXPECT_EQ(j["picks"][0].get<int>(), 3);
+}
+
+TEST(SelectCommandTest, FramesFormWithBuiltinAndDepthModels) {
+  transeg::testing::ScopedTempDir tmp;
+  auto seq = data::SyntheticSequence::Create(
+      {.num_frames = 8, .width = 128, .height = 64, .seed = 3});
+  ASSERT_TRUE(seq.ok());
+  for (int i = 0; i < 8; ++i) {
+    ASSERT_TRUE(
+        cv::imwrite((tmp.path() / ("f" + std::to_string(i) + ".png")).string(),
+                    seq->Frame(i)->image));
+  }
+  for (const std::string& model :
+       {std::string("builtin"),
+        std::string("tests/testdata/sde/tiny_monodepth.json")}) {
+    SelectCommandOptions o;
+    o.model = model;
+    o.frames = tmp.path();
+    o.budget = 3;
+    o.json_out = tmp.path() / "out.json";
+    auto picks = RunSelectCommand(o);
+    ASSERT_TRUE(picks.ok()) << model << ": " << picks.status();
+    ASSERT_EQ(picks->size(), 3u);
+    EXPECT_EQ((*picks)[0].index, 0);
+    EXPECT_GT((*picks)[1].score, 0.0);
+    EXPECT_EQ(ReadJson(o.json_out)["picks"].size(), 3u);
+  }
+}
+
+TEST(SelectCommandTest, BadInvocations) {
+  transeg::testing::ScopedTempDir tmp;
+  SelectCommandOptions none;
+  none.json_out = tmp.path() / "o.json";
+  none.budget = 1;
+  EXPECT_EQ(RunSelectCommand(none).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  std::vector<float> v(6, 1.0f);
+  ASSERT_TRUE(io::WriteNpy(tmp.path() / "v.npy", {6}, v.data()).ok());
+  ASSERT_TRUE(io::WriteNpy(tmp.path() / "m.npy", {3, 2}, v.data()).ok());
+  SelectCommandOptions o = none;
+  o.features = tmp.path() / "v.npy";
+  EXPECT_THAT(RunSelectCommand(o).status().message(), HasSubstr("2-D"));
+  o.features = tmp.path() / "m.npy";
+  o.budget = 4;
+  EXPECT_THAT(RunSelectCommand(o).status().message(), HasSubstr("budget 4"));
+  o.budget = 2;
+  o.lambda = 1.0;
+  EXPECT_THAT(RunSelectCommand(o).status().message(),
+              HasSubstr("--uncertainty"));
+  o.lambda = 0;
+  o.features = tmp.path() / "missing.npy";
+  EXPECT_EQ(RunSelectCommand(o).status().code(), absl::StatusCode::kNotFound);
+  SelectCommandOptions f = none;
+  f.model = "builtin";
+  f.frames = tmp.path() / "nope";
+  EXPECT_EQ(RunSelectCommand(f).status().code(), absl::StatusCode::kNotFound);
+}
+
+}  // namespace
+}  // namespace transeg::selection
