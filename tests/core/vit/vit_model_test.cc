@@ -12,8 +12,10 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/io/npy.h"
+#include "core/io/safetensors.h"
 #include "gtest/gtest.h"
 #include "tests/core/vit/deterministic_weights.h"
+#include "tests/testing/sample_data.h"
 
 namespace transeg::vit {
 namespace {
@@ -245,6 +247,31 @@ TEST(VitModelTest, FullCheckpointStudentIsSelectable) {
   EXPECT_GT(MaxDiff(out->patch_tokens.data(), out->patch_tokens.size(),
                     Golden("mini_64x80_patch_tokens.npy")),
             0.1);
+}
+
+TEST(VitModelTest, OnePatchImageAndLoadErrorsNameTheFile) {
+  const auto model = BuildModel(kMini, kMini.seed);
+  ASSERT_NE(model, nullptr);
+  // 9x15 crops to one 8x8 patch: the 8x8 position grid is resampled to 1x1.
+  auto out = model->Forward(testing::DeterministicImageBgr(5, 9, 15), {});
+  ASSERT_TRUE(out.ok()) << out.status();
+  EXPECT_EQ(out->grid_h, 1);
+  EXPECT_EQ(out->grid_w, 1);
+  EXPECT_EQ(out->patch_tokens.rows(), 1);
+  EXPECT_TRUE(out->patch_tokens.allFinite());
+
+  transeg::testing::ScopedTempDir dir;
+  io::TensorMap w = testing::DeterministicWeights(1, 64, 2, 8, 8);
+  w.erase("blocks.1.mlp.fc2.bias");
+  const std::filesystem::path path = dir.path() / "broken.safetensors";
+  ASSERT_TRUE(io::WriteSafetensors(path, w).ok());
+  auto loaded = VitModel::Load(path, {});
+  EXPECT_EQ(loaded.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(std::string(loaded.status().message()).find("broken.safetensors"),
+            std::string::npos);
+  EXPECT_NE(
+      std::string(loaded.status().message()).find("blocks.1.mlp.fc2.bias"),
+      std::string::npos);
 }
 
 TEST(VitModelTest, ForwardRejectsBadInput) {
