@@ -75,6 +75,14 @@ check "attention.npy is [heads, 81, 81]" \
 "$transeg" features --model "$frames/00000.jpg" --image "$frames/00000.jpg" --out "$work/f2" 2>"$work/err"
 check "a non-weight file is a one-line error" bash -c "[[ \$(wc -l <'$work/err') -eq 1 ]]"
 
+# Selection over the builtin descriptor of real frames: first pick is frame 0.
+"$transeg" select --model builtin --frames "$frames" --budget 4 --json "$work/picks.json" >/dev/null
+check "select exits 0" test $? -eq 0
+check "select writes 4 picks starting at frame 0" \
+  bash -c "tr -d ' \n' <'$work/picks.json' | grep -Eq '\"picks\":\[0,[0-9]+,[0-9]+,[0-9]+\]'"
+"$transeg" select --model builtin --frames "$frames" --budget 51 --json "$work/p2.json" 2>"$work/err"
+check "a budget beyond the pool is INVALID_ARGUMENT" grep -q "INVALID_ARGUMENT" "$work/err"
+
 # A separate server process; upload over its socket; SIGTERM drains; restart keeps data.
 sock="unix:$work/server.sock"
 "$server" --listen "$sock" --metrics_listen "" --data_dir "$work/remote" 2>"$work/server.log" &
