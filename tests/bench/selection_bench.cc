@@ -32,6 +32,8 @@
 #include <random>
 #include <string>
 
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "benchmark/benchmark.h"
 #include "core/data/synthetic.h"
 #include "core/eval/confusion_matrix.h"
@@ -41,6 +43,7 @@
 #include "core/selection/descriptors.h"
 #include "core/selection/fps.h"
 #include "core/selection/sequence_selection.h"
+#include "core/selection/students.h"
 #include "opencv2/imgcodecs.hpp"
 #include "opencv2/imgproc.hpp"
 
@@ -122,6 +125,7 @@ BENCHMARK(BM_Fps<true>)->Name("BM_FpsVideo")->Apply(Args);
 struct Clip {
   std::vector<cv::Mat> images;  // BGR.
   std::vector<cv::Mat> labels;  // CV_8UC1 ids.
+  std::vector<cv::Mat> depth;   // CV_32FC1 metres (synthetic only; 0 = sky).
   bool davis = false;           // Binary object masks: score J&F.
 };
 
@@ -140,6 +144,7 @@ absl::StatusOr<Clip> SyntheticClip(uint64_t seed) {
     if (!f.ok()) return f.status();
     clip.images.push_back(f->image);
     clip.labels.push_back(f->labels);
+    clip.depth.push_back(f->depth);
   }
   return clip;
 }
@@ -274,6 +279,18 @@ void BM_KeyframesVsRandom(benchmark::State& state) {
     for (int i = 0; i < k; ++i) uniform.push_back(i * n / k);
     const double s_sel = *PropagateAndScore(*clip, feats, selected);
     const double s_uni = *PropagateAndScore(*clip, feats, uniform);
+    // Not in the paper: FPS on [Phi, c * t / n], time as one more dimension
+    // whose range c = sqrt(2 * d) is the typical distance of standardised
+    // descriptors, so temporal gaps count as much as appearance.
+    nn::RowMatrix timed(n, phi->cols() + 1);
+    timed.leftCols(phi->cols()) = *phi;
+    const float c = std::sqrt(2.0f * static_cast<float>(phi->cols()));
+    for (int t = 0; t < n; ++t) timed(t, phi->cols()) = c * t / n;
+    auto timed_picks = FarthestPointSampling(timed, {}, k, {});
+    std::vector<int> timed_keys;
+    for (const Pick& p : *timed_picks) timed_keys.push_back(p.index);
+    state.counters["selected_with_time"] =
+        *PropagateAndScore(*clip, feats, timed_keys);
     std::vector<double> rnd;
     for (unsigned seed = 1; seed <= 5; ++seed) {
       std::mt19937 rng(seed);
@@ -284,10 +301,45 @@ void BM_KeyframesVsRandom(benchmark::State& state) {
       keys.insert(keys.end(), rest.begin(), rest.begin() + (k - 1));
       rnd.push_back(*PropagateAndScore(*clip, feats, keys));
     }
+    if (!clip->depth.empty()) {
+      // Eq. 3 in two rounds (ceil(K/2), K): a ridge depth student on the
+      // builtin patch features, trained on R_A, against a stand-in teacher:
+      // the synthetic ground-truth disparity 1/z (0 on sky), as no trained
+      // SDE weights exist here. lambda 300 = Hoyer's 1000 scaled by
+      // sqrt(768 / 8192), the ratio of descriptor norms; not tuned.
+      std::vector<nn::Vector> targets;
+      for (int t = 0; t < n; ++t) {
+        cv::Mat disparity(clip->depth[t].size(), CV_32FC1);
+        for (int y = 0; y < disparity.rows; ++y) {
+          for (int x = 0; x < disparity.cols; ++x) {
+            const float z = clip->depth[t].at<float>(y, x);
+            disparity.at<float>(y, x) = z > 0 ? 1.0f / z : 0.0f;
+          }
+        }
+        targets.push_back(
+            *PseudoDepthTarget(disparity, feats[t].grid_h, feats[t].grid_w));
+      }
+      auto student = DepthStudent::Create(feats, targets, {});
+      RoundsOptions rounds;
+      rounds.schedule = {(k + 1) / 2, k};
+      rounds.lambda = 300.0;
+      auto r = SelectInRounds(*phi, student->get(), rounds);
+      if (!student.ok() || !r.ok()) {
+        state.SkipWithError("depth-student rounds failed");
+        return;
+      }
+      std::vector<int> keys;
+      for (const Pick& p : r->picks) keys.push_back(p.index);
+      state.counters["selected_depth_student"] =
+          *PropagateAndScore(*clip, feats, keys);
+    }
     double mean = 0;
     for (double r : rnd) mean += r / rnd.size();
     double var = 0;
     for (double r : rnd) var += (r - mean) * (r - mean) / (rnd.size() - 1);
+    std::vector<int> sorted = selected;
+    std::sort(sorted.begin(), sorted.end());
+    state.SetLabel(absl::StrCat("fps_picks ", absl::StrJoin(sorted, ",")));
     state.counters["selected"] = s_sel;
     state.counters["uniform"] = s_uni;
     state.counters["random_mean"] = mean;
@@ -298,7 +350,7 @@ void BM_KeyframesVsRandom(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_KeyframesVsRandom)
-    ->ArgsProduct({{0, 1, 2, 3, 4, 5}, {3, 6}})
+    ->ArgsProduct({{0, 1, 2, 3, 4, 5}, {3, 6, 10}})
     ->Unit(benchmark::kSecond)
     ->Iterations(1);
 
