@@ -23,7 +23,7 @@
 namespace transeg::features {
 namespace {
 
-constexpr int kOrientationBins = 8;
+constexpr int kOrientationBins = BuiltinFeatureExtractor::kOrientationBins;
 // Lab units -> feature units.
 constexpr float kLabScale = 1.0f / 50.0f;
 

@@ -36,10 +36,11 @@ struct BuiltinFeatureOptions {
 
 class BuiltinFeatureExtractor : public FeatureExtractor {
  public:
-  // Feature layout (dim() = 24): [L,a,b mean | 3x3 context L,a,b | 7x7
+  // Feature layout (dim() = 21): [L,a,b mean | 3x3 context L,a,b | 7x7
   // context L,a,b | L,a,b std | 8 orientation bins | bias], each group
   // scaled by its weight, the whole vector L2-normalised.
-  static constexpr int kDim = 24;
+  static constexpr int kOrientationBins = 8;
+  static constexpr int kDim = 3 + 3 + 3 + 3 + kOrientationBins + 1;
 
   // Errors: INVALID_ARGUMENT for patch_size < 2 or a negative weight.
   static absl::StatusOr<std::unique_ptr<BuiltinFeatureExtractor>> Create(

@@ -85,6 +85,13 @@ class TopK {
   std::vector<float> values_;
 };
 
+// A source at or above the running k-th similarity: its cosine and its row
+// in the tile's gathered keys.
+struct Candidate {
+  float value;
+  int index;
+};
+
 }  // namespace
 
 absl::Status ValidatePropagationOptions(const PropagationOptions& options) {
@@ -185,14 +192,15 @@ absl::StatusOr<nn::RowMatrix> PropagateSoftLabels(
   const int num_context = static_cast<int>(context.size());
   const int tiles_y = (grid_h + kTileH - 1) / kTileH;
   const int tiles_x = (grid_w + kTileW - 1) / kTileW;
-  const float inv_temperature = 1.0f / options.temperature;
   nn::RowMatrix out = nn::RowMatrix::Zero(n, num_classes);
 
   nn::ParallelFor(
       static_cast<int64_t>(tiles_y) * tiles_x, options.num_threads, 1,
       [&](int64_t begin, int64_t end) {
         nn::RowMatrix queries;
-        std::vector<float> sims;
+        nn::RowMatrix keys;
+        nn::RowMatrix sims;
+        std::vector<Candidate> candidates;
         std::vector<float> weights;
         std::vector<const float*> sources;
         TopK topk(options.topk);
@@ -216,24 +224,21 @@ absl::StatusOr<nn::RowMatrix> PropagateSoftLabels(
                 target.row(static_cast<Eigen::Index>(ty0 + t / tw) * grid_w +
                            tx0 + t % tw);
           }
-          // sims[((m * uh + uy) * num_targets + t) * uw + ux]: cosine of
-          // target t with source (uy0 + uy, ux0 + ux) of frame m.
-          sims.resize(static_cast<size_t>(num_context) * uh * num_targets * uw);
+          // keys row (m * uh + uy) * uw + ux: source (uy0 + uy, ux0 + ux) of
+          // frame m, gathered so that one GEMM (queries packed once) gives
+          // sims(t, that row) = cosine of target t and that source.
+          const int union_size = uh * uw;
+          keys.resize(static_cast<Eigen::Index>(num_context) * union_size, dim);
           for (int m = 0; m < num_context; ++m) {
-            const nn::RowMatrix& keys = context[m]->features;
+            const nn::RowMatrix& f = context[m]->features;
             for (int uy = 0; uy < uh; ++uy) {
-              Eigen::Map<const nn::RowMatrix> block(
-                  keys.data() +
-                      (static_cast<Eigen::Index>(uy0 + uy) * grid_w + ux0) *
-                          dim,
-                  uw, dim);
-              Eigen::Map<nn::RowMatrix> result(
-                  sims.data() +
-                      (static_cast<size_t>(m) * uh + uy) * num_targets * uw,
-                  num_targets, uw);
-              result.noalias() = queries * block.transpose();
+              keys.middleRows(
+                  static_cast<Eigen::Index>(m) * union_size + uy * uw, uw) =
+                  f.middleRows(
+                      static_cast<Eigen::Index>(uy0 + uy) * grid_w + ux0, uw);
             }
           }
+          sims.noalias() = queries * keys.transpose();
           for (int t = 0; t < num_targets; ++t) {
             const int y = ty0 + t / tw;
             const int x = tx0 + t % tw;
@@ -242,40 +247,45 @@ absl::StatusOr<nn::RowMatrix> PropagateSoftLabels(
             const int wy1 = std::min(grid_h - 1, y + r) - uy0;
             const int wx0 = std::max(0, x - r) - ux0;
             const int wx1 = std::min(grid_w - 1, x + r) - ux0;
-            auto row_of = [&](int m, int uy) {
-              return sims.data() +
-                     ((static_cast<size_t>(m) * uh + uy) * num_targets + t) *
-                         uw;
-            };
+            const float* row =
+                sims.data() + static_cast<Eigen::Index>(t) * sims.cols();
+            // One pass: keep every candidate at or above the running k-th
+            // largest value; those below the final k-th are dropped after.
+            // DINO zeroes affinities below the k-th largest, so sources tied
+            // with it survive, as here.
             topk.Reset();
+            float kth = topk.kth();
+            candidates.clear();
             for (int m = 0; m < num_context; ++m) {
               for (int uy = wy0; uy <= wy1; ++uy) {
-                const float* s = row_of(m, uy);
-                for (int ux = wx0; ux <= wx1; ++ux) topk.Offer(s[ux]);
+                const int base = m * union_size + uy * uw;
+                for (int ux = wx0; ux <= wx1; ++ux) {
+                  const float v = row[base + ux];
+                  if (v < kth) continue;
+                  candidates.push_back({v, base + ux});
+                  if (v > kth) {
+                    topk.Offer(v);
+                    kth = topk.kth();
+                  }
+                }
               }
             }
-            // DINO zeroes affinities below the k-th largest: every source
-            // tied with it survives. Weights exp(cos / T), normalised.
-            const float kth = topk.kth();
+            // Weights exp(cos / T) (DINO's exp(bmm / 0.1)), normalised.
             weights.clear();
             sources.clear();
             float total = 0.0f;
-            for (int m = 0; m < num_context; ++m) {
-              const nn::RowMatrix& soft = context[m]->soft;
-              for (int uy = wy0; uy <= wy1; ++uy) {
-                const float* s = row_of(m, uy);
-                for (int ux = wx0; ux <= wx1; ++ux) {
-                  if (s[ux] < kth) continue;
-                  const float w = std::exp(s[ux] * inv_temperature);
-                  weights.push_back(w);
-                  total += w;
-                  sources.push_back(
-                      soft.data() +
-                      (static_cast<Eigen::Index>(uy0 + uy) * grid_w + ux0 +
-                       ux) *
-                          num_classes);
-                }
-              }
+            for (const Candidate& c : candidates) {
+              if (c.value < kth) continue;
+              const int m = c.index / union_size;
+              const int uy = (c.index % union_size) / uw;
+              const int ux = c.index % uw;
+              const float w = std::exp(c.value / options.temperature);
+              weights.push_back(w);
+              total += w;
+              sources.push_back(
+                  context[m]->soft.data() +
+                  (static_cast<Eigen::Index>(uy0 + uy) * grid_w + ux0 + ux) *
+                      num_classes);
             }
             float* dst =
                 out.data() +

@@ -1,2 +1,6 @@
 transeg_cc_test(NAME label_propagation_test SRCS label_propagation_test.cc
   DEPS transeg_core_propagation)
+transeg_cc_test(NAME label_propagator_test SRCS label_propagator_test.cc
+  DEPS transeg_core_propagation)
+transeg_cc_test(NAME propagate_folder_test SRCS propagate_folder_test.cc
+  DEPS transeg_core_propagation transeg_core_eval absl::str_format)

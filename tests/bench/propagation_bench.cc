@@ -1,0 +1,313 @@
+// File: tests/bench/propagation_bench.cc
+//
+// Label propagation speed and memory, and (with --jf_table) the real-video
+// J&F table of docs/benchmarks.md.
+//
+// Benchmarks (Google Benchmark flags apply):
+//   BM_WindowedStep / BM_DenseStep: one propagation step at DINO's 480p
+//     ViT-S/8 size (60 x 104 grid, D = 384, 8 context frames, 20 classes),
+//     the windowed implementation vs the dense N x N reference of
+//     tests/core/propagation/dense_reference.h, on the same random inputs.
+//   BM_StreamSequence/<frames>: the streaming LabelPropagator over a whole
+//     sequence (Push = propagate + decode to 854 x 480), builtin-sized
+//     features (D = 24); counters: frames/s, peak RSS and RSS growth.
+//
+// J&F table (no benchmarks run):
+//   propagation_bench --jf_table=../shared/data/davis2016 [--threads=2]
+//     [--short_side=480] [--builtin=colour,context,spread,orientation,bias]
+//     [--only=<substring of a configuration label>] [--keep=DIR]
+// propagates blackswan, car-shadow and cows with the builtin extractor,
+// forward and bidirectional (both fusion rules) from 1, 3 and 5 evenly
+// spaced keyframes, scores with core/eval and prints a markdown table.
+#include <benchmark/benchmark.h>
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "core/eval/score.h"
+#include "core/features/builtin_feature_extractor.h"
+#include "core/propagation/label_propagation.h"
+#include "core/propagation/label_propagator.h"
+#include "core/propagation/propagate_folder.h"
+#include "core/util/temp_dir.h"
+#include "tests/core/propagation/dense_reference.h"
+
+namespace transeg {
+namespace {
+
+using propagation::ContextFrame;
+
+constexpr int kGridH = 60;
+constexpr int kGridW = 104;
+constexpr int kClasses = 20;
+
+nn::RowMatrix RandomUnitRows(std::mt19937& rng, int n, int dim) {
+  std::normal_distribution<float> normal;
+  nn::RowMatrix f(n, dim);
+  for (Eigen::Index i = 0; i < f.size(); ++i) f.data()[i] = normal(rng);
+  return propagation::L2NormalizeRows(f);
+}
+
+struct StepInputs {
+  std::vector<ContextFrame> frames;
+  std::vector<const ContextFrame*> context;
+  nn::RowMatrix target;
+};
+
+const StepInputs& Step480p() {
+  static const StepInputs* inputs = [] {
+    auto* in = new StepInputs;
+    std::mt19937 rng(42);
+    const int n = kGridH * kGridW;
+    in->frames.resize(8);
+    for (ContextFrame& f : in->frames) {
+      f.features = RandomUnitRows(rng, n, 384);
+      f.soft = nn::RowMatrix::Zero(n, kClasses);
+      std::uniform_int_distribution<int> cls(0, kClasses - 1);
+      for (int i = 0; i < n; ++i) f.soft(i, cls(rng)) = 1.0f;
+    }
+    for (const ContextFrame& f : in->frames) in->context.push_back(&f);
+    in->target = RandomUnitRows(rng, n, 384);
+    return in;
+  }();
+  return *inputs;
+}
+
+void BM_WindowedStep(benchmark::State& state) {
+  const StepInputs& in = Step480p();
+  propagation::PropagationOptions options;
+  options.num_threads = static_cast<int>(state.range(0));
+  for (auto _ : state) {
+    auto soft = propagation::PropagateSoftLabels(in.target, kGridH, kGridW,
+                                                 in.context, options);
+    benchmark::DoNotOptimize(soft->data());
+  }
+}
+BENCHMARK(BM_WindowedStep)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+void BM_DenseStep(benchmark::State& state) {
+  const StepInputs& in = Step480p();
+  for (auto _ : state) {
+    nn::RowMatrix soft = propagation::testing::DenseLabelPropagation(
+        in.target, kGridH, kGridW, in.context, 5, 12, 0.1f);
+    benchmark::DoNotOptimize(soft.data());
+  }
+}
+BENCHMARK(BM_DenseStep)
+    ->Iterations(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+double CurrentRssMiB() {
+  std::ifstream statm("/proc/self/statm");
+  long pages = 0, resident = 0;
+  statm >> pages >> resident;
+  return resident * (sysconf(_SC_PAGESIZE) / 1048576.0);
+}
+
+double PeakRssMiB() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_maxrss / 1024.0;
+}
+
+void BM_StreamSequence(benchmark::State& state) {
+  const int frames = static_cast<int>(state.range(0));
+  std::mt19937 rng(5);
+  // A pool of distinct frames cycled through (the features' values do not
+  // change the work done).
+  std::vector<features::FeatureMap> pool(8);
+  for (features::FeatureMap& f : pool) {
+    f.grid_h = kGridH;
+    f.grid_w = kGridW;
+    f.patch_size = 8;
+    f.patches = RandomUnitRows(rng, kGridH * kGridW, 24);
+  }
+  cv::Mat key_labels(480, 854, CV_8UC1);
+  cv::randu(key_labels, 0, 4);
+  const double rss_before = CurrentRssMiB();
+  double rss_after = 0;
+  for (auto _ : state) {
+    auto prop = propagation::LabelPropagator::Create(
+        {.num_threads = 2}, std::vector<int>{0, 1, 2, 3});
+    (void)(*prop)->SetKeyframe(pool[0], key_labels);
+    for (int t = 1; t < frames; ++t) {
+      auto out = (*prop)->Push(pool[t % pool.size()], cv::Size(854, 480));
+      benchmark::DoNotOptimize(out->labels.data);
+    }
+    rss_after = CurrentRssMiB();
+  }
+  state.counters["frames_per_s"] =
+      benchmark::Counter(static_cast<double>(frames - 1) * state.iterations(),
+                         benchmark::Counter::kIsRate);
+  state.counters["peak_rss_MiB"] = PeakRssMiB();
+  state.counters["rss_growth_MiB"] = rss_after - rss_before;
+}
+BENCHMARK(BM_StreamSequence)
+    ->Arg(50)
+    ->Arg(1000)
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+
+// ---- J&F table -----------------------------------------------------------
+
+struct Config {
+  std::string label;
+  propagation::PropagationMode mode;
+  propagation::FusionRule fusion;
+  int keyframes;
+};
+
+std::vector<int> EvenKeyframes(int frames, int count) {
+  std::vector<int> keys;
+  for (int i = 0; i < count; ++i) keys.push_back(i * frames / count);
+  return keys;
+}
+
+int RunJfTable(const std::string& root, int threads, int short_side,
+               const features::BuiltinFeatureOptions& builtin,
+               const std::string& only, const std::string& keep) {
+  const std::vector<std::string> sequences = {"blackswan", "car-shadow",
+                                              "cows"};
+  auto extractor = features::BuiltinFeatureExtractor::Create(builtin);
+  if (!extractor.ok()) {
+    std::cerr << extractor.status() << "\n";
+    return 1;
+  }
+  auto tmp = TempDir::Create("propagation_jf_");
+  if (!tmp.ok()) {
+    std::cerr << tmp.status() << "\n";
+    return 1;
+  }
+  const std::filesystem::path out_root =
+      keep.empty() ? (*tmp)->path() : std::filesystem::path(keep);
+  std::vector<Config> configs;
+  for (int k : {1, 3, 5}) {
+    configs.push_back(
+        {absl::StrFormat("forward, %d keyframe%s", k, k > 1 ? "s" : ""),
+         propagation::PropagationMode::kForward,
+         propagation::FusionRule::kConfidence, k});
+    if (k == 1) continue;  // With one keyframe both modes are forward.
+    configs.push_back(
+        {absl::StrFormat("bidirectional (distance), %d keyframes", k),
+         propagation::PropagationMode::kBidirectional,
+         propagation::FusionRule::kTemporalDistance, k});
+    configs.push_back(
+        {absl::StrFormat("bidirectional (confidence), %d keyframes", k),
+         propagation::PropagationMode::kBidirectional,
+         propagation::FusionRule::kConfidence, k});
+  }
+  std::printf("| configuration |");
+  for (const std::string& s : sequences) std::printf(" %s |", s.c_str());
+  std::printf(" mean J&F | J mean | F mean | s/frame |\n|---|");
+  for (size_t i = 0; i < sequences.size() + 4; ++i) std::printf("---|");
+  std::printf("\n");
+  for (const Config& config : configs) {
+    if (!only.empty() && config.label.find(only) == std::string::npos) continue;
+    double sum = 0, sum_j = 0, sum_f = 0, seconds = 0;
+    int frames = 0;
+    std::string cells;
+    for (const std::string& seq : sequences) {
+      const std::filesystem::path frames_dir =
+          std::filesystem::path(root) / "JPEGImages/480p" / seq;
+      const std::filesystem::path gt_dir =
+          std::filesystem::path(root) / "Annotations/480p" / seq;
+      const std::filesystem::path out_dir = out_root / seq;
+      std::filesystem::remove_all(out_dir);
+      int count = 0;
+      for (const auto& e : std::filesystem::directory_iterator(frames_dir)) {
+        count += e.path().extension() == ".jpg";
+      }
+      propagation::PropagateFolderOptions options;
+      options.keyframes = EvenKeyframes(count, config.keyframes);
+      options.mode = config.mode;
+      options.fusion = config.fusion;
+      options.short_side = short_side;
+      options.propagation.num_threads = threads;
+      const auto start = std::chrono::steady_clock::now();
+      auto result = propagation::PropagateFolder(frames_dir, gt_dir, out_dir,
+                                                 **extractor, options);
+      seconds += std::chrono::duration<double>(
+                     std::chrono::steady_clock::now() - start)
+                     .count();
+      frames += count;
+      if (!result.ok()) {
+        std::cerr << seq << ": " << result.status() << "\n";
+        return 1;
+      }
+      auto report = eval::ScoreVideoObjects(out_dir, gt_dir, {});
+      if (!report.ok()) {
+        std::cerr << seq << ": " << report.status() << "\n";
+        return 1;
+      }
+      sum += report->summary.j_and_f;
+      sum_j += report->summary.j.mean;
+      sum_f += report->summary.f.mean;
+      cells += absl::StrFormat(" %.3f |", report->summary.j_and_f);
+    }
+    const double n = static_cast<double>(sequences.size());
+    std::printf("| %s |%s %.3f | %.3f | %.3f | %.3f |\n", config.label.c_str(),
+                cells.c_str(), sum / n, sum_j / n, sum_f / n, seconds / frames);
+    std::fflush(stdout);
+  }
+  return 0;
+}
+
+}  // namespace
+}  // namespace transeg
+
+int main(int argc, char** argv) {
+  std::string jf_root;
+  std::string only;
+  std::string keep;
+  int threads = 2;
+  int short_side = 480;
+  transeg::features::BuiltinFeatureOptions builtin;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    auto value = [&](const std::string& flag) -> const char* {
+      return arg.rfind(flag, 0) == 0 ? argv[i] + flag.size() : nullptr;
+    };
+    if (const char* v = value("--jf_table=")) jf_root = v;
+    if (const char* v = value("--threads=")) threads = std::atoi(v);
+    if (const char* v = value("--only=")) only = v;
+    if (const char* v = value("--keep=")) keep = v;
+    if (const char* v = value("--short_side=")) short_side = std::atoi(v);
+    if (const char* v = value("--builtin=")) {
+      std::vector<float> w;
+      for (absl::string_view part : absl::StrSplit(v, ',')) {
+        float f = 0;
+        if (!absl::SimpleAtof(part, &f)) return 2;
+        w.push_back(f);
+      }
+      if (w.size() != 5) return 2;
+      builtin.colour_weight = w[0];
+      builtin.context_weight = w[1];
+      builtin.spread_weight = w[2];
+      builtin.orientation_weight = w[3];
+      builtin.bias = w[4];
+    }
+  }
+  if (!jf_root.empty()) {
+    return transeg::RunJfTable(jf_root, threads, short_side, builtin, only,
+                               keep);
+  }
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

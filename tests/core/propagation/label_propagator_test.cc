@@ -1,0 +1,149 @@
+// File: tests/core/propagation/label_propagator_test.cc
+#include "core/propagation/label_propagator.h"
+
+#include <deque>
+#include <random>
+
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "tests/core/propagation/dense_reference.h"
+
+namespace transeg::propagation {
+namespace {
+
+using ::testing::HasSubstr;
+
+features::FeatureMap RandomMap(std::mt19937& rng, int h, int w, int dim) {
+  std::normal_distribution<float> normal;
+  features::FeatureMap map;
+  map.grid_h = h;
+  map.grid_w = w;
+  map.patch_size = 8;
+  map.patches.resize(h * w, dim);
+  for (Eigen::Index i = 0; i < map.patches.size(); ++i) {
+    map.patches.data()[i] = normal(rng);
+  }
+  return map;
+}
+
+// Frames that drift slowly from the keyframe (so propagation is not noise):
+// f_t = f_0 + 0.5 * noise_t, unnormalised as an extractor returns them.
+std::vector<features::FeatureMap> DriftingSequence(int frames, int h, int w,
+                                                   int dim) {
+  std::mt19937 rng(11);
+  std::vector<features::FeatureMap> seq = {RandomMap(rng, h, w, dim)};
+  for (int t = 1; t < frames; ++t) {
+    features::FeatureMap noise = RandomMap(rng, h, w, dim);
+    noise.patches = seq[0].patches + 0.5f * noise.patches;
+    seq.push_back(std::move(noise));
+  }
+  return seq;
+}
+
+TEST(LabelPropagatorTest, StreamEqualsDinoLoopWithDenseReference) {
+  const int h = 12, w = 16, dim = 8, frames = 12;
+  const std::vector<features::FeatureMap> seq =
+      DriftingSequence(frames, h, w, dim);
+  // Keyframe labels at 8x the grid (the original frame), three classes in
+  // vertical bands, 255 void in one corner.
+  cv::Mat labels(h * 8, w * 8, CV_8UC1);
+  for (int y = 0; y < labels.rows; ++y) {
+    for (int x = 0; x < labels.cols; ++x) {
+      labels.at<uint8_t>(y, x) =
+          (x < 8 && y < 8) ? 255 : static_cast<uint8_t>((x / 40) * 5);
+    }
+  }
+  const std::vector<int> ids = {0, 5, 10};
+  PropagationOptions options;
+  options.n_last_frames = 3;
+  options.neighborhood = 4;
+  options.num_threads = 2;
+  auto prop = LabelPropagator::Create(options, ids);
+  ASSERT_TRUE(prop.ok()) << prop.status();
+  ASSERT_TRUE((*prop)->SetKeyframe(seq[0], labels).ok());
+
+  // DINO's loop (dino.md §3) over the dense reference.
+  ContextFrame key;
+  key.features = L2NormalizeRows(seq[0].patches);
+  key.soft = OneHot(ResizeLabelsNearest(labels, cv::Size(w, h)), ids);
+  EXPECT_EQ(key.soft.row(0).sum(), 0.0f);  // void corner
+  std::deque<ContextFrame> queue;
+  for (int t = 1; t < frames; ++t) {
+    std::vector<const ContextFrame*> context = {&key};
+    for (const ContextFrame& f : queue) context.push_back(&f);
+    ContextFrame current;
+    current.features = L2NormalizeRows(seq[t].patches);
+    current.soft = testing::DenseLabelPropagation(
+        current.features, h, w, context, options.topk, options.neighborhood,
+        options.temperature);
+    if (static_cast<int>(queue.size()) == options.n_last_frames) {
+      queue.pop_front();
+    }
+    queue.push_back(current);
+
+    auto out = (*prop)->Push(seq[t], labels.size());
+    ASSERT_TRUE(out.ok()) << out.status();
+    EXPECT_LT((out->soft - current.soft).cwiseAbs().maxCoeff(), 1e-4f) << t;
+    const cv::Mat expected =
+        DecodeSoftLabels(current.soft, h, w, 8, labels.size(), ids, 1);
+    const double agree = 1.0 - cv::countNonZero(out->labels != expected) /
+                                   static_cast<double>(expected.total());
+    EXPECT_GE(agree, 0.995) << t;
+    EXPECT_GT(out->confidence, 0.0f);
+    EXPECT_LE(out->confidence, 1.0f + 1e-6f);
+    // Only keyframe classes appear (void is not a channel).
+    for (int y = 0; y < out->labels.rows; ++y) {
+      for (int x = 0; x < out->labels.cols; ++x) {
+        const int v = out->labels.at<uint8_t>(y, x);
+        ASSERT_TRUE(v == 0 || v == 5 || v == 10) << v;
+      }
+    }
+  }
+}
+
+TEST(LabelPropagatorTest, NewKeyframeEmptiesTheQueue) {
+  const std::vector<features::FeatureMap> seq = DriftingSequence(6, 6, 7, 4);
+  cv::Mat labels(6, 7, CV_8UC1, cv::Scalar(1));
+  labels.colRange(0, 3).setTo(2);
+  PropagationOptions options;
+  options.n_last_frames = 2;
+  auto a = LabelPropagator::Create(options, {1, 2});
+  auto b = LabelPropagator::Create(options, {1, 2});
+  ASSERT_TRUE(a.ok() && b.ok());
+  ASSERT_TRUE((*a)->SetKeyframe(seq[0], labels).ok());
+  for (int t = 1; t < 4; ++t) ASSERT_TRUE((*a)->PushSoft(seq[t]).ok());
+  // Re-keyed: the next result equals a fresh propagator's.
+  ASSERT_TRUE((*a)->SetKeyframe(seq[3], labels).ok());
+  ASSERT_TRUE((*b)->SetKeyframe(seq[3], labels).ok());
+  auto sa = (*a)->PushSoft(seq[5]);
+  auto sb = (*b)->PushSoft(seq[5]);
+  ASSERT_TRUE(sa.ok() && sb.ok());
+  EXPECT_EQ((*sa - *sb).cwiseAbs().maxCoeff(), 0.0f);
+}
+
+TEST(LabelPropagatorTest, Errors) {
+  std::mt19937 rng(1);
+  EXPECT_FALSE(LabelPropagator::Create({}, {}).ok());
+  EXPECT_FALSE(LabelPropagator::Create({}, {3, 3}).ok());
+  EXPECT_FALSE(LabelPropagator::Create({}, {256}).ok());
+  auto prop = LabelPropagator::Create({}, {0, 1});
+  ASSERT_TRUE(prop.ok());
+  const features::FeatureMap map = RandomMap(rng, 4, 5, 3);
+  EXPECT_EQ((*prop)->PushSoft(map).status().code(),
+            absl::StatusCode::kFailedPrecondition);
+  EXPECT_FALSE((*prop)->SetKeyframe(map, cv::Mat()).ok());
+  ASSERT_TRUE(
+      (*prop)->SetKeyframe(map, cv::Mat(4, 5, CV_8UC1, cv::Scalar(1))).ok());
+  EXPECT_THAT((*prop)->PushSoft(RandomMap(rng, 5, 5, 3)).status().message(),
+              HasSubstr("differ from the keyframe"));
+}
+
+TEST(PresentClassIdsTest, SkipsVoid) {
+  cv::Mat grid = (cv::Mat_<uint8_t>(2, 2) << 3, 0, 255, 3);
+  std::vector<bool> is_void(256, false);
+  is_void[255] = true;
+  EXPECT_EQ(PresentClassIds(grid, is_void), (std::vector<int>{0, 3}));
+}
+
+}  // namespace
+}  // namespace transeg::propagation
