@@ -15,6 +15,7 @@ selects OpenBLAS where the libblas.so.3 alternative is the reference BLAS):
         LD_LIBRARY_PATH=/usr/lib/x86_64-linux-gnu/openblas-pthread \
         /usr/bin/python3 tests/bench/pytorch_vit_bench.py --sides 224 480 --reps 5 \
         --cxx build-vit/tests/bench/vit_bench
+(add --sgemm to compare OpenBLAS's sgemm, through torch.mm, with Eigen's.)
 """
 import argparse
 import json
@@ -42,18 +43,53 @@ def run_cxx(binary, arch, side, threads):
     return run["real_time"] / 1e3, run["cpu_time"] / 1e3, run["peak_rss_MB"]
 
 
+def run_cxx_sgemm(binary, m, threads):
+    """One BM_Sgemm run (y[m, 1536] = x[m, 384] W^T, Eigen): GFLOP/s."""
+    name = f"BM_Sgemm/{m}/{threads}/real_time"
+    out = subprocess.run([binary, f"--benchmark_filter=^{name}$", "--benchmark_min_time=0.2",
+                          "--benchmark_format=json"], check=True, capture_output=True, text=True).stdout
+    return json.loads(out)["benchmarks"][0]["GFLOP/s"]
+
+
+def sgemm(binary, reps):
+    """OpenBLAS sgemm through torch.mm against Eigen's (BM_Sgemm), interleaved."""
+    for m in (785, 3601):
+        x, w = torch.randn(m, 384), torch.randn(1536, 384)
+        for threads in (1, 2):
+            torch.set_num_threads(threads)
+            blas, eigen = [], []
+            for _ in range(reps):
+                torch.mm(x, w.t())
+                t0, n = time.perf_counter(), 0
+                while time.perf_counter() - t0 < 0.2:
+                    torch.mm(x, w.t())
+                    n += 1
+                blas.append(2.0 * m * 384 * 1536 * n / (time.perf_counter() - t0) / 1e9)
+                if binary:
+                    eigen.append(run_cxx_sgemm(binary, m, threads))
+            line = f"sgemm {m}x384 * 384x1536, {threads} thread(s): OpenBLAS (torch.mm) median " \
+                   f"{statistics.median(blas):.0f} GFLOP/s"
+            if eigen:
+                line += f", Eigen (BM_Sgemm) median {statistics.median(eigen):.0f} GFLOP/s"
+            print(line + f"; load {os.getloadavg()[0]:.1f}")
+    torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "2")))
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--arch", default="vit_small8", choices=["vit_tiny8", "vit_small8", "vit_small16"])
-    parser.add_argument("--sides", type=int, nargs="+", default=[224, 480])
+    parser.add_argument("--sides", type=int, nargs="*", default=[224, 480])
     parser.add_argument("--reps", type=int, default=5)
     parser.add_argument("--cxx", help="path of vit_bench to interleave with (optional)")
+    parser.add_argument("--sgemm", action="store_true", help="compare sgemm rates first")
     args = parser.parse_args()
     print(f"torch {torch.__version__}, threads {torch.get_num_threads()}, "
           f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}, "
           f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}, "
           f"OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE')}, "
           f"load {os.getloadavg()[0]:.1f}")
+    if args.sgemm:
+        sgemm(args.cxx, args.reps)
     model, _ = make_fixtures.build(args.arch)
     for side in args.sides:
         x = torch.randn(1, 3, side, side)
