@@ -60,8 +60,9 @@ struct PropagateFolderOptions {
   PropagationOptions propagation;
   // Forward batches or bidirectional fusion.
   PropagationMode mode = PropagationMode::kForward;
-  // Fusion of the two directions in kBidirectional.
-  FusionRule fusion = FusionRule::kConfidence;
+  // Fusion of the two directions in kBidirectional; temporal distance
+  // measured marginally better on DAVIS (docs/benchmarks.md).
+  FusionRule fusion = FusionRule::kTemporalDistance;
   // Ontology the masks are read in ("davis", "rellis", "rugd", ... or a JSON
   // file, as Ontology::FromNameOrFile): ids outside it are an error, its
   // void ids carry no label, its palette colours the output PNGs.

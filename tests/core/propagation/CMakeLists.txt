@@ -4,3 +4,5 @@ transeg_cc_test(NAME label_propagator_test SRCS label_propagator_test.cc
   DEPS transeg_core_propagation)
 transeg_cc_test(NAME propagate_folder_test SRCS propagate_folder_test.cc
   DEPS transeg_core_propagation transeg_core_eval absl::str_format)
+transeg_cc_test(NAME propagation_pytorch_golden_test SRCS pytorch_golden_test.cc
+  DEPS transeg_core_propagation transeg_core_io)
