@@ -34,6 +34,10 @@
 namespace transeg::selection {
 namespace {
 
+// Distance terms (rows x pending picks x d) below which a refresh batch runs
+// on the calling thread.
+constexpr int64_t kMinParallelWork = int64_t{1} << 20;
+
 absl::Status CheckInputs(const nn::RowMatrix& descriptors,
                          absl::Span<const float> uncertainty, int budget,
                          const FpsOptions& options) {
@@ -184,8 +188,13 @@ absl::StatusOr<std::vector<Pick>> FarthestPointSampling(
       heap.pop_back();
     }
     if (!stale.empty()) {
-      nn::ParallelFor(static_cast<int64_t>(stale.size()), options.num_threads,
-                      8, [&](int64_t begin, int64_t end) {
+      // Threads only pay for a batch of at least ~kMinParallelWork distance
+      // terms: starting them costs tens of microseconds.
+      int64_t work = 0;
+      for (int64_t i : stale) work += (k - updated[i]) * descriptors.cols();
+      const int threads = work >= kMinParallelWork ? options.num_threads : 1;
+      nn::ParallelFor(static_cast<int64_t>(stale.size()), threads, 8,
+                      [&](int64_t begin, int64_t end) {
                         for (int64_t b = begin; b < end; ++b) refresh(stale[b]);
                       });
       for (int64_t i : stale) {
