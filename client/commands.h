@@ -17,6 +17,7 @@ int RunDemo(const std::vector<std::string>& args);
 int RunScore(const std::vector<std::string>& args);
 int RunFeatures(const std::vector<std::string>& args);
 int RunSelect(const std::vector<std::string>& args);
+int RunPropagate(const std::vector<std::string>& args);
 
 }  // namespace transeg::client
 

@@ -22,6 +22,8 @@ constexpr Command kCommands[] = {
     {"sequences", transeg::client::RunSequences, "list stored sequences"},
     {"features", transeg::client::RunFeatures,
      "DINO ViT features of an image as .npy"},
+    {"propagate", transeg::client::RunPropagate,
+     "propagate keyframe masks to every frame"},
     {"select", transeg::client::RunSelect,
      "pick the frames worth annotating (ADS)"},
     {"score", transeg::client::RunScore,

@@ -83,6 +83,20 @@ check "select writes 4 picks starting at frame 0" \
 "$transeg" select --model builtin --frames "$frames" --budget 51 --json "$work/p2.json" 2>"$work/err"
 check "a budget beyond the pool is INVALID_ARGUMENT" grep -q "INVALID_ARGUMENT" "$work/err"
 
+# Propagation with the builtin extractor from the first and last masks, scored.
+mkdir -p "$work/masks"
+cp "$data/davis2016/Annotations/480p/blackswan/00000.png" "$data/davis2016/Annotations/480p/blackswan/00049.png" "$work/masks/"
+"$transeg" propagate --frames "$frames" --masks "$work/masks" --out "$work/propagated" \
+  --keyframes 0,49 --mode bidirectional >/dev/null
+check "propagate exits 0" test $? -eq 0
+check "propagate writes one label PNG per frame" test "$(ls "$work/propagated" | wc -l)" -eq 50
+"$transeg" score --pred "$work/propagated" --gt "$data/davis2016/Annotations/480p/blackswan" \
+  --metric jf >"$work/prop_jf.txt"
+check "builtin bidirectional J&F on blackswan is above 0.9" \
+  bash -c "awk '/^J&F/ { exit !(\$2 > 0.9) }' '$work/prop_jf.txt'"
+"$transeg" propagate --frames "$frames" --masks "$work/masks" --out "$work/p2" --keyframes 0,60 2>"$work/err"
+check "a keyframe outside the sequence is INVALID_ARGUMENT" grep -q "INVALID_ARGUMENT" "$work/err"
+
 # A separate server process; upload over its socket; SIGTERM drains; restart keeps data.
 sock="unix:$work/server.sock"
 "$server" --listen "$sock" --metrics_listen "" --data_dir "$work/remote" 2>"$work/server.log" &
