@@ -347,8 +347,13 @@ absl::StatusOr<io::TensorMap> ReadWeightFile(const std::filesystem::path& path,
   in.read(magic, 4);
   const bool zip = in.gcount() == 4 && magic[0] == 'P' && magic[1] == 'K' &&
                    magic[2] == 3 && magic[3] == 4;
+  // A bare pickle (PROTO opcode 0x80) is torch's legacy pre-1.6 format: the
+  // torch reader names it (UNIMPLEMENTED, "re-save") where the safetensors
+  // reader could only report a nonsensical header length.
+  const bool legacy_pickle =
+      in.gcount() >= 1 && static_cast<unsigned char>(magic[0]) == 0x80;
   in.close();
-  if (zip) {
+  if (zip || legacy_pickle) {
     io::TorchReadOptions torch;
     torch.key = options.checkpoint_key;
     return io::ReadTorchCheckpoint(path, torch);

@@ -84,8 +84,9 @@ struct VitLoadOptions {
 };
 
 // Reads a weight file, choosing the reader by its first bytes: a zip archive
-// ("PK\x03\x04", torch.save since 1.6) goes to the torch checkpoint reader,
-// anything else to the safetensors reader.
+// ("PK\x03\x04", torch.save since 1.6) or a bare pickle (0x80, torch's legacy
+// format, refused by that reader with UNIMPLEMENTED) goes to the torch
+// checkpoint reader, anything else to the safetensors reader.
 // Errors: NOT_FOUND for a missing file; those of the readers (DATA_LOSS for
 // truncated data, INVALID_ARGUMENT for malformed content).
 absl::StatusOr<io::TensorMap> ReadWeightFile(const std::filesystem::path& path,

@@ -235,6 +235,16 @@ TEST(VitWeightsTest, TruncatedAndCorruptedFilesFailCleanly) {
       absl::StatusCode::kNotFound);
 }
 
+TEST(VitWeightsTest, LegacyTorchFileGetsTheTorchReadersAnswer) {
+  // torch.save's pre-1.6 format is a bare pickle: it must reach the torch
+  // reader (UNIMPLEMENTED naming the legacy format), not the safetensors one.
+  absl::StatusOr<io::TensorMap> tensors =
+      ReadWeightFile("tests/testdata/io/legacy.pth", VitLoadOptions());
+  EXPECT_EQ(tensors.status().code(), absl::StatusCode::kUnimplemented)
+      << tensors.status();
+  EXPECT_THAT(tensors.status().message(), ::testing::HasSubstr("legacy"));
+}
+
 TEST(VitWeightsTest, IntegerTensorInFileIsRejected) {
   transeg::testing::ScopedTempDir dir;
   const std::filesystem::path path = dir.path() / "w.safetensors";
