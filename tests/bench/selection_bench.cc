@@ -354,6 +354,101 @@ BENCHMARK(BM_KeyframesVsRandom)
     ->Unit(benchmark::kSecond)
     ->Iterations(1);
 
+// DAVIS blackswan, car-shadow and cows as one pool with a global budget of
+// 3K (SelectGlobal: frame 0 of each sequence, then FPS over the union on
+// descriptors standardised over the pool), against 3K random frames (frame 0
+// of each sequence plus 3K-3 drawn over the pool, seeds 1..5) and K evenly
+// spaced per sequence. Score: mean over the three sequences of J&F.
+void BM_DavisPoolVsRandom(benchmark::State& state) {
+  const int k = static_cast<int>(state.range(0));
+  std::vector<const Clip*> clips;
+  for (int id : {3, 4, 5}) clips.push_back(GetClip(id));
+  for (const Clip* c : clips) {
+    if (c == nullptr) {
+      state.SkipWithError("DAVIS unavailable (needs ../shared/data)");
+      return;
+    }
+  }
+  auto extractor = features::CreateFeatureExtractor("builtin");
+  if (!extractor.ok()) {
+    state.SkipWithError("no builtin extractor");
+    return;
+  }
+  auto describer = CreateFrameDescriber({DescriptorKind::kPooledPatches, 4, 8},
+                                        nullptr, extractor->get());
+  std::vector<std::vector<features::FeatureMap>> feats(clips.size());
+  std::vector<cv::Mat> all;
+  std::vector<int> lengths;
+  for (size_t s = 0; s < clips.size(); ++s) {
+    for (const cv::Mat& img : clips[s]->images) {
+      feats[s].push_back(*(*extractor)->Extract(img));
+      all.push_back(img);
+    }
+    lengths.push_back(static_cast<int>(clips[s]->images.size()));
+  }
+  auto phi = DescribeFrames(**describer, all, 2);
+  if (!phi.ok() ||
+      !StandardisePerChannel((*describer)->cells_per_channel(), &*phi).ok()) {
+    state.SkipWithError("descriptors failed");
+    return;
+  }
+  const int budget = 3 * k;
+  // Mean J&F over sequences of per-sequence keyframe lists.
+  auto score = [&](const std::vector<std::vector<int>>& keys) {
+    double sum = 0;
+    for (size_t s = 0; s < clips.size(); ++s) {
+      sum += *PropagateAndScore(*clips[s], feats[s], keys[s]);
+    }
+    return sum / static_cast<double>(clips.size());
+  };
+  for (auto _ : state) {
+    auto sel = SelectGlobal(*phi, {}, lengths, budget, {});
+    if (!sel.ok()) {
+      state.SkipWithError("SelectGlobal failed");
+      return;
+    }
+    std::vector<std::vector<int>> keys(clips.size());
+    std::string label = "per_sequence";
+    for (const SequenceSelection& q : *sel) {
+      for (const Pick& p : q.picks) keys[q.sequence].push_back(p.index);
+      absl::StrAppend(&label, " ", q.picks.size());
+    }
+    state.SetLabel(label);
+    state.counters["selected_global"] = score(keys);
+    std::vector<std::vector<int>> uniform(clips.size());
+    for (size_t s = 0; s < clips.size(); ++s) {
+      for (int i = 0; i < k; ++i) uniform[s].push_back(i * lengths[s] / k);
+    }
+    state.counters["uniform"] = score(uniform);
+    std::vector<double> rnd;
+    for (unsigned seed = 1; seed <= 5; ++seed) {
+      std::mt19937 rng(seed);
+      std::vector<std::pair<int, int>> rest;  // (sequence, frame), frame > 0.
+      for (size_t s = 0; s < clips.size(); ++s) {
+        for (int i = 1; i < lengths[s]; ++i) rest.emplace_back(s, i);
+      }
+      std::shuffle(rest.begin(), rest.end(), rng);
+      std::vector<std::vector<int>> r(clips.size(), std::vector<int>{0});
+      for (int j = 0; j < budget - 3; ++j) {
+        r[rest[j].first].push_back(rest[j].second);
+      }
+      rnd.push_back(score(r));
+    }
+    double mean = 0;
+    for (double r : rnd) mean += r / rnd.size();
+    double var = 0;
+    for (double r : rnd) var += (r - mean) * (r - mean) / (rnd.size() - 1);
+    state.counters["random_mean"] = mean;
+    state.counters["random_sd"] = std::sqrt(var);
+  }
+}
+BENCHMARK(BM_DavisPoolVsRandom)
+    ->Arg(3)
+    ->Arg(6)
+    ->Arg(10)
+    ->Unit(benchmark::kSecond)
+    ->Iterations(1);
+
 }  // namespace
 }  // namespace transeg::selection
 
