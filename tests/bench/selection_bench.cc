@@ -34,6 +34,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "absl/types/span.h"
 #include "benchmark/benchmark.h"
 #include "core/data/synthetic.h"
 #include "core/eval/confusion_matrix.h"
@@ -183,13 +184,20 @@ absl::StatusOr<Clip> DavisClip(const std::string& name) {
   return clip;
 }
 
-// Propagates the keyframes' ground truth through their batches and scores
-// every frame: mIoU (synthetic) or J&F mean (DAVIS).
-absl::StatusOr<double> PropagateAndScore(
+// Propagated labels of every frame and their soft maps ([positions,
+// classes]; a keyframe's is one certain row: it carries its annotation).
+struct Propagated {
+  std::vector<cv::Mat> labels;
+  std::vector<nn::RowMatrix> soft;
+};
+
+// Propagates the keyframes' ground truth through their batches.
+absl::StatusOr<Propagated> PropagateKeyframes(
     const Clip& clip, const std::vector<features::FeatureMap>& feats,
-    const std::vector<int>& keyframes) {
+    absl::Span<const int> keyframes) {
   const int n = static_cast<int>(clip.images.size());
-  auto batches = SplitIntoBatches(n, keyframes);
+  auto batches =
+      SplitIntoBatches(n, std::vector<int>(keyframes.begin(), keyframes.end()));
   if (!batches.ok()) return batches.status();
   std::vector<int> ids;
   std::vector<bool> seen(256, false);
@@ -204,9 +212,13 @@ absl::StatusOr<double> PropagateAndScore(
   po.num_threads = 2;
   auto prop = propagation::LabelPropagator::Create(po, ids);
   if (!prop.ok()) return prop.status();
-  std::vector<cv::Mat> pred(n);
+  Propagated out;
+  out.labels.resize(n);
+  out.soft.resize(n);
   for (const Batch& b : *batches) {
-    pred[b.keyframe] = clip.labels[b.keyframe];
+    out.labels[b.keyframe] = clip.labels[b.keyframe];
+    out.soft[b.keyframe] = nn::RowMatrix::Zero(1, 1);
+    out.soft[b.keyframe](0, 0) = 1.0f;
     for (int dir : {+1, -1}) {
       auto st =
           (*prop)->SetKeyframe(feats[b.keyframe], clip.labels[b.keyframe]);
@@ -214,10 +226,23 @@ absl::StatusOr<double> PropagateAndScore(
       for (int t = b.keyframe + dir; t >= b.begin && t < b.end; t += dir) {
         auto f = (*prop)->Push(feats[t], clip.labels[t].size());
         if (!f.ok()) return f.status();
-        pred[t] = f->labels;
+        out.labels[t] = f->labels;
+        out.soft[t] = std::move(f->soft);
       }
     }
   }
+  return out;
+}
+
+// Propagates the keyframes' ground truth and scores every frame: mIoU
+// (synthetic) or J&F mean (DAVIS).
+absl::StatusOr<double> PropagateAndScore(
+    const Clip& clip, const std::vector<features::FeatureMap>& feats,
+    const std::vector<int>& keyframes) {
+  const int n = static_cast<int>(clip.images.size());
+  auto propagated = PropagateKeyframes(clip, feats, keyframes);
+  if (!propagated.ok()) return propagated.status();
+  const std::vector<cv::Mat>& pred = propagated->labels;
   if (clip.davis) {
     double j = 0, f = 0;
     for (int t = 0; t < n; ++t) {
@@ -291,6 +316,32 @@ void BM_KeyframesVsRandom(benchmark::State& state) {
     for (const Pick& p : *timed_picks) timed_keys.push_back(p.index);
     state.counters["selected_with_time"] =
         *PropagateAndScore(*clip, feats, timed_keys);
+    {
+      // Eq. 3 in two rounds (ceil(K/2), K) with the segmentation student:
+      // the annotator labels R_A (here: its ground truth), propagation
+      // carries the labels, E(i) = mean entropy of frame i's soft labels.
+      // lambda 30: entropies are O(0.1..1), distances O(10..40); untuned.
+      LabelEntropyStudent student(
+          [&](absl::Span<const int> keys)
+              -> absl::StatusOr<std::vector<nn::RowMatrix>> {
+            auto p = PropagateKeyframes(*clip, feats, keys);
+            if (!p.ok()) return p.status();
+            return std::move(p->soft);
+          },
+          LabelUncertaintyMeasure::kEntropy);
+      RoundsOptions rounds;
+      rounds.schedule = {(k + 1) / 2, k};
+      rounds.lambda = 30.0;
+      auto r = SelectInRounds(*phi, &student, rounds);
+      if (!r.ok()) {
+        state.SkipWithError(std::string(r.status().message()).c_str());
+        return;
+      }
+      std::vector<int> keys;
+      for (const Pick& p : r->picks) keys.push_back(p.index);
+      state.counters["selected_label_entropy"] =
+          *PropagateAndScore(*clip, feats, keys);
+    }
     std::vector<double> rnd;
     for (unsigned seed = 1; seed <= 5; ++seed) {
       std::mt19937 rng(seed);
