@@ -42,6 +42,8 @@ struct DepthStudentOptions {
   // Ridge penalty alpha on the weights (not the bias), relative to the
   // number of training patches: (X^T X + alpha * rows * I) w = X^T y.
   double ridge = 1e-2;
+  // Threads for scoring the pool (frames split over them).
+  int num_threads = 1;
 };
 
 // Hoyer's pseudo-depth target at patch resolution: the teacher disparity
