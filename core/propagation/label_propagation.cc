@@ -15,10 +15,13 @@ namespace {
 
 // Targets per tile: kTileH rows x kTileW columns of the grid. A tile's
 // sources are the union of its targets' windows, (kTileH + 2r) x
-// (kTileW + 2r) per context frame: 28 x 32 = 896 similarities per target at
-// r = 12 instead of 625, the price of computing them as small GEMMs.
-constexpr int kTileH = 4;
-constexpr int kTileW = 8;
+// (kTileW + 2r) per context frame: 32 x 40 = 1280 similarities per target at
+// r = 12 instead of 625, the price of computing them as one GEMM per tile
+// (DINO's dense affinity computes N = 6,240 at 480p/8). Of 4x8, 2x16, 8x8,
+// 8x16 and 16x16, 8x16 was fastest both at D = 384 and at the builtin's
+// D = 21 (propagation_bench, docs/benchmarks.md).
+constexpr int kTileH = 8;
+constexpr int kTileW = 16;
 
 // PIL's nearest-neighbour source index: floor((dst + 0.5) * in / out), in
 // double as PIL computes it, clamped to the last pixel.

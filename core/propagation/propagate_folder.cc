@@ -2,6 +2,7 @@
 #include "core/propagation/propagate_folder.h"
 
 #include <algorithm>
+#include <functional>
 #include <memory>
 
 #include "absl/status/status.h"

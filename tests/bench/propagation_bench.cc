@@ -10,7 +10,7 @@
 //     tests/core/propagation/dense_reference.h, on the same random inputs.
 //   BM_StreamSequence/<frames>: the streaming LabelPropagator over a whole
 //     sequence (Push = propagate + decode to 854 x 480), builtin-sized
-//     features (D = 24); counters: frames/s, peak RSS and RSS growth.
+//     features (D = 21); counters: frames/s, peak RSS and RSS growth.
 //
 // J&F table (no benchmarks run):
 //   propagation_bench --jf_table=../shared/data/davis2016 [--threads=2]
@@ -134,7 +134,8 @@ void BM_StreamSequence(benchmark::State& state) {
     f.grid_h = kGridH;
     f.grid_w = kGridW;
     f.patch_size = 8;
-    f.patches = RandomUnitRows(rng, kGridH * kGridW, 24);
+    f.patches = RandomUnitRows(rng, kGridH * kGridW,
+                               features::BuiltinFeatureExtractor::kDim);
   }
   cv::Mat key_labels(480, 854, CV_8UC1);
   cv::randu(key_labels, 0, 4);
