@@ -45,47 +45,73 @@ absl::StatusOr<std::unique_ptr<LabelPropagator>> LabelPropagator::Create(
 
 absl::Status LabelPropagator::SetKeyframe(const features::FeatureMap& features,
                                           const cv::Mat& labels) {
-  if (labels.empty() || labels.type() != CV_8UC1) {
-    return absl::InvalidArgumentError(
-        "propagation: keyframe labels must be a non-empty 8-bit map");
+  return SetReferences({features}, {labels});
+}
+
+absl::Status LabelPropagator::SetReferences(
+    const std::vector<features::FeatureMap>& features,
+    const std::vector<cv::Mat>& labels) {
+  if (features.empty() || features.size() != labels.size()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "propagation: ", features.size(), " reference feature maps and ",
+        labels.size(), " label maps; expected the same number, at least 1"));
   }
-  if (features.grid_h < 1 || features.grid_w < 1 ||
-      features.patches.rows() !=
-          static_cast<Eigen::Index>(features.grid_h) * features.grid_w ||
-      features.patches.cols() < 1) {
-    return absl::InvalidArgumentError(
-        "propagation: keyframe features are empty or inconsistent");
+  std::vector<ContextFrame> references;
+  for (size_t i = 0; i < features.size(); ++i) {
+    const features::FeatureMap& f = features[i];
+    if (labels[i].empty() || labels[i].type() != CV_8UC1) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("propagation: labels of reference ", i,
+                       " must be a non-empty 8-bit map"));
+    }
+    if (f.grid_h < 1 || f.grid_w < 1 || f.patch_size < 1 ||
+        f.patches.rows() != static_cast<Eigen::Index>(f.grid_h) * f.grid_w ||
+        f.patches.cols() < 1) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("propagation: features of reference ", i,
+                       " are empty or inconsistent"));
+    }
+    if (f.grid_h != features[0].grid_h || f.grid_w != features[0].grid_w ||
+        f.patches.cols() != features[0].patches.cols()) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "propagation: reference ", i, " has features ", f.grid_h, "x",
+          f.grid_w, "x", f.patches.cols(), ", reference 0 ", features[0].grid_h,
+          "x", features[0].grid_w, "x", features[0].patches.cols()));
+    }
+    ContextFrame frame;
+    frame.features = L2NormalizeRows(f.patches);
+    frame.soft =
+        OneHot(ResizeLabelsNearest(labels[i], cv::Size(f.grid_w, f.grid_h)),
+               class_ids_);
+    references.push_back(std::move(frame));
   }
-  grid_h_ = features.grid_h;
-  grid_w_ = features.grid_w;
-  patch_size_ = features.patch_size;
-  const cv::Mat grid_labels =
-      ResizeLabelsNearest(labels, cv::Size(grid_w_, grid_h_));
-  keyframe_.features = L2NormalizeRows(features.patches);
-  keyframe_.soft = OneHot(grid_labels, class_ids_);
+  grid_h_ = features[0].grid_h;
+  grid_w_ = features[0].grid_w;
+  patch_size_ = features[0].patch_size;
+  references_ = std::move(references);
   fifo_.clear();
-  has_keyframe_ = true;
   return absl::OkStatus();
 }
 
 absl::StatusOr<nn::RowMatrix> LabelPropagator::PushSoft(
     const features::FeatureMap& features) {
-  if (!has_keyframe_) {
+  if (references_.empty()) {
     return absl::FailedPreconditionError(
         "propagation: Push before SetKeyframe");
   }
   if (features.grid_h != grid_h_ || features.grid_w != grid_w_ ||
-      features.patches.cols() != keyframe_.features.cols() ||
-      features.patches.rows() != keyframe_.features.rows()) {
+      features.patches.cols() != references_[0].features.cols() ||
+      features.patches.rows() != references_[0].features.rows()) {
     return absl::InvalidArgumentError(absl::StrCat(
         "propagation: frame features ", features.grid_h, "x", features.grid_w,
         "x", features.patches.cols(), " differ from the keyframe's ", grid_h_,
-        "x", grid_w_, "x", keyframe_.features.cols()));
+        "x", grid_w_, "x", references_[0].features.cols()));
   }
-  // Context order as DINO: keyframe first, then the FIFO oldest to newest.
+  // Context order as DINO: keyframe (references) first, then the FIFO
+  // oldest to newest.
   std::vector<const ContextFrame*> context;
-  context.reserve(fifo_.size() + 1);
-  context.push_back(&keyframe_);
+  context.reserve(references_.size() + fifo_.size());
+  for (const ContextFrame& f : references_) context.push_back(&f);
   for (const ContextFrame& f : fifo_) context.push_back(&f);
   ContextFrame current;
   current.features = L2NormalizeRows(features.patches);

@@ -5,7 +5,8 @@
 // confidence. The context of every pushed frame is the keyframe plus a FIFO
 // of the last n pushed frames with their soft labels (dino.md §3): memory is
 // the keyframe plus n frames whatever the sequence length. The live RPC and
-// the folder runner (propagate_folder.h) both use this class.
+// the folder runner (propagate_folder.h) both use this class. In live mode a
+// stored reference set (SetReferences) takes the keyframe's place.
 //
 // Example:
 //   TRANSEG_ASSIGN_OR_RETURN(auto prop, LabelPropagator::Create({}, {0, 1}));
@@ -61,10 +62,20 @@ class LabelPropagator {
   absl::Status SetKeyframe(const features::FeatureMap& features,
                            const cv::Mat& labels);
 
+  // Live mode (design.md §1.3): a stored reference set instead of one
+  // keyframe. Every reference stays in the context of every pushed frame,
+  // in the given order, before the FIFO; with one reference this is
+  // SetKeyframe. Errors: INVALID_ARGUMENT for an empty set, sizes that
+  // differ, references on different grids or feature widths, or labels as
+  // in SetKeyframe (the message names the reference index).
+  absl::Status SetReferences(const std::vector<features::FeatureMap>& features,
+                             const std::vector<cv::Mat>& labels);
+
   // Soft labels of the next frame, and pushes it into the FIFO (the oldest
   // entry leaves first when n_last_frames are held).
-  // Errors: FAILED_PRECONDITION before SetKeyframe; INVALID_ARGUMENT when
-  // the grid or feature width differs from the keyframe's.
+  // Errors: FAILED_PRECONDITION before SetKeyframe / SetReferences;
+  // INVALID_ARGUMENT when the grid or feature width differs from the
+  // keyframe's.
   absl::StatusOr<nn::RowMatrix> PushSoft(const features::FeatureMap& features);
 
   // PushSoft, then decodes the label map at `output_size`.
@@ -84,11 +95,11 @@ class LabelPropagator {
 
   PropagationOptions options_;
   std::vector<int> class_ids_;
-  bool has_keyframe_ = false;
   int grid_h_ = 0;
   int grid_w_ = 0;
   int patch_size_ = 0;
-  ContextFrame keyframe_;
+  // The keyframe or reference set, in context order.
+  std::vector<ContextFrame> references_;
   std::deque<ContextFrame> fifo_;
 };
 

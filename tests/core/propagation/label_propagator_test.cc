@@ -121,6 +121,50 @@ TEST(LabelPropagatorTest, NewKeyframeEmptiesTheQueue) {
   EXPECT_EQ((*sa - *sb).cwiseAbs().maxCoeff(), 0.0f);
 }
 
+TEST(LabelPropagatorTest, ReferenceSetIsAlwaysInTheContext) {
+  const int h = 9, w = 11, dim = 6, frames = 7;
+  const std::vector<features::FeatureMap> seq =
+      DriftingSequence(frames, h, w, dim);
+  cv::Mat a(h, w, CV_8UC1, cv::Scalar(0)), b(h, w, CV_8UC1, cv::Scalar(0));
+  a.colRange(0, 4).setTo(2);
+  b.rowRange(0, 3).setTo(4);
+  const std::vector<int> ids = {0, 2, 4};
+  PropagationOptions options;
+  options.n_last_frames = 2;
+  options.neighborhood = 3;
+  auto prop = LabelPropagator::Create(options, ids);
+  ASSERT_TRUE(prop.ok());
+  ASSERT_TRUE((*prop)->SetReferences({seq[0], seq[1]}, {a, b}).ok());
+  ContextFrame ra, rb;
+  ra.features = L2NormalizeRows(seq[0].patches);
+  ra.soft = OneHot(a, ids);
+  rb.features = L2NormalizeRows(seq[1].patches);
+  rb.soft = OneHot(b, ids);
+  std::deque<ContextFrame> queue;
+  for (int t = 2; t < frames; ++t) {
+    std::vector<const ContextFrame*> context = {&ra, &rb};
+    for (const ContextFrame& f : queue) context.push_back(&f);
+    ContextFrame current;
+    current.features = L2NormalizeRows(seq[t].patches);
+    current.soft = testing::DenseLabelPropagation(
+        current.features, h, w, context, options.topk, options.neighborhood,
+        options.temperature);
+    if (static_cast<int>(queue.size()) == options.n_last_frames) {
+      queue.pop_front();
+    }
+    queue.push_back(current);
+    auto soft = (*prop)->PushSoft(seq[t]);
+    ASSERT_TRUE(soft.ok()) << soft.status();
+    EXPECT_LT((*soft - current.soft).cwiseAbs().maxCoeff(), 1e-5f) << t;
+  }
+  EXPECT_THAT((*prop)->SetReferences({seq[0]}, {a, b}).message(),
+              HasSubstr("same number"));
+  features::FeatureMap other = seq[1];
+  other.patches = nn::RowMatrix::Ones(h * w, dim + 1);
+  EXPECT_THAT((*prop)->SetReferences({seq[0], other}, {a, b}).message(),
+              HasSubstr("reference 1"));
+}
+
 TEST(LabelPropagatorTest, Errors) {
   std::mt19937 rng(1);
   EXPECT_FALSE(LabelPropagator::Create({}, {}).ok());
