@@ -76,10 +76,10 @@ struct Keyframe {
   features::FeatureMap features;
 };
 
-// Soft maps of both directions fused as `rule` says (file comment of the
-// header); `forward_weight` is the temporal weight of F.
-nn::RowMatrix Fuse(const nn::RowMatrix& f, const nn::RowMatrix& b,
-                   FusionRule rule, float forward_weight) {
+}  // namespace
+
+nn::RowMatrix FuseSoftLabels(const nn::RowMatrix& f, const nn::RowMatrix& b,
+                             FusionRule rule, float forward_weight) {
   if (rule == FusionRule::kTemporalDistance) {
     return forward_weight * f + (1.0f - forward_weight) * b;
   }
@@ -96,8 +96,6 @@ nn::RowMatrix Fuse(const nn::RowMatrix& f, const nn::RowMatrix& b,
   }
   return out;
 }
-
-}  // namespace
 
 absl::StatusOr<PropagationMode> ParsePropagationMode(const std::string& text) {
   if (text == "forward") return PropagationMode::kForward;
@@ -269,15 +267,15 @@ absl::StatusOr<PropagateFolderResult> PropagateFolder(
           return absl::OkStatus();
         }));
     const float span = static_cast<float>(k2.index - k1.index);
-    TRANSEG_RETURN_IF_ERROR(run(
-        k2, k2.index - 1, k1.index, -1,
-        [&](int t, nn::RowMatrix soft, cv::Size size) {
-          const float forward_weight = (k2.index - t) / span;
-          nn::RowMatrix fused =
-              Fuse(forward[t - k1.index], soft, options.fusion, forward_weight);
-          forward[t - k1.index] = nn::RowMatrix();
-          return decode_and_write(t, std::move(fused), size);
-        }));
+    TRANSEG_RETURN_IF_ERROR(
+        run(k2, k2.index - 1, k1.index, -1,
+            [&](int t, nn::RowMatrix soft, cv::Size size) {
+              const float forward_weight = (k2.index - t) / span;
+              nn::RowMatrix fused = FuseSoftLabels(
+                  forward[t - k1.index], soft, options.fusion, forward_weight);
+              forward[t - k1.index] = nn::RowMatrix();
+              return decode_and_write(t, std::move(fused), size);
+            }));
   }
   return result;
 }

@@ -97,6 +97,13 @@ absl::StatusOr<PropagateFolderResult> PropagateFolder(
     const features::FeatureExtractor& extractor,
     const PropagateFolderOptions& options);
 
+// The fused soft labels of frame t from the forward map `f` (from k1) and
+// the backward map `b` (from k2), both [N, C], as `rule` says;
+// `forward_weight` = (k2 - t) / (k2 - k1) is used by kTemporalDistance.
+// Positions where both maps are all zero stay zero under kConfidence.
+nn::RowMatrix FuseSoftLabels(const nn::RowMatrix& f, const nn::RowMatrix& b,
+                             FusionRule rule, float forward_weight);
+
 // "forward" / "bidirectional". Errors: INVALID_ARGUMENT naming the value.
 absl::StatusOr<PropagationMode> ParsePropagationMode(const std::string& text);
 // "distance" / "confidence". Errors: INVALID_ARGUMENT naming the value.

@@ -159,6 +159,21 @@ TEST_F(PropagateFolderTest, MissingFoldersAndBadOptions) {
   EXPECT_EQ(Run().status().code(), absl::StatusCode::kInvalidArgument);
 }
 
+TEST(FuseSoftLabelsTest, TemporalDistanceAndConfidence) {
+  nn::RowMatrix f(2, 2), b(2, 2);
+  f << 0.9f, 0.1f, 0.0f, 0.0f;
+  b << 0.4f, 0.6f, 0.0f, 0.0f;
+  const nn::RowMatrix d =
+      FuseSoftLabels(f, b, FusionRule::kTemporalDistance, 0.25f);
+  EXPECT_NEAR(d(0, 0), 0.25f * 0.9f + 0.75f * 0.4f, 1e-6f);
+  EXPECT_NEAR(d(0, 1), 0.25f * 0.1f + 0.75f * 0.6f, 1e-6f);
+  // Confidence: weights 0.9 and 0.6 (each map's max), whatever the time.
+  const nn::RowMatrix c = FuseSoftLabels(f, b, FusionRule::kConfidence, 0.25f);
+  EXPECT_NEAR(c(0, 0), (0.9f * 0.9f + 0.6f * 0.4f) / 1.5f, 1e-6f);
+  EXPECT_NEAR(c(0, 1), (0.9f * 0.1f + 0.6f * 0.6f) / 1.5f, 1e-6f);
+  EXPECT_EQ(c.row(1).sum(), 0.0f);
+}
+
 TEST(ParseTest, ModesFusionKeyframes) {
   EXPECT_EQ(*ParsePropagationMode("forward"), PropagationMode::kForward);
   EXPECT_EQ(*ParsePropagationMode("bidirectional"),
