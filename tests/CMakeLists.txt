@@ -13,3 +13,10 @@ endif()
 add_subdirectory(server)
 add_subdirectory(client)
 add_subdirectory(e2e)
+
+# The layering rule, checked textually as a second guard beside the link
+# graph: core/ never includes gRPC or protobuf headers.
+add_test(NAME core_has_no_grpc_or_protobuf
+  COMMAND sh -c "! grep -rEn '#include [\"<](grpc|google/protobuf)|[.]pb[.]h' core"
+  WORKING_DIRECTORY "${PROJECT_SOURCE_DIR}")
+set_tests_properties(core_has_no_grpc_or_protobuf PROPERTIES LABELS unit)
