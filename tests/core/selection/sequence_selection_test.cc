@@ -6,21 +6,12 @@
 
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "tests/core/selection/random_pool.h"
 
 namespace transeg::selection {
 namespace {
 
 using ::testing::HasSubstr;
-
-nn::RowMatrix RandomPool(int n, int d, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::normal_distribution<float> gauss(0.0f, 1.0f);
-  nn::RowMatrix x(n, d);
-  for (int i = 0; i < n; ++i) {
-    for (int j = 0; j < d; ++j) x(i, j) = gauss(rng);
-  }
-  return x;
-}
 
 std::vector<int> Keys(const SequenceSelection& s) {
   std::vector<int> out;

@@ -6,6 +6,7 @@
 
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "tests/core/selection/random_pool.h"
 
 namespace transeg::selection {
 namespace {
@@ -112,14 +113,6 @@ TEST(LabelUncertaintyTest, EntropyAndMargin) {
   EXPECT_THAT(
       LabelUncertainty(q, LabelUncertaintyMeasure::kEntropy).status().message(),
       HasSubstr("row 0"));
-}
-
-nn::RowMatrix RandomPool(int n, int d, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::normal_distribution<float> g(0.0f, 1.0f);
-  nn::RowMatrix x(n, d);
-  for (int i = 0; i < n * d; ++i) x.data()[i] = g(rng);
-  return x;
 }
 
 // Returns a fixed E and records R_A at each call.
