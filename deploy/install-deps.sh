@@ -10,7 +10,7 @@ packages=(
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
   libopencv-videoio-dev libopencv-dnn-dev
   libeigen3-dev libabsl-dev prometheus-cpp-dev libsqlite3-dev libssl-dev
-  nlohmann-json3-dev libpng-dev
+  nlohmann-json3-dev libpng-dev zlib1g-dev
   libgtest-dev libgmock-dev libbenchmark-dev
 )
 
