@@ -23,7 +23,11 @@ ProgressBar::ProgressBar(std::string label, int64_t total, std::FILE* out)
       out_(out),
       interactive_(::isatty(::fileno(out)) == 1),
       start_(std::chrono::steady_clock::now()),
-      last_draw_(start_) {}
+      last_draw_(start_) {
+  // What the command printed before the bar must appear before it, also
+  // when stdout is a pipe (fully buffered) and the bar goes to stderr.
+  std::fflush(stdout);
+}
 
 std::string ProgressBar::Render() const {
   const double elapsed =
