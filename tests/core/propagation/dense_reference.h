@@ -13,6 +13,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <deque>
+#include <utility>
 #include <vector>
 
 #include "core/nn/matrix.h"
@@ -74,6 +76,43 @@ inline nn::RowMatrix DenseLabelPropagation(
   }
   return out;
 }
+
+// DINO's frame loop over DenseLabelPropagation: the fixed reference frames
+// (the first frame, or a reference set) plus a FIFO of the last
+// n_last_frames propagated frames with their soft labels.
+class DenseDinoLoop {
+ public:
+  // `references` must outlive the loop.
+  DenseDinoLoop(std::vector<const ContextFrame*> references, int grid_h,
+                int grid_w, const PropagationOptions& options)
+      : references_(std::move(references)),
+        grid_h_(grid_h),
+        grid_w_(grid_w),
+        options_(options) {}
+
+  // Propagates to the next frame (L2-normalised features) and queues it.
+  const ContextFrame& Step(const nn::RowMatrix& features) {
+    std::vector<const ContextFrame*> context = references_;
+    for (const ContextFrame& f : queue_) context.push_back(&f);
+    ContextFrame current;
+    current.features = features;
+    current.soft = DenseLabelPropagation(
+        current.features, grid_h_, grid_w_, context, options_.topk,
+        options_.neighborhood, options_.temperature);
+    if (static_cast<int>(queue_.size()) == options_.n_last_frames) {
+      queue_.pop_front();
+    }
+    queue_.push_back(std::move(current));
+    return queue_.back();
+  }
+
+ private:
+  const std::vector<const ContextFrame*> references_;
+  const int grid_h_;
+  const int grid_w_;
+  const PropagationOptions options_;
+  std::deque<ContextFrame> queue_;
+};
 
 }  // namespace transeg::propagation::testing
 

@@ -1,7 +1,6 @@
 // File: tests/core/propagation/label_propagator_test.cc
 #include "core/propagation/label_propagator.h"
 
-#include <deque>
 #include <random>
 
 #include "gmock/gmock.h"
@@ -67,19 +66,9 @@ TEST(LabelPropagatorTest, StreamEqualsDinoLoopWithDenseReference) {
   key.features = L2NormalizeRows(seq[0].patches);
   key.soft = OneHot(ResizeLabelsNearest(labels, cv::Size(w, h)), ids);
   EXPECT_EQ(key.soft.row(0).sum(), 0.0f);  // void corner
-  std::deque<ContextFrame> queue;
+  testing::DenseDinoLoop dino({&key}, h, w, options);
   for (int t = 1; t < frames; ++t) {
-    std::vector<const ContextFrame*> context = {&key};
-    for (const ContextFrame& f : queue) context.push_back(&f);
-    ContextFrame current;
-    current.features = L2NormalizeRows(seq[t].patches);
-    current.soft = testing::DenseLabelPropagation(
-        current.features, h, w, context, options.topk, options.neighborhood,
-        options.temperature);
-    if (static_cast<int>(queue.size()) == options.n_last_frames) {
-      queue.pop_front();
-    }
-    queue.push_back(current);
+    const ContextFrame& current = dino.Step(L2NormalizeRows(seq[t].patches));
 
     auto out = (*prop)->Push(seq[t], labels.size());
     ASSERT_TRUE(out.ok()) << out.status();
@@ -140,19 +129,9 @@ TEST(LabelPropagatorTest, ReferenceSetIsAlwaysInTheContext) {
   ra.soft = OneHot(a, ids);
   rb.features = L2NormalizeRows(seq[1].patches);
   rb.soft = OneHot(b, ids);
-  std::deque<ContextFrame> queue;
+  testing::DenseDinoLoop dino({&ra, &rb}, h, w, options);
   for (int t = 2; t < frames; ++t) {
-    std::vector<const ContextFrame*> context = {&ra, &rb};
-    for (const ContextFrame& f : queue) context.push_back(&f);
-    ContextFrame current;
-    current.features = L2NormalizeRows(seq[t].patches);
-    current.soft = testing::DenseLabelPropagation(
-        current.features, h, w, context, options.topk, options.neighborhood,
-        options.temperature);
-    if (static_cast<int>(queue.size()) == options.n_last_frames) {
-      queue.pop_front();
-    }
-    queue.push_back(current);
+    const ContextFrame& current = dino.Step(L2NormalizeRows(seq[t].patches));
     auto soft = (*prop)->PushSoft(seq[t]);
     ASSERT_TRUE(soft.ok()) << soft.status();
     EXPECT_LT((*soft - current.soft).cwiseAbs().maxCoeff(), 1e-5f) << t;
