@@ -386,15 +386,9 @@ absl::StatusOr<cv::Mat> MapIds(const cv::Mat& ids, const IdMapping& mapping) {
   return out;
 }
 
-absl::StatusOr<cv::Mat> ReadLabelMap(const std::filesystem::path& path,
-                                     const Ontology& ontology,
-                                     const LabelReadOptions& options) {
-  TRANSEG_ASSIGN_OR_RETURN(std::string bytes, io::ReadFileBytes(path));
-  auto with_path = [&path](const absl::Status& status) {
-    return absl::Status(
-        status.code(),
-        absl::StrCat(path.string(), ": ", std::string(status.message())));
-  };
+absl::StatusOr<cv::Mat> DecodeLabelMap(std::string_view bytes,
+                                       const Ontology& ontology,
+                                       const LabelReadOptions& options) {
   // IHDR is the first chunk: colour type sits at byte 25 (8 signature +
   // 4 length + 4 type + 4 width + 4 height + 1 depth).
   const bool png = io::SniffImageFormat(bytes) == io::ImageFormat::kPng;
@@ -403,7 +397,7 @@ absl::StatusOr<cv::Mat> ReadLabelMap(const std::filesystem::path& path,
   cv::Mat ids;
   if (indexed) {
     absl::StatusOr<IndexedLabels> labels = DecodeIndexedPng(bytes);
-    if (!labels.ok()) return with_path(labels.status());
+    if (!labels.ok()) return labels.status();
     ids = labels->ids;
     if (options.binary_255_is_object && labels->palette.empty()) {
       double max_value = 0;
@@ -437,27 +431,35 @@ absl::StatusOr<cv::Mat> ReadLabelMap(const std::filesystem::path& path,
       }
       if (!indices_agree && colours_known) {
         absl::StatusOr<cv::Mat> mapped = MapIds(ids, by_colour);
-        if (!mapped.ok()) return with_path(mapped.status());
-        return *mapped;
+        return MapIds(ids, by_colour);
       }
     }
     // Every stored id must be a class of the ontology.
     for (int id = 0; id < 256; ++id) {
       if (seen[id] && ontology.Find(id) == nullptr) {
-        return absl::InvalidArgumentError(
-            absl::StrCat(path.string(), ": id ", id,
-                         " is no class of ontology '", ontology.name(), "'"));
+        return absl::InvalidArgumentError(absl::StrCat(
+            "id ", id, " is no class of ontology '", ontology.name(), "'"));
       }
     }
     return ids;
   }
-  absl::StatusOr<cv::Mat> bgr = io::DecodeImage(bytes);
-  if (!bgr.ok()) return with_path(bgr.status());
+  TRANSEG_ASSIGN_OR_RETURN(cv::Mat bgr, io::DecodeImage(bytes));
   cv::Mat rgb;
-  cv::cvtColor(*bgr, rgb, cv::COLOR_BGR2RGB);
-  absl::StatusOr<cv::Mat> converted = ontology.ColoursToIds(rgb);
-  if (!converted.ok()) return with_path(converted.status());
-  return *converted;
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  return ontology.ColoursToIds(rgb);
+}
+
+absl::StatusOr<cv::Mat> ReadLabelMap(const std::filesystem::path& path,
+                                     const Ontology& ontology,
+                                     const LabelReadOptions& options) {
+  TRANSEG_ASSIGN_OR_RETURN(std::string bytes, io::ReadFileBytes(path));
+  absl::StatusOr<cv::Mat> ids = DecodeLabelMap(bytes, ontology, options);
+  if (!ids.ok()) {
+    return absl::Status(
+        ids.status().code(),
+        absl::StrCat(path.string(), ": ", std::string(ids.status().message())));
+  }
+  return ids;
 }
 
 }  // namespace transeg::data

@@ -18,6 +18,7 @@
 #include <array>
 #include <filesystem>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -133,6 +134,12 @@ struct LabelReadOptions {
 absl::StatusOr<cv::Mat> ReadLabelMap(const std::filesystem::path& path,
                                      const Ontology& ontology,
                                      const LabelReadOptions& options = {});
+
+// ReadLabelMap on encoded PNG bytes already in memory (masks and labels
+// received over the wire); the same rules, errors without a file name.
+absl::StatusOr<cv::Mat> DecodeLabelMap(std::string_view bytes,
+                                       const Ontology& ontology,
+                                       const LabelReadOptions& options = {});
 
 }  // namespace transeg::data
 

@@ -2,12 +2,34 @@
 
 #include <set>
 #include <string>
+#include <vector>
 
 #include "gtest/gtest.h"
+#include "opencv2/imgcodecs.hpp"
 #include "tests/testing/sample_data.h"
 
 namespace transeg::data {
 namespace {
+
+TEST(OntologyTest, DecodeLabelMapReadsBytesAndRejectsUnknownIds) {
+  cv::Mat ids(4, 6, CV_8UC1, cv::Scalar(3));  // grass
+  ids.at<std::uint8_t>(1, 2) = 7;             // sky
+  std::vector<uchar> png;
+  cv::imencode(".png", ids, png);
+  const std::string bytes(png.begin(), png.end());
+  absl::StatusOr<cv::Mat> decoded = DecodeLabelMap(bytes, Ontology::Rellis3d());
+  ASSERT_TRUE(decoded.ok()) << decoded.status();
+  EXPECT_EQ(cv::countNonZero(*decoded != ids), 0);
+
+  ids.at<std::uint8_t>(0, 0) = 2;  // no RELLIS-3D class has id 2
+  cv::imencode(".png", ids, png);
+  absl::StatusOr<cv::Mat> bad =
+      DecodeLabelMap(std::string(png.begin(), png.end()), Ontology::Rellis3d());
+  EXPECT_EQ(bad.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(bad.status().message().find("id 2"), absl::string_view::npos);
+  EXPECT_EQ(DecodeLabelMap("not a png", Ontology::Rellis3d()).status().code(),
+            absl::StatusCode::kInvalidArgument);
+}
 
 TEST(OntologyTest, BuiltInsHaveTheDocumentedSizes) {
   EXPECT_EQ(Ontology::Rellis3d().classes().size(), 20u);
