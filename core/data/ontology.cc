@@ -174,11 +174,16 @@ absl::StatusOr<Ontology> Ontology::FromJsonFile(
   return ontology;
 }
 
+const Ontology* Ontology::FindBuiltin(const std::string& name) {
+  if (name == "rellis") return &Rellis3d();
+  if (name == "rellis-train") return &Rellis3dTrain();
+  if (name == "rugd") return &Rugd();
+  if (name == "davis") return &Davis();
+  return nullptr;
+}
+
 absl::StatusOr<Ontology> Ontology::FromNameOrFile(const std::string& spec) {
-  if (spec == "rellis") return Rellis3d();
-  if (spec == "rellis-train") return Rellis3dTrain();
-  if (spec == "rugd") return Rugd();
-  if (spec == "davis") return Davis();
+  if (const Ontology* builtin = FindBuiltin(spec)) return *builtin;
   return FromJsonFile(spec);
 }
 

@@ -53,6 +53,10 @@ class Ontology {
   // Reads a JSON ontology file. Errors: NOT_FOUND, INVALID_ARGUMENT.
   static absl::StatusOr<Ontology> FromJsonFile(
       const std::filesystem::path& path);
+  // The built-in ontology called "rellis", "rellis-train", "rugd" or
+  // "davis"; nullptr for any other name. (Servers accept only these names
+  // from clients, never a path.)
+  static const Ontology* FindBuiltin(const std::string& name);
   // "rellis", "rellis-train", "rugd", "davis", or else a JSON file path.
   // Errors: as FromJsonFile.
   static absl::StatusOr<Ontology> FromNameOrFile(const std::string& spec);

@@ -3,6 +3,7 @@
 #include <sqlite3.h>
 
 #include <chrono>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -17,7 +18,9 @@
 namespace transeg::store {
 namespace {
 
-constexpr int kSchemaVersion = 1;
+// 1: sequences, frames. 2: masks (additive: a version-1 database upgrades
+// by creating the table).
+constexpr int kSchemaVersion = 2;
 
 // Durability settings: WAL lets readers run beside the writer; FULL makes
 // every commit fsync the WAL, which PutFrame's acknowledgement relies on.
@@ -43,6 +46,17 @@ CREATE TABLE IF NOT EXISTS frames (
   robot_id         TEXT NOT NULL,
   stored_ns        INTEGER NOT NULL,
   PRIMARY KEY (sequence_id, idx)
+) WITHOUT ROWID;
+CREATE TABLE IF NOT EXISTS masks (
+  sequence_id  TEXT NOT NULL,
+  idx          INTEGER NOT NULL,
+  sha256       TEXT NOT NULL,
+  ontology     TEXT NOT NULL,
+  annotator    TEXT NOT NULL,
+  size_bytes   INTEGER NOT NULL,
+  stored_ns    INTEGER NOT NULL,
+  PRIMARY KEY (sequence_id, idx),
+  FOREIGN KEY (sequence_id, idx) REFERENCES frames(sequence_id, idx)
 ) WITHOUT ROWID;
 )sql";
 
@@ -113,8 +127,23 @@ class SqliteStore final : public Store {
       const std::string& id, int64_t begin, int64_t end) const override;
   absl::StatusOr<std::string> ReadFrame(const std::string& id,
                                         int64_t index) const override;
+  absl::StatusOr<MaskOutcome> PutMask(const MaskUpload& mask) override;
+  absl::StatusOr<std::vector<MaskRecord>> ListMasks(
+      const std::string& id) const override;
+  absl::StatusOr<std::string> ReadMask(const std::string& id,
+                                       int64_t index) const override;
 
  private:
+  // The sequence's frame size. Errors: NOT_FOUND for an unknown sequence.
+  absl::StatusOr<cv::Size> SequenceSize(const std::string& id) const
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // The mask row at (id, index), or std::nullopt.
+  absl::StatusOr<std::optional<MaskRecord>> StoredMask(const std::string& id,
+                                                       int64_t index) const
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  absl::StatusOr<MaskOutcome> UpsertMaskRow(const MaskUpload& mask,
+                                            const std::string& digest)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // Digest stored at (id, index), or "" when the index is free.
   absl::StatusOr<std::string> StoredDigest(const std::string& id,
                                            int64_t index) const
@@ -389,6 +418,158 @@ absl::StatusOr<std::string> SqliteStore::ReadFrame(const std::string& id,
         absl::StrCat("frame ", FrameName(id, index), " is not stored"));
   }
   return blobs_->Get(digest);
+}
+
+absl::StatusOr<cv::Size> SqliteStore::SequenceSize(
+    const std::string& id) const {
+  Statement q(db_, "SELECT width, height FROM sequences WHERE id = ?1");
+  TRANSEG_RETURN_IF_ERROR(q.prepared());
+  q.Bind(1, id);
+  TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
+  if (!row) {
+    return absl::NotFoundError(
+        absl::StrCat("sequence '", id, "' does not exist"));
+  }
+  return cv::Size(static_cast<int>(q.Int(0)), static_cast<int>(q.Int(1)));
+}
+
+absl::StatusOr<std::optional<MaskRecord>> SqliteStore::StoredMask(
+    const std::string& id, int64_t index) const {
+  Statement q(db_,
+              "SELECT sha256, ontology, annotator, size_bytes, stored_ns FROM "
+              "masks WHERE sequence_id = ?1 AND idx = ?2");
+  TRANSEG_RETURN_IF_ERROR(q.prepared());
+  q.Bind(1, id);
+  q.Bind(2, index);
+  TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
+  if (!row) return std::optional<MaskRecord>();
+  MaskRecord r;
+  r.sequence_id = id;
+  r.index = index;
+  r.sha256 = q.Text(0);
+  r.ontology = q.Text(1);
+  r.annotator = q.Text(2);
+  r.size_bytes = q.Int(3);
+  r.stored_time_ns = q.Int(4);
+  return std::optional<MaskRecord>(std::move(r));
+}
+
+absl::StatusOr<MaskOutcome> SqliteStore::PutMask(const MaskUpload& mask) {
+  const std::string name = FrameName(mask.sequence_id, mask.index);
+  auto invalid = [&name](absl::string_view why) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("mask of frame ", name, ": ", why));
+  };
+  if (mask.png.empty()) return invalid("PNG bytes are empty");
+  if (mask.ontology.empty()) return invalid("ontology is empty");
+  if (static_cast<int64_t>(mask.png.size()) > max_frame_bytes_) {
+    return absl::ResourceExhaustedError(
+        absl::StrCat("mask of frame ", name, ": ", mask.png.size(),
+                     " bytes exceed the limit of ", max_frame_bytes_));
+  }
+  const std::string digest = Sha256Hex(mask.png);
+  cv::Size frame_size;
+  {
+    absl::MutexLock lock(&mu_);
+    TRANSEG_ASSIGN_OR_RETURN(frame_size, SequenceSize(mask.sequence_id));
+    TRANSEG_ASSIGN_OR_RETURN(std::string frame_digest,
+                             StoredDigest(mask.sequence_id, mask.index));
+    if (frame_digest.empty()) {
+      return absl::OutOfRangeError(
+          absl::StrCat("mask of frame ", name, ": the frame is not stored"));
+    }
+    TRANSEG_ASSIGN_OR_RETURN(std::optional<MaskRecord> stored,
+                             StoredMask(mask.sequence_id, mask.index));
+    if (stored && stored->sha256 == digest &&
+        stored->ontology == mask.ontology &&
+        stored->annotator == mask.annotator) {
+      return MaskOutcome::kUnchanged;
+    }
+  }
+  absl::StatusOr<cv::Mat> image = io::DecodeImage(mask.png);
+  if (!image.ok()) return invalid(image.status().message());
+  if (image->size() != frame_size) {
+    return invalid(absl::StrCat("it is ", image->cols, "x", image->rows,
+                                " but the frame is ", frame_size.width, "x",
+                                frame_size.height));
+  }
+  // The blob is durable before the row names it (see blob_store.h).
+  TRANSEG_RETURN_IF_ERROR(blobs_->Put(mask.png).status());
+  absl::MutexLock lock(&mu_);
+  return UpsertMaskRow(mask, digest);
+}
+
+absl::StatusOr<MaskOutcome> SqliteStore::UpsertMaskRow(
+    const MaskUpload& mask, const std::string& digest) {
+  TRANSEG_RETURN_IF_ERROR(Exec("BEGIN IMMEDIATE"));
+  auto rollback = [this](absl::Status status) {
+    Exec("ROLLBACK").IgnoreError();
+    return status;
+  };
+  absl::StatusOr<std::optional<MaskRecord>> stored =
+      StoredMask(mask.sequence_id, mask.index);
+  if (!stored.ok()) return rollback(stored.status());
+  Statement upsert(
+      db_,
+      "INSERT INTO masks (sequence_id, idx, sha256, ontology, annotator, "
+      "size_bytes, stored_ns) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7) "
+      "ON CONFLICT (sequence_id, idx) DO UPDATE SET sha256 = excluded.sha256, "
+      "ontology = excluded.ontology, annotator = excluded.annotator, "
+      "size_bytes = excluded.size_bytes, stored_ns = excluded.stored_ns");
+  if (absl::Status s = upsert.prepared(); !s.ok()) return rollback(s);
+  upsert.Bind(1, mask.sequence_id);
+  upsert.Bind(2, mask.index);
+  upsert.Bind(3, digest);
+  upsert.Bind(4, mask.ontology);
+  upsert.Bind(5, mask.annotator);
+  upsert.Bind(6, static_cast<int64_t>(mask.png.size()));
+  upsert.Bind(7, NowNs());
+  if (absl::StatusOr<bool> r = upsert.Step(); !r.ok()) {
+    return rollback(r.status());
+  }
+  // With synchronous=FULL the commit returns after the WAL is fsynced.
+  if (absl::Status s = Exec("COMMIT"); !s.ok()) return rollback(s);
+  return stored->has_value() ? MaskOutcome::kReplaced : MaskOutcome::kStored;
+}
+
+absl::StatusOr<std::vector<MaskRecord>> SqliteStore::ListMasks(
+    const std::string& id) const {
+  absl::MutexLock lock(&mu_);
+  TRANSEG_RETURN_IF_ERROR(SequenceSize(id).status());
+  Statement q(db_,
+              "SELECT idx, sha256, ontology, annotator, size_bytes, stored_ns "
+              "FROM masks WHERE sequence_id = ?1 ORDER BY idx");
+  TRANSEG_RETURN_IF_ERROR(q.prepared());
+  q.Bind(1, id);
+  std::vector<MaskRecord> records;
+  while (true) {
+    TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
+    if (!row) break;
+    MaskRecord r;
+    r.sequence_id = id;
+    r.index = q.Int(0);
+    r.sha256 = q.Text(1);
+    r.ontology = q.Text(2);
+    r.annotator = q.Text(3);
+    r.size_bytes = q.Int(4);
+    r.stored_time_ns = q.Int(5);
+    records.push_back(std::move(r));
+  }
+  return records;
+}
+
+absl::StatusOr<std::string> SqliteStore::ReadMask(const std::string& id,
+                                                  int64_t index) const {
+  std::optional<MaskRecord> stored;
+  {
+    absl::MutexLock lock(&mu_);
+    TRANSEG_ASSIGN_OR_RETURN(stored, StoredMask(id, index));
+  }
+  if (!stored) {
+    return absl::NotFoundError(
+        absl::StrCat("frame ", FrameName(id, index), " has no mask"));
+  }
+  return blobs_->Get(stored->sha256);
 }
 
 }  // namespace

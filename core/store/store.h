@@ -82,6 +82,38 @@ struct SequenceInfo {
   int64_t updated_time_ns = 0;
 };
 
+// One annotated label map for a stored frame, as an annotator submits it.
+struct MaskUpload {
+  std::string sequence_id;
+  int64_t index = -1;
+  // The label PNG (grey ids or palette indices), stored byte for byte. The
+  // caller has checked its ids against `ontology`; the store checks that it
+  // decodes to the frame's size.
+  std::string png;
+  // Name of the built-in ontology the ids refer to ("rellis", "davis", ...).
+  std::string ontology;
+  // Who annotated it (free text, for audit).
+  std::string annotator;
+};
+
+struct MaskRecord {
+  std::string sequence_id;
+  int64_t index = 0;
+  // Lowercase hex SHA-256 of the PNG bytes.
+  std::string sha256;
+  std::string ontology;
+  std::string annotator;
+  int64_t size_bytes = 0;
+  // When the store made this version durable, ns since the Unix epoch.
+  int64_t stored_time_ns = 0;
+};
+
+enum class MaskOutcome {
+  kStored,     // The frame had no mask; it has one now.
+  kReplaced,   // The frame's previous mask was replaced (a correction).
+  kUnchanged,  // The same bytes, ontology and annotator were already stored.
+};
+
 enum class PutOutcome {
   kStored,          // The frame was new and is now durable.
   kAlreadyPresent,  // The same bytes were already stored: nothing changed.
@@ -118,6 +150,27 @@ class Store {
   // no longer match the digest.
   virtual absl::StatusOr<std::string> ReadFrame(const std::string& id,
                                                 int64_t index) const = 0;
+
+  // Durably stores (or replaces) the mask of a stored frame. A frame holds
+  // one mask: annotators correct masks by sending them again.
+  // Errors, each message naming the frame as "<sequence>/<index>":
+  //   NOT_FOUND: unknown sequence;
+  //   OUT_OF_RANGE: the index holds no frame;
+  //   INVALID_ARGUMENT: empty or undecodable PNG, a size that differs from
+  //     the frame's, an empty ontology name;
+  //   RESOURCE_EXHAUSTED: larger than the store's frame size limit;
+  //   INTERNAL: I/O or database failure (nothing is then acknowledged).
+  virtual absl::StatusOr<MaskOutcome> PutMask(const MaskUpload& mask) = 0;
+
+  // Records of the sequence's masks, in index order.
+  // Errors: NOT_FOUND for an unknown sequence.
+  virtual absl::StatusOr<std::vector<MaskRecord>> ListMasks(
+      const std::string& id) const = 0;
+
+  // The PNG bytes of one frame's mask, verified against its digest.
+  // Errors: NOT_FOUND (sequence or mask), DATA_LOSS on corrupt bytes.
+  virtual absl::StatusOr<std::string> ReadMask(const std::string& id,
+                                               int64_t index) const = 0;
 };
 
 // Returns OK when `id` is a valid sequence id, INVALID_ARGUMENT saying why not.

@@ -182,6 +182,80 @@ TEST_F(SqliteStoreTest, StoresRealDavisJpegs) {
   EXPECT_EQ((*records)[0].height, 480);
 }
 
+MaskUpload Mask(const std::string& sequence, int64_t index, std::string png,
+                std::string annotator = "ann") {
+  MaskUpload m;
+  m.sequence_id = sequence;
+  m.index = index;
+  m.png = std::move(png);
+  m.ontology = "rellis";
+  m.annotator = std::move(annotator);
+  return m;
+}
+
+std::string GreyPng(int width, int height, int value) {
+  std::vector<uchar> buffer;
+  cv::imencode(".png", cv::Mat(height, width, CV_8UC1, cv::Scalar(value)),
+               buffer);
+  return std::string(buffer.begin(), buffer.end());
+}
+
+TEST_F(SqliteStoreTest, MasksAreStoredReplacedAndUnchanged) {
+  ASSERT_TRUE(store_->PutFrame(Frame("seq", 0, MakePng(0))).ok());
+  ASSERT_TRUE(store_->PutFrame(Frame("seq", 4, MakePng(4))).ok());
+  EXPECT_EQ(*store_->PutMask(Mask("seq", 4, GreyPng(32, 24, 3))),
+            MaskOutcome::kStored);
+  EXPECT_EQ(*store_->PutMask(Mask("seq", 4, GreyPng(32, 24, 3))),
+            MaskOutcome::kUnchanged);
+  EXPECT_EQ(*store_->PutMask(Mask("seq", 4, GreyPng(32, 24, 7))),
+            MaskOutcome::kReplaced);
+  EXPECT_EQ(*store_->PutMask(Mask("seq", 4, GreyPng(32, 24, 7), "other")),
+            MaskOutcome::kReplaced);
+  Reopen();
+  absl::StatusOr<std::vector<MaskRecord>> masks = store_->ListMasks("seq");
+  ASSERT_TRUE(masks.ok()) << masks.status();
+  ASSERT_EQ(masks->size(), 1u);
+  EXPECT_EQ((*masks)[0].index, 4);
+  EXPECT_EQ((*masks)[0].annotator, "other");
+  EXPECT_EQ((*masks)[0].ontology, "rellis");
+  EXPECT_EQ((*masks)[0].sha256, Sha256Hex(GreyPng(32, 24, 7)));
+  EXPECT_EQ(*store_->ReadMask("seq", 4), GreyPng(32, 24, 7));
+  EXPECT_EQ(store_->ReadMask("seq", 0).status().code(),
+            absl::StatusCode::kNotFound);
+}
+
+TEST_F(SqliteStoreTest, RejectsBadMasksNamingTheFrame) {
+  ASSERT_TRUE(store_->PutFrame(Frame("seq", 0, MakePng(0))).ok());
+  MaskUpload no_ontology = Mask("seq", 0, GreyPng(32, 24, 3));
+  no_ontology.ontology.clear();
+  struct Case {
+    MaskUpload mask;
+    absl::StatusCode code;
+    const char* why;
+  };
+  const Case cases[] = {
+      {Mask("ghost", 0, GreyPng(32, 24, 3)), absl::StatusCode::kNotFound,
+       "unknown sequence"},
+      {Mask("seq", 1, GreyPng(32, 24, 3)), absl::StatusCode::kOutOfRange,
+       "no such frame"},
+      {Mask("seq", 0, GreyPng(33, 24, 3)), absl::StatusCode::kInvalidArgument,
+       "other size"},
+      {Mask("seq", 0, ""), absl::StatusCode::kInvalidArgument, "empty"},
+      {Mask("seq", 0, "garbage"), absl::StatusCode::kInvalidArgument,
+       "undecodable"},
+      {no_ontology, absl::StatusCode::kInvalidArgument, "no ontology"},
+  };
+  for (const Case& c : cases) {
+    absl::StatusOr<MaskOutcome> put = store_->PutMask(c.mask);
+    EXPECT_EQ(put.status().code(), c.code) << c.why << ": " << put.status();
+    if (c.code != absl::StatusCode::kNotFound) {
+      EXPECT_NE(put.status().message().find("seq/"), absl::string_view::npos)
+          << c.why << ": " << put.status();
+    }
+  }
+  EXPECT_TRUE(store_->ListMasks("seq")->empty());
+}
+
 TEST(SequenceIdTest, Validates) {
   EXPECT_TRUE(ValidateSequenceId("rellis-00000_front.v2").ok());
   EXPECT_FALSE(ValidateSequenceId("a/b").ok());
