@@ -20,6 +20,9 @@ ABSL_FLAG(std::string, metrics_listen, "127.0.0.1:9464",
           "Prometheus metrics HTTP address host:port; empty disables metrics");
 ABSL_FLAG(std::string, data_dir, "",
           "Store directory (default: $XDG_DATA_HOME/transeg)");
+ABSL_FLAG(std::string, model_dir, "",
+          "Directory of ViT weights: each <name>.safetensors or <name>.pth is "
+          "the model <name>; empty: the builtin extractor only");
 ABSL_FLAG(std::string, services, "labelling,segmentation",
           "Comma-separated services to enable: labelling, segmentation");
 ABSL_FLAG(int64_t, max_frame_bytes, int64_t{32} << 20,
@@ -52,6 +55,7 @@ int main(int argc, char** argv) {
   options.data_dir = absl::GetFlag(FLAGS_data_dir).empty()
                          ? DefaultDataDir()
                          : absl::GetFlag(FLAGS_data_dir);
+  options.model_dir = absl::GetFlag(FLAGS_model_dir);
   options.max_frame_bytes = absl::GetFlag(FLAGS_max_frame_bytes);
   options.enable_labelling = false;
   options.enable_segmentation = false;

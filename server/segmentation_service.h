@@ -1,18 +1,62 @@
 // File: server/segmentation_service.h
 //
-// transeg.v1.SegmentationService. Registered so that health, reflection and
-// clients see it; Propagate, SegmentLive, ExtractFeatures and Score answer
-// UNIMPLEMENTED (gRPC's default for methods not overridden) until the
-// propagation, ViT and scoring issues wire them in.
+// transeg.v1.SegmentationService: a thin translator between the wire API and
+// core. Implemented: Score over uploaded pairs (core/eval: one confusion
+// matrix for mIoU, the DAVIS semi-supervised protocol for J&F) and
+// ExtractFeatures (core/vit, core/features, through the ModelRegistry).
+// Score of a stored sequence answers FAILED_PRECONDITION (no propagation
+// results are stored yet); Propagate and SegmentLive answer UNIMPLEMENTED
+// until their issues land.
 #ifndef TRANSEG_SERVER_SEGMENTATION_SERVICE_H_
 #define TRANSEG_SERVER_SEGMENTATION_SERVICE_H_
 
+#include <cstdint>
+
+#include "absl/status/status.h"
+#include "server/model_registry.h"
+#include "server/telemetry.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
 
 namespace transeg::server {
 
 class SegmentationService final
-    : public v1::SegmentationService::CallbackService {};
+    : public v1::SegmentationService::CallbackService {
+ public:
+  // `models` and `metrics` are not owned and must outlive the service.
+  // `max_response_bytes` is the server's send limit: larger feature replies
+  // are refused with a message saying so.
+  SegmentationService(const ModelRegistry* models, ServerMetrics* metrics,
+                      int64_t max_response_bytes)
+      : models_(models),
+        metrics_(metrics),
+        max_response_bytes_(max_response_bytes) {}
+
+  // Features of one image from the named model. Errors: NOT_FOUND for an
+  // unknown model (the available ones listed); INVALID_ARGUMENT for an
+  // undecodable image, a resize with only one side or a negative side, an
+  // image smaller than a patch, or attention asked of the builtin extractor;
+  // RESOURCE_EXHAUSTED when the reply would exceed max_response_bytes.
+  grpc::ServerUnaryReactor* ExtractFeatures(
+      grpc::CallbackServerContext* context,
+      const v1::ExtractFeaturesRequest* request,
+      v1::ExtractFeaturesResponse* response) override;
+
+  // Scores the request's pairs. Errors: INVALID_ARGUMENT for no pairs, an
+  // unknown ontology name, or a pair whose maps do not decode or check
+  // (ToLabelIds) or do not score (the message names the pair);
+  // FAILED_PRECONDITION for the sequence_id form.
+  grpc::ServerUnaryReactor* Score(grpc::CallbackServerContext* context,
+                                  const v1::ScoreRequest* request,
+                                  v1::ScoreReport* response) override;
+
+ private:
+  absl::Status Features(const v1::ExtractFeaturesRequest& request,
+                        v1::ExtractFeaturesResponse* out) const;
+
+  const ModelRegistry* const models_;
+  ServerMetrics* const metrics_;
+  const int64_t max_response_bytes_;
+};
 
 }  // namespace transeg::server
 

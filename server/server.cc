@@ -12,6 +12,7 @@
 #include "grpcpp/health_check_service_interface.h"
 #include "prometheus/exposer.h"
 #include "server/labelling_service.h"
+#include "server/model_registry.h"
 #include "server/segmentation_service.h"
 #include "server/telemetry.h"
 
@@ -21,6 +22,7 @@ struct Server::State {
   ServerOptions options;
   std::unique_ptr<store::Store> store;
   ServerMetrics metrics;
+  std::unique_ptr<ModelRegistry> models;
   std::unique_ptr<LabellingService> labelling;
   std::unique_ptr<SegmentationService> segmentation;
   std::unique_ptr<prometheus::Exposer> exposer;
@@ -68,10 +70,9 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
   builder.AddListeningPort(options.listen_address,
                            grpc::InsecureServerCredentials(), &state->port);
   // Room for one maximal frame plus its other fields.
-  builder.SetMaxReceiveMessageSize(
-      static_cast<int>(options.max_frame_bytes + (64 << 10)));
-  builder.SetMaxSendMessageSize(
-      static_cast<int>(options.max_frame_bytes + (64 << 10)));
+  const int64_t max_message_bytes = options.max_frame_bytes + (64 << 10);
+  builder.SetMaxReceiveMessageSize(static_cast<int>(max_message_bytes));
+  builder.SetMaxSendMessageSize(static_cast<int>(max_message_bytes));
   if (options.enable_labelling) {
     state->labelling =
         std::make_unique<LabellingService>(state->store.get(), &state->metrics);
@@ -79,7 +80,10 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
     state->service_names.push_back(v1::LabellingService::service_full_name());
   }
   if (options.enable_segmentation) {
-    state->segmentation = std::make_unique<SegmentationService>();
+    TRANSEG_ASSIGN_OR_RETURN(state->models,
+                             ModelRegistry::Load(options.model_dir));
+    state->segmentation = std::make_unique<SegmentationService>(
+        state->models.get(), &state->metrics, max_message_bytes);
     builder.RegisterService(state->segmentation.get());
     state->service_names.push_back(
         v1::SegmentationService::service_full_name());

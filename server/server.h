@@ -26,6 +26,10 @@ struct ServerOptions {
   std::string metrics_address = "127.0.0.1:9464";
   // Directory of the embedded store (database + blobs).
   std::filesystem::path data_dir;
+  // Directory of ViT weight files: each <name>.safetensors or <name>.pth in
+  // it is the model <name>, loaded at start. Empty: only the builtin
+  // extractor.
+  std::filesystem::path model_dir;
   // Which services to register.
   bool enable_labelling = true;
   bool enable_segmentation = true;
@@ -37,10 +41,12 @@ struct ServerOptions {
 
 class Server {
  public:
-  // Opens the store, binds both ports, starts serving and marks the enabled
+  // Opens the store, loads the models of model_dir (when segmentation is
+  // enabled), binds both ports, starts serving and marks the enabled
   // services SERVING.
-  // Errors: what opening the store returns; UNAVAILABLE when an address
-  // cannot be bound.
+  // Errors: what opening the store returns; what ModelRegistry::Load
+  // returns (the failing file named); UNAVAILABLE when an address cannot be
+  // bound.
   static absl::StatusOr<std::unique_ptr<Server>> Start(
       const ServerOptions& options);
 

@@ -16,6 +16,14 @@ prometheus::Histogram::BucketBoundaries RpcBuckets() {
   return buckets;
 }
 
+// Buckets from 1 ms to ~65 s: the builtin extractor takes milliseconds, a
+// ViT-B/8 forward pass on a large frame tens of seconds on CPU.
+prometheus::Histogram::BucketBoundaries InferenceBuckets() {
+  prometheus::Histogram::BucketBoundaries buckets;
+  for (double b = 0.001; b < 70.0; b *= 2.0) buckets.push_back(b);
+  return buckets;
+}
+
 const char* CodeName(grpc::StatusCode code) {
   switch (code) {
     case grpc::StatusCode::OK:
@@ -118,7 +126,12 @@ ServerMetrics::ServerMetrics()
               .Name("transeg_ingested_bytes_total")
               .Help("Encoded bytes of the frames newly stored by uploads.")
               .Register(*registry_)
-              .Add({})) {}
+              .Add({})),
+      model_inference_(prometheus::BuildHistogram()
+                           .Name("transeg_model_inference_seconds")
+                           .Help("Time of one feature-extraction forward pass, "
+                                 "by model.")
+                           .Register(*registry_)) {}
 
 void ServerMetrics::ObserveRpc(const char* full_method, grpc::StatusCode code,
                                double seconds) {
@@ -139,6 +152,12 @@ void ServerMetrics::ObserveRpc(const char* full_method, grpc::StatusCode code,
 void ServerMetrics::AddIngestedFrame(int64_t encoded_bytes) {
   frames_ingested_.Increment();
   ingested_bytes_.Increment(static_cast<double>(encoded_bytes));
+}
+
+void ServerMetrics::ObserveInference(const std::string& model, double seconds) {
+  static const prometheus::Histogram::BucketBoundaries kBuckets =
+      InferenceBuckets();
+  model_inference_.Add({{"model", model}}, kBuckets).Observe(seconds);
 }
 
 std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>

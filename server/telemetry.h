@@ -8,6 +8,7 @@
 #define TRANSEG_SERVER_TELEMETRY_H_
 
 #include <memory>
+#include <string>
 
 #include "grpcpp/support/server_interceptor.h"
 #include "prometheus/counter.h"
@@ -34,6 +35,10 @@ class ServerMetrics {
   // Counts a frame newly stored by an upload. Thread-safe.
   void AddIngestedFrame(int64_t encoded_bytes);
 
+  // Records one forward pass of `model` (a name from the model registry,
+  // so the label set is bounded). Thread-safe.
+  void ObserveInference(const std::string& model, double seconds);
+
   // A factory for the interceptor that times every RPC; ObserveRpc is called
   // when the server sends the call's status. `this` must outlive the server.
   std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>
@@ -44,6 +49,7 @@ class ServerMetrics {
   prometheus::Family<prometheus::Histogram>& rpc_duration_;
   prometheus::Counter& frames_ingested_;
   prometheus::Counter& ingested_bytes_;
+  prometheus::Family<prometheus::Histogram>& model_inference_;
 };
 
 }  // namespace transeg::server
