@@ -3,6 +3,7 @@
 #include "server/get_frames_reactor.h"
 #include "server/grpc_status.h"
 #include "server/proto_convert.h"
+#include "server/submit_masks_reactor.h"
 #include "server/upload_sequence_reactor.h"
 
 namespace transeg::server {
@@ -10,6 +11,11 @@ namespace transeg::server {
 grpc::ServerReadReactor<v1::Frame>* LabellingService::UploadSequence(
     grpc::CallbackServerContext* /*context*/, v1::UploadSummary* summary) {
   return new UploadSequenceReactor(store_, metrics_, summary);
+}
+
+grpc::ServerReadReactor<v1::Mask>* LabellingService::SubmitMasks(
+    grpc::CallbackServerContext* /*context*/, v1::MaskReceipt* receipt) {
+  return new SubmitMasksReactor(store_, receipt);
 }
 
 grpc::ServerUnaryReactor* LabellingService::ListSequences(

@@ -3,8 +3,8 @@
 // transeg.v1.LabellingService: a thin translator between the wire API and
 // core/store. Every handler converts the request, calls core, converts the
 // answer back and maps the absl::Status with ToGrpcStatus.
-// Implemented: UploadSequence, ListSequences, GetSequence, GetFrames.
-// SelectFrames, SubmitMasks and GetAnnotationStatus answer UNIMPLEMENTED
+// Implemented: UploadSequence, ListSequences, GetSequence, GetFrames,
+// SubmitMasks. SelectFrames and GetAnnotationStatus answer UNIMPLEMENTED
 // until their issues land.
 #ifndef TRANSEG_SERVER_LABELLING_SERVICE_H_
 #define TRANSEG_SERVER_LABELLING_SERVICE_H_
@@ -31,6 +31,8 @@ class LabellingService final : public v1::LabellingService::CallbackService {
   grpc::ServerUnaryReactor* GetSequence(grpc::CallbackServerContext* context,
                                         const v1::GetSequenceRequest* request,
                                         v1::SequenceInfo* response) override;
+  grpc::ServerReadReactor<v1::Mask>* SubmitMasks(
+      grpc::CallbackServerContext* context, v1::MaskReceipt* receipt) override;
   grpc::ServerWriteReactor<v1::Frame>* GetFrames(
       grpc::CallbackServerContext* context,
       const v1::GetFramesRequest* request) override;

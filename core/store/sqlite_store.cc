@@ -471,7 +471,13 @@ absl::StatusOr<MaskOutcome> SqliteStore::PutMask(const MaskUpload& mask) {
   cv::Size frame_size;
   {
     absl::MutexLock lock(&mu_);
-    TRANSEG_ASSIGN_OR_RETURN(frame_size, SequenceSize(mask.sequence_id));
+    absl::StatusOr<cv::Size> size = SequenceSize(mask.sequence_id);
+    if (!size.ok()) {
+      return absl::Status(
+          size.status().code(),
+          absl::StrCat("mask of frame ", name, ": ", size.status().message()));
+    }
+    frame_size = *size;
     TRANSEG_ASSIGN_OR_RETURN(std::string frame_digest,
                              StoredDigest(mask.sequence_id, mask.index));
     if (frame_digest.empty()) {

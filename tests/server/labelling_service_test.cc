@@ -16,6 +16,7 @@
 #include "client/frame_source.h"
 #include "client/uploader.h"
 #include "core/io/image.h"
+#include "core/store/sqlite_store.h"
 #include "gmock/gmock.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
@@ -304,6 +305,105 @@ TEST_F(LabellingServiceTest, BadInputsGetPreciseCodesAndKeepEarlierFrames) {
                               })
                   .ok());
   EXPECT_EQ(stored, good);
+}
+
+v1::Mask MakeMask(const std::string& sequence, int64_t index, std::string png,
+                  const std::string& ontology = "davis") {
+  v1::Mask mask;
+  mask.set_sequence_id(sequence);
+  mask.set_index(index);
+  mask.set_ontology(ontology);
+  mask.set_annotator("test-annotator");
+  mask.mutable_labels()->set_png(std::move(png));
+  return mask;
+}
+
+std::string GreyPng(int width, int height, int value) {
+  std::vector<uchar> buffer;
+  cv::imencode(".png", cv::Mat(height, width, CV_8UC1, cv::Scalar(value)),
+               buffer);
+  return std::string(buffer.begin(), buffer.end());
+}
+
+TEST_F(LabellingServiceTest, SubmitMasksStoresRealDavisMasksDurably) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const std::vector<v1::Frame> frames = BlackswanFrames(data);
+  v1::UploadSummary summary;
+  ASSERT_TRUE(Upload({frames[0], frames[10], frames[20]}, &summary).ok());
+  const auto annotations = data / "davis2016/Annotations/480p/blackswan";
+  std::vector<v1::Mask> masks;
+  for (int i : {0, 10, 20}) {
+    masks.push_back(MakeMask(
+        "blackswan", i,
+        *io::ReadFileBytes(annotations / absl::StrFormat("%05d.png", i))));
+  }
+  auto submit = [&](const std::vector<v1::Mask>& batch, v1::MaskReceipt* out) {
+    grpc::ClientContext context;
+    auto writer = stub_->SubmitMasks(&context, out);
+    for (const v1::Mask& m : batch) {
+      if (!writer->Write(m)) break;
+    }
+    writer->WritesDone();
+    return writer->Finish();
+  };
+  v1::MaskReceipt receipt;
+  grpc::Status status = submit(masks, &receipt);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  EXPECT_EQ(receipt.masks_stored(), 3);
+  // Sending them again is idempotent.
+  v1::MaskReceipt again;
+  ASSERT_TRUE(submit(masks, &again).ok());
+  EXPECT_EQ(again.masks_stored(), 0);
+  EXPECT_EQ(again.masks_unchanged(), 3);
+
+  // Each bad mask gets its code, naming the frame; earlier ones stay.
+  struct Case {
+    const char* why;
+    v1::Mask mask;
+    grpc::StatusCode code;
+  };
+  v1::Mask rle = MakeMask("blackswan", 0, "");
+  rle.mutable_labels()->mutable_rle()->add_ids(0);
+  const Case cases[] = {
+      {"unknown sequence", MakeMask("ghost", 0, masks[0].labels().png()),
+       grpc::StatusCode::NOT_FOUND},
+      {"frame not stored", MakeMask("blackswan", 5, masks[0].labels().png()),
+       grpc::StatusCode::OUT_OF_RANGE},
+      {"other size", MakeMask("blackswan", 0, GreyPng(100, 100, 0)),
+       grpc::StatusCode::INVALID_ARGUMENT},
+      {"undecodable", MakeMask("blackswan", 0, "not a png"),
+       grpc::StatusCode::INVALID_ARGUMENT},
+      {"unknown ontology",
+       MakeMask("blackswan", 0, masks[0].labels().png(), "/etc/passwd"),
+       grpc::StatusCode::INVALID_ARGUMENT},
+      {"id outside the ontology",
+       MakeMask("blackswan", 0, GreyPng(854, 480, 2), "rellis"),
+       grpc::StatusCode::INVALID_ARGUMENT},
+      {"rle not yet accepted", rle, grpc::StatusCode::UNIMPLEMENTED},
+  };
+  for (const Case& c : cases) {
+    v1::MaskReceipt r;
+    grpc::Status s = submit({masks[1], c.mask}, &r);
+    EXPECT_EQ(s.error_code(), c.code) << c.why << ": " << s.error_message();
+    EXPECT_THAT(s.error_message(), HasSubstr(absl::StrCat("/", c.mask.index())))
+        << c.why;
+    EXPECT_EQ(r.masks_unchanged(), 0) << c.why;  // no receipt on error
+  }
+
+  // After the server stops, the store holds exactly the three masks, byte
+  // for byte (read directly: no RPC returns masks yet).
+  StopServer();
+  auto store = store::OpenSqliteStore({.data_dir = data_dir_.path()});
+  ASSERT_TRUE(store.ok()) << store.status();
+  absl::StatusOr<std::vector<store::MaskRecord>> stored =
+      (*store)->ListMasks("blackswan");
+  ASSERT_TRUE(stored.ok()) << stored.status();
+  ASSERT_EQ(stored->size(), 3u);
+  for (size_t k = 0; k < 3; ++k) {
+    EXPECT_EQ((*stored)[k].annotator, "test-annotator");
+    EXPECT_EQ(*(*store)->ReadMask("blackswan", (*stored)[k].index),
+              masks[k].labels().png());
+  }
 }
 
 TEST_F(LabellingServiceTest, UnknownSequenceIsNotFound) {

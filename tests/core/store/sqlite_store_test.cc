@@ -248,10 +248,10 @@ TEST_F(SqliteStoreTest, RejectsBadMasksNamingTheFrame) {
   for (const Case& c : cases) {
     absl::StatusOr<MaskOutcome> put = store_->PutMask(c.mask);
     EXPECT_EQ(put.status().code(), c.code) << c.why << ": " << put.status();
-    if (c.code != absl::StatusCode::kNotFound) {
-      EXPECT_NE(put.status().message().find("seq/"), absl::string_view::npos)
-          << c.why << ": " << put.status();
-    }
+    EXPECT_NE(put.status().message().find(
+                  absl::StrCat(c.mask.sequence_id, "/", c.mask.index)),
+              absl::string_view::npos)
+        << c.why << ": " << put.status();
   }
   EXPECT_TRUE(store_->ListMasks("seq")->empty());
 }

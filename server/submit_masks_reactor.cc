@@ -1,0 +1,76 @@
+#include "server/submit_masks_reactor.h"
+
+#include "absl/strings/str_cat.h"
+#include "core/data/ontology.h"
+#include "core/util/status_macros.h"
+#include "server/grpc_status.h"
+
+namespace transeg::server {
+
+SubmitMasksReactor::SubmitMasksReactor(store::Store* store,
+                                       v1::MaskReceipt* receipt)
+    : store_(store), receipt_(receipt) {
+  StartRead(&mask_);
+}
+
+void SubmitMasksReactor::OnReadDone(bool ok) {
+  if (!ok) {  // The client closed its side: every mask read is durable.
+    Finish(grpc::Status::OK);
+    return;
+  }
+  absl::StatusOr<store::MaskOutcome> outcome = Ingest();
+  if (!outcome.ok()) {
+    Finish(ToGrpcStatus(absl::Status(
+        outcome.status().code(),
+        absl::StrCat(outcome.status().message(), " (",
+                     receipt_->masks_stored() + receipt_->masks_unchanged(),
+                     " masks received earlier in this stream are kept)"))));
+    return;
+  }
+  if (*outcome == store::MaskOutcome::kUnchanged) {
+    receipt_->set_masks_unchanged(receipt_->masks_unchanged() + 1);
+  } else {
+    receipt_->set_masks_stored(receipt_->masks_stored() + 1);
+  }
+  mask_.Clear();
+  StartRead(&mask_);
+}
+
+absl::StatusOr<store::MaskOutcome> SubmitMasksReactor::Ingest() {
+  const std::string name =
+      absl::StrCat("mask of frame ", mask_.sequence_id(), "/", mask_.index());
+  // Clients name ontologies; they never make the server open a file.
+  const data::Ontology* ontology =
+      data::Ontology::FindBuiltin(mask_.ontology());
+  if (ontology == nullptr) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(name, ": unknown ontology '", mask_.ontology(),
+                     "' (known: rellis, rellis-train, rugd, davis)"));
+  }
+  if (!mask_.labels().has_png()) {
+    return absl::UnimplementedError(absl::StrCat(
+        name, ": only PNG label maps are accepted so far (RLE is not)"));
+  }
+  const std::string& png = mask_.labels().png();
+  absl::StatusOr<cv::Mat> ids = data::DecodeLabelMap(png, *ontology);
+  if (!ids.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(name, ": ", ids.status().message()));
+  }
+  const v1::LabelMap& labels = mask_.labels();
+  if ((labels.width() != 0 && labels.width() != ids->cols) ||
+      (labels.height() != 0 && labels.height() != ids->rows)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(name, ": declared ", labels.width(), "x", labels.height(),
+                     " but the PNG is ", ids->cols, "x", ids->rows));
+  }
+  store::MaskUpload upload;
+  upload.sequence_id = mask_.sequence_id();
+  upload.index = mask_.index();
+  upload.png = png;
+  upload.ontology = mask_.ontology();
+  upload.annotator = mask_.annotator();
+  return store_->PutMask(upload);
+}
+
+}  // namespace transeg::server

@@ -1,0 +1,35 @@
+// File: server/submit_masks_reactor.h
+//
+// The reactor of one SubmitMasks call. Like uploads, it reads one mask at a
+// time and makes it durable before reading the next; the first bad mask ends
+// the call with its status, and the masks stored before it stay stored.
+// Each mask is checked against its frame (stored, same size) and against
+// its ontology (a built-in name; every id a class of it).
+#ifndef TRANSEG_SERVER_SUBMIT_MASKS_REACTOR_H_
+#define TRANSEG_SERVER_SUBMIT_MASKS_REACTOR_H_
+
+#include "core/store/store.h"
+#include "transeg/v1/labelling.grpc.pb.h"
+
+namespace transeg::server {
+
+class SubmitMasksReactor final : public grpc::ServerReadReactor<v1::Mask> {
+ public:
+  // Starts reading. Deletes itself when the call is done.
+  SubmitMasksReactor(store::Store* store, v1::MaskReceipt* receipt);
+
+  void OnReadDone(bool ok) override;
+  void OnDone() override { delete this; }
+
+ private:
+  // Validates mask_ and stores it.
+  absl::StatusOr<store::MaskOutcome> Ingest();
+
+  store::Store* const store_;
+  v1::MaskReceipt* const receipt_;
+  v1::Mask mask_;
+};
+
+}  // namespace transeg::server
+
+#endif  // TRANSEG_SERVER_SUBMIT_MASKS_REACTOR_H_
