@@ -1,9 +1,13 @@
 #include "server/submit_masks_reactor.h"
 
+#include <vector>
+
 #include "absl/strings/str_cat.h"
 #include "core/data/ontology.h"
 #include "core/util/status_macros.h"
+#include "opencv2/imgcodecs.hpp"
 #include "server/grpc_status.h"
+#include "server/proto_convert.h"
 
 namespace transeg::server {
 
@@ -47,27 +51,24 @@ absl::StatusOr<store::MaskOutcome> SubmitMasksReactor::Ingest() {
         absl::StrCat(name, ": unknown ontology '", mask_.ontology(),
                      "' (known: rellis, rellis-train, rugd, davis)"));
   }
-  if (!mask_.labels().has_png()) {
-    return absl::UnimplementedError(absl::StrCat(
-        name, ": only PNG label maps are accepted so far (RLE is not)"));
-  }
-  const std::string& png = mask_.labels().png();
-  absl::StatusOr<cv::Mat> ids = data::DecodeLabelMap(png, *ontology);
+  absl::StatusOr<cv::Mat> ids = ToLabelIds(mask_.labels(), *ontology);
   if (!ids.ok()) {
     return absl::InvalidArgumentError(
         absl::StrCat(name, ": ", ids.status().message()));
   }
-  const v1::LabelMap& labels = mask_.labels();
-  if ((labels.width() != 0 && labels.width() != ids->cols) ||
-      (labels.height() != 0 && labels.height() != ids->rows)) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(name, ": declared ", labels.width(), "x", labels.height(),
-                     " but the PNG is ", ids->cols, "x", ids->rows));
-  }
   store::MaskUpload upload;
   upload.sequence_id = mask_.sequence_id();
   upload.index = mask_.index();
-  upload.png = png;
+  // PNG masks are kept byte for byte; RLE ones are stored as grey id PNGs.
+  if (mask_.labels().has_png()) {
+    upload.png = mask_.labels().png();
+  } else {
+    std::vector<uchar> encoded;
+    if (!cv::imencode(".png", *ids, encoded)) {
+      return absl::InternalError(absl::StrCat(name, ": PNG encoding failed"));
+    }
+    upload.png.assign(encoded.begin(), encoded.end());
+  }
   upload.ontology = mask_.ontology();
   upload.annotator = mask_.annotator();
   return store_->PutMask(upload);

@@ -4,7 +4,8 @@
 // time and makes it durable before reading the next; the first bad mask ends
 // the call with its status, and the masks stored before it stay stored.
 // Each mask is checked against its frame (stored, same size) and against
-// its ontology (a built-in name; every id a class of it).
+// its ontology (a built-in name; every id a class of it). PNG masks are
+// stored byte for byte, RLE masks as grey id PNGs.
 #ifndef TRANSEG_SERVER_SUBMIT_MASKS_REACTOR_H_
 #define TRANSEG_SERVER_SUBMIT_MASKS_REACTOR_H_
 

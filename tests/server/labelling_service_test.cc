@@ -15,6 +15,7 @@
 #include "client/client.h"
 #include "client/frame_source.h"
 #include "client/uploader.h"
+#include "core/data/ontology.h"
 #include "core/io/image.h"
 #include "core/store/sqlite_store.h"
 #include "gmock/gmock.h"
@@ -308,13 +309,28 @@ TEST_F(LabellingServiceTest, BadInputsGetPreciseCodesAndKeepEarlierFrames) {
 }
 
 v1::Mask MakeMask(const std::string& sequence, int64_t index, std::string png,
-                  const std::string& ontology = "davis") {
+                  const std::string& ontology = "davis", int width = 854,
+                  int height = 480) {
   v1::Mask mask;
   mask.set_sequence_id(sequence);
   mask.set_index(index);
   mask.set_ontology(ontology);
   mask.set_annotator("test-annotator");
+  mask.mutable_labels()->set_width(width);
+  mask.mutable_labels()->set_height(height);
   mask.mutable_labels()->set_png(std::move(png));
+  return mask;
+}
+
+// An RLE mask of a 854 x 480 frame: object 1 on the first `ones` pixels.
+v1::Mask RleMask(const std::string& sequence, int64_t index, uint32_t ones,
+                 uint32_t total = 854 * 480) {
+  v1::Mask mask = MakeMask(sequence, index, "");
+  v1::RunLengthLabels* rle = mask.mutable_labels()->mutable_rle();
+  rle->add_ids(1);
+  rle->add_lengths(ones);
+  rle->add_ids(0);
+  rle->add_lengths(total - ones);
   return mask;
 }
 
@@ -362,14 +378,18 @@ TEST_F(LabellingServiceTest, SubmitMasksStoresRealDavisMasksDurably) {
     v1::Mask mask;
     grpc::StatusCode code;
   };
-  v1::Mask rle = MakeMask("blackswan", 0, "");
-  rle.mutable_labels()->mutable_rle()->add_ids(0);
   const Case cases[] = {
       {"unknown sequence", MakeMask("ghost", 0, masks[0].labels().png()),
        grpc::StatusCode::NOT_FOUND},
       {"frame not stored", MakeMask("blackswan", 5, masks[0].labels().png()),
        grpc::StatusCode::OUT_OF_RANGE},
-      {"other size", MakeMask("blackswan", 0, GreyPng(100, 100, 0)),
+      {"declared size differs from the PNG",
+       MakeMask("blackswan", 0, GreyPng(100, 100, 0)),
+       grpc::StatusCode::INVALID_ARGUMENT},
+      {"other size than the frame",
+       MakeMask("blackswan", 0, GreyPng(100, 100, 0), "davis", 100, 100),
+       grpc::StatusCode::INVALID_ARGUMENT},
+      {"rle runs do not cover the frame", RleMask("blackswan", 0, 10, 1000),
        grpc::StatusCode::INVALID_ARGUMENT},
       {"undecodable", MakeMask("blackswan", 0, "not a png"),
        grpc::StatusCode::INVALID_ARGUMENT},
@@ -379,7 +399,6 @@ TEST_F(LabellingServiceTest, SubmitMasksStoresRealDavisMasksDurably) {
       {"id outside the ontology",
        MakeMask("blackswan", 0, GreyPng(854, 480, 2), "rellis"),
        grpc::StatusCode::INVALID_ARGUMENT},
-      {"rle not yet accepted", rle, grpc::StatusCode::UNIMPLEMENTED},
   };
   for (const Case& c : cases) {
     v1::MaskReceipt r;
@@ -390,8 +409,13 @@ TEST_F(LabellingServiceTest, SubmitMasksStoresRealDavisMasksDurably) {
     EXPECT_EQ(r.masks_unchanged(), 0) << c.why;  // no receipt on error
   }
 
-  // After the server stops, the store holds exactly the three masks, byte
-  // for byte (read directly: no RPC returns masks yet).
+  // An RLE mask is accepted and stored as a grey id PNG.
+  v1::MaskReceipt rle_receipt;
+  ASSERT_TRUE(submit({RleMask("blackswan", 20, 854 * 3)}, &rle_receipt).ok());
+  EXPECT_EQ(rle_receipt.masks_stored(), 1);
+
+  // After the server stops, the store holds the masks, byte for byte (read
+  // directly: no RPC returns masks yet).
   StopServer();
   auto store = store::OpenSqliteStore({.data_dir = data_dir_.path()});
   ASSERT_TRUE(store.ok()) << store.status();
@@ -399,11 +423,17 @@ TEST_F(LabellingServiceTest, SubmitMasksStoresRealDavisMasksDurably) {
       (*store)->ListMasks("blackswan");
   ASSERT_TRUE(stored.ok()) << stored.status();
   ASSERT_EQ(stored->size(), 3u);
-  for (size_t k = 0; k < 3; ++k) {
+  for (size_t k = 0; k < 2; ++k) {
     EXPECT_EQ((*stored)[k].annotator, "test-annotator");
     EXPECT_EQ(*(*store)->ReadMask("blackswan", (*stored)[k].index),
               masks[k].labels().png());
   }
+  // Frame 20's mask is now the RLE one: object 1 on the first three rows.
+  absl::StatusOr<cv::Mat> rle_ids = data::DecodeLabelMap(
+      *(*store)->ReadMask("blackswan", 20), data::Ontology::Davis());
+  ASSERT_TRUE(rle_ids.ok()) << rle_ids.status();
+  EXPECT_EQ(cv::countNonZero(*rle_ids), 854 * 3);
+  EXPECT_EQ(cv::countNonZero(rle_ids->rowRange(0, 3)), 854 * 3);
 }
 
 TEST_F(LabellingServiceTest, UnknownSequenceIsNotFound) {
