@@ -4,8 +4,11 @@
 // core/eval; ExtractFeatures against core/features and core/vit directly;
 // and a catalogue of bad inputs, each with its code, after which the server
 // still serves.
+#include "server/segmentation_service.h"
+
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -20,7 +23,9 @@
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "opencv2/imgcodecs.hpp"
+#include "server/model_registry.h"
 #include "server/server.h"
+#include "server/telemetry.h"
 #include "tests/testing/sample_data.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
 
@@ -484,6 +489,51 @@ TEST_F(SegmentationServiceTest, StartFailsOnABadModelDirectory) {
   ASSERT_FALSE(server.ok());
   EXPECT_EQ(server.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(std::string(server.status().message()), HasSubstr("reserved"));
+}
+
+// The service on its own gRPC server, to read the metrics it records.
+TEST(SegmentationServiceMetricsTest, ForwardPassesAreTimedByModel) {
+  absl::StatusOr<std::unique_ptr<ModelRegistry>> models =
+      ModelRegistry::Load(fs::path());
+  ASSERT_TRUE(models.ok()) << models.status();
+  ServerMetrics metrics;
+  SegmentationService service(models->get(), &metrics, int64_t{1} << 20);
+  grpc::ServerBuilder builder;
+  int port = 0;
+  builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(),
+                           &port);
+  builder.RegisterService(&service);
+  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+  ASSERT_NE(server, nullptr);
+  auto stub = v1::SegmentationService::NewStub(
+      grpc::CreateChannel(absl::StrFormat("127.0.0.1:%d", port),
+                          grpc::InsecureChannelCredentials()));
+
+  v1::ExtractFeaturesRequest request;
+  request.set_image(GreyPng(Ids(16, 16, std::vector<uint8_t>(256, 9))));
+  for (int i = 0; i < 2; ++i) {
+    grpc::ClientContext context;
+    v1::ExtractFeaturesResponse response;
+    ASSERT_TRUE(stub->ExtractFeatures(&context, request, &response).ok());
+  }
+  request.set_image("not an image");  // fails before any forward pass
+  grpc::ClientContext context;
+  v1::ExtractFeaturesResponse response;
+  EXPECT_FALSE(stub->ExtractFeatures(&context, request, &response).ok());
+  server->Shutdown();
+
+  std::optional<uint64_t> observed;
+  for (const prometheus::MetricFamily& family : metrics.registry()->Collect()) {
+    if (family.name != "transeg_model_inference_seconds") continue;
+    ASSERT_EQ(family.metric.size(), 1u);
+    ASSERT_EQ(family.metric[0].label.size(), 1u);
+    EXPECT_EQ(family.metric[0].label[0].name, "model");
+    EXPECT_EQ(family.metric[0].label[0].value, "builtin");
+    observed = family.metric[0].histogram.sample_count;
+    EXPECT_GT(family.metric[0].histogram.sample_sum, 0.0);
+  }
+  ASSERT_TRUE(observed.has_value()) << "no transeg_model_inference_seconds";
+  EXPECT_EQ(*observed, 2u);
 }
 
 }  // namespace
