@@ -491,39 +491,60 @@ TEST_F(SegmentationServiceTest, StartFailsOnABadModelDirectory) {
   EXPECT_THAT(std::string(server.status().message()), HasSubstr("reserved"));
 }
 
-// The service on its own gRPC server, to read the metrics it records.
-TEST(SegmentationServiceMetricsTest, ForwardPassesAreTimedByModel) {
-  absl::StatusOr<std::unique_ptr<ModelRegistry>> models =
-      ModelRegistry::Load(fs::path());
-  ASSERT_TRUE(models.ok()) << models.status();
-  ServerMetrics metrics;
-  SegmentationService service(models->get(), &metrics, int64_t{1} << 20);
-  grpc::ServerBuilder builder;
-  int port = 0;
-  builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(),
-                           &port);
-  builder.RegisterService(&service);
-  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
-  ASSERT_NE(server, nullptr);
-  auto stub = v1::SegmentationService::NewStub(
-      grpc::CreateChannel(absl::StrFormat("127.0.0.1:%d", port),
-                          grpc::InsecureChannelCredentials()));
+// The service on its own gRPC server with its own metrics and limit.
+class StandaloneServiceTest : public ::testing::Test {
+ protected:
+  void Serve(const fs::path& model_dir, int64_t max_response_bytes) {
+    absl::StatusOr<std::unique_ptr<ModelRegistry>> models =
+        ModelRegistry::Load(model_dir);
+    ASSERT_TRUE(models.ok()) << models.status();
+    models_ = *std::move(models);
+    service_ = std::make_unique<SegmentationService>(models_.get(), &metrics_,
+                                                     max_response_bytes);
+    grpc::ServerBuilder builder;
+    int port = 0;
+    builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(),
+                             &port);
+    builder.RegisterService(service_.get());
+    server_ = builder.BuildAndStart();
+    ASSERT_NE(server_, nullptr);
+    stub_ = v1::SegmentationService::NewStub(
+        grpc::CreateChannel(absl::StrFormat("127.0.0.1:%d", port),
+                            grpc::InsecureChannelCredentials()));
+  }
 
+  void TearDown() override {
+    if (server_ != nullptr) server_->Shutdown();
+  }
+
+  grpc::Status Extract(const v1::ExtractFeaturesRequest& request,
+                       v1::ExtractFeaturesResponse* response) {
+    grpc::ClientContext context;
+    return stub_->ExtractFeatures(&context, request, response);
+  }
+
+  ServerMetrics metrics_;
+  std::unique_ptr<ModelRegistry> models_;
+  std::unique_ptr<SegmentationService> service_;
+  std::unique_ptr<grpc::Server> server_;
+  std::unique_ptr<v1::SegmentationService::Stub> stub_;
+};
+
+TEST_F(StandaloneServiceTest, ForwardPassesAreTimedByModel) {
+  Serve(fs::path(), int64_t{1} << 20);
   v1::ExtractFeaturesRequest request;
   request.set_image(GreyPng(Ids(16, 16, std::vector<uint8_t>(256, 9))));
   for (int i = 0; i < 2; ++i) {
-    grpc::ClientContext context;
     v1::ExtractFeaturesResponse response;
-    ASSERT_TRUE(stub->ExtractFeatures(&context, request, &response).ok());
+    ASSERT_TRUE(Extract(request, &response).ok());
   }
   request.set_image("not an image");  // fails before any forward pass
-  grpc::ClientContext context;
   v1::ExtractFeaturesResponse response;
-  EXPECT_FALSE(stub->ExtractFeatures(&context, request, &response).ok());
-  server->Shutdown();
+  EXPECT_FALSE(Extract(request, &response).ok());
 
   std::optional<uint64_t> observed;
-  for (const prometheus::MetricFamily& family : metrics.registry()->Collect()) {
+  for (const prometheus::MetricFamily& family :
+       metrics_.registry()->Collect()) {
     if (family.name != "transeg_model_inference_seconds") continue;
     ASSERT_EQ(family.metric.size(), 1u);
     ASSERT_EQ(family.metric[0].label.size(), 1u);
@@ -534,6 +555,29 @@ TEST(SegmentationServiceMetricsTest, ForwardPassesAreTimedByModel) {
   }
   ASSERT_TRUE(observed.has_value()) << "no transeg_model_inference_seconds";
   EXPECT_EQ(*observed, 2u);
+}
+
+TEST_F(StandaloneServiceTest, RepliesOverTheMessageLimitAreRefused) {
+  testing::ScopedTempDir dir;
+  fs::copy_file(kMiniVit, dir.path() / "mini.safetensors");
+  // mini: 8-pixel patches, D = 64. At 64x80 the patch tokens alone are
+  // 80 * 64 * 4 = 20480 bytes; at 16x16 they are 4 * 64 * 4 = 1024.
+  Serve(dir.path(), int64_t{16} << 10);
+  v1::ExtractFeaturesRequest request;
+  request.set_model("mini");
+  request.set_image(GreyPng(Ids(16, 16, std::vector<uint8_t>(256, 9))));
+  request.set_resize_height(64);
+  request.set_resize_width(80);
+  v1::ExtractFeaturesResponse response;
+  const grpc::Status status = Extract(request, &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_THAT(status.error_message(), HasSubstr("16384-byte message limit"));
+
+  request.set_resize_height(16);
+  request.set_resize_width(16);
+  const grpc::Status small = Extract(request, &response);
+  EXPECT_TRUE(small.ok()) << small.error_message();
+  EXPECT_THAT(Shape(response.patch_tokens()), ElementsAre(4, 64));
 }
 
 }  // namespace
