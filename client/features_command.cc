@@ -1,7 +1,7 @@
 // `transeg features`: DINO ViT features of one image as .npy files
-// (docs/cli-contract.md). Runs locally through core/vit; the ExtractFeatures
-// RPC, which needs the server's model directory, comes with the services
-// issue, and --server is not needed here.
+// (docs/cli-contract.md). Runs locally through core/vit on a local weight
+// file; --server is not needed (the ExtractFeatures RPC serves the models of
+// a server's --model_dir instead).
 #include <algorithm>
 #include <thread>
 

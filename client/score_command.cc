@@ -2,9 +2,9 @@
 // against a ground-truth folder (docs/cli-contract.md). A readable table goes
 // to stdout and, with --json, the contract's JSON to a file.
 //
-// The scoring runs in this process through core/eval, the same engine the
-// Score RPC will serve; --server is accepted for the contract's uniformity
-// and is not needed (both folders are local).
+// The scoring runs in this process through core/eval, the engine the Score
+// RPC also serves; --server is accepted for the contract's uniformity and is
+// not needed (both folders are local).
 #include <cstdio>
 #include <fstream>
 
