@@ -112,6 +112,23 @@ class Statement {
   int rc_;
 };
 
+// The columns every mask query selects, in the order MaskRecordFromRow
+// reads them.
+constexpr const char* kMaskColumns =
+    "idx, sha256, ontology, annotator, size_bytes, stored_ns";
+
+MaskRecord MaskRecordFromRow(const Statement& q, const std::string& id) {
+  MaskRecord r;
+  r.sequence_id = id;
+  r.index = q.Int(0);
+  r.sha256 = q.Text(1);
+  r.ontology = q.Text(2);
+  r.annotator = q.Text(3);
+  r.size_bytes = q.Int(4);
+  r.stored_time_ns = q.Int(5);
+  return r;
+}
+
 class SqliteStore final : public Store {
  public:
   SqliteStore(sqlite3* db, std::unique_ptr<BlobStore> blobs,
@@ -368,13 +385,7 @@ absl::StatusOr<std::vector<SequenceInfo>> SqliteStore::ListSequences() const {
 absl::StatusOr<std::vector<FrameRecord>> SqliteStore::ListFrames(
     const std::string& id, int64_t begin, int64_t end) const {
   absl::MutexLock lock(&mu_);
-  Statement s(db_, "SELECT width, height FROM sequences WHERE id = ?1");
-  TRANSEG_RETURN_IF_ERROR(s.prepared());
-  s.Bind(1, id);
-  TRANSEG_ASSIGN_OR_RETURN(bool exists, s.Step());
-  if (!exists)
-    return absl::NotFoundError(
-        absl::StrCat("sequence '", id, "' does not exist"));
+  TRANSEG_ASSIGN_OR_RETURN(const cv::Size size, SequenceSize(id));
   Statement q(
       db_,
       "SELECT idx, sha256, format, size_bytes, capture_time_ns, camera_id, "
@@ -399,8 +410,8 @@ absl::StatusOr<std::vector<FrameRecord>> SqliteStore::ListFrames(
     r.camera_id = q.Text(5);
     r.robot_id = q.Text(6);
     r.stored_time_ns = q.Int(7);
-    r.width = static_cast<int>(s.Int(0));
-    r.height = static_cast<int>(s.Int(1));
+    r.width = size.width;
+    r.height = size.height;
     records.push_back(std::move(r));
   }
   return records;
@@ -435,23 +446,16 @@ absl::StatusOr<cv::Size> SqliteStore::SequenceSize(
 
 absl::StatusOr<std::optional<MaskRecord>> SqliteStore::StoredMask(
     const std::string& id, int64_t index) const {
-  Statement q(db_,
-              "SELECT sha256, ontology, annotator, size_bytes, stored_ns FROM "
-              "masks WHERE sequence_id = ?1 AND idx = ?2");
+  Statement q(db_, absl::StrCat("SELECT ", kMaskColumns,
+                                " FROM masks WHERE sequence_id = ?1 AND "
+                                "idx = ?2")
+                       .c_str());
   TRANSEG_RETURN_IF_ERROR(q.prepared());
   q.Bind(1, id);
   q.Bind(2, index);
   TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
   if (!row) return std::optional<MaskRecord>();
-  MaskRecord r;
-  r.sequence_id = id;
-  r.index = index;
-  r.sha256 = q.Text(0);
-  r.ontology = q.Text(1);
-  r.annotator = q.Text(2);
-  r.size_bytes = q.Int(3);
-  r.stored_time_ns = q.Int(4);
-  return std::optional<MaskRecord>(std::move(r));
+  return std::optional<MaskRecord>(MaskRecordFromRow(q, id));
 }
 
 absl::StatusOr<MaskOutcome> SqliteStore::PutMask(const MaskUpload& mask) {
@@ -542,24 +546,17 @@ absl::StatusOr<std::vector<MaskRecord>> SqliteStore::ListMasks(
     const std::string& id) const {
   absl::MutexLock lock(&mu_);
   TRANSEG_RETURN_IF_ERROR(SequenceSize(id).status());
-  Statement q(db_,
-              "SELECT idx, sha256, ontology, annotator, size_bytes, stored_ns "
-              "FROM masks WHERE sequence_id = ?1 ORDER BY idx");
+  Statement q(db_, absl::StrCat("SELECT ", kMaskColumns,
+                                " FROM masks WHERE sequence_id = ?1 ORDER BY "
+                                "idx")
+                       .c_str());
   TRANSEG_RETURN_IF_ERROR(q.prepared());
   q.Bind(1, id);
   std::vector<MaskRecord> records;
   while (true) {
     TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
     if (!row) break;
-    MaskRecord r;
-    r.sequence_id = id;
-    r.index = q.Int(0);
-    r.sha256 = q.Text(1);
-    r.ontology = q.Text(2);
-    r.annotator = q.Text(3);
-    r.size_bytes = q.Int(4);
-    r.stored_time_ns = q.Int(5);
-    records.push_back(std::move(r));
+    records.push_back(MaskRecordFromRow(q, id));
   }
   return records;
 }
