@@ -334,13 +334,6 @@ v1::Mask RleMask(const std::string& sequence, int64_t index, uint32_t ones,
   return mask;
 }
 
-std::string GreyPng(int width, int height, int value) {
-  std::vector<uchar> buffer;
-  cv::imencode(".png", cv::Mat(height, width, CV_8UC1, cv::Scalar(value)),
-               buffer);
-  return std::string(buffer.begin(), buffer.end());
-}
-
 TEST_F(LabellingServiceTest, SubmitMasksStoresRealDavisMasksDurably) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
   const std::vector<v1::Frame> frames = BlackswanFrames(data);
@@ -384,10 +377,11 @@ TEST_F(LabellingServiceTest, SubmitMasksStoresRealDavisMasksDurably) {
       {"frame not stored", MakeMask("blackswan", 5, masks[0].labels().png()),
        grpc::StatusCode::OUT_OF_RANGE},
       {"declared size differs from the PNG",
-       MakeMask("blackswan", 0, GreyPng(100, 100, 0)),
+       MakeMask("blackswan", 0, testing::GreyPng(100, 100, 0)),
        grpc::StatusCode::INVALID_ARGUMENT},
       {"other size than the frame",
-       MakeMask("blackswan", 0, GreyPng(100, 100, 0), "davis", 100, 100),
+       MakeMask("blackswan", 0, testing::GreyPng(100, 100, 0), "davis", 100,
+                100),
        grpc::StatusCode::INVALID_ARGUMENT},
       {"rle runs do not cover the frame", RleMask("blackswan", 0, 10, 1000),
        grpc::StatusCode::INVALID_ARGUMENT},
@@ -397,7 +391,7 @@ TEST_F(LabellingServiceTest, SubmitMasksStoresRealDavisMasksDurably) {
        MakeMask("blackswan", 0, masks[0].labels().png(), "/etc/passwd"),
        grpc::StatusCode::INVALID_ARGUMENT},
       {"id outside the ontology",
-       MakeMask("blackswan", 0, GreyPng(854, 480, 2), "rellis"),
+       MakeMask("blackswan", 0, testing::GreyPng(854, 480, 2), "rellis"),
        grpc::StatusCode::INVALID_ARGUMENT},
   };
   for (const Case& c : cases) {

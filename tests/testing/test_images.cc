@@ -16,4 +16,11 @@ std::string NoisePng(int width, int height, uint64_t seed) {
   return std::string(buffer.begin(), buffer.end());
 }
 
+std::string GreyPng(int width, int height, int value) {
+  std::vector<uchar> buffer;
+  cv::imencode(".png", cv::Mat(height, width, CV_8UC1, cv::Scalar(value)),
+               buffer);
+  return std::string(buffer.begin(), buffer.end());
+}
+
 }  // namespace transeg::testing

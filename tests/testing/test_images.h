@@ -13,6 +13,10 @@ namespace transeg::testing {
 // (equal seeds give identical bytes; noise makes it ~3 bytes a pixel).
 std::string NoisePng(int width, int height, uint64_t seed);
 
+// An 8-bit grey PNG of width x height pixels, all `value` (a uniform label
+// map when the value is a class id).
+std::string GreyPng(int width, int height, int value);
+
 }  // namespace transeg::testing
 
 #endif  // TRANSEG_TESTS_TESTING_TEST_IMAGES_H_

@@ -193,24 +193,18 @@ MaskUpload Mask(const std::string& sequence, int64_t index, std::string png,
   return m;
 }
 
-std::string GreyPng(int width, int height, int value) {
-  std::vector<uchar> buffer;
-  cv::imencode(".png", cv::Mat(height, width, CV_8UC1, cv::Scalar(value)),
-               buffer);
-  return std::string(buffer.begin(), buffer.end());
-}
-
 TEST_F(SqliteStoreTest, MasksAreStoredReplacedAndUnchanged) {
   ASSERT_TRUE(store_->PutFrame(Frame("seq", 0, MakePng(0))).ok());
   ASSERT_TRUE(store_->PutFrame(Frame("seq", 4, MakePng(4))).ok());
-  EXPECT_EQ(*store_->PutMask(Mask("seq", 4, GreyPng(32, 24, 3))),
+  EXPECT_EQ(*store_->PutMask(Mask("seq", 4, testing::GreyPng(32, 24, 3))),
             MaskOutcome::kStored);
-  EXPECT_EQ(*store_->PutMask(Mask("seq", 4, GreyPng(32, 24, 3))),
+  EXPECT_EQ(*store_->PutMask(Mask("seq", 4, testing::GreyPng(32, 24, 3))),
             MaskOutcome::kUnchanged);
-  EXPECT_EQ(*store_->PutMask(Mask("seq", 4, GreyPng(32, 24, 7))),
+  EXPECT_EQ(*store_->PutMask(Mask("seq", 4, testing::GreyPng(32, 24, 7))),
             MaskOutcome::kReplaced);
-  EXPECT_EQ(*store_->PutMask(Mask("seq", 4, GreyPng(32, 24, 7), "other")),
-            MaskOutcome::kReplaced);
+  EXPECT_EQ(
+      *store_->PutMask(Mask("seq", 4, testing::GreyPng(32, 24, 7), "other")),
+      MaskOutcome::kReplaced);
   Reopen();
   absl::StatusOr<std::vector<MaskRecord>> masks = store_->ListMasks("seq");
   ASSERT_TRUE(masks.ok()) << masks.status();
@@ -218,15 +212,15 @@ TEST_F(SqliteStoreTest, MasksAreStoredReplacedAndUnchanged) {
   EXPECT_EQ((*masks)[0].index, 4);
   EXPECT_EQ((*masks)[0].annotator, "other");
   EXPECT_EQ((*masks)[0].ontology, "rellis");
-  EXPECT_EQ((*masks)[0].sha256, Sha256Hex(GreyPng(32, 24, 7)));
-  EXPECT_EQ(*store_->ReadMask("seq", 4), GreyPng(32, 24, 7));
+  EXPECT_EQ((*masks)[0].sha256, Sha256Hex(testing::GreyPng(32, 24, 7)));
+  EXPECT_EQ(*store_->ReadMask("seq", 4), testing::GreyPng(32, 24, 7));
   EXPECT_EQ(store_->ReadMask("seq", 0).status().code(),
             absl::StatusCode::kNotFound);
 }
 
 TEST_F(SqliteStoreTest, RejectsBadMasksNamingTheFrame) {
   ASSERT_TRUE(store_->PutFrame(Frame("seq", 0, MakePng(0))).ok());
-  MaskUpload no_ontology = Mask("seq", 0, GreyPng(32, 24, 3));
+  MaskUpload no_ontology = Mask("seq", 0, testing::GreyPng(32, 24, 3));
   no_ontology.ontology.clear();
   struct Case {
     MaskUpload mask;
@@ -234,12 +228,12 @@ TEST_F(SqliteStoreTest, RejectsBadMasksNamingTheFrame) {
     const char* why;
   };
   const Case cases[] = {
-      {Mask("ghost", 0, GreyPng(32, 24, 3)), absl::StatusCode::kNotFound,
-       "unknown sequence"},
-      {Mask("seq", 1, GreyPng(32, 24, 3)), absl::StatusCode::kOutOfRange,
-       "no such frame"},
-      {Mask("seq", 0, GreyPng(33, 24, 3)), absl::StatusCode::kInvalidArgument,
-       "other size"},
+      {Mask("ghost", 0, testing::GreyPng(32, 24, 3)),
+       absl::StatusCode::kNotFound, "unknown sequence"},
+      {Mask("seq", 1, testing::GreyPng(32, 24, 3)),
+       absl::StatusCode::kOutOfRange, "no such frame"},
+      {Mask("seq", 0, testing::GreyPng(33, 24, 3)),
+       absl::StatusCode::kInvalidArgument, "other size"},
       {Mask("seq", 0, ""), absl::StatusCode::kInvalidArgument, "empty"},
       {Mask("seq", 0, "garbage"), absl::StatusCode::kInvalidArgument,
        "undecodable"},
