@@ -28,6 +28,7 @@ endif()
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(TransegTargets)
+include(Sanitizers)
 
 # Third-party dependencies, all from Debian 12 packages (deploy/install-deps.sh).
 find_package(Threads REQUIRED)
