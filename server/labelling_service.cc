@@ -15,7 +15,7 @@ grpc::ServerReadReactor<v1::Frame>* LabellingService::UploadSequence(
 
 grpc::ServerReadReactor<v1::Mask>* LabellingService::SubmitMasks(
     grpc::CallbackServerContext* /*context*/, v1::MaskReceipt* receipt) {
-  return new SubmitMasksReactor(store_, receipt);
+  return new SubmitMasksReactor(store_, metrics_, receipt);
 }
 
 grpc::ServerUnaryReactor* LabellingService::ListSequences(

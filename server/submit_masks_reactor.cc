@@ -12,8 +12,9 @@
 namespace transeg::server {
 
 SubmitMasksReactor::SubmitMasksReactor(store::Store* store,
+                                       ServerMetrics* metrics,
                                        v1::MaskReceipt* receipt)
-    : store_(store), receipt_(receipt) {
+    : store_(store), metrics_(metrics), receipt_(receipt) {
   StartRead(&mask_);
 }
 
@@ -22,7 +23,8 @@ void SubmitMasksReactor::OnReadDone(bool ok) {
     Finish(grpc::Status::OK);
     return;
   }
-  absl::StatusOr<store::MaskOutcome> outcome = Ingest();
+  store::MaskKind kind = store::MaskKind::kAnnotation;
+  absl::StatusOr<store::MaskOutcome> outcome = Ingest(&kind);
   if (!outcome.ok()) {
     Finish(ToGrpcStatus(absl::Status(
         outcome.status().code(),
@@ -35,12 +37,14 @@ void SubmitMasksReactor::OnReadDone(bool ok) {
     receipt_->set_masks_unchanged(receipt_->masks_unchanged() + 1);
   } else {
     receipt_->set_masks_stored(receipt_->masks_stored() + 1);
+    metrics_->AddStoredMask(store::MaskKindName(kind));
   }
   mask_.Clear();
   StartRead(&mask_);
 }
 
-absl::StatusOr<store::MaskOutcome> SubmitMasksReactor::Ingest() {
+absl::StatusOr<store::MaskOutcome> SubmitMasksReactor::Ingest(
+    store::MaskKind* kind) {
   const std::string name =
       absl::StrCat("mask of frame ", mask_.sequence_id(), "/", mask_.index());
   // Clients name ontologies; they never make the server open a file.
@@ -59,6 +63,18 @@ absl::StatusOr<store::MaskOutcome> SubmitMasksReactor::Ingest() {
   store::MaskUpload upload;
   upload.sequence_id = mask_.sequence_id();
   upload.index = mask_.index();
+  switch (mask_.kind()) {
+    case v1::MASK_KIND_UNSPECIFIED:
+    case v1::MASK_KIND_ANNOTATION:
+      upload.kind = store::MaskKind::kAnnotation;
+      break;
+    case v1::MASK_KIND_GROUND_TRUTH:
+      upload.kind = store::MaskKind::kGroundTruth;
+      break;
+    default:
+      return absl::InvalidArgumentError(
+          absl::StrCat(name, ": unknown mask kind ", mask_.kind()));
+  }
   // PNG masks are kept byte for byte; RLE ones are stored as grey id PNGs.
   if (mask_.labels().has_png()) {
     upload.png = mask_.labels().png();
@@ -70,7 +86,8 @@ absl::StatusOr<store::MaskOutcome> SubmitMasksReactor::Ingest() {
     upload.png.assign(encoded.begin(), encoded.end());
   }
   upload.ontology = mask_.ontology();
-  upload.annotator = mask_.annotator();
+  upload.author = mask_.annotator();
+  *kind = upload.kind;
   return store_->PutMask(upload);
 }
 

@@ -10,23 +10,27 @@
 #define TRANSEG_SERVER_SUBMIT_MASKS_REACTOR_H_
 
 #include "core/store/store.h"
+#include "server/telemetry.h"
 #include "transeg/v1/labelling.grpc.pb.h"
 
 namespace transeg::server {
 
 class SubmitMasksReactor final : public grpc::ServerReadReactor<v1::Mask> {
  public:
-  // Starts reading. Deletes itself when the call is done.
-  SubmitMasksReactor(store::Store* store, v1::MaskReceipt* receipt);
+  // Starts reading. Deletes itself when the call is done. `store` and
+  // `metrics` are not owned.
+  SubmitMasksReactor(store::Store* store, ServerMetrics* metrics,
+                     v1::MaskReceipt* receipt);
 
   void OnReadDone(bool ok) override;
   void OnDone() override { delete this; }
 
  private:
-  // Validates mask_ and stores it.
-  absl::StatusOr<store::MaskOutcome> Ingest();
+  // Validates mask_ and stores it as `*kind`.
+  absl::StatusOr<store::MaskOutcome> Ingest(store::MaskKind* kind);
 
   store::Store* const store_;
+  ServerMetrics* const metrics_;
   v1::MaskReceipt* const receipt_;
   v1::Mask mask_;
 };

@@ -16,12 +16,24 @@ prometheus::Histogram::BucketBoundaries RpcBuckets() {
   return buckets;
 }
 
-// Buckets from 1 ms to ~65 s: the builtin extractor takes milliseconds, a
-// ViT-B/8 forward pass on a large frame tens of seconds on CPU.
-prometheus::Histogram::BucketBoundaries InferenceBuckets() {
+// Buckets from 1 ms to ~65 s for per-frame work (selection runs, one
+// propagated frame, one live frame): the builtin extractor is milliseconds,
+// a ViT forward pass on CPU seconds.
+prometheus::Histogram::BucketBoundaries FrameBuckets() {
   prometheus::Histogram::BucketBoundaries buckets;
   for (double b = 0.001; b < 70.0; b *= 2.0) buckets.push_back(b);
   return buckets;
+}
+
+// "/transeg.v1.LabellingService/UploadSequence" -> service, method labels.
+prometheus::Labels MethodLabels(const char* full_method) {
+  absl::string_view name(full_method == nullptr ? "" : full_method);
+  if (!name.empty() && name.front() == '/') name.remove_prefix(1);
+  const size_t slash = name.find('/');
+  return {{"service", std::string(name.substr(0, slash))},
+          {"method", slash == absl::string_view::npos
+                         ? std::string()
+                         : std::string(name.substr(slash + 1))}};
 }
 
 const char* CodeName(grpc::StatusCode code) {
@@ -66,13 +78,21 @@ const char* CodeName(grpc::StatusCode code) {
 }
 
 // Times one RPC from the creation of its interceptor (call start) to the
-// moment its status is sent.
+// moment its status is sent, and counts streaming RPCs while they live (the
+// interceptor is destroyed with the call).
 class RpcTimingInterceptor final : public grpc::experimental::Interceptor {
  public:
-  RpcTimingInterceptor(ServerMetrics* metrics, const char* method)
+  RpcTimingInterceptor(ServerMetrics* metrics, const char* method,
+                       bool streaming)
       : metrics_(metrics),
         method_(method),
-        start_(std::chrono::steady_clock::now()) {}
+        streaming_(streaming),
+        start_(std::chrono::steady_clock::now()) {
+    if (streaming_) metrics_->AddActiveStream(method_, +1);
+  }
+  ~RpcTimingInterceptor() override {
+    if (streaming_) metrics_->AddActiveStream(method_, -1);
+  }
 
   void Intercept(
       grpc::experimental::InterceptorBatchMethods* methods) override {
@@ -89,6 +109,7 @@ class RpcTimingInterceptor final : public grpc::experimental::Interceptor {
  private:
   ServerMetrics* const metrics_;
   const char* const method_;
+  const bool streaming_;
   const std::chrono::steady_clock::time_point start_;
 };
 
@@ -99,7 +120,9 @@ class RpcTimingInterceptorFactory final
       : metrics_(metrics) {}
   grpc::experimental::Interceptor* CreateServerInterceptor(
       grpc::experimental::ServerRpcInfo* info) override {
-    return new RpcTimingInterceptor(metrics_, info->method());
+    const bool streaming =
+        info->type() != grpc::experimental::ServerRpcInfo::Type::UNARY;
+    return new RpcTimingInterceptor(metrics_, info->method(), streaming);
   }
 
  private:
@@ -115,6 +138,15 @@ ServerMetrics::ServerMetrics()
                         .Help("Time from the start of an RPC to its status, by "
                               "method and code.")
                         .Register(*registry_)),
+      rpc_errors_(prometheus::BuildCounter()
+                      .Name("transeg_rpc_errors_total")
+                      .Help("RPCs that ended with a code other than OK, by "
+                            "method and code.")
+                      .Register(*registry_)),
+      active_streams_(prometheus::BuildGauge()
+                          .Name("transeg_active_streams")
+                          .Help("Streaming RPCs in flight, by method.")
+                          .Register(*registry_)),
       frames_ingested_(prometheus::BuildCounter()
                            .Name("transeg_frames_ingested_total")
                            .Help("Frames newly stored by uploads (re-sent "
@@ -131,22 +163,57 @@ ServerMetrics::ServerMetrics()
                            .Name("transeg_model_inference_seconds")
                            .Help("Time of one feature-extraction forward pass, "
                                  "by model.")
-                           .Register(*registry_)) {}
+                           .Register(*registry_)),
+      masks_stored_(prometheus::BuildCounter()
+                        .Name("transeg_masks_stored_total")
+                        .Help("Label maps newly stored or replaced, by kind.")
+                        .Register(*registry_)),
+      selection_seconds_(prometheus::BuildHistogram()
+                             .Name("transeg_selection_seconds")
+                             .Help("Time to compute one selection run's picks.")
+                             .Register(*registry_)
+                             .Add({}, FrameBuckets())),
+      frames_picked_(prometheus::BuildCounter()
+                         .Name("transeg_frames_picked_total")
+                         .Help("Frames picked for annotation by selection.")
+                         .Register(*registry_)
+                         .Add({})),
+      propagated_frames_(prometheus::BuildCounter()
+                             .Name("transeg_propagated_frames_total")
+                             .Help("Frames segmented by Propagate, by mode.")
+                             .Register(*registry_)),
+      propagation_frame_seconds_(
+          prometheus::BuildHistogram()
+              .Name("transeg_propagation_frame_seconds")
+              .Help("Compute time of one propagated frame, by mode.")
+              .Register(*registry_)),
+      live_latency_(prometheus::BuildHistogram()
+                        .Name("transeg_live_latency_seconds")
+                        .Help("SegmentLive: from reading a frame to handing "
+                              "its label map to gRPC.")
+                        .Register(*registry_)
+                        .Add({}, FrameBuckets())),
+      live_frames_(prometheus::BuildCounter()
+                       .Name("transeg_live_frames_total")
+                       .Help("Frames segmented by SegmentLive.")
+                       .Register(*registry_)
+                       .Add({})),
+      queue_depth_(prometheus::BuildGauge()
+                       .Name("transeg_queue_depth")
+                       .Help("Items waiting in a bounded server queue.")
+                       .Register(*registry_)) {}
 
 void ServerMetrics::ObserveRpc(const char* full_method, grpc::StatusCode code,
                                double seconds) {
-  // "/transeg.v1.LabellingService/UploadSequence" -> service, method.
-  absl::string_view name(full_method == nullptr ? "" : full_method);
-  if (!name.empty() && name.front() == '/') name.remove_prefix(1);
-  const size_t slash = name.find('/');
-  const std::string service(name.substr(0, slash));
-  const std::string method(
-      slash == absl::string_view::npos ? "" : name.substr(slash + 1));
+  prometheus::Labels labels = MethodLabels(full_method);
+  labels["code"] = CodeName(code);
   static const prometheus::Histogram::BucketBoundaries kBuckets = RpcBuckets();
-  rpc_duration_
-      .Add({{"service", service}, {"method", method}, {"code", CodeName(code)}},
-           kBuckets)
-      .Observe(seconds);
+  rpc_duration_.Add(labels, kBuckets).Observe(seconds);
+  if (code != grpc::StatusCode::OK) rpc_errors_.Add(labels).Increment();
+}
+
+void ServerMetrics::AddActiveStream(const char* full_method, int delta) {
+  active_streams_.Add(MethodLabels(full_method)).Increment(delta);
 }
 
 void ServerMetrics::AddIngestedFrame(int64_t encoded_bytes) {
@@ -156,8 +223,33 @@ void ServerMetrics::AddIngestedFrame(int64_t encoded_bytes) {
 
 void ServerMetrics::ObserveInference(const std::string& model, double seconds) {
   static const prometheus::Histogram::BucketBoundaries kBuckets =
-      InferenceBuckets();
+      FrameBuckets();
   model_inference_.Add({{"model", model}}, kBuckets).Observe(seconds);
+}
+
+void ServerMetrics::AddStoredMask(const char* kind) {
+  masks_stored_.Add({{"kind", kind}}).Increment();
+}
+
+void ServerMetrics::ObserveSelection(double seconds, int64_t frames_picked) {
+  selection_seconds_.Observe(seconds);
+  frames_picked_.Increment(static_cast<double>(frames_picked));
+}
+
+void ServerMetrics::ObservePropagatedFrame(const char* mode, double seconds) {
+  static const prometheus::Histogram::BucketBoundaries kBuckets =
+      FrameBuckets();
+  propagated_frames_.Add({{"mode", mode}}).Increment();
+  propagation_frame_seconds_.Add({{"mode", mode}}, kBuckets).Observe(seconds);
+}
+
+void ServerMetrics::ObserveLiveFrame(double seconds) {
+  live_latency_.Observe(seconds);
+  live_frames_.Increment();
+}
+
+void ServerMetrics::AddQueueDepth(const char* queue, int delta) {
+  queue_depth_.Add({{"queue", queue}}).Increment(delta);
 }
 
 std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>

@@ -13,6 +13,7 @@
 #include "grpcpp/support/server_interceptor.h"
 #include "prometheus/counter.h"
 #include "prometheus/family.h"
+#include "prometheus/gauge.h"
 #include "prometheus/histogram.h"
 #include "prometheus/registry.h"
 
@@ -27,10 +28,14 @@ class ServerMetrics {
   // Shared with the HTTP exposer, which serialises it on each scrape.
   std::shared_ptr<prometheus::Registry> registry() const { return registry_; }
 
-  // Records one finished RPC. `full_method` is gRPC's
-  // "/package.Service/Method". Thread-safe.
+  // Records one finished RPC (and counts it as an error unless OK).
+  // `full_method` is gRPC's "/package.Service/Method". Thread-safe.
   void ObserveRpc(const char* full_method, grpc::StatusCode code,
                   double seconds);
+
+  // Adds `delta` (+1 at the start, -1 at the end) to the streaming RPCs in
+  // flight of `full_method`. Called by the RPC interceptor. Thread-safe.
+  void AddActiveStream(const char* full_method, int delta);
 
   // Counts a frame newly stored by an upload. Thread-safe.
   void AddIngestedFrame(int64_t encoded_bytes);
@@ -38,6 +43,29 @@ class ServerMetrics {
   // Records one forward pass of `model` (a name from the model registry,
   // so the label set is bounded). Thread-safe.
   void ObserveInference(const std::string& model, double seconds);
+
+  // Counts a mask newly stored or replaced; `kind` is store::MaskKindName's
+  // "annotation", "ground_truth" or "prediction". Thread-safe.
+  void AddStoredMask(const char* kind);
+
+  // Records one selection run over its sequences: the time to compute the
+  // picks (descriptors and sampling) and how many frames it picked.
+  // Thread-safe.
+  void ObserveSelection(double seconds, int64_t frames_picked);
+
+  // Records one propagated frame of a Propagate call: `mode` is "forward"
+  // or "bidirectional", `seconds` the compute time of that frame.
+  // Thread-safe.
+  void ObservePropagatedFrame(const char* mode, double seconds);
+
+  // Records one live frame: `seconds` from the moment the server read it to
+  // the moment its label map was handed to gRPC for sending. Thread-safe.
+  void ObserveLiveFrame(double seconds);
+
+  // Adds `delta` to the items waiting in `queue` ("live": frames read but
+  // not yet segmented, over all SegmentLive streams; "propagate": results
+  // computed but not yet sent). Thread-safe.
+  void AddQueueDepth(const char* queue, int delta);
 
   // A factory for the interceptor that times every RPC; ObserveRpc is called
   // when the server sends the call's status. `this` must outlive the server.
@@ -47,9 +75,19 @@ class ServerMetrics {
  private:
   std::shared_ptr<prometheus::Registry> registry_;
   prometheus::Family<prometheus::Histogram>& rpc_duration_;
+  prometheus::Family<prometheus::Counter>& rpc_errors_;
+  prometheus::Family<prometheus::Gauge>& active_streams_;
   prometheus::Counter& frames_ingested_;
   prometheus::Counter& ingested_bytes_;
   prometheus::Family<prometheus::Histogram>& model_inference_;
+  prometheus::Family<prometheus::Counter>& masks_stored_;
+  prometheus::Histogram& selection_seconds_;
+  prometheus::Counter& frames_picked_;
+  prometheus::Family<prometheus::Counter>& propagated_frames_;
+  prometheus::Family<prometheus::Histogram>& propagation_frame_seconds_;
+  prometheus::Histogram& live_latency_;
+  prometheus::Counter& live_frames_;
+  prometheus::Family<prometheus::Gauge>& queue_depth_;
 };
 
 }  // namespace transeg::server

@@ -2,6 +2,7 @@
 
 #include <sqlite3.h>
 
+#include <algorithm>
 #include <chrono>
 #include <optional>
 #include <string>
@@ -19,8 +20,10 @@ namespace transeg::store {
 namespace {
 
 // 1: sequences, frames. 2: masks (additive: a version-1 database upgrades
-// by creating the table).
-constexpr int kSchemaVersion = 2;
+// by creating the table). 3: masks keyed by (sequence, index, kind) with a
+// confidence, and picks; a version-2 database upgrades by copying its masks
+// as kind 'annotation' (kMigrateMasksV2).
+constexpr int kSchemaVersion = 3;
 
 // Durability settings: WAL lets readers run beside the writer; FULL makes
 // every commit fsync the WAL, which PutFrame's acknowledgement relies on.
@@ -47,17 +50,44 @@ CREATE TABLE IF NOT EXISTS frames (
   stored_ns        INTEGER NOT NULL,
   PRIMARY KEY (sequence_id, idx)
 ) WITHOUT ROWID;
-CREATE TABLE IF NOT EXISTS masks (
+CREATE TABLE IF NOT EXISTS label_maps (
   sequence_id  TEXT NOT NULL,
   idx          INTEGER NOT NULL,
+  kind         TEXT NOT NULL,
   sha256       TEXT NOT NULL,
   ontology     TEXT NOT NULL,
-  annotator    TEXT NOT NULL,
+  author       TEXT NOT NULL,
+  confidence   REAL NOT NULL,
   size_bytes   INTEGER NOT NULL,
   stored_ns    INTEGER NOT NULL,
-  PRIMARY KEY (sequence_id, idx),
+  PRIMARY KEY (sequence_id, kind, idx),
   FOREIGN KEY (sequence_id, idx) REFERENCES frames(sequence_id, idx)
 ) WITHOUT ROWID;
+CREATE TABLE IF NOT EXISTS picks (
+  sequence_id  TEXT NOT NULL,
+  round        INTEGER NOT NULL,
+  rank         INTEGER NOT NULL,
+  idx          INTEGER NOT NULL,
+  diversity    REAL NOT NULL,
+  uncertainty  REAL NOT NULL,
+  score        REAL NOT NULL,
+  strategy     TEXT NOT NULL,
+  batch_begin  INTEGER NOT NULL,
+  batch_end    INTEGER NOT NULL,
+  stored_ns    INTEGER NOT NULL,
+  PRIMARY KEY (sequence_id, round, rank),
+  FOREIGN KEY (sequence_id, idx) REFERENCES frames(sequence_id, idx)
+) WITHOUT ROWID;
+)sql";
+
+// Schema 2 kept one annotation per frame in `masks`; schema 3 keeps them in
+// label_maps beside the other kinds. Runs in the upgrade transaction.
+constexpr const char* kMigrateMasksV2 = R"sql(
+INSERT INTO label_maps (sequence_id, idx, kind, sha256, ontology, author,
+                        confidence, size_bytes, stored_ns)
+  SELECT sequence_id, idx, 'annotation', sha256, ontology, annotator, 0,
+         size_bytes, stored_ns FROM masks;
+DROP TABLE masks;
 )sql";
 
 int64_t NowNs() {
@@ -86,6 +116,7 @@ class Statement {
         absl::StrCat("sqlite prepare: ", sqlite3_errmsg(db_)));
   }
   void Bind(int i, int64_t v) { sqlite3_bind_int64(stmt_, i, v); }
+  void Bind(int i, double v) { sqlite3_bind_double(stmt_, i, v); }
   void Bind(int i, const std::string& v) {
     sqlite3_bind_text(stmt_, i, v.data(), static_cast<int>(v.size()),
                       SQLITE_TRANSIENT);
@@ -99,6 +130,7 @@ class Statement {
         absl::StrCat("sqlite step: ", sqlite3_errmsg(db_)));
   }
   int64_t Int(int col) const { return sqlite3_column_int64(stmt_, col); }
+  double Real(int col) const { return sqlite3_column_double(stmt_, col); }
   std::string Text(int col) const {
     const auto* p =
         reinterpret_cast<const char*>(sqlite3_column_text(stmt_, col));
@@ -115,17 +147,41 @@ class Statement {
 // The columns every mask query selects, in the order MaskRecordFromRow
 // reads them.
 constexpr const char* kMaskColumns =
-    "idx, sha256, ontology, annotator, size_bytes, stored_ns";
+    "idx, sha256, ontology, author, confidence, size_bytes, stored_ns";
 
-MaskRecord MaskRecordFromRow(const Statement& q, const std::string& id) {
+MaskRecord MaskRecordFromRow(const Statement& q, const std::string& id,
+                             MaskKind kind) {
   MaskRecord r;
   r.sequence_id = id;
   r.index = q.Int(0);
+  r.kind = kind;
   r.sha256 = q.Text(1);
   r.ontology = q.Text(2);
-  r.annotator = q.Text(3);
-  r.size_bytes = q.Int(4);
-  r.stored_time_ns = q.Int(5);
+  r.author = q.Text(3);
+  r.confidence = q.Real(4);
+  r.size_bytes = q.Int(5);
+  r.stored_time_ns = q.Int(6);
+  return r;
+}
+
+// The columns every pick query selects, in the order PickRecordFromRow
+// reads them.
+constexpr const char* kPickColumns =
+    "idx, round, rank, diversity, uncertainty, score, strategy, batch_begin, "
+    "batch_end, stored_ns";
+
+PickRecord PickRecordFromRow(const Statement& q, const std::string& id) {
+  PickRecord r;
+  r.sequence_id = id;
+  r.index = q.Int(0);
+  r.round = static_cast<int>(q.Int(1));
+  r.rank = static_cast<int>(q.Int(2));
+  r.diversity = q.Real(3);
+  r.uncertainty = q.Real(4);
+  r.score = q.Real(5);
+  r.strategy = q.Text(6);
+  r.batch = {q.Int(7), q.Int(8)};
+  r.stored_time_ns = q.Int(9);
   return r;
 }
 
@@ -146,17 +202,27 @@ class SqliteStore final : public Store {
                                         int64_t index) const override;
   absl::StatusOr<MaskOutcome> PutMask(const MaskUpload& mask) override;
   absl::StatusOr<std::vector<MaskRecord>> ListMasks(
+      const std::string& id, MaskKind kind) const override;
+  absl::StatusOr<std::string> ReadMask(const std::string& id, int64_t index,
+                                       MaskKind kind) const override;
+  absl::Status PutPicks(int round, const std::vector<std::string>& sequences,
+                        const std::vector<PickRecord>& picks) override;
+  absl::StatusOr<std::vector<PickRecord>> ListPicks(
       const std::string& id) const override;
-  absl::StatusOr<std::string> ReadMask(const std::string& id,
-                                       int64_t index) const override;
 
  private:
   // The sequence's frame size. Errors: NOT_FOUND for an unknown sequence.
   absl::StatusOr<cv::Size> SequenceSize(const std::string& id) const
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  // The mask row at (id, index), or std::nullopt.
+  // The mask row at (id, index, kind), or std::nullopt.
   absl::StatusOr<std::optional<MaskRecord>> StoredMask(const std::string& id,
-                                                       int64_t index) const
+                                                       int64_t index,
+                                                       MaskKind kind) const
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // The body of PutPicks, inside its transaction.
+  absl::Status ReplacePicks(int round,
+                            const std::vector<std::string>& sequences,
+                            const std::vector<PickRecord>& picks)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   absl::StatusOr<MaskOutcome> UpsertMaskRow(const MaskUpload& mask,
                                             const std::string& digest)
@@ -292,8 +358,8 @@ absl::StatusOr<PutOutcome> SqliteStore::InsertRow(const FrameUpload& frame,
     upsert.Bind(1, frame.sequence_id);
     upsert.Bind(2, now);
     if (!*row) {
-      upsert.Bind(3, record.width);
-      upsert.Bind(4, record.height);
+      upsert.Bind(3, int64_t{record.width});
+      upsert.Bind(4, int64_t{record.height});
     }
     if (absl::StatusOr<bool> r = upsert.Step(); !r.ok())
       return rollback(r.status());
@@ -445,17 +511,18 @@ absl::StatusOr<cv::Size> SqliteStore::SequenceSize(
 }
 
 absl::StatusOr<std::optional<MaskRecord>> SqliteStore::StoredMask(
-    const std::string& id, int64_t index) const {
+    const std::string& id, int64_t index, MaskKind kind) const {
   Statement q(db_, absl::StrCat("SELECT ", kMaskColumns,
-                                " FROM masks WHERE sequence_id = ?1 AND "
-                                "idx = ?2")
+                                " FROM label_maps WHERE sequence_id = ?1 AND "
+                                "kind = ?2 AND idx = ?3")
                        .c_str());
   TRANSEG_RETURN_IF_ERROR(q.prepared());
   q.Bind(1, id);
-  q.Bind(2, index);
+  q.Bind(2, std::string(MaskKindName(kind)));
+  q.Bind(3, index);
   TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
   if (!row) return std::optional<MaskRecord>();
-  return std::optional<MaskRecord>(MaskRecordFromRow(q, id));
+  return std::optional<MaskRecord>(MaskRecordFromRow(q, id, kind));
 }
 
 absl::StatusOr<MaskOutcome> SqliteStore::PutMask(const MaskUpload& mask) {
@@ -466,6 +533,10 @@ absl::StatusOr<MaskOutcome> SqliteStore::PutMask(const MaskUpload& mask) {
   };
   if (mask.png.empty()) return invalid("PNG bytes are empty");
   if (mask.ontology.empty()) return invalid("ontology is empty");
+  if (!(mask.confidence >= 0 && mask.confidence <= 1)) {
+    return invalid(
+        absl::StrCat("confidence ", mask.confidence, " is outside [0, 1]"));
+  }
   if (static_cast<int64_t>(mask.png.size()) > max_frame_bytes_) {
     return absl::ResourceExhaustedError(
         absl::StrCat("mask of frame ", name, ": ", mask.png.size(),
@@ -488,11 +559,12 @@ absl::StatusOr<MaskOutcome> SqliteStore::PutMask(const MaskUpload& mask) {
       return absl::OutOfRangeError(
           absl::StrCat("mask of frame ", name, ": the frame is not stored"));
     }
-    TRANSEG_ASSIGN_OR_RETURN(std::optional<MaskRecord> stored,
-                             StoredMask(mask.sequence_id, mask.index));
+    TRANSEG_ASSIGN_OR_RETURN(
+        std::optional<MaskRecord> stored,
+        StoredMask(mask.sequence_id, mask.index, mask.kind));
     if (stored && stored->sha256 == digest &&
-        stored->ontology == mask.ontology &&
-        stored->annotator == mask.annotator) {
+        stored->ontology == mask.ontology && stored->author == mask.author &&
+        stored->confidence == mask.confidence) {
       return MaskOutcome::kUnchanged;
     }
   }
@@ -517,23 +589,27 @@ absl::StatusOr<MaskOutcome> SqliteStore::UpsertMaskRow(
     return status;
   };
   absl::StatusOr<std::optional<MaskRecord>> stored =
-      StoredMask(mask.sequence_id, mask.index);
+      StoredMask(mask.sequence_id, mask.index, mask.kind);
   if (!stored.ok()) return rollback(stored.status());
   Statement upsert(
       db_,
-      "INSERT INTO masks (sequence_id, idx, sha256, ontology, annotator, "
-      "size_bytes, stored_ns) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7) "
-      "ON CONFLICT (sequence_id, idx) DO UPDATE SET sha256 = excluded.sha256, "
-      "ontology = excluded.ontology, annotator = excluded.annotator, "
+      "INSERT INTO label_maps (sequence_id, idx, kind, sha256, ontology, "
+      "author, confidence, size_bytes, stored_ns) "
+      "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9) "
+      "ON CONFLICT (sequence_id, kind, idx) DO UPDATE SET "
+      "sha256 = excluded.sha256, ontology = excluded.ontology, "
+      "author = excluded.author, confidence = excluded.confidence, "
       "size_bytes = excluded.size_bytes, stored_ns = excluded.stored_ns");
   if (absl::Status s = upsert.prepared(); !s.ok()) return rollback(s);
   upsert.Bind(1, mask.sequence_id);
   upsert.Bind(2, mask.index);
-  upsert.Bind(3, digest);
-  upsert.Bind(4, mask.ontology);
-  upsert.Bind(5, mask.annotator);
-  upsert.Bind(6, static_cast<int64_t>(mask.png.size()));
-  upsert.Bind(7, NowNs());
+  upsert.Bind(3, std::string(MaskKindName(mask.kind)));
+  upsert.Bind(4, digest);
+  upsert.Bind(5, mask.ontology);
+  upsert.Bind(6, mask.author);
+  upsert.Bind(7, mask.confidence);
+  upsert.Bind(8, static_cast<int64_t>(mask.png.size()));
+  upsert.Bind(9, NowNs());
   if (absl::StatusOr<bool> r = upsert.Step(); !r.ok()) {
     return rollback(r.status());
   }
@@ -543,36 +619,127 @@ absl::StatusOr<MaskOutcome> SqliteStore::UpsertMaskRow(
 }
 
 absl::StatusOr<std::vector<MaskRecord>> SqliteStore::ListMasks(
-    const std::string& id) const {
+    const std::string& id, MaskKind kind) const {
   absl::MutexLock lock(&mu_);
   TRANSEG_RETURN_IF_ERROR(SequenceSize(id).status());
   Statement q(db_, absl::StrCat("SELECT ", kMaskColumns,
-                                " FROM masks WHERE sequence_id = ?1 ORDER BY "
-                                "idx")
+                                " FROM label_maps WHERE sequence_id = ?1 AND "
+                                "kind = ?2 ORDER BY idx")
                        .c_str());
   TRANSEG_RETURN_IF_ERROR(q.prepared());
   q.Bind(1, id);
+  q.Bind(2, std::string(MaskKindName(kind)));
   std::vector<MaskRecord> records;
   while (true) {
     TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
     if (!row) break;
-    records.push_back(MaskRecordFromRow(q, id));
+    records.push_back(MaskRecordFromRow(q, id, kind));
   }
   return records;
 }
 
 absl::StatusOr<std::string> SqliteStore::ReadMask(const std::string& id,
-                                                  int64_t index) const {
+                                                  int64_t index,
+                                                  MaskKind kind) const {
   std::optional<MaskRecord> stored;
   {
     absl::MutexLock lock(&mu_);
-    TRANSEG_ASSIGN_OR_RETURN(stored, StoredMask(id, index));
+    TRANSEG_ASSIGN_OR_RETURN(stored, StoredMask(id, index, kind));
   }
   if (!stored) {
-    return absl::NotFoundError(
-        absl::StrCat("frame ", FrameName(id, index), " has no mask"));
+    return absl::NotFoundError(absl::StrCat("frame ", FrameName(id, index),
+                                            " has no ", MaskKindName(kind)));
   }
   return blobs_->Get(stored->sha256);
+}
+
+absl::Status SqliteStore::PutPicks(int round,
+                                   const std::vector<std::string>& sequences,
+                                   const std::vector<PickRecord>& picks) {
+  if (round < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("selection round ", round, " is negative"));
+  }
+  absl::MutexLock lock(&mu_);
+  TRANSEG_RETURN_IF_ERROR(Exec("BEGIN IMMEDIATE"));
+  if (absl::Status s = ReplacePicks(round, sequences, picks); !s.ok()) {
+    Exec("ROLLBACK").IgnoreError();
+    return s;
+  }
+  // With synchronous=FULL the commit returns after the WAL is fsynced.
+  if (absl::Status s = Exec("COMMIT"); !s.ok()) {
+    Exec("ROLLBACK").IgnoreError();
+    return s;
+  }
+  return absl::OkStatus();
+}
+
+absl::Status SqliteStore::ReplacePicks(
+    int round, const std::vector<std::string>& sequences,
+    const std::vector<PickRecord>& picks) {
+  for (const std::string& id : sequences) {
+    TRANSEG_RETURN_IF_ERROR(SequenceSize(id).status());
+    Statement erase(db_,
+                    "DELETE FROM picks WHERE sequence_id = ?1 AND round = ?2");
+    TRANSEG_RETURN_IF_ERROR(erase.prepared());
+    erase.Bind(1, id);
+    erase.Bind(2, static_cast<int64_t>(round));
+    TRANSEG_RETURN_IF_ERROR(erase.Step().status());
+  }
+  const int64_t now = NowNs();
+  for (const PickRecord& pick : picks) {
+    const std::string name = FrameName(pick.sequence_id, pick.index);
+    if (pick.round != round || std::find(sequences.begin(), sequences.end(),
+                                         pick.sequence_id) == sequences.end()) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "pick of frame ", name, " in round ", pick.round,
+          " is not part of round ", round, " over the given sequences"));
+    }
+    TRANSEG_ASSIGN_OR_RETURN(std::string digest,
+                             StoredDigest(pick.sequence_id, pick.index));
+    if (digest.empty()) {
+      return absl::OutOfRangeError(
+          absl::StrCat("pick of frame ", name, ": the frame is not stored"));
+    }
+    Statement insert(
+        db_, absl::StrCat("INSERT INTO picks (sequence_id, ", kPickColumns,
+                          ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, "
+                          "?10, ?11)")
+                 .c_str());
+    TRANSEG_RETURN_IF_ERROR(insert.prepared());
+    insert.Bind(1, pick.sequence_id);
+    insert.Bind(2, pick.index);
+    insert.Bind(3, static_cast<int64_t>(pick.round));
+    insert.Bind(4, static_cast<int64_t>(pick.rank));
+    insert.Bind(5, pick.diversity);
+    insert.Bind(6, pick.uncertainty);
+    insert.Bind(7, pick.score);
+    insert.Bind(8, pick.strategy);
+    insert.Bind(9, pick.batch.begin);
+    insert.Bind(10, pick.batch.end);
+    insert.Bind(11, now);
+    TRANSEG_RETURN_IF_ERROR(insert.Step().status());
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::vector<PickRecord>> SqliteStore::ListPicks(
+    const std::string& id) const {
+  absl::MutexLock lock(&mu_);
+  TRANSEG_RETURN_IF_ERROR(SequenceSize(id).status());
+  Statement q(db_, absl::StrCat("SELECT ", kPickColumns,
+                                " FROM picks WHERE sequence_id = ?1 ORDER BY "
+                                "round, rank")
+                       .c_str());
+  TRANSEG_RETURN_IF_ERROR(q.prepared());
+  q.Bind(1, id);
+  std::vector<PickRecord> records;
+  while (true) {
+    TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
+    if (!row) break;
+    records.push_back(PickRecordFromRow(q, id));
+  }
+  return records;
 }
 
 }  // namespace
@@ -619,8 +786,10 @@ absl::StatusOr<std::unique_ptr<Store>> OpenSqliteStore(
                      "; this build understands up to ", kSchemaVersion));
   }
   char* error = nullptr;
-  const std::string script =
-      absl::StrCat(kSchema, "PRAGMA user_version = ", kSchemaVersion, ";");
+  // One transaction: an interrupted upgrade leaves the old version intact.
+  const std::string script = absl::StrCat(
+      kSchema, "BEGIN IMMEDIATE;", version == 2 ? kMigrateMasksV2 : "",
+      "PRAGMA user_version = ", kSchemaVersion, "; COMMIT;");
   if (sqlite3_exec(db, script.c_str(), nullptr, nullptr, &error) != SQLITE_OK) {
     absl::Status status = absl::InternalError(absl::StrCat(
         "cannot initialise ", db_path.string(), ": ", error ? error : "?"));

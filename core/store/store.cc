@@ -23,6 +23,18 @@ absl::Status ValidateSequenceId(const std::string& id) {
   return absl::OkStatus();
 }
 
+const char* MaskKindName(MaskKind kind) {
+  switch (kind) {
+    case MaskKind::kAnnotation:
+      return "annotation";
+    case MaskKind::kGroundTruth:
+      return "ground_truth";
+    case MaskKind::kPrediction:
+      return "prediction";
+  }
+  return "unknown";
+}
+
 std::vector<IndexRange> IndicesToRanges(
     const std::vector<int64_t>& sorted_indices) {
   std::vector<IndexRange> ranges;

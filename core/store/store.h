@@ -82,36 +82,78 @@ struct SequenceInfo {
   int64_t updated_time_ns = 0;
 };
 
-// One annotated label map for a stored frame, as an annotator submits it.
+// What a stored label map is. A frame holds at most one label map of each
+// kind; sending one again replaces it (annotators correct masks that way, a
+// new propagation run replaces the previous run's predictions).
+enum class MaskKind {
+  kAnnotation,   // Drawn by an annotator on a picked frame; the propagation
+                 // context.
+  kGroundTruth,  // Reference labels uploaded for scoring (CI); never used as
+                 // propagation context.
+  kPrediction,   // Written by a propagation run.
+};
+
+// "annotation", "ground_truth" or "prediction".
+const char* MaskKindName(MaskKind kind);
+
+// One label map for a stored frame.
 struct MaskUpload {
   std::string sequence_id;
   int64_t index = -1;
+  MaskKind kind = MaskKind::kAnnotation;
   // The label PNG (grey ids or palette indices), stored byte for byte. The
   // caller has checked its ids against `ontology`; the store checks that it
   // decodes to the frame's size.
   std::string png;
   // Name of the built-in ontology the ids refer to ("rellis", "davis", ...).
   std::string ontology;
-  // Who annotated it (free text, for audit).
-  std::string annotator;
+  // Who made it, for audit: the annotator's name, or for predictions the
+  // model that produced it.
+  std::string author;
+  // Predictions: mean per-pixel confidence in [0, 1]; 0 for other kinds.
+  double confidence = 0;
 };
 
 struct MaskRecord {
   std::string sequence_id;
   int64_t index = 0;
+  MaskKind kind = MaskKind::kAnnotation;
   // Lowercase hex SHA-256 of the PNG bytes.
   std::string sha256;
   std::string ontology;
-  std::string annotator;
+  std::string author;
+  double confidence = 0;
   int64_t size_bytes = 0;
   // When the store made this version durable, ns since the Unix epoch.
   int64_t stored_time_ns = 0;
 };
 
 enum class MaskOutcome {
-  kStored,     // The frame had no mask; it has one now.
-  kReplaced,   // The frame's previous mask was replaced (a correction).
-  kUnchanged,  // The same bytes, ontology and annotator were already stored.
+  kStored,     // The frame had no mask of this kind; it has one now.
+  kReplaced,   // The frame's previous mask of this kind was replaced.
+  kUnchanged,  // The same bytes, ontology, author and confidence were
+               // already stored.
+};
+
+// One frame chosen for annotation by a selection round.
+struct PickRecord {
+  std::string sequence_id;
+  int64_t index = 0;
+  // Selection round (0 = the first, diversity only; later rounds may use a
+  // student's uncertainty).
+  int round = 0;
+  // Position in the round's pick order, 0-based, over all its sequences.
+  int rank = 0;
+  // The terms of eq. 3: min descriptor distance to the earlier picks, the
+  // student's uncertainty, and score = diversity + lambda * uncertainty.
+  double diversity = 0;
+  double uncertainty = 0;
+  double score = 0;
+  // "diversity" or "diversity+uncertainty".
+  std::string strategy;
+  // The frames this pick is the keyframe for (propagation batch).
+  IndexRange batch;
+  int64_t stored_time_ns = 0;
 };
 
 enum class PutOutcome {
@@ -151,26 +193,44 @@ class Store {
   virtual absl::StatusOr<std::string> ReadFrame(const std::string& id,
                                                 int64_t index) const = 0;
 
-  // Durably stores (or replaces) the mask of a stored frame. A frame holds
-  // one mask: annotators correct masks by sending them again.
+  // Durably stores (or replaces) the mask of kind `mask.kind` of a stored
+  // frame.
   // Errors, each message naming the frame as "<sequence>/<index>":
   //   NOT_FOUND: unknown sequence;
   //   OUT_OF_RANGE: the index holds no frame;
   //   INVALID_ARGUMENT: empty or undecodable PNG, a size that differs from
-  //     the frame's, an empty ontology name;
+  //     the frame's, an empty ontology name, a confidence outside [0, 1];
   //   RESOURCE_EXHAUSTED: larger than the store's frame size limit;
   //   INTERNAL: I/O or database failure (nothing is then acknowledged).
   virtual absl::StatusOr<MaskOutcome> PutMask(const MaskUpload& mask) = 0;
 
-  // Records of the sequence's masks, in index order.
+  // Records of the sequence's masks of `kind`, in index order.
   // Errors: NOT_FOUND for an unknown sequence.
   virtual absl::StatusOr<std::vector<MaskRecord>> ListMasks(
-      const std::string& id) const = 0;
+      const std::string& id, MaskKind kind) const = 0;
 
-  // The PNG bytes of one frame's mask, verified against its digest.
+  // The PNG bytes of one frame's mask of `kind`, verified against its digest.
   // Errors: NOT_FOUND (sequence or mask), DATA_LOSS on corrupt bytes.
   virtual absl::StatusOr<std::string> ReadMask(const std::string& id,
-                                               int64_t index) const = 0;
+                                               int64_t index,
+                                               MaskKind kind) const = 0;
+
+  // Durably records a selection round: for every sequence in `sequences`,
+  // the round's earlier picks are replaced by those of `picks` that name it
+  // (none: the round picked nothing there). One transaction: a reader sees
+  // the old round or the new one, never a mix.
+  // Errors: INVALID_ARGUMENT for a negative round or a pick whose round or
+  // sequence is not among the arguments; NOT_FOUND for an unknown sequence;
+  // OUT_OF_RANGE for a pick of a frame that is not stored (naming it);
+  // INTERNAL on I/O failure.
+  virtual absl::Status PutPicks(int round,
+                                const std::vector<std::string>& sequences,
+                                const std::vector<PickRecord>& picks) = 0;
+
+  // The sequence's picks of every round, ordered by round then rank.
+  // Errors: NOT_FOUND for an unknown sequence.
+  virtual absl::StatusOr<std::vector<PickRecord>> ListPicks(
+      const std::string& id) const = 0;
 };
 
 // Returns OK when `id` is a valid sequence id, INVALID_ARGUMENT saying why not.

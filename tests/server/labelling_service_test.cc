@@ -414,17 +414,19 @@ TEST_F(LabellingServiceTest, SubmitMasksStoresRealDavisMasksDurably) {
   auto store = store::OpenSqliteStore({.data_dir = data_dir_.path()});
   ASSERT_TRUE(store.ok()) << store.status();
   absl::StatusOr<std::vector<store::MaskRecord>> stored =
-      (*store)->ListMasks("blackswan");
+      (*store)->ListMasks("blackswan", store::MaskKind::kAnnotation);
   ASSERT_TRUE(stored.ok()) << stored.status();
   ASSERT_EQ(stored->size(), 3u);
   for (size_t k = 0; k < 2; ++k) {
-    EXPECT_EQ((*stored)[k].annotator, "test-annotator");
-    EXPECT_EQ(*(*store)->ReadMask("blackswan", (*stored)[k].index),
+    EXPECT_EQ((*stored)[k].author, "test-annotator");
+    EXPECT_EQ(*(*store)->ReadMask("blackswan", (*stored)[k].index,
+                                  store::MaskKind::kAnnotation),
               masks[k].labels().png());
   }
   // Frame 20's mask is now the RLE one: object 1 on the first three rows.
   absl::StatusOr<cv::Mat> rle_ids = data::DecodeLabelMap(
-      *(*store)->ReadMask("blackswan", 20), data::Ontology::Davis());
+      *(*store)->ReadMask("blackswan", 20, store::MaskKind::kAnnotation),
+      data::Ontology::Davis());
   ASSERT_TRUE(rle_ids.ok()) << rle_ids.status();
   EXPECT_EQ(cv::countNonZero(*rle_ids), 854 * 3);
   EXPECT_EQ(cv::countNonZero(rle_ids->rowRange(0, 3)), 854 * 3);

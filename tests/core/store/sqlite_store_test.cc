@@ -1,5 +1,7 @@
 #include "core/store/sqlite_store.h"
 
+#include <sqlite3.h>
+
 #include <fstream>
 #include <string>
 #include <vector>
@@ -183,13 +185,15 @@ TEST_F(SqliteStoreTest, StoresRealDavisJpegs) {
 }
 
 MaskUpload Mask(const std::string& sequence, int64_t index, std::string png,
-                std::string annotator = "ann") {
+                std::string author = "ann",
+                MaskKind kind = MaskKind::kAnnotation) {
   MaskUpload m;
   m.sequence_id = sequence;
   m.index = index;
   m.png = std::move(png);
   m.ontology = "rellis";
-  m.annotator = std::move(annotator);
+  m.author = std::move(author);
+  m.kind = kind;
   return m;
 }
 
@@ -206,15 +210,17 @@ TEST_F(SqliteStoreTest, MasksAreStoredReplacedAndUnchanged) {
       *store_->PutMask(Mask("seq", 4, testing::GreyPng(32, 24, 7), "other")),
       MaskOutcome::kReplaced);
   Reopen();
-  absl::StatusOr<std::vector<MaskRecord>> masks = store_->ListMasks("seq");
+  absl::StatusOr<std::vector<MaskRecord>> masks =
+      store_->ListMasks("seq", MaskKind::kAnnotation);
   ASSERT_TRUE(masks.ok()) << masks.status();
   ASSERT_EQ(masks->size(), 1u);
   EXPECT_EQ((*masks)[0].index, 4);
-  EXPECT_EQ((*masks)[0].annotator, "other");
+  EXPECT_EQ((*masks)[0].author, "other");
   EXPECT_EQ((*masks)[0].ontology, "rellis");
   EXPECT_EQ((*masks)[0].sha256, Sha256Hex(testing::GreyPng(32, 24, 7)));
-  EXPECT_EQ(*store_->ReadMask("seq", 4), testing::GreyPng(32, 24, 7));
-  EXPECT_EQ(store_->ReadMask("seq", 0).status().code(),
+  EXPECT_EQ(*store_->ReadMask("seq", 4, MaskKind::kAnnotation),
+            testing::GreyPng(32, 24, 7));
+  EXPECT_EQ(store_->ReadMask("seq", 0, MaskKind::kAnnotation).status().code(),
             absl::StatusCode::kNotFound);
 }
 
@@ -247,7 +253,143 @@ TEST_F(SqliteStoreTest, RejectsBadMasksNamingTheFrame) {
               absl::string_view::npos)
         << c.why << ": " << put.status();
   }
-  EXPECT_TRUE(store_->ListMasks("seq")->empty());
+  MaskUpload bad_confidence = Mask("seq", 0, testing::GreyPng(32, 24, 3));
+  bad_confidence.confidence = 1.5;
+  EXPECT_EQ(store_->PutMask(bad_confidence).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_TRUE(store_->ListMasks("seq", MaskKind::kAnnotation)->empty());
+}
+
+TEST_F(SqliteStoreTest, MaskKindsAreKeptApart) {
+  ASSERT_TRUE(store_->PutFrame(Frame("seq", 2, MakePng(2))).ok());
+  MaskUpload prediction = Mask("seq", 2, testing::GreyPng(32, 24, 5), "model",
+                               MaskKind::kPrediction);
+  prediction.confidence = 0.75;
+  ASSERT_EQ(*store_->PutMask(Mask("seq", 2, testing::GreyPng(32, 24, 3))),
+            MaskOutcome::kStored);
+  ASSERT_EQ(*store_->PutMask(Mask("seq", 2, testing::GreyPng(32, 24, 4), "ci",
+                                  MaskKind::kGroundTruth)),
+            MaskOutcome::kStored);
+  ASSERT_EQ(*store_->PutMask(prediction), MaskOutcome::kStored);
+  prediction.confidence = 0.5;
+  EXPECT_EQ(*store_->PutMask(prediction), MaskOutcome::kReplaced);
+  Reopen();
+  EXPECT_EQ(*store_->ReadMask("seq", 2, MaskKind::kAnnotation),
+            testing::GreyPng(32, 24, 3));
+  EXPECT_EQ(*store_->ReadMask("seq", 2, MaskKind::kGroundTruth),
+            testing::GreyPng(32, 24, 4));
+  EXPECT_EQ(*store_->ReadMask("seq", 2, MaskKind::kPrediction),
+            testing::GreyPng(32, 24, 5));
+  absl::StatusOr<std::vector<MaskRecord>> predictions =
+      store_->ListMasks("seq", MaskKind::kPrediction);
+  ASSERT_TRUE(predictions.ok()) << predictions.status();
+  ASSERT_EQ(predictions->size(), 1u);
+  EXPECT_EQ((*predictions)[0].kind, MaskKind::kPrediction);
+  EXPECT_EQ((*predictions)[0].author, "model");
+  EXPECT_EQ((*predictions)[0].confidence, 0.5);
+}
+
+PickRecord Pick(const std::string& sequence, int64_t index, int round,
+                int rank) {
+  PickRecord p;
+  p.sequence_id = sequence;
+  p.index = index;
+  p.round = round;
+  p.rank = rank;
+  p.diversity = 1.5 + rank;
+  p.uncertainty = 0.25;
+  p.score = p.diversity + 0.25;
+  p.strategy = "diversity";
+  p.batch = {index, index + 3};
+  return p;
+}
+
+TEST_F(SqliteStoreTest, PicksReplaceTheirRoundOnly) {
+  for (int64_t i = 0; i < 6; ++i) {
+    ASSERT_TRUE(store_->PutFrame(Frame("a", i, MakePng(i))).ok());
+    ASSERT_TRUE(store_->PutFrame(Frame("b", i, MakePng(10 + i))).ok());
+  }
+  ASSERT_TRUE(
+      store_->PutPicks(0, {"a", "b"}, {Pick("a", 0, 0, 0), Pick("b", 3, 0, 1)})
+          .ok());
+  ASSERT_TRUE(store_->PutPicks(1, {"a"}, {Pick("a", 4, 1, 0)}).ok());
+  // Round 0 again over "a" only: b's round-0 pick stays.
+  ASSERT_TRUE(store_->PutPicks(0, {"a"}, {Pick("a", 2, 0, 0)}).ok());
+  Reopen();
+  absl::StatusOr<std::vector<PickRecord>> a = store_->ListPicks("a");
+  ASSERT_TRUE(a.ok()) << a.status();
+  ASSERT_EQ(a->size(), 2u);
+  EXPECT_EQ((*a)[0].index, 2);
+  EXPECT_EQ((*a)[0].round, 0);
+  EXPECT_EQ((*a)[1].index, 4);
+  EXPECT_EQ((*a)[1].round, 1);
+  EXPECT_EQ((*a)[1].batch, (IndexRange{4, 7}));
+  EXPECT_EQ((*a)[1].diversity, 1.5);
+  EXPECT_EQ((*a)[1].strategy, "diversity");
+  absl::StatusOr<std::vector<PickRecord>> b = store_->ListPicks("b");
+  ASSERT_TRUE(b.ok()) << b.status();
+  ASSERT_EQ(b->size(), 1u);
+  EXPECT_EQ((*b)[0].index, 3);
+  EXPECT_EQ((*b)[0].rank, 1);
+}
+
+TEST_F(SqliteStoreTest, RejectedPicksChangeNothing) {
+  ASSERT_TRUE(store_->PutFrame(Frame("a", 0, MakePng(0))).ok());
+  ASSERT_TRUE(store_->PutPicks(0, {"a"}, {Pick("a", 0, 0, 0)}).ok());
+  EXPECT_EQ(store_->PutPicks(0, {"a"}, {Pick("a", 9, 0, 0)}).code(),
+            absl::StatusCode::kOutOfRange);
+  EXPECT_EQ(store_->PutPicks(0, {"ghost"}, {}).code(),
+            absl::StatusCode::kNotFound);
+  EXPECT_EQ(store_->PutPicks(0, {"a"}, {Pick("a", 0, 1, 0)}).code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(store_->PutPicks(-1, {"a"}, {}).code(),
+            absl::StatusCode::kInvalidArgument);
+  absl::StatusOr<std::vector<PickRecord>> a = store_->ListPicks("a");
+  ASSERT_TRUE(a.ok()) << a.status();
+  ASSERT_EQ(a->size(), 1u);
+  EXPECT_EQ((*a)[0].index, 0);
+}
+
+// A schema-2 database (one annotation per frame in `masks`) opens as
+// schema 3 with its masks kept as annotations.
+TEST(SqliteStoreMigrationTest, UpgradesSchema2Masks) {
+  testing::ScopedTempDir dir;
+  const std::string png = testing::GreyPng(32, 24, 3);
+  {
+    absl::StatusOr<std::unique_ptr<Store>> store =
+        OpenSqliteStore({.data_dir = dir.path()});
+    ASSERT_TRUE(store.ok()) << store.status();
+    ASSERT_TRUE((*store)->PutFrame(Frame("seq", 1, MakePng(1))).ok());
+    ASSERT_TRUE((*store)->PutMask(Mask("seq", 1, png, "old")).ok());
+  }
+  // Turn the database back into what schema 2 wrote.
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open((dir.path() / "transeg.db").c_str(), &db), SQLITE_OK);
+  const char* downgrade = R"sql(
+    CREATE TABLE masks (sequence_id TEXT NOT NULL, idx INTEGER NOT NULL,
+      sha256 TEXT NOT NULL, ontology TEXT NOT NULL, annotator TEXT NOT NULL,
+      size_bytes INTEGER NOT NULL, stored_ns INTEGER NOT NULL,
+      PRIMARY KEY (sequence_id, idx)) WITHOUT ROWID;
+    INSERT INTO masks SELECT sequence_id, idx, sha256, ontology, author,
+      size_bytes, stored_ns FROM label_maps;
+    DROP TABLE label_maps;
+    DROP TABLE picks;
+    PRAGMA user_version = 2;
+  )sql";
+  ASSERT_EQ(sqlite3_exec(db, downgrade, nullptr, nullptr, nullptr), SQLITE_OK)
+      << sqlite3_errmsg(db);
+  sqlite3_close(db);
+
+  absl::StatusOr<std::unique_ptr<Store>> store =
+      OpenSqliteStore({.data_dir = dir.path()});
+  ASSERT_TRUE(store.ok()) << store.status();
+  absl::StatusOr<std::vector<MaskRecord>> masks =
+      (*store)->ListMasks("seq", MaskKind::kAnnotation);
+  ASSERT_TRUE(masks.ok()) << masks.status();
+  ASSERT_EQ(masks->size(), 1u);
+  EXPECT_EQ((*masks)[0].author, "old");
+  EXPECT_EQ(*(*store)->ReadMask("seq", 1, MaskKind::kAnnotation), png);
+  EXPECT_TRUE((*store)->ListPicks("seq")->empty());
 }
 
 TEST(SequenceIdTest, Validates) {
