@@ -14,6 +14,12 @@ transeg_cc_library(NAME transeg_client_lib
        absl::statusor absl::strings absl::time gRPC::grpc++ opencv_core opencv_imgcodecs
        opencv_videoio)
 
+# The HTML report of `transeg demo`.
+transeg_cc_library(NAME transeg_client_demo_report
+  SRCS demo_report.cc
+  DEPS transeg_proto transeg_core_data transeg_core_eval transeg_core_util
+       absl::status absl::strings opencv_core opencv_imgproc)
+
 transeg_cc_binary(NAME transeg
   SRCS main.cc demo_command.cc features_command.cc propagate_command.cc score_command.cc select_command.cc sequence_commands.cc
-  DEPS transeg_client_lib transeg_core_data transeg_core_eval transeg_core_features transeg_core_propagation transeg_core_selection transeg_core_vit absl::strings)
+  DEPS transeg_client_lib transeg_client_demo_report transeg_core_data transeg_core_eval transeg_core_features transeg_core_propagation transeg_core_selection transeg_core_vit absl::strings)
