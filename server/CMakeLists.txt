@@ -6,6 +6,7 @@ transeg_cc_library(NAME transeg_grpc_status
 
 transeg_cc_library(NAME transeg_server_lib
   SRCS
+    auth.cc
     get_frames_reactor.cc
     labelling_service.cc
     model_registry.cc
@@ -19,7 +20,8 @@ transeg_cc_library(NAME transeg_server_lib
        transeg_core_eval transeg_core_features transeg_core_vit transeg_core_io
        opencv_core opencv_imgproc
        absl::statusor absl::time absl::synchronization absl::strings
-       gRPC::grpc++ gRPC::grpc++_reflection prometheus-cpp::core prometheus-cpp::pull)
+       gRPC::grpc++ gRPC::grpc++_reflection prometheus-cpp::core prometheus-cpp::pull
+  PRIVATE_DEPS nlohmann_json::nlohmann_json OpenSSL::Crypto)
 
 transeg_cc_binary(NAME transeg-server
   SRCS main.cc

@@ -27,6 +27,16 @@ ABSL_FLAG(std::string, services, "labelling,segmentation",
           "Comma-separated services to enable: labelling, segmentation");
 ABSL_FLAG(int64_t, max_frame_bytes, int64_t{32} << 20,
           "Largest encoded frame accepted, bytes");
+ABSL_FLAG(std::string, tls_cert, "",
+          "PEM server certificate chain; with --tls_key turns TLS on");
+ABSL_FLAG(std::string, tls_key, "", "PEM private key of --tls_cert");
+ABSL_FLAG(std::string, tls_client_ca, "",
+          "PEM CA of client certificates: clients must present one it signed "
+          "(mTLS; needs --tls_cert)");
+ABSL_FLAG(std::string, auth_config, "",
+          "JSON tokens file (name, sha256 of the token, roles): every RPC but "
+          "health and reflection needs a bearer token; needs TLS unless "
+          "--listen is unix: (docs/security.md)");
 ABSL_FLAG(double, shutdown_grace_seconds, 10.0,
           "On SIGTERM/SIGINT, how long calls in flight may finish before "
           "cancellation");
@@ -57,6 +67,10 @@ int main(int argc, char** argv) {
                          : absl::GetFlag(FLAGS_data_dir);
   options.model_dir = absl::GetFlag(FLAGS_model_dir);
   options.max_frame_bytes = absl::GetFlag(FLAGS_max_frame_bytes);
+  options.tls_cert_file = absl::GetFlag(FLAGS_tls_cert);
+  options.tls_key_file = absl::GetFlag(FLAGS_tls_key);
+  options.tls_client_ca_file = absl::GetFlag(FLAGS_tls_client_ca);
+  options.auth_config_file = absl::GetFlag(FLAGS_auth_config);
   options.enable_labelling = false;
   options.enable_segmentation = false;
   for (absl::string_view name :

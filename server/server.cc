@@ -11,6 +11,7 @@
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/health_check_service_interface.h"
 #include "prometheus/exposer.h"
+#include "server/auth.h"
 #include "server/labelling_service.h"
 #include "server/model_registry.h"
 #include "server/segmentation_service.h"
@@ -46,6 +47,9 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
     const ServerOptions& options) {
   auto state = std::make_unique<State>();
   state->options = options;
+  // Bad TLS files or tokens stop the start before anything is opened.
+  TRANSEG_ASSIGN_OR_RETURN(std::shared_ptr<grpc::ServerCredentials> credentials,
+                           ServerCredentialsFor(options));
   TRANSEG_ASSIGN_OR_RETURN(
       state->store,
       store::OpenSqliteStore({.data_dir = options.data_dir,
@@ -67,8 +71,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
-  builder.AddListeningPort(options.listen_address,
-                           grpc::InsecureServerCredentials(), &state->port);
+  builder.AddListeningPort(options.listen_address, credentials, &state->port);
   // Room for one maximal frame plus its other fields.
   const int64_t max_message_bytes = options.max_frame_bytes + (64 << 10);
   builder.SetMaxReceiveMessageSize(static_cast<int>(max_message_bytes));

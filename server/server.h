@@ -37,6 +37,17 @@ struct ServerOptions {
   // a little above it, so frames up to this size get a precise error from
   // the store and larger messages RESOURCE_EXHAUSTED from gRPC. Default 32 MiB.
   int64_t max_frame_bytes = int64_t{32} << 20;
+  // Security (server/auth.h, docs/security.md). PEM server certificate chain
+  // and its private key: both set turns TLS on; both empty: plaintext.
+  std::string tls_cert_file;
+  std::string tls_key_file;
+  // PEM CA of client certificates: when set (TLS required), clients must
+  // present a certificate it signed (mTLS).
+  std::string tls_client_ca_file;
+  // JSON tokens file (names, SHA-256 of the tokens, roles): when set, every
+  // RPC but health and reflection needs "authorization: Bearer <token>" with
+  // a role that allows it. Needs TLS unless listen_address is unix:.
+  std::string auth_config_file;
 };
 
 class Server {
@@ -44,7 +55,9 @@ class Server {
   // Opens the store, loads the models of model_dir (when segmentation is
   // enabled), binds both ports, starts serving and marks the enabled
   // services SERVING.
-  // Errors: what opening the store returns; what ModelRegistry::Load
+  // Errors: INVALID_ARGUMENT for bad security options (TLS files, tokens
+  // file, tokens without TLS; see ServerCredentialsFor in server/auth.h);
+  // what opening the store returns; what ModelRegistry::Load
   // returns (the failing file named); UNAVAILABLE when an address cannot be
   // bound.
   static absl::StatusOr<std::unique_ptr<Server>> Start(
