@@ -6,19 +6,10 @@
 // resolution, palette PNGs whose indices are the ids (the DAVIS palette for
 // the "davis" ontology).
 //
-// Frames are resized for features as DINO's DAVIS evaluation (short side S,
-// long side floor(S * long / short / 64) * 64, bilinear on 8-bit pixels).
-// Keyframes split the sequence into batches; each batch propagates from its
-// own keyframe with a fresh FIFO (the paper's ADS variant), and a keyframe's
-// output is its annotation. Frames before the first keyframe are propagated
-// backward from it. With one keyframe at frame 0 and kForward this is DINO's
-// eval_video_segmentation.py.
-//
-// kBidirectional: each frame t between keyframes k1 < t < k2 also gets a
-// backward map from k2; the two soft maps are fused (FusionRule) before
-// decoding. The forward soft maps of one batch are kept (grid x classes
-// floats per frame); features are recomputed for the backward pass, so
-// memory does not grow with the sequence beyond those small maps.
+// The propagation itself is PropagateSequence (propagate_sequence.h, the
+// file comment says what it computes), the code path the Propagate RPC
+// shares; this file adds the folder layout: frames sorted by name, masks
+// named like their frames, one PNG out per frame.
 #ifndef TRANSEG_CORE_PROPAGATION_PROPAGATE_FOLDER_H_
 #define TRANSEG_CORE_PROPAGATION_PROPAGATE_FOLDER_H_
 
@@ -30,25 +21,9 @@
 #include "core/data/ontology.h"
 #include "core/features/feature_extractor.h"
 #include "core/propagation/label_propagation.h"
+#include "core/propagation/propagate_sequence.h"
 
 namespace transeg::propagation {
-
-enum class PropagationMode {
-  // Each frame from the nearest keyframe at or before it.
-  kForward,
-  // Frames between two keyframes from both, fused.
-  kBidirectional,
-};
-
-// How kBidirectional fuses the forward map F (from k1) and backward map B
-// (from k2) of frame t.
-enum class FusionRule {
-  // (k2 - t) / (k2 - k1) * F + (t - k1) / (k2 - k1) * B.
-  kTemporalDistance,
-  // Per grid position, each map weighted by its own largest soft label:
-  // (max F * F + max B * B) / (max F + max B).
-  kConfidence,
-};
 
 struct PropagateFolderOptions {
   // Keyframe indices into the frames sorted by name; empty means {0}.
@@ -96,21 +71,6 @@ absl::StatusOr<PropagateFolderResult> PropagateFolder(
     const std::filesystem::path& out_dir,
     const features::FeatureExtractor& extractor,
     const PropagateFolderOptions& options);
-
-// The fused soft labels of frame t from the forward map `f` (from k1) and
-// the backward map `b` (from k2), both [N, C], as `rule` says;
-// `forward_weight` = (k2 - t) / (k2 - k1) is used by kTemporalDistance.
-// Positions where both maps are all zero stay zero under kConfidence.
-nn::RowMatrix FuseSoftLabels(const nn::RowMatrix& f, const nn::RowMatrix& b,
-                             FusionRule rule, float forward_weight);
-
-// "forward" / "bidirectional". Errors: INVALID_ARGUMENT naming the value.
-absl::StatusOr<PropagationMode> ParsePropagationMode(const std::string& text);
-// "distance" / "confidence". Errors: INVALID_ARGUMENT naming the value.
-absl::StatusOr<FusionRule> ParseFusionRule(const std::string& text);
-// "0,12,40" -> {0, 12, 40}. Errors: INVALID_ARGUMENT for a non-integer or
-// negative entry, or an empty list.
-absl::StatusOr<std::vector<int>> ParseKeyframes(const std::string& text);
 
 }  // namespace transeg::propagation
 

@@ -1,0 +1,297 @@
+// File: core/propagation/propagate_sequence.cc
+#include "core/propagation/propagate_sequence.h"
+
+#include <algorithm>
+#include <chrono>
+#include <functional>
+#include <memory>
+#include <utility>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
+#include "core/propagation/label_propagator.h"
+#include "core/util/status_macros.h"
+#include "core/vit/preprocess.h"
+#include "opencv2/imgproc.hpp"
+
+namespace transeg::propagation {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double SecondsSince(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+absl::Status AtFrame(const FrameSource& frames, int t,
+                     const absl::Status& status) {
+  return absl::Status(status.code(),
+                      absl::StrCat("frame ", frames.Name(t), ": ",
+                                   std::string(status.message())));
+}
+
+// Original size of frame t and its features at the DAVIS resize.
+absl::Status LoadFeatures(const FrameSource& frames,
+                          const features::FeatureExtractor& extractor,
+                          int short_side, int t, cv::Size* size,
+                          features::FeatureMap* features) {
+  TRANSEG_ASSIGN_OR_RETURN(cv::Mat bgr, frames.Read(t));
+  *size = bgr.size();
+  const cv::Size target =
+      vit::DavisResizeTarget(bgr.rows, bgr.cols, short_side);
+  if (target.width < extractor.patch_size() ||
+      target.height < extractor.patch_size()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("frame ", frames.Name(t), ": resize to short side ",
+                     short_side, " leaves less than one patch"));
+  }
+  cv::Mat resized;
+  try {
+    cv::resize(bgr, resized, target, 0, 0, cv::INTER_LINEAR);
+  } catch (const cv::Exception& e) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("frame ", frames.Name(t), ": resize failed: ", e.what()));
+  }
+  absl::StatusOr<features::FeatureMap> map = extractor.Extract(resized);
+  if (!map.ok()) return AtFrame(frames, t, map.status());
+  *features = std::move(*map);
+  return absl::OkStatus();
+}
+
+struct Keyframe {
+  KeyframeLabels annotation;
+  features::FeatureMap features;
+  // Time spent reading the frame and computing its features.
+  double seconds = 0.0;
+};
+
+// A frame's soft map waiting for its turn to be emitted.
+struct PendingFrame {
+  nn::RowMatrix soft;
+  cv::Size size;
+  double seconds = 0.0;
+};
+
+}  // namespace
+
+nn::RowMatrix FuseSoftLabels(const nn::RowMatrix& f, const nn::RowMatrix& b,
+                             FusionRule rule, float forward_weight) {
+  if (rule == FusionRule::kTemporalDistance) {
+    return forward_weight * f + (1.0f - forward_weight) * b;
+  }
+  nn::RowMatrix out(f.rows(), f.cols());
+  for (Eigen::Index i = 0; i < f.rows(); ++i) {
+    const float cf = f.row(i).maxCoeff();
+    const float cb = b.row(i).maxCoeff();
+    const float total = cf + cb;
+    if (total > 0.0f) {
+      out.row(i) = (cf * f.row(i) + cb * b.row(i)) / total;
+    } else {
+      out.row(i).setZero();
+    }
+  }
+  return out;
+}
+
+absl::StatusOr<PropagationMode> ParsePropagationMode(const std::string& text) {
+  if (text == "forward") return PropagationMode::kForward;
+  if (text == "bidirectional") return PropagationMode::kBidirectional;
+  return absl::InvalidArgumentError(
+      absl::StrCat("--mode '", text, "': expected forward or bidirectional"));
+}
+
+const char* PropagationModeName(PropagationMode mode) {
+  return mode == PropagationMode::kForward ? "forward" : "bidirectional";
+}
+
+absl::StatusOr<FusionRule> ParseFusionRule(const std::string& text) {
+  if (text == "distance") return FusionRule::kTemporalDistance;
+  if (text == "confidence") return FusionRule::kConfidence;
+  return absl::InvalidArgumentError(
+      absl::StrCat("fusion '", text, "': expected distance or confidence"));
+}
+
+absl::StatusOr<std::vector<int>> ParseKeyframes(const std::string& text) {
+  std::vector<int> out;
+  for (absl::string_view part : absl::StrSplit(text, ',')) {
+    int value = 0;
+    if (!absl::SimpleAtoi(part, &value) || value < 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("--keyframes '", text, "': '", std::string(part),
+                       "' is not a frame index >= 0"));
+    }
+    out.push_back(value);
+  }
+  if (out.empty()) {
+    return absl::InvalidArgumentError("--keyframes: empty list");
+  }
+  return out;
+}
+
+absl::StatusOr<PropagateSequenceSummary> PropagateSequence(
+    const FrameSource& frames, std::vector<KeyframeLabels> annotations,
+    const data::Ontology& ontology, const features::FeatureExtractor& extractor,
+    const PropagateSequenceOptions& options, SequenceSink& sink) {
+  TRANSEG_RETURN_IF_ERROR(ValidatePropagationOptions(options.propagation));
+  if (options.short_side < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("short side ", options.short_side, " must be >= 1"));
+  }
+  const int num_frames = frames.size();
+  if (num_frames == 0) return absl::InvalidArgumentError("no frames");
+  if (annotations.empty()) return absl::InvalidArgumentError("no keyframes");
+  std::sort(annotations.begin(), annotations.end(),
+            [](const KeyframeLabels& a, const KeyframeLabels& b) {
+              return a.position < b.position;
+            });
+  for (size_t i = 0; i < annotations.size(); ++i) {
+    const int k = annotations[i].position;
+    if (k < 0 || k >= num_frames) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("keyframe ", k, " is outside the sequence of ",
+                       num_frames, " frames (0..", num_frames - 1, ")"));
+    }
+    if (i > 0 && annotations[i - 1].position == k) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("keyframe ", k, " is given twice"));
+    }
+    if (annotations[i].labels.type() != CV_8UC1) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "mask ", annotations[i].name, " is not an 8-bit id map"));
+    }
+  }
+
+  // Keyframes: features, masks checked against their frames, label channels.
+  PropagateSequenceSummary summary;
+  std::vector<Keyframe> keyframes;
+  std::vector<bool> is_void(256, false);
+  for (int id = 0; id < 256; ++id) is_void[id] = ontology.IsIgnored(id);
+  std::vector<bool> present(256, false);
+  for (KeyframeLabels& annotation : annotations) {
+    TRANSEG_RETURN_IF_ERROR(sink.BeforeFrame());
+    const auto start = Clock::now();
+    Keyframe key;
+    const int k = annotation.position;
+    cv::Size frame_size;
+    TRANSEG_RETURN_IF_ERROR(LoadFeatures(frames, extractor, options.short_side,
+                                         k, &frame_size, &key.features));
+    if (annotation.labels.size() != frame_size) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "mask ", annotation.name, " is ", annotation.labels.cols, "x",
+          annotation.labels.rows, " but its frame ", frames.Name(k), " is ",
+          frame_size.width, "x", frame_size.height));
+    }
+    const cv::Mat grid = ResizeLabelsNearest(
+        annotation.labels, cv::Size(key.features.grid_w, key.features.grid_h));
+    const std::vector<int> ids = PresentClassIds(grid, is_void);
+    if (ids.empty()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("mask ", annotation.name,
+                       " holds no non-void class at the feature resolution"));
+    }
+    for (int id : ids) present[id] = true;
+    summary.keyframes.push_back(k);
+    key.annotation = std::move(annotation);
+    key.seconds = SecondsSince(start);
+    keyframes.push_back(std::move(key));
+  }
+  for (int id = 0; id < 256; ++id) {
+    if (present[id]) summary.class_ids.push_back(id);
+  }
+  TRANSEG_ASSIGN_OR_RETURN(
+      std::unique_ptr<LabelPropagator> propagator,
+      LabelPropagator::Create(options.propagation, summary.class_ids));
+
+  // Propagates from `key` over positions from, from+step, ... (excluding
+  // stop), handing each frame's soft map, size and compute time to `take`.
+  using Take = std::function<absl::Status(int, PendingFrame)>;
+  auto run = [&](const Keyframe& key, int from, int stop, int step,
+                 const Take& take) -> absl::Status {
+    TRANSEG_RETURN_IF_ERROR(
+        propagator->SetKeyframe(key.features, key.annotation.labels));
+    for (int t = from; t != stop; t += step) {
+      TRANSEG_RETURN_IF_ERROR(sink.BeforeFrame());
+      const auto start = Clock::now();
+      PendingFrame frame;
+      features::FeatureMap map;
+      TRANSEG_RETURN_IF_ERROR(LoadFeatures(
+          frames, extractor, options.short_side, t, &frame.size, &map));
+      absl::StatusOr<nn::RowMatrix> soft = propagator->PushSoft(map);
+      if (!soft.ok()) return AtFrame(frames, t, soft.status());
+      frame.soft = std::move(*soft);
+      frame.seconds = SecondsSince(start);
+      TRANSEG_RETURN_IF_ERROR(take(t, std::move(frame)));
+    }
+    return absl::OkStatus();
+  };
+  // Decodes a propagated frame and hands it to the sink.
+  auto emit = [&](int t, PendingFrame frame) -> absl::Status {
+    const auto start = Clock::now();
+    SequenceFrame out;
+    out.position = t;
+    out.labels = propagator->Decode(frame.soft, frame.size);
+    out.confidence = MeanMaxProbability(frame.soft);
+    out.seconds = frame.seconds + SecondsSince(start);
+    return sink.Write(std::move(out));
+  };
+  auto emit_keyframe = [&](const Keyframe& key) -> absl::Status {
+    SequenceFrame out;
+    out.position = key.annotation.position;
+    out.labels = key.annotation.labels;
+    out.confidence = 1.0f;
+    out.keyframe = true;
+    out.seconds = key.seconds;
+    return sink.Write(std::move(out));
+  };
+  // Backward maps waiting for their frames' turn, by position - offset.
+  std::vector<PendingFrame> pending;
+  auto keep = [&](int offset) {
+    return [&pending, offset](int t, PendingFrame frame) {
+      pending[t - offset] = std::move(frame);
+      return absl::OkStatus();
+    };
+  };
+
+  // Frames before the first keyframe: backward from it, emitted in order.
+  const Keyframe& first = keyframes.front();
+  pending.assign(first.annotation.position, PendingFrame());
+  TRANSEG_RETURN_IF_ERROR(
+      run(first, first.annotation.position - 1, -1, -1, keep(0)));
+  for (int t = 0; t < first.annotation.position; ++t) {
+    TRANSEG_RETURN_IF_ERROR(emit(t, std::move(pending[t])));
+  }
+  for (size_t i = 0; i < keyframes.size(); ++i) {
+    const Keyframe& k1 = keyframes[i];
+    const int a = k1.annotation.position;
+    TRANSEG_RETURN_IF_ERROR(emit_keyframe(k1));
+    const bool last = i + 1 == keyframes.size();
+    const int end = last ? num_frames : keyframes[i + 1].annotation.position;
+    if (last || options.mode == PropagationMode::kForward) {
+      TRANSEG_RETURN_IF_ERROR(run(k1, a + 1, end, 1, emit));
+      continue;
+    }
+    // The backward pass first, so that the forward pass can emit each fused
+    // frame in order as soon as it is computed. Each pass starts from its
+    // own keyframe with an empty FIFO, so the order of the two passes does
+    // not change the maps.
+    const Keyframe& k2 = keyframes[i + 1];
+    pending.assign(end - a, PendingFrame());
+    TRANSEG_RETURN_IF_ERROR(run(k2, end - 1, a, -1, keep(a)));
+    const float span = static_cast<float>(end - a);
+    TRANSEG_RETURN_IF_ERROR(
+        run(k1, a + 1, end, 1, [&](int t, PendingFrame forward) {
+          const auto start = Clock::now();
+          PendingFrame& backward = pending[t - a];
+          const float forward_weight = (end - t) / span;
+          forward.soft = FuseSoftLabels(forward.soft, backward.soft,
+                                        options.fusion, forward_weight);
+          forward.seconds += backward.seconds + SecondsSince(start);
+          backward = PendingFrame();
+          return emit(t, std::move(forward));
+        }));
+  }
+  return summary;
+}
+
+}  // namespace transeg::propagation

@@ -1,0 +1,170 @@
+// File: core/propagation/propagate_sequence.h
+//
+// Keyframe propagation over one whole sequence, the code path shared by
+// `transeg propagate --frames` (propagate_folder.h, frames in a folder) and
+// the Propagate RPC (frames in the store): wherever the frames come from,
+// the same keyframes give the same label maps, bit for bit.
+//
+// Frames are resized for features as DINO's DAVIS evaluation (short side S,
+// long side floor(S * long / short / 64) * 64, bilinear on 8-bit pixels).
+// Keyframes split the sequence into batches; each batch propagates from its
+// own keyframe with a fresh FIFO (the paper's ADS variant), and a keyframe's
+// output is its annotation. Frames before the first keyframe are propagated
+// backward from it. With one keyframe at position 0 and kForward this is
+// DINO's eval_video_segmentation.py.
+//
+// kBidirectional: each frame t between keyframes k1 < t < k2 also gets a
+// backward map from k2; the two soft maps are fused (FusionRule) before
+// decoding.
+//
+// Results are handed to the sink in position order 0, 1, ..., N-1 whatever
+// the direction of the work, so a caller can stream or store them as they
+// come. For that, the soft maps (grid x classes floats per frame) of the
+// frames before the first keyframe and, in kBidirectional, of the backward
+// pass of one batch are kept until their frames are emitted; features are
+// never kept beyond the keyframes', so memory does not grow with the
+// sequence beyond those small maps.
+#ifndef TRANSEG_CORE_PROPAGATION_PROPAGATE_SEQUENCE_H_
+#define TRANSEG_CORE_PROPAGATION_PROPAGATE_SEQUENCE_H_
+
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "core/data/ontology.h"
+#include "core/features/feature_extractor.h"
+#include "core/nn/matrix.h"
+#include "core/propagation/label_propagation.h"
+#include "opencv2/core.hpp"
+
+namespace transeg::propagation {
+
+enum class PropagationMode {
+  // Each frame from the nearest keyframe at or before it.
+  kForward,
+  // Frames between two keyframes from both, fused.
+  kBidirectional,
+};
+
+// How kBidirectional fuses the forward map F (from k1) and backward map B
+// (from k2) of frame t.
+enum class FusionRule {
+  // (k2 - t) / (k2 - k1) * F + (t - k1) / (k2 - k1) * B.
+  kTemporalDistance,
+  // Per grid position, each map weighted by its own largest soft label:
+  // (max F * F + max B * B) / (max F + max B).
+  kConfidence,
+};
+
+// The frames of one sequence by position 0..size()-1 (positions, not the
+// caller's frame indices: the fusion weights count positions).
+// Implementations must be safe to call from one thread at a time.
+class FrameSource {
+ public:
+  virtual ~FrameSource() = default;
+  // Number of frames.
+  virtual int size() const = 0;
+  // Frame at position t (0 <= t < size()) as 8-bit 3-channel BGR.
+  // Errors: the source's; messages name the frame.
+  virtual absl::StatusOr<cv::Mat> Read(int t) const = 0;
+  // How error messages name frame t (a file path, "<sequence>/<index>").
+  virtual std::string Name(int t) const = 0;
+};
+
+// The annotation of one keyframe.
+struct KeyframeLabels {
+  // Position of the keyframe in the FrameSource.
+  int position = 0;
+  // CV_8UC1 ids at the frame's original size, in the run's ontology.
+  cv::Mat labels;
+  // How error messages name the mask (a file path, "<sequence>/<index>").
+  std::string name;
+};
+
+struct PropagateSequenceOptions {
+  // Short side S of the DAVIS resize for features.
+  int short_side = 480;
+  // DINO's parameters and the thread count.
+  PropagationOptions propagation;
+  // Forward batches or bidirectional fusion.
+  PropagationMode mode = PropagationMode::kForward;
+  // Fusion of the two directions in kBidirectional; temporal distance
+  // measured marginally better on DAVIS (docs/benchmarks.md).
+  FusionRule fusion = FusionRule::kTemporalDistance;
+};
+
+// The result of one frame.
+struct SequenceFrame {
+  // Position in the FrameSource.
+  int position = 0;
+  // CV_8UC1 class ids at the frame's original size (a keyframe's are its
+  // annotation).
+  cv::Mat labels;
+  // Mean over feature-grid positions of the largest (fused) soft label, in
+  // [0, 1] (MeanMaxProbability); 1 for keyframes.
+  float confidence = 0.0f;
+  // Whether the frame is a keyframe.
+  bool keyframe = false;
+  // Wall time spent on this frame: reading it, its features and propagation
+  // in each direction, fusion and decoding.
+  double seconds = 0.0;
+};
+
+// Where PropagateSequence hands its progress and results.
+class SequenceSink {
+ public:
+  virtual ~SequenceSink() = default;
+  // Called before each frame is read for features (keyframes included); a
+  // non-OK status (e.g. CANCELLED) stops the run before that frame and is
+  // returned as it is.
+  virtual absl::Status BeforeFrame() = 0;
+  // Each frame's result, in position order. A non-OK status stops the run
+  // and is returned as it is.
+  virtual absl::Status Write(SequenceFrame frame) = 0;
+};
+
+struct PropagateSequenceSummary {
+  // The keyframe positions, ascending.
+  std::vector<int> keyframes;
+  // The label channels: ids present (and not void) in some keyframe at the
+  // feature resolution, ascending.
+  std::vector<int> class_ids;
+};
+
+// Runs the propagation of the file comment over `frames` from `keyframes`
+// (any order), handing every frame to `sink` in position order. `ontology`
+// says which ids are void (they carry no label).
+// Errors (messages name the frame or mask):
+//   INVALID_ARGUMENT: no frames, no keyframes, a keyframe position outside
+//     the sequence or given twice, keyframe labels that are not CV_8UC1 or
+//     whose size differs from the frame's, a keyframe with no non-void class
+//     at the feature resolution, a frame too small for one patch after the
+//     resize, bad options;
+//   those of frames.Read and extractor.Extract (prefixed with the frame);
+//   those of the sink, as it returned them.
+absl::StatusOr<PropagateSequenceSummary> PropagateSequence(
+    const FrameSource& frames, std::vector<KeyframeLabels> keyframes,
+    const data::Ontology& ontology, const features::FeatureExtractor& extractor,
+    const PropagateSequenceOptions& options, SequenceSink& sink);
+
+// The fused soft labels of frame t from the forward map `f` (from k1) and
+// the backward map `b` (from k2), both [N, C], as `rule` says;
+// `forward_weight` = (k2 - t) / (k2 - k1) is used by kTemporalDistance.
+// Positions where both maps are all zero stay zero under kConfidence.
+nn::RowMatrix FuseSoftLabels(const nn::RowMatrix& f, const nn::RowMatrix& b,
+                             FusionRule rule, float forward_weight);
+
+// "forward" / "bidirectional". Errors: INVALID_ARGUMENT naming the value.
+absl::StatusOr<PropagationMode> ParsePropagationMode(const std::string& text);
+// "forward" / "bidirectional" (the inverse of ParsePropagationMode).
+const char* PropagationModeName(PropagationMode mode);
+// "distance" / "confidence". Errors: INVALID_ARGUMENT naming the value.
+absl::StatusOr<FusionRule> ParseFusionRule(const std::string& text);
+// "0,12,40" -> {0, 12, 40}. Errors: INVALID_ARGUMENT for a non-integer or
+// negative entry, or an empty list.
+absl::StatusOr<std::vector<int>> ParseKeyframes(const std::string& text);
+
+}  // namespace transeg::propagation
+
+#endif  // TRANSEG_CORE_PROPAGATION_PROPAGATE_SEQUENCE_H_

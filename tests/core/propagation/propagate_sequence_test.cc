@@ -1,0 +1,197 @@
+// File: tests/core/propagation/propagate_sequence_test.cc
+#include "core/propagation/propagate_sequence.h"
+
+#include <memory>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "core/data/ontology.h"
+#include "core/data/synthetic.h"
+#include "core/features/builtin_feature_extractor.h"
+#include "core/propagation/label_propagator.h"
+#include "core/vit/preprocess.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "opencv2/imgproc.hpp"
+
+namespace transeg::propagation {
+namespace {
+
+using ::testing::HasSubstr;
+
+// Frames held in memory.
+class MemoryFrames final : public FrameSource {
+ public:
+  explicit MemoryFrames(std::vector<cv::Mat> frames)
+      : frames_(std::move(frames)) {}
+  int size() const override { return static_cast<int>(frames_.size()); }
+  absl::StatusOr<cv::Mat> Read(int t) const override { return frames_[t]; }
+  std::string Name(int t) const override { return absl::StrCat("mem/", t); }
+
+ private:
+  std::vector<cv::Mat> frames_;
+};
+
+// Records every frame; BeforeFrame fails once `budget` frames were begun.
+class RecordingSink final : public SequenceSink {
+ public:
+  absl::Status BeforeFrame() override {
+    if (begun_ == budget) return absl::CancelledError("stopped by the test");
+    ++begun_;
+    return absl::OkStatus();
+  }
+  absl::Status Write(SequenceFrame frame) override {
+    frames.push_back(std::move(frame));
+    return absl::OkStatus();
+  }
+
+  int budget = 1 << 30;
+  std::vector<SequenceFrame> frames;
+
+ private:
+  int begun_ = 0;
+};
+
+class PropagateSequenceTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    data::SyntheticOptions options;
+    options.num_frames = 8;
+    options.width = 96;
+    options.height = 64;
+    options.difficulty = 0.2;
+    auto seq = data::SyntheticSequence::Create(options);
+    ASSERT_TRUE(seq.ok());
+    std::vector<cv::Mat> images;
+    for (int t = 0; t < options.num_frames; ++t) {
+      auto frame = seq->Frame(t);
+      ASSERT_TRUE(frame.ok());
+      images.push_back(frame->image);
+      labels_.push_back(frame->labels);
+    }
+    frames_ = std::make_unique<MemoryFrames>(std::move(images));
+    auto extractor = features::BuiltinFeatureExtractor::Create();
+    ASSERT_TRUE(extractor.ok());
+    extractor_ = std::move(*extractor);
+    options_.short_side = 64;
+  }
+
+  std::vector<KeyframeLabels> Keyframes(const std::vector<int>& positions) {
+    std::vector<KeyframeLabels> out;
+    for (int k : positions) {
+      out.push_back({k, labels_[k], absl::StrCat("masks/", k)});
+    }
+    return out;
+  }
+
+  absl::StatusOr<PropagateSequenceSummary> Run(
+      const std::vector<KeyframeLabels>& keyframes, SequenceSink& sink) {
+    return PropagateSequence(*frames_, keyframes, data::Ontology::Rellis3d(),
+                             *extractor_, options_, sink);
+  }
+
+  // Features of frame t at the DAVIS resize, as PropagateSequence computes
+  // them.
+  features::FeatureMap Features(int t) {
+    cv::Mat bgr = *frames_->Read(t);
+    cv::Mat resized;
+    cv::resize(bgr, resized,
+               vit::DavisResizeTarget(bgr.rows, bgr.cols, options_.short_side),
+               0, 0, cv::INTER_LINEAR);
+    return *extractor_->Extract(resized);
+  }
+
+  std::vector<cv::Mat> labels_;
+  std::unique_ptr<MemoryFrames> frames_;
+  std::unique_ptr<features::FeatureExtractor> extractor_;
+  PropagateSequenceOptions options_;
+};
+
+TEST_F(PropagateSequenceTest, EmitsEveryFrameInPositionOrder) {
+  for (PropagationMode mode :
+       {PropagationMode::kForward, PropagationMode::kBidirectional}) {
+    options_.mode = mode;
+    RecordingSink sink;
+    // Keyframes out of order, none at 0: frames 0-1 are propagated backward
+    // yet emitted first.
+    auto summary = Run(Keyframes({5, 2}), sink);
+    ASSERT_TRUE(summary.ok()) << summary.status();
+    EXPECT_EQ(summary->keyframes, (std::vector<int>{2, 5}));
+    ASSERT_EQ(sink.frames.size(), 8u);
+    for (int t = 0; t < 8; ++t) {
+      const SequenceFrame& f = sink.frames[t];
+      EXPECT_EQ(f.position, t);
+      EXPECT_EQ(f.keyframe, t == 2 || t == 5);
+      EXPECT_EQ(f.labels.size(), labels_[t].size());
+      EXPECT_GE(f.confidence, 0.0f);
+      EXPECT_LE(f.confidence, 1.0f);
+      EXPECT_GE(f.seconds, 0.0);
+      if (f.keyframe) {
+        EXPECT_EQ(cv::countNonZero(f.labels != labels_[t]), 0);
+        EXPECT_EQ(f.confidence, 1.0f);
+      }
+    }
+  }
+}
+
+// Frame 3 between keyframes 2 and 5, built by hand from LabelPropagator:
+// forward from 2 (push 3), backward from 5 (push 4, then 3), fused with
+// weight (5 - 3) / 3. PropagateSequence runs the backward pass first; the
+// result must be the same to the bit.
+TEST_F(PropagateSequenceTest, BidirectionalMatchesTheTwoPassesByHand) {
+  options_.mode = PropagationMode::kBidirectional;
+  RecordingSink sink;
+  auto summary = Run(Keyframes({2, 5}), sink);
+  ASSERT_TRUE(summary.ok()) << summary.status();
+
+  auto propagator =
+      LabelPropagator::Create(options_.propagation, summary->class_ids);
+  ASSERT_TRUE(propagator.ok());
+  ASSERT_TRUE((*propagator)->SetKeyframe(Features(2), labels_[2]).ok());
+  auto forward = (*propagator)->PushSoft(Features(3));
+  ASSERT_TRUE(forward.ok());
+  ASSERT_TRUE((*propagator)->SetKeyframe(Features(5), labels_[5]).ok());
+  ASSERT_TRUE((*propagator)->PushSoft(Features(4)).ok());
+  auto backward = (*propagator)->PushSoft(Features(3));
+  ASSERT_TRUE(backward.ok());
+  const nn::RowMatrix fused = FuseSoftLabels(
+      *forward, *backward, FusionRule::kTemporalDistance, 2.0f / 3.0f);
+  const cv::Mat expected = (*propagator)->Decode(fused, labels_[3].size());
+  EXPECT_EQ(cv::countNonZero(sink.frames[3].labels != expected), 0);
+  EXPECT_EQ(sink.frames[3].confidence, MeanMaxProbability(fused));
+}
+
+TEST_F(PropagateSequenceTest, SinkStopsTheRunBeforeTheNextFrame) {
+  RecordingSink sink;
+  sink.budget = 3;  // The keyframe and two propagated frames.
+  auto summary = Run(Keyframes({0}), sink);
+  EXPECT_EQ(summary.status().code(), absl::StatusCode::kCancelled);
+  EXPECT_EQ(sink.frames.size(), 3u);
+}
+
+TEST_F(PropagateSequenceTest, BadKeyframes) {
+  RecordingSink sink;
+  EXPECT_THAT(Run({}, sink).status().message(), HasSubstr("no keyframes"));
+  auto twice = Run(Keyframes({3, 3}), sink);
+  EXPECT_EQ(twice.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(twice.status().message(), HasSubstr("keyframe 3"));
+  std::vector<KeyframeLabels> outside_labels = Keyframes({0});
+  outside_labels[0].position = 8;
+  auto outside = Run(outside_labels, sink);
+  EXPECT_EQ(outside.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(outside.status().message(), HasSubstr("8 frames"));
+  std::vector<KeyframeLabels> small = Keyframes({1});
+  cv::resize(small[0].labels, small[0].labels, cv::Size(48, 32), 0, 0,
+             cv::INTER_NEAREST);
+  auto size = Run(small, sink);
+  EXPECT_EQ(size.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(size.status().message(), HasSubstr("masks/1 is 48x32"));
+  std::vector<KeyframeLabels> empty = Keyframes({1});
+  empty[0].labels.setTo(0);  // Void only.
+  EXPECT_THAT(Run(empty, sink).status().message(),
+              HasSubstr("no non-void class"));
+  EXPECT_TRUE(sink.frames.empty());
+}
+
+}  // namespace
+}  // namespace transeg::propagation
