@@ -21,8 +21,19 @@ VitFeatureExtractor::FromModel(std::unique_ptr<vit::VitModel> model,
   if (model == nullptr) {
     return absl::InvalidArgumentError("VitFeatureExtractor: null model");
   }
+  const vit::VitModel* raw = model.get();
   return std::unique_ptr<VitFeatureExtractor>(
-      new VitFeatureExtractor(std::move(model), options));
+      new VitFeatureExtractor(std::move(model), raw, options));
+}
+
+absl::StatusOr<std::unique_ptr<VitFeatureExtractor>>
+VitFeatureExtractor::FromBorrowedModel(const vit::VitModel* model,
+                                       const VitFeatureOptions& options) {
+  if (model == nullptr) {
+    return absl::InvalidArgumentError("VitFeatureExtractor: null model");
+  }
+  return std::unique_ptr<VitFeatureExtractor>(
+      new VitFeatureExtractor(nullptr, model, options));
 }
 
 absl::StatusOr<FeatureMap> VitFeatureExtractor::Extract(

@@ -37,6 +37,10 @@ class VitFeatureExtractor : public FeatureExtractor {
   static absl::StatusOr<std::unique_ptr<VitFeatureExtractor>> FromModel(
       std::unique_ptr<vit::VitModel> model,
       const VitFeatureOptions& options = {});
+  // Borrows a model owned elsewhere (e.g. a server's model registry), which
+  // must outlive the extractor. Errors: INVALID_ARGUMENT for null.
+  static absl::StatusOr<std::unique_ptr<VitFeatureExtractor>> FromBorrowedModel(
+      const vit::VitModel* model, const VitFeatureOptions& options = {});
 
   // The architecture, e.g. "vit_small/8".
   std::string name() const override { return model_->config().Name(); }
@@ -47,11 +51,15 @@ class VitFeatureExtractor : public FeatureExtractor {
   absl::StatusOr<FeatureMap> Extract(const cv::Mat& bgr) const override;
 
  private:
-  VitFeatureExtractor(std::unique_ptr<vit::VitModel> model,
+  VitFeatureExtractor(std::unique_ptr<vit::VitModel> owned,
+                      const vit::VitModel* model,
                       const VitFeatureOptions& options)
-      : model_(std::move(model)), options_(options) {}
+      : owned_(std::move(owned)), model_(model), options_(options) {}
 
-  std::unique_ptr<vit::VitModel> model_;
+  // Null for a borrowed model.
+  std::unique_ptr<vit::VitModel> owned_;
+  // owned_.get(), or the borrowed model.
+  const vit::VitModel* model_;
   VitFeatureOptions options_;
 };
 

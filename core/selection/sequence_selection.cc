@@ -40,6 +40,23 @@ absl::Status Prefix(absl::Status status, absl::string_view what) {
                       absl::StrCat(what, ": ", status.message()));
 }
 
+absl::Status CheckSeedCount(const SequenceSelectionOptions& options,
+                            size_t sequences) {
+  if (!options.seeds.empty() && options.seeds.size() != sequences) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("selection: seeds for ", options.seeds.size(),
+                     " sequences but there are ", sequences));
+  }
+  return absl::OkStatus();
+}
+
+// The seeds of sequence t, empty when none were given.
+const std::vector<int>& SeedsOf(const SequenceSelectionOptions& options,
+                                size_t t) {
+  static const std::vector<int>* const kNone = new std::vector<int>();
+  return options.seeds.empty() ? *kNone : options.seeds[t];
+}
+
 }  // namespace
 
 absl::StatusOr<std::vector<Batch>> SplitIntoBatches(
@@ -77,6 +94,7 @@ absl::StatusOr<std::vector<SequenceSelection>> SelectPerSequence(
   }
   TRANSEG_ASSIGN_OR_RETURN(std::vector<int> offsets,
                            Offsets(descriptors, lengths));
+  TRANSEG_RETURN_IF_ERROR(CheckSeedCount(options, lengths.size()));
   if (!uncertainty.empty() &&
       static_cast<int64_t>(uncertainty.size()) != descriptors.rows()) {
     return absl::InvalidArgumentError(absl::StrCat(
@@ -84,10 +102,12 @@ absl::StatusOr<std::vector<SequenceSelection>> SelectPerSequence(
         descriptors.rows(), " frames"));
   }
   std::vector<SequenceSelection> out;
+  int pool_rank = 0;
   for (size_t t = 0; t < lengths.size(); ++t) {
     // A copy of the sequence's rows: O(n_t * d), freed after its FPS.
     const nn::RowMatrix rows = descriptors.middleRows(offsets[t], lengths[t]);
     FpsOptions fps;
+    fps.selected = SeedsOf(options, t);
     fps.first = options.first;
     fps.lambda = options.lambda;
     fps.num_threads = options.num_threads;
@@ -103,8 +123,10 @@ absl::StatusOr<std::vector<SequenceSelection>> SelectPerSequence(
     for (const Pick& p : *picks) keys.push_back(p.index);
     TRANSEG_ASSIGN_OR_RETURN(std::vector<Batch> batches,
                              SplitIntoBatches(lengths[t], keys));
+    std::vector<int> ranks(picks->size());
+    for (int& r : ranks) r = pool_rank++;
     out.push_back(SequenceSelection{static_cast<int>(t), std::move(*picks),
-                                    std::move(batches)});
+                                    std::move(batches), std::move(ranks)});
   }
   return out;
 }
@@ -115,6 +137,7 @@ absl::StatusOr<std::vector<SequenceSelection>> SelectGlobal(
     const SequenceSelectionOptions& options) {
   TRANSEG_ASSIGN_OR_RETURN(std::vector<int> offsets,
                            Offsets(descriptors, lengths));
+  TRANSEG_RETURN_IF_ERROR(CheckSeedCount(options, lengths.size()));
   if (budget < static_cast<int>(lengths.size())) {
     return absl::InvalidArgumentError(
         absl::StrCat("selection: global budget ", budget,
@@ -126,6 +149,18 @@ absl::StatusOr<std::vector<SequenceSelection>> SelectGlobal(
   fps.lambda = options.lambda;
   fps.num_threads = options.num_threads;
   for (size_t t = 0; t < lengths.size(); ++t) {
+    const std::vector<int>& seeds = SeedsOf(options, t);
+    if (!seeds.empty()) {
+      for (int seed : seeds) {
+        if (seed < 0 || seed >= lengths[t]) {
+          return absl::InvalidArgumentError(
+              absl::StrCat("selection: seed ", seed, " is outside sequence ", t,
+                           " (", lengths[t], " frames)"));
+        }
+        fps.selected.push_back(offsets[t] + seed);
+      }
+      continue;
+    }
     if (options.first < 0 || options.first >= lengths[t]) {
       return absl::InvalidArgumentError(absl::StrCat(
           "selection: first pick ", options.first, " is outside sequence ", t,
@@ -137,7 +172,8 @@ absl::StatusOr<std::vector<SequenceSelection>> SelectGlobal(
       std::vector<Pick> picks,
       FarthestPointSampling(descriptors, uncertainty, budget, fps));
   std::vector<SequenceSelection> out(lengths.size());
-  for (const Pick& p : picks) {
+  for (size_t k = 0; k < picks.size(); ++k) {
+    const Pick& p = picks[k];
     // The sequence holding row p.index: the last offset <= it.
     const int t = static_cast<int>(
         std::upper_bound(offsets.begin(), offsets.end(), p.index) -
@@ -145,6 +181,7 @@ absl::StatusOr<std::vector<SequenceSelection>> SelectGlobal(
     Pick local = p;
     local.index -= offsets[t];
     out[t].picks.push_back(local);
+    out[t].pool_rank.push_back(static_cast<int>(k));
   }
   for (size_t t = 0; t < lengths.size(); ++t) {
     out[t].sequence = static_cast<int>(t);

@@ -32,11 +32,21 @@ struct SequenceSelection {
   std::vector<Pick> picks;
   // One batch per keyframe, in frame order, covering 0..length-1.
   std::vector<Batch> batches;
+  // pool_rank[k]: position of picks[k] in the pool's pick order (0-based
+  // over all sequences): SelectGlobal's single FPS order; for
+  // SelectPerSequence, sequence after sequence.
+  std::vector<int> pool_rank;
 };
 
 struct SequenceSelectionOptions {
-  // Local index of each sequence's first pick (default frame 0).
+  // Local index of each sequence's first pick (default frame 0), for the
+  // sequences without seeds.
   int first = 0;
+  // Empty, or one list per sequence: the local rows already in R_A (frames
+  // picked in earlier rounds or annotated), in the order they were picked.
+  // A sequence with seeds starts from them instead of `first`; they come
+  // first in its picks, with zero scores, and budgets count them.
+  std::vector<std::vector<int>> seeds = {};
   // lambda_E of eq. 3 (>= 0).
   double lambda = 0.0;
   // Threads for the min-distance updates.
@@ -54,17 +64,19 @@ absl::StatusOr<std::vector<Batch>> SplitIntoBatches(int num_frames,
 // FPS inside each sequence with its own budget n_t. `descriptors` holds the
 // sequences' frames one after another (lengths[t] rows each); `uncertainty`
 // is empty or one value per row.
-// Errors: INVALID_ARGUMENT when lengths and budgets differ in size, a length
-// is < 1, the lengths do not add up to the rows, and those of
-// FarthestPointSampling (messages name the sequence).
+// Errors: INVALID_ARGUMENT when lengths and budgets differ in size, seeds
+// are given for another number of sequences, a length is < 1, the lengths
+// do not add up to the rows, and those of FarthestPointSampling (messages
+// name the sequence).
 absl::StatusOr<std::vector<SequenceSelection>> SelectPerSequence(
     const nn::RowMatrix& descriptors, absl::Span<const float> uncertainty,
     const std::vector<int>& lengths, const std::vector<int>& budgets,
     const SequenceSelectionOptions& options);
 
-// One FPS over the whole pool with a global budget: R_A starts with the first
-// pick of every sequence (so every frame has a keyframe in its own sequence),
-// then grows by eq. 3 over all rows until `budget`.
+// One FPS over the whole pool with a global budget: R_A starts with the
+// seeds of every sequence, or its first pick when it has none (so every
+// frame has a keyframe in its own sequence), then grows by eq. 3 over all
+// rows until `budget` (seeds included).
 // Errors: INVALID_ARGUMENT for a budget below the number of sequences, and
 // those of SelectPerSequence and FarthestPointSampling.
 absl::StatusOr<std::vector<SequenceSelection>> SelectGlobal(

@@ -32,8 +32,29 @@ TEST(VitFeatureExtractorTest, PatchTokensAndClsOfTheModel) {
   EXPECT_EQ((map->global - out->cls_token).cwiseAbs().maxCoeff(), 0.0f);
 }
 
+TEST(VitFeatureExtractorTest, BorrowedModelGivesTheOwnedModelsFeatures) {
+  auto model = vit::VitModel::FromTensors(
+      vit::testing::DeterministicWeights(5, 64, 2, 8, 4));
+  ASSERT_TRUE(model.ok()) << model.status();
+  const cv::Mat image = vit::testing::DeterministicImageBgr(4, 40, 56);
+  auto borrowed = VitFeatureExtractor::FromBorrowedModel(model->get());
+  ASSERT_TRUE(borrowed.ok()) << borrowed.status();
+  auto from_borrowed = (*borrowed)->Extract(image);
+  ASSERT_TRUE(from_borrowed.ok()) << from_borrowed.status();
+  auto owned = VitFeatureExtractor::FromModel(std::move(*model));
+  ASSERT_TRUE(owned.ok());
+  auto from_owned = (*owned)->Extract(image);
+  ASSERT_TRUE(from_owned.ok());
+  EXPECT_EQ(
+      (from_borrowed->patches - from_owned->patches).cwiseAbs().maxCoeff(),
+      0.0f);
+  EXPECT_EQ((from_borrowed->global - from_owned->global).cwiseAbs().maxCoeff(),
+            0.0f);
+}
+
 TEST(VitFeatureExtractorTest, RejectsNullModel) {
   EXPECT_FALSE(VitFeatureExtractor::FromModel(nullptr).ok());
+  EXPECT_FALSE(VitFeatureExtractor::FromBorrowedModel(nullptr).ok());
 }
 
 }  // namespace

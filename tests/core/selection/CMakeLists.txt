@@ -7,3 +7,5 @@ transeg_cc_test(NAME selection_students_test SRCS students_test.cc
   DEPS transeg_core_selection)
 transeg_cc_test(NAME selection_select_command_test SRCS select_command_test.cc
   DEPS transeg_core_selection transeg_core_data nlohmann_json::nlohmann_json)
+transeg_cc_test(NAME selection_keyframe_propagation_test
+  SRCS keyframe_propagation_test.cc DEPS transeg_core_selection)

@@ -68,6 +68,60 @@ TEST(SelectGlobalTest, SeedsEverySequenceThenSharesTheBudget) {
               HasSubstr("below one keyframe"));
 }
 
+TEST(SelectPerSequenceTest, SeedsReplaceTheFirstPickAndCountInTheBudget) {
+  const nn::RowMatrix x = RandomPool(50, 4, 5);
+  SequenceSelectionOptions options;
+  options.seeds = {{3, 7}, {}};
+  auto out = SelectPerSequence(x, {}, {20, 30}, {5, 4}, options);
+  ASSERT_TRUE(out.ok()) << out.status();
+  FpsOptions fps;
+  fps.selected = {3, 7};
+  auto a = FarthestPointSampling(x.topRows(20), {}, 5, fps);
+  auto b = FarthestPointSampling(x.bottomRows(30), {}, 4, {});
+  ASSERT_TRUE(a.ok() && b.ok());
+  std::vector<int> ka, kb;
+  for (const Pick& p : *a) ka.push_back(p.index);
+  for (const Pick& p : *b) kb.push_back(p.index);
+  EXPECT_EQ(Keys((*out)[0]), ka);
+  EXPECT_EQ((*out)[0].picks[1].score, 0.0);  // Seeds keep zero scores.
+  EXPECT_EQ(Keys((*out)[1]), kb);
+  EXPECT_EQ((*out)[0].pool_rank, (std::vector<int>{0, 1, 2, 3, 4}));
+  EXPECT_EQ((*out)[1].pool_rank, (std::vector<int>{5, 6, 7, 8}));
+  options.seeds = {{3}};
+  EXPECT_THAT(
+      SelectPerSequence(x, {}, {20, 30}, {5, 4}, options).status().message(),
+      HasSubstr("seeds for 1 sequences but there are 2"));
+}
+
+TEST(SelectGlobalTest, SeedsAndPoolRanksFollowTheSingleFps) {
+  const nn::RowMatrix x = RandomPool(40, 3, 9);
+  SequenceSelectionOptions options;
+  options.seeds = {{}, {4, 11}};
+  options.first = 2;
+  auto out = SelectGlobal(x, {}, {20, 20}, 9, options);
+  ASSERT_TRUE(out.ok()) << out.status();
+  // The same FPS over the pool, seeded with row 2 of sequence 0 and rows
+  // 4, 11 of sequence 1 (pool rows 24, 31).
+  FpsOptions fps;
+  fps.selected = {2, 24, 31};
+  auto pool = FarthestPointSampling(x, {}, 9, fps);
+  ASSERT_TRUE(pool.ok()) << pool.status();
+  std::vector<std::vector<int>> expected_rows(2), expected_ranks(2);
+  for (size_t k = 0; k < pool->size(); ++k) {
+    const int row = (*pool)[k].index;
+    const int t = row >= 20 ? 1 : 0;
+    expected_rows[t].push_back(row - 20 * t);
+    expected_ranks[t].push_back(static_cast<int>(k));
+  }
+  for (int t = 0; t < 2; ++t) {
+    EXPECT_EQ(Keys((*out)[t]), expected_rows[t]) << t;
+    EXPECT_EQ((*out)[t].pool_rank, expected_ranks[t]) << t;
+  }
+  options.seeds = {{}, {20}};
+  EXPECT_THAT(SelectGlobal(x, {}, {20, 20}, 9, options).status().message(),
+              HasSubstr("seed 20 is outside sequence 1"));
+}
+
 TEST(SelectPerSequenceTest, BadInputsNameTheSequence) {
   const nn::RowMatrix x = RandomPool(10, 2, 1);
   EXPECT_THAT(SelectPerSequence(x, {}, {4, 6}, {2, 7}, {}).status().message(),
