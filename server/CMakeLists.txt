@@ -11,6 +11,7 @@ transeg_cc_library(NAME transeg_server_lib
     labelling_service.cc
     model_registry.cc
     proto_convert.cc
+    segment_live_reactor.cc
     segmentation_service.cc
     server.cc
     telemetry.cc
@@ -18,6 +19,7 @@ transeg_cc_library(NAME transeg_server_lib
     upload_sequence_reactor.cc
   DEPS transeg_proto transeg_grpc_status transeg_core_store transeg_core_data transeg_core_util
        transeg_core_eval transeg_core_features transeg_core_vit transeg_core_io
+       transeg_core_propagation
        opencv_core opencv_imgproc
        absl::statusor absl::time absl::synchronization absl::strings
        gRPC::grpc++ gRPC::grpc++_reflection prometheus-cpp::core prometheus-cpp::pull

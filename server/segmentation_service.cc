@@ -250,6 +250,11 @@ grpc::ServerUnaryReactor* SegmentationService::ExtractFeatures(
   return reactor;
 }
 
+grpc::ServerBidiReactor<v1::LiveFrame, v1::FrameSegmentation>*
+SegmentationService::SegmentLive(grpc::CallbackServerContext* /*context*/) {
+  return new SegmentLiveReactor(store_, models_, metrics_, live_);
+}
+
 grpc::ServerUnaryReactor* SegmentationService::Score(
     grpc::CallbackServerContext* context, const v1::ScoreRequest* request,
     v1::ScoreReport* response) {

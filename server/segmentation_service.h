@@ -3,17 +3,20 @@
 // transeg.v1.SegmentationService: a thin translator between the wire API and
 // core. Implemented: Score over uploaded pairs (core/eval: one confusion
 // matrix for mIoU, the DAVIS semi-supervised protocol for J&F) and
-// ExtractFeatures (core/vit, core/features, through the ModelRegistry).
-// Score of a stored sequence answers FAILED_PRECONDITION (no propagation
-// results are stored yet); Propagate and SegmentLive answer UNIMPLEMENTED
-// until their issues land.
+// ExtractFeatures (core/vit, core/features, through the ModelRegistry);
+// SegmentLive (server/segment_live_reactor.h: a stored reference set as
+// context, bounded queues). Score of a stored sequence answers
+// FAILED_PRECONDITION (no propagation results are stored yet); Propagate
+// answers UNIMPLEMENTED until its issue lands.
 #ifndef TRANSEG_SERVER_SEGMENTATION_SERVICE_H_
 #define TRANSEG_SERVER_SEGMENTATION_SERVICE_H_
 
 #include <cstdint>
 
 #include "absl/status/status.h"
+#include "core/store/store.h"
 #include "server/model_registry.h"
+#include "server/segment_live_reactor.h"
 #include "server/telemetry.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
 
@@ -22,14 +25,23 @@ namespace transeg::server {
 class SegmentationService final
     : public v1::SegmentationService::CallbackService {
  public:
-  // `models` and `metrics` are not owned and must outlive the service.
-  // `max_response_bytes` is the server's send limit: larger feature replies
-  // are refused with a message saying so.
-  SegmentationService(const ModelRegistry* models, ServerMetrics* metrics,
-                      int64_t max_response_bytes)
-      : models_(models),
+  // `store`, `models` and `metrics` are not owned and must outlive the
+  // service. `max_response_bytes` is the server's send limit: larger feature
+  // replies are refused with a message saying so. `live` configures every
+  // SegmentLive call.
+  SegmentationService(store::Store* store, const ModelRegistry* models,
+                      ServerMetrics* metrics, int64_t max_response_bytes,
+                      const SegmentLiveOptions& live = {})
+      : store_(store),
+        models_(models),
         metrics_(metrics),
-        max_response_bytes_(max_response_bytes) {}
+        max_response_bytes_(max_response_bytes),
+        live_(live) {}
+
+  // Segments a robot's frames in order from a stored reference set; the
+  // protocol and its errors are in server/segment_live_reactor.h.
+  grpc::ServerBidiReactor<v1::LiveFrame, v1::FrameSegmentation>* SegmentLive(
+      grpc::CallbackServerContext* context) override;
 
   // Features of one image from the named model. Errors: NOT_FOUND for an
   // unknown model (the available ones listed); INVALID_ARGUMENT for an
@@ -53,9 +65,11 @@ class SegmentationService final
   absl::Status Features(const v1::ExtractFeaturesRequest& request,
                         v1::ExtractFeaturesResponse* out) const;
 
+  store::Store* const store_;
   const ModelRegistry* const models_;
   ServerMetrics* const metrics_;
   const int64_t max_response_bytes_;
+  const SegmentLiveOptions live_;
 };
 
 }  // namespace transeg::server

@@ -86,7 +86,8 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
     TRANSEG_ASSIGN_OR_RETURN(state->models,
                              ModelRegistry::Load(options.model_dir));
     state->segmentation = std::make_unique<SegmentationService>(
-        state->models.get(), &state->metrics, max_message_bytes);
+        state->store.get(), state->models.get(), &state->metrics,
+        max_message_bytes);
     builder.RegisterService(state->segmentation.get());
     state->service_names.push_back(
         v1::SegmentationService::service_full_name());

@@ -499,8 +499,8 @@ class StandaloneServiceTest : public ::testing::Test {
         ModelRegistry::Load(model_dir);
     ASSERT_TRUE(models.ok()) << models.status();
     models_ = *std::move(models);
-    service_ = std::make_unique<SegmentationService>(models_.get(), &metrics_,
-                                                     max_response_bytes);
+    service_ = std::make_unique<SegmentationService>(
+        /*store=*/nullptr, models_.get(), &metrics_, max_response_bytes);
     grpc::ServerBuilder builder;
     int port = 0;
     builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(),
