@@ -8,8 +8,10 @@ transeg_cc_library(NAME transeg_server_lib
   SRCS
     auth.cc
     get_frames_reactor.cc
+    get_segmentation_reactor.cc
     labelling_service.cc
     model_registry.cc
+    propagate_reactor.cc
     proto_convert.cc
     segment_live_reactor.cc
     segmentation_service.cc

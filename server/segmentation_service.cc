@@ -3,6 +3,7 @@
 #include <bit>
 #include <chrono>
 #include <initializer_list>
+#include <map>
 #include <string>
 #include <utility>
 #include <vector>
@@ -14,7 +15,9 @@
 #include "core/io/image.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgproc.hpp"
+#include "server/get_segmentation_reactor.h"
 #include "server/grpc_status.h"
+#include "server/propagate_reactor.h"
 #include "server/proto_convert.h"
 
 namespace transeg::server {
@@ -119,13 +122,9 @@ absl::Status ScoreJf(const v1::LabelPairs& pairs,
   return absl::OkStatus();
 }
 
+// The pairs form of Score (ScoreStoredSequence turns a sequence into one).
 absl::Status ScoreRequestPairs(const v1::ScoreRequest& request,
                                v1::ScoreReport* out) {
-  if (request.source_case() == v1::ScoreRequest::kSequenceId) {
-    return absl::FailedPreconditionError(absl::StrCat(
-        "scoring stored sequence \"", request.sequence_id(),
-        "\": stored propagation results do not exist yet; send the pairs"));
-  }
   if (request.pairs().pairs_size() == 0) {
     return absl::InvalidArgumentError("no pairs to score");
   }
@@ -255,12 +254,93 @@ SegmentationService::SegmentLive(grpc::CallbackServerContext* /*context*/) {
   return new SegmentLiveReactor(store_, models_, metrics_, live_);
 }
 
+absl::Status SegmentationService::ScoreStoredSequence(
+    const v1::ScoreRequest& request, v1::ScoreReport* out) const {
+  const std::string& id = request.sequence_id();
+  TRANSEG_ASSIGN_OR_RETURN(const store::SequenceInfo info,
+                           store_->GetSequence(id));
+  TRANSEG_ASSIGN_OR_RETURN(
+      const std::vector<store::MaskRecord> predictions,
+      store_->ListMasks(id, store::MaskKind::kPrediction));
+  TRANSEG_ASSIGN_OR_RETURN(
+      const std::vector<store::MaskRecord> truths,
+      store_->ListMasks(id, store::MaskKind::kGroundTruth));
+  if (predictions.empty()) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "sequence ", id, " has no predictions: run Propagate first"));
+  }
+  if (truths.empty()) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("sequence ", id,
+                     " has no ground truth: submit masks of kind "
+                     "MASK_KIND_GROUND_TRUTH first"));
+  }
+  std::map<int64_t, const store::MaskRecord*> truth_at;
+  for (const store::MaskRecord& m : truths) truth_at[m.index] = &m;
+  v1::ScoreRequest scored;
+  scored.set_metric(request.metric());
+  std::string ontology = request.ontology();
+  const bool given = !ontology.empty();
+  v1::LabelPairs* pairs = scored.mutable_pairs();
+  for (const store::MaskRecord& prediction : predictions) {
+    auto it = truth_at.find(prediction.index);
+    if (it == truth_at.end()) continue;
+    const store::MaskRecord& truth = *it->second;
+    // Without a named ontology all masks must agree on theirs.
+    for (const store::MaskRecord* m : {&prediction, &truth}) {
+      if (given) break;
+      if (ontology.empty()) ontology = m->ontology;
+      if (m->ontology != ontology) {
+        return absl::FailedPreconditionError(absl::StrCat(
+            "sequence ", id, ": the masks name different ontologies (\"",
+            ontology, "\", and \"", m->ontology, "\" at frame ", m->index,
+            " ", store::MaskKindName(m->kind), "); name one in the request"));
+      }
+    }
+    v1::LabelPair* pair = pairs->add_pairs();
+    pair->set_name(absl::StrCat(prediction.index));
+    for (auto [record, map] :
+         {std::pair{&prediction, pair->mutable_prediction()},
+          std::pair{&truth, pair->mutable_ground_truth()}}) {
+      TRANSEG_ASSIGN_OR_RETURN(
+          std::string png, store_->ReadMask(id, record->index, record->kind));
+      map->set_width(info.width);
+      map->set_height(info.height);
+      map->set_png(std::move(png));
+    }
+  }
+  if (pairs->pairs_size() == 0) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "sequence ", id, ": no frame has both a prediction (",
+        predictions.size(), " frames) and ground truth (", truths.size(),
+        " frames)"));
+  }
+  scored.set_ontology(ontology);
+  return ScoreRequestPairs(scored, out);
+}
+
 grpc::ServerUnaryReactor* SegmentationService::Score(
     grpc::CallbackServerContext* context, const v1::ScoreRequest* request,
     v1::ScoreReport* response) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  reactor->Finish(ToGrpcStatus(ScoreRequestPairs(*request, response)));
+  reactor->Finish(ToGrpcStatus(
+      request->source_case() == v1::ScoreRequest::kSequenceId
+          ? ScoreStoredSequence(*request, response)
+          : ScoreRequestPairs(*request, response)));
   return reactor;
+}
+
+grpc::ServerWriteReactor<v1::FrameSegmentation>*
+SegmentationService::Propagate(grpc::CallbackServerContext* /*context*/,
+                               const v1::PropagateRequest* request) {
+  return new PropagateReactor(store_, models_, metrics_, *request);
+}
+
+grpc::ServerWriteReactor<v1::FrameSegmentation>*
+SegmentationService::GetSegmentation(
+    grpc::CallbackServerContext* context,
+    const v1::GetSegmentationRequest* request) {
+  return new GetSegmentationReactor(store_, context, *request);
 }
 
 }  // namespace transeg::server

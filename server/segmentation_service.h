@@ -5,9 +5,10 @@
 // matrix for mIoU, the DAVIS semi-supervised protocol for J&F) and
 // ExtractFeatures (core/vit, core/features, through the ModelRegistry);
 // SegmentLive (server/segment_live_reactor.h: a stored reference set as
-// context, bounded queues). Score of a stored sequence answers
-// FAILED_PRECONDITION (no propagation results are stored yet); Propagate
-// answers UNIMPLEMENTED until its issue lands.
+// context, bounded queues); Propagate (server/propagate_reactor.h: a worker
+// thread, results stored then streamed through a bounded queue) and
+// GetSegmentation (server/get_segmentation_reactor.h); Score of a stored
+// sequence (its predictions against its ground truth, scored as pairs).
 #ifndef TRANSEG_SERVER_SEGMENTATION_SERVICE_H_
 #define TRANSEG_SERVER_SEGMENTATION_SERVICE_H_
 
@@ -53,10 +54,27 @@ class SegmentationService final
       const v1::ExtractFeaturesRequest* request,
       v1::ExtractFeaturesResponse* response) override;
 
-  // Scores the request's pairs. Errors: INVALID_ARGUMENT for no pairs, an
-  // unknown ontology name, or a pair whose maps do not decode or check
-  // (ToLabelIds) or do not score (the message names the pair);
-  // FAILED_PRECONDITION for the sequence_id form.
+  // Propagates a stored sequence's annotations to all its frames on a
+  // worker thread, storing and streaming each frame's result; the protocol
+  // and its errors are in server/propagate_reactor.h and segmentation.proto.
+  grpc::ServerWriteReactor<v1::FrameSegmentation>* Propagate(
+      grpc::CallbackServerContext* context,
+      const v1::PropagateRequest* request) override;
+
+  // Streams the stored predictions of a sequence in index order
+  // (server/get_segmentation_reactor.h).
+  grpc::ServerWriteReactor<v1::FrameSegmentation>* GetSegmentation(
+      grpc::CallbackServerContext* context,
+      const v1::GetSegmentationRequest* request) override;
+
+  // Scores the request's pairs, or a stored sequence's predictions against
+  // its ground truth over the frames holding both (turned into pairs and
+  // scored as pairs). Errors: INVALID_ARGUMENT for no pairs, an unknown
+  // ontology name, or a pair whose maps do not decode or check (ToLabelIds)
+  // or do not score (the message names the pair); for a sequence, NOT_FOUND
+  // when unknown and FAILED_PRECONDITION when it has no predictions, no
+  // ground truth, no frame with both, or masks of different ontologies and
+  // none given.
   grpc::ServerUnaryReactor* Score(grpc::CallbackServerContext* context,
                                   const v1::ScoreRequest* request,
                                   v1::ScoreReport* response) override;
@@ -64,6 +82,10 @@ class SegmentationService final
  private:
   absl::Status Features(const v1::ExtractFeaturesRequest& request,
                         v1::ExtractFeaturesResponse* out) const;
+  // Score of request.sequence_id(): its frames with both a prediction and
+  // ground truth become the pairs of a pairs-form request, scored as such.
+  absl::Status ScoreStoredSequence(const v1::ScoreRequest& request,
+                                   v1::ScoreReport* out) const;
 
   store::Store* const store_;
   const ModelRegistry* const models_;

@@ -1,0 +1,415 @@
+// Integration test of Propagate, GetSegmentation and Score of a stored
+// sequence: the real server on 127.0.0.1:0 holding DAVIS blackswan (50
+// frames), its masks of frames 0 and 49 submitted as annotations and all 50
+// as ground truth; results compared bit for bit with core's
+// PropagateFolder over the same frames and masks.
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "core/data/ontology.h"
+#include "core/features/builtin_feature_extractor.h"
+#include "core/io/image.h"
+#include "core/propagation/propagate_folder.h"
+#include "gmock/gmock.h"
+#include "grpcpp/grpcpp.h"
+#include "gtest/gtest.h"
+#include "server/server.h"
+#include "tests/testing/sample_data.h"
+#include "transeg/v1/labelling.grpc.pb.h"
+#include "transeg/v1/segmentation.grpc.pb.h"
+
+namespace transeg::server {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::AllOf;
+using ::testing::HasSubstr;
+
+constexpr int kFrames = 50;
+constexpr char kSequence[] = "blackswan";
+
+fs::path FramePath(const fs::path& data, int i) {
+  return data / "davis2016/JPEGImages/480p/blackswan" /
+         absl::StrFormat("%05d.jpg", i);
+}
+fs::path MaskPath(const fs::path& data, int i) {
+  return data / "davis2016/Annotations/480p/blackswan" /
+         absl::StrFormat("%05d.png", i);
+}
+
+class PropagationServiceTest : public ::testing::Test {
+ protected:
+  void StartServer() {
+    labelling_.reset();
+    segmentation_.reset();
+    server_.reset();
+    ServerOptions options;
+    options.listen_address = "127.0.0.1:0";
+    options.metrics_address = "";
+    options.data_dir = data_dir_.path() / "store";
+    absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
+    ASSERT_TRUE(server.ok()) << server.status();
+    server_ = std::move(*server);
+    auto channel = grpc::CreateChannel(server_->target(),
+                                       grpc::InsecureChannelCredentials());
+    labelling_ = v1::LabellingService::NewStub(channel);
+    segmentation_ = v1::SegmentationService::NewStub(channel);
+  }
+
+  // Uploads frames [0, count) of blackswan as `sequence`.
+  void Upload(const fs::path& data, const std::string& sequence, int count) {
+    grpc::ClientContext context;
+    v1::UploadSummary summary;
+    auto writer = labelling_->UploadSequence(&context, &summary);
+    for (int i = 0; i < count; ++i) {
+      v1::Frame frame;
+      frame.set_sequence_id(sequence);
+      frame.set_index(i);
+      frame.set_image(*io::ReadFileBytes(FramePath(data, i)));
+      ASSERT_TRUE(writer->Write(frame));
+    }
+    writer->WritesDone();
+    const grpc::Status status = writer->Finish();
+    ASSERT_TRUE(status.ok()) << status.error_message();
+  }
+
+  // Submits the DAVIS masks of `indices` as `kind`.
+  void SubmitMasks(const fs::path& data, const std::string& sequence,
+                   const std::vector<int>& indices, v1::MaskKind kind) {
+    grpc::ClientContext context;
+    v1::MaskReceipt receipt;
+    auto writer = labelling_->SubmitMasks(&context, &receipt);
+    for (int i : indices) {
+      v1::Mask mask;
+      mask.set_sequence_id(sequence);
+      mask.set_index(i);
+      mask.set_ontology("davis");
+      mask.set_annotator("test");
+      mask.set_kind(kind);
+      mask.mutable_labels()->set_width(854);
+      mask.mutable_labels()->set_height(480);
+      mask.mutable_labels()->set_png(*io::ReadFileBytes(MaskPath(data, i)));
+      ASSERT_TRUE(writer->Write(mask));
+    }
+    writer->WritesDone();
+    const grpc::Status status = writer->Finish();
+    ASSERT_TRUE(status.ok()) << status.error_message();
+  }
+
+  // The fixture's sequence: 50 frames, annotations 0 and 49, ground truth
+  // everywhere.
+  void UploadBlackswan(const fs::path& data) {
+    Upload(data, kSequence, kFrames);
+    std::vector<int> all(kFrames);
+    for (int i = 0; i < kFrames; ++i) all[i] = i;
+    SubmitMasks(data, kSequence, {0, kFrames - 1}, v1::MASK_KIND_ANNOTATION);
+    SubmitMasks(data, kSequence, all, v1::MASK_KIND_GROUND_TRUTH);
+  }
+
+  grpc::Status Propagate(const v1::PropagateRequest& request,
+                         std::vector<v1::FrameSegmentation>* out) {
+    grpc::ClientContext context;
+    auto reader = segmentation_->Propagate(&context, request);
+    v1::FrameSegmentation message;
+    while (reader->Read(&message)) out->push_back(message);
+    return reader->Finish();
+  }
+
+  grpc::Status GetSegmentation(const std::string& sequence,
+                               std::vector<v1::FrameSegmentation>* out) {
+    grpc::ClientContext context;
+    v1::GetSegmentationRequest request;
+    request.set_sequence_id(sequence);
+    auto reader = segmentation_->GetSegmentation(&context, request);
+    v1::FrameSegmentation message;
+    while (reader->Read(&message)) out->push_back(message);
+    return reader->Finish();
+  }
+
+  grpc::Status Score(const v1::ScoreRequest& request, v1::ScoreReport* out) {
+    grpc::ClientContext context;
+    return segmentation_->Score(&context, request, out);
+  }
+
+  static v1::PropagateRequest Request(v1::PropagationMode mode,
+                                      int short_side) {
+    v1::PropagateRequest request;
+    request.set_sequence_id(kSequence);
+    request.set_mode(mode);
+    request.set_short_side(short_side);
+    return request;
+  }
+
+  transeg::testing::ScopedTempDir data_dir_;
+  std::unique_ptr<Server> server_;
+  std::unique_ptr<v1::LabellingService::Stub> labelling_;
+  std::unique_ptr<v1::SegmentationService::Stub> segmentation_;
+};
+
+cv::Mat Ids(const std::string& png) {
+  absl::StatusOr<cv::Mat> ids =
+      data::DecodeLabelMap(png, *data::Ontology::FindBuiltin("davis"));
+  EXPECT_TRUE(ids.ok()) << ids.status();
+  return ids.ok() ? *ids : cv::Mat();
+}
+
+TEST_F(PropagationServiceTest, StreamsEveryFrameInOrderAsCorePropagates) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  StartServer();
+  UploadBlackswan(data);
+  // The same frames and masks as a folder, for core's own runner.
+  const fs::path frames = data_dir_.path() / "frames";
+  const fs::path masks = data_dir_.path() / "masks";
+  fs::create_directories(frames);
+  fs::create_directories(masks);
+  for (int i = 0; i < kFrames; ++i) {
+    fs::copy_file(FramePath(data, i), frames / FramePath(data, i).filename());
+  }
+  for (int i : {0, kFrames - 1}) {
+    fs::copy_file(MaskPath(data, i), masks / MaskPath(data, i).filename());
+  }
+  auto extractor = features::BuiltinFeatureExtractor::Create();
+  ASSERT_TRUE(extractor.ok());
+
+  for (v1::PropagationMode mode :
+       {v1::PROPAGATION_MODE_FORWARD, v1::PROPAGATION_MODE_BIDIRECTIONAL}) {
+    SCOPED_TRACE(v1::PropagationMode_Name(mode));
+    std::vector<v1::FrameSegmentation> results;
+    const grpc::Status status = Propagate(Request(mode, 240), &results);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+    ASSERT_EQ(results.size(), static_cast<size_t>(kFrames));
+
+    propagation::PropagateFolderOptions options;
+    options.keyframes = {0, kFrames - 1};
+    options.short_side = 240;
+    options.mode = mode == v1::PROPAGATION_MODE_FORWARD
+                       ? propagation::PropagationMode::kForward
+                       : propagation::PropagationMode::kBidirectional;
+    const fs::path out = data_dir_.path() / v1::PropagationMode_Name(mode);
+    auto core =
+        propagation::PropagateFolder(frames, masks, out, **extractor, options);
+    ASSERT_TRUE(core.ok()) << core.status();
+
+    for (int i = 0; i < kFrames; ++i) {
+      const v1::FrameSegmentation& r = results[i];
+      EXPECT_EQ(r.sequence_id(), kSequence);
+      EXPECT_EQ(r.index(), i);
+      EXPECT_EQ(r.frames_done(), i + 1);
+      EXPECT_EQ(r.frames_total(), kFrames);
+      EXPECT_EQ(r.model(), "builtin");
+      EXPECT_EQ(r.ontology(), "davis");
+      EXPECT_EQ(r.keyframe(), i == 0 || i == kFrames - 1);
+      EXPECT_GE(r.confidence(), 0.0);
+      EXPECT_LE(r.confidence(), 1.0);
+      EXPECT_NEAR(r.confidence(), core->confidence[i], 1e-6);
+      EXPECT_GT(r.seconds(), 0.0);
+      EXPECT_EQ(r.labels().width(), 854);
+      EXPECT_EQ(r.labels().height(), 480);
+      const cv::Mat served = Ids(r.labels().png());
+      auto expected = data::ReadLabelMap(core->outputs[i],
+                                         *data::Ontology::FindBuiltin("davis"));
+      ASSERT_TRUE(expected.ok()) << expected.status();
+      ASSERT_EQ(served.size(), expected->size());
+      EXPECT_EQ(cv::countNonZero(served != *expected), 0) << "frame " << i;
+    }
+    // Stored: GetSegmentation returns the same bytes.
+    std::vector<v1::FrameSegmentation> stored;
+    const grpc::Status got = GetSegmentation(kSequence, &stored);
+    ASSERT_TRUE(got.ok()) << got.error_message();
+    ASSERT_EQ(stored.size(), static_cast<size_t>(kFrames));
+    for (int i = 0; i < kFrames; ++i) {
+      EXPECT_EQ(stored[i].index(), i);
+      EXPECT_EQ(stored[i].labels().png(), results[i].labels().png());
+      EXPECT_EQ(stored[i].model(), "builtin");
+      EXPECT_EQ(stored[i].frames_done(), i + 1);
+      EXPECT_FLOAT_EQ(stored[i].confidence(), results[i].confidence());
+    }
+  }
+}
+
+TEST_F(PropagationServiceTest, StoredResultsSurviveARestartAndScore) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  StartServer();
+  UploadBlackswan(data);
+  std::vector<v1::FrameSegmentation> results;
+  const grpc::Status status =
+      Propagate(Request(v1::PROPAGATION_MODE_BIDIRECTIONAL, 0), &results);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  ASSERT_EQ(results.size(), static_cast<size_t>(kFrames));
+
+  StartServer();  // Same data directory.
+  std::vector<v1::FrameSegmentation> stored;
+  ASSERT_TRUE(GetSegmentation(kSequence, &stored).ok());
+  ASSERT_EQ(stored.size(), static_cast<size_t>(kFrames));
+  for (int i = 0; i < kFrames; ++i) {
+    EXPECT_EQ(stored[i].labels().png(), results[i].labels().png());
+  }
+
+  // The same pairs sent in the call.
+  v1::ScoreRequest pairs;
+  for (int i = 0; i < kFrames; ++i) {
+    v1::LabelPair* pair = pairs.mutable_pairs()->add_pairs();
+    pair->set_name(absl::StrCat(i));
+    *pair->mutable_prediction() = results[i].labels();
+    pair->mutable_ground_truth()->set_width(854);
+    pair->mutable_ground_truth()->set_height(480);
+    pair->mutable_ground_truth()->set_png(
+        *io::ReadFileBytes(MaskPath(data, i)));
+  }
+  for (v1::Metric metric : {v1::METRIC_JF, v1::METRIC_MIOU}) {
+    SCOPED_TRACE(v1::Metric_Name(metric));
+    v1::ScoreRequest by_sequence;
+    by_sequence.set_sequence_id(kSequence);
+    by_sequence.set_metric(metric);
+    v1::ScoreReport from_store, from_pairs;
+    grpc::Status scored = Score(by_sequence, &from_store);
+    ASSERT_TRUE(scored.ok()) << scored.error_message();
+    pairs.set_metric(metric);
+    pairs.set_ontology("davis");
+    scored = Score(pairs, &from_pairs);
+    ASSERT_TRUE(scored.ok()) << scored.error_message();
+    EXPECT_EQ(from_store.SerializeAsString(), from_pairs.SerializeAsString());
+    if (metric == v1::METRIC_JF) {
+      EXPECT_EQ(from_store.frames(), kFrames - 2);
+      EXPECT_GT(from_store.j_and_f(), 0.85);
+      std::printf(
+          "blackswan bidirectional (keyframes 0, 49), builtin, "
+          "short side 480: J&F %.4f (J %.4f, F %.4f)\n",
+          from_store.j_and_f(), from_store.j().mean(), from_store.f().mean());
+    } else {
+      EXPECT_EQ(from_store.frames(), kFrames);
+      std::printf("blackswan bidirectional: mIoU %.4f over %d classes\n",
+                  from_store.miou(), from_store.per_class_size());
+    }
+  }
+}
+
+TEST_F(PropagationServiceTest, CancellationStopsTheWork) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  StartServer();
+  UploadBlackswan(data);
+  int read = 0;
+  const auto start = std::chrono::steady_clock::now();
+  {
+    grpc::ClientContext context;
+    auto reader = segmentation_->Propagate(
+        &context, Request(v1::PROPAGATION_MODE_FORWARD, 0));
+    v1::FrameSegmentation message;
+    while (read < 3 && reader->Read(&message)) ++read;
+    context.TryCancel();
+    EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::CANCELLED);
+  }
+  ASSERT_EQ(read, 3);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+          .count();
+  // Give a worker that did not stop the time to run on, then count what it
+  // stored: the frames sent, those queued, and the one in progress at most.
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  std::vector<v1::FrameSegmentation> stored;
+  ASSERT_TRUE(GetSegmentation(kSequence, &stored).ok());
+  EXPECT_LE(stored.size(), 3u + 2u + 1u);
+  EXPECT_LT(seconds, 30.0);
+  std::printf(
+      "cancelled after 3 frames: %zu of %d frames stored, call %.2f s\n",
+      stored.size(), kFrames, seconds);
+  // The server still serves: a full run now.
+  std::vector<v1::FrameSegmentation> results;
+  EXPECT_TRUE(
+      Propagate(Request(v1::PROPAGATION_MODE_FORWARD, 120), &results).ok());
+  EXPECT_EQ(results.size(), static_cast<size_t>(kFrames));
+}
+
+TEST_F(PropagationServiceTest, BadInputsGetTheirCodes) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  StartServer();
+  Upload(data, kSequence, 5);
+  Upload(data, "bare", 2);
+  SubmitMasks(data, kSequence, {0}, v1::MASK_KIND_ANNOTATION);
+
+  struct Case {
+    const char* what;
+    v1::PropagateRequest request;
+    grpc::StatusCode code;
+    const char* message;
+  };
+  std::vector<Case> cases;
+  auto request = [](const std::string& sequence) {
+    v1::PropagateRequest r;
+    r.set_sequence_id(sequence);
+    r.set_short_side(120);
+    return r;
+  };
+  cases.push_back({"unknown sequence", request("nope"),
+                   grpc::StatusCode::NOT_FOUND, "nope"});
+  Case model{"unknown model", request(kSequence), grpc::StatusCode::NOT_FOUND,
+             "vit_huge"};
+  model.request.set_model("vit_huge");
+  cases.push_back(model);
+  cases.push_back({"no masks", request("bare"),
+                   grpc::StatusCode::FAILED_PRECONDITION,
+                   "no annotation masks"});
+  Case unmasked{"keyframe without mask", request(kSequence),
+                grpc::StatusCode::FAILED_PRECONDITION, "blackswan/3"};
+  unmasked.request.add_keyframes(3);
+  cases.push_back(unmasked);
+  Case outside{"keyframe not stored", request(kSequence),
+               grpc::StatusCode::OUT_OF_RANGE, "blackswan/99"};
+  outside.request.add_keyframes(99);
+  cases.push_back(outside);
+  Case topk{"negative topk", request(kSequence),
+            grpc::StatusCode::INVALID_ARGUMENT, "topk -1"};
+  topk.request.set_topk(-1);
+  cases.push_back(topk);
+  Case temperature{"negative temperature", request(kSequence),
+                   grpc::StatusCode::INVALID_ARGUMENT, "temperature"};
+  temperature.request.set_temperature(-0.5);
+  cases.push_back(temperature);
+  Case side{"negative short side", request(kSequence),
+            grpc::StatusCode::INVALID_ARGUMENT, "short_side"};
+  side.request.set_short_side(-2);
+  cases.push_back(side);
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.what);
+    std::vector<v1::FrameSegmentation> results;
+    const grpc::Status status = Propagate(c.request, &results);
+    EXPECT_EQ(status.error_code(), c.code) << status.error_message();
+    EXPECT_THAT(status.error_message(), HasSubstr(c.message));
+    EXPECT_TRUE(results.empty());
+  }
+
+  // Nothing stored yet: GetSegmentation and Score say so.
+  std::vector<v1::FrameSegmentation> stored;
+  grpc::Status status = GetSegmentation(kSequence, &stored);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_EQ(GetSegmentation("nope", &stored).error_code(),
+            grpc::StatusCode::NOT_FOUND);
+  v1::ScoreRequest score;
+  score.set_sequence_id(kSequence);
+  v1::ScoreReport report;
+  status = Score(score, &report);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_THAT(status.error_message(), HasSubstr("no predictions"));
+  score.set_sequence_id("nope");
+  EXPECT_EQ(Score(score, &report).error_code(), grpc::StatusCode::NOT_FOUND);
+
+  // The server still answers: a run, then Score misses ground truth.
+  std::vector<v1::FrameSegmentation> results;
+  status = Propagate(request(kSequence), &results);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  EXPECT_EQ(results.size(), 5u);
+  score.set_sequence_id(kSequence);
+  status = Score(score, &report);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_THAT(status.error_message(), HasSubstr("no ground truth"));
+}
+
+}  // namespace
+}  // namespace transeg::server
