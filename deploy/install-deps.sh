@@ -11,7 +11,7 @@ packages=(
   libopencv-videoio-dev libopencv-dnn-dev
   libeigen3-dev libabsl-dev prometheus-cpp-dev libsqlite3-dev libssl-dev
   nlohmann-json3-dev libpng-dev zlib1g-dev
-  libgtest-dev libgmock-dev libbenchmark-dev
+  libgtest-dev libgmock-dev libbenchmark-dev python3-yaml
 )
 
 missing=()

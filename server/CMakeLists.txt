@@ -30,3 +30,9 @@ transeg_cc_library(NAME transeg_server_lib
 transeg_cc_binary(NAME transeg-server
   SRCS main.cc
   DEPS transeg_server_lib absl::flags absl::flags_parse absl::flags_usage absl::strings)
+
+# The container HEALTHCHECK's grpc.health.v1 client: the proto library only,
+# so the runtime image needs no extra packages for it.
+transeg_cc_binary(NAME transeg-health
+  SRCS health_probe.cc
+  DEPS transeg_proto absl::flags absl::flags_parse absl::flags_usage absl::time gRPC::grpc++)

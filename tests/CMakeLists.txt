@@ -13,6 +13,7 @@ endif()
 add_subdirectory(server)
 add_subdirectory(client)
 add_subdirectory(e2e)
+add_subdirectory(deploy)
 add_subdirectory(fuzz)
 
 # The layering rule, checked textually as a second guard beside the link

@@ -1,0 +1,984 @@
+#!/usr/bin/python3
+"""Checks the deployment files in deploy/ against each other and the code.
+
+kubectl --dry-run and kubeconform need a cluster or are not Debian packages,
+so this script does the checks that matter for these manifests itself:
+
+  Kubernetes (deploy/k8s/*.yaml): every object parses, has apiVersion, kind
+    and metadata.name and no namespace; every field is one the Kubernetes API
+    defines for it (a closed schema of the kinds used here, so a misspelt key
+    fails); the StatefulSet's selector matches its pod labels, its probes use
+    native gRPC on a declared container port and ask about services the
+    protos define, resources have requests <= limits, the pod runs as the
+    image's non-root uid with a read-only root, every flag in args is a
+    transeg-server flag, the grace period outlasts the server's drain; each
+    Service selects those pods and targets declared ports; the HPA scales the
+    StatefulSet on a metric the server exports (and stays at one replica
+    while the store is embedded); the ServiceMonitor selects one Service.
+  Prometheus (deploy/prometheus/*.yml): every alert rule has expr, for,
+    labels.severity and annotations summary/description; every metric in an
+    expression is a family of server/telemetry.cc (or one of the few
+    Kubernetes metrics named below); the adapter rule serves the HPA's metric.
+  Grafana (deploy/grafana/*.json): parses, every panel query names existing
+    metrics, and every family of server/telemetry.cc is on the dashboard.
+  Dockerfile: stages on Debian 12, every COPY source exists and is not
+    excluded by .dockerignore, built files copied from the build stage are
+    binaries CMake defines, non-root USER, a HEALTHCHECK through
+    transeg-health, the ports, ENTRYPOINT flags that exist; the runtime
+    packages exist in Debian, none is -dev, and (with --binary) they are
+    exactly the packages of the libraries the binaries link.
+
+Usage:
+  validate_manifests.py --repo ROOT [--binary FILE ...]   exit 0 when valid
+  validate_manifests.py --repo ROOT --self-test           breaks copies of
+      the files one way at a time and checks that each break is reported
+"""
+
+import argparse
+import functools
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+
+import yaml
+
+# Non-transeg metrics the alert rules may use: kubelet volume statistics
+# (the store's PVC filling up) and Prometheus' own scrape health.
+EXTERNAL_METRICS = {
+    "up",
+    "kubelet_volume_stats_available_bytes",
+    "kubelet_volume_stats_capacity_bytes",
+}
+# Packages every Debian image has (dpkg and apt depend on them): linked
+# libraries from these need no line in the runtime stage.
+BASE_IMAGE_PACKAGES = {"libc6", "libgcc-s1"}
+# The uid the Dockerfile's USER line and the pod securityContext agree on.
+IMAGE_UID = 10001
+
+
+# ---------------------------------------------------------------------------
+# A closed schema of the Kubernetes fields these manifests may use. A dict
+# maps field names to sub-schemas, a one-element list is "list of", and the
+# leaves are types. Only fields of the Kubernetes API appear here, so an
+# unknown key is a typo or a field of another kind.
+
+STR, INT, BOOL = "string", "integer", "boolean"
+INT_OR_STR, QUANTITY, ANY_MAP = "int-or-string", "quantity", "string-map"
+
+LABEL_SELECTOR = {"matchLabels": ANY_MAP, "matchExpressions": [ANY_MAP]}
+OBJECT_META = {"name": STR, "namespace": STR, "labels": ANY_MAP,
+               "annotations": ANY_MAP}
+EXEC = {"command": [STR]}
+PROBE = {
+    "grpc": {"port": INT, "service": STR},
+    "exec": EXEC,
+    "httpGet": {"path": STR, "port": INT_OR_STR, "scheme": STR},
+    "tcpSocket": {"port": INT_OR_STR},
+    "initialDelaySeconds": INT, "periodSeconds": INT, "timeoutSeconds": INT,
+    "successThreshold": INT, "failureThreshold": INT,
+    "terminationGracePeriodSeconds": INT,
+}
+RESOURCES = {"requests": {"cpu": QUANTITY, "memory": QUANTITY,
+                          "ephemeral-storage": QUANTITY},
+             "limits": {"cpu": QUANTITY, "memory": QUANTITY,
+                        "ephemeral-storage": QUANTITY}}
+CONTAINER = {
+    "name": STR, "image": STR, "imagePullPolicy": STR,
+    "command": [STR], "args": [STR], "workingDir": STR,
+    "env": [{"name": STR, "value": STR, "valueFrom": ANY_MAP}],
+    "ports": [{"name": STR, "containerPort": INT, "protocol": STR}],
+    "startupProbe": PROBE, "readinessProbe": PROBE, "livenessProbe": PROBE,
+    "lifecycle": {"preStop": {"exec": EXEC, "sleep": {"seconds": INT}},
+                  "postStart": {"exec": EXEC}},
+    "resources": RESOURCES,
+    "securityContext": {
+        "allowPrivilegeEscalation": BOOL, "readOnlyRootFilesystem": BOOL,
+        "runAsNonRoot": BOOL, "runAsUser": INT, "runAsGroup": INT,
+        "privileged": BOOL,
+        "capabilities": {"drop": [STR], "add": [STR]},
+        "seccompProfile": {"type": STR},
+    },
+    "volumeMounts": [{"name": STR, "mountPath": STR, "readOnly": BOOL,
+                      "subPath": STR}],
+}
+KEY_TO_PATH = [{"key": STR, "path": STR}]
+VOLUME = {
+    "name": STR,
+    "emptyDir": {"medium": STR, "sizeLimit": QUANTITY},
+    "configMap": {"name": STR, "optional": BOOL, "items": KEY_TO_PATH,
+                  "defaultMode": INT},
+    "secret": {"secretName": STR, "optional": BOOL, "items": KEY_TO_PATH,
+               "defaultMode": INT},
+    "persistentVolumeClaim": {"claimName": STR, "readOnly": BOOL},
+}
+POD_SPEC = {
+    "containers": [CONTAINER], "initContainers": [CONTAINER],
+    "volumes": [VOLUME],
+    "terminationGracePeriodSeconds": INT,
+    "serviceAccountName": STR, "automountServiceAccountToken": BOOL,
+    "enableServiceLinks": BOOL,
+    "securityContext": {
+        "runAsNonRoot": BOOL, "runAsUser": INT, "runAsGroup": INT,
+        "fsGroup": INT, "fsGroupChangePolicy": STR,
+        "seccompProfile": {"type": STR},
+    },
+    "nodeSelector": ANY_MAP, "affinity": ANY_MAP, "tolerations": [ANY_MAP],
+}
+PVC_SPEC = {"accessModes": [STR], "storageClassName": STR,
+            "resources": {"requests": {"storage": QUANTITY}}}
+SCHEMAS = {
+    ("apps/v1", "StatefulSet"): {
+        "spec": {
+            "serviceName": STR, "replicas": INT, "selector": LABEL_SELECTOR,
+            "updateStrategy": {"type": STR,
+                               "rollingUpdate": {"partition": INT}},
+            "podManagementPolicy": STR, "revisionHistoryLimit": INT,
+            "minReadySeconds": INT,
+            "persistentVolumeClaimRetentionPolicy": {"whenDeleted": STR,
+                                                     "whenScaled": STR},
+            "template": {"metadata": OBJECT_META, "spec": POD_SPEC},
+            "volumeClaimTemplates": [{"metadata": OBJECT_META,
+                                      "spec": PVC_SPEC}],
+        },
+    },
+    ("v1", "Service"): {
+        "spec": {
+            "type": STR, "clusterIP": STR, "selector": ANY_MAP,
+            "publishNotReadyAddresses": BOOL, "sessionAffinity": STR,
+            "ports": [{"name": STR, "port": INT, "targetPort": INT_OR_STR,
+                       "protocol": STR, "appProtocol": STR}],
+        },
+    },
+    ("v1", "ConfigMap"): {"data": ANY_MAP},
+    ("autoscaling/v2", "HorizontalPodAutoscaler"): {
+        "spec": {
+            "scaleTargetRef": {"apiVersion": STR, "kind": STR, "name": STR},
+            "minReplicas": INT, "maxReplicas": INT,
+            "metrics": [{
+                "type": STR,
+                "pods": {"metric": {"name": STR, "selector": LABEL_SELECTOR},
+                         "target": {"type": STR, "averageValue": QUANTITY}},
+                "resource": {"name": STR,
+                             "target": {"type": STR,
+                                        "averageUtilization": INT}},
+            }],
+            "behavior": {
+                direction: {"stabilizationWindowSeconds": INT,
+                            "selectPolicy": STR,
+                            "policies": [{"type": STR, "value": INT,
+                                          "periodSeconds": INT}]}
+                for direction in ("scaleUp", "scaleDown")
+            },
+        },
+    },
+    ("monitoring.coreos.com/v1", "ServiceMonitor"): {
+        "spec": {
+            "jobLabel": STR, "selector": LABEL_SELECTOR,
+            "namespaceSelector": ANY_MAP,
+            "endpoints": [{"port": STR, "path": STR, "interval": STR,
+                           "scrapeTimeout": STR, "scheme": STR}],
+        },
+    },
+}
+
+
+def check_schema(value, schema, where, errors):
+  """Appends an error for every field or type of `value` not in `schema`."""
+  if isinstance(schema, dict):
+    if not isinstance(value, dict):
+      errors.append(f"{where}: expected a mapping, got {type(value).__name__}")
+      return
+    for key, item in value.items():
+      if key not in schema:
+        errors.append(f"{where}: unknown field '{key}'")
+      else:
+        check_schema(item, schema[key], f"{where}.{key}", errors)
+  elif isinstance(schema, list):
+    if not isinstance(value, list):
+      errors.append(f"{where}: expected a list, got {type(value).__name__}")
+      return
+    for i, item in enumerate(value):
+      check_schema(item, schema[0], f"{where}[{i}]", errors)
+  else:
+    ok = {
+        STR: isinstance(value, str),
+        INT: isinstance(value, int) and not isinstance(value, bool),
+        BOOL: isinstance(value, bool),
+        INT_OR_STR: isinstance(value, (int, str)) and
+                    not isinstance(value, bool),
+        QUANTITY: isinstance(value, str) or
+                  (isinstance(value, int) and not isinstance(value, bool)),
+        ANY_MAP: isinstance(value, dict),
+    }[schema]
+    if not ok:
+      errors.append(f"{where}: expected {schema}, got {value!r}")
+
+
+def parse_quantity(text):
+  """Kubernetes quantity ("500m", "2", "1Gi", "4G") as a float."""
+  m = re.fullmatch(r"([0-9.]+)(m|k|M|G|T|Ki|Mi|Gi|Ti)?", str(text))
+  if not m:
+    raise ValueError(f"not a quantity: {text!r}")
+  factor = {None: 1, "m": 1e-3, "k": 1e3, "M": 1e6, "G": 1e9, "T": 1e12,
+            "Ki": 2**10, "Mi": 2**20, "Gi": 2**30, "Ti": 2**40}[m.group(2)]
+  return float(m.group(1)) * factor
+
+
+# ---------------------------------------------------------------------------
+# What the code defines.
+
+
+class Code:
+  """Names the deployment files may refer to, read from the sources."""
+
+  def __init__(self, repo):
+    telemetry = read(os.path.join(repo, "server/telemetry.cc"))
+    self.families = set(re.findall(r'\.Name\("(transeg_\w+)"\)', telemetry))
+    histograms = re.findall(
+        r'BuildHistogram\(\)\s*\.Name\("(transeg_\w+)"\)', telemetry)
+    # Series names Prometheus derives from each family.
+    self.series = set(self.families)
+    for h in histograms:
+      self.series |= {h + "_bucket", h + "_count", h + "_sum"}
+    main = read(os.path.join(repo, "server/main.cc"))
+    self.flags = dict(re.findall(
+        r"ABSL_FLAG\(\s*[\w:]+\s*,\s*(\w+)\s*,\s*([^,]+),", main))
+    self.grpc_services = {""}
+    proto_dir = os.path.join(repo, "proto/transeg/v1")
+    for name in sorted(os.listdir(proto_dir)):
+      text = read(os.path.join(proto_dir, name))
+      package = re.search(r"^package\s+([\w.]+);", text, re.M)
+      for service in re.findall(r"^service\s+(\w+)", text, re.M):
+        self.grpc_services.add(f"{package.group(1)}.{service}")
+    self.binaries = {}  # "server/transeg-server" -> True
+    for cmake_dir in ("server", "client"):
+      text = read(os.path.join(repo, cmake_dir, "CMakeLists.txt"))
+      for name in re.findall(r"transeg_cc_binary\(NAME\s+([\w-]+)", text):
+        self.binaries[f"{cmake_dir}/{name}"] = True
+
+
+def read(path):
+  with open(path, encoding="utf-8") as f:
+    return f.read()
+
+
+def metric_names(expr):
+  """Metric names an expression selects: identifiers before '{' or '['."""
+  without_strings = re.sub(r'"[^"]*"', '""', expr)
+  return set(re.findall(r"\b([a-zA-Z_:][\w:]*)\s*[{\[]", without_strings)) - {
+      "by", "without", "on", "ignoring", "group_left", "group_right"}
+
+
+def check_expr(expr, where, code, errors):
+  for name in metric_names(expr):
+    if name.startswith("transeg_"):
+      if name not in code.series:
+        errors.append(f"{where}: unknown metric {name} (not a family of "
+                      "server/telemetry.cc)")
+    elif name not in EXTERNAL_METRICS:
+      errors.append(f"{where}: unknown metric {name}")
+
+
+# ---------------------------------------------------------------------------
+# Kubernetes.
+
+
+def load_k8s(repo, errors):
+  objects = []
+  k8s_dir = os.path.join(repo, "deploy/k8s")
+  for name in sorted(os.listdir(k8s_dir)):
+    if not name.endswith(".yaml"):
+      continue
+    path = os.path.join(k8s_dir, name)
+    try:
+      docs = [d for d in yaml.safe_load_all(read(path)) if d is not None]
+    except yaml.YAMLError as e:
+      errors.append(f"deploy/k8s/{name}: YAML does not parse: {e}")
+      continue
+    for i, doc in enumerate(docs):
+      where = f"deploy/k8s/{name}#{i}"
+      if not isinstance(doc, dict):
+        errors.append(f"{where}: not a mapping")
+        continue
+      for field in ("apiVersion", "kind", "metadata"):
+        if field not in doc:
+          errors.append(f"{where}: missing {field}")
+      meta = doc.get("metadata") or {}
+      if not meta.get("name"):
+        errors.append(f"{where}: missing metadata.name")
+      if "namespace" in meta:
+        errors.append(f"{where}: metadata.namespace set; the manifests are "
+                      "namespace-agnostic (kubectl apply -n)")
+      key = (doc.get("apiVersion"), doc.get("kind"))
+      schema = SCHEMAS.get(key)
+      if schema is None:
+        errors.append(f"{where}: no schema for {key[0]} {key[1]}")
+        continue
+      check_schema({k: v for k, v in doc.items()
+                    if k not in ("apiVersion", "kind", "metadata")},
+                   schema, f"{where} {key[1]}", errors)
+      check_schema(meta, OBJECT_META, f"{where} metadata", errors)
+      objects.append((where, doc))
+  return objects
+
+
+def labels_match(selector, labels):
+  return bool(selector) and all(labels.get(k) == v
+                                for k, v in selector.items())
+
+
+def container_ports(pod_spec):
+  ports = {}
+  for c in pod_spec.get("containers", []):
+    for p in c.get("ports", []):
+      ports[p.get("containerPort")] = p
+      if "name" in p:
+        ports[p["name"]] = p
+  return ports
+
+
+def flag_values(args, code, where, errors):
+  """--name=value / --name value args as a dict, unknown flags reported."""
+  values = {}
+  i = 0
+  while i < len(args):
+    arg = args[i]
+    m = re.fullmatch(r"--(\w+)(?:=(.*))?", arg)
+    if not m:
+      errors.append(f"{where}: argument {arg!r} is not a --flag")
+      i += 1
+      continue
+    name, value = m.group(1), m.group(2)
+    if value is None and i + 1 < len(args) and \
+        not args[i + 1].startswith("--"):
+      value = args[i + 1]
+      i += 1
+    if name not in code.flags:
+      errors.append(f"{where}: --{name} is not a transeg-server flag "
+                    "(server/main.cc)")
+    values[name] = value
+    i += 1
+  return values
+
+
+def check_statefulset(where, sts, services, code, docker, errors):
+  spec = sts.get("spec", {})
+  template = spec.get("template", {})
+  pod_labels = template.get("metadata", {}).get("labels", {})
+  selector = spec.get("selector", {}).get("matchLabels", {})
+  if not labels_match(selector, pod_labels):
+    errors.append(f"{where}: selector {selector} does not match the template "
+                  f"labels {pod_labels}")
+  governing = services.get(spec.get("serviceName"))
+  if governing is None:
+    errors.append(f"{where}: serviceName {spec.get('serviceName')!r} is not a "
+                  "Service of deploy/k8s")
+  elif governing.get("spec", {}).get("clusterIP") != "None":
+    errors.append(f"{where}: serviceName must name a headless Service")
+  claims = {c.get("metadata", {}).get("name")
+            for c in spec.get("volumeClaimTemplates", [])}
+  if claims and spec.get("replicas", 1) != 1:
+    errors.append(f"{where}: replicas must be 1 with the embedded store "
+                  "(each replica would get its own PVC)")
+  pod = template.get("spec", {})
+  pod_security = pod.get("securityContext", {})
+  if pod_security.get("runAsNonRoot") is not True:
+    errors.append(f"{where}: pod securityContext.runAsNonRoot must be true")
+  if pod_security.get("runAsUser") != docker.uid:
+    errors.append(f"{where}: pod runAsUser {pod_security.get('runAsUser')} is "
+                  f"not the image's USER {docker.uid}")
+  volumes = {v.get("name") for v in pod.get("volumes", [])} | claims
+  ports = container_ports(pod)
+  for c in pod.get("containers", []):
+    cw = f"{where} container {c.get('name')}"
+    for probe_name in ("startupProbe", "readinessProbe", "livenessProbe"):
+      probe = c.get(probe_name)
+      if probe is None:
+        errors.append(f"{cw}: no {probe_name}")
+        continue
+      grpc = probe.get("grpc")
+      if grpc is None:
+        errors.append(f"{cw}: {probe_name} is not a native gRPC probe")
+        continue
+      if grpc.get("port") not in ports:
+        errors.append(f"{cw}: {probe_name} port {grpc.get('port')} is not a "
+                      "containerPort")
+      if grpc.get("service", "") not in code.grpc_services:
+        errors.append(f"{cw}: {probe_name} service {grpc.get('service')!r} is "
+                      f"not one of {sorted(code.grpc_services)}")
+    resources = c.get("resources", {})
+    for kind in ("requests", "limits"):
+      for resource in ("cpu", "memory"):
+        if resource not in resources.get(kind, {}):
+          errors.append(f"{cw}: resources.{kind}.{resource} not set")
+    for resource in ("cpu", "memory"):
+      try:
+        request = parse_quantity(resources["requests"][resource])
+        limit = parse_quantity(resources["limits"][resource])
+      except (KeyError, ValueError):
+        continue
+      if request > limit:
+        errors.append(f"{cw}: {resource} request above its limit")
+    security = c.get("securityContext", {})
+    if security.get("readOnlyRootFilesystem") is not True:
+      errors.append(f"{cw}: securityContext.readOnlyRootFilesystem must be "
+                    "true")
+    if security.get("allowPrivilegeEscalation") is not False:
+      errors.append(f"{cw}: securityContext.allowPrivilegeEscalation must be "
+                    "false")
+    mounts = {m.get("mountPath"): m.get("name")
+              for m in c.get("volumeMounts", [])}
+    for path, name in mounts.items():
+      if name not in volumes:
+        errors.append(f"{cw}: volumeMount {path} uses unknown volume {name}")
+    for path in docker.volumes:
+      if mounts.get(path) not in claims:
+        errors.append(f"{cw}: the image's data VOLUME {path} is not mounted "
+                      "from a volumeClaimTemplate")
+    flags = dict(docker.entrypoint_flags)
+    flags.update(flag_values(c.get("args", []), code, f"{cw} args", errors))
+    grace = float(flags.get("shutdown_grace_seconds") or
+                  code.flags.get("shutdown_grace_seconds", "0"))
+    pre_stop = c.get("lifecycle", {}).get("preStop", {}).get("exec", {})
+    command = pre_stop.get("command", [])
+    sleep = float(command[1]) if command[:1] == ["sleep"] else 0.0
+    period = pod.get("terminationGracePeriodSeconds", 30)
+    if period <= grace + sleep:
+      errors.append(f"{where}: terminationGracePeriodSeconds {period} does not "
+                    f"outlast the preStop sleep ({sleep:g} s) plus "
+                    f"--shutdown_grace_seconds ({grace:g} s)")
+  return pod_labels, ports
+
+
+def check_k8s(repo, code, docker, errors):
+  objects = load_k8s(repo, errors)
+  by_kind = {}
+  for where, doc in objects:
+    by_kind.setdefault(doc["kind"], []).append((where, doc))
+  services = {d["metadata"]["name"]: d for _, d in by_kind.get("Service", [])}
+  statefulsets = {}
+  if not by_kind.get("StatefulSet"):
+    errors.append("deploy/k8s: no StatefulSet")
+  for where, sts in by_kind.get("StatefulSet", []):
+    statefulsets[sts["metadata"]["name"]] = (
+        sts, *check_statefulset(where, sts, services, code, docker, errors))
+  for where, svc in by_kind.get("Service", []):
+    spec = svc.get("spec", {})
+    selected = [s for s in statefulsets.values()
+                if labels_match(spec.get("selector"), s[1])]
+    if not selected:
+      errors.append(f"{where}: selector {spec.get('selector')} selects no "
+                    "StatefulSet's pods")
+      continue
+    for port in spec.get("ports", []):
+      if port.get("targetPort", port.get("port")) not in selected[0][2]:
+        errors.append(f"{where}: port {port.get('name')} targetPort "
+                      f"{port.get('targetPort')!r} is not a containerPort")
+  for where, hpa in by_kind.get("HorizontalPodAutoscaler", []):
+    spec = hpa.get("spec", {})
+    ref = spec.get("scaleTargetRef", {})
+    target = statefulsets.get(ref.get("name"))
+    if ref.get("kind") != "StatefulSet" or target is None:
+      errors.append(f"{where}: scaleTargetRef {ref} is not the StatefulSet")
+    if spec.get("minReplicas", 1) > spec.get("maxReplicas", 0):
+      errors.append(f"{where}: minReplicas above maxReplicas")
+    if target is not None and \
+        target[0]["spec"].get("volumeClaimTemplates") and \
+        spec.get("maxReplicas") != 1:
+      errors.append(f"{where}: maxReplicas {spec.get('maxReplicas')} with the "
+                    "embedded store (volumeClaimTemplates); must be 1")
+    for metric in spec.get("metrics", []):
+      name = metric.get("pods", {}).get("metric", {}).get("name")
+      if metric.get("type") == "Pods" and name not in code.families:
+        errors.append(f"{where}: Pods metric {name} is not a family of "
+                      "server/telemetry.cc")
+  for where, monitor in by_kind.get("ServiceMonitor", []):
+    spec = monitor.get("spec", {})
+    selector = spec.get("selector", {}).get("matchLabels", {})
+    selected = [s for s in services.values()
+                if labels_match(selector, s["metadata"].get("labels", {}))]
+    if len(selected) != 1:
+      errors.append(f"{where}: selects {len(selected)} Services, not 1 (each "
+                    "pod would be scraped once per Service)")
+      continue
+    port_names = {p.get("name") for p in selected[0]["spec"].get("ports", [])}
+    for endpoint in spec.get("endpoints", []):
+      if endpoint.get("port") not in port_names:
+        errors.append(f"{where}: endpoint port {endpoint.get('port')!r} is not "
+                      "a port name of the Service")
+  return [d["spec"]["metrics"][0]["pods"]["metric"]["name"]
+          for _, d in by_kind.get("HorizontalPodAutoscaler", [])
+          if d.get("spec", {}).get("metrics")]
+
+
+# ---------------------------------------------------------------------------
+# Prometheus and Grafana.
+
+
+def load_yaml(path, errors):
+  try:
+    return yaml.safe_load(read(path))
+  except (OSError, yaml.YAMLError) as e:
+    errors.append(f"{path}: YAML does not parse: {e}")
+    return None
+
+
+def check_prometheus(repo, code, hpa_metrics, errors):
+  prom_dir = os.path.join(repo, "deploy/prometheus")
+  config = load_yaml(os.path.join(prom_dir, "prometheus.yml"), errors) or {}
+  jobs = [j.get("job_name") for j in config.get("scrape_configs", [])]
+  if "transeg" not in jobs:
+    errors.append("prometheus.yml: no scrape job named transeg")
+  for rule_file in config.get("rule_files", []):
+    if not os.path.exists(os.path.join(prom_dir, rule_file)):
+      errors.append(f"prometheus.yml: rule file {rule_file} does not exist")
+  alerts = load_yaml(os.path.join(prom_dir, "alerts.yml"), errors) or {}
+  seen = set()
+  for group in alerts.get("groups", []):
+    for rule in group.get("rules", []):
+      where = f"alerts.yml {rule.get('alert', '?')}"
+      for field in ("alert", "expr", "for", "labels", "annotations"):
+        if field not in rule:
+          errors.append(f"{where}: missing {field}")
+      if rule.get("alert") in seen:
+        errors.append(f"{where}: duplicate alert name")
+      seen.add(rule.get("alert"))
+      if "severity" not in (rule.get("labels") or {}):
+        errors.append(f"{where}: labels.severity missing")
+      for field in ("summary", "description"):
+        if field not in (rule.get("annotations") or {}):
+          errors.append(f"{where}: annotations.{field} missing")
+      check_expr(str(rule.get("expr", "")), where, code, errors)
+  if not seen:
+    errors.append("alerts.yml: no alert rules")
+  adapter = load_yaml(os.path.join(prom_dir, "adapter-rules.yml"),
+                      errors) or {}
+  served = set()
+  for rule in adapter.get("rules", []):
+    check_expr(rule.get("seriesQuery", ""), "adapter-rules.yml seriesQuery",
+               code, errors)
+    served.add(rule.get("name", {}).get("as"))
+  for metric in hpa_metrics:
+    if metric not in served:
+      errors.append(f"adapter-rules.yml: no rule serves the HPA metric "
+                    f"{metric}")
+
+
+def check_grafana(repo, code, errors):
+  grafana_dir = os.path.join(repo, "deploy/grafana")
+  dashboards = [n for n in sorted(os.listdir(grafana_dir))
+                if n.endswith(".json")]
+  if not dashboards:
+    errors.append("deploy/grafana: no dashboard")
+  shown = set()
+  for name in dashboards:
+    try:
+      dash = json.loads(read(os.path.join(grafana_dir, name)))
+    except json.JSONDecodeError as e:
+      errors.append(f"deploy/grafana/{name}: JSON does not parse: {e}")
+      continue
+    for field in ("title", "uid", "panels", "schemaVersion"):
+      if field not in dash:
+        errors.append(f"deploy/grafana/{name}: missing {field}")
+    ids = [p.get("id") for p in dash.get("panels", [])]
+    if len(ids) != len(set(ids)):
+      errors.append(f"deploy/grafana/{name}: duplicate panel ids")
+    for panel in dash.get("panels", []):
+      if panel.get("type") == "row":
+        continue
+      where = f"deploy/grafana/{name} panel {panel.get('title')!r}"
+      if not panel.get("targets"):
+        errors.append(f"{where}: no queries")
+      for target in panel.get("targets", []):
+        expr = target.get("expr", "")
+        check_expr(expr, where, code, errors)
+        shown |= metric_names(expr)
+  for family in sorted(code.families):
+    derived = {family, family + "_bucket", family + "_count", family + "_sum"}
+    if not derived & shown:
+      errors.append(f"metric family {family} is not on the dashboard")
+
+
+# ---------------------------------------------------------------------------
+# Dockerfile.
+
+
+class Dockerfile:
+  """The instructions of deploy/Dockerfile, continuation lines joined."""
+
+  def __init__(self, text):
+    self.instructions = []  # (KEYWORD, arguments)
+    pending = ""
+    for line in text.splitlines():
+      stripped = line.strip()
+      if not pending and (not stripped or stripped.startswith("#")):
+        continue
+      if pending and stripped.startswith("#"):
+        continue
+      if stripped.endswith("\\"):
+        pending += stripped[:-1] + " "
+        continue
+      full = pending + stripped
+      pending = ""
+      keyword, _, args = full.partition(" ")
+      self.instructions.append((keyword.upper(), args.strip()))
+    self.uid = None
+    self.volumes = []
+    self.entrypoint_flags = {}
+
+  def all(self, keyword):
+    return [a for k, a in self.instructions if k == keyword]
+
+
+def dockerignore_patterns(repo):
+  path = os.path.join(repo, ".dockerignore")
+  if not os.path.exists(path):
+    return []
+  return [l.strip() for l in read(path).splitlines()
+          if l.strip() and not l.startswith("#")]
+
+
+def ignored(path, patterns):
+  first = path.split("/")[0]
+  return any(re.fullmatch(p.replace("*", ".*"), first) or
+             re.fullmatch(p.replace("**/", "(.*/)?").replace("*", "[^/]*"),
+                          path) for p in patterns)
+
+
+def runtime_packages(run):
+  """Packages named by `apt-get install` in one RUN instruction."""
+  m = re.search(r"apt-get install((?:\s+[\w.+-]+)+)", run)
+  if not m:
+    return []
+  return [w for w in m.group(1).split() if not w.startswith("-")]
+
+
+@functools.lru_cache(maxsize=None)
+def apt_candidates(packages):
+  """The subset of `packages` (a tuple) apt can install, from one
+  apt-cache policy call (each call costs seconds), or None when apt has no
+  package lists."""
+  try:
+    out = subprocess.run(["apt-cache", "policy", "libc6", *packages],
+                         capture_output=True, text=True).stdout
+  except FileNotFoundError:
+    return None
+  known = set()
+  for block in re.split(r"^(?=\S)", out, flags=re.M):
+    m = re.match(r"(\S+):\n", block)
+    if m and "Candidate: (none)" not in block:
+      known.add(m.group(1))
+  if "libc6" not in known:
+    return None
+  return known
+
+
+@functools.lru_cache(maxsize=None)
+def linked_packages(binary):
+  """Debian packages of the libraries `binary` lists as NEEDED, as a tuple
+  of (library, package or None) (cached: the self-test validates many
+  copies against the same binaries)."""
+  dynamic = subprocess.run(["readelf", "-d", binary], capture_output=True,
+                           text=True, check=True).stdout
+  needed = re.findall(r"Shared library: \[(.+?)\]", dynamic)
+  cache = subprocess.run(["ldconfig", "-p"], capture_output=True, text=True,
+                         check=True).stdout
+  paths = {}
+  for line in cache.splitlines():
+    m = re.match(r"\s*(\S+) \((.*)\) => (\S+)", line)
+    if m and "x86-64" in m.group(2) and m.group(1) not in paths:
+      paths[m.group(1)] = m.group(3)
+  # usrmerge: dpkg may know a file under /usr or without it, by its link
+  # name or its real name. One dpkg -S call for every candidate path.
+  candidates = {}
+  for lib in needed:
+    if lib in paths:
+      real = os.path.realpath(paths[lib])
+      for path in {paths[lib], real, "/usr" + paths[lib], "/usr" + real,
+                   re.sub(r"^/usr", "", real)}:
+        candidates[path] = lib
+  out = subprocess.run(["dpkg", "-S", *sorted(candidates)],
+                       capture_output=True, text=True).stdout
+  owners = {}
+  for line in out.splitlines():
+    package, _, path = line.rpartition(": ")
+    if path in candidates and "diversion" not in package:
+      owners[candidates[path]] = package.split(":")[0]
+  return tuple((lib, owners.get(lib)) for lib in needed)
+
+
+def check_dockerfile(repo, code, binaries, errors):
+  path = os.path.join(repo, "deploy/Dockerfile")
+  docker = Dockerfile(read(path))
+  stages = [a.split() for a in docker.all("FROM")]
+  if len(stages) < 2 or stages[0][0] != "debian:12" or \
+      stages[-1][0] != "debian:12-slim":
+    errors.append("Dockerfile: stages must build on debian:12 and run on "
+                  "debian:12-slim")
+  stage_names = [s[2] for s in stages if len(s) == 3 and s[1].upper() == "AS"]
+  patterns = dockerignore_patterns(repo)
+  copied_binaries = []
+  for args in docker.all("COPY"):
+    words = args.split()
+    options = [w for w in words if w.startswith("--")]
+    sources = [w for w in words if not w.startswith("--")][:-1]
+    from_stage = [o.split("=", 1)[1] for o in options
+                  if o.startswith("--from=")]
+    if from_stage:
+      if from_stage[0] not in stage_names:
+        errors.append(f"Dockerfile: COPY --from={from_stage[0]} names no "
+                      "stage")
+      for source in sources:
+        m = re.fullmatch(r"/src/build/(\w+/[\w-]+)", source)
+        if m is None or m.group(1) not in code.binaries:
+          errors.append(f"Dockerfile: COPY --from {source} is not a binary "
+                        "that CMake builds under /src/build")
+        else:
+          copied_binaries.append(m.group(1))
+      continue
+    for source in sources:
+      if not os.path.exists(os.path.join(repo, source)):
+        errors.append(f"Dockerfile: COPY source {source} does not exist")
+      elif ignored(source, patterns):
+        errors.append(f"Dockerfile: COPY source {source} is excluded by "
+                      ".dockerignore")
+  build_targets = " ".join(docker.all("RUN"))
+  for binary in copied_binaries:
+    if binary.split("/")[1] not in build_targets.split():
+      errors.append(f"Dockerfile: {binary} is copied but not built "
+                    "(--target)")
+  users = docker.all("USER")
+  if not users or users[-1].split(":")[0] in ("0", "root"):
+    errors.append("Dockerfile: the runtime stage must end with a non-root "
+                  "USER")
+  else:
+    docker.uid = int(users[-1].split(":")[0]) if \
+        users[-1].split(":")[0].isdigit() else users[-1]
+  if docker.uid != IMAGE_UID:
+    errors.append(f"Dockerfile: USER {docker.uid} is not uid {IMAGE_UID}")
+  healthchecks = docker.all("HEALTHCHECK")
+  if not healthchecks or "transeg-health" not in healthchecks[-1]:
+    errors.append("Dockerfile: HEALTHCHECK must call transeg-health "
+                  "(grpc.health.v1)")
+  exposed = " ".join(docker.all("EXPOSE")).split()
+  for port in ("50051", "9464"):
+    if port not in exposed:
+      errors.append(f"Dockerfile: EXPOSE {port} missing")
+  for volume in docker.all("VOLUME"):
+    docker.volumes += volume.split()
+  entrypoints = docker.all("ENTRYPOINT")
+  try:
+    entrypoint = json.loads(entrypoints[-1]) if entrypoints else []
+  except json.JSONDecodeError:
+    entrypoint = []
+    errors.append("Dockerfile: ENTRYPOINT must be in exec (JSON) form")
+  if entrypoint[:1] != ["transeg-server"]:
+    errors.append("Dockerfile: ENTRYPOINT must run transeg-server")
+  docker.entrypoint_flags = flag_values(entrypoint[1:], code,
+                                        "Dockerfile ENTRYPOINT", errors)
+  for flag, value in (("listen", "0.0.0.0:50051"),
+                      ("metrics_listen", "0.0.0.0:9464")):
+    if docker.entrypoint_flags.get(flag) != value:
+      errors.append(f"Dockerfile: ENTRYPOINT needs --{flag} {value}")
+  if docker.entrypoint_flags.get("data_dir") not in docker.volumes:
+    errors.append("Dockerfile: --data_dir is not the VOLUME")
+
+  runs = docker.all("RUN")
+  runtime_runs = [r for r in runs if "apt-get install" in r]
+  packages = runtime_packages(runtime_runs[-1]) if runtime_runs else []
+  if not packages:
+    errors.append("Dockerfile: no runtime apt-get install")
+  for package in packages:
+    if package.endswith("-dev"):
+      errors.append(f"Dockerfile: runtime package {package} is a -dev package")
+  known = apt_candidates(tuple(packages))
+  if known is None:
+    print("note: apt has no package lists; package names not checked")
+  else:
+    for package in packages:
+      if package not in known:
+        errors.append(f"Dockerfile: runtime package {package} is not a Debian "
+                      "package (apt-cache policy)")
+  if binaries:
+    needed = {}
+    for binary in binaries:
+      needed.update(linked_packages(os.path.realpath(binary)))
+    for lib, owner in sorted(needed.items()):
+      if owner is None:
+        errors.append(f"{lib}: no Debian package owns it")
+    wanted = {o for o in needed.values() if o} - BASE_IMAGE_PACKAGES
+    for package in sorted(wanted - set(packages)):
+      errors.append(f"Dockerfile: runtime stage lacks {package} (linked by "
+                    "the binaries)")
+    for package in sorted(set(packages) - wanted):
+      errors.append(f"Dockerfile: runtime package {package} is linked by none "
+                    "of the binaries")
+  deps = read(os.path.join(repo, "deploy/install-deps.sh"))
+  if not re.search(r"\bpython3-yaml\b", deps):
+    errors.append("deploy/install-deps.sh lacks python3-yaml (this test)")
+  return docker
+
+
+def validate(repo, binaries):
+  errors = []
+  code = Code(repo)
+  docker = check_dockerfile(repo, code, binaries, errors)
+  hpa_metrics = check_k8s(repo, code, docker, errors)
+  check_prometheus(repo, code, hpa_metrics, errors)
+  check_grafana(repo, code, errors)
+  return errors
+
+
+# ---------------------------------------------------------------------------
+# Self-test: each break must be reported, and the unbroken copy must pass.
+
+BREAKS = [
+    # (file, text, replacement, expected error fragment)
+    ("deploy/k8s/statefulset.yaml", "  port: 50051\n              service: "
+     "transeg.v1.LabellingService", "  port: 50052\n              service: "
+     "transeg.v1.LabellingService", "port 50052 is not a containerPort"),
+    ("deploy/k8s/statefulset.yaml", "service: transeg.v1.LabellingService",
+     "service: transeg.v1.LabelingService", "service 'transeg.v1.Labeling"),
+    ("deploy/k8s/statefulset.yaml", "readinessProbe:", "readinesProbe:",
+     "unknown field 'readinesProbe'"),
+    ("deploy/k8s/statefulset.yaml", "    matchLabels:\n      "
+     "app.kubernetes.io/name: transeg", "    matchLabels:\n      "
+     "app.kubernetes.io/name: transeg-x", "does not match the template"),
+    ("deploy/k8s/statefulset.yaml", "              memory: 4Gi\n", "",
+     "resources.limits.memory not set"),
+    ("deploy/k8s/statefulset.yaml", "cpu: \"2\"", "cpu: \"8\"",
+     "cpu request above its limit"),
+    ("deploy/k8s/statefulset.yaml", "readOnlyRootFilesystem: true",
+     "readOnlyRootFilesystem: false", "readOnlyRootFilesystem must be true"),
+    ("deploy/k8s/statefulset.yaml", "--shutdown_grace_seconds=25",
+     "--shutdown_grace=25", "--shutdown_grace is not a transeg-server flag"),
+    ("deploy/k8s/statefulset.yaml", "terminationGracePeriodSeconds: 40",
+     "terminationGracePeriodSeconds: 30", "does not outlast"),
+    ("deploy/k8s/statefulset.yaml", "replicas: 1", "replicas: 2",
+     "replicas must be 1"),
+    ("deploy/k8s/statefulset.yaml", "runAsUser: 10001", "runAsUser: 1000",
+     "is not the image's USER"),
+    ("deploy/k8s/statefulset.yaml", "mountPath: /var/lib/transeg",
+     "mountPath: /var/lib/transeg-data", "VOLUME /var/lib/transeg is not"),
+    ("deploy/k8s/statefulset.yaml", "  name: transeg\n  labels:",
+     "  name: transeg\n  namespace: prod\n  labels:", "namespace-agnostic"),
+    ("deploy/k8s/statefulset.yaml", "serviceName: transeg-headless",
+     "serviceName: transeg", "headless Service"),
+    ("deploy/k8s/statefulset.yaml", "kind: StatefulSet\n",
+     "kind: StatefulSet\n  bad: [\n", "YAML does not parse"),
+    ("deploy/k8s/service.yaml", "targetPort: metrics\n      protocol: TCP\n"
+     "      appProtocol: http\n---", "targetPort: metric\n      protocol: TCP\n"
+     "      appProtocol: http\n---",
+     "targetPort 'metric' is not a containerPort"),
+    ("deploy/k8s/hpa.yaml", "    name: transeg\n  minReplicas",
+     "    name: transeg-server\n  minReplicas", "is not the StatefulSet"),
+    ("deploy/k8s/hpa.yaml", "maxReplicas: 1", "maxReplicas: 4",
+     "maxReplicas 4 with the embedded store"),
+    ("deploy/k8s/hpa.yaml", "name: transeg_active_streams",
+     "name: transeg_active_stream", "transeg_active_stream is not a family"),
+    ("deploy/k8s/servicemonitor.yaml", "- port: metrics", "- port: metric",
+     "endpoint port 'metric' is not"),
+    ("deploy/k8s/servicemonitor.yaml",
+     "      app.kubernetes.io/component: server\n  endpoints", "  endpoints",
+     "selects 2 Services"),
+    ("deploy/prometheus/alerts.yml", "        for: 2m\n", "",
+     "TransegDown: missing for"),
+    ("deploy/prometheus/alerts.yml", "transeg_frames_ingested_total[5m]",
+     "transeg_frames_ingested[5m]", "unknown metric transeg_frames_ingested "),
+    ("deploy/prometheus/alerts.yml", "          severity: critical\n"
+     "        annotations:\n          summary: \"transeg pod",
+     "          team: ml\n        annotations:\n          summary: "
+     "\"transeg pod", "labels.severity missing"),
+    ("deploy/prometheus/adapter-rules.yml", 'as: "transeg_active_streams"',
+     'as: "transeg_streams"', "no rule serves the HPA metric"),
+    ("deploy/grafana/transeg-dashboard.json",
+     "transeg_ingested_bytes_total{", "transeg_ingest_bytes_total{",
+     "transeg_ingested_bytes_total is not on the dashboard"),
+    ("deploy/grafana/transeg-dashboard.json", '"uid": "transeg-overview",',
+     '"uid": "transeg-overview",,', "JSON does not parse"),
+    ("deploy/Dockerfile", "COPY client client", "COPY clients client",
+     "COPY source clients does not exist"),
+    (".dockerignore", "compile_commands.json", "compile_commands.json\nclient",
+     "COPY source client is excluded by .dockerignore"),
+    ("deploy/Dockerfile", "      libsqlite3-0 \\\n",
+     "      libsqlite3-dev \\\n", "libsqlite3-dev is a -dev package"),
+    ("deploy/Dockerfile", "      libpng16-16 \\\n",
+     "      libpng16-16 \\\n      libtranseg-not-a-package9 \\\n",
+     "libtranseg-not-a-package9 is not a Debian package"),
+    ("deploy/Dockerfile", "USER 10001:10001", "USER root",
+     "non-root USER"),
+    ("deploy/Dockerfile", "CMD [\"transeg-health\"",
+     "CMD [\"grpc_health_probe\"", "HEALTHCHECK must call transeg-health"),
+    ("deploy/Dockerfile", '"--metrics_listen", "0.0.0.0:9464"',
+     '"--metrics_address", "0.0.0.0:9464"',
+     "--metrics_address is not a transeg-server flag"),
+    ("deploy/Dockerfile", "/src/build/server/transeg-health /usr",
+     "/src/build/server/transeg-probe /usr", "transeg-probe is not a binary"),
+]
+
+# What the validator reads besides deploy/, copied for the self-test.
+INPUTS = ["deploy", ".dockerignore", "CMakeLists.txt", "cmake", "proto",
+          "core", "server", "client"]
+
+
+def self_test(repo, binaries):
+  failures = []
+  with tempfile.TemporaryDirectory() as tmp:
+    for item in INPUTS:
+      source = os.path.join(repo, item)
+      target = os.path.join(tmp, item)
+      os.makedirs(os.path.dirname(target), exist_ok=True)
+      if os.path.isdir(source):
+        shutil.copytree(source, target)
+      else:
+        shutil.copy(source, target)
+    baseline = validate(tmp, binaries)
+    if baseline:
+      failures.append("the unbroken copy fails:\n  " + "\n  ".join(baseline))
+    has_apt = apt_candidates(()) is not None
+    for path, text, replacement, expected in BREAKS:
+      if "not a Debian package" in expected and not has_apt:
+        print(f"skipped (no apt package lists): {expected}")
+        continue
+      full = os.path.join(tmp, path)
+      original = read(full)
+      if original.count(text) != 1:
+        failures.append(f"break of {path}: {text!r} occurs "
+                        f"{original.count(text)} times, not once")
+        continue
+      with open(full, "w", encoding="utf-8") as f:
+        f.write(original.replace(text, replacement))
+      errors = validate(tmp, binaries)
+      with open(full, "w", encoding="utf-8") as f:
+        f.write(original)
+      if not any(expected in e for e in errors):
+        failures.append(f"break of {path} ({text!r} -> {replacement!r}) was "
+                        f"not reported as {expected!r}; errors: {errors}")
+  print(f"self-test: {len(BREAKS)} breaks, {len(failures)} failures")
+  for failure in failures:
+    print("FAIL:", failure)
+  return 1 if failures else 0
+
+
+def main():
+  parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+  parser.add_argument("--repo", required=True, help="repository root")
+  parser.add_argument("--binary", action="append", default=[],
+                      help="a built binary the runtime image ships")
+  parser.add_argument("--self-test", action="store_true")
+  options = parser.parse_args()
+  if options.self_test:
+    return self_test(options.repo, options.binary)
+  errors = validate(options.repo, options.binary)
+  for error in errors:
+    print("ERROR:", error)
+  print(f"{len(errors)} errors")
+  return 1 if errors else 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())
