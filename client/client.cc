@@ -14,10 +14,16 @@ std::unique_ptr<Client> Client::Connect(const std::string& target,
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(options.max_receive_bytes);
   args.SetMaxSendMessageSize(options.max_receive_bytes);
-  return std::unique_ptr<Client>(
-      new Client(grpc::CreateCustomChannel(
-                     target, grpc::InsecureChannelCredentials(), args),
-                 options));
+  if (!options.tls_server_name.empty()) {
+    args.SetSslTargetNameOverride(options.tls_server_name);
+  }
+  return std::unique_ptr<Client>(new Client(
+      grpc::CreateCustomChannel(target,
+                                options.credentials != nullptr
+                                    ? options.credentials
+                                    : grpc::InsecureChannelCredentials(),
+                                args),
+      options));
 }
 
 Client::Client(std::shared_ptr<grpc::Channel> channel,

@@ -13,6 +13,7 @@
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
 #include "grpcpp/channel.h"
+#include "grpcpp/security/credentials.h"
 #include "transeg/v1/labelling.grpc.pb.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
 
@@ -26,6 +27,12 @@ struct ClientOptions {
   // Largest message accepted from the server, bytes (one frame). Default 64
   // MiB.
   int max_receive_bytes = 64 << 20;
+  // Channel credentials (TLS, tokens: client/connection.h builds them);
+  // null: plaintext.
+  std::shared_ptr<grpc::ChannelCredentials> credentials;
+  // With TLS: the name the server certificate must carry, when it differs
+  // from the target's host. Empty: the target's host.
+  std::string tls_server_name;
 };
 
 class Client {

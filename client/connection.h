@@ -2,7 +2,12 @@
 //
 // How a CLI command reaches a server: --server HOST:PORT dials a remote one;
 // without it an EmbeddedServer is started over --data-dir (default
-// DefaultDataDir()).
+// DefaultDataDir()). With --server, --tls-ca turns TLS on (--tls-cert and
+// --tls-key add a client certificate for mTLS, --tls-server-name overrides
+// the name checked in the server certificate) and --token (or $TRANSEG_TOKEN)
+// sends "authorization: Bearer <token>" on every call: over TLS, or over
+// local credentials to a unix: server. The embedded mode ignores them.
+// docs/security.md.
 #ifndef TRANSEG_CLIENT_CONNECTION_H_
 #define TRANSEG_CLIENT_CONNECTION_H_
 
@@ -22,10 +27,13 @@ struct Connection {
   std::unique_ptr<Client> client;
 };
 
-// The --server and --data-dir flags every command accepts.
+// The --server, --data-dir, TLS and token flags every command accepts.
 std::vector<FlagSpec> ConnectionFlags();
 
-// Errors: those of EmbeddedServer::Start.
+// Errors: those of EmbeddedServer::Start; INVALID_ARGUMENT for --tls-cert
+// without --tls-key (or the reverse), a client certificate or server name
+// without --tls-ca, a token to a TCP server without --tls-ca (tokens are
+// never sent in clear text), or a TLS file that cannot be read (named).
 absl::StatusOr<Connection> OpenConnection(const CommandLine& line);
 
 }  // namespace transeg::client

@@ -36,7 +36,10 @@ const std::map<std::string, std::vector<Role>, std::less<>>& RoleTable() {
            {Role::kRobot, Role::kAnnotator, Role::kCi}},
           {"/transeg.v1.LabellingService/GetSequence",
            {Role::kRobot, Role::kAnnotator, Role::kCi}},
-          {"/transeg.v1.LabellingService/GetFrames", {Role::kAnnotator}},
+          // robot too: the CLI's resumable upload first asks GetFrames
+          // (metadata_only) which frames are stored and their SHA-256.
+          {"/transeg.v1.LabellingService/GetFrames",
+           {Role::kRobot, Role::kAnnotator}},
           {"/transeg.v1.LabellingService/SelectFrames", {Role::kAnnotator}},
           {"/transeg.v1.LabellingService/SubmitMasks", {Role::kAnnotator}},
           {"/transeg.v1.LabellingService/GetAnnotationStatus",

@@ -3,3 +3,4 @@ transeg_cc_test(NAME frame_source_test SRCS frame_source_test.cc
   DEPS transeg_client_lib opencv_core opencv_imgcodecs opencv_videoio)
 transeg_cc_test(NAME demo_report_test SRCS demo_report_test.cc
   DEPS transeg_client_demo_report opencv_core opencv_imgcodecs)
+transeg_cc_test(NAME connection_test SRCS connection_test.cc DEPS transeg_client_lib transeg_server_lib LABELS integration)

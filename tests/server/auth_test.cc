@@ -51,7 +51,9 @@ const std::map<std::string, std::set<std::string>>& SpecifiedRoles() {
            {"robot", "annotator", "ci"}},
           {"/transeg.v1.LabellingService/GetSequence",
            {"robot", "annotator", "ci"}},
-          {"/transeg.v1.LabellingService/GetFrames", {"annotator"}},
+          // robot: the resumable upload's stored-frames query (a deviation
+          // from the list, docs/security.md).
+          {"/transeg.v1.LabellingService/GetFrames", {"robot", "annotator"}},
           {"/transeg.v1.LabellingService/SelectFrames", {"annotator"}},
           {"/transeg.v1.LabellingService/SubmitMasks", {"annotator"}},
           {"/transeg.v1.LabellingService/GetAnnotationStatus",
