@@ -15,6 +15,11 @@ so this script does the checks that matter for these manifests itself:
     Service selects those pods and targets declared ports; the HPA scales the
     StatefulSet on a metric the server exports (and stays at one replica
     while the store is embedded); the ServiceMonitor selects one Service.
+  TLS variant (deploy/k8s/tls/): the patch merged into the StatefulSet
+    passes the same checks, except that its probes are exec probes running
+    transeg-health with that program's flags; every certificate, key and
+    tokens path lies in a mounted Secret or ConfigMap key; the tokens file
+    follows server/auth.cc's rules.
   Prometheus (deploy/prometheus/*.yml): every alert rule has expr, for,
     labels.severity and annotations summary/description; every metric in an
     expression is a family of server/telemetry.cc (or one of the few
@@ -56,6 +61,13 @@ EXTERNAL_METRICS = {
 # Packages every Debian image has (dpkg and apt depend on them): linked
 # libraries from these need no line in the runtime stage.
 BASE_IMAGE_PACKAGES = {"libc6", "libgcc-s1"}
+# Roles of the tokens file (server/auth.h).
+TOKEN_ROLES = {"robot", "annotator", "ci", "admin"}
+# Keys of the TLS Secret the TLS patch mounts (kubernetes.io/tls plus the
+# CA, as cert-manager writes them).
+TLS_SECRET_KEYS = {"tls.crt", "tls.key", "ca.crt"}
+# Flags whose values are files the pod must mount.
+FILE_FLAGS = {"tls_cert", "tls_key", "tls_client_ca", "auth_config", "tls_ca"}
 # The uid the Dockerfile's USER line and the pod securityContext agree on.
 IMAGE_UID = 10001
 
@@ -247,6 +259,9 @@ class Code:
     main = read(os.path.join(repo, "server/main.cc"))
     self.flags = dict(re.findall(
         r"ABSL_FLAG\(\s*[\w:]+\s*,\s*(\w+)\s*,\s*([^,]+),", main))
+    probe = read(os.path.join(repo, "server/health_probe.cc"))
+    self.probe_flags = dict(re.findall(
+        r"ABSL_FLAG\(\s*[\w:]+\s*,\s*(\w+)\s*,\s*([^,]+),", probe))
     self.grpc_services = {""}
     proto_dir = os.path.join(repo, "proto/transeg/v1")
     for name in sorted(os.listdir(proto_dir)):
@@ -288,19 +303,26 @@ def check_expr(expr, where, code, errors):
 
 
 def load_k8s(repo, errors):
+  """(objects, patches): the objects of deploy/k8s/*.yaml and
+  deploy/k8s/tls/*.yaml, and the strategic merge patches (*-patch.yaml)."""
   objects = []
-  k8s_dir = os.path.join(repo, "deploy/k8s")
-  for name in sorted(os.listdir(k8s_dir)):
-    if not name.endswith(".yaml"):
-      continue
-    path = os.path.join(k8s_dir, name)
+  patches = []
+  files = [f"deploy/k8s/{n}" for n in sorted(os.listdir(
+      os.path.join(repo, "deploy/k8s"))) if n.endswith(".yaml")]
+  files += [f"deploy/k8s/tls/{n}" for n in sorted(os.listdir(
+      os.path.join(repo, "deploy/k8s/tls"))) if n.endswith(".yaml")]
+  for name in files:
     try:
-      docs = [d for d in yaml.safe_load_all(read(path)) if d is not None]
+      docs = [d for d in yaml.safe_load_all(read(os.path.join(repo, name)))
+              if d is not None]
     except yaml.YAMLError as e:
-      errors.append(f"deploy/k8s/{name}: YAML does not parse: {e}")
+      errors.append(f"{name}: YAML does not parse: {e}")
+      continue
+    if name.endswith("-patch.yaml"):
+      patches += [(f"{name}#{i}", doc) for i, doc in enumerate(docs)]
       continue
     for i, doc in enumerate(docs):
-      where = f"deploy/k8s/{name}#{i}"
+      where = f"{name}#{i}"
       if not isinstance(doc, dict):
         errors.append(f"{where}: not a mapping")
         continue
@@ -323,7 +345,62 @@ def load_k8s(repo, errors):
                    schema, f"{where} {key[1]}", errors)
       check_schema(meta, OBJECT_META, f"{where} metadata", errors)
       objects.append((where, doc))
-  return objects
+  return objects, patches
+
+
+# The list merge keys of the strategic merge patch for the fields used here
+# (Kubernetes' patchMergeKey tags); other lists are replaced whole.
+MERGE_KEYS = {"containers": "name", "volumes": "name",
+              "volumeMounts": "mountPath", "ports": "containerPort",
+              "env": "name"}
+
+
+def strategic_merge(base, patch, key=None):
+  """`patch` applied to `base` as kubectl patch --type strategic does for
+  these manifests: maps merge, null deletes, keyed lists merge by their key
+  (patched items first, as kubectl orders them), other lists are replaced."""
+  if isinstance(base, dict) and isinstance(patch, dict):
+    merged = dict(base)
+    for k, v in patch.items():
+      if v is None:
+        merged.pop(k, None)
+      elif k in merged:
+        merged[k] = strategic_merge(merged[k], v, k)
+      else:
+        merged[k] = v
+    return merged
+  if isinstance(base, list) and isinstance(patch, list) and key in MERGE_KEYS:
+    field = MERGE_KEYS[key]
+    base_items = {item.get(field): item for item in base}
+    merged = [strategic_merge(base_items.get(item.get(field), {}), item)
+              for item in patch]
+    patched = {item.get(field) for item in patch}
+    return merged + [item for item in base if item.get(field) not in patched]
+  return patch
+
+
+def check_tokens(where, config_map, errors):
+  """The tokens file of a ConfigMap, by the rules of server/auth.cc."""
+  for key, text in (config_map.get("data") or {}).items():
+    try:
+      tokens = json.loads(text).get("tokens")
+    except (json.JSONDecodeError, AttributeError) as e:
+      errors.append(f"{where}: {key} is not a JSON object: {e}")
+      continue
+    if not isinstance(tokens, list) or not tokens:
+      errors.append(f"{where}: {key}: \"tokens\" must be a non-empty array")
+      continue
+    for i, token in enumerate(tokens):
+      if not isinstance(token, dict) or not token.get("name"):
+        errors.append(f"{where}: {key} tokens[{i}] has no name")
+        continue
+      if not re.fullmatch(r"[0-9a-f]{64}", str(token.get("sha256"))):
+        errors.append(f"{where}: {key} token {token['name']}: sha256 is not "
+                      "64 lowercase hex digits")
+      roles = token.get("roles")
+      if not roles or not set(roles) <= TOKEN_ROLES:
+        errors.append(f"{where}: {key} token {token['name']}: roles {roles} "
+                      f"not a non-empty subset of {sorted(TOKEN_ROLES)}")
 
 
 def labels_match(selector, labels):
@@ -365,7 +442,61 @@ def flag_values(args, code, where, errors):
   return values
 
 
-def check_statefulset(where, sts, services, code, docker, errors):
+def check_mounted_files(cw, flags, mounts, pod, config_maps, errors):
+  """Every file flag's path lies in a mounted Secret or ConfigMap that has
+  that key."""
+  sources = {v.get("name"): v for v in pod.get("volumes", [])}
+  for flag, path in sorted(flags.items()):
+    if flag not in FILE_FLAGS or not path:
+      continue
+    directory, _, key = path.rpartition("/")
+    volume = sources.get(mounts.get(directory))
+    if volume is None:
+      errors.append(f"{cw}: --{flag} {path} is not under a mounted volume")
+    elif "secret" in volume and key not in TLS_SECRET_KEYS:
+      errors.append(f"{cw}: --{flag} {path}: {key} is not one of the Secret "
+                    f"keys {sorted(TLS_SECRET_KEYS)}")
+    elif "configMap" in volume:
+      data = config_maps.get(volume["configMap"].get("name"))
+      if data is None:
+        errors.append(f"{cw}: --{flag} {path}: ConfigMap "
+                      f"{volume['configMap'].get('name')} is not in deploy/k8s")
+      elif key not in (data.get("data") or {}):
+        errors.append(f"{cw}: --{flag} {path}: key {key} is not in ConfigMap "
+                      f"{data['metadata']['name']}")
+
+
+def check_exec_probe(cw, probe_name, probe, code, errors):
+  """An exec probe must run transeg-health with its own flags, within the
+  probe's timeout. Returns the probe's flags."""
+  command = probe.get("exec", {}).get("command", [])
+  if command[:1] != ["transeg-health"]:
+    errors.append(f"{cw}: {probe_name} exec does not run transeg-health")
+    return {}
+  flags = {}
+  for arg in command[1:]:
+    m = re.fullmatch(r"--(\w+)=(.*)", arg)
+    if m is None or m.group(1) not in code.probe_flags:
+      errors.append(f"{cw}: {probe_name}: {arg} is not a transeg-health flag "
+                    "(--name=value, server/health_probe.cc)")
+      continue
+    flags[m.group(1)] = m.group(2)
+  if flags.get("service", "") not in code.grpc_services:
+    errors.append(f"{cw}: {probe_name} service {flags.get('service')!r} is "
+                  f"not one of {sorted(code.grpc_services)}")
+  deadline = float(flags.get("timeout_seconds") or
+                   code.probe_flags.get("timeout_seconds", "0"))
+  if probe.get("timeoutSeconds", 1) <= deadline:
+    errors.append(f"{cw}: {probe_name} timeoutSeconds "
+                  f"{probe.get('timeoutSeconds', 1)} does not outlast "
+                  f"transeg-health --timeout_seconds {deadline:g}")
+  return flags
+
+
+def check_statefulset(where, sts, services, code, docker, errors,
+                      config_maps=None, tls=False):
+  """Checks one StatefulSet; `tls`: the TLS variant, whose probes are exec
+  probes through transeg-health and whose server runs TLS."""
   spec = sts.get("spec", {})
   template = spec.get("template", {})
   pod_labels = template.get("metadata", {}).get("labels", {})
@@ -395,10 +526,23 @@ def check_statefulset(where, sts, services, code, docker, errors):
   ports = container_ports(pod)
   for c in pod.get("containers", []):
     cw = f"{where} container {c.get('name')}"
+    mounts = {m.get("mountPath"): m.get("name")
+              for m in c.get("volumeMounts", [])}
     for probe_name in ("startupProbe", "readinessProbe", "livenessProbe"):
       probe = c.get(probe_name)
       if probe is None:
         errors.append(f"{cw}: no {probe_name}")
+        continue
+      if tls:
+        if "grpc" in probe:
+          errors.append(f"{cw}: {probe_name} is a native gRPC probe, which "
+                        "cannot speak TLS")
+        probe_flags = check_exec_probe(cw, probe_name, probe, code, errors)
+        if "tls_ca" not in probe_flags:
+          errors.append(f"{cw}: {probe_name} probes a TLS server without "
+                        "--tls_ca")
+        check_mounted_files(f"{cw} {probe_name}", probe_flags, mounts, pod,
+                            config_maps, errors)
         continue
       grpc = probe.get("grpc")
       if grpc is None:
@@ -430,8 +574,6 @@ def check_statefulset(where, sts, services, code, docker, errors):
     if security.get("allowPrivilegeEscalation") is not False:
       errors.append(f"{cw}: securityContext.allowPrivilegeEscalation must be "
                     "false")
-    mounts = {m.get("mountPath"): m.get("name")
-              for m in c.get("volumeMounts", [])}
     for path, name in mounts.items():
       if name not in volumes:
         errors.append(f"{cw}: volumeMount {path} uses unknown volume {name}")
@@ -441,6 +583,11 @@ def check_statefulset(where, sts, services, code, docker, errors):
                       "from a volumeClaimTemplate")
     flags = dict(docker.entrypoint_flags)
     flags.update(flag_values(c.get("args", []), code, f"{cw} args", errors))
+    if tls:
+      if not flags.get("tls_cert") or not flags.get("tls_key"):
+        errors.append(f"{cw}: the TLS variant lacks --tls_cert/--tls_key")
+      check_mounted_files(f"{cw} args", flags, mounts, pod, config_maps,
+                          errors)
     grace = float(flags.get("shutdown_grace_seconds") or
                   code.flags.get("shutdown_grace_seconds", "0"))
     pre_stop = c.get("lifecycle", {}).get("preStop", {}).get("exec", {})
@@ -455,17 +602,40 @@ def check_statefulset(where, sts, services, code, docker, errors):
 
 
 def check_k8s(repo, code, docker, errors):
-  objects = load_k8s(repo, errors)
+  objects, patches = load_k8s(repo, errors)
   by_kind = {}
   for where, doc in objects:
     by_kind.setdefault(doc["kind"], []).append((where, doc))
   services = {d["metadata"]["name"]: d for _, d in by_kind.get("Service", [])}
+  config_maps = {d["metadata"]["name"]: d
+                 for _, d in by_kind.get("ConfigMap", [])}
+  for where, config_map in by_kind.get("ConfigMap", []):
+    check_tokens(where, config_map, errors)
   statefulsets = {}
   if not by_kind.get("StatefulSet"):
     errors.append("deploy/k8s: no StatefulSet")
   for where, sts in by_kind.get("StatefulSet", []):
     statefulsets[sts["metadata"]["name"]] = (
         sts, *check_statefulset(where, sts, services, code, docker, errors))
+  for where, patch in patches:
+    base = statefulsets.get((patch.get("metadata") or {}).get("name"))
+    if patch.get("kind") != "StatefulSet" or base is None:
+      errors.append(f"{where}: patches no StatefulSet of deploy/k8s")
+      continue
+    merged = strategic_merge(base[0], patch)
+    check_schema({k: v for k, v in merged.items()
+                  if k not in ("apiVersion", "kind", "metadata")},
+                 SCHEMAS[("apps/v1", "StatefulSet")], f"{where} merged", errors)
+    # The patch repeats the base's args (lists are replaced whole): they
+    # must stay a prefix, or the variants drift apart.
+    for base_c, merged_c in zip(base[0]["spec"]["template"]["spec"]["containers"],
+                                merged["spec"]["template"]["spec"]["containers"]):
+      base_args = base_c.get("args", [])
+      if merged_c.get("args", [])[:len(base_args)] != base_args:
+        errors.append(f"{where}: container {merged_c.get('name')} args do not "
+                      f"start with the base args {base_args}")
+    check_statefulset(f"{where} merged", merged, services, code, docker,
+                      errors, config_maps, tls=True)
   for where, svc in by_kind.get("Service", []):
     spec = svc.get("spec", {})
     selected = [s for s in statefulsets.values()
@@ -806,6 +976,9 @@ def check_dockerfile(repo, code, binaries, errors):
   if binaries:
     needed = {}
     for binary in binaries:
+      if not os.path.isfile(binary):
+        errors.append(f"--binary {binary} does not exist")
+        continue
       needed.update(linked_packages(os.path.realpath(binary)))
     for lib, owner in sorted(needed.items()):
       if owner is None:
@@ -870,6 +1043,34 @@ BREAKS = [
      "serviceName: transeg", "headless Service"),
     ("deploy/k8s/statefulset.yaml", "kind: StatefulSet\n",
      "kind: StatefulSet\n  bad: [\n", "YAML does not parse"),
+    ("deploy/k8s/tls/statefulset-tls-patch.yaml",
+     "--service=transeg.v1.LabellingService", "--service=transeg.v1.Labelling",
+     "service 'transeg.v1.Labelling'"),
+    ("deploy/k8s/tls/statefulset-tls-patch.yaml", "- --timeout_seconds=4",
+     "- --timeout=4", "--timeout=4 is not a transeg-health flag"),
+    ("deploy/k8s/tls/statefulset-tls-patch.yaml",
+     "--timeout_seconds=4\n            timeoutSeconds: 5",
+     "--timeout_seconds=4\n            timeoutSeconds: 4",
+     "does not outlast transeg-health --timeout_seconds 4"),
+    ("deploy/k8s/tls/statefulset-tls-patch.yaml", "          startupProbe:\n"
+     "            grpc: null\n", "          startupProbe:\n",
+     "startupProbe is a native gRPC probe, which cannot speak TLS"),
+    ("deploy/k8s/tls/statefulset-tls-patch.yaml",
+     "mountPath: /etc/transeg/auth", "mountPath: /etc/transeg/authz",
+     "--auth_config /etc/transeg/auth/tokens.json is not under a mounted"),
+    ("deploy/k8s/tls/statefulset-tls-patch.yaml",
+     "--tls_key=/etc/transeg/tls/tls.key",
+     "--tls_key=/etc/transeg/tls/server.key",
+     "server.key is not one of the Secret keys"),
+    ("deploy/k8s/tls/statefulset-tls-patch.yaml",
+     "- --shutdown_grace_seconds=25", "- --shutdown_grace_seconds=20",
+     "args do not start with the base args"),
+    ("deploy/k8s/tls/auth-configmap.yaml", "tokens.json: |", "tokens: |",
+     "key tokens.json is not in ConfigMap transeg-auth"),
+    ("deploy/k8s/tls/auth-configmap.yaml", '"roles": ["admin"]',
+     '"roles": ["root"]', "roles ['root'] not a non-empty subset"),
+    ("deploy/k8s/tls/auth-configmap.yaml", '"sha256": "0000', '"sha256": "000',
+     "sha256 is not 64 lowercase hex digits"),
     ("deploy/k8s/service.yaml", "targetPort: metrics\n      protocol: TCP\n"
      "      appProtocol: http\n---", "targetPort: metric\n      protocol: TCP\n"
      "      appProtocol: http\n---",
