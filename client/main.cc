@@ -28,6 +28,8 @@ constexpr Command kCommands[] = {
      "pick the frames worth annotating (ADS)"},
     {"score", transeg::client::RunScore,
      "score predictions: per-class IoU, mIoU or J&F"},
+    {"export", transeg::client::RunExport,
+     "stored frames for the DINO or monodepth2 trainers"},
 };
 
 void PrintUsage(std::FILE* out) {

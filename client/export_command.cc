@@ -1,0 +1,79 @@
+// `transeg export --for dino|monodepth DIR`: the stored frames in the layout
+// the official self-supervised trainers read (client/training_export.h,
+// docs/training.md).
+#include <cstdio>
+
+#include "absl/strings/str_split.h"
+#include "client/command_support.h"
+#include "client/commands.h"
+#include "client/connection.h"
+#include "client/training_export.h"
+#include "core/util/status_macros.h"
+
+namespace transeg::client {
+namespace {
+
+absl::Status Export(const CommandLine& line) {
+  if (line.positional().size() != 1) {
+    return absl::InvalidArgumentError("expects exactly one output DIR");
+  }
+  TrainingExportOptions options;
+  TRANSEG_ASSIGN_OR_RETURN(const std::string trainer, line.Require("for"));
+  if (trainer == "dino") {
+    options.layout = TrainerLayout::kDino;
+  } else if (trainer == "monodepth") {
+    options.layout = TrainerLayout::kMonodepth;
+  } else {
+    return absl::InvalidArgumentError("--for must be dino or monodepth, not '" +
+                                      trainer + "'");
+  }
+  if (line.Has("sequences")) {
+    options.sequences =
+        absl::StrSplit(line.Get("sequences"), ',', absl::SkipEmpty());
+  }
+  TRANSEG_ASSIGN_OR_RETURN(const int64_t stride, line.GetInt("stride", 1));
+  TRANSEG_ASSIGN_OR_RETURN(const int64_t val_every,
+                           line.GetInt("val-every", options.val_every));
+  options.stride = static_cast<int>(stride);
+  options.val_every = static_cast<int>(val_every);
+  options.show_progress = !line.Has("no-progress");
+  TRANSEG_ASSIGN_OR_RETURN(Connection connection, OpenConnection(line));
+  const std::filesystem::path dir = line.positional().front();
+  TRANSEG_ASSIGN_OR_RETURN(const TrainingExportSummary summary,
+                           ExportForTraining(*connection.client, options, dir));
+  std::printf("exported %lld frames of %lld sequences (%.1f MB) to %s\n",
+              static_cast<long long>(summary.frames_written),
+              static_cast<long long>(summary.sequences),
+              summary.bytes_written / 1e6, dir.c_str());
+  if (options.layout == TrainerLayout::kMonodepth) {
+    std::printf(
+        "splits/transeg: %lld train and %lld val triplets; frames are %s%s\n",
+        static_cast<long long>(summary.train_triplets),
+        static_cast<long long>(summary.val_triplets),
+        summary.image_extension.c_str(),
+        summary.image_extension == ".png" ? " (pass --png to monodepth2)" : "");
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+int RunExport(const std::vector<std::string>& args) {
+  const CommandSpec spec{
+      "export",
+      "--for dino|monodepth DIR [--sequences A,B] [--stride N] "
+      "[--val-every N]",
+      {
+          {"for", "TRAINER",
+           "dino: one ImageFolder class; monodepth: KITTI raw layout with "
+           "triplet split files"},
+          {"sequences", "A,B", "sequences to export (default: all)"},
+          {"stride", "N", "dino: every N-th stored frame (default 1)"},
+          {"val-every", "N",
+           "monodepth: every N-th triplet goes to val_files.txt (default 10)"},
+          {"no-progress", "", "do not draw the progress bar"},
+      }};
+  return RunCommand(spec, args, Export);
+}
+
+}  // namespace transeg::client

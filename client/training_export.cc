@@ -1,0 +1,182 @@
+#include "client/training_export.h"
+
+#include <fstream>
+#include <set>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "client/progress_bar.h"
+#include "core/util/sha256.h"
+#include "core/util/status_macros.h"
+
+namespace transeg::client {
+namespace {
+
+// The pseudo-class folder of the DINO layout and the monodepth2 split name.
+constexpr char kDinoClass[] = "transeg";
+constexpr char kSplitName[] = "transeg";
+
+absl::Status WriteFile(const std::filesystem::path& path,
+                       const std::string& bytes) {
+  std::error_code ec;
+  std::filesystem::create_directories(path.parent_path(), ec);
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  out.close();
+  if (ec || !out) {
+    return absl::InternalError(absl::StrCat("cannot write ", path.string()));
+  }
+  return absl::OkStatus();
+}
+
+// ".jpg" or ".png" from the encoded bytes' signature (the store accepts
+// only these two).
+std::string ExtensionOf(const std::string& encoded) {
+  return encoded.rfind("\x89PNG", 0) == 0 ? ".png" : ".jpg";
+}
+
+absl::StatusOr<std::vector<v1::SequenceInfo>> ChosenSequences(
+    Client& client, const std::vector<std::string>& names) {
+  if (names.empty()) return client.ListSequences();
+  std::vector<v1::SequenceInfo> infos;
+  for (const std::string& name : names) {
+    TRANSEG_ASSIGN_OR_RETURN(v1::SequenceInfo info, client.GetSequence(name));
+    infos.push_back(std::move(info));
+  }
+  return infos;
+}
+
+std::vector<int64_t> StoredIndices(const v1::SequenceInfo& info) {
+  std::vector<int64_t> indices;
+  for (const v1::IndexRange& r : info.stored_ranges()) {
+    for (int64_t i = r.begin(); i < r.end(); ++i) indices.push_back(i);
+  }
+  return indices;
+}
+
+// Where one frame goes, relative to the export folder.
+std::filesystem::path FramePath(TrainerLayout layout,
+                                const std::string& sequence, int64_t index,
+                                const std::string& extension) {
+  if (layout == TrainerLayout::kDino) {
+    return std::filesystem::path(kDinoClass) /
+           absl::StrFormat("%s_%06d%s", sequence, index, extension);
+  }
+  return std::filesystem::path(sequence) / "image_02" / "data" /
+         absl::StrFormat("%010d%s", index, extension);
+}
+
+}  // namespace
+
+absl::StatusOr<TrainingExportSummary> ExportForTraining(
+    Client& client, const TrainingExportOptions& options,
+    const std::filesystem::path& dir) {
+  if (options.stride < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("stride must be >= 1, not ", options.stride));
+  }
+  if (options.val_every < 2) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("val_every must be >= 2, not ", options.val_every));
+  }
+  TRANSEG_ASSIGN_OR_RETURN(const std::vector<v1::SequenceInfo> sequences,
+                           ChosenSequences(client, options.sequences));
+
+  // Which frames of which sequence: every stride-th for DINO, all for
+  // monodepth (its triplets need the neighbours).
+  std::vector<std::vector<int64_t>> chosen;
+  int64_t total = 0;
+  for (const v1::SequenceInfo& info : sequences) {
+    const std::vector<int64_t> stored = StoredIndices(info);
+    std::vector<int64_t> picked;
+    const size_t step =
+        options.layout == TrainerLayout::kDino ? options.stride : 1;
+    for (size_t k = 0; k < stored.size(); k += step)
+      picked.push_back(stored[k]);
+    total += static_cast<int64_t>(picked.size());
+    chosen.push_back(std::move(picked));
+  }
+
+  TrainingExportSummary summary;
+  summary.sequences = static_cast<int64_t>(sequences.size());
+  std::string manifest = "file,sequence,index,sha256\n";
+  std::string train_lines;
+  std::string val_lines;
+  ProgressBar progress("export", total);
+  for (size_t s = 0; s < sequences.size(); ++s) {
+    const std::string& name = sequences[s].sequence_id();
+    if (chosen[s].empty()) continue;
+    v1::GetFramesRequest request;
+    request.set_sequence_id(name);
+    for (int64_t index : chosen[s]) request.add_indices(index);
+    absl::Status frame_error;
+    const absl::Status streamed = client.GetFrames(request, [&](v1::Frame&
+                                                                    frame) {
+      const std::string frame_name = absl::StrCat(name, "/", frame.index());
+      if (Sha256Hex(frame.image()) != frame.sha256()) {
+        frame_error = absl::DataLossError(absl::StrCat(
+            "frame ", frame_name, ": received bytes do not match its SHA-256"));
+        return false;
+      }
+      const std::string extension = ExtensionOf(frame.image());
+      if (options.layout == TrainerLayout::kMonodepth) {
+        if (summary.image_extension.empty()) {
+          summary.image_extension = extension;
+        } else if (summary.image_extension != extension) {
+          frame_error = absl::FailedPreconditionError(absl::StrCat(
+              "frame ", frame_name, " is ", extension,
+              " but earlier frames are ", summary.image_extension,
+              "; monodepth2 reads one extension: export the sequences apart"));
+          return false;
+        }
+      }
+      const std::filesystem::path relative =
+          FramePath(options.layout, name, frame.index(), extension);
+      frame_error = WriteFile(dir / relative, frame.image());
+      if (!frame_error.ok()) return false;
+      absl::StrAppend(&manifest, relative.generic_string(), ",", name, ",",
+                      frame.index(), ",", frame.sha256(), "\n");
+      ++summary.frames_written;
+      summary.bytes_written += static_cast<int64_t>(frame.image().size());
+      if (options.show_progress) {
+        progress.Advance(1, static_cast<int64_t>(frame.image().size()));
+      }
+      return true;
+    });
+    // A refused frame stops the stream (CANCELLED); its reason comes first.
+    TRANSEG_RETURN_IF_ERROR(frame_error);
+    TRANSEG_RETURN_IF_ERROR(streamed);
+
+    if (options.layout == TrainerLayout::kMonodepth) {
+      const std::set<int64_t> stored(chosen[s].begin(), chosen[s].end());
+      for (int64_t t : chosen[s]) {
+        if (!stored.count(t - 1) || !stored.count(t + 1)) continue;
+        const int64_t k = summary.train_triplets + summary.val_triplets;
+        const std::string line = absl::StrCat(name, " ", t, " l\n");
+        if (k % options.val_every == options.val_every - 1) {
+          val_lines += line;
+          ++summary.val_triplets;
+        } else {
+          train_lines += line;
+          ++summary.train_triplets;
+        }
+      }
+    }
+  }
+  if (options.show_progress) progress.Finish();
+
+  if (options.layout == TrainerLayout::kMonodepth) {
+    if (summary.train_triplets == 0) {
+      return absl::FailedPreconditionError(
+          "no frame has both neighbours stored: monodepth2 trains on "
+          "(t-1, t, t+1) triplets");
+    }
+    const std::filesystem::path splits = dir / "splits" / kSplitName;
+    TRANSEG_RETURN_IF_ERROR(WriteFile(splits / "train_files.txt", train_lines));
+    TRANSEG_RETURN_IF_ERROR(WriteFile(splits / "val_files.txt", val_lines));
+  }
+  TRANSEG_RETURN_IF_ERROR(WriteFile(dir / "manifest.csv", manifest));
+  return summary;
+}
+
+}  // namespace transeg::client
