@@ -1,7 +1,8 @@
 # transeg-server with its embedded store (SQLite + content-addressed blobs) on
 # a PersistentVolumeClaim. One replica: the store has a single writer, and a
-# second replica would get a second, disjoint PVC (docs/deploy.md). Apply
-# into any namespace: kubectl apply -n NAMESPACE -f deploy/k8s/
+# second replica would get a second, disjoint PVC (docs/deploy.md). No
+# namespace is set: kubectl apply -n NAMESPACE, after service.yaml (apply
+# order in docs/deploy.md).
 apiVersion: apps/v1
 kind: StatefulSet
 metadata:
