@@ -379,6 +379,33 @@ def strategic_merge(base, patch, key=None):
   return patch
 
 
+def kubectl_agrees(repo, errors):
+  """Where kubectl is installed (it is no Debian package), checks that
+  `kubectl patch --local` merges each patch exactly as strategic_merge does;
+  it needs no cluster."""
+  kubectl = shutil.which("kubectl")
+  if kubectl is None:
+    print("note: no kubectl; the patch merge is not cross-checked")
+    return
+  objects, patches = load_k8s(repo, [])
+  for where, patch in patches:
+    for base_where, base in objects:
+      if (base.get("kind"), base["metadata"]["name"]) != \
+          (patch.get("kind"), (patch.get("metadata") or {}).get("name")):
+        continue
+      result = subprocess.run(
+          [kubectl, "patch", "--local", "-o", "json",
+           "-f", os.path.join(repo, base_where.split("#")[0]),
+           "--patch-file", os.path.join(repo, where.split("#")[0])],
+          capture_output=True, text=True, timeout=120)
+      if result.returncode != 0:
+        errors.append(f"{where}: kubectl patch --local failed: "
+                      f"{result.stderr.strip()}")
+      elif json.loads(result.stdout) != strategic_merge(base, patch):
+        errors.append(f"{where}: kubectl patch --local merges it differently "
+                      "from strategic_merge")
+
+
 def check_tokens(where, config_map, errors):
   """The tokens file of a ConfigMap, by the rules of server/auth.cc."""
   for key, text in (config_map.get("data") or {}).items():
@@ -1175,6 +1202,7 @@ def main():
   if options.self_test:
     return self_test(options.repo, options.binary)
   errors = validate(options.repo, options.binary)
+  kubectl_agrees(options.repo, errors)
   for error in errors:
     print("ERROR:", error)
   print(f"{len(errors)} errors")
