@@ -98,6 +98,57 @@ absl::Status Client::GetFrames(
   return FromGrpcStatus(reader->Finish());
 }
 
+namespace {
+
+// Reads a FrameSegmentation stream to its end, or cancels it when
+// `on_result` returns false.
+absl::Status ReadSegmentations(
+    grpc::ClientContext& context,
+    grpc::ClientReader<v1::FrameSegmentation>& reader,
+    const std::function<bool(v1::FrameSegmentation&)>& on_result) {
+  v1::FrameSegmentation result;
+  while (reader.Read(&result)) {
+    if (!on_result(result)) {
+      context.TryCancel();
+      break;
+    }
+  }
+  return FromGrpcStatus(reader.Finish());
+}
+
+}  // namespace
+
+absl::Status Client::Propagate(
+    const v1::PropagateRequest& request,
+    const std::function<bool(v1::FrameSegmentation&)>& on_result) {
+  grpc::ClientContext context;
+  context.set_deadline(
+      absl::ToChronoTime(absl::Now() + options_.stream_timeout));
+  auto stub = v1::SegmentationService::NewStub(channel_);
+  auto reader = stub->Propagate(&context, request);
+  return ReadSegmentations(context, *reader, on_result);
+}
+
+absl::Status Client::GetSegmentation(
+    const v1::GetSegmentationRequest& request,
+    const std::function<bool(v1::FrameSegmentation&)>& on_result) {
+  grpc::ClientContext context;
+  context.set_deadline(
+      absl::ToChronoTime(absl::Now() + options_.stream_timeout));
+  auto stub = v1::SegmentationService::NewStub(channel_);
+  auto reader = stub->GetSegmentation(&context, request);
+  return ReadSegmentations(context, *reader, on_result);
+}
+
+absl::StatusOr<v1::ScoreReport> Client::Score(const v1::ScoreRequest& request) {
+  v1::ScoreReport report;
+  auto context = UnaryContext();
+  auto stub = v1::SegmentationService::NewStub(channel_);
+  grpc::Status status = stub->Score(context.get(), request, &report);
+  if (!status.ok()) return FromGrpcStatus(status);
+  return report;
+}
+
 absl::StatusOr<bool> Client::IsServing(const std::string& service) {
   auto stub = grpc::health::v1::Health::NewStub(channel_);
   grpc::health::v1::HealthCheckRequest request;

@@ -68,6 +68,19 @@ class Client {
   absl::Status GetFrames(const v1::GetFramesRequest& request,
                          const std::function<bool(v1::Frame&)>& on_frame);
 
+  // Runs Propagate, calling `on_result` for each frame's result in index
+  // order; stops early (the server stops the work, CANCELLED) when it
+  // returns false. Errors: the server's (docs/api.md, Propagate).
+  absl::Status Propagate(
+      const v1::PropagateRequest& request,
+      const std::function<bool(v1::FrameSegmentation&)>& on_result);
+  // The stored results of the latest Propagate, as Propagate does.
+  absl::Status GetSegmentation(
+      const v1::GetSegmentationRequest& request,
+      const std::function<bool(v1::FrameSegmentation&)>& on_result);
+  // Score (pairs or a stored sequence). Errors: the server's.
+  absl::StatusOr<v1::ScoreReport> Score(const v1::ScoreRequest& request);
+
   // Health of `service` ("" = the whole server): SERVING or not.
   absl::StatusOr<bool> IsServing(const std::string& service);
 

@@ -2,18 +2,23 @@
 // against a ground-truth folder (docs/cli-contract.md). A readable table goes
 // to stdout and, with --json, the contract's JSON to a file.
 //
-// The scoring runs in this process through core/eval, the engine the Score
-// RPC also serves; --server is accepted for the contract's uniformity and is
-// not needed (both folders are local).
+// The folder form (--pred/--gt) runs in this process through core/eval, the
+// engine the Score RPC also serves; --server is not needed for it (both
+// folders are local). The --sequence form asks the server (--server, or the
+// embedded one) to score a stored sequence's propagation results against
+// its uploaded ground truth (Score with sequence_id).
 #include <cstdio>
 #include <fstream>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "client/command_support.h"
 #include "client/commands.h"
+#include "client/connection.h"
 #include "core/data/ontology.h"
 #include "core/eval/score.h"
 #include "core/util/status_macros.h"
+#include "google/protobuf/util/json_util.h"
 
 namespace transeg::client {
 namespace {
@@ -28,7 +33,62 @@ absl::Status WriteText(const std::filesystem::path& path,
   return absl::OkStatus();
 }
 
+// The stored form: the server's ScoreReport as a table (and JSON).
+absl::Status ScoreSequence(const CommandLine& line) {
+  if (line.Has("pred") || line.Has("gt")) {
+    return absl::InvalidArgumentError(
+        "--sequence scores stored results; --pred/--gt are the folder form");
+  }
+  const std::string metric = line.Get("metric", "miou");
+  v1::ScoreRequest request;
+  request.set_sequence_id(line.Get("sequence"));
+  if (metric == "miou") {
+    request.set_metric(v1::METRIC_MIOU);
+  } else if (metric == "jf") {
+    request.set_metric(v1::METRIC_JF);
+  } else {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--metric must be miou or jf, got '", metric, "'"));
+  }
+  request.set_ontology(line.Get("ontology"));
+  TRANSEG_ASSIGN_OR_RETURN(Connection connection, OpenConnection(line));
+  TRANSEG_ASSIGN_OR_RETURN(const v1::ScoreReport report,
+                           connection.client->Score(request));
+  std::string table;
+  if (metric == "miou") {
+    table = absl::StrFormat(
+        "sequence %s: mIoU %.4f, pixel accuracy %.4f, %d frames\n"
+        "%4s  %-20s %8s %12s\n",
+        request.sequence_id(), report.miou(), report.pixel_accuracy(),
+        report.frames(), "ID", "CLASS", "IOU", "GT_PIXELS");
+    for (const v1::ClassScore& c : report.per_class()) {
+      absl::StrAppendFormat(&table, "%4d  %-20s %8.4f %12d\n", c.class_id(),
+                            c.name(), c.iou(), c.gt_pixels());
+    }
+  } else {
+    table = absl::StrFormat(
+        "sequence %s: J&F %.4f over %d frames\n"
+        "%-3s %8s %8s %8s\n%-3s %8.4f %8.4f %8.4f\n%-3s %8.4f %8.4f %8.4f\n",
+        request.sequence_id(), report.j_and_f(), report.frames(), "", "MEAN",
+        "RECALL", "DECAY", "J", report.j().mean(), report.j().recall(),
+        report.j().decay(), "F", report.f().mean(), report.f().recall(),
+        report.f().decay());
+  }
+  std::fputs(table.c_str(), stdout);
+  if (!line.Has("json")) return absl::OkStatus();
+  std::string json;
+  google::protobuf::util::JsonPrintOptions options;
+  options.add_whitespace = true;
+  options.always_print_primitive_fields = true;
+  if (!google::protobuf::util::MessageToJsonString(report, &json, options)
+           .ok()) {
+    return absl::InternalError("cannot print the report as JSON");
+  }
+  return WriteText(line.Get("json"), json);
+}
+
 absl::Status Score(const CommandLine& line) {
+  if (line.Has("sequence")) return ScoreSequence(line);
   TRANSEG_ASSIGN_OR_RETURN(const std::string pred, line.Require("pred"));
   TRANSEG_ASSIGN_OR_RETURN(const std::string gt, line.Require("gt"));
   const std::string metric = line.Get("metric", "miou");
@@ -64,7 +124,9 @@ int RunScore(const std::vector<std::string>& args) {
   const CommandSpec spec{
       "score",
       "--pred DIR --gt DIR --metric miou|jf [--ontology "
-      "rellis|rugd|davis|FILE] [--json OUT]",
+      "rellis|rugd|davis|FILE] [--json OUT]\n"
+      "       transeg score --sequence NAME --metric miou|jf [--ontology "
+      "NAME] [--json OUT]",
       {
           {"pred", "DIR", "predicted label PNGs"},
           {"gt", "DIR",
@@ -74,6 +136,9 @@ int RunScore(const std::vector<std::string>& args) {
           {"ontology", "NAME|FILE",
            "rellis (default), rugd, davis or an ontology JSON file"},
           {"json", "OUT", "also write the report as JSON"},
+          {"sequence", "NAME",
+           "score a stored sequence's propagation results against its "
+           "uploaded ground truth, on the server"},
       }};
   return RunCommand(spec, args, Score);
 }

@@ -283,8 +283,15 @@ const TokenIdentity* TokenTable::Find(absl::string_view token) const {
   return it == by_sha256_.end() ? nullptr : &it->second;
 }
 
-BearerTokenProcessor::BearerTokenProcessor(TokenTable tokens)
-    : tokens_(std::move(tokens)) {}
+BearerTokenProcessor::BearerTokenProcessor(TokenTable tokens,
+                                           ServerMetrics* metrics)
+    : tokens_(std::move(tokens)), metrics_(metrics) {}
+
+grpc::Status BearerTokenProcessor::Refuse(grpc::StatusCode code,
+                                          std::string message) {
+  metrics_->AddAuthRejection(code);
+  return grpc::Status(code, std::move(message));
+}
 
 grpc::Status BearerTokenProcessor::Process(
     const InputMetadata& auth_metadata, grpc::AuthContext* context,
@@ -301,13 +308,13 @@ grpc::Status BearerTokenProcessor::Process(
 
   const auto [first, last] = auth_metadata.equal_range("authorization");
   if (first == last) {
-    return grpc::Status(grpc::StatusCode::UNAUTHENTICATED,
-                        "missing bearer token: send the header "
-                        "\"authorization: Bearer <token>\"");
+    return Refuse(grpc::StatusCode::UNAUTHENTICATED,
+                  "missing bearer token: send the header "
+                  "\"authorization: Bearer <token>\"");
   }
   if (std::next(first) != last) {
-    return grpc::Status(grpc::StatusCode::UNAUTHENTICATED,
-                        "more than one authorization header");
+    return Refuse(grpc::StatusCode::UNAUTHENTICATED,
+                  "more than one authorization header");
   }
   const absl::string_view header(first->second.data(), first->second.size());
   constexpr absl::string_view kScheme = "bearer ";
@@ -317,17 +324,16 @@ grpc::Status BearerTokenProcessor::Process(
   if (token.empty() ||
       std::any_of(token.begin(), token.end(),
                   [](unsigned char c) { return std::isspace(c) != 0; })) {
-    return grpc::Status(
+    return Refuse(
         grpc::StatusCode::UNAUTHENTICATED,
         "malformed authorization header: expected \"Bearer <token>\"");
   }
   const TokenIdentity* identity = tokens_.Find(token);
   if (identity == nullptr) {
-    return grpc::Status(grpc::StatusCode::UNAUTHENTICATED,
-                        "unknown bearer token");
+    return Refuse(grpc::StatusCode::UNAUTHENTICATED, "unknown bearer token");
   }
   if (!RolesAllow(identity->roles, method)) {
-    return grpc::Status(
+    return Refuse(
         grpc::StatusCode::PERMISSION_DENIED,
         absl::StrCat("token \"", identity->name, "\" (roles ",
                      RoleList(identity->roles), ") may not call ", method));
@@ -346,7 +352,7 @@ grpc::Status BearerTokenProcessor::Process(
 }
 
 absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> ServerCredentialsFor(
-    const ServerOptions& options) {
+    const ServerOptions& options, ServerMetrics* metrics) {
   const bool tls =
       !options.tls_cert_file.empty() || !options.tls_key_file.empty();
   if (tls && (options.tls_cert_file.empty() || options.tls_key_file.empty())) {
@@ -361,7 +367,8 @@ absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> ServerCredentialsFor(
   if (!options.auth_config_file.empty()) {
     TRANSEG_ASSIGN_OR_RETURN(TokenTable tokens,
                              TokenTable::Load(options.auth_config_file));
-    processor = std::make_shared<BearerTokenProcessor>(std::move(tokens));
+    processor =
+        std::make_shared<BearerTokenProcessor>(std::move(tokens), metrics);
   }
 
   std::shared_ptr<grpc::ServerCredentials> credentials;

@@ -25,6 +25,7 @@
 #include "grpcpp/security/auth_metadata_processor.h"
 #include "grpcpp/security/server_credentials.h"
 #include "server/server.h"
+#include "server/telemetry.h"
 
 namespace transeg::server {
 
@@ -82,7 +83,8 @@ class TokenTable {
 // roles do not allow the method is PERMISSION_DENIED naming the token's name,
 // its roles and the method. On success the "authorization" header is consumed
 // (handlers never see the secret) and the token's name is added to the
-// connection's AuthContext as kCallerProperty.
+// connection's AuthContext as kCallerProperty. Refusals are counted in
+// ServerMetrics::AddAuthRejection (they never reach the RPC interceptor).
 // Thread-safe: gRPC calls Process concurrently.
 class BearerTokenProcessor : public grpc::AuthMetadataProcessor {
  public:
@@ -92,7 +94,8 @@ class BearerTokenProcessor : public grpc::AuthMetadataProcessor {
   // client does); a connection carrying several tokens lists each name once.
   static constexpr char kCallerProperty[] = "transeg_caller";
 
-  explicit BearerTokenProcessor(TokenTable tokens);
+  // `metrics` must outlive the processor.
+  BearerTokenProcessor(TokenTable tokens, ServerMetrics* metrics);
 
   // Hashing one token is microseconds: run inline on gRPC's thread.
   bool IsBlocking() const override { return false; }
@@ -103,7 +106,11 @@ class BearerTokenProcessor : public grpc::AuthMetadataProcessor {
                        OutputMetadata* response_metadata) override;
 
  private:
+  // The refusal, counted.
+  grpc::Status Refuse(grpc::StatusCode code, std::string message);
+
   const TokenTable tokens_;
+  ServerMetrics* const metrics_;
   // Serialises the check-then-add of kCallerProperty on shared contexts.
   absl::Mutex caller_mu_;
 };
@@ -120,8 +127,9 @@ class BearerTokenProcessor : public grpc::AuthMetadataProcessor {
 // unencrypted PEM private key or not the certificate's, the auth config is bad
 // (TokenTable::Load), or tokens are configured on a TCP address without TLS
 // (bearer tokens must not travel in clear text).
+// `metrics` (which must outlive the credentials) counts refused calls.
 absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> ServerCredentialsFor(
-    const ServerOptions& options);
+    const ServerOptions& options, ServerMetrics* metrics);
 
 }  // namespace transeg::server
 

@@ -49,7 +49,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
   state->options = options;
   // Bad TLS files or tokens stop the start before anything is opened.
   TRANSEG_ASSIGN_OR_RETURN(std::shared_ptr<grpc::ServerCredentials> credentials,
-                           ServerCredentialsFor(options));
+                           ServerCredentialsFor(options, &state->metrics));
   TRANSEG_ASSIGN_OR_RETURN(
       state->store,
       store::OpenSqliteStore({.data_dir = options.data_dir,

@@ -201,7 +201,12 @@ ServerMetrics::ServerMetrics()
       queue_depth_(prometheus::BuildGauge()
                        .Name("transeg_queue_depth")
                        .Help("Items waiting in a bounded server queue.")
-                       .Register(*registry_)) {}
+                       .Register(*registry_)),
+      auth_rejections_(prometheus::BuildCounter()
+                           .Name("transeg_auth_rejections_total")
+                           .Help("Calls refused by the bearer-token check, "
+                                 "by code.")
+                           .Register(*registry_)) {}
 
 void ServerMetrics::ObserveRpc(const char* full_method, grpc::StatusCode code,
                                double seconds) {
@@ -250,6 +255,10 @@ void ServerMetrics::ObserveLiveFrame(double seconds) {
 
 void ServerMetrics::AddQueueDepth(const char* queue, int delta) {
   queue_depth_.Add({{"queue", queue}}).Increment(delta);
+}
+
+void ServerMetrics::AddAuthRejection(grpc::StatusCode code) {
+  auth_rejections_.Add({{"code", CodeName(code)}}).Increment();
 }
 
 std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>

@@ -67,6 +67,12 @@ class ServerMetrics {
   // computed but not yet sent). Thread-safe.
   void AddQueueDepth(const char* queue, int delta);
 
+  // Counts a call the bearer-token check refused before any handler ran
+  // (server/auth.h); `code` is UNAUTHENTICATED or PERMISSION_DENIED. These
+  // calls never reach the RPC interceptor, so ObserveRpc does not see them.
+  // Thread-safe.
+  void AddAuthRejection(grpc::StatusCode code);
+
   // A factory for the interceptor that times every RPC; ObserveRpc is called
   // when the server sends the call's status. `this` must outlive the server.
   std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>
@@ -88,6 +94,7 @@ class ServerMetrics {
   prometheus::Histogram& live_latency_;
   prometheus::Counter& live_frames_;
   prometheus::Family<prometheus::Gauge>& queue_depth_;
+  prometheus::Family<prometheus::Counter>& auth_rejections_;
 };
 
 }  // namespace transeg::server

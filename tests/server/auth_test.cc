@@ -21,6 +21,7 @@
 #include "grpcpp/security/auth_context.h"
 #include "gtest/gtest.h"
 #include "server/server.h"
+#include "server/telemetry.h"
 #include "tests/testing/sample_data.h"
 #include "transeg/v1/labelling.grpc.pb.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
@@ -555,14 +556,29 @@ class MemoryAuthContext : public grpc::AuthContext {
   std::multimap<std::string, std::string> properties_;
 };
 
+// transeg_auth_rejections_total{code=`code`} in `metrics`' registry.
+double RejectionCount(const ServerMetrics& metrics, const std::string& code) {
+  for (const prometheus::MetricFamily& family : metrics.registry()->Collect()) {
+    if (family.name != "transeg_auth_rejections_total") continue;
+    for (const prometheus::ClientMetric& metric : family.metric) {
+      if (metric.label.size() == 1 && metric.label[0].value == code) {
+        return metric.counter.value;
+      }
+    }
+  }
+  return 0.0;
+}
+
 TEST(BearerTokenProcessorTest, RecordsEachCallerOnceAndConsumesTheHeader) {
   absl::StatusOr<TokenTable> tokens = TokenTable::Load(TestData("tokens.json"));
   ASSERT_TRUE(tokens.ok()) << tokens.status();
-  BearerTokenProcessor processor(*std::move(tokens));
+  ServerMetrics metrics;
+  BearerTokenProcessor processor(*std::move(tokens), &metrics);
   MemoryAuthContext context;
   auto call = [&](const std::string& header,
-                  grpc::AuthMetadataProcessor::OutputMetadata* consumed) {
-    const std::string path = "/transeg.v1.LabellingService/ListSequences";
+                  grpc::AuthMetadataProcessor::OutputMetadata* consumed,
+                  const std::string& path =
+                      "/transeg.v1.LabellingService/ListSequences") {
     grpc::AuthMetadataProcessor::InputMetadata metadata = {
         {":path", path}, {"authorization", header}};
     grpc::AuthMetadataProcessor::OutputMetadata response;
@@ -586,6 +602,13 @@ TEST(BearerTokenProcessorTest, RecordsEachCallerOnceAndConsumesTheHeader) {
   EXPECT_EQ(
       context.FindPropertyValues(BearerTokenProcessor::kCallerProperty).size(),
       2u);
+  // Refusals are counted by code; admitted calls are not.
+  EXPECT_EQ(call(Bearer(kRobotToken), &refused,
+                 "/transeg.v1.SegmentationService/Score")
+                .error_code(),
+            grpc::StatusCode::PERMISSION_DENIED);
+  EXPECT_EQ(RejectionCount(metrics, "UNAUTHENTICATED"), 1.0);
+  EXPECT_EQ(RejectionCount(metrics, "PERMISSION_DENIED"), 1.0);
 }
 
 TEST(RolesAllowTest, UnlistedMethodsAreAdminOnly) {
