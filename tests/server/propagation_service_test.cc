@@ -15,6 +15,7 @@
 #include "absl/strings/str_format.h"
 #include "core/data/ontology.h"
 #include "core/features/builtin_feature_extractor.h"
+#include "core/features/feature_extractor.h"
 #include "core/io/image.h"
 #include "core/propagation/propagate_folder.h"
 #include "gmock/gmock.h"
@@ -46,7 +47,7 @@ fs::path MaskPath(const fs::path& data, int i) {
 
 class PropagationServiceTest : public ::testing::Test {
  protected:
-  void StartServer() {
+  void StartServer(const fs::path& model_dir = fs::path()) {
     labelling_.reset();
     segmentation_.reset();
     server_.reset();
@@ -54,6 +55,7 @@ class PropagationServiceTest : public ::testing::Test {
     options.listen_address = "127.0.0.1:0";
     options.metrics_address = "";
     options.data_dir = data_dir_.path() / "store";
+    options.model_dir = model_dir;
     absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = std::move(*server);
@@ -231,6 +233,50 @@ TEST_F(PropagationServiceTest, StreamsEveryFrameInOrderAsCorePropagates) {
       EXPECT_EQ(stored[i].frames_done(), i + 1);
       EXPECT_FLOAT_EQ(stored[i].confidence(), results[i].confidence());
     }
+  }
+}
+
+// A ViT of the model directory: named in every result, and the same maps
+// as core's runner over the same weights.
+TEST_F(PropagationServiceTest, ViTModelOfTheModelDirectory) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const fs::path weights = "tests/testdata/vit/mini_dino.safetensors";
+  const fs::path models = data_dir_.path() / "models";
+  fs::create_directories(models);
+  fs::copy_file(weights, models / "mini.safetensors");
+  StartServer(models);
+  constexpr int kCount = 6;
+  Upload(data, kSequence, kCount);
+  SubmitMasks(data, kSequence, {0}, v1::MASK_KIND_ANNOTATION);
+  v1::PropagateRequest request = Request(v1::PROPAGATION_MODE_FORWARD, 64);
+  request.set_model("mini");
+  std::vector<v1::FrameSegmentation> results;
+  const grpc::Status status = Propagate(request, &results);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  ASSERT_EQ(results.size(), static_cast<size_t>(kCount));
+
+  const fs::path frames = data_dir_.path() / "frames";
+  const fs::path masks = data_dir_.path() / "masks";
+  fs::create_directories(frames);
+  fs::create_directories(masks);
+  for (int i = 0; i < kCount; ++i) {
+    fs::copy_file(FramePath(data, i), frames / FramePath(data, i).filename());
+  }
+  fs::copy_file(MaskPath(data, 0), masks / MaskPath(data, 0).filename());
+  auto extractor = features::CreateFeatureExtractor(weights.string());
+  ASSERT_TRUE(extractor.ok()) << extractor.status();
+  propagation::PropagateFolderOptions options;
+  options.short_side = 64;
+  auto core = propagation::PropagateFolder(
+      frames, masks, data_dir_.path() / "out", **extractor, options);
+  ASSERT_TRUE(core.ok()) << core.status();
+  for (int i = 0; i < kCount; ++i) {
+    EXPECT_EQ(results[i].model(), "mini");
+    auto expected = data::ReadLabelMap(core->outputs[i],
+                                       *data::Ontology::FindBuiltin("davis"));
+    ASSERT_TRUE(expected.ok());
+    EXPECT_EQ(cv::countNonZero(Ids(results[i].labels().png()) != *expected), 0)
+        << "frame " << i;
   }
 }
 
