@@ -179,3 +179,17 @@ groups:
           description: >-
             Uploads fail once the volume is full. Expand the PVC (if the
             StorageClass allows it) or move old sequences out.
+  - name: transeg.security
+    rules:
+      - alert: TransegAuthRejections
+        expr: sum by (namespace, pod, code) (rate(transeg_auth_rejections_total[5m])) > 1
+        for: 10m
+        labels:
+          severity: warning
+        annotations:
+          summary: "transeg refuses over 1 call/s with {{ $labels.code }}"
+          description: >-
+            For 10 minutes the bearer-token check refused more than one call
+            per second on {{ $labels.pod }}: a client retries with a missing,
+            revoked or wrong-role token (PERMISSION_DENIED), or someone is
+            guessing tokens (UNAUTHENTICATED).
