@@ -98,6 +98,56 @@ absl::Status Client::GetFrames(
   return FromGrpcStatus(reader->Finish());
 }
 
+absl::Status Client::SelectFrames(
+    const v1::SelectRequest& request,
+    const std::function<bool(v1::Pick&)>& on_pick) {
+  grpc::ClientContext context;
+  context.set_deadline(
+      absl::ToChronoTime(absl::Now() + options_.stream_timeout));
+  std::unique_ptr<grpc::ClientReader<v1::Pick>> reader =
+      labelling_->SelectFrames(&context, request);
+  v1::Pick pick;
+  while (reader->Read(&pick)) {
+    if (!on_pick(pick)) {
+      context.TryCancel();
+      break;
+    }
+  }
+  return FromGrpcStatus(reader->Finish());
+}
+
+absl::StatusOr<v1::AnnotationStatus> Client::GetAnnotationStatus(
+    const std::string& sequence_id) {
+  v1::AnnotationStatusRequest request;
+  request.set_sequence_id(sequence_id);
+  v1::AnnotationStatus status;
+  auto context = UnaryContext();
+  grpc::Status s =
+      labelling_->GetAnnotationStatus(context.get(), request, &status);
+  if (!s.ok()) return FromGrpcStatus(s);
+  return status;
+}
+
+std::unique_ptr<Client::MaskStream> Client::StartSubmitMasks() {
+  std::unique_ptr<MaskStream> stream(new MaskStream());
+  stream->context_.set_deadline(
+      absl::ToChronoTime(absl::Now() + options_.stream_timeout));
+  stream->writer_ =
+      labelling_->SubmitMasks(&stream->context_, &stream->receipt_);
+  return stream;
+}
+
+bool Client::MaskStream::Write(const v1::Mask& mask) {
+  return writer_->Write(mask);
+}
+
+absl::StatusOr<v1::MaskReceipt> Client::MaskStream::Finish() {
+  writer_->WritesDone();
+  grpc::Status status = writer_->Finish();
+  if (!status.ok()) return FromGrpcStatus(status);
+  return receipt_;
+}
+
 namespace {
 
 // Reads a FrameSegmentation stream to its end, or cancels it when

@@ -68,6 +68,33 @@ class Client {
   absl::Status GetFrames(const v1::GetFramesRequest& request,
                          const std::function<bool(v1::Frame&)>& on_frame);
 
+  // Runs SelectFrames, calling `on_pick` for each pick in pick order; stops
+  // early (the server stops the work, CANCELLED) when it returns false.
+  // Errors: the server's (docs/api.md, SelectFrames).
+  absl::Status SelectFrames(const v1::SelectRequest& request,
+                            const std::function<bool(v1::Pick&)>& on_pick);
+  // Errors: NOT_FOUND for an unknown sequence, UNAVAILABLE.
+  absl::StatusOr<v1::AnnotationStatus> GetAnnotationStatus(
+      const std::string& sequence_id);
+
+  // One open SubmitMasks stream. Write masks, then Finish.
+  class MaskStream {
+   public:
+    // Sends one mask; false when the stream broke (Finish tells why).
+    bool Write(const v1::Mask& mask);
+    // Closes the stream; the server's receipt or its error (which names
+    // the offending frame).
+    absl::StatusOr<v1::MaskReceipt> Finish();
+
+   private:
+    friend class Client;
+    MaskStream() = default;
+    grpc::ClientContext context_;
+    v1::MaskReceipt receipt_;
+    std::unique_ptr<grpc::ClientWriter<v1::Mask>> writer_;
+  };
+  std::unique_ptr<MaskStream> StartSubmitMasks();
+
   // Runs Propagate, calling `on_result` for each frame's result in index
   // order; stops early (the server stops the work, CANCELLED) when it
   // returns false. Errors: the server's (docs/api.md, Propagate).

@@ -3,6 +3,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
 
 namespace transeg::client {
 
@@ -43,8 +44,20 @@ absl::StatusOr<CommandLine> CommandLine::Parse(
       value = args[++i];
     }
     line.values_[name] = *value;
+    line.all_values_[name].push_back(*value);
   }
   return line;
+}
+
+std::vector<std::string> CommandLine::GetAll(const std::string& name) const {
+  std::vector<std::string> out;
+  auto it = all_values_.find(name);
+  if (it == all_values_.end()) return out;
+  for (const std::string& value : it->second) {
+    for (absl::string_view part : absl::StrSplit(value, ',', absl::SkipEmpty()))
+      out.emplace_back(part);
+  }
+  return out;
 }
 
 std::string CommandLine::Get(const std::string& name,

@@ -42,6 +42,10 @@ class CommandLine {
                                  int64_t fallback) const;
   absl::StatusOr<double> GetDouble(const std::string& name,
                                    double fallback) const;
+  // Every value of a repeatable flag in command-line order, each split at
+  // commas ("--sequence a --sequence b,c" gives a, b, c); empty entries are
+  // dropped. Empty when the flag is absent.
+  std::vector<std::string> GetAll(const std::string& name) const;
   // The value of a flag that must be given.
   // Errors: INVALID_ARGUMENT "--name is required".
   absl::StatusOr<std::string> Require(const std::string& name) const;
@@ -52,7 +56,9 @@ class CommandLine {
   static std::string Usage(const std::vector<FlagSpec>& specs);
 
  private:
+  // The last value of each flag, and all of them.
   std::map<std::string, std::string> values_;
+  std::map<std::string, std::vector<std::string>> all_values_;
   std::vector<std::string> positional_;
 };
 

@@ -28,6 +28,10 @@ constexpr Command kCommands[] = {
      "pick the frames worth annotating (ADS)"},
     {"score", transeg::client::RunScore,
      "score predictions: per-class IoU, mIoU or J&F"},
+    {"picks", transeg::client::RunPicks,
+     "pick stored frames to annotate into a folder (SelectFrames)"},
+    {"push-masks", transeg::client::RunPushMasks,
+     "upload a folder of annotated label PNGs (SubmitMasks)"},
     {"export", transeg::client::RunExport,
      "stored frames for the DINO or monodepth2 trainers"},
 };

@@ -7,6 +7,7 @@ transeg_cc_library(NAME transeg_grpc_status
 transeg_cc_library(NAME transeg_server_lib
   SRCS
     auth.cc
+    frame_selection.cc
     get_frames_reactor.cc
     get_segmentation_reactor.cc
     labelling_service.cc
@@ -15,12 +16,14 @@ transeg_cc_library(NAME transeg_server_lib
     proto_convert.cc
     segment_live_reactor.cc
     segmentation_service.cc
+    select_frames_reactor.cc
     server.cc
     telemetry.cc
     submit_masks_reactor.cc
     upload_sequence_reactor.cc
   DEPS transeg_proto transeg_grpc_status transeg_core_store transeg_core_data transeg_core_util
        transeg_core_eval transeg_core_features transeg_core_vit transeg_core_io
+       transeg_core_selection
        transeg_core_propagation
        opencv_core opencv_imgproc
        absl::statusor absl::time absl::synchronization absl::strings

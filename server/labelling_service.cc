@@ -1,8 +1,12 @@
 #include "server/labelling_service.h"
 
+#include <set>
+
+#include "core/util/status_macros.h"
 #include "server/get_frames_reactor.h"
 #include "server/grpc_status.h"
 #include "server/proto_convert.h"
+#include "server/select_frames_reactor.h"
 #include "server/submit_masks_reactor.h"
 #include "server/upload_sequence_reactor.h"
 
@@ -47,6 +51,40 @@ grpc::ServerUnaryReactor* LabellingService::GetSequence(
 grpc::ServerWriteReactor<v1::Frame>* LabellingService::GetFrames(
     grpc::CallbackServerContext* context, const v1::GetFramesRequest* request) {
   return new GetFramesReactor(store_, context, *request);
+}
+
+grpc::ServerWriteReactor<v1::Pick>* LabellingService::SelectFrames(
+    grpc::CallbackServerContext* context, const v1::SelectRequest* request) {
+  return new SelectFramesReactor(store_, models_, metrics_, context, *request);
+}
+
+grpc::ServerUnaryReactor* LabellingService::GetAnnotationStatus(
+    grpc::CallbackServerContext* context,
+    const v1::AnnotationStatusRequest* request,
+    v1::AnnotationStatus* response) {
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  reactor->Finish(
+      ToGrpcStatus(AnnotationStatusOf(request->sequence_id(), response)));
+  return reactor;
+}
+
+absl::Status LabellingService::AnnotationStatusOf(
+    const std::string& sequence_id, v1::AnnotationStatus* out) const {
+  TRANSEG_ASSIGN_OR_RETURN(std::vector<store::PickRecord> picks,
+                           store_->ListPicks(sequence_id));
+  TRANSEG_ASSIGN_OR_RETURN(
+      std::vector<store::MaskRecord> masks,
+      store_->ListMasks(sequence_id, store::MaskKind::kAnnotation));
+  std::set<int64_t> picked, annotated;
+  for (const store::PickRecord& p : picks) picked.insert(p.index);
+  for (const store::MaskRecord& m : masks) annotated.insert(m.index);
+  out->set_sequence_id(sequence_id);
+  for (int64_t i : picked) {
+    out->add_picked(i);
+    if (annotated.count(i) == 0) out->add_pending(i);
+  }
+  for (int64_t i : annotated) out->add_annotated(i);
+  return absl::OkStatus();
 }
 
 }  // namespace transeg::server

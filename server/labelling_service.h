@@ -4,12 +4,13 @@
 // core/store. Every handler converts the request, calls core, converts the
 // answer back and maps the absl::Status with ToGrpcStatus.
 // Implemented: UploadSequence, ListSequences, GetSequence, GetFrames,
-// SubmitMasks. SelectFrames and GetAnnotationStatus answer UNIMPLEMENTED
-// until their issues land.
+// SubmitMasks, SelectFrames (server/select_frames_reactor.h),
+// GetAnnotationStatus.
 #ifndef TRANSEG_SERVER_LABELLING_SERVICE_H_
 #define TRANSEG_SERVER_LABELLING_SERVICE_H_
 
 #include "core/store/store.h"
+#include "server/model_registry.h"
 #include "server/telemetry.h"
 #include "transeg/v1/labelling.grpc.pb.h"
 
@@ -17,9 +18,11 @@ namespace transeg::server {
 
 class LabellingService final : public v1::LabellingService::CallbackService {
  public:
-  // `store` and `metrics` are not owned and must outlive the service.
-  LabellingService(store::Store* store, ServerMetrics* metrics)
-      : store_(store), metrics_(metrics) {}
+  // `store`, `models` (descriptor sources of SelectFrames) and `metrics`
+  // are not owned and must outlive the service.
+  LabellingService(store::Store* store, const ModelRegistry* models,
+                   ServerMetrics* metrics)
+      : store_(store), models_(models), metrics_(metrics) {}
 
   grpc::ServerReadReactor<v1::Frame>* UploadSequence(
       grpc::CallbackServerContext* context,
@@ -36,9 +39,21 @@ class LabellingService final : public v1::LabellingService::CallbackService {
   grpc::ServerWriteReactor<v1::Frame>* GetFrames(
       grpc::CallbackServerContext* context,
       const v1::GetFramesRequest* request) override;
+  grpc::ServerWriteReactor<v1::Pick>* SelectFrames(
+      grpc::CallbackServerContext* context,
+      const v1::SelectRequest* request) override;
+  grpc::ServerUnaryReactor* GetAnnotationStatus(
+      grpc::CallbackServerContext* context,
+      const v1::AnnotationStatusRequest* request,
+      v1::AnnotationStatus* response) override;
 
  private:
+  // GetAnnotationStatus's answer. Errors: NOT_FOUND for an unknown sequence.
+  absl::Status AnnotationStatusOf(const std::string& sequence_id,
+                                  v1::AnnotationStatus* out) const;
+
   store::Store* const store_;
+  const ModelRegistry* const models_;
   ServerMetrics* const metrics_;
 };
 

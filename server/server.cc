@@ -76,15 +76,17 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
   const int64_t max_message_bytes = options.max_frame_bytes + (64 << 10);
   builder.SetMaxReceiveMessageSize(static_cast<int>(max_message_bytes));
   builder.SetMaxSendMessageSize(static_cast<int>(max_message_bytes));
+  // Both services use the models: SelectFrames (ViT descriptors) and
+  // ExtractFeatures.
+  TRANSEG_ASSIGN_OR_RETURN(state->models,
+                           ModelRegistry::Load(options.model_dir));
   if (options.enable_labelling) {
-    state->labelling =
-        std::make_unique<LabellingService>(state->store.get(), &state->metrics);
+    state->labelling = std::make_unique<LabellingService>(
+        state->store.get(), state->models.get(), &state->metrics);
     builder.RegisterService(state->labelling.get());
     state->service_names.push_back(v1::LabellingService::service_full_name());
   }
   if (options.enable_segmentation) {
-    TRANSEG_ASSIGN_OR_RETURN(state->models,
-                             ModelRegistry::Load(options.model_dir));
     state->segmentation = std::make_unique<SegmentationService>(
         state->store.get(), state->models.get(), &state->metrics,
         max_message_bytes);

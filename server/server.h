@@ -52,9 +52,9 @@ struct ServerOptions {
 
 class Server {
  public:
-  // Opens the store, loads the models of model_dir (when segmentation is
-  // enabled), binds both ports, starts serving and marks the enabled
-  // services SERVING.
+  // Opens the store, loads the models of model_dir (both services use
+  // them), binds both ports, starts serving and marks the enabled services
+  // SERVING.
   // Errors: INVALID_ARGUMENT for bad security options (TLS files, tokens
   // file, tokens without TLS; see ServerCredentialsFor in server/auth.h);
   // what opening the store returns; what ModelRegistry::Load

@@ -6,3 +6,10 @@ transeg_cc_test(NAME demo_report_test SRCS demo_report_test.cc
 transeg_cc_test(NAME connection_test SRCS connection_test.cc DEPS transeg_client_lib transeg_server_lib LABELS integration)
 transeg_cc_test(NAME training_export_test SRCS training_export_test.cc
   DEPS transeg_client_lib transeg_core_io LABELS integration)
+# The picks / push-masks commands, compiled in with the client library.
+transeg_cc_test(NAME picks_command_test
+  SRCS picks_command_test.cc ${PROJECT_SOURCE_DIR}/client/picks_command.cc
+       ${PROJECT_SOURCE_DIR}/client/push_masks_command.cc
+  DEPS transeg_client_lib transeg_server_lib transeg_core_data transeg_core_store
+       transeg_core_io nlohmann_json::nlohmann_json
+  LABELS integration)

@@ -23,6 +23,16 @@ TEST(CommandLineTest, ParsesValuesSwitchesAndPositionals) {
   EXPECT_EQ(line->positional(), (std::vector<std::string>{"dir", "more"}));
 }
 
+TEST(CommandLineTest, RepeatedFlagsKeepEveryValue) {
+  absl::StatusOr<CommandLine> line = CommandLine::Parse(
+      {"--sequence", "a", "--sequence=b,c", "--sequence", ",d,"}, kSpecs);
+  ASSERT_TRUE(line.ok()) << line.status();
+  EXPECT_EQ(line->GetAll("sequence"),
+            (std::vector<std::string>{"a", "b", "c", "d"}));
+  EXPECT_EQ(line->Get("sequence"), ",d,");  // The last one.
+  EXPECT_TRUE(line->GetAll("budget").empty());
+}
+
 TEST(CommandLineTest, RejectsBadFlags) {
   EXPECT_EQ(CommandLine::Parse({"--nope"}, kSpecs).status().code(),
             absl::StatusCode::kInvalidArgument);

@@ -449,14 +449,15 @@ TEST_F(LabellingServiceTest, HealthReportsEachService) {
             absl::StatusCode::kNotFound);
 }
 
-TEST_F(LabellingServiceTest, NotYetLandedRpcsAreUnimplemented) {
+TEST_F(LabellingServiceTest, SelectFramesWithoutSequencesIsInvalid) {
+  // The rest of SelectFrames is in selection_service_test.cc.
   grpc::ClientContext context;
   v1::SelectRequest request;
   std::unique_ptr<grpc::ClientReader<v1::Pick>> reader =
       stub_->SelectFrames(&context, request);
   v1::Pick pick;
   EXPECT_FALSE(reader->Read(&pick));
-  EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::UNIMPLEMENTED);
+  EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
 }
 
 TEST_F(LabellingServiceTest, ExportsPrometheusMetrics) {

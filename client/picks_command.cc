@@ -1,0 +1,221 @@
+// `transeg picks`: runs SelectFrames and writes the frames to annotate into
+// a folder an annotation tool opens:
+//   DIR/<sequence>/<index, 6 digits>.<jpg|png>   the stored bytes as they are
+//   DIR/manifest.json                            the round and every pick
+// The files hold nothing run-dependent (no times, no paths outside DIR), so
+// a remote and an embedded run over the same store write identical bytes.
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "client/command_support.h"
+#include "client/commands.h"
+#include "client/connection.h"
+#include "client/progress_bar.h"
+#include "core/util/sha256.h"
+#include "core/util/status_macros.h"
+#include "nlohmann/json.hpp"
+
+namespace transeg::client {
+namespace {
+
+namespace fs = std::filesystem;
+
+absl::StatusOr<v1::SelectionStrategy> ParseStrategy(const std::string& text) {
+  if (text.empty() || text == "diversity")
+    return v1::SELECTION_STRATEGY_DIVERSITY;
+  if (text == "uncertainty")
+    return v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY;
+  return absl::InvalidArgumentError(absl::StrCat(
+      "--strategy must be diversity or uncertainty, got '", text, "'"));
+}
+
+absl::StatusOr<v1::DescriptorSource> ParseDescriptor(const std::string& text) {
+  if (text.empty() || text == "builtin") return v1::DESCRIPTOR_SOURCE_BUILTIN;
+  if (text == "vit-cls") return v1::DESCRIPTOR_SOURCE_VIT_CLS;
+  if (text == "vit-patch-mean") return v1::DESCRIPTOR_SOURCE_VIT_PATCH_MEAN;
+  if (text == "depth") return v1::DESCRIPTOR_SOURCE_DEPTH;
+  return absl::InvalidArgumentError(
+      absl::StrCat("--descriptor must be builtin, vit-cls, vit-patch-mean or "
+                   "depth, got '",
+                   text, "'"));
+}
+
+// The file extension of stored frame bytes (JPEG or PNG, as the store
+// accepts).
+absl::StatusOr<std::string> Extension(const std::string& bytes,
+                                      const std::string& name) {
+  if (bytes.rfind("\x89PNG", 0) == 0) return std::string("png");
+  if (bytes.rfind("\xFF\xD8", 0) == 0) return std::string("jpg");
+  return absl::DataLossError(
+      absl::StrCat("frame ", name, " is neither JPEG nor PNG"));
+}
+
+absl::Status WriteBytes(const fs::path& path, const std::string& bytes) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  out.close();
+  if (!out) {
+    return absl::InternalError(absl::StrCat("cannot write ", path.string()));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<int> Int32Flag(const CommandLine& line, const std::string& name,
+                              int fallback) {
+  TRANSEG_ASSIGN_OR_RETURN(int64_t value, line.GetInt(name, fallback));
+  if (value < 0 || value > (int64_t{1} << 30)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--", name, " must be between 0 and 2^30, got ", value));
+  }
+  return static_cast<int>(value);
+}
+
+absl::Status Picks(const CommandLine& line) {
+  v1::SelectRequest request;
+  const std::vector<std::string> sequences = line.GetAll("sequence");
+  if (sequences.empty())
+    return absl::InvalidArgumentError("--sequence is required");
+  for (const std::string& s : sequences) request.add_sequence_ids(s);
+  TRANSEG_ASSIGN_OR_RETURN(int budget, Int32Flag(line, "budget", 0));
+  TRANSEG_ASSIGN_OR_RETURN(int global, Int32Flag(line, "global-budget", 0));
+  if ((budget > 0) == (global > 0)) {
+    return absl::InvalidArgumentError(
+        "give exactly one of --budget K and --global-budget K (K > 0)");
+  }
+  request.set_budget_per_sequence(budget);
+  request.set_global_budget(global);
+  TRANSEG_ASSIGN_OR_RETURN(v1::SelectionStrategy strategy,
+                           ParseStrategy(line.Get("strategy")));
+  request.set_strategy(strategy);
+  TRANSEG_ASSIGN_OR_RETURN(double lambda, line.GetDouble("lambda", 0.0));
+  request.set_lambda(lambda);
+  TRANSEG_ASSIGN_OR_RETURN(int round, Int32Flag(line, "round", 0));
+  request.set_round(round);
+  TRANSEG_ASSIGN_OR_RETURN(int64_t first, line.GetInt("first-index", 0));
+  request.set_first_index(first);
+  TRANSEG_ASSIGN_OR_RETURN(v1::DescriptorSource source,
+                           ParseDescriptor(line.Get("descriptor")));
+  request.set_descriptor_source(source);
+  request.set_model(line.Get("model"));
+  request.set_include_images(true);
+  TRANSEG_ASSIGN_OR_RETURN(std::string out_flag, line.Require("out"));
+  const fs::path out_dir(out_flag);
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  if (ec) {
+    return absl::InternalError(
+        absl::StrCat("cannot create ", out_dir.string(), ": ", ec.message()));
+  }
+
+  TRANSEG_ASSIGN_OR_RETURN(Connection connection, OpenConnection(line));
+  const int64_t total =
+      budget > 0 ? int64_t{budget} * static_cast<int64_t>(sequences.size())
+                 : global;
+  ProgressBar progress(absl::StrCat("picks round ", round), total);
+  const bool show_progress = !line.Has("no-progress");
+  nlohmann::json picks = nlohmann::json::array();
+  std::map<std::string, int> per_sequence;
+  absl::Status write_status;
+  const absl::Status status =
+      connection.client->SelectFrames(request, [&](v1::Pick& pick) {
+        const std::string name =
+            absl::StrCat(pick.sequence_id(), "/", pick.index());
+        // The id names a folder under DIR: never one outside it.
+        if (pick.sequence_id().empty() || pick.sequence_id() == "." ||
+            pick.sequence_id() == ".." ||
+            pick.sequence_id().find('/') != std::string::npos) {
+          write_status = absl::InvalidArgumentError(
+              absl::StrCat("the server sent sequence id '", pick.sequence_id(),
+                           "', which is no folder name"));
+          return false;
+        }
+        const std::string& bytes = pick.frame().image();
+        if (Sha256Hex(bytes) != pick.frame().sha256()) {
+          write_status = absl::DataLossError(absl::StrCat(
+              "frame ", name, ": received bytes do not match their sha256"));
+          return false;
+        }
+        absl::StatusOr<std::string> ext = Extension(bytes, name);
+        if (!ext.ok()) {
+          write_status = ext.status();
+          return false;
+        }
+        const fs::path relative =
+            fs::path(pick.sequence_id()) /
+            absl::StrFormat("%06d.%s", pick.index(), *ext);
+        fs::create_directories(out_dir / pick.sequence_id(), ec);
+        write_status = WriteBytes(out_dir / relative, bytes);
+        if (!write_status.ok()) return false;
+        picks.push_back(
+            {{"sequence", pick.sequence_id()},
+             {"index", pick.index()},
+             {"rank", pick.rank()},
+             {"file", relative.generic_string()},
+             {"sha256", pick.frame().sha256()},
+             {"diversity", pick.diversity()},
+             {"uncertainty", pick.uncertainty()},
+             {"score", pick.score()},
+             {"batch", {pick.batch().begin(), pick.batch().end()}}});
+        ++per_sequence[pick.sequence_id()];
+        if (show_progress)
+          progress.Advance(1, static_cast<int64_t>(bytes.size()));
+        return true;
+      });
+  if (show_progress) progress.Finish();
+  TRANSEG_RETURN_IF_ERROR(write_status);
+  TRANSEG_RETURN_IF_ERROR(status);
+  const std::string strategy_name =
+      strategy == v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY
+          ? "diversity+uncertainty"
+          : "diversity";
+  const nlohmann::json manifest = {
+      {"round", round}, {"strategy", strategy_name}, {"picks", picks}};
+  TRANSEG_RETURN_IF_ERROR(
+      WriteBytes(out_dir / "manifest.json", manifest.dump(2) + "\n"));
+  std::string counts;
+  for (const auto& [id, n] : per_sequence)
+    absl::StrAppend(&counts, counts.empty() ? "" : ", ", id, " ", n);
+  std::printf("round %d (%s): %zu picks (%s) written to %s\n", round,
+              strategy_name.c_str(), picks.size(), counts.c_str(),
+              out_dir.string().c_str());
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+int RunPicks(const std::vector<std::string>& args) {
+  const CommandSpec spec{
+      "picks",
+      "--sequence S [--sequence T ...] (--budget K | --global-budget K) "
+      "[--strategy diversity|uncertainty] [--lambda L] [--round R] "
+      "[--descriptor builtin|vit-cls|vit-patch-mean|depth] [--model NAME] "
+      "--out DIR",
+      {
+          {"sequence", "NAME",
+           "sequence to pick from (repeat, or separate with commas)"},
+          {"budget", "K", "new frames to pick in each sequence"},
+          {"global-budget", "K", "new frames to pick over all sequences"},
+          {"strategy", "NAME",
+           "diversity (eq. 2, default) or uncertainty (eq. 3; needs masks "
+           "from an earlier round)"},
+          {"lambda", "L", "weight of the uncertainty (default 1000)"},
+          {"round", "R", "selection round, 0-based (default 0)"},
+          {"first-index", "I",
+           "first pick of a sequence without earlier picks (default: its "
+           "first frame)"},
+          {"descriptor", "NAME",
+           "builtin (default), vit-cls, vit-patch-mean or depth"},
+          {"model", "NAME", "the server's ViT for the vit-* descriptors"},
+          {"out", "DIR", "folder for the frames and manifest.json"},
+          {"no-progress", "", "do not draw the progress bar"},
+      }};
+  return RunCommand(spec, args, Picks);
+}
+
+}  // namespace transeg::client

@@ -1,0 +1,444 @@
+// File: server/frame_selection.cc
+#include "server/frame_selection.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <memory>
+#include <set>
+#include <string>
+#include <utility>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "core/data/label_png.h"
+#include "core/data/ontology.h"
+#include "core/features/vit_feature_extractor.h"
+#include "core/io/image.h"
+#include "core/selection/descriptors.h"
+#include "core/selection/fps.h"
+#include "core/selection/keyframe_propagation.h"
+#include "core/selection/sequence_selection.h"
+#include "core/selection/students.h"
+#include "core/util/status_macros.h"
+
+namespace transeg::server {
+namespace {
+
+// One requested sequence as stored, and its part of R_A.
+struct PoolSequence {
+  std::string id;
+  // Every stored frame, in index order; row r of the pool block is frames[r].
+  std::vector<store::FrameRecord> frames;
+  // Rows already in R_A: earlier rounds' picks in (round, rank) order, then
+  // annotated frames in index order.
+  std::vector<int> seeds;
+  // Rows with an annotation mask, ascending, and their records.
+  std::vector<int> annotated;
+  std::map<int, store::MaskRecord> masks;
+};
+
+// Where descriptors (and the student's features) come from.
+struct DescriptorSource {
+  const features::FeatureExtractor* extractor = nullptr;
+  // Set for ViT sources: the extractor over the registry's model.
+  std::unique_ptr<features::FeatureExtractor> vit;
+  selection::DescriptorOptions options;
+};
+
+absl::Status CheckRequest(const v1::SelectRequest& request) {
+  if (request.sequence_ids().empty()) {
+    return absl::InvalidArgumentError(
+        "sequence_ids is empty: name at least "
+        "one sequence to select from");
+  }
+  std::set<std::string> seen;
+  for (const std::string& id : request.sequence_ids()) {
+    if (!seen.insert(id).second) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("sequence '", id, "' is named twice in sequence_ids"));
+    }
+  }
+  const int per = request.budget_per_sequence();
+  const int global = request.global_budget();
+  if (per < 0 || global < 0 || (per > 0) == (global > 0)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("give exactly one budget > 0: budget_per_sequence is ",
+                     per, " and global_budget is ", global));
+  }
+  if (!std::isfinite(request.lambda()) || request.lambda() < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("lambda must be >= 0 (0: the default ",
+                     kDefaultSelectionLambda, "); got ", request.lambda()));
+  }
+  if (request.round() < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("round must be >= 0; got ", request.round()));
+  }
+  if (request.first_index() < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("first_index must be >= 0; got ", request.first_index()));
+  }
+  switch (request.strategy()) {
+    case v1::SELECTION_STRATEGY_UNSPECIFIED:
+    case v1::SELECTION_STRATEGY_DIVERSITY:
+    case v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY:
+      return absl::OkStatus();
+    default:
+      return absl::InvalidArgumentError(
+          absl::StrCat("unknown strategy ", request.strategy()));
+  }
+}
+
+absl::StatusOr<DescriptorSource> ResolveSource(const v1::SelectRequest& request,
+                                               const ModelRegistry& models) {
+  DescriptorSource source;
+  const std::string& model = request.model();
+  const v1::DescriptorSource kind = request.descriptor_source();
+  const std::string kind_name = v1::DescriptorSource_Name(kind);
+  switch (kind) {
+    case v1::DESCRIPTOR_SOURCE_UNSPECIFIED:
+    case v1::DESCRIPTOR_SOURCE_BUILTIN:
+      if (!ModelRegistry::IsBuiltin(model)) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            "model '", model,
+            "' is only used by the VIT_CLS and VIT_PATCH_MEAN descriptor "
+            "sources; the builtin source takes none"));
+      }
+      // Pooled patch statistics: the descriptor the selection-vs-random
+      // benchmark measured (docs/benchmarks.md), richer than the 21-value
+      // global mean.
+      source.extractor = &models.builtin();
+      source.options = {selection::DescriptorKind::kPooledPatches, 4, 8};
+      return source;
+    case v1::DESCRIPTOR_SOURCE_VIT_CLS:
+    case v1::DESCRIPTOR_SOURCE_VIT_PATCH_MEAN: {
+      if (ModelRegistry::IsBuiltin(model)) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            "descriptor source ", kind_name,
+            " needs a ViT: set model to one of the server's models (",
+            absl::StrJoin(models.Names(), ", "), ")"));
+      }
+      TRANSEG_ASSIGN_OR_RETURN(const vit::VitModel* vit, models.FindVit(model));
+      TRANSEG_ASSIGN_OR_RETURN(
+          source.vit, features::VitFeatureExtractor::FromBorrowedModel(vit));
+      source.extractor = source.vit.get();
+      // The CLS token, or the patch tokens pooled to one cell (their mean).
+      source.options =
+          kind == v1::DESCRIPTOR_SOURCE_VIT_CLS
+              ? selection::DescriptorOptions{selection::DescriptorKind::kGlobal,
+                                             1, 1}
+              : selection::DescriptorOptions{
+                    selection::DescriptorKind::kPooledPatches, 1, 1};
+      return source;
+    }
+    case v1::DESCRIPTOR_SOURCE_DEPTH:
+      return absl::FailedPreconditionError(
+          "descriptor source DEPTH needs a self-supervised depth network, and "
+          "this server loads none; use BUILTIN, VIT_CLS or VIT_PATCH_MEAN");
+    default:
+      return absl::InvalidArgumentError(
+          absl::StrCat("unknown descriptor_source ", kind));
+  }
+}
+
+// The sequence's frames, earlier picks and annotations.
+absl::StatusOr<PoolSequence> LoadSequence(const store::Store& store,
+                                          const std::string& id, int round) {
+  PoolSequence seq;
+  seq.id = id;
+  TRANSEG_ASSIGN_OR_RETURN(
+      seq.frames, store.ListFrames(id, 0, std::numeric_limits<int64_t>::max()));
+  std::map<int64_t, int> row_of;
+  for (size_t r = 0; r < seq.frames.size(); ++r)
+    row_of[seq.frames[r].index] = static_cast<int>(r);
+  std::set<int> in_seeds;
+  TRANSEG_ASSIGN_OR_RETURN(std::vector<store::PickRecord> picks,
+                           store.ListPicks(id));
+  for (const store::PickRecord& p : picks) {  // Ordered by round, rank.
+    auto it = row_of.find(p.index);
+    if (p.round < round && it != row_of.end() &&
+        in_seeds.insert(it->second).second) {
+      seq.seeds.push_back(it->second);
+    }
+  }
+  TRANSEG_ASSIGN_OR_RETURN(std::vector<store::MaskRecord> masks,
+                           store.ListMasks(id, store::MaskKind::kAnnotation));
+  for (store::MaskRecord& m : masks) {  // Index order.
+    auto it = row_of.find(m.index);
+    if (it == row_of.end()) continue;
+    seq.annotated.push_back(it->second);
+    if (in_seeds.insert(it->second).second) seq.seeds.push_back(it->second);
+    seq.masks[it->second] = std::move(m);
+  }
+  return seq;
+}
+
+absl::Status Cancelled() {
+  return absl::CancelledError("selection cancelled by the client");
+}
+
+absl::StatusOr<cv::Mat> ReadDecoded(const store::Store& store,
+                                    const store::FrameRecord& frame) {
+  TRANSEG_ASSIGN_OR_RETURN(std::string bytes,
+                           store.ReadFrame(frame.sequence_id, frame.index));
+  absl::StatusOr<cv::Mat> bgr = io::DecodeImage(bytes);
+  if (!bgr.ok()) {
+    return absl::Status(
+        bgr.status().code(),
+        absl::StrCat("frame ", frame.sequence_id, "/", frame.index, ": ",
+                     bgr.status().message()));
+  }
+  return bgr;
+}
+
+// E(i) of every frame of `seq`: the label-entropy student propagating the
+// annotated masks (core/selection/keyframe_propagation.h).
+absl::StatusOr<std::vector<float>> LabelEntropy(
+    const store::Store& store, const PoolSequence& seq,
+    const features::FeatureExtractor& extractor,
+    const std::function<bool()>& cancelled) {
+  std::map<int, cv::Mat> labels;
+  std::set<int> class_ids;
+  for (int row : seq.annotated) {
+    const store::MaskRecord& record = seq.masks.at(row);
+    const data::Ontology* ontology =
+        data::Ontology::FindBuiltin(record.ontology);
+    if (ontology == nullptr) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("mask of frame ", seq.id, "/", record.index,
+                       " names unknown ontology '", record.ontology, "'"));
+    }
+    TRANSEG_ASSIGN_OR_RETURN(
+        std::string png,
+        store.ReadMask(seq.id, record.index, store::MaskKind::kAnnotation));
+    TRANSEG_ASSIGN_OR_RETURN(cv::Mat ids, data::DecodeLabelMap(png, *ontology));
+    for (auto it = ids.begin<uint8_t>(); it != ids.end<uint8_t>(); ++it) {
+      if (!ontology->IsIgnored(*it)) class_ids.insert(*it);
+    }
+    labels[row] = std::move(ids);
+  }
+  if (class_ids.empty()) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "the annotated frames of sequence '", seq.id,
+        "' hold no non-void class: nothing to propagate for uncertainty"));
+  }
+  selection::LabelEntropyStudent student(
+      [&](absl::Span<const int> keyframes) {
+        return selection::PropagateFromKeyframes(
+            static_cast<int>(seq.frames.size()), keyframes,
+            [&](int row) -> absl::StatusOr<features::FeatureMap> {
+              if (cancelled()) return Cancelled();
+              TRANSEG_ASSIGN_OR_RETURN(cv::Mat bgr,
+                                       ReadDecoded(store, seq.frames[row]));
+              return extractor.Extract(bgr);
+            },
+            [&](int row) -> absl::StatusOr<cv::Mat> { return labels.at(row); },
+            std::vector<int>(class_ids.begin(), class_ids.end()), {});
+      },
+      selection::LabelUncertaintyMeasure::kEntropy);
+  absl::StatusOr<std::vector<float>> e = student.TrainAndScore(seq.annotated);
+  if (!e.ok()) {
+    return absl::Status(e.status().code(),
+                        absl::StrCat("uncertainty of sequence '", seq.id,
+                                     "': ", e.status().message()));
+  }
+  return e;
+}
+
+// Whether `row` was in the sequence's R_A before this round.
+bool IsSeed(const PoolSequence& seq, int row) {
+  return std::find(seq.seeds.begin(), seq.seeds.end(), row) != seq.seeds.end();
+}
+
+}  // namespace
+
+absl::StatusOr<FrameSelection> SelectFramesFromStore(
+    const store::Store& store, const ModelRegistry& models,
+    const v1::SelectRequest& request, const std::function<bool()>& cancelled) {
+  TRANSEG_RETURN_IF_ERROR(CheckRequest(request));
+  TRANSEG_ASSIGN_OR_RETURN(DescriptorSource source,
+                           ResolveSource(request, models));
+  const bool uncertainty =
+      request.strategy() == v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY;
+  const bool per_sequence = request.budget_per_sequence() > 0;
+  std::vector<PoolSequence> pool;
+  for (const std::string& id : request.sequence_ids()) {
+    TRANSEG_ASSIGN_OR_RETURN(PoolSequence seq,
+                             LoadSequence(store, id, request.round()));
+    pool.push_back(std::move(seq));
+  }
+
+  // Budgets count new picks; core's count R_A, seeds included. A sequence
+  // without seeds is seeded with its first pick, which is new.
+  std::vector<std::vector<int>> fps_seeds;
+  int64_t free_total = 0;
+  int64_t seeded_total = 0;
+  int unseeded = 0;
+  std::vector<int> budgets;
+  for (const PoolSequence& seq : pool) {
+    const int64_t free =
+        static_cast<int64_t>(seq.frames.size()) - seq.seeds.size();
+    if (per_sequence && request.budget_per_sequence() > free) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "budget_per_sequence ", request.budget_per_sequence(),
+          " exceeds the ", free, " frames of sequence '", seq.id,
+          "' not yet picked or annotated (", seq.frames.size(), " stored)"));
+    }
+    if (uncertainty && seq.annotated.empty()) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "uncertainty needs annotated frames from an earlier round: sequence "
+          "'",
+          seq.id, "' has none (submit masks for its picks, or use DIVERSITY)"));
+    }
+    free_total += free;
+    seeded_total += seq.seeds.size();
+    budgets.push_back(static_cast<int>(seq.seeds.size()) +
+                      request.budget_per_sequence());
+    if (!seq.seeds.empty()) {
+      fps_seeds.push_back(seq.seeds);
+      continue;
+    }
+    ++unseeded;
+    int first = 0;  // first_index 0 (unset): the first stored frame.
+    if (request.first_index() > 0) {
+      auto it = std::find_if(seq.frames.begin(), seq.frames.end(),
+                             [&](const store::FrameRecord& f) {
+                               return f.index == request.first_index();
+                             });
+      if (it == seq.frames.end()) {
+        return absl::OutOfRangeError(
+            absl::StrCat("first_index ", request.first_index(),
+                         " is not a stored frame of sequence '", seq.id, "'"));
+      }
+      first = static_cast<int>(it - seq.frames.begin());
+    }
+    fps_seeds.push_back({first});
+  }
+  if (!per_sequence) {
+    if (request.global_budget() > free_total) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "global_budget ", request.global_budget(), " exceeds the ",
+          free_total, " frames of the sequences not yet picked or annotated"));
+    }
+    if (request.global_budget() < unseeded) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("global_budget ", request.global_budget(),
+                       " is below one pick for each of the ", unseeded,
+                       " sequences without earlier picks or masks"));
+    }
+  }
+
+  // Phi of every frame, sequence after sequence, one decoded frame at a time.
+  TRANSEG_ASSIGN_OR_RETURN(std::unique_ptr<selection::FrameDescriber> describer,
+                           selection::CreateFrameDescriber(
+                               source.options, nullptr, source.extractor));
+  std::vector<nn::Vector> rows;
+  std::vector<int> lengths;
+  for (const PoolSequence& seq : pool) {
+    lengths.push_back(static_cast<int>(seq.frames.size()));
+    for (const store::FrameRecord& frame : seq.frames) {
+      if (cancelled()) return Cancelled();
+      TRANSEG_ASSIGN_OR_RETURN(cv::Mat bgr, ReadDecoded(store, frame));
+      absl::StatusOr<nn::Vector> phi = describer->Describe(bgr);
+      if (!phi.ok()) {
+        return absl::Status(
+            phi.status().code(),
+            absl::StrCat("frame ", frame.sequence_id, "/", frame.index, ": ",
+                         phi.status().message()));
+      }
+      rows.push_back(std::move(*phi));
+    }
+  }
+  TRANSEG_ASSIGN_OR_RETURN(nn::RowMatrix descriptors,
+                           selection::StackDescriptors(rows));
+  rows.clear();
+  // Hoyer's standardisation over what one sampling compares: each sequence
+  // on its own with per-sequence budgets (its picks then do not depend on
+  // the other sequences of the request), the union with a global budget.
+  const int cells = describer->cells_per_channel();
+  if (per_sequence) {
+    int offset = 0;
+    for (int length : lengths) {
+      nn::RowMatrix block = descriptors.middleRows(offset, length);
+      TRANSEG_RETURN_IF_ERROR(selection::StandardisePerChannel(cells, &block));
+      descriptors.middleRows(offset, length) = block;
+      offset += length;
+    }
+  } else {
+    TRANSEG_RETURN_IF_ERROR(
+        selection::StandardisePerChannel(cells, &descriptors));
+  }
+
+  std::vector<float> e;
+  if (uncertainty) {
+    for (const PoolSequence& seq : pool) {
+      TRANSEG_ASSIGN_OR_RETURN(
+          std::vector<float> part,
+          LabelEntropy(store, seq, *source.extractor, cancelled));
+      e.insert(e.end(), part.begin(), part.end());
+    }
+  }
+  if (cancelled()) return Cancelled();
+
+  selection::SequenceSelectionOptions options;
+  options.seeds = fps_seeds;
+  options.lambda = !uncertainty           ? 0.0
+                   : request.lambda() > 0 ? request.lambda()
+                                          : kDefaultSelectionLambda;
+  TRANSEG_ASSIGN_OR_RETURN(
+      std::vector<selection::SequenceSelection> selected,
+      per_sequence
+          ? selection::SelectPerSequence(descriptors, e, lengths, budgets,
+                                         options)
+          : selection::SelectGlobal(
+                descriptors, e, lengths,
+                static_cast<int>(seeded_total + request.global_budget()),
+                options));
+
+  // The new picks in the pool's pick order.
+  struct NewPick {
+    int pool_rank;
+    size_t sequence;
+    selection::Pick pick;
+  };
+  std::vector<NewPick> fresh;
+  for (size_t t = 0; t < selected.size(); ++t) {
+    const selection::SequenceSelection& s = selected[t];
+    for (size_t k = 0; k < s.picks.size(); ++k) {
+      if (!IsSeed(pool[t], s.picks[k].index))
+        fresh.push_back({s.pool_rank[k], t, s.picks[k]});
+    }
+  }
+  std::sort(fresh.begin(), fresh.end(), [](const NewPick& a, const NewPick& b) {
+    return a.pool_rank < b.pool_rank;
+  });
+  FrameSelection out;
+  for (const NewPick& n : fresh) {
+    const PoolSequence& seq = pool[n.sequence];
+    const selection::SequenceSelection& s = selected[n.sequence];
+    store::PickRecord record;
+    record.sequence_id = seq.id;
+    record.index = seq.frames[n.pick.index].index;
+    record.round = request.round();
+    record.rank = static_cast<int>(out.picks.size());
+    record.diversity = n.pick.diversity;
+    record.uncertainty = n.pick.uncertainty;
+    record.score = n.pick.score;
+    record.strategy = uncertainty ? "diversity+uncertainty" : "diversity";
+    for (const selection::Batch& b : s.batches) {
+      if (b.keyframe != n.pick.index) continue;
+      // Rows to stored indices; the last batch runs past the last frame.
+      record.batch.begin = seq.frames[b.begin].index;
+      record.batch.end = b.end == static_cast<int>(seq.frames.size())
+                             ? seq.frames.back().index + 1
+                             : seq.frames[b.end].index;
+    }
+    out.picks.push_back(std::move(record));
+    out.frames.push_back(seq.frames[n.pick.index]);
+  }
+  return out;
+}
+
+}  // namespace transeg::server

@@ -1,0 +1,588 @@
+// Integration test of SelectFrames and GetAnnotationStatus: the real server
+// on 127.0.0.1:0, real DAVIS frames uploaded through it, picks compared with
+// core/selection run directly on the same bytes, rounds with submitted
+// masks, durability, cancellation and every bad input.
+#include <chrono>
+#include <filesystem>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/strings/str_format.h"
+#include "core/features/builtin_feature_extractor.h"
+#include "core/features/vit_feature_extractor.h"
+#include "core/io/image.h"
+#include "core/selection/descriptors.h"
+#include "core/selection/sequence_selection.h"
+#include "core/store/sqlite_store.h"
+#include "core/util/sha256.h"
+#include "gmock/gmock.h"
+#include "grpcpp/grpcpp.h"
+#include "gtest/gtest.h"
+#include "server/server.h"
+#include "tests/testing/sample_data.h"
+#include "tests/testing/test_images.h"
+#include "transeg/v1/labelling.grpc.pb.h"
+
+namespace transeg::server {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::ElementsAreArray;
+using ::testing::HasSubstr;
+
+const fs::path kMiniVit = "tests/testdata/vit/mini_dino.safetensors";
+
+struct Uploaded {
+  std::string id;
+  std::vector<std::string> bytes;  // By index 0..n-1.
+};
+
+class SelectionServiceTest : public ::testing::Test {
+ protected:
+  void SetUp() override { StartServer(fs::path()); }
+
+  void StartServer(const fs::path& model_dir) {
+    stub_.reset();
+    server_.reset();
+    ServerOptions options;
+    options.listen_address = "127.0.0.1:0";
+    options.metrics_address = "";
+    options.data_dir = data_dir_.path() / "store";
+    options.model_dir = model_dir;
+    absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
+    ASSERT_TRUE(server.ok()) << server.status();
+    server_ = std::move(*server);
+    stub_ = v1::LabellingService::NewStub(grpc::CreateChannel(
+        server_->target(), grpc::InsecureChannelCredentials()));
+  }
+
+  void Upload(const Uploaded& sequence) {
+    grpc::ClientContext context;
+    v1::UploadSummary summary;
+    auto writer = stub_->UploadSequence(&context, &summary);
+    for (size_t i = 0; i < sequence.bytes.size(); ++i) {
+      v1::Frame frame;
+      frame.set_sequence_id(sequence.id);
+      frame.set_index(static_cast<int64_t>(i));
+      frame.set_image(sequence.bytes[i]);
+      ASSERT_TRUE(writer->Write(frame));
+    }
+    writer->WritesDone();
+    grpc::Status status = writer->Finish();
+    ASSERT_TRUE(status.ok()) << status.error_message();
+  }
+
+  // The first `count` frames of a DAVIS sequence, uploaded.
+  Uploaded UploadDavis(const fs::path& data, const std::string& name,
+                       int count) {
+    Uploaded out{name, {}};
+    const fs::path dir = data / "davis2016/JPEGImages/480p" / name;
+    for (int i = 0; i < count; ++i) {
+      absl::StatusOr<std::string> bytes =
+          io::ReadFileBytes(dir / absl::StrFormat("%05d.jpg", i));
+      EXPECT_TRUE(bytes.ok()) << bytes.status();
+      out.bytes.push_back(bytes.ok() ? *bytes : "");
+    }
+    Upload(out);
+    return out;
+  }
+
+  // Submits DAVIS ground truth of `indices` as annotations.
+  void Annotate(const fs::path& data, const std::string& name,
+                const std::vector<int64_t>& indices) {
+    grpc::ClientContext context;
+    v1::MaskReceipt receipt;
+    auto writer = stub_->SubmitMasks(&context, &receipt);
+    for (int64_t i : indices) {
+      v1::Mask mask;
+      mask.set_sequence_id(name);
+      mask.set_index(i);
+      mask.set_ontology("davis");
+      mask.set_annotator("test");
+      absl::StatusOr<std::string> png =
+          io::ReadFileBytes(data / "davis2016/Annotations/480p" / name /
+                            absl::StrFormat("%05d.png", i));
+      ASSERT_TRUE(png.ok()) << png.status();
+      mask.mutable_labels()->set_png(*png);
+      mask.mutable_labels()->set_width(854);
+      mask.mutable_labels()->set_height(480);
+      ASSERT_TRUE(writer->Write(mask));
+    }
+    writer->WritesDone();
+    grpc::Status status = writer->Finish();
+    ASSERT_TRUE(status.ok()) << status.error_message();
+  }
+
+  // Runs SelectFrames to the end.
+  grpc::Status Select(const v1::SelectRequest& request,
+                      std::vector<v1::Pick>* picks) {
+    grpc::ClientContext context;
+    auto reader = stub_->SelectFrames(&context, request);
+    v1::Pick pick;
+    while (reader->Read(&pick)) picks->push_back(pick);
+    return reader->Finish();
+  }
+
+  v1::AnnotationStatus Status(const std::string& id) {
+    grpc::ClientContext context;
+    v1::AnnotationStatusRequest request;
+    request.set_sequence_id(id);
+    v1::AnnotationStatus status;
+    grpc::Status s = stub_->GetAnnotationStatus(&context, request, &status);
+    EXPECT_TRUE(s.ok()) << s.error_message();
+    return status;
+  }
+
+  testing::ScopedTempDir data_dir_;
+  std::unique_ptr<Server> server_;
+  std::unique_ptr<v1::LabellingService::Stub> stub_;
+};
+
+v1::SelectRequest Request(const std::vector<std::string>& ids, int per,
+                          int global) {
+  v1::SelectRequest request;
+  for (const std::string& id : ids) request.add_sequence_ids(id);
+  request.set_budget_per_sequence(per);
+  request.set_global_budget(global);
+  return request;
+}
+
+// Core's descriptors of the uploaded bytes: a FrameDescriber over
+// `extractor`, one block per sequence.
+nn::RowMatrix CoreDescriptors(const std::vector<Uploaded>& pool,
+                              const features::FeatureExtractor& extractor,
+                              const selection::DescriptorOptions& options,
+                              bool standardise_each) {
+  auto describer =
+      selection::CreateFrameDescriber(options, nullptr, &extractor);
+  EXPECT_TRUE(describer.ok());
+  std::vector<nn::RowMatrix> blocks;
+  int rows = 0;
+  for (const Uploaded& seq : pool) {
+    std::vector<cv::Mat> frames;
+    for (const std::string& b : seq.bytes)
+      frames.push_back(*io::DecodeImage(b));
+    auto phi = selection::DescribeFrames(**describer, frames, 2);
+    EXPECT_TRUE(phi.ok()) << phi.status();
+    if (standardise_each) {
+      EXPECT_TRUE(selection::StandardisePerChannel(
+                      (*describer)->cells_per_channel(), &*phi)
+                      .ok());
+    }
+    rows += static_cast<int>(phi->rows());
+    blocks.push_back(std::move(*phi));
+  }
+  nn::RowMatrix all(rows, blocks[0].cols());
+  int offset = 0;
+  for (const nn::RowMatrix& b : blocks) {
+    all.middleRows(offset, b.rows()) = b;
+    offset += static_cast<int>(b.rows());
+  }
+  if (!standardise_each) {
+    EXPECT_TRUE(selection::StandardisePerChannel(
+                    (*describer)->cells_per_channel(), &all)
+                    .ok());
+  }
+  return all;
+}
+
+// The core selection flattened to (sequence, index, diversity, score) in
+// pool order.
+struct Expected {
+  std::string sequence;
+  int64_t index;
+  double diversity;
+  double score;
+};
+
+std::vector<Expected> Flatten(
+    const std::vector<Uploaded>& pool,
+    const std::vector<selection::SequenceSelection>& selected) {
+  std::vector<std::pair<int, Expected>> ranked;
+  for (size_t t = 0; t < selected.size(); ++t) {
+    for (size_t k = 0; k < selected[t].picks.size(); ++k) {
+      const selection::Pick& p = selected[t].picks[k];
+      ranked.push_back({selected[t].pool_rank[k],
+                        Expected{pool[t].id, p.index, p.diversity, p.score}});
+    }
+  }
+  std::sort(ranked.begin(), ranked.end(),
+            [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::vector<Expected> out;
+  for (auto& r : ranked) out.push_back(r.second);
+  return out;
+}
+
+void ExpectPicksEqual(const std::vector<v1::Pick>& picks,
+                      const std::vector<Expected>& expected) {
+  ASSERT_EQ(picks.size(), expected.size());
+  for (size_t k = 0; k < picks.size(); ++k) {
+    EXPECT_EQ(picks[k].rank(), static_cast<int>(k));
+    EXPECT_EQ(picks[k].sequence_id(), expected[k].sequence) << k;
+    EXPECT_EQ(picks[k].index(), expected[k].index) << k;
+    EXPECT_NEAR(picks[k].diversity(), expected[k].diversity,
+                1e-6 * (1 + expected[k].diversity))
+        << k;
+    EXPECT_NEAR(picks[k].score(), expected[k].score,
+                1e-6 * (1 + expected[k].score))
+        << k;
+    EXPECT_EQ(picks[k].uncertainty(), 0.0) << k;
+  }
+}
+
+TEST_F(SelectionServiceTest, PerSequencePicksEqualCoreAndCarryTheFrames) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const std::vector<Uploaded> pool = {UploadDavis(data, "blackswan", 30),
+                                      UploadDavis(data, "car-shadow", 20)};
+  v1::SelectRequest request = Request({"blackswan", "car-shadow"}, 5, 0);
+  request.set_include_images(true);
+  std::vector<v1::Pick> picks;
+  grpc::Status status = Select(request, &picks);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+
+  auto builtin = features::BuiltinFeatureExtractor::Create();
+  ASSERT_TRUE(builtin.ok());
+  const nn::RowMatrix phi = CoreDescriptors(
+      pool, **builtin, {selection::DescriptorKind::kPooledPatches, 4, 8},
+      /*standardise_each=*/true);
+  auto expected = selection::SelectPerSequence(phi, {}, {30, 20}, {5, 5}, {});
+  ASSERT_TRUE(expected.ok()) << expected.status();
+  ExpectPicksEqual(picks, Flatten(pool, *expected));
+  for (const v1::Pick& p : picks) {
+    const Uploaded& seq = p.sequence_id() == "blackswan" ? pool[0] : pool[1];
+    EXPECT_EQ(p.frame().image(), seq.bytes[p.index()]);
+    EXPECT_EQ(p.frame().sha256(), Sha256Hex(seq.bytes[p.index()]));
+    EXPECT_EQ(p.frame().index(), p.index());
+  }
+  // Batches: from each keyframe to the next one of its sequence (the
+  // first batch from frame 0, the last to the end).
+  const auto& bs = (*expected)[0].batches;
+  for (const v1::Pick& p : picks) {
+    if (p.sequence_id() != "blackswan") continue;
+    const auto it = std::find_if(bs.begin(), bs.end(), [&](const auto& b) {
+      return b.keyframe == p.index();
+    });
+    ASSERT_NE(it, bs.end());
+    EXPECT_EQ(p.batch().begin(), it->begin);
+    EXPECT_EQ(p.batch().end(), it->end);
+  }
+  // Metadata only without include_images.
+  request.set_include_images(false);
+  std::vector<v1::Pick> bare;
+  ASSERT_TRUE(Select(request, &bare).ok());
+  ASSERT_EQ(bare.size(), picks.size());
+  EXPECT_TRUE(bare[0].frame().image().empty());
+  EXPECT_EQ(bare[0].frame().sha256(), picks[0].frame().sha256());
+}
+
+TEST_F(SelectionServiceTest, GlobalBudgetIsOneSamplingOverThePool) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const std::vector<Uploaded> pool = {UploadDavis(data, "blackswan", 20),
+                                      UploadDavis(data, "car-shadow", 20),
+                                      UploadDavis(data, "cows", 20)};
+  std::vector<v1::Pick> picks;
+  grpc::Status status =
+      Select(Request({"blackswan", "car-shadow", "cows"}, 0, 9), &picks);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  auto builtin = features::BuiltinFeatureExtractor::Create();
+  const nn::RowMatrix phi = CoreDescriptors(
+      pool, **builtin, {selection::DescriptorKind::kPooledPatches, 4, 8},
+      /*standardise_each=*/false);
+  auto expected = selection::SelectGlobal(phi, {}, {20, 20, 20}, 9, {});
+  ASSERT_TRUE(expected.ok()) << expected.status();
+  ExpectPicksEqual(picks, Flatten(pool, *expected));
+  // Every sequence has its first frame; the rest follow the pool's order.
+  std::set<std::string> firsts;
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_EQ(picks[k].index(), 0);
+    firsts.insert(picks[k].sequence_id());
+  }
+  EXPECT_EQ(firsts.size(), 3u);
+}
+
+TEST_F(SelectionServiceTest, PicksAreDurableBeforeTheFirstIsReceived) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  UploadDavis(data, "blackswan", 20);
+  grpc::ClientContext context;
+  v1::SelectRequest request = Request({"blackswan"}, 6, 0);
+  request.set_include_images(true);
+  auto reader = stub_->SelectFrames(&context, request);
+  v1::Pick first;
+  ASSERT_TRUE(reader->Read(&first));
+  // The stream is still open: all six picks are already stored.
+  const v1::AnnotationStatus during = Status("blackswan");
+  EXPECT_EQ(during.picked_size(), 6);
+  EXPECT_EQ(during.pending_size(), 6);
+  std::vector<int64_t> streamed = {first.index()};
+  v1::Pick pick;
+  while (reader->Read(&pick)) streamed.push_back(pick.index());
+  ASSERT_TRUE(reader->Finish().ok());
+  std::sort(streamed.begin(), streamed.end());
+  EXPECT_THAT(during.picked(), ElementsAreArray(streamed));
+  // They survive a restart, and the store holds their scores.
+  stub_.reset();
+  server_.reset();
+  auto store = store::OpenSqliteStore({.data_dir = data_dir_.path() / "store"});
+  ASSERT_TRUE(store.ok()) << store.status();
+  auto records = (*store)->ListPicks("blackswan");
+  ASSERT_TRUE(records.ok());
+  ASSERT_EQ(records->size(), 6u);
+  EXPECT_EQ((*records)[0].index, first.index());
+  EXPECT_EQ((*records)[0].strategy, "diversity");
+  EXPECT_EQ((*records)[1].rank, 1);
+  EXPECT_GT((*records)[1].diversity, 0.0);
+}
+
+TEST_F(SelectionServiceTest, AnnotationStatusAfterPicksAndMasks) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  UploadDavis(data, "blackswan", 20);
+  std::vector<v1::Pick> picks;
+  ASSERT_TRUE(Select(Request({"blackswan"}, 4, 0), &picks).ok());
+  ASSERT_EQ(picks.size(), 4u);
+  std::vector<int64_t> picked;
+  for (const v1::Pick& p : picks) picked.push_back(p.index());
+  std::sort(picked.begin(), picked.end());
+  // Masks for two picks and for one frame nobody picked.
+  int64_t other = 0;
+  while (std::count(picked.begin(), picked.end(), other) > 0) ++other;
+  Annotate(data, "blackswan", {picked[0], picked[2], other});
+  const v1::AnnotationStatus status = Status("blackswan");
+  EXPECT_EQ(status.sequence_id(), "blackswan");
+  EXPECT_THAT(status.picked(), ElementsAreArray(picked));
+  std::vector<int64_t> annotated = {picked[0], picked[2], other};
+  std::sort(annotated.begin(), annotated.end());
+  EXPECT_THAT(status.annotated(), ElementsAreArray(annotated));
+  EXPECT_THAT(status.pending(),
+              ElementsAreArray(std::vector<int64_t>{picked[1], picked[3]}));
+
+  grpc::ClientContext context;
+  v1::AnnotationStatusRequest ghost;
+  ghost.set_sequence_id("ghost");
+  v1::AnnotationStatus out;
+  grpc::Status s = stub_->GetAnnotationStatus(&context, ghost, &out);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_THAT(s.error_message(), HasSubstr("ghost"));
+}
+
+TEST_F(SelectionServiceTest, LaterRoundUsesTheLabelEntropyStudent) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  UploadDavis(data, "blackswan", 24);
+  std::vector<v1::Pick> round0;
+  ASSERT_TRUE(Select(Request({"blackswan"}, 3, 0), &round0).ok());
+  std::vector<int64_t> first_picks;
+  for (const v1::Pick& p : round0) first_picks.push_back(p.index());
+  Annotate(data, "blackswan", first_picks);
+
+  v1::SelectRequest request = Request({"blackswan"}, 3, 0);
+  request.set_round(1);
+  request.set_strategy(v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY);
+  request.set_lambda(30);
+  std::vector<v1::Pick> round1;
+  grpc::Status status = Select(request, &round1);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  ASSERT_EQ(round1.size(), 3u);
+  for (const v1::Pick& p : round1) {
+    EXPECT_GT(p.uncertainty(), 0.0) << p.index();
+    EXPECT_NEAR(p.score(), p.diversity() + 30 * p.uncertainty(),
+                1e-4 * p.score());
+    EXPECT_EQ(std::count(first_picks.begin(), first_picks.end(), p.index()), 0)
+        << p.index();
+  }
+  EXPECT_EQ(round1[0].rank(), 0);
+  const v1::AnnotationStatus after = Status("blackswan");
+  EXPECT_EQ(after.picked_size(), 6);
+  EXPECT_EQ(after.annotated_size(), 3);
+  EXPECT_EQ(after.pending_size(), 3);
+  // Re-running round 1 replaces its picks instead of adding to them.
+  std::vector<v1::Pick> again;
+  ASSERT_TRUE(Select(request, &again).ok());
+  ASSERT_EQ(again.size(), 3u);
+  EXPECT_EQ(again[0].index(), round1[0].index());
+  EXPECT_EQ(Status("blackswan").picked_size(), 6);
+  // A diversity round 2 also skips everything picked or annotated.
+  v1::SelectRequest diversity = Request({"blackswan"}, 2, 0);
+  diversity.set_round(2);
+  std::vector<v1::Pick> round2;
+  ASSERT_TRUE(Select(diversity, &round2).ok());
+  for (const v1::Pick& p : round2) {
+    EXPECT_EQ(
+        std::count(after.picked().begin(), after.picked().end(), p.index()), 0);
+    EXPECT_EQ(p.uncertainty(), 0.0);
+  }
+}
+
+TEST_F(SelectionServiceTest, CancellationStopsTheWork) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  UploadDavis(data, "blackswan", 50);
+  UploadDavis(data, "cows", 104);
+  // A long selection (two sequences, every frame decoded and described),
+  // cancelled while the worker computes.
+  auto context = std::make_unique<grpc::ClientContext>();
+  auto reader =
+      stub_->SelectFrames(context.get(), Request({"blackswan", "cows"}, 5, 0));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const auto cancelled_at = std::chrono::steady_clock::now();
+  context->TryCancel();
+  v1::Pick pick;
+  EXPECT_FALSE(reader->Read(&pick));
+  EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::CANCELLED);
+  // The server keeps serving, and nothing of the cancelled run is stored.
+  EXPECT_EQ(Status("blackswan").picked_size(), 0);
+  // Shutting down waits for the cancelled call, whose worker must have
+  // stopped: describing all 154 frames takes several seconds, and a call
+  // still running would hold the shutdown for its 5 s drain.
+  stub_.reset();
+  server_.reset();
+  const double seconds = std::chrono::duration<double>(
+                             std::chrono::steady_clock::now() - cancelled_at)
+                             .count();
+  EXPECT_LT(seconds, 3.0);
+  {
+    auto store =
+        store::OpenSqliteStore({.data_dir = data_dir_.path() / "store"});
+    ASSERT_TRUE(store.ok());
+    EXPECT_EQ((*store)->ListPicks("cows")->size(), 0u);
+    EXPECT_EQ((*store)->ListPicks("blackswan")->size(), 0u);
+  }
+  // A fresh selection over the same store works.
+  StartServer(fs::path());
+  std::vector<v1::Pick> small;
+  ASSERT_TRUE(Select(Request({"blackswan"}, 2, 0), &small).ok());
+  EXPECT_EQ(small.size(), 2u);
+}
+
+TEST_F(SelectionServiceTest, CancelAfterTheFirstPickEndsTheCall) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  UploadDavis(data, "blackswan", 30);
+  grpc::ClientContext context;
+  v1::SelectRequest request = Request({"blackswan"}, 20, 0);
+  request.set_include_images(true);
+  auto reader = stub_->SelectFrames(&context, request);
+  v1::Pick pick;
+  ASSERT_TRUE(reader->Read(&pick));
+  context.TryCancel();
+  int more = 0;
+  while (reader->Read(&pick)) ++more;
+  EXPECT_LT(more, 19);
+  EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::CANCELLED);
+  EXPECT_EQ(Status("blackswan").picked_size(), 20);  // Stored before.
+}
+
+TEST_F(SelectionServiceTest, BadInputsGetPreciseCodes) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  UploadDavis(data, "blackswan", 10);
+  UploadDavis(data, "cows", 5);
+  struct Case {
+    const char* why;
+    v1::SelectRequest request;
+    grpc::StatusCode code;
+    const char* message;
+  };
+  std::vector<Case> cases;
+  cases.push_back({"unknown sequence", Request({"blackswan", "ghost"}, 2, 0),
+                   grpc::StatusCode::NOT_FOUND, "ghost"});
+  cases.push_back({"no sequence", Request({}, 2, 0),
+                   grpc::StatusCode::INVALID_ARGUMENT, "sequence_ids"});
+  cases.push_back({"repeated sequence", Request({"cows", "cows"}, 2, 0),
+                   grpc::StatusCode::INVALID_ARGUMENT, "twice"});
+  cases.push_back({"both budgets", Request({"blackswan"}, 2, 3),
+                   grpc::StatusCode::INVALID_ARGUMENT, "exactly one budget"});
+  cases.push_back({"neither budget", Request({"blackswan"}, 0, 0),
+                   grpc::StatusCode::INVALID_ARGUMENT, "exactly one budget"});
+  cases.push_back({"negative budget", Request({"blackswan"}, -1, 3),
+                   grpc::StatusCode::INVALID_ARGUMENT, "exactly one budget"});
+  cases.push_back({"budget beyond the frames",
+                   Request({"blackswan", "cows"}, 6, 0),
+                   grpc::StatusCode::INVALID_ARGUMENT, "'cows'"});
+  cases.push_back({"global budget beyond the frames",
+                   Request({"blackswan", "cows"}, 0, 16),
+                   grpc::StatusCode::INVALID_ARGUMENT, "exceeds the 15"});
+  cases.push_back({"global budget below the sequences",
+                   Request({"blackswan", "cows"}, 0, 1),
+                   grpc::StatusCode::INVALID_ARGUMENT, "below one pick"});
+  v1::SelectRequest r = Request({"blackswan"}, 2, 0);
+  r.set_lambda(-1);
+  cases.push_back(
+      {"negative lambda", r, grpc::StatusCode::INVALID_ARGUMENT, "lambda"});
+  r = Request({"blackswan"}, 2, 0);
+  r.set_round(-1);
+  cases.push_back(
+      {"negative round", r, grpc::StatusCode::INVALID_ARGUMENT, "round"});
+  r = Request({"blackswan"}, 2, 0);
+  r.set_first_index(7000);
+  cases.push_back({"first index not stored", r, grpc::StatusCode::OUT_OF_RANGE,
+                   "first_index 7000"});
+  r = Request({"blackswan"}, 2, 0);
+  r.set_descriptor_source(v1::DESCRIPTOR_SOURCE_VIT_CLS);
+  r.set_model("nope");
+  cases.push_back({"unknown model", r, grpc::StatusCode::NOT_FOUND, "nope"});
+  r.set_model("");
+  cases.push_back({"ViT source without a model", r,
+                   grpc::StatusCode::INVALID_ARGUMENT, "needs a ViT"});
+  r = Request({"blackswan"}, 2, 0);
+  r.set_model("nope");
+  cases.push_back({"model with the builtin source", r,
+                   grpc::StatusCode::INVALID_ARGUMENT, "only used by"});
+  r = Request({"blackswan"}, 2, 0);
+  r.set_descriptor_source(v1::DESCRIPTOR_SOURCE_DEPTH);
+  cases.push_back({"no depth network", r, grpc::StatusCode::FAILED_PRECONDITION,
+                   "depth network"});
+  r = Request({"blackswan"}, 2, 0);
+  r.set_strategy(v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY);
+  cases.push_back({"uncertainty without masks", r,
+                   grpc::StatusCode::FAILED_PRECONDITION,
+                   "uncertainty needs annotated frames"});
+  r = Request({"blackswan"}, 2, 0);
+  r.set_strategy(static_cast<v1::SelectionStrategy>(7));
+  cases.push_back(
+      {"unknown strategy", r, grpc::StatusCode::INVALID_ARGUMENT, "strategy"});
+  for (const Case& c : cases) {
+    std::vector<v1::Pick> picks;
+    grpc::Status s = Select(c.request, &picks);
+    EXPECT_EQ(s.error_code(), c.code) << c.why << ": " << s.error_message();
+    EXPECT_THAT(s.error_message(), HasSubstr(c.message)) << c.why;
+    EXPECT_TRUE(picks.empty()) << c.why;
+  }
+  // Nothing was stored, and the server still serves.
+  EXPECT_EQ(Status("blackswan").picked_size(), 0);
+  std::vector<v1::Pick> picks;
+  ASSERT_TRUE(Select(Request({"blackswan", "cows"}, 5, 0), &picks).ok());
+  EXPECT_EQ(picks.size(), 10u);
+}
+
+TEST_F(SelectionServiceTest, VitDescriptorsEqualCore) {
+  const fs::path models = data_dir_.path() / "models";
+  fs::create_directories(models);
+  fs::copy_file(kMiniVit, models / "mini.safetensors");
+  StartServer(models);
+  Uploaded seq{"noise", {}};
+  for (int i = 0; i < 12; ++i)
+    seq.bytes.push_back(testing::NoisePng(64, 48, i));
+  Upload(seq);
+  auto model = vit::VitModel::Load(kMiniVit, {});
+  ASSERT_TRUE(model.ok()) << model.status();
+  auto extractor = features::VitFeatureExtractor::FromModel(std::move(*model));
+  ASSERT_TRUE(extractor.ok());
+  for (auto [source, kind, grid] :
+       {std::tuple{v1::DESCRIPTOR_SOURCE_VIT_CLS,
+                   selection::DescriptorKind::kGlobal, 1},
+        std::tuple{v1::DESCRIPTOR_SOURCE_VIT_PATCH_MEAN,
+                   selection::DescriptorKind::kPooledPatches, 1}}) {
+    v1::SelectRequest request = Request({"noise"}, 4, 0);
+    request.set_descriptor_source(source);
+    request.set_model("mini");
+    std::vector<v1::Pick> picks;
+    grpc::Status status = Select(request, &picks);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+    const nn::RowMatrix phi =
+        CoreDescriptors({seq}, **extractor, {kind, grid, grid}, true);
+    auto expected = selection::SelectPerSequence(phi, {}, {12}, {4}, {});
+    ASSERT_TRUE(expected.ok());
+    ExpectPicksEqual(picks, Flatten({seq}, *expected));
+  }
+}
+
+}  // namespace
+}  // namespace transeg::server
