@@ -199,6 +199,31 @@ absl::StatusOr<v1::ScoreReport> Client::Score(const v1::ScoreRequest& request) {
   return report;
 }
 
+std::unique_ptr<Client::LiveStream> Client::StartLive() {
+  std::unique_ptr<LiveStream> live(new LiveStream());
+  live->context_.set_deadline(
+      absl::ToChronoTime(absl::Now() + options_.stream_timeout));
+  live->stub_ = v1::SegmentationService::NewStub(channel_);
+  live->stream_ = live->stub_->SegmentLive(&live->context_);
+  return live;
+}
+
+bool Client::LiveStream::Write(const v1::LiveFrame& frame) {
+  return stream_->Write(frame);
+}
+
+void Client::LiveStream::WritesDone() { stream_->WritesDone(); }
+
+bool Client::LiveStream::Read(v1::FrameSegmentation* result) {
+  return stream_->Read(result);
+}
+
+void Client::LiveStream::Cancel() { context_.TryCancel(); }
+
+absl::Status Client::LiveStream::Finish() {
+  return FromGrpcStatus(stream_->Finish());
+}
+
 absl::StatusOr<bool> Client::IsServing(const std::string& service) {
   auto stub = grpc::health::v1::Health::NewStub(channel_);
   grpc::health::v1::HealthCheckRequest request;

@@ -108,6 +108,33 @@ class Client {
   // Score (pairs or a stored sequence). Errors: the server's.
   absl::StatusOr<v1::ScoreReport> Score(const v1::ScoreRequest& request);
 
+  // One open SegmentLive stream. Write may run on one thread while Read
+  // runs on another; each of them from one thread at a time.
+  class LiveStream {
+   public:
+    // Sends one frame; blocks while the server's queue is full
+    // (back-pressure); false when the stream broke (Finish tells why).
+    bool Write(const v1::LiveFrame& frame);
+    // No more frames: the server finishes the queued ones, then the call.
+    void WritesDone();
+    // The next result, in the order the frames were sent; false at the end.
+    bool Read(v1::FrameSegmentation* result);
+    // Stops the call (the server stops segmenting); Finish says CANCELLED.
+    void Cancel();
+    // After Read returned false: OK, or the server's error.
+    absl::Status Finish();
+
+   private:
+    friend class Client;
+    LiveStream() = default;
+    grpc::ClientContext context_;
+    std::unique_ptr<v1::SegmentationService::Stub> stub_;
+    std::unique_ptr<
+        grpc::ClientReaderWriter<v1::LiveFrame, v1::FrameSegmentation>>
+        stream_;
+  };
+  std::unique_ptr<LiveStream> StartLive();
+
   // Health of `service` ("" = the whole server): SERVING or not.
   absl::StatusOr<bool> IsServing(const std::string& service);
 

@@ -48,10 +48,12 @@ class FolderSource final : public FrameSource {
 
 class VideoSource final : public FrameSource {
  public:
+  // `path` names the source in errors. A camera has no frame count.
   VideoSource(std::unique_ptr<cv::VideoCapture> capture,
-              std::filesystem::path path)
+              std::filesystem::path path, bool camera = false)
       : capture_(std::move(capture)), path_(std::move(path)) {
-    const double count = capture_->get(cv::CAP_PROP_FRAME_COUNT);
+    const double count =
+        camera ? -1 : capture_->get(cv::CAP_PROP_FRAME_COUNT);
     size_ = count > 0 ? static_cast<int64_t>(count) : -1;
   }
   int64_t size() const override { return size_; }
@@ -100,6 +102,21 @@ absl::StatusOr<std::vector<std::filesystem::path>> ListFrameFiles(
     return absl::InternalError(absl::StrCat(dir.string(), ": ", ec.message()));
   std::sort(files.begin(), files.end());
   return files;
+}
+
+absl::StatusOr<std::unique_ptr<FrameSource>> OpenCameraSource(int device) {
+  auto capture = std::make_unique<cv::VideoCapture>();
+  const std::string name = absl::StrCat("camera ", device);
+  try {
+    capture->open(device, cv::CAP_ANY);
+  } catch (const cv::Exception& e) {
+    return absl::UnavailableError(absl::StrCat(name, ": ", e.what()));
+  }
+  if (!capture->isOpened()) {
+    return absl::UnavailableError(absl::StrCat(name, " cannot be opened"));
+  }
+  return std::make_unique<VideoSource>(std::move(capture), name,
+                                       /*camera=*/true);
 }
 
 absl::StatusOr<std::unique_ptr<FrameSource>> OpenFrameSource(

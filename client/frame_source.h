@@ -1,9 +1,10 @@
 // File: client/frame_source.h
 //
-// Where `transeg upload` reads frames from: a folder of JPEG/PNG files
-// (sorted by name; frame i is the i-th file, sent byte for byte) or a video
-// file (decoded with OpenCV, each frame re-encoded as JPEG at quality 95,
-// which is deterministic, so a re-run produces the same bytes and resumes).
+// Where `transeg upload` and `transeg live` read frames from: a folder of
+// JPEG/PNG files (sorted by name; frame i is the i-th file, sent byte for
+// byte) or a video file (decoded with OpenCV, each frame re-encoded as JPEG
+// at quality 95, which is deterministic, so a re-run produces the same bytes
+// and resumes); `transeg live` also reads a camera.
 #ifndef TRANSEG_CLIENT_FRAME_SOURCE_H_
 #define TRANSEG_CLIENT_FRAME_SOURCE_H_
 
@@ -40,6 +41,11 @@ class FrameSource {
 // frames or a file that is not a readable video.
 absl::StatusOr<std::unique_ptr<FrameSource>> OpenFrameSource(
     const std::filesystem::path& path);
+
+// Camera `device` (cv::VideoCapture(device)): an endless source (size() is
+// -1) of frames re-encoded as JPEG q95 like a video's, indices from 0.
+// Errors: UNAVAILABLE when the camera cannot be opened.
+absl::StatusOr<std::unique_ptr<FrameSource>> OpenCameraSource(int device);
 
 // The frame files of a folder, sorted by name.
 // Errors: NOT_FOUND when `dir` is not a directory.

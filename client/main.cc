@@ -24,6 +24,8 @@ constexpr Command kCommands[] = {
      "DINO ViT features of an image as .npy"},
     {"propagate", transeg::client::RunPropagate,
      "propagate keyframe masks to every frame"},
+    {"live", transeg::client::RunLive,
+     "segment a video, folder or camera live from a stored reference"},
     {"select", transeg::client::RunSelect,
      "pick the frames worth annotating (ADS)"},
     {"score", transeg::client::RunScore,

@@ -52,6 +52,7 @@ std::string ProgressBar::Render() const {
   } else {
     absl::StrAppend(&line, "  ", FormatSeconds(elapsed));
   }
+  if (!note_.empty()) absl::StrAppend(&line, "  ", note_);
   return line;
 }
 

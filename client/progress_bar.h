@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <string>
+#include <utility>
 
 namespace transeg::client {
 
@@ -22,6 +23,9 @@ class ProgressBar {
 
   // Records `items` more done with `bytes` more transferred.
   void Advance(int64_t items, int64_t bytes);
+  // Text appended to the line from the next draw on (e.g. frames/s and
+  // latency of a live stream); empty for none.
+  void SetNote(std::string note) { note_ = std::move(note); }
   // Draws the final line and a newline.
   void Finish();
 
@@ -37,6 +41,7 @@ class ProgressBar {
   std::chrono::steady_clock::time_point last_draw_;
   int64_t done_ = 0;
   int64_t bytes_ = 0;
+  std::string note_;
 };
 
 }  // namespace transeg::client

@@ -66,6 +66,8 @@ struct SegmentLiveReactor::Session {
   std::string reference_id;
   std::string model;
   std::string sequence_id;
+  // The built-in ontology of the reference masks, echoed in every reply.
+  std::string ontology;
   // The registry's builtin extractor, or vit_extractor.
   const features::FeatureExtractor* extractor = nullptr;
   std::unique_ptr<features::VitFeatureExtractor> vit_extractor;
@@ -102,12 +104,19 @@ void SegmentLiveReactor::Unref() {
 bool SegmentLiveReactor::ClaimReadLocked() {
   // The read about to start will hold one frame more: start it only while
   // the bound leaves room for it, so held_ never exceeds queue_frames.
-  if (read_in_flight_ || reads_over_ || broken_ || finished_ ||
+  if (read_in_flight_ || reads_over_ || broken_ || ending_ ||
       held_ >= options_.queue_frames) {
     return false;
   }
   read_in_flight_ = true;
+  read_starting_ = true;
   return true;
+}
+
+void SegmentLiveReactor::StartClaimedRead() {
+  StartRead(&incoming_);
+  absl::MutexLock lock(&mu_);
+  read_starting_ = false;
 }
 
 bool SegmentLiveReactor::ClaimWriteLocked() {
@@ -127,6 +136,8 @@ void SegmentLiveReactor::OnReadDone(bool ok) {
     read_in_flight_ = false;
     if (!ok) {  // Half-close by the client, or the call broke.
       reads_over_ = true;
+    } else if (ending_) {
+      incoming_.Clear();  // Read after a failure: never segmented.
     } else {
       received_.push_back({std::move(incoming_), Clock::now()});
       incoming_.Clear();
@@ -135,7 +146,7 @@ void SegmentLiveReactor::OnReadDone(bool ok) {
       read = ClaimReadLocked();
     }
   }
-  if (read) StartRead(&incoming_);
+  if (read) StartClaimedRead();
 }
 
 void SegmentLiveReactor::OnWriteDone(bool ok) {
@@ -192,23 +203,24 @@ void SegmentLiveReactor::Work() {
       read = ClaimReadLocked();
       write = ClaimWriteLocked();
     }
-    if (read) StartRead(&incoming_);
+    if (read) StartClaimedRead();
     if (write) StartWrite(&outgoing_);
   }
   {
     absl::MutexLock lock(&mu_);
     // Frames read after a failure are never segmented.
+    ending_ = true;
     metrics_->AddQueueDepth("live", -held_);
     held_ = 0;
     received_.clear();
     // The results before the end go out first (the writes continue from
     // OnWriteDone); gRPC allows no Finish while a write is in flight.
     auto sent = [this]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-      return !write_in_flight_ && (unsent_.empty() || broken_);
+      return !read_starting_ && !write_in_flight_ &&
+             (unsent_.empty() || broken_);
     };
     mu_.Await(absl::Condition(&sent));
     if (broken_) status = absl::CancelledError("the client cancelled the call");
-    finished_ = true;
   }
   // A read may still be in flight: Finish ends it (OnReadDone(false)).
   Finish(ToGrpcStatus(status));
@@ -262,6 +274,7 @@ absl::Status SegmentLiveReactor::OpenSession(const v1::LiveFrame& first) {
         absl::StrCat(reference, ": stored mask of frame ", masks->front().index,
                      " has unknown ontology '", ontology_name, "'"));
   }
+  session->ontology = ontology_name;
   std::vector<bool> is_void(256, false);
   for (int id = 0; id < 256; ++id) is_void[id] = ontology->IsIgnored(id);
 
@@ -404,6 +417,7 @@ absl::StatusOr<v1::FrameSegmentation> SegmentLiveReactor::Segment(
   reply.set_confidence(result->confidence);
   reply.set_frames_done(++frames_done_);
   reply.set_model(session_->model);
+  reply.set_ontology(session_->ontology);
   reply.set_seconds(SecondsSince(start));
   return reply;
 }

@@ -108,8 +108,11 @@ class SegmentLiveReactor final
   absl::Status CheckFixedFields(const v1::LiveFrame& message) const;
   // The label map of one frame; opens the session with the first one.
   absl::StatusOr<v1::FrameSegmentation> Segment(const v1::LiveFrame& message);
-  // Whether a read may start now (and marks it started).
+  // Whether a read may start now (and marks it claimed: the caller must
+  // then call StartClaimedRead, after releasing mu_).
   bool ClaimReadLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // StartRead for a claimed read, then clears read_starting_.
+  void StartClaimedRead();
   // Moves the next unsent result into the write buffer, if no write is in
   // flight (and marks it started); false when there is nothing to write.
   bool ClaimWriteLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
@@ -135,8 +138,11 @@ class SegmentLiveReactor final
   bool write_in_flight_ ABSL_GUARDED_BY(mu_) = false;
   // Cancelled, or a write failed: stop as soon as possible.
   bool broken_ ABSL_GUARDED_BY(mu_) = false;
-  // Finish was called: no new reads.
-  bool finished_ ABSL_GUARDED_BY(mu_) = false;
+  // A read was claimed and its StartRead has not returned yet: Finish
+  // waits for it (no StartRead may follow Finish).
+  bool read_starting_ ABSL_GUARDED_BY(mu_) = false;
+  // The worker is ending the call: no read starts, frames read are dropped.
+  bool ending_ ABSL_GUARDED_BY(mu_) = false;
   // The read and write buffers, each used by one operation at a time.
   v1::LiveFrame incoming_;
   v1::FrameSegmentation outgoing_;

@@ -240,6 +240,7 @@ TEST_F(LiveServiceTest, StreamsInOrderAndEqualsCorePropagation) {
     EXPECT_EQ(reply.sequence_id(), kRobot);
     EXPECT_EQ(reply.index(), t);
     EXPECT_EQ(reply.model(), "builtin");
+    EXPECT_EQ(reply.ontology(), "davis");
     EXPECT_EQ(reply.frames_done(), i + 1);
     EXPECT_EQ(reply.frames_total(), 0);
     EXPECT_GE(reply.frames_queued(), 1);
