@@ -15,6 +15,7 @@ add_subdirectory(client)
 add_subdirectory(e2e)
 add_subdirectory(deploy)
 add_subdirectory(fuzz)
+add_subdirectory(crash)
 
 # The layering rule, checked textually as a second guard beside the link
 # graph: core/ never includes gRPC or protobuf headers.

@@ -16,10 +16,23 @@
 namespace transeg::store {
 namespace {
 
+// A full file system (or quota) is RESOURCE_EXHAUSTED, so that clients see
+// "no room" rather than a server fault; the path names the data directory
+// an operator has to grow. Anything else is INTERNAL.
+absl::Status IoError(const std::string& what, const std::filesystem::path& path,
+                     int error) {
+  const std::string message =
+      absl::StrCat(what, " ", path.string(), ": ", std::strerror(error));
+  if (error == ENOSPC || error == EDQUOT) {
+    return absl::ResourceExhaustedError(
+        absl::StrCat("no space left for the store: ", message));
+  }
+  return absl::InternalError(message);
+}
+
 absl::Status ErrnoError(const std::string& what,
                         const std::filesystem::path& path) {
-  return absl::InternalError(
-      absl::StrCat(what, " ", path.string(), ": ", std::strerror(errno)));
+  return IoError(what, path, errno);
 }
 
 // Writes all of `bytes` to `fd`, retrying short writes and EINTR.
@@ -95,10 +108,7 @@ absl::StatusOr<std::string> BlobStore::Put(std::string_view bytes) {
 
   const std::filesystem::path shard = final_path.parent_path();
   std::filesystem::create_directories(shard, ec);
-  if (ec) {
-    return absl::InternalError(
-        absl::StrCat("cannot create ", shard.string(), ": ", ec.message()));
-  }
+  if (ec) return IoError("cannot create", shard, ec.value());
   static std::atomic<uint64_t> counter{0};
   const std::filesystem::path tmp_path =
       root_ / "tmp" / absl::StrCat(digest, ".", ::getpid(), ".", counter++);

@@ -38,7 +38,9 @@ class BlobStore {
 
   // Stores `bytes` durably (protocol above) and returns its digest. Storing
   // bytes that are already present is a no-op returning the same digest.
-  // Errors: INTERNAL on any I/O failure (nothing is then referenced).
+  // Errors (nothing is then referenced; the message names the file):
+  // RESOURCE_EXHAUSTED when the file system is full (ENOSPC, EDQUOT);
+  // INTERNAL on any other I/O failure.
   // Thread-safe.
   absl::StatusOr<std::string> Put(std::string_view bytes);
 

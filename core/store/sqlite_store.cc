@@ -100,6 +100,25 @@ std::string FrameName(const std::string& sequence, int64_t index) {
   return absl::StrCat(sequence, "/", index);
 }
 
+// The Status of a failed SQLite call on `db`. SQLITE_FULL (a write of the
+// database or its WAL hit ENOSPC) is RESOURCE_EXHAUSTED naming the data
+// directory, so that clients see "no room" rather than a server fault and an
+// operator knows what to grow; SQLite has then rolled the statement back, so
+// nothing is acknowledged. Anything else is INTERNAL.
+absl::Status SqliteError(sqlite3* db, absl::string_view what,
+                         absl::string_view detail) {
+  if (sqlite3_errcode(db) == SQLITE_FULL) {
+    const char* file = sqlite3_db_filename(db, "main");
+    const std::filesystem::path dir =
+        file != nullptr ? std::filesystem::path(file).parent_path()
+                        : std::filesystem::path();
+    return absl::ResourceExhaustedError(
+        absl::StrCat("no space left for the store: data directory ",
+                     dir.string(), " is full (", what, ": ", detail, ")"));
+  }
+  return absl::InternalError(absl::StrCat(what, ": ", detail));
+}
+
 // A prepared statement, finalized on destruction.
 class Statement {
  public:
@@ -112,8 +131,7 @@ class Statement {
 
   absl::Status prepared() const {
     if (rc_ == SQLITE_OK) return absl::OkStatus();
-    return absl::InternalError(
-        absl::StrCat("sqlite prepare: ", sqlite3_errmsg(db_)));
+    return SqliteError(db_, "sqlite prepare", sqlite3_errmsg(db_));
   }
   void Bind(int i, int64_t v) { sqlite3_bind_int64(stmt_, i, v); }
   void Bind(int i, double v) { sqlite3_bind_double(stmt_, i, v); }
@@ -126,8 +144,7 @@ class Statement {
     const int rc = sqlite3_step(stmt_);
     if (rc == SQLITE_ROW) return true;
     if (rc == SQLITE_DONE) return false;
-    return absl::InternalError(
-        absl::StrCat("sqlite step: ", sqlite3_errmsg(db_)));
+    return SqliteError(db_, "sqlite step", sqlite3_errmsg(db_));
   }
   int64_t Int(int col) const { return sqlite3_column_int64(stmt_, col); }
   double Real(int col) const { return sqlite3_column_double(stmt_, col); }
@@ -249,8 +266,7 @@ class SqliteStore final : public Store {
 absl::Status SqliteStore::Exec(const char* sql) const {
   char* error = nullptr;
   if (sqlite3_exec(db_, sql, nullptr, nullptr, &error) != SQLITE_OK) {
-    absl::Status status =
-        absl::InternalError(absl::StrCat("sqlite: ", error ? error : "?"));
+    absl::Status status = SqliteError(db_, "sqlite", error ? error : "?");
     sqlite3_free(error);
     return status;
   }
@@ -791,8 +807,9 @@ absl::StatusOr<std::unique_ptr<Store>> OpenSqliteStore(
       kSchema, "BEGIN IMMEDIATE;", version == 2 ? kMigrateMasksV2 : "",
       "PRAGMA user_version = ", kSchemaVersion, "; COMMIT;");
   if (sqlite3_exec(db, script.c_str(), nullptr, nullptr, &error) != SQLITE_OK) {
-    absl::Status status = absl::InternalError(absl::StrCat(
-        "cannot initialise ", db_path.string(), ": ", error ? error : "?"));
+    absl::Status status =
+        SqliteError(db, absl::StrCat("cannot initialise ", db_path.string()),
+                    error ? error : "?");
     sqlite3_free(error);
     return status;
   }

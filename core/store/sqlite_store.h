@@ -8,7 +8,9 @@
 //
 // PutFrame writes and fsyncs the blob first and commits the row second, so a
 // row that is visible always names a complete blob; a crash in between
-// leaves only an unreferenced blob.
+// leaves only an unreferenced blob. A full disk (ENOSPC from a blob write,
+// SQLITE_FULL from the database) is RESOURCE_EXHAUSTED naming the data
+// directory; the failed write is rolled back and the store stays usable.
 #ifndef TRANSEG_CORE_STORE_SQLITE_STORE_H_
 #define TRANSEG_CORE_STORE_SQLITE_STORE_H_
 

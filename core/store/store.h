@@ -170,7 +170,9 @@ class Store {
   //   INVALID_ARGUMENT: bad sequence id, negative index, empty bytes, bytes
   //     that are not a decodable JPEG/PNG, or a size that differs from the
   //     sequence's;
-  //   RESOURCE_EXHAUSTED: the encoded frame exceeds the store's size limit;
+  //   RESOURCE_EXHAUSTED: the encoded frame exceeds the store's size limit,
+  //     or the store's disk is full (the message names the data directory;
+  //     nothing is then acknowledged and earlier frames stay intact);
   //   ALREADY_EXISTS: the index holds different bytes;
   //   INTERNAL: I/O or database failure (nothing is then acknowledged).
   virtual absl::StatusOr<PutOutcome> PutFrame(const FrameUpload& frame) = 0;
@@ -200,7 +202,8 @@ class Store {
   //   OUT_OF_RANGE: the index holds no frame;
   //   INVALID_ARGUMENT: empty or undecodable PNG, a size that differs from
   //     the frame's, an empty ontology name, a confidence outside [0, 1];
-  //   RESOURCE_EXHAUSTED: larger than the store's frame size limit;
+  //   RESOURCE_EXHAUSTED: larger than the store's frame size limit, or the
+  //     store's disk is full (as for PutFrame);
   //   INTERNAL: I/O or database failure (nothing is then acknowledged).
   virtual absl::StatusOr<MaskOutcome> PutMask(const MaskUpload& mask) = 0;
 
@@ -222,7 +225,8 @@ class Store {
   // Errors: INVALID_ARGUMENT for a negative round or a pick whose round or
   // sequence is not among the arguments; NOT_FOUND for an unknown sequence;
   // OUT_OF_RANGE for a pick of a frame that is not stored (naming it);
-  // INTERNAL on I/O failure.
+  // RESOURCE_EXHAUSTED when the store's disk is full; INTERNAL on other I/O
+  // failure.
   virtual absl::Status PutPicks(int round,
                                 const std::vector<std::string>& sequences,
                                 const std::vector<PickRecord>& picks) = 0;

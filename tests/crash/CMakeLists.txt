@@ -1,0 +1,17 @@
+# Crash safety and full-disk tests (docs/reliability.md).
+# crash_test drives real transeg-server and transeg processes from this
+# build tree, SIGKILLing the server at random points.
+transeg_cc_test(NAME crash_test SRCS crash_test.cc child_process.cc
+  DEPS transeg_client_lib transeg_core_store transeg_core_io transeg_core_util
+       absl::strings absl::str_format absl::time gRPC::grpc++
+  LABELS integration TIMEOUT 240)
+target_compile_definitions(crash_test PRIVATE
+  TRANSEG_SERVER_BINARY="$<TARGET_FILE:transeg-server>"
+  TRANSEG_CLI_BINARY="$<TARGET_FILE:transeg>")
+add_dependencies(crash_test transeg-server transeg)
+
+# The data directory on a 2 MiB tmpfs (skips without CAP_SYS_ADMIN).
+transeg_cc_test(NAME full_disk_test SRCS full_disk_test.cc
+  DEPS transeg_server_lib transeg_client_lib transeg_core_store transeg_core_io
+       SQLite::SQLite3
+  LABELS integration TIMEOUT 120)
