@@ -164,12 +164,6 @@ absl::Status PropagateStored(const CommandLine& line) {
   }
 
   const fs::path labels_dir = out / "labels";
-  std::error_code ec;
-  fs::create_directories(labels_dir, ec);
-  if (ec) {
-    return absl::InternalError(absl::StrCat(
-        "cannot create ", labels_dir.string(), ": ", ec.message()));
-  }
   TRANSEG_ASSIGN_OR_RETURN(Connection connection, OpenConnection(line));
   const bool progress = !line.Has("no-progress");
 
@@ -181,6 +175,15 @@ absl::Status PropagateStored(const CommandLine& line) {
   double confidence = 0;
   absl::Status written;
   auto on_result = [&](v1::FrameSegmentation& result) {
+    if (labels.empty()) {  // Created with the first result, not on errors.
+      std::error_code ec;
+      fs::create_directories(labels_dir, ec);
+      if (ec) {
+        written = absl::InternalError(absl::StrCat(
+            "cannot create ", labels_dir.string(), ": ", ec.message()));
+        return false;
+      }
+    }
     if (bar == nullptr && progress) {
       bar = std::make_unique<ProgressBar>(
           absl::StrCat(download_only ? "download " : "propagate ", sequence),
