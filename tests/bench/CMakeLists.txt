@@ -13,3 +13,7 @@ transeg_cc_binary(NAME selection_bench SRCS selection_bench.cc
 transeg_cc_binary(NAME store_bench SRCS store_bench.cc
   DEPS transeg_core_store transeg_core_util opencv_core opencv_imgcodecs absl::strings
        benchmark::benchmark)
+transeg_cc_binary(NAME live_bench SRCS live_bench.cc
+  DEPS transeg_server_lib transeg_core_propagation transeg_core_features transeg_core_data
+       transeg_core_io transeg_core_vit transeg_core_util opencv_imgcodecs opencv_imgproc
+       benchmark::benchmark)

@@ -1,0 +1,237 @@
+// SegmentLive over loopback against its floor, the same work in-process.
+//
+// BM_CoreLiveFrame (baseline): one frame through what the server does per
+// live frame, called directly: JPEG decode, DAVIS resize, builtin features,
+// LabelPropagator::Push from the reference set, PNG encode.
+// BM_SegmentLive/F: one SegmentLive call over 127.0.0.1 streaming kFrames
+// frames while a second thread reads; F = 0 sends as fast as flow control
+// allows (throughput; latency then includes the wait in the bounded queue),
+// F > 0 paces the frames at F a second like a camera (latency of a robot
+// that does not overload the server). Counters: frames/s and latency p50 /
+// p99 (frame handed to the stream -> its result read back).
+// Both report process CPU time (the server runs in this process), which the
+// other jobs on the shared machine disturb less than wall time.
+//
+// Reference set: DAVIS blackswan frames 0 and 25 with their masks; live
+// frames 1..kFrames. Run from the repository root (sample data at
+// ../shared/data or $TRANSEG_SAMPLE_DATA).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/strings/str_format.h"
+#include "benchmark/benchmark.h"
+#include "core/data/ontology.h"
+#include "core/features/builtin_feature_extractor.h"
+#include "core/io/image.h"
+#include "core/propagation/label_propagator.h"
+#include "core/util/temp_dir.h"
+#include "core/vit/preprocess.h"
+#include "grpcpp/grpcpp.h"
+#include "opencv2/imgcodecs.hpp"
+#include "opencv2/imgproc.hpp"
+#include "server/server.h"
+#include "transeg/v1/labelling.grpc.pb.h"
+#include "transeg/v1/segmentation.grpc.pb.h"
+
+namespace transeg::server {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+constexpr int kFrames = 20;
+const std::vector<int> kReferences = {0, 25};
+
+fs::path DataDir() {
+  const char* env = std::getenv("TRANSEG_SAMPLE_DATA");
+  return env != nullptr ? fs::path(env) : fs::path("../shared/data");
+}
+
+std::string FramePath(int t) {
+  return (DataDir() / "davis2016/JPEGImages/480p/blackswan" /
+          absl::StrFormat("%05d.jpg", t))
+      .string();
+}
+
+std::string MaskPath(int t) {
+  return (DataDir() / "davis2016/Annotations/480p/blackswan" /
+          absl::StrFormat("%05d.png", t))
+      .string();
+}
+
+std::string Bytes(const std::string& path) {
+  absl::StatusOr<std::string> bytes = io::ReadFileBytes(path);
+  if (!bytes.ok()) {
+    std::fprintf(stderr, "%s\n", std::string(bytes.status().message()).c_str());
+    std::exit(1);
+  }
+  return *bytes;
+}
+
+features::FeatureMap Features(const features::FeatureExtractor& extractor,
+                              const cv::Mat& bgr) {
+  cv::Mat resized;
+  cv::resize(bgr, resized, vit::DavisResizeTarget(bgr.rows, bgr.cols, 480), 0,
+             0, cv::INTER_LINEAR);
+  return *extractor.Extract(resized);
+}
+
+void BM_CoreLiveFrame(benchmark::State& state) {
+  auto extractor = *features::BuiltinFeatureExtractor::Create();
+  const data::Ontology* davis = data::Ontology::FindBuiltin("davis");
+  std::vector<features::FeatureMap> ref_features;
+  std::vector<cv::Mat> ref_labels;
+  for (int t : kReferences) {
+    ref_features.push_back(
+        Features(*extractor, *io::ReadImageFile(FramePath(t))));
+    ref_labels.push_back(*data::ReadLabelMap(MaskPath(t), *davis));
+  }
+  auto propagator = *propagation::LabelPropagator::Create({}, {0, 1});
+  if (!propagator->SetReferences(ref_features, ref_labels).ok()) {
+    state.SkipWithError("SetReferences failed");
+    return;
+  }
+  std::vector<std::string> frames;
+  for (int t = 1; t <= kFrames; ++t) frames.push_back(Bytes(FramePath(t)));
+  size_t i = 0;
+  for (auto _ : state) {
+    const cv::Mat bgr = *io::DecodeImage(frames[i++ % frames.size()]);
+    auto result = propagator->Push(Features(*extractor, bgr), bgr.size());
+    std::vector<uchar> png;
+    cv::imencode(".png", result->labels, png);
+    benchmark::DoNotOptimize(png.data());
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+
+// The nearest-rank q-quantile.
+double Quantile(std::vector<double> v, double q) {
+  std::sort(v.begin(), v.end());
+  const size_t rank = static_cast<size_t>(std::ceil(q * v.size()));
+  return v[std::clamp<size_t>(rank, 1, v.size()) - 1];
+}
+
+void BM_SegmentLive(benchmark::State& state) {
+  auto dir = *TempDir::Create("transeg_live_bench_");
+  ServerOptions options;
+  options.listen_address = "127.0.0.1:0";
+  options.metrics_address = "";
+  options.data_dir = dir->path() / "store";
+  std::unique_ptr<Server> server = *Server::Start(options);
+  auto channel =
+      grpc::CreateChannel(server->target(), grpc::InsecureChannelCredentials());
+  auto labelling = v1::LabellingService::NewStub(channel);
+  auto segmentation = v1::SegmentationService::NewStub(channel);
+  {
+    grpc::ClientContext context;
+    v1::UploadSummary summary;
+    auto writer = labelling->UploadSequence(&context, &summary);
+    for (int t : kReferences) {
+      v1::Frame frame;
+      frame.set_sequence_id("reference");
+      frame.set_index(t);
+      frame.set_image(Bytes(FramePath(t)));
+      writer->Write(frame);
+    }
+    writer->WritesDone();
+    if (!writer->Finish().ok()) state.SkipWithError("upload failed");
+  }
+  {
+    grpc::ClientContext context;
+    v1::MaskReceipt receipt;
+    auto writer = labelling->SubmitMasks(&context, &receipt);
+    for (int t : kReferences) {
+      v1::Mask mask;
+      mask.set_sequence_id("reference");
+      mask.set_index(t);
+      mask.mutable_labels()->set_width(854);
+      mask.mutable_labels()->set_height(480);
+      mask.mutable_labels()->set_png(Bytes(MaskPath(t)));
+      mask.set_ontology("davis");
+      writer->Write(mask);
+    }
+    writer->WritesDone();
+    if (!writer->Finish().ok()) state.SkipWithError("masks failed");
+  }
+  std::vector<std::string> frames;
+  for (int t = 1; t <= kFrames; ++t) frames.push_back(Bytes(FramePath(t)));
+
+  std::vector<double> latencies;
+  for (auto _ : state) {
+    grpc::ClientContext context;
+    auto stream = segmentation->SegmentLive(&context);
+    std::mutex mu;
+    std::map<int64_t, Clock::time_point> sent_at;
+    const double fps = static_cast<double>(state.range(0));
+    const auto start = Clock::now();
+    std::thread writer([&] {
+      for (int i = 0; i < kFrames; ++i) {
+        if (fps > 0) {
+          std::this_thread::sleep_until(
+              start + std::chrono::duration_cast<Clock::duration>(
+                          std::chrono::duration<double>(i / fps)));
+        }
+        v1::LiveFrame message;
+        if (i == 0) message.set_reference_sequence_id("reference");
+        message.mutable_frame()->set_sequence_id("robot");
+        message.mutable_frame()->set_index(i);
+        message.mutable_frame()->set_image(frames[i]);
+        {
+          std::lock_guard<std::mutex> lock(mu);
+          sent_at[i] = Clock::now();
+        }
+        if (!stream->Write(message)) break;
+      }
+      stream->WritesDone();
+    });
+    v1::FrameSegmentation reply;
+    int received = 0;
+    while (stream->Read(&reply)) {
+      const auto now = Clock::now();
+      std::lock_guard<std::mutex> lock(mu);
+      latencies.push_back(
+          std::chrono::duration<double>(now - sent_at[reply.index()]).count());
+      ++received;
+    }
+    writer.join();
+    if (!stream->Finish().ok() || received != kFrames) {
+      state.SkipWithError("the stream failed");
+      break;
+    }
+  }
+  // Time per frame, so that the ratio to BM_CoreLiveFrame is the overhead.
+  state.SetItemsProcessed(state.iterations() * kFrames);
+  if (!latencies.empty()) {
+    state.counters["latency_p50_ms"] = Quantile(latencies, 0.5) * 1e3;
+    state.counters["latency_p99_ms"] = Quantile(latencies, 0.99) * 1e3;
+  }
+  state.counters["frames_per_s"] =
+      benchmark::Counter(static_cast<double>(state.iterations() * kFrames),
+                         benchmark::Counter::kIsRate);
+}
+
+BENCHMARK(BM_CoreLiveFrame)
+    ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime();
+BENCHMARK(BM_SegmentLive)
+    ->Arg(0)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
+    ->Iterations(1);
+
+}  // namespace
+}  // namespace transeg::server
+
+BENCHMARK_MAIN();
