@@ -258,9 +258,10 @@ TEST_F(SegmentationServiceTest, BadScoreInputsGetTheirCodes) {
                    grpc::StatusCode::INVALID_ARGUMENT, "no pairs"});
   v1::ScoreRequest stored;
   stored.set_sequence_id("blackswan");
-  cases.push_back({"sequence form", stored,
-                   grpc::StatusCode::FAILED_PRECONDITION,
-                   "stored propagation results do not exist yet"});
+  // The sequence form over a sequence the store does not hold
+  // (propagation_service_test covers the stored cases).
+  cases.push_back({"sequence form, unknown sequence", stored,
+                   grpc::StatusCode::NOT_FOUND, "blackswan"});
   cases.push_back({"bad png", one_pair(PngMap(4, 1, "not a png"), good),
                    grpc::StatusCode::INVALID_ARGUMENT,
                    "pair 0 (\"p0\") prediction"});
