@@ -54,25 +54,34 @@ absl::Status ScoreSequence(const CommandLine& line) {
   TRANSEG_ASSIGN_OR_RETURN(Connection connection, OpenConnection(line));
   TRANSEG_ASSIGN_OR_RETURN(const v1::ScoreReport report,
                            connection.client->Score(request));
+  // The folder form's layout (core/eval FormatTable): the summary lines
+  // start with "mIoU" / "J&F" as there.
   std::string table;
   if (metric == "miou") {
     table = absl::StrFormat(
-        "sequence %s: mIoU %.4f, pixel accuracy %.4f, %d frames\n"
-        "%4s  %-20s %8s %12s\n",
-        request.sequence_id(), report.miou(), report.pixel_accuracy(),
-        report.frames(), "ID", "CLASS", "IOU", "GT_PIXELS");
+        "sequence %s: mIoU over %d frame(s) (void/ignore excluded)\n"
+        "%-4s %-26s %8s %14s\n",
+        request.sequence_id(), report.frames(), "id", "class", "IoU",
+        "gt_pixels");
     for (const v1::ClassScore& c : report.per_class()) {
-      absl::StrAppendFormat(&table, "%4d  %-20s %8.4f %12d\n", c.class_id(),
-                            c.name(), c.iou(), c.gt_pixels());
+      absl::StrAppendFormat(&table, "%-4d %-26s %8.2f %14d\n", c.class_id(),
+                            c.name(), 100 * c.iou(), c.gt_pixels());
     }
+    absl::StrAppendFormat(&table,
+                          "mIoU %.2f over %d present class(es)\n"
+                          "pixel accuracy %.2f\n",
+                          100 * report.miou(), report.per_class_size(),
+                          100 * report.pixel_accuracy());
   } else {
     table = absl::StrFormat(
-        "sequence %s: J&F %.4f over %d frames\n"
-        "%-3s %8s %8s %8s\n%-3s %8.4f %8.4f %8.4f\n%-3s %8.4f %8.4f %8.4f\n",
-        request.sequence_id(), report.j_and_f(), report.frames(), "", "MEAN",
-        "RECALL", "DECAY", "J", report.j().mean(), report.j().recall(),
-        report.j().decay(), "F", report.f().mean(), report.f().recall(),
-        report.f().decay());
+        "sequence %s: DAVIS semi-supervised, %d frame(s) scored (first and "
+        "last excluded)\n"
+        "%-3s %7s %7s %7s\n%-3s %7.3f %7.3f %7.3f\n%-3s %7.3f %7.3f %7.3f\n"
+        "J&F %.3f\n",
+        request.sequence_id(), report.frames(), "", "mean", "recall", "decay",
+        "J", report.j().mean(), report.j().recall(), report.j().decay(), "F",
+        report.f().mean(), report.f().recall(), report.f().decay(),
+        report.j_and_f());
   }
   std::fputs(table.c_str(), stdout);
   if (!line.Has("json")) return absl::OkStatus();
