@@ -2,6 +2,11 @@
 // on 127.0.0.1:0, real DAVIS frames uploaded through it, picks compared with
 // core/selection run directly on the same bytes, rounds with submitted
 // masks, durability, cancellation and every bad input.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include <chrono>
 #include <filesystem>
 #include <set>
@@ -43,12 +48,13 @@ class SelectionServiceTest : public ::testing::Test {
  protected:
   void SetUp() override { StartServer(fs::path()); }
 
-  void StartServer(const fs::path& model_dir) {
+  // The metrics exposer is off unless asked for (it takes ~2 s to stop).
+  void StartServer(const fs::path& model_dir, bool with_metrics = false) {
     stub_.reset();
     server_.reset();
     ServerOptions options;
     options.listen_address = "127.0.0.1:0";
-    options.metrics_address = "";
+    options.metrics_address = with_metrics ? "127.0.0.1:0" : "";
     options.data_dir = data_dir_.path() / "store";
     options.model_dir = model_dir;
     absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
@@ -550,6 +556,39 @@ TEST_F(SelectionServiceTest, BadInputsGetPreciseCodes) {
   std::vector<v1::Pick> picks;
   ASSERT_TRUE(Select(Request({"blackswan", "cows"}, 5, 0), &picks).ok());
   EXPECT_EQ(picks.size(), 10u);
+}
+
+// The Prometheus page of the server's exposer (plain HTTP/1.0 GET).
+std::string ScrapeMetrics(int port) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<uint16_t>(port));
+  inet_pton(AF_INET, "127.0.0.1", &addr.sin_addr);
+  std::string page;
+  const std::string request = "GET /metrics HTTP/1.0\r\n\r\n";
+  if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) == 0 &&
+      write(fd, request.data(), request.size()) > 0) {
+    char buffer[4096];
+    ssize_t n;
+    while ((n = read(fd, buffer, sizeof(buffer))) > 0) page.append(buffer, n);
+  }
+  close(fd);
+  return page;
+}
+
+TEST_F(SelectionServiceTest, CompletedRunsAreTimedAndCounted) {
+  StartServer(fs::path(), /*with_metrics=*/true);
+  Uploaded seq{"noise", {}};
+  for (int i = 0; i < 8; ++i) seq.bytes.push_back(testing::NoisePng(64, 48, i));
+  Upload(seq);
+  std::vector<v1::Pick> picks;
+  ASSERT_TRUE(Select(Request({"noise"}, 3, 0), &picks).ok());
+  std::vector<v1::Pick> none;
+  EXPECT_FALSE(Select(Request({"noise"}, 30, 0), &none).ok());
+  const std::string page = ScrapeMetrics(server_->metrics_port());
+  EXPECT_THAT(page, HasSubstr("transeg_frames_picked_total 3"));
+  EXPECT_THAT(page, HasSubstr("transeg_selection_seconds_count 1"));
 }
 
 TEST_F(SelectionServiceTest, VitDescriptorsEqualCore) {
