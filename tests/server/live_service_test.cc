@@ -6,6 +6,7 @@
 // Back-pressure, bad inputs (each with its code, after which the server
 // still serves) and cancellation are covered too.
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <memory>
@@ -18,14 +19,19 @@
 #include "core/features/builtin_feature_extractor.h"
 #include "core/io/image.h"
 #include "core/propagation/label_propagator.h"
+#include "core/store/sqlite_store.h"
 #include "core/vit/preprocess.h"
 #include "gmock/gmock.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "opencv2/imgcodecs.hpp"
 #include "opencv2/imgproc.hpp"
+#include "prometheus/metric_family.h"
+#include "server/model_registry.h"
 #include "server/segment_live_reactor.h"
+#include "server/segmentation_service.h"
 #include "server/server.h"
+#include "server/telemetry.h"
 #include "tests/testing/sample_data.h"
 #include "transeg/v1/labelling.grpc.pb.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
@@ -419,6 +425,149 @@ TEST_F(LiveServiceTest, CancelMidStreamEndsTheCall) {
   }
   EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::CANCELLED);
   ExpectServing(data);
+}
+
+// The service on its own gRPC server with its own store, metrics and a
+// queue bound of 2, so that transeg_queue_depth{queue="live"} can be read
+// while a call runs.
+class LiveQueueTest : public ::testing::Test {
+ protected:
+  static constexpr int kBound = 2;
+
+  void SetUp() override {
+    absl::StatusOr<std::unique_ptr<store::Store>> store =
+        store::OpenSqliteStore({.data_dir = dir_.path() / "store"});
+    ASSERT_TRUE(store.ok()) << store.status();
+    store_ = *std::move(store);
+    absl::StatusOr<std::unique_ptr<ModelRegistry>> models =
+        ModelRegistry::Load(fs::path());
+    ASSERT_TRUE(models.ok());
+    models_ = *std::move(models);
+    SegmentLiveOptions live;
+    live.queue_frames = kBound;
+    service_ = std::make_unique<SegmentationService>(
+        store_.get(), models_.get(), &metrics_, int64_t{64} << 20, live);
+    grpc::ServerBuilder builder;
+    int port = 0;
+    builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(),
+                             &port);
+    builder.RegisterService(service_.get());
+    server_ = builder.BuildAndStart();
+    ASSERT_NE(server_, nullptr);
+    stub_ = v1::SegmentationService::NewStub(
+        grpc::CreateChannel(absl::StrFormat("127.0.0.1:%d", port),
+                            grpc::InsecureChannelCredentials()));
+  }
+
+  void TearDown() override {
+    if (server_ != nullptr) server_->Shutdown();
+  }
+
+  // Stores blackswan frames 0..2 and the mask of frame 0 directly.
+  void StoreReference(const fs::path& data) {
+    for (int t = 0; t < 3; ++t) {
+      store::FrameUpload frame;
+      frame.sequence_id = kReference;
+      frame.index = t;
+      frame.encoded = ReadBytes(FramePath(data, t));
+      ASSERT_TRUE(store_->PutFrame(frame).ok());
+    }
+    store::MaskUpload mask;
+    mask.sequence_id = kReference;
+    mask.index = 0;
+    mask.png = ReadBytes(MaskPath(data, 0));
+    mask.ontology = "davis";
+    ASSERT_TRUE(store_->PutMask(mask).ok());
+  }
+
+  // transeg_queue_depth{queue="live"}, 0 before the first frame.
+  double LiveQueueDepth() {
+    for (const prometheus::MetricFamily& family :
+         metrics_.registry()->Collect()) {
+      if (family.name != "transeg_queue_depth") continue;
+      for (const prometheus::ClientMetric& metric : family.metric) {
+        for (const prometheus::ClientMetric::Label& label : metric.label) {
+          if (label.name == "queue" && label.value == "live") {
+            return metric.gauge.value;
+          }
+        }
+      }
+    }
+    return 0;
+  }
+
+  testing::ScopedTempDir dir_;
+  ServerMetrics metrics_;
+  std::unique_ptr<store::Store> store_;
+  std::unique_ptr<ModelRegistry> models_;
+  std::unique_ptr<SegmentationService> service_;
+  std::unique_ptr<grpc::Server> server_;
+  std::unique_ptr<v1::SegmentationService::Stub> stub_;
+};
+
+TEST_F(LiveQueueTest, GaugeStaysWithinTheBoundAndReturnsToZero) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  StoreReference(data);
+  const std::string f1 = ReadBytes(FramePath(data, 1));
+  constexpr int kLive = 12;
+  std::atomic<bool> done{false};
+  std::atomic<double> most{0};
+  std::thread watcher([&] {
+    while (!done) {
+      most = std::max(most.load(), LiveQueueDepth());
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+  });
+  grpc::ClientContext context;
+  auto stream = stub_->SegmentLive(&context);
+  std::thread writer([&] {
+    for (int t = 0; t < kLive; ++t) {
+      if (!stream->Write(Live(f1, t, t == 0 ? kReference : ""))) break;
+    }
+    stream->WritesDone();
+  });
+  v1::FrameSegmentation reply;
+  int received = 0, most_queued = 0;
+  while (stream->Read(&reply)) {
+    EXPECT_EQ(reply.index(), received);
+    EXPECT_LE(reply.frames_queued(), kBound);
+    most_queued = std::max(most_queued, reply.frames_queued());
+    ++received;
+    std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  }
+  writer.join();
+  EXPECT_TRUE(stream->Finish().ok());
+  done = true;
+  watcher.join();
+  EXPECT_EQ(received, kLive);
+  EXPECT_EQ(most_queued, kBound);  // The option is the bound, and reached.
+  EXPECT_LE(most.load(), kBound);
+  EXPECT_GE(most.load(), 1);
+  EXPECT_EQ(LiveQueueDepth(), 0);
+}
+
+TEST_F(LiveQueueTest, CancelledCallReleasesItsFrames) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  StoreReference(data);
+  const std::string f1 = ReadBytes(FramePath(data, 1));
+  grpc::ClientContext context;
+  auto stream = stub_->SegmentLive(&context);
+  ASSERT_TRUE(stream->Write(Live(f1, 0, kReference)));
+  for (int t = 1; t < 4; ++t) ASSERT_TRUE(stream->Write(Live(f1, t)));
+  v1::FrameSegmentation reply;
+  ASSERT_TRUE(stream->Read(&reply));
+  context.TryCancel();
+  while (stream->Read(&reply)) {
+  }
+  EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::CANCELLED);
+  // The worker gives the frames it held back when it ends the call; wait
+  // for that (a stuck worker fails the test by the deadline).
+  const auto deadline =
+      std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (LiveQueueDepth() != 0 && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  EXPECT_EQ(LiveQueueDepth(), 0);
 }
 
 }  // namespace
