@@ -17,6 +17,7 @@
 #include "absl/strings/str_format.h"
 #include "core/data/ontology.h"
 #include "core/features/builtin_feature_extractor.h"
+#include "core/features/vit_feature_extractor.h"
 #include "core/io/image.h"
 #include "core/propagation/label_propagator.h"
 #include "core/store/sqlite_store.h"
@@ -86,11 +87,18 @@ struct LiveResult {
 
 class LiveServiceTest : public ::testing::Test {
  protected:
-  void SetUp() override {
+  void SetUp() override { StartServer(fs::path()); }
+
+  // (Re)starts the server over the same store with `model_dir`.
+  void StartServer(const fs::path& model_dir) {
+    labelling_.reset();
+    segmentation_.reset();
+    server_.reset();
     ServerOptions options;
     options.listen_address = "127.0.0.1:0";
     options.metrics_address = "";
     options.data_dir = dir_.path() / "store";
+    options.model_dir = model_dir;
     absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = *std::move(server);
@@ -282,6 +290,64 @@ TEST_F(LiveServiceTest, StreamsInOrderAndEqualsCorePropagation) {
       "live blackswan frames 1-%d from references {0, 25}: object "
       "IoU mean %.4f\n",
       kLive, mean_iou);
+}
+
+TEST_F(LiveServiceTest, ViTOfTheModelDirectoryEqualsCore) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const fs::path models = dir_.path() / "models";
+  fs::create_directories(models);
+  const fs::path mini = "tests/testdata/vit/mini_dino.safetensors";
+  fs::copy_file(mini, models / "mini.safetensors");
+  StartServer(models);
+  Store(data, kReference, 1, {0});
+  constexpr int kLive = 2;
+  std::vector<v1::LiveFrame> messages;
+  for (int t = 1; t <= kLive; ++t) {
+    messages.push_back(Live(ReadBytes(FramePath(data, t)), t,
+                            t == 1 ? kReference : "", t == 1 ? "mini" : ""));
+  }
+  const LiveResult result = Stream(messages);
+  ASSERT_TRUE(result.status.ok()) << result.status.error_message();
+  ASSERT_EQ(result.replies.size(), static_cast<size_t>(kLive));
+
+  // Core directly: DINO's video-segmentation normalisation (the default).
+  absl::StatusOr<std::unique_ptr<features::VitFeatureExtractor>> vit =
+      features::VitFeatureExtractor::Load(mini);
+  ASSERT_TRUE(vit.ok()) << vit.status();
+  const data::Ontology* davis = data::Ontology::FindBuiltin("davis");
+  absl::StatusOr<cv::Mat> labels =
+      data::ReadLabelMap(MaskPath(data, 0), *davis);
+  ASSERT_TRUE(labels.ok());
+  absl::StatusOr<cv::Mat> bgr0 = io::ReadImageFile(FramePath(data, 0));
+  ASSERT_TRUE(bgr0.ok());
+  const features::FeatureMap ref = DavisFeatures(**vit, *bgr0);
+  std::vector<bool> is_void(256, false);
+  for (int id = 0; id < 256; ++id) is_void[id] = davis->IsIgnored(id);
+  absl::StatusOr<std::unique_ptr<propagation::LabelPropagator>> propagator =
+      propagation::LabelPropagator::Create(
+          {}, propagation::PresentClassIds(
+                  propagation::ResizeLabelsNearest(
+                      *labels, cv::Size(ref.grid_w, ref.grid_h)),
+                  is_void));
+  ASSERT_TRUE(propagator.ok());
+  ASSERT_TRUE((*propagator)->SetReferences({ref}, {*labels}).ok());
+  for (int i = 0; i < kLive; ++i) {
+    const v1::FrameSegmentation& reply = result.replies[i];
+    EXPECT_EQ(reply.model(), "mini");
+    absl::StatusOr<cv::Mat> bgr = io::ReadImageFile(FramePath(data, i + 1));
+    ASSERT_TRUE(bgr.ok());
+    absl::StatusOr<propagation::PropagatedFrame> want =
+        (*propagator)->Push(DavisFeatures(**vit, *bgr), bgr->size());
+    ASSERT_TRUE(want.ok()) << want.status();
+    const std::string& png = reply.labels().png();
+    const cv::Mat got =
+        cv::imdecode(cv::Mat(1, static_cast<int>(png.size()), CV_8UC1,
+                             const_cast<char*>(png.data())),
+                     cv::IMREAD_UNCHANGED);
+    ASSERT_EQ(got.size(), want->labels.size());
+    EXPECT_EQ(cv::countNonZero(got != want->labels), 0);
+    EXPECT_EQ(reply.confidence(), static_cast<double>(want->confidence));
+  }
 }
 
 TEST_F(LiveServiceTest, BoundedQueueSlowsAFastRobotAndDropsNothing) {
