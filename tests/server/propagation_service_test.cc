@@ -373,6 +373,37 @@ TEST_F(PropagationServiceTest, CancellationStopsTheWork) {
   EXPECT_EQ(results.size(), static_cast<size_t>(kFrames));
 }
 
+// Server shutdown cancels a run in flight after the drain: the worker stops,
+// the server's destructor returns, the stored predictions stay readable.
+TEST_F(PropagationServiceTest, ShutdownDuringARunStopsTheWorker) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  StartServer();
+  UploadBlackswan(data);
+  grpc::ClientContext context;
+  auto reader = segmentation_->Propagate(
+      &context, Request(v1::PROPAGATION_MODE_BIDIRECTIONAL, 0));
+  v1::FrameSegmentation message;
+  ASSERT_TRUE(reader->Read(&message));
+  const auto start = std::chrono::steady_clock::now();
+  server_.reset();  // Shutdown with a 5 s drain, then Wait.
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+          .count();
+  while (reader->Read(&message)) {
+  }
+  EXPECT_FALSE(reader->Finish().ok());
+  EXPECT_LT(seconds, 30.0);
+  StartServer();
+  std::vector<v1::FrameSegmentation> stored;
+  ASSERT_TRUE(GetSegmentation(kSequence, &stored).ok());
+  EXPECT_GE(stored.size(), 1u);
+  EXPECT_LT(stored.size(), static_cast<size_t>(kFrames));
+  std::printf(
+      "shutdown during a run: server gone after %.2f s, %zu of %d "
+      "frames stored\n",
+      seconds, stored.size(), kFrames);
+}
+
 TEST_F(PropagationServiceTest, BadInputsGetTheirCodes) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
   StartServer();
