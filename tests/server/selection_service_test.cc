@@ -9,17 +9,21 @@
 
 #include <chrono>
 #include <filesystem>
+#include <map>
 #include <set>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "absl/strings/str_format.h"
+#include "core/data/ontology.h"
 #include "core/features/builtin_feature_extractor.h"
 #include "core/features/vit_feature_extractor.h"
 #include "core/io/image.h"
 #include "core/selection/descriptors.h"
+#include "core/selection/keyframe_propagation.h"
 #include "core/selection/sequence_selection.h"
+#include "core/selection/students.h"
 #include "core/store/sqlite_store.h"
 #include "core/util/sha256.h"
 #include "gmock/gmock.h"
@@ -374,7 +378,7 @@ TEST_F(SelectionServiceTest, AnnotationStatusAfterPicksAndMasks) {
 
 TEST_F(SelectionServiceTest, LaterRoundUsesTheLabelEntropyStudent) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
-  UploadDavis(data, "blackswan", 24);
+  const Uploaded seq = UploadDavis(data, "blackswan", 24);
   std::vector<v1::Pick> round0;
   ASSERT_TRUE(Select(Request({"blackswan"}, 3, 0), &round0).ok());
   std::vector<int64_t> first_picks;
@@ -397,6 +401,59 @@ TEST_F(SelectionServiceTest, LaterRoundUsesTheLabelEntropyStudent) {
         << p.index();
   }
   EXPECT_EQ(round1[0].rank(), 0);
+
+  // Core directly: the student propagates the three masks, and eq. 3 runs
+  // from R_A = round 0's picks in their pick order.
+  auto builtin = features::BuiltinFeatureExtractor::Create();
+  ASSERT_TRUE(builtin.ok());
+  std::map<int, cv::Mat> masks;
+  std::set<int> ids;
+  for (int64_t i : first_picks) {
+    auto png = io::ReadFileBytes(data / "davis2016/Annotations/480p/blackswan" /
+                                 absl::StrFormat("%05d.png", i));
+    ASSERT_TRUE(png.ok());
+    auto labels = data::DecodeLabelMap(*png, data::Ontology::Davis());
+    ASSERT_TRUE(labels.ok()) << labels.status();
+    for (auto it = labels->begin<uint8_t>(); it != labels->end<uint8_t>();
+         ++it) {
+      if (!data::Ontology::Davis().IsIgnored(*it)) ids.insert(*it);
+    }
+    masks[static_cast<int>(i)] = *labels;
+  }
+  const std::vector<int> seeds(first_picks.begin(), first_picks.end());
+  std::vector<int> keyframes = seeds;
+  std::sort(keyframes.begin(), keyframes.end());
+  selection::LabelEntropyStudent student(
+      [&](absl::Span<const int> keys) {
+        return selection::PropagateFromKeyframes(
+            24, keys,
+            [&](int t) -> absl::StatusOr<features::FeatureMap> {
+              return (*builtin)->Extract(*io::DecodeImage(seq.bytes[t]));
+            },
+            [&](int t) -> absl::StatusOr<cv::Mat> { return masks.at(t); },
+            std::vector<int>(ids.begin(), ids.end()), {});
+      },
+      selection::LabelUncertaintyMeasure::kEntropy);
+  auto e = student.TrainAndScore(keyframes);
+  ASSERT_TRUE(e.ok()) << e.status();
+  const nn::RowMatrix phi = CoreDescriptors(
+      {seq}, **builtin, {selection::DescriptorKind::kPooledPatches, 4, 8},
+      /*standardise_each=*/true);
+  selection::SequenceSelectionOptions options;
+  options.seeds = {seeds};
+  options.lambda = 30;
+  auto expected = selection::SelectPerSequence(phi, *e, {24}, {6}, options);
+  ASSERT_TRUE(expected.ok()) << expected.status();
+  ASSERT_EQ((*expected)[0].picks.size(), 6u);
+  for (size_t k = 0; k < 3; ++k) {
+    const selection::Pick& want = (*expected)[0].picks[3 + k];
+    EXPECT_EQ(round1[k].index(), want.index) << k;
+    EXPECT_NEAR(round1[k].uncertainty(), want.uncertainty,
+                1e-6 * (1 + want.uncertainty))
+        << k;
+    EXPECT_NEAR(round1[k].score(), want.score, 1e-6 * (1 + want.score)) << k;
+  }
+
   const v1::AnnotationStatus after = Status("blackswan");
   EXPECT_EQ(after.picked_size(), 6);
   EXPECT_EQ(after.annotated_size(), 3);
