@@ -37,6 +37,9 @@ ABSL_FLAG(std::string, auth_config, "",
           "JSON tokens file (name, sha256 of the token, roles): every RPC but "
           "health and reflection needs a bearer token; needs TLS unless "
           "--listen is unix: (docs/security.md)");
+ABSL_FLAG(int32_t, live_queue_frames, 4,
+          "SegmentLive: frames of one call held between reading and the end "
+          "of their segmentation, at most (back-pressure bound, >= 1)");
 ABSL_FLAG(double, shutdown_grace_seconds, 10.0,
           "On SIGTERM/SIGINT, how long calls in flight may finish before "
           "cancellation");
@@ -67,6 +70,7 @@ int main(int argc, char** argv) {
                          : absl::GetFlag(FLAGS_data_dir);
   options.model_dir = absl::GetFlag(FLAGS_model_dir);
   options.max_frame_bytes = absl::GetFlag(FLAGS_max_frame_bytes);
+  options.live_queue_frames = absl::GetFlag(FLAGS_live_queue_frames);
   options.tls_cert_file = absl::GetFlag(FLAGS_tls_cert);
   options.tls_key_file = absl::GetFlag(FLAGS_tls_key);
   options.tls_client_ca_file = absl::GetFlag(FLAGS_tls_client_ca);

@@ -45,6 +45,11 @@ Server::~Server() {
 
 absl::StatusOr<std::unique_ptr<Server>> Server::Start(
     const ServerOptions& options) {
+  if (options.live_queue_frames < 1) {
+    return absl::InvalidArgumentError(absl::StrCat("live_queue_frames is ",
+                                                   options.live_queue_frames,
+                                                   "; it must be >= 1"));
+  }
   auto state = std::make_unique<State>();
   state->options = options;
   // Bad TLS files or tokens stop the start before anything is opened.
@@ -87,9 +92,11 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
     state->service_names.push_back(v1::LabellingService::service_full_name());
   }
   if (options.enable_segmentation) {
+    SegmentLiveOptions live;
+    live.queue_frames = options.live_queue_frames;
     state->segmentation = std::make_unique<SegmentationService>(
         state->store.get(), state->models.get(), &state->metrics,
-        max_message_bytes);
+        max_message_bytes, live);
     builder.RegisterService(state->segmentation.get());
     state->service_names.push_back(
         v1::SegmentationService::service_full_name());

@@ -37,6 +37,9 @@ struct ServerOptions {
   // a little above it, so frames up to this size get a precise error from
   // the store and larger messages RESOURCE_EXHAUSTED from gRPC. Default 32 MiB.
   int64_t max_frame_bytes = int64_t{32} << 20;
+  // SegmentLive's back-pressure bound: frames of one call read but not yet
+  // segmented, at most (SegmentLiveOptions::queue_frames), >= 1.
+  int live_queue_frames = 4;
   // Security (server/auth.h, docs/security.md). PEM server certificate chain
   // and its private key: both set turns TLS on; both empty: plaintext.
   std::string tls_cert_file;
@@ -55,9 +58,9 @@ class Server {
   // Opens the store, loads the models of model_dir (both services use
   // them), binds both ports, starts serving and marks the enabled services
   // SERVING.
-  // Errors: INVALID_ARGUMENT for bad security options (TLS files, tokens
-  // file, tokens without TLS; see ServerCredentialsFor in server/auth.h);
-  // what opening the store returns; what ModelRegistry::Load
+  // Errors: INVALID_ARGUMENT for live_queue_frames < 1, bad security options
+  // (TLS files, tokens file, tokens without TLS; see ServerCredentialsFor in
+  // server/auth.h); what opening the store returns; what ModelRegistry::Load
   // returns (the failing file named); UNAVAILABLE when an address cannot be
   // bound.
   static absl::StatusOr<std::unique_ptr<Server>> Start(

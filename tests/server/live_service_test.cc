@@ -376,6 +376,19 @@ TEST_F(LiveServiceTest, BoundedQueueSlowsAFastRobotAndDropsNothing) {
   EXPECT_EQ(most_queued, SegmentLiveOptions().queue_frames);
 }
 
+TEST(LiveServerOptionsTest, QueueBoundBelowOneIsRefused) {
+  testing::ScopedTempDir dir;
+  ServerOptions options;
+  options.listen_address = "127.0.0.1:0";
+  options.metrics_address = "";
+  options.data_dir = dir.path() / "store";
+  options.live_queue_frames = 0;
+  absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
+  EXPECT_EQ(server.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(server.status().message()),
+              HasSubstr("live_queue_frames"));
+}
+
 TEST_F(LiveServiceTest, BadInputsGetTheirCodesAndTheServerKeepsServing) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
   Store(data, kReference, kStoredFrames, kAnnotated);
