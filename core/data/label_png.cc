@@ -72,6 +72,12 @@ std::string DecodeInto(std::string_view bytes, IndexedLabels* out,
     failure = "PNG holds colour or alpha samples, not ids";
   } else if (bit_depth > 8) {
     failure = "16-bit PNG, expected 8-bit ids";
+  } else if (uint64_t{width} * height > uint64_t{io::kMaxImagePixels}) {
+    // Before the allocation below: IHDR is 25 bytes, the map it declares
+    // could be terabytes (same limit as DecodeImage).
+    static_assert(io::kMaxImagePixels == int64_t{1} << 27,
+                  "the message below names the limit");
+    failure = "PNG declares more pixels than the limit of 2^27";
   }
   if (failure != nullptr) {
     png_destroy_read_struct(&png, &info, nullptr);

@@ -32,11 +32,86 @@ const char* ImageFormatName(ImageFormat format) {
   return "unknown";
 }
 
+namespace {
+
+uint32_t BigEndian16(std::string_view bytes, size_t at) {
+  return (uint32_t{static_cast<uint8_t>(bytes[at])} << 8) |
+         static_cast<uint8_t>(bytes[at + 1]);
+}
+
+uint32_t BigEndian32(std::string_view bytes, size_t at) {
+  return (BigEndian16(bytes, at) << 16) | BigEndian16(bytes, at + 2);
+}
+
+// The first SOFn segment's size, walking the markers the way libjpeg's
+// next_marker does (bytes between segments are skipped, 0xFF fill bytes
+// too). SOFn are 0xC0-0xCF except DHT (C4), JPG (C8) and DAC (CC); the
+// segment is length (2), precision (1), height (2), width (2).
+absl::StatusOr<cv::Size> JpegFrameSize(std::string_view bytes) {
+  size_t at = 2;  // after SOI
+  while (at < bytes.size()) {
+    if (static_cast<uint8_t>(bytes[at]) != 0xFF) {
+      ++at;
+      continue;
+    }
+    while (at < bytes.size() && static_cast<uint8_t>(bytes[at]) == 0xFF) ++at;
+    if (at >= bytes.size()) break;
+    const uint8_t marker = static_cast<uint8_t>(bytes[at++]);
+    // Markers without a segment: TEM, RSTn, SOI.
+    if (marker == 0x01 || (marker >= 0xD0 && marker <= 0xD8)) continue;
+    if (marker == 0xD9 || marker == 0xDA) break;  // EOI / SOS before a frame
+    if (at + 2 > bytes.size()) break;
+    const uint32_t length = BigEndian16(bytes, at);
+    if (length < 2) break;
+    const bool frame = marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 &&
+                       marker != 0xC8 && marker != 0xCC;
+    if (frame) {
+      if (length < 7 || at + 7 > bytes.size()) break;
+      return cv::Size(static_cast<int>(BigEndian16(bytes, at + 5)),
+                      static_cast<int>(BigEndian16(bytes, at + 3)));
+    }
+    at += length;
+  }
+  return absl::InvalidArgumentError("JPEG has no complete frame header");
+}
+
+}  // namespace
+
+absl::StatusOr<cv::Size> DeclaredImageSize(std::string_view bytes) {
+  switch (SniffImageFormat(bytes)) {
+    case ImageFormat::kJpeg:
+      return JpegFrameSize(bytes);
+    case ImageFormat::kPng: {
+      // IHDR must come first: length (4) and "IHDR" (4) after the 8-byte
+      // signature, then width (4) and height (4).
+      if (bytes.size() < 24 || bytes.substr(12, 4) != "IHDR") {
+        return absl::InvalidArgumentError("PNG has no IHDR header");
+      }
+      const uint32_t width = BigEndian32(bytes, 16);
+      const uint32_t height = BigEndian32(bytes, 20);
+      // PNG dimensions are at most 2^31 - 1; larger values are corrupt.
+      if (width > 0x7FFFFFFFu || height > 0x7FFFFFFFu) {
+        return absl::InvalidArgumentError(
+            "PNG IHDR declares a dimension above 2^31 - 1");
+      }
+      return cv::Size(static_cast<int>(width), static_cast<int>(height));
+    }
+    case ImageFormat::kUnknown:
+      break;
+  }
+  return absl::InvalidArgumentError(
+      "image is neither JPEG nor PNG (unrecognised magic bytes)");
+}
+
 absl::StatusOr<cv::Mat> DecodeImage(std::string_view bytes) {
   if (bytes.empty()) return absl::InvalidArgumentError("image is empty");
-  if (SniffImageFormat(bytes) == ImageFormat::kUnknown) {
+  TRANSEG_ASSIGN_OR_RETURN(const cv::Size declared, DeclaredImageSize(bytes));
+  // Checked before imdecode allocates the declared size.
+  if (int64_t{declared.width} * declared.height > kMaxImagePixels) {
     return absl::InvalidArgumentError(
-        "image is neither JPEG nor PNG (unrecognised magic bytes)");
+        absl::StrCat(ImageFormatName(SniffImageFormat(bytes)),
+                     " image declares ", declared.width, "x", declared.height,
+                     " pixels, more than the limit of ", kMaxImagePixels));
   }
   // imdecode wants a Mat header over the bytes; it does not modify them.
   const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8UC1,

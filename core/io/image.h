@@ -6,6 +6,7 @@
 #ifndef TRANSEG_CORE_IO_IMAGE_H_
 #define TRANSEG_CORE_IO_IMAGE_H_
 
+#include <cstdint>
 #include <filesystem>
 #include <string>
 #include <string_view>
@@ -23,9 +24,21 @@ ImageFormat SniffImageFormat(std::string_view bytes);
 // "jpeg", "png" or "unknown".
 const char* ImageFormatName(ImageFormat format);
 
+// The most pixels an image may declare to be decoded: 2^27 (e.g. 16384 x
+// 8192), the limit of wire label maps too. A header is a few bytes, so
+// without it 200 bytes of JPEG could make a decoder allocate gigabytes.
+inline constexpr int64_t kMaxImagePixels = int64_t{1} << 27;
+
+// Width and height as the JPEG frame header (SOFn) or PNG IHDR of `bytes`
+// declares them, read without decoding.
+// Errors: INVALID_ARGUMENT when `bytes` is neither JPEG nor PNG or the
+// header is missing or truncated.
+absl::StatusOr<cv::Size> DeclaredImageSize(std::string_view bytes);
+
 // Decodes JPEG or PNG `bytes` into an 8-bit, 3-channel BGR image.
 // Grey and 16-bit inputs are converted; alpha is dropped.
-// Errors: INVALID_ARGUMENT when `bytes` is empty, is not JPEG/PNG, or does
+// Errors: INVALID_ARGUMENT when `bytes` is empty, is not JPEG/PNG, declares
+// more than kMaxImagePixels pixels (checked before any decoding), or does
 // not decode (truncated, corrupt).
 absl::StatusOr<cv::Mat> DecodeImage(std::string_view bytes);
 

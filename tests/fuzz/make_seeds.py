@@ -48,7 +48,14 @@ def pngs():
            for _ in range(h)]
     palette = [(0, 0, 0), (128, 0, 0), (0, 128, 0), (128, 128, 0)]
     sixteen = [bytes(2 * w) for _ in range(h)]
+    # IHDR declaring 65536 x 4096 over 8x6 worth of data: the size limit
+    # (io::kMaxImagePixels) must refuse it before anything is allocated.
+    bomb = png(w, h, 8, 0, grey_ids)
+    ihdr = b"IHDR" + struct.pack(">IIBBBBB", 65536, 4096, 8, 0, 0, 0, 0)
+    bomb = (bomb[:12] + ihdr + struct.pack(">I", zlib.crc32(ihdr) & 0xFFFFFFFF)
+            + bomb[33:])
     return {
+        "ihdr_65536x4096.png": bomb,
         "grey_ids.png": png(w, h, 8, 0, grey_ids),
         "davis_0_255.png": png(w, h, 8, 0, davis),
         "rellis_ids.png": png(w, h, 8, 0, rellis),

@@ -1,5 +1,7 @@
 #include "core/data/label_png.h"
 
+#include <zlib.h>
+
 #include <string>
 #include <vector>
 
@@ -25,6 +27,41 @@ TEST(LabelPngTest, PaletteRoundTripKeepsIndices) {
   // OpenCV's imread expands the palette: the reason this module exists.
   cv::Mat expanded = cv::imread(path.string(), cv::IMREAD_UNCHANGED);
   EXPECT_EQ(expanded.channels(), 3);
+}
+
+// A grey PNG whose IHDR declares `width` x `height` (CRC fixed up, so that
+// libpng accepts the header) over the image data of an 8x8 one.
+std::string PngDeclaring(uint32_t width, uint32_t height) {
+  std::vector<uchar> buffer;
+  cv::imencode(".png", cv::Mat(8, 8, CV_8UC1, cv::Scalar(1)), buffer);
+  std::string png(buffer.begin(), buffer.end());
+  for (int k = 0; k < 4; ++k) {
+    png[16 + k] = static_cast<char>(width >> (24 - 8 * k));
+    png[20 + k] = static_cast<char>(height >> (24 - 8 * k));
+  }
+  const uint32_t crc = static_cast<uint32_t>(
+      crc32(0, reinterpret_cast<const Bytef*>(png.data() + 12), 17));
+  for (int k = 0; k < 4; ++k)
+    png[29 + k] = static_cast<char>(crc >> (24 - 8 * k));
+  return png;
+}
+
+// A 25-byte header must not make the decoder allocate what it declares
+// (the decompression bomb tests/fuzz found for JPEG, in the PNG id reader).
+TEST(LabelPngTest, RejectsADeclaredSizeAboveTheLimitBeforeAllocating) {
+  absl::StatusOr<IndexedLabels> bomb =
+      DecodeIndexedPng(PngDeclaring(65536, 4096));
+  EXPECT_EQ(bomb.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(bomb.status().message().find("more pixels than the limit"),
+            absl::string_view::npos)
+      << bomb.status();
+  // Under the limit the same trick only fails for the missing data.
+  absl::StatusOr<IndexedLabels> short_data =
+      DecodeIndexedPng(PngDeclaring(64, 64));
+  EXPECT_EQ(short_data.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(short_data.status().message().find("more pixels than the limit"),
+            absl::string_view::npos)
+      << short_data.status();
 }
 
 TEST(LabelPngTest, GreyRoundTrip) {

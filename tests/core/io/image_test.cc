@@ -53,6 +53,52 @@ TEST(ImageTest, RejectsBadBytes) {
   }
 }
 
+// Sets the big-endian 16/32-bit field at `at` of `bytes`.
+void Poke(std::string& bytes, size_t at, uint32_t value, int width) {
+  for (int k = 0; k < width; ++k) {
+    bytes[at + k] = static_cast<char>(value >> (8 * (width - 1 - k)));
+  }
+}
+
+// Offset of the first SOF0 segment's length field in a baseline JPEG.
+size_t Sof0(const std::string& jpeg) {
+  const size_t marker = jpeg.find("\xFF\xC0");
+  EXPECT_NE(marker, std::string::npos);
+  return marker + 2;
+}
+
+TEST(ImageTest, DeclaredSizeIsReadFromTheHeader) {
+  const cv::Mat image(23, 37, CV_8UC3, cv::Scalar(9, 8, 7));
+  for (const char* ext : {".png", ".jpg"}) {
+    absl::StatusOr<cv::Size> size = DeclaredImageSize(Encode(image, ext));
+    ASSERT_TRUE(size.ok()) << ext << ": " << size.status();
+    EXPECT_EQ(*size, cv::Size(37, 23)) << ext;
+  }
+  EXPECT_FALSE(DeclaredImageSize("\xFF\xD8\xFF\xE0\x00\x10JFIF").ok());
+  EXPECT_FALSE(DeclaredImageSize("\x89PNG\r\n\x1A\n").ok());
+}
+
+// Found by tests/fuzz (corpus/image/oom-jpeg-35152x19984): 179 bytes of JPEG
+// declaring 35152 x 19984 made imdecode allocate 2.1 GB. The declared size
+// is now checked before decoding, for JPEG and PNG alike.
+TEST(ImageTest, RejectsADeclaredSizeAboveTheLimitBeforeDecoding) {
+  const cv::Mat image(16, 16, CV_8UC3, cv::Scalar(1, 2, 3));
+  std::string jpeg = Encode(image, ".jpg");
+  const size_t sof = Sof0(jpeg);
+  Poke(jpeg, sof + 3, 19984, 2);  // height
+  Poke(jpeg, sof + 5, 35152, 2);  // width
+  std::string png = Encode(image, ".png");
+  Poke(png, 16, 1 << 16, 4);  // width 65536 x height 2^12: 2^28 pixels
+  Poke(png, 20, 1 << 12, 4);
+  for (const std::string* bytes : {&jpeg, &png}) {
+    absl::StatusOr<cv::Mat> decoded = DecodeImage(*bytes);
+    EXPECT_EQ(decoded.status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_NE(decoded.status().message().find("more than the limit"),
+              absl::string_view::npos)
+        << decoded.status();
+  }
+}
+
 TEST(ImageTest, SniffsFormat) {
   EXPECT_EQ(SniffImageFormat(Encode(cv::Mat(2, 2, CV_8UC3), ".jpg")),
             ImageFormat::kJpeg);
