@@ -3,8 +3,9 @@
 # codes the container HEALTHCHECK relies on (0 only for SERVING).
 # Usage: health_probe_test.sh TRANSEG_SERVER TRANSEG_HEALTH
 set -uo pipefail
-server=$1
-probe=$2
+server=$(realpath "$1")
+probe=$(realpath "$2")
+cd "$(dirname "$0")/../.."  # the repository root: tests/server/testdata
 tmp=$(mktemp -d)
 pid=""
 cleanup() {
