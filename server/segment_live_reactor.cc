@@ -10,10 +10,9 @@
 #include "core/features/vit_feature_extractor.h"
 #include "core/io/image.h"
 #include "core/propagation/label_propagator.h"
+#include "core/propagation/propagate_sequence.h"
 #include "core/util/status_macros.h"
-#include "core/vit/preprocess.h"
 #include "opencv2/imgcodecs.hpp"
-#include "opencv2/imgproc.hpp"
 #include "server/grpc_status.h"
 
 namespace transeg::server {
@@ -29,30 +28,6 @@ double SecondsSince(Clock::time_point start) {
 absl::Status Prefixed(const std::string& what, const absl::Status& status) {
   return absl::Status(status.code(),
                       absl::StrCat(what, ": ", std::string(status.message())));
-}
-
-// Features of `bgr` at the DAVIS resize (design.md §1.3: short side S, long
-// side floored to a multiple of 64, bilinear on 8-bit pixels), the resize
-// Propagate and `transeg propagate` use, so that a live frame gets the same
-// features as the same frame propagated from a stored sequence.
-absl::StatusOr<features::FeatureMap> DavisFeatures(
-    const features::FeatureExtractor& extractor, const cv::Mat& bgr,
-    int short_side) {
-  const cv::Size target =
-      vit::DavisResizeTarget(bgr.rows, bgr.cols, short_side);
-  if (target.width < extractor.patch_size() ||
-      target.height < extractor.patch_size()) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "resize to short side ", short_side, " leaves less than one patch"));
-  }
-  cv::Mat resized;
-  try {
-    cv::resize(bgr, resized, target, 0, 0, cv::INTER_LINEAR);
-  } catch (const cv::Exception& e) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("resize failed: ", e.what()));
-  }
-  return extractor.Extract(resized);
 }
 
 std::string SizeText(cv::Size size) {
@@ -301,8 +276,8 @@ absl::Status SegmentLiveReactor::OpenSession(const v1::LiveFrame& first) {
     if (!encoded.ok()) return Prefixed(key, encoded.status());
     absl::StatusOr<cv::Mat> bgr = io::DecodeImage(*encoded);
     if (!bgr.ok()) return Prefixed(key, bgr.status());
-    absl::StatusOr<features::FeatureMap> map =
-        DavisFeatures(*session->extractor, *bgr, options_.short_side);
+    absl::StatusOr<features::FeatureMap> map = propagation::DavisFeatures(
+        *session->extractor, *bgr, options_.short_side);
     if (!map.ok()) return Prefixed(key, map.status());
     const cv::Mat grid = propagation::ResizeLabelsNearest(
         *ids, cv::Size(map->grid_w, map->grid_h));
@@ -390,8 +365,8 @@ absl::StatusOr<v1::FrameSegmentation> SegmentLiveReactor::Segment(
         " but the stream's frames (those of reference sequence \"",
         session_->reference_id, "\") are ", SizeText(session_->frame_size)));
   }
-  absl::StatusOr<features::FeatureMap> map =
-      DavisFeatures(*session_->extractor, *bgr, options_.short_side);
+  absl::StatusOr<features::FeatureMap> map = propagation::DavisFeatures(
+      *session_->extractor, *bgr, options_.short_side);
   if (!map.ok()) return Prefixed(name, map.status());
   metrics_->ObserveInference(session_->model, SecondsSince(start));
   absl::StatusOr<propagation::PropagatedFrame> result =

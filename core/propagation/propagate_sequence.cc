@@ -38,22 +38,8 @@ absl::Status LoadFeatures(const FrameSource& frames,
                           features::FeatureMap* features) {
   TRANSEG_ASSIGN_OR_RETURN(cv::Mat bgr, frames.Read(t));
   *size = bgr.size();
-  const cv::Size target =
-      vit::DavisResizeTarget(bgr.rows, bgr.cols, short_side);
-  if (target.width < extractor.patch_size() ||
-      target.height < extractor.patch_size()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("frame ", frames.Name(t), ": resize to short side ",
-                     short_side, " leaves less than one patch"));
-  }
-  cv::Mat resized;
-  try {
-    cv::resize(bgr, resized, target, 0, 0, cv::INTER_LINEAR);
-  } catch (const cv::Exception& e) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("frame ", frames.Name(t), ": resize failed: ", e.what()));
-  }
-  absl::StatusOr<features::FeatureMap> map = extractor.Extract(resized);
+  absl::StatusOr<features::FeatureMap> map =
+      DavisFeatures(extractor, bgr, short_side);
   if (!map.ok()) return AtFrame(frames, t, map.status());
   *features = std::move(*map);
   return absl::OkStatus();
@@ -74,6 +60,26 @@ struct PendingFrame {
 };
 
 }  // namespace
+
+absl::StatusOr<features::FeatureMap> DavisFeatures(
+    const features::FeatureExtractor& extractor, const cv::Mat& bgr,
+    int short_side) {
+  const cv::Size target =
+      vit::DavisResizeTarget(bgr.rows, bgr.cols, short_side);
+  if (target.width < extractor.patch_size() ||
+      target.height < extractor.patch_size()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "resize to short side ", short_side, " leaves less than one patch"));
+  }
+  cv::Mat resized;
+  try {
+    cv::resize(bgr, resized, target, 0, 0, cv::INTER_LINEAR);
+  } catch (const cv::Exception& e) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("resize failed: ", e.what()));
+  }
+  return extractor.Extract(resized);
+}
 
 nn::RowMatrix FuseSoftLabels(const nn::RowMatrix& f, const nn::RowMatrix& b,
                              FusionRule rule, float forward_weight) {

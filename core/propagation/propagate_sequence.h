@@ -148,6 +148,16 @@ absl::StatusOr<PropagateSequenceSummary> PropagateSequence(
     const data::Ontology& ontology, const features::FeatureExtractor& extractor,
     const PropagateSequenceOptions& options, SequenceSink& sink);
 
+// Features of `bgr` (8-bit 3-channel BGR) at the DAVIS resize of the file
+// comment with short side `short_side`: the one resize of every propagation
+// path (PropagateSequence here, SegmentLive's live and reference frames in
+// the server), so a frame gets the same features wherever it comes from.
+// Errors: INVALID_ARGUMENT when the resize leaves less than one patch or
+// fails; those of extractor.Extract.
+absl::StatusOr<features::FeatureMap> DavisFeatures(
+    const features::FeatureExtractor& extractor, const cv::Mat& bgr,
+    int short_side);
+
 // The fused soft labels of frame t from the forward map `f` (from k1) and
 // the backward map `b` (from k2), both [N, C], as `rule` says;
 // `forward_weight` = (k2 - t) / (k2 - k1) is used by kTemporalDistance.

@@ -33,11 +33,10 @@
 #include "core/features/builtin_feature_extractor.h"
 #include "core/io/image.h"
 #include "core/propagation/label_propagator.h"
+#include "core/propagation/propagate_sequence.h"
 #include "core/util/temp_dir.h"
-#include "core/vit/preprocess.h"
 #include "grpcpp/grpcpp.h"
 #include "opencv2/imgcodecs.hpp"
-#include "opencv2/imgproc.hpp"
 #include "server/server.h"
 #include "transeg/v1/labelling.grpc.pb.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
@@ -79,10 +78,7 @@ std::string Bytes(const std::string& path) {
 
 features::FeatureMap Features(const features::FeatureExtractor& extractor,
                               const cv::Mat& bgr) {
-  cv::Mat resized;
-  cv::resize(bgr, resized, vit::DavisResizeTarget(bgr.rows, bgr.cols, 480), 0,
-             0, cv::INTER_LINEAR);
-  return *extractor.Extract(resized);
+  return *propagation::DavisFeatures(extractor, bgr, 480);
 }
 
 void BM_CoreLiveFrame(benchmark::State& state) {
