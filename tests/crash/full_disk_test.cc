@@ -156,8 +156,9 @@ TEST_F(FullDiskTest, UploadGetsResourceExhaustedThenResumesWhenThereIsRoom) {
 
 // The database's own writes failing (SQLITE_FULL) map the same way: the
 // frame's blob is already stored (same bytes as an earlier frame), so the
-// only write left is the row, into a disk with no byte free.
-TEST_F(FullDiskTest, DatabaseFullIsResourceExhaustedAndRecovers) {
+// only write left is the row, into a disk with no byte free. A mask's new
+// blob fails like a frame's.
+TEST_F(FullDiskTest, DatabaseAndMaskWritesOnAFullDiskAreResourceExhausted) {
   const std::string png = testing::NoisePng(64, 48, 7);
   absl::StatusOr<std::unique_ptr<store::Store>> store =
       store::OpenSqliteStore({.data_dir = data_dir_});
@@ -184,6 +185,17 @@ TEST_F(FullDiskTest, DatabaseFullIsResourceExhaustedAndRecovers) {
   EXPECT_THAT(failure.message(), HasSubstr(data_dir_.string()));
   std::printf("database full after %zu rows: %s\n", acknowledged.size(),
               failure.ToString().c_str());
+
+  // A mask's blob cannot be written either: the same code.
+  store::MaskUpload mask;
+  mask.sequence_id = "s0";
+  mask.index = 0;
+  mask.png = testing::GreyPng(64, 48, 1);
+  mask.ontology = "davis";
+  absl::StatusOr<store::MaskOutcome> put_mask = (*store)->PutMask(mask);
+  EXPECT_EQ(put_mask.status().code(), absl::StatusCode::kResourceExhausted)
+      << put_mask.status();
+  EXPECT_THAT(put_mask.status().message(), HasSubstr(data_dir_.string()));
 
   // Room again: the same store takes the frame that failed.
   std::filesystem::remove(filler);
