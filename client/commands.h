@@ -18,9 +18,9 @@ int RunScore(const std::vector<std::string>& args);
 int RunFeatures(const std::vector<std::string>& args);
 int RunSelect(const std::vector<std::string>& args);
 int RunPropagate(const std::vector<std::string>& args);
-int RunLive(const std::vector<std::string>& args);
 int RunPicks(const std::vector<std::string>& args);
 int RunPushMasks(const std::vector<std::string>& args);
+int RunLive(const std::vector<std::string>& args);
 int RunExport(const std::vector<std::string>& args);
 
 }  // namespace transeg::client

@@ -78,7 +78,8 @@ std::vector<int64_t> ContactFrames(const DemoSequenceResult& r, int rows) {
 }
 
 absl::StatusOr<cv::Mat> ContactSheet(const DemoSequenceResult& r,
-                                     const std::vector<int64_t>& shown) {
+                                     const std::vector<int64_t>& shown,
+                                     const DemoReportOptions& options) {
   const std::set<int64_t> keyframes(r.keyframes.begin(), r.keyframes.end());
   std::vector<cv::Mat> rows;
   for (int64_t i : shown) {
@@ -98,6 +99,13 @@ absl::StatusOr<cv::Mat> ContactSheet(const DemoSequenceResult& r,
   }
   cv::Mat sheet;
   cv::vconcat(rows, sheet);
+  // Wide frames (DAVIS 854 px, three panels) would make a sheet of many
+  // megabytes; a browser shows it scaled anyway.
+  if (sheet.cols > options.max_contact_width) {
+    const double scale =
+        static_cast<double>(options.max_contact_width) / sheet.cols;
+    cv::resize(sheet, sheet, cv::Size(), scale, scale, cv::INTER_AREA);
+  }
   return sheet;
 }
 
@@ -210,7 +218,8 @@ absl::Status WriteDemoReport(const std::vector<DemoSequenceResult>& results,
   absl::StrAppend(&html, "</table>\n");
   for (const DemoSequenceResult& r : results) {
     const std::vector<int64_t> shown = ContactFrames(r, options.contact_rows);
-    TRANSEG_ASSIGN_OR_RETURN(const cv::Mat sheet, ContactSheet(r, shown));
+    TRANSEG_ASSIGN_OR_RETURN(const cv::Mat sheet,
+                             ContactSheet(r, shown, options));
     TRANSEG_RETURN_IF_ERROR(eval::WritePng(
         dir / absl::StrCat(r.sequence_id, "_contact.png"), sheet));
     if (!r.score_is_jf) {

@@ -53,6 +53,8 @@ struct DemoReportOptions {
   // Rows of each contact sheet: frames spread evenly over the sequence,
   // keyframes included.
   int contact_rows = 6;
+  // Contact sheets wider than this many pixels are scaled down to it.
+  int max_contact_width = 1400;
 };
 
 // Writes `dir`/index.html, `dir`/<sequence>_contact.png and, for mIoU

@@ -32,7 +32,9 @@ struct PoolSequence {
   // Every stored frame, in index order; row r of the pool block is frames[r].
   std::vector<store::FrameRecord> frames;
   // Rows already in R_A: earlier rounds' picks in (round, rank) order, then
-  // annotated frames in index order.
+  // annotated frames in index order, except those picked by this round or
+  // a later one (rerunning a round recomputes its picks, so a rerun with
+  // the same store gives the same picks).
   std::vector<int> seeds;
   // Rows with an annotation mask, ascending, and their records.
   std::vector<int> annotated;
@@ -154,12 +156,16 @@ absl::StatusOr<PoolSequence> LoadSequence(const store::Store& store,
   for (size_t r = 0; r < seq.frames.size(); ++r)
     row_of[seq.frames[r].index] = static_cast<int>(r);
   std::set<int> in_seeds;
+  std::set<int64_t> picked_from_this_round_on;
   TRANSEG_ASSIGN_OR_RETURN(std::vector<store::PickRecord> picks,
                            store.ListPicks(id));
   for (const store::PickRecord& p : picks) {  // Ordered by round, rank.
+    if (p.round >= round) {
+      picked_from_this_round_on.insert(p.index);
+      continue;
+    }
     auto it = row_of.find(p.index);
-    if (p.round < round && it != row_of.end() &&
-        in_seeds.insert(it->second).second) {
+    if (it != row_of.end() && in_seeds.insert(it->second).second) {
       seq.seeds.push_back(it->second);
     }
   }
@@ -169,7 +175,10 @@ absl::StatusOr<PoolSequence> LoadSequence(const store::Store& store,
     auto it = row_of.find(m.index);
     if (it == row_of.end()) continue;
     seq.annotated.push_back(it->second);
-    if (in_seeds.insert(it->second).second) seq.seeds.push_back(it->second);
+    if (!picked_from_this_round_on.count(m.index) &&
+        in_seeds.insert(it->second).second) {
+      seq.seeds.push_back(it->second);
+    }
     seq.masks[it->second] = std::move(m);
   }
   return seq;

@@ -376,6 +376,27 @@ TEST_F(SelectionServiceTest, AnnotationStatusAfterPicksAndMasks) {
   EXPECT_THAT(s.error_message(), HasSubstr("ghost"));
 }
 
+// A round's own picks, once annotated, do not seed that round again:
+// rerunning round 0 after annotating its picks picks the same frames (the
+// demo and scripts rerun a round without drifting to new frames).
+TEST_F(SelectionServiceTest, RerunningARoundGivesItsPicksAgain) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  UploadDavis(data, "blackswan", 20);
+  std::vector<v1::Pick> first;
+  ASSERT_TRUE(Select(Request({"blackswan"}, 4, 0), &first).ok());
+  std::vector<int64_t> picked;
+  for (const v1::Pick& p : first) picked.push_back(p.index());
+  Annotate(data, "blackswan", picked);
+  std::vector<v1::Pick> again;
+  ASSERT_TRUE(Select(Request({"blackswan"}, 4, 0), &again).ok());
+  ASSERT_EQ(again.size(), first.size());
+  for (size_t k = 0; k < first.size(); ++k) {
+    EXPECT_EQ(again[k].index(), first[k].index()) << k;
+    EXPECT_EQ(again[k].score(), first[k].score()) << k;
+  }
+  EXPECT_THAT(Status("blackswan").picked(), ::testing::SizeIs(4));
+}
+
 TEST_F(SelectionServiceTest, LaterRoundUsesTheLabelEntropyStudent) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
   const Uploaded seq = UploadDavis(data, "blackswan", 24);
