@@ -21,7 +21,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size);
 namespace transeg::fuzz {
 
 // Replaces the content of this process's scratch file (under /dev/shm when
-// it exists, else the temp directory) with `data` and returns its path.
+// it exists, else the temp directory; removed at normal exit) with `data`
+// and returns its path.
 // Aborts when the file cannot be written: that is a broken harness, not a
 // finding.
 const std::filesystem::path& WriteScratchFile(const uint8_t* data, size_t size);
