@@ -22,8 +22,10 @@ namespace {
 // 1: sequences, frames. 2: masks (additive: a version-1 database upgrades
 // by creating the table). 3: masks keyed by (sequence, index, kind) with a
 // confidence, and picks; a version-2 database upgrades by copying its masks
-// as kind 'annotation' (kMigrateMasksV2).
-constexpr int kSchemaVersion = 3;
+// as kind 'annotation' (kMigrateMasksV2). 4: nullable camera intrinsics
+// fx, fy, cx, cy on sequences; versions 1-3 upgrade by adding the columns
+// (kMigrateIntrinsicsV3), their sequences then have none.
+constexpr int kSchemaVersion = 4;
 
 // Durability settings: WAL lets readers run beside the writer; FULL makes
 // every commit fsync the WAL, which PutFrame's acknowledgement relies on.
@@ -36,7 +38,11 @@ CREATE TABLE IF NOT EXISTS sequences (
   width       INTEGER NOT NULL,
   height      INTEGER NOT NULL,
   created_ns  INTEGER NOT NULL,
-  updated_ns  INTEGER NOT NULL
+  updated_ns  INTEGER NOT NULL,
+  fx          REAL,
+  fy          REAL,
+  cx          REAL,
+  cy          REAL
 ) WITHOUT ROWID;
 CREATE TABLE IF NOT EXISTS frames (
   sequence_id      TEXT NOT NULL REFERENCES sequences(id),
@@ -88,6 +94,15 @@ INSERT INTO label_maps (sequence_id, idx, kind, sha256, ontology, author,
   SELECT sequence_id, idx, 'annotation', sha256, ontology, annotator, 0,
          size_bytes, stored_ns FROM masks;
 DROP TABLE masks;
+)sql";
+
+// Schemas 1-3 had no intrinsics; NULL (the default of an added column) is
+// "none". Runs in the upgrade transaction.
+constexpr const char* kMigrateIntrinsicsV3 = R"sql(
+ALTER TABLE sequences ADD COLUMN fx REAL;
+ALTER TABLE sequences ADD COLUMN fy REAL;
+ALTER TABLE sequences ADD COLUMN cx REAL;
+ALTER TABLE sequences ADD COLUMN cy REAL;
 )sql";
 
 int64_t NowNs() {
@@ -147,6 +162,9 @@ class Statement {
     return SqliteError(db_, "sqlite step", sqlite3_errmsg(db_));
   }
   int64_t Int(int col) const { return sqlite3_column_int64(stmt_, col); }
+  bool IsNull(int col) const {
+    return sqlite3_column_type(stmt_, col) == SQLITE_NULL;
+  }
   double Real(int col) const { return sqlite3_column_double(stmt_, col); }
   std::string Text(int col) const {
     const auto* p =
@@ -202,6 +220,34 @@ PickRecord PickRecordFromRow(const Statement& q, const std::string& id) {
   return r;
 }
 
+// The intrinsics in columns first..first+3 (fx, fy, cx, cy), or
+// std::nullopt when they are NULL (PutFrame sets all four or none).
+std::optional<CameraIntrinsics> IntrinsicsFromRow(const Statement& q,
+                                                  int first) {
+  if (q.IsNull(first)) return std::nullopt;
+  return CameraIntrinsics{q.Real(first), q.Real(first + 1), q.Real(first + 2),
+                          q.Real(first + 3)};
+}
+
+// The sequences columns every sequence query selects after its id, in the
+// order SequenceHeaderFromRow reads them.
+constexpr const char* kSequenceColumns =
+    "width, height, created_ns, updated_ns, fx, fy, cx, cy";
+
+// The sequences row of `id` read from columns first.. (kSequenceColumns);
+// the frame statistics are left for LoadSequence.
+SequenceInfo SequenceHeaderFromRow(const Statement& q, const std::string& id,
+                                   int first) {
+  SequenceInfo info;
+  info.id = id;
+  info.width = static_cast<int>(q.Int(first));
+  info.height = static_cast<int>(q.Int(first + 1));
+  info.created_time_ns = q.Int(first + 2);
+  info.updated_time_ns = q.Int(first + 3);
+  info.intrinsics = IntrinsicsFromRow(q, first + 4);
+  return info;
+}
+
 class SqliteStore final : public Store {
  public:
   SqliteStore(sqlite3* db, std::unique_ptr<BlobStore> blobs,
@@ -249,9 +295,8 @@ class SqliteStore final : public Store {
                                            int64_t index) const
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   absl::Status Exec(const char* sql) const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  absl::StatusOr<SequenceInfo> LoadSequence(const std::string& id, int width,
-                                            int height, int64_t created,
-                                            int64_t updated) const
+  // `header` completed with its frame count, ranges and bytes.
+  absl::StatusOr<SequenceInfo> LoadSequence(SequenceInfo header) const
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   absl::StatusOr<PutOutcome> InsertRow(const FrameUpload& frame,
                                        const FrameRecord& record)
@@ -298,6 +343,12 @@ absl::StatusOr<PutOutcome> SqliteStore::PutFrame(const FrameUpload& frame) {
     return absl::InvalidArgumentError(
         absl::StrCat("frame ", name, ": image bytes are empty"));
   }
+  if (frame.intrinsics) {
+    if (absl::Status s = ValidateIntrinsics(*frame.intrinsics); !s.ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("frame ", name, ": ", s.message()));
+    }
+  }
   if (static_cast<int64_t>(frame.encoded.size()) > max_frame_bytes_) {
     return absl::ResourceExhaustedError(
         absl::StrCat("frame ", name, ": ", frame.encoded.size(),
@@ -309,7 +360,14 @@ absl::StatusOr<PutOutcome> SqliteStore::PutFrame(const FrameUpload& frame) {
     absl::MutexLock lock(&mu_);
     TRANSEG_ASSIGN_OR_RETURN(std::string stored,
                              StoredDigest(frame.sequence_id, frame.index));
-    if (stored == digest) return PutOutcome::kAlreadyPresent;
+    if (stored == digest) {
+      if (!frame.intrinsics) return PutOutcome::kAlreadyPresent;
+      // Stored already, so no decode: only the intrinsics rule is left, and
+      // InsertRow applies it in a transaction.
+      FrameRecord known;
+      known.sha256 = digest;
+      return InsertRow(frame, known);
+    }
     if (!stored.empty()) {
       return absl::AlreadyExistsError(absl::StrCat(
           "frame ", name, " is already stored with different bytes"));
@@ -345,40 +403,73 @@ absl::StatusOr<PutOutcome> SqliteStore::InsertRow(const FrameUpload& frame,
   absl::StatusOr<std::string> stored =
       StoredDigest(frame.sequence_id, frame.index);
   if (!stored.ok()) return rollback(stored.status());
-  if (*stored == record.sha256) {
-    TRANSEG_RETURN_IF_ERROR(Exec("COMMIT"));
-    return PutOutcome::kAlreadyPresent;
-  }
-  if (!stored->empty()) {
+  const bool already_present = *stored == record.sha256;
+  if (!already_present && !stored->empty()) {
     return rollback(absl::AlreadyExistsError(absl::StrCat(
         "frame ", name, " is already stored with different bytes")));
   }
+  Statement q(db_,
+              "SELECT width, height, fx, fy, cx, cy FROM sequences "
+              "WHERE id = ?1");
+  if (absl::Status s = q.prepared(); !s.ok()) return rollback(s);
+  q.Bind(1, frame.sequence_id);
+  absl::StatusOr<bool> row = q.Step();
+  if (!row.ok()) return rollback(row.status());
+  if (!already_present && *row &&
+      (q.Int(0) != record.width || q.Int(1) != record.height)) {
+    return rollback(absl::InvalidArgumentError(
+        absl::StrCat("frame ", name, " is ", record.width, "x", record.height,
+                     " but sequence '", frame.sequence_id, "' holds ", q.Int(0),
+                     "x", q.Int(1), " frames")));
+  }
+  // The first frame with intrinsics sets the sequence's; every later one
+  // must agree exactly (the same calibration sent again), because one
+  // sequence is one camera and a depth trainer reads one K per sequence.
+  const std::optional<CameraIntrinsics> known =
+      *row ? IntrinsicsFromRow(q, 2) : std::nullopt;
+  if (frame.intrinsics && known && *known != *frame.intrinsics) {
+    return rollback(absl::InvalidArgumentError(
+        absl::StrCat("frame ", name, " has intrinsics ",
+                     FormatIntrinsics(*frame.intrinsics), " but sequence '",
+                     frame.sequence_id, "' has ", FormatIntrinsics(*known))));
+  }
+  const bool set_intrinsics = frame.intrinsics.has_value() && !known;
+  if (already_present && !set_intrinsics) {
+    TRANSEG_RETURN_IF_ERROR(Exec("COMMIT"));
+    return PutOutcome::kAlreadyPresent;
+  }
   const int64_t now = NowNs();
-  {
-    Statement q(db_, "SELECT width, height FROM sequences WHERE id = ?1");
-    if (absl::Status s = q.prepared(); !s.ok()) return rollback(s);
-    q.Bind(1, frame.sequence_id);
-    absl::StatusOr<bool> row = q.Step();
-    if (!row.ok()) return rollback(row.status());
-    if (*row && (q.Int(0) != record.width || q.Int(1) != record.height)) {
-      return rollback(absl::InvalidArgumentError(
-          absl::StrCat("frame ", name, " is ", record.width, "x", record.height,
-                       " but sequence '", frame.sequence_id, "' holds ",
-                       q.Int(0), "x", q.Int(1), " frames")));
-    }
-    Statement upsert(
-        db_, *row ? "UPDATE sequences SET updated_ns = ?2 WHERE id = ?1"
-                  : "INSERT INTO sequences (id, updated_ns, created_ns, width, "
-                    "height) VALUES (?1, ?2, ?2, ?3, ?4)");
-    if (absl::Status s = upsert.prepared(); !s.ok()) return rollback(s);
-    upsert.Bind(1, frame.sequence_id);
-    upsert.Bind(2, now);
-    if (!*row) {
-      upsert.Bind(3, int64_t{record.width});
-      upsert.Bind(4, int64_t{record.height});
-    }
-    if (absl::StatusOr<bool> r = upsert.Step(); !r.ok())
-      return rollback(r.status());
+  const char* sequence_sql =
+      !*row ? "INSERT INTO sequences (id, updated_ns, created_ns, width, "
+              "height, fx, fy, cx, cy) VALUES (?1, ?2, ?2, ?3, ?4, ?5, ?6, "
+              "?7, ?8)"
+      : already_present
+          ? "UPDATE sequences SET fx = ?5, fy = ?6, cx = ?7, cy = ?8 "
+            "WHERE id = ?1"
+      : set_intrinsics
+          ? "UPDATE sequences SET updated_ns = ?2, fx = ?5, fy = ?6, "
+            "cx = ?7, cy = ?8 WHERE id = ?1"
+          : "UPDATE sequences SET updated_ns = ?2 WHERE id = ?1";
+  Statement upsert(db_, sequence_sql);
+  if (absl::Status s = upsert.prepared(); !s.ok()) return rollback(s);
+  upsert.Bind(1, frame.sequence_id);
+  if (!already_present) upsert.Bind(2, now);
+  if (!*row) {
+    upsert.Bind(3, int64_t{record.width});
+    upsert.Bind(4, int64_t{record.height});
+  }
+  // Unbound parameters are NULL: a new sequence without intrinsics.
+  if (set_intrinsics) {
+    upsert.Bind(5, frame.intrinsics->fx);
+    upsert.Bind(6, frame.intrinsics->fy);
+    upsert.Bind(7, frame.intrinsics->cx);
+    upsert.Bind(8, frame.intrinsics->cy);
+  }
+  if (absl::StatusOr<bool> r = upsert.Step(); !r.ok())
+    return rollback(r.status());
+  if (already_present) {
+    if (absl::Status s = Exec("COMMIT"); !s.ok()) return rollback(s);
+    return PutOutcome::kAlreadyPresent;
   }
   Statement insert(
       db_,
@@ -402,21 +493,14 @@ absl::StatusOr<PutOutcome> SqliteStore::InsertRow(const FrameUpload& frame,
   return PutOutcome::kStored;
 }
 
-absl::StatusOr<SequenceInfo> SqliteStore::LoadSequence(const std::string& id,
-                                                       int width, int height,
-                                                       int64_t created,
-                                                       int64_t updated) const {
-  SequenceInfo info;
-  info.id = id;
-  info.width = width;
-  info.height = height;
-  info.created_time_ns = created;
-  info.updated_time_ns = updated;
+absl::StatusOr<SequenceInfo> SqliteStore::LoadSequence(
+    SequenceInfo header) const {
+  SequenceInfo info = std::move(header);
   Statement q(
       db_,
       "SELECT idx, size_bytes FROM frames WHERE sequence_id = ?1 ORDER BY idx");
   TRANSEG_RETURN_IF_ERROR(q.prepared());
-  q.Bind(1, id);
+  q.Bind(1, info.id);
   std::vector<int64_t> indices;
   while (true) {
     TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
@@ -432,24 +516,23 @@ absl::StatusOr<SequenceInfo> SqliteStore::LoadSequence(const std::string& id,
 absl::StatusOr<SequenceInfo> SqliteStore::GetSequence(
     const std::string& id) const {
   absl::MutexLock lock(&mu_);
-  Statement q(db_,
-              "SELECT width, height, created_ns, updated_ns FROM sequences "
-              "WHERE id = ?1");
+  Statement q(db_, absl::StrCat("SELECT ", kSequenceColumns,
+                                " FROM sequences WHERE id = ?1")
+                       .c_str());
   TRANSEG_RETURN_IF_ERROR(q.prepared());
   q.Bind(1, id);
   TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
   if (!row)
     return absl::NotFoundError(
         absl::StrCat("sequence '", id, "' does not exist"));
-  return LoadSequence(id, static_cast<int>(q.Int(0)),
-                      static_cast<int>(q.Int(1)), q.Int(2), q.Int(3));
+  return LoadSequence(SequenceHeaderFromRow(q, id, 0));
 }
 
 absl::StatusOr<std::vector<SequenceInfo>> SqliteStore::ListSequences() const {
   absl::MutexLock lock(&mu_);
-  Statement q(db_,
-              "SELECT id, width, height, created_ns, updated_ns FROM sequences "
-              "ORDER BY id");
+  Statement q(db_, absl::StrCat("SELECT id, ", kSequenceColumns,
+                                " FROM sequences ORDER BY id")
+                       .c_str());
   TRANSEG_RETURN_IF_ERROR(q.prepared());
   std::vector<SequenceInfo> result;
   while (true) {
@@ -457,8 +540,7 @@ absl::StatusOr<std::vector<SequenceInfo>> SqliteStore::ListSequences() const {
     if (!row) break;
     TRANSEG_ASSIGN_OR_RETURN(
         SequenceInfo info,
-        LoadSequence(q.Text(0), static_cast<int>(q.Int(1)),
-                     static_cast<int>(q.Int(2)), q.Int(3), q.Int(4)));
+        LoadSequence(SequenceHeaderFromRow(q, q.Text(0), 1)));
     result.push_back(std::move(info));
   }
   return result;
@@ -803,8 +885,12 @@ absl::StatusOr<std::unique_ptr<Store>> OpenSqliteStore(
   }
   char* error = nullptr;
   // One transaction: an interrupted upgrade leaves the old version intact.
+  // A version-0 database is new: kSchema has just created every table in
+  // its current form.
+  const bool before_intrinsics = version >= 1 && version <= 3;
   const std::string script = absl::StrCat(
       kSchema, "BEGIN IMMEDIATE;", version == 2 ? kMigrateMasksV2 : "",
+      before_intrinsics ? kMigrateIntrinsicsV3 : "",
       "PRAGMA user_version = ", kSchemaVersion, "; COMMIT;");
   if (sqlite3_exec(db, script.c_str(), nullptr, nullptr, &error) != SQLITE_OK) {
     absl::Status status =

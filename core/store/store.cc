@@ -1,8 +1,24 @@
 #include "core/store/store.h"
 
+#include <charconv>
+#include <cmath>
+#include <utility>
+
 #include "absl/strings/str_cat.h"
 
 namespace transeg::store {
+namespace {
+
+// The shortest text that reads back as `value`: two intrinsics that differ
+// never print alike (absl::StrCat keeps only 6 digits).
+std::string ShortestDouble(double value) {
+  char buffer[32];
+  const std::to_chars_result r =
+      std::to_chars(buffer, buffer + sizeof(buffer), value);
+  return std::string(buffer, r.ptr);
+}
+
+}  // namespace
 
 absl::Status ValidateSequenceId(const std::string& id) {
   constexpr size_t kMaxLength = 128;
@@ -21,6 +37,34 @@ absl::Status ValidateSequenceId(const std::string& id) {
     }
   }
   return absl::OkStatus();
+}
+
+absl::Status ValidateIntrinsics(const CameraIntrinsics& intrinsics) {
+  const std::pair<const char*, double> values[] = {{"fx", intrinsics.fx},
+                                                   {"fy", intrinsics.fy},
+                                                   {"cx", intrinsics.cx},
+                                                   {"cy", intrinsics.cy}};
+  for (const auto& [name, value] : values) {
+    if (!std::isfinite(value)) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "intrinsics ", name, " = ", ShortestDouble(value), " is not finite"));
+    }
+  }
+  // Back-projection divides by the focal lengths (X / Z = (x - cx) / fx):
+  // zero or negative ones describe no pinhole camera.
+  if (!(intrinsics.fx > 0) || !(intrinsics.fy > 0)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("intrinsics focal lengths must be > 0, got ",
+                     FormatIntrinsics(intrinsics)));
+  }
+  return absl::OkStatus();
+}
+
+std::string FormatIntrinsics(const CameraIntrinsics& intrinsics) {
+  return absl::StrCat("fx=", ShortestDouble(intrinsics.fx),
+                      " fy=", ShortestDouble(intrinsics.fy),
+                      " cx=", ShortestDouble(intrinsics.cx),
+                      " cy=", ShortestDouble(intrinsics.cy));
 }
 
 const char* MaskKindName(MaskKind kind) {

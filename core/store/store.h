@@ -16,6 +16,7 @@
 #define TRANSEG_CORE_STORE_STORE_H_
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -23,6 +24,16 @@
 #include "absl/status/statusor.h"
 
 namespace transeg::store {
+
+// Pinhole intrinsics in pixels of the stored frame (x right, y down, origin
+// at the top-left corner of the image). Valid: all finite, fx, fy > 0.
+struct CameraIntrinsics {
+  double fx = 0;
+  double fy = 0;
+  double cx = 0;
+  double cy = 0;
+  bool operator==(const CameraIntrinsics&) const = default;
+};
 
 // One frame as a client uploads it.
 struct FrameUpload {
@@ -37,6 +48,9 @@ struct FrameUpload {
   std::string robot_id;
   // The encoded image, JPEG or PNG, stored byte for byte as sent.
   std::string encoded;
+  // Optional camera intrinsics. The first frame of a sequence that carries
+  // them sets the sequence's; later frames must carry the same or none.
+  std::optional<CameraIntrinsics> intrinsics;
 };
 
 // A stored frame's metadata.
@@ -80,6 +94,8 @@ struct SequenceInfo {
   // Time of the first and of the latest stored frame, ns since the epoch.
   int64_t created_time_ns = 0;
   int64_t updated_time_ns = 0;
+  // Set by the first frame that carried intrinsics; absent when none did.
+  std::optional<CameraIntrinsics> intrinsics;
 };
 
 // What a stored label map is. A frame holds at most one label map of each
@@ -165,11 +181,15 @@ class Store {
  public:
   virtual ~Store() = default;
 
-  // Validates and durably stores one frame.
+  // Validates and durably stores one frame. A frame with intrinsics sets
+  // the sequence's when it has none yet, also when the frame itself was
+  // already stored (a re-sent frame is how intrinsics reach a sequence that
+  // was uploaded without them).
   // Errors, each message naming the frame as "<sequence>/<index>":
   //   INVALID_ARGUMENT: bad sequence id, negative index, empty bytes, bytes
-  //     that are not a decodable JPEG/PNG, or a size that differs from the
-  //     sequence's;
+  //     that are not a decodable JPEG/PNG, a size that differs from the
+  //     sequence's, invalid intrinsics (ValidateIntrinsics), or intrinsics
+  //     that differ from the sequence's (the message gives both);
   //   RESOURCE_EXHAUSTED: the encoded frame exceeds the store's size limit,
   //     or the store's disk is full (the message names the data directory;
   //     nothing is then acknowledged and earlier frames stay intact);
@@ -239,6 +259,13 @@ class Store {
 
 // Returns OK when `id` is a valid sequence id, INVALID_ARGUMENT saying why not.
 absl::Status ValidateSequenceId(const std::string& id);
+
+// Returns OK when all four values are finite and fx, fy > 0,
+// INVALID_ARGUMENT saying which value is wrong otherwise.
+absl::Status ValidateIntrinsics(const CameraIntrinsics& intrinsics);
+
+// "fx=<fx> fy=<fy> cx=<cx> cy=<cy>", for messages.
+std::string FormatIntrinsics(const CameraIntrinsics& intrinsics);
 
 // Turns a sorted list of distinct indices into maximal ranges.
 std::vector<IndexRange> IndicesToRanges(

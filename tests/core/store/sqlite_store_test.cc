@@ -3,7 +3,9 @@
 #include <sqlite3.h>
 
 #include <fstream>
+#include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
@@ -374,6 +376,10 @@ TEST(SqliteStoreMigrationTest, UpgradesSchema2Masks) {
       size_bytes, stored_ns FROM label_maps;
     DROP TABLE label_maps;
     DROP TABLE picks;
+    ALTER TABLE sequences DROP COLUMN fx;
+    ALTER TABLE sequences DROP COLUMN fy;
+    ALTER TABLE sequences DROP COLUMN cx;
+    ALTER TABLE sequences DROP COLUMN cy;
     PRAGMA user_version = 2;
   )sql";
   ASSERT_EQ(sqlite3_exec(db, downgrade, nullptr, nullptr, nullptr), SQLITE_OK)
@@ -390,6 +396,202 @@ TEST(SqliteStoreMigrationTest, UpgradesSchema2Masks) {
   EXPECT_EQ((*masks)[0].author, "old");
   EXPECT_EQ(*(*store)->ReadMask("seq", 1, MaskKind::kAnnotation), png);
   EXPECT_TRUE((*store)->ListPicks("seq")->empty());
+}
+
+// KITTI's raw-data camera 2, in pixels.
+constexpr CameraIntrinsics kKitti{721.5377, 721.5377, 609.5593, 172.854};
+
+FrameUpload WithIntrinsics(FrameUpload frame, const CameraIntrinsics& k) {
+  frame.intrinsics = k;
+  return frame;
+}
+
+TEST_F(SqliteStoreTest, FirstFrameWithIntrinsicsSetsThemLaterOnesKeepThem) {
+  ASSERT_TRUE(store_->PutFrame(Frame("seq", 0, MakePng(0))).ok());
+  EXPECT_FALSE(store_->GetSequence("seq")->intrinsics.has_value());
+  EXPECT_EQ(
+      *store_->PutFrame(WithIntrinsics(Frame("seq", 1, MakePng(1)), kKitti)),
+      PutOutcome::kStored);
+  // Frames without intrinsics stay welcome; the same ones again too.
+  EXPECT_EQ(*store_->PutFrame(Frame("seq", 2, MakePng(2))),
+            PutOutcome::kStored);
+  EXPECT_EQ(
+      *store_->PutFrame(WithIntrinsics(Frame("seq", 3, MakePng(3)), kKitti)),
+      PutOutcome::kStored);
+  Reopen();
+  absl::StatusOr<SequenceInfo> info = store_->GetSequence("seq");
+  ASSERT_TRUE(info.ok()) << info.status();
+  EXPECT_EQ(info->frame_count, 4);
+  ASSERT_TRUE(info->intrinsics.has_value());
+  // Exact: REAL columns hold the doubles bit for bit.
+  EXPECT_EQ(*info->intrinsics, kKitti);
+  ASSERT_TRUE(store_->PutFrame(Frame("other", 0, MakePng(9))).ok());
+  absl::StatusOr<std::vector<SequenceInfo>> all = store_->ListSequences();
+  ASSERT_TRUE(all.ok()) << all.status();
+  ASSERT_EQ(all->size(), 2u);
+  EXPECT_FALSE((*all)[0].intrinsics.has_value());  // "other"
+  ASSERT_TRUE((*all)[1].intrinsics.has_value());   // "seq"
+  EXPECT_EQ(*(*all)[1].intrinsics, kKitti);
+}
+
+TEST_F(SqliteStoreTest, DifferentIntrinsicsAreInvalidArgumentNamingBoth) {
+  ASSERT_TRUE(
+      store_->PutFrame(WithIntrinsics(Frame("seq", 0, MakePng(0)), kKitti))
+          .ok());
+  CameraIntrinsics other = kKitti;
+  other.cx += 1e-9;  // a different calibration, however close
+  absl::StatusOr<PutOutcome> put =
+      store_->PutFrame(WithIntrinsics(Frame("seq", 1, MakePng(1)), other));
+  EXPECT_EQ(put.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(put.status().message().find("frame seq/1"), absl::string_view::npos)
+      << put.status();
+  EXPECT_NE(put.status().message().find(FormatIntrinsics(other)),
+            absl::string_view::npos)
+      << put.status();
+  EXPECT_NE(put.status().message().find(FormatIntrinsics(kKitti)),
+            absl::string_view::npos)
+      << put.status();
+  EXPECT_NE(FormatIntrinsics(other), FormatIntrinsics(kKitti));
+  // Nothing of the rejected frame was kept, the sequence's intrinsics stay.
+  EXPECT_EQ(store_->GetSequence("seq")->frame_count, 1);
+  EXPECT_EQ(*store_->GetSequence("seq")->intrinsics, kKitti);
+  // A re-sent stored frame is held to the same rule.
+  EXPECT_EQ(store_->PutFrame(WithIntrinsics(Frame("seq", 0, MakePng(0)), other))
+                .status()
+                .code(),
+            absl::StatusCode::kInvalidArgument);
+}
+
+TEST_F(SqliteStoreTest, ResentFrameSetsMissingIntrinsics) {
+  ASSERT_TRUE(store_->PutFrame(Frame("seq", 0, MakePng(0))).ok());
+  const int64_t updated = store_->GetSequence("seq")->updated_time_ns;
+  EXPECT_EQ(
+      *store_->PutFrame(WithIntrinsics(Frame("seq", 0, MakePng(0)), kKitti)),
+      PutOutcome::kAlreadyPresent);
+  absl::StatusOr<SequenceInfo> info = store_->GetSequence("seq");
+  ASSERT_TRUE(info->intrinsics.has_value());
+  EXPECT_EQ(*info->intrinsics, kKitti);
+  // No frame was stored, so the sequence's update time stays.
+  EXPECT_EQ(info->updated_time_ns, updated);
+  EXPECT_EQ(info->frame_count, 1);
+}
+
+TEST_F(SqliteStoreTest, RejectsInvalidIntrinsicsNamingTheValue) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double inf = std::numeric_limits<double>::infinity();
+  const std::pair<CameraIntrinsics, std::string> bad[] = {
+      {{0, 700, 320, 240}, "focal lengths must be > 0"},
+      {{700, -1, 320, 240}, "focal lengths must be > 0"},
+      {{700, 700, nan, 240}, "cx = nan is not finite"},
+      {{700, 700, 320, inf}, "cy = inf is not finite"},
+      {{inf, 700, 320, 240}, "fx = inf is not finite"},
+  };
+  for (const auto& [k, why] : bad) {
+    absl::StatusOr<PutOutcome> put =
+        store_->PutFrame(WithIntrinsics(Frame("seq", 0, MakePng(0)), k));
+    EXPECT_EQ(put.status().code(), absl::StatusCode::kInvalidArgument);
+    EXPECT_NE(put.status().message().find("frame seq/0: intrinsics"),
+              absl::string_view::npos)
+        << put.status();
+    EXPECT_NE(put.status().message().find(why), absl::string_view::npos)
+        << put.status();
+  }
+  EXPECT_EQ(store_->GetSequence("seq").status().code(),
+            absl::StatusCode::kNotFound);
+}
+
+// A database as schema 3 wrote it (its CREATE statements verbatim) opens as
+// schema 4: its sequences have no intrinsics, its frames are intact, and a
+// later upload sets the intrinsics.
+TEST(SqliteStoreMigrationTest, UpgradesSchema3WithoutIntrinsics) {
+  testing::ScopedTempDir dir;
+  const std::string png = MakePng(7);
+  {
+    absl::StatusOr<std::unique_ptr<BlobStore>> blobs =
+        BlobStore::Open(dir.path() / "blobs");
+    ASSERT_TRUE(blobs.ok()) << blobs.status();
+    ASSERT_TRUE((*blobs)->Put(png).ok());
+  }
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open((dir.path() / "transeg.db").c_str(), &db), SQLITE_OK);
+  const std::string schema3 = absl::StrFormat(R"sql(
+    CREATE TABLE sequences (
+      id TEXT PRIMARY KEY, width INTEGER NOT NULL, height INTEGER NOT NULL,
+      created_ns INTEGER NOT NULL, updated_ns INTEGER NOT NULL) WITHOUT ROWID;
+    CREATE TABLE frames (
+      sequence_id TEXT NOT NULL REFERENCES sequences(id),
+      idx INTEGER NOT NULL, sha256 TEXT NOT NULL, format TEXT NOT NULL,
+      size_bytes INTEGER NOT NULL, capture_time_ns INTEGER NOT NULL,
+      camera_id TEXT NOT NULL, robot_id TEXT NOT NULL,
+      stored_ns INTEGER NOT NULL,
+      PRIMARY KEY (sequence_id, idx)) WITHOUT ROWID;
+    CREATE TABLE label_maps (
+      sequence_id TEXT NOT NULL, idx INTEGER NOT NULL, kind TEXT NOT NULL,
+      sha256 TEXT NOT NULL, ontology TEXT NOT NULL, author TEXT NOT NULL,
+      confidence REAL NOT NULL, size_bytes INTEGER NOT NULL,
+      stored_ns INTEGER NOT NULL,
+      PRIMARY KEY (sequence_id, kind, idx),
+      FOREIGN KEY (sequence_id, idx) REFERENCES frames(sequence_id, idx))
+      WITHOUT ROWID;
+    CREATE TABLE picks (
+      sequence_id TEXT NOT NULL, round INTEGER NOT NULL,
+      rank INTEGER NOT NULL, idx INTEGER NOT NULL, diversity REAL NOT NULL,
+      uncertainty REAL NOT NULL, score REAL NOT NULL, strategy TEXT NOT NULL,
+      batch_begin INTEGER NOT NULL, batch_end INTEGER NOT NULL,
+      stored_ns INTEGER NOT NULL,
+      PRIMARY KEY (sequence_id, round, rank),
+      FOREIGN KEY (sequence_id, idx) REFERENCES frames(sequence_id, idx))
+      WITHOUT ROWID;
+    INSERT INTO sequences VALUES ('old', 32, 24, 100, 200);
+    INSERT INTO frames VALUES ('old', 7, '%s', 'png', %d, 1007, 'front', '',
+                               200);
+    PRAGMA user_version = 3;
+  )sql",
+                                              Sha256Hex(png), png.size());
+  ASSERT_EQ(sqlite3_exec(db, schema3.c_str(), nullptr, nullptr, nullptr),
+            SQLITE_OK)
+      << sqlite3_errmsg(db);
+  sqlite3_close(db);
+
+  {
+    absl::StatusOr<std::unique_ptr<Store>> store =
+        OpenSqliteStore({.data_dir = dir.path()});
+    ASSERT_TRUE(store.ok()) << store.status();
+    absl::StatusOr<SequenceInfo> info = (*store)->GetSequence("old");
+    ASSERT_TRUE(info.ok()) << info.status();
+    EXPECT_FALSE(info->intrinsics.has_value());
+    EXPECT_EQ(info->frame_count, 1);
+    EXPECT_EQ(info->stored_ranges, (std::vector<IndexRange>{{7, 8}}));
+    EXPECT_EQ(info->created_time_ns, 100);
+    EXPECT_EQ(*(*store)->ReadFrame("old", 7), png);
+    absl::StatusOr<std::vector<FrameRecord>> records =
+        (*store)->ListFrames("old", 0, 100);
+    ASSERT_TRUE(records.ok()) << records.status();
+    ASSERT_EQ(records->size(), 1u);
+    EXPECT_EQ((*records)[0].camera_id, "front");
+    EXPECT_EQ((*records)[0].capture_time_ns, 1007);
+    EXPECT_EQ(*(*store)->PutFrame(
+                  WithIntrinsics(Frame("old", 8, MakePng(8)), kKitti)),
+              PutOutcome::kStored);
+  }
+  absl::StatusOr<std::unique_ptr<Store>> store =
+      OpenSqliteStore({.data_dir = dir.path()});
+  ASSERT_TRUE(store.ok()) << store.status();
+  absl::StatusOr<SequenceInfo> info = (*store)->GetSequence("old");
+  ASSERT_TRUE(info.ok()) << info.status();
+  ASSERT_TRUE(info->intrinsics.has_value());
+  EXPECT_EQ(*info->intrinsics, kKitti);
+  EXPECT_EQ(info->frame_count, 2);
+
+  ASSERT_EQ(sqlite3_open((dir.path() / "transeg.db").c_str(), &db), SQLITE_OK);
+  sqlite3_stmt* version = nullptr;
+  ASSERT_EQ(
+      sqlite3_prepare_v2(db, "PRAGMA user_version", -1, &version, nullptr),
+      SQLITE_OK);
+  ASSERT_EQ(sqlite3_step(version), SQLITE_ROW);
+  EXPECT_EQ(sqlite3_column_int(version, 0), 4);
+  sqlite3_finalize(version);
+  sqlite3_close(db);
 }
 
 TEST(SequenceIdTest, Validates) {
