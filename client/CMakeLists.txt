@@ -2,6 +2,7 @@
 # embedded mode links the server library to start one in-process.
 transeg_cc_library(NAME transeg_client_lib
   SRCS
+    annotation_formats.cc
     client.cc
     command_line.cc
     command_support.cc
@@ -11,9 +12,9 @@ transeg_cc_library(NAME transeg_client_lib
     progress_bar.cc
     training_export.cc
     uploader.cc
-  DEPS transeg_proto transeg_grpc_status transeg_server_lib transeg_core_io transeg_core_util
-       absl::statusor absl::strings absl::time gRPC::grpc++ opencv_core opencv_imgcodecs
-       opencv_videoio)
+  DEPS transeg_proto transeg_grpc_status transeg_server_lib transeg_core_data transeg_core_io
+       transeg_core_util absl::statusor absl::strings absl::time gRPC::grpc++ opencv_core
+       opencv_imgcodecs opencv_imgproc opencv_videoio nlohmann_json::nlohmann_json)
 
 # The HTML report of `transeg demo`.
 transeg_cc_library(NAME transeg_client_demo_report

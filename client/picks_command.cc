@@ -1,6 +1,11 @@
 // `transeg picks`: runs SelectFrames and writes the frames to annotate into
-// a folder an annotation tool opens:
-//   DIR/<sequence>/<index, 6 digits>.<jpg|png>   the stored bytes as they are
+// a folder an annotation tool opens (client/annotation_formats.h):
+//   --format ids (default) or colour:
+//     DIR/<sequence>/<index, 6 digits>.<jpg|png>  the stored bytes as they are
+//     DIR/colours.txt            colour only: the ontology's colours to paint
+//   --format cvat-mask, a CVAT "Segmentation mask 1.1" task:
+//     DIR/JPEGImages/<sequence>_<index, 6 digits>.<jpg|png>
+//     DIR/labelmap.txt, DIR/ImageSets/Segmentation/default.txt
 //   DIR/manifest.json                            the round and every pick
 // The files hold nothing run-dependent (no times, no paths outside DIR), so
 // a remote and an embedded run over the same store write identical bytes.
@@ -13,10 +18,12 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "client/annotation_formats.h"
 #include "client/command_support.h"
 #include "client/commands.h"
 #include "client/connection.h"
 #include "client/progress_bar.h"
+#include "core/data/ontology.h"
 #include "core/util/sha256.h"
 #include "core/util/status_macros.h"
 #include "nlohmann/json.hpp"
@@ -104,6 +111,19 @@ absl::Status Picks(const CommandLine& line) {
   request.set_descriptor_source(source);
   request.set_model(line.Get("model"));
   request.set_include_images(true);
+  TRANSEG_ASSIGN_OR_RETURN(MaskFormat format,
+                           ParseMaskFormat(line.Get("format")));
+  const std::string ontology_name = line.Get("ontology");
+  const data::Ontology* ontology = nullptr;
+  if (format != MaskFormat::kIds) {
+    ontology = data::Ontology::FindBuiltin(ontology_name);
+    if (ontology == nullptr) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "--format ", line.Get("format"),
+          " needs --ontology davis, rellis, rellis-train or rugd, got '",
+          ontology_name, "'"));
+    }
+  }
   TRANSEG_ASSIGN_OR_RETURN(std::string out_flag, line.Require("out"));
   const fs::path out_dir(out_flag);
   std::error_code ec;
@@ -120,6 +140,7 @@ absl::Status Picks(const CommandLine& line) {
   ProgressBar progress(absl::StrCat("picks round ", round), total);
   const bool show_progress = !line.Has("no-progress");
   nlohmann::json picks = nlohmann::json::array();
+  std::vector<std::string> stems;  // cvat-mask: the task's images in order.
   std::map<std::string, int> per_sequence;
   absl::Status write_status;
   const absl::Status status =
@@ -146,10 +167,15 @@ absl::Status Picks(const CommandLine& line) {
           write_status = ext.status();
           return false;
         }
-        const fs::path relative =
-            fs::path(pick.sequence_id()) /
-            absl::StrFormat("%06d.%s", pick.index(), *ext);
-        fs::create_directories(out_dir / pick.sequence_id(), ec);
+        const std::string stem =
+            format == MaskFormat::kCvatMask
+                ? CvatStem({pick.sequence_id(), pick.index()})
+                : absl::StrFormat("%06d", pick.index());
+        const fs::path folder = format == MaskFormat::kCvatMask
+                                    ? fs::path("JPEGImages")
+                                    : fs::path(pick.sequence_id());
+        const fs::path relative = folder / absl::StrCat(stem, ".", *ext);
+        fs::create_directories(out_dir / folder, ec);
         write_status = WriteBytes(out_dir / relative, bytes);
         if (!write_status.ok()) return false;
         picks.push_back(
@@ -162,6 +188,10 @@ absl::Status Picks(const CommandLine& line) {
              {"uncertainty", pick.uncertainty()},
              {"score", pick.score()},
              {"batch", {pick.batch().begin(), pick.batch().end()}}});
+        if (format == MaskFormat::kCvatMask) {
+          picks.back()["stem"] = stem;
+          stems.push_back(stem);
+        }
         ++per_sequence[pick.sequence_id()];
         if (show_progress)
           progress.Advance(1, static_cast<int64_t>(bytes.size()));
@@ -174,8 +204,25 @@ absl::Status Picks(const CommandLine& line) {
       strategy == v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY
           ? "diversity+uncertainty"
           : "diversity";
-  const nlohmann::json manifest = {
+  nlohmann::json manifest = {
       {"round", round}, {"strategy", strategy_name}, {"picks", picks}};
+  if (format == MaskFormat::kCvatMask) {
+    TRANSEG_ASSIGN_OR_RETURN(std::string labelmap,
+                             FormatCvatLabelmap(*ontology));
+    TRANSEG_RETURN_IF_ERROR(WriteBytes(out_dir / "labelmap.txt", labelmap));
+    const fs::path image_set = out_dir / "ImageSets" / "Segmentation";
+    fs::create_directories(image_set, ec);
+    TRANSEG_RETURN_IF_ERROR(
+        WriteBytes(image_set / "default.txt", FormatCvatImageSet(stems)));
+  } else if (format == MaskFormat::kColour) {
+    TRANSEG_RETURN_IF_ERROR(
+        WriteBytes(out_dir / "colours.txt", FormatColourLegend(*ontology)));
+  }
+  if (format != MaskFormat::kIds) {
+    // ids folders keep the manifest they always had.
+    manifest["format"] = line.Get("format");
+    manifest["ontology"] = ontology_name;
+  }
   TRANSEG_RETURN_IF_ERROR(
       WriteBytes(out_dir / "manifest.json", manifest.dump(2) + "\n"));
   std::string counts;
@@ -195,7 +242,8 @@ int RunPicks(const std::vector<std::string>& args) {
       "--sequence S [--sequence T ...] (--budget K | --global-budget K) "
       "[--strategy diversity|uncertainty] [--lambda L] [--round R] "
       "[--descriptor builtin|vit-cls|vit-patch-mean|depth] [--model NAME] "
-      "--out DIR",
+      "[--format ids|cvat-mask|colour --ontology davis|rellis|rellis-train|"
+      "rugd] --out DIR",
       {
           {"sequence", "NAME",
            "sequence to pick from (repeat, or separate with commas)"},
@@ -213,6 +261,13 @@ int RunPicks(const std::vector<std::string>& args) {
            "builtin (default), vit-cls, vit-patch-mean or depth"},
           {"model", "NAME", "the server's ViT for the vit-* descriptors"},
           {"out", "DIR", "folder for the frames and manifest.json"},
+          {"format", "NAME",
+           "ids (default: DIR/<sequence>/<index>.<ext>), cvat-mask (a CVAT "
+           "Segmentation mask 1.1 task) or colour (ids layout plus "
+           "colours.txt)"},
+          {"ontology", "NAME",
+           "davis, rellis, rellis-train or rugd: the labelmap / colours "
+           "(needed by cvat-mask and colour)"},
           {"no-progress", "", "do not draw the progress bar"},
       }};
   return RunCommand(spec, args, Picks);

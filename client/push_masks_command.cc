@@ -1,24 +1,33 @@
 // `transeg push-masks DIR --sequence S --ontology O`: uploads annotators'
-// label PNGs through SubmitMasks. DIR is either
+// label PNGs through SubmitMasks. With --format ids (default, id PNGs) or
+// colour (colour-coded RGB PNGs in the ontology's colours), DIR is either
 //   - a folder of label PNGs named like frames: the stem is the frame index
 //     as a number (000012.png, 12.png); other files are ignored; or
 //   - a folder written by `transeg picks` (it holds manifest.json): the
 //     masks of sequence S's picks are DIR/S/masks/<frame stem>.png, where
 //     the annotation tool saves them; picks without a mask yet are skipped
 //     and counted.
+// With --format cvat-mask DIR is a CVAT "Segmentation mask 1.1" export:
+// SegmentationClass/<sequence>_<index>.png in the colours of DIR/labelmap.txt,
+// whose names are matched to the ontology's classes (--sequence, optional,
+// keeps one sequence of a task holding several).
 // Every mask is decoded and checked against the ontology here first, so a
-// bad file is named before anything is sent; the server checks again
-// against the stored frame.
+// bad file is named before anything is sent (all are held in memory); the
+// server checks again against the stored frame. Colour masks are sent as grey
+// id PNGs.
 #include <algorithm>
 #include <cctype>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "client/annotation_formats.h"
 #include "client/command_support.h"
 #include "client/commands.h"
 #include "client/connection.h"
@@ -34,6 +43,7 @@ namespace {
 namespace fs = std::filesystem;
 
 struct MaskFile {
+  std::string sequence;
   int64_t index = 0;
   fs::path path;
 };
@@ -51,7 +61,8 @@ int64_t IndexOfStem(const std::string& stem) {
 
 // Label PNGs of a plain folder, by index. Errors: INVALID_ARGUMENT for two
 // files naming one index, or none at all.
-absl::StatusOr<std::vector<MaskFile>> ListFolder(const fs::path& dir) {
+absl::StatusOr<std::vector<MaskFile>> ListFolder(const fs::path& dir,
+                                                 const std::string& sequence) {
   std::vector<MaskFile> files;
   for (const fs::directory_entry& e : fs::directory_iterator(dir)) {
     std::string ext = e.path().extension().string();
@@ -59,7 +70,7 @@ absl::StatusOr<std::vector<MaskFile>> ListFolder(const fs::path& dir) {
                    [](unsigned char c) { return std::tolower(c); });
     if (!e.is_regular_file() || ext != ".png") continue;
     const int64_t index = IndexOfStem(e.path().stem().string());
-    if (index >= 0) files.push_back({index, e.path()});
+    if (index >= 0) files.push_back({sequence, index, e.path()});
   }
   std::sort(files.begin(), files.end(),
             [](const MaskFile& a, const MaskFile& b) {
@@ -103,7 +114,7 @@ absl::StatusOr<std::vector<MaskFile>> ListFromManifest(
       ++*missing;
       continue;
     }
-    files.push_back({pick["index"].get<int64_t>(), mask});
+    files.push_back({sequence, pick["index"].get<int64_t>(), mask});
   }
   std::sort(
       files.begin(), files.end(),
@@ -116,7 +127,13 @@ absl::Status PushMasks(const CommandLine& line) {
     return absl::InvalidArgumentError("expects exactly one DIR argument");
   }
   const fs::path dir(line.positional().front());
-  TRANSEG_ASSIGN_OR_RETURN(std::string sequence, line.Require("sequence"));
+  TRANSEG_ASSIGN_OR_RETURN(MaskFormat format,
+                           ParseMaskFormat(line.Get("format")));
+  // A CVAT task names the sequence of every mask; the flag then filters.
+  const std::string sequence = line.Get("sequence");
+  if (sequence.empty() && format != MaskFormat::kCvatMask) {
+    return absl::InvalidArgumentError("--sequence is required");
+  }
   TRANSEG_ASSIGN_OR_RETURN(std::string ontology_name, line.Require("ontology"));
   const data::Ontology* ontology = data::Ontology::FindBuiltin(ontology_name);
   if (ontology == nullptr) {
@@ -140,37 +157,66 @@ absl::Status PushMasks(const CommandLine& line) {
         absl::StrCat(dir.string(), " is not a directory"));
   }
   int missing = 0;
-  const bool from_manifest = fs::exists(dir / "manifest.json");
-  TRANSEG_ASSIGN_OR_RETURN(std::vector<MaskFile> files,
-                           from_manifest
-                               ? ListFromManifest(dir, sequence, &missing)
-                               : ListFolder(dir));
+  std::vector<MaskFile> files;
+  std::string looked_for;
+  // cvat-mask: the labelmap's colours bound to the ontology's ids.
+  std::optional<data::Ontology> labelmap;
+  if (format == MaskFormat::kCvatMask) {
+    const fs::path labelmap_path = dir / "labelmap.txt";
+    TRANSEG_ASSIGN_OR_RETURN(std::string text,
+                             io::ReadFileBytes(labelmap_path));
+    absl::StatusOr<std::vector<LabelmapEntry>> entries =
+        ParseCvatLabelmap(text);
+    if (!entries.ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(labelmap_path.string(), ": ",
+                       std::string(entries.status().message())));
+    }
+    TRANSEG_ASSIGN_OR_RETURN(
+        labelmap, BindLabelmap(*entries, *ontology, labelmap_path.string()));
+    TRANSEG_ASSIGN_OR_RETURN(std::vector<CvatMask> masks, ListCvatMasks(dir));
+    for (CvatMask& m : masks) {
+      if (sequence.empty() || m.frame.sequence == sequence)
+        files.push_back({m.frame.sequence, m.frame.index, std::move(m.path)});
+    }
+    looked_for = absl::StrCat(" (looked for SegmentationClass/",
+                              sequence.empty() ? "<sequence>" : sequence,
+                              "_<index>.png)");
+  } else if (fs::exists(dir / "manifest.json")) {
+    TRANSEG_ASSIGN_OR_RETURN(files, ListFromManifest(dir, sequence, &missing));
+    looked_for = absl::StrCat(" (looked for ", sequence,
+                              "/masks/<frame>.png of ", missing, " picks)");
+  } else {
+    TRANSEG_ASSIGN_OR_RETURN(files, ListFolder(dir, sequence));
+    looked_for = " (expected PNGs named by frame index)";
+  }
   if (files.empty()) {
-    return absl::NotFoundError(absl::StrCat(
-        "no masks to push in ", dir.string(),
-        from_manifest
-            ? absl::StrCat(" (looked for ", sequence, "/masks/<frame>.png of ",
-                           missing, " picks)")
-            : " (expected PNGs named by frame index)"));
+    return absl::NotFoundError(
+        absl::StrCat("no masks to push in ", dir.string(), looked_for));
   }
 
-  TRANSEG_ASSIGN_OR_RETURN(Connection connection, OpenConnection(line));
-  ProgressBar progress(absl::StrCat("push-masks ", sequence),
-                       static_cast<int64_t>(files.size()));
-  const bool show_progress = !line.Has("no-progress");
-  std::unique_ptr<Client::MaskStream> stream =
-      connection.client->StartSubmitMasks();
-  size_t sent = 0;
+  // Every file is decoded before the stream opens, so a bad one stops the
+  // push with nothing sent.
+  std::vector<v1::Mask> masks;
   for (const MaskFile& file : files) {
     TRANSEG_ASSIGN_OR_RETURN(std::string png, io::ReadFileBytes(file.path));
-    absl::StatusOr<cv::Mat> ids = data::DecodeLabelMap(png, *ontology);
-    if (!ids.ok()) {
-      return absl::Status(
-          ids.status().code(),
-          absl::StrCat(file.path.string(), ": ", ids.status().message()));
+    absl::StatusOr<cv::Mat> ids;
+    if (format == MaskFormat::kIds) {
+      ids = data::DecodeLabelMap(png, *ontology);
+      if (!ids.ok()) {
+        return absl::Status(
+            ids.status().code(),
+            absl::StrCat(file.path.string(), ": ", ids.status().message()));
+      }
+    } else {
+      ids = DecodeColourMask(
+          png, format == MaskFormat::kCvatMask ? *labelmap : *ontology,
+          file.path.string());
+      TRANSEG_RETURN_IF_ERROR(ids.status());
+      TRANSEG_ASSIGN_OR_RETURN(png, EncodeIdPng(*ids));
     }
-    v1::Mask mask;
-    mask.set_sequence_id(sequence);
+    v1::Mask& mask = masks.emplace_back();
+    mask.set_sequence_id(file.sequence);
     mask.set_index(file.index);
     mask.set_ontology(ontology_name);
     mask.set_annotator(line.Get("annotator"));
@@ -178,6 +224,18 @@ absl::Status PushMasks(const CommandLine& line) {
     mask.mutable_labels()->set_width(ids->cols);
     mask.mutable_labels()->set_height(ids->rows);
     mask.mutable_labels()->set_png(std::move(png));
+  }
+
+  TRANSEG_ASSIGN_OR_RETURN(Connection connection, OpenConnection(line));
+  ProgressBar progress(
+      absl::StrCat("push-masks ",
+                   sequence.empty() ? dir.filename().string() : sequence),
+      static_cast<int64_t>(files.size()));
+  const bool show_progress = !line.Has("no-progress");
+  std::unique_ptr<Client::MaskStream> stream =
+      connection.client->StartSubmitMasks();
+  size_t sent = 0;
+  for (const v1::Mask& mask : masks) {
     if (!stream->Write(mask)) break;  // Finish says why.
     ++sent;
     if (show_progress)
@@ -190,7 +248,7 @@ absl::Status PushMasks(const CommandLine& line) {
     const std::string m(receipt.status().message());
     std::string file;
     for (const MaskFile& f : files) {
-      const std::string frame = absl::StrCat(sequence, "/", f.index);
+      const std::string frame = absl::StrCat(f.sequence, "/", f.index);
       const size_t at = m.find(frame);
       if (at != std::string::npos &&
           (at + frame.size() == m.size() ||
@@ -201,9 +259,15 @@ absl::Status PushMasks(const CommandLine& line) {
     return absl::Status(receipt.status().code(),
                         file.empty() ? m : absl::StrCat(file, ": ", m));
   }
+  std::vector<std::string> sequences;
+  for (const MaskFile& f : files) {
+    if (sequences.empty() || sequences.back() != f.sequence)
+      sequences.push_back(f.sequence);
+  }
   std::printf(
       "sequence %s: %zu masks sent, %lld stored, %lld unchanged%s\n",
-      sequence.c_str(), sent, static_cast<long long>(receipt->masks_stored()),
+      absl::StrJoin(sequences, ", ").c_str(), sent,
+      static_cast<long long>(receipt->masks_stored()),
       static_cast<long long>(receipt->masks_unchanged()),
       missing > 0
           ? absl::StrCat("; ", missing, " picks have no mask yet").c_str()
@@ -217,9 +281,16 @@ int RunPushMasks(const std::vector<std::string>& args) {
   const CommandSpec spec{
       "push-masks",
       "DIR --sequence S --ontology davis|rellis|rellis-train|rugd "
-      "[--kind annotation|ground-truth] [--annotator NAME]",
+      "[--format ids|cvat-mask|colour] [--kind annotation|ground-truth] "
+      "[--annotator NAME]",
       {
-          {"sequence", "NAME", "the sequence the masks belong to"},
+          {"sequence", "NAME",
+           "the sequence the masks belong to (cvat-mask: optional, keeps only "
+           "that sequence's masks)"},
+          {"format", "NAME",
+           "ids (default: id PNGs), colour (colour-coded PNGs in the "
+           "ontology's colours) or cvat-mask (a CVAT Segmentation mask 1.1 "
+           "export)"},
           {"ontology", "NAME", "davis, rellis, rellis-train or rugd"},
           {"kind", "KIND", "annotation (default) or ground-truth"},
           {"annotator", "NAME", "who drew the masks (stored for audit)"},

@@ -1,4 +1,6 @@
 transeg_cc_test(NAME command_line_test SRCS command_line_test.cc DEPS transeg_client_lib)
+transeg_cc_test(NAME annotation_formats_test SRCS annotation_formats_test.cc
+  DEPS transeg_client_lib transeg_core_data opencv_core opencv_imgcodecs)
 transeg_cc_test(NAME frame_source_test SRCS frame_source_test.cc
   DEPS transeg_client_lib opencv_core opencv_imgcodecs opencv_videoio)
 transeg_cc_test(NAME demo_report_test SRCS demo_report_test.cc

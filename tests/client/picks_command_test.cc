@@ -9,12 +9,17 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
+#include "client/annotation_formats.h"
 #include "client/client.h"
 #include "client/commands.h"
+#include "core/data/ontology.h"
 #include "core/io/image.h"
 #include "core/store/sqlite_store.h"
+#include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "nlohmann/json.hpp"
+#include "opencv2/imgcodecs.hpp"
+#include "opencv2/imgproc.hpp"
 #include "server/server.h"
 #include "tests/testing/sample_data.h"
 
@@ -38,9 +43,8 @@ class PicksCommandTest : public ::testing::Test {
  protected:
   fs::path store_dir() const { return tmp_.path() / "store"; }
 
-  // Uploads the first `count` blackswan frames through a server on
-  // 127.0.0.1:0, which stays up for remote commands.
-  void StartAndUpload(const fs::path& data, int count) {
+  // Starts a server on 127.0.0.1:0, which stays up for remote commands.
+  void StartServer() {
     server::ServerOptions options;
     options.listen_address = "127.0.0.1:0";
     options.metrics_address = "";
@@ -48,6 +52,11 @@ class PicksCommandTest : public ::testing::Test {
     auto server = server::Server::Start(options);
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = std::move(*server);
+  }
+
+  // Uploads the first `count` blackswan frames through a new server.
+  void StartAndUpload(const fs::path& data, int count) {
+    ASSERT_NO_FATAL_FAILURE(StartServer());
     auto client = Client::Connect(server_->target());
     auto upload = client->StartUpload();
     for (int i = 0; i < count; ++i) {
@@ -184,6 +193,176 @@ TEST_F(PicksCommandTest, PushMasksTakesAFolderNamedByIndex) {
   EXPECT_EQ((*stored)[1].index, 5);
 }
 
+// The annotated RUGD frame of each sequence (RUGD_frames-with-annotations/
+// S/S_00001.png) as frame 1 of sequence S, through a new server.
+void UploadRugd(const std::string& target, const fs::path& data,
+                const std::vector<std::string>& sequences) {
+  auto client = Client::Connect(target);
+  ASSERT_NE(client, nullptr);
+  auto upload = client->StartUpload();
+  for (const std::string& s : sequences) {
+    v1::Frame frame;
+    frame.set_sequence_id(s);
+    frame.set_index(1);
+    auto bytes = io::ReadFileBytes(data / "rugd/RUGD_frames-with-annotations" /
+                                   s / (s + "_00001.png"));
+    ASSERT_TRUE(bytes.ok()) << bytes.status();
+    frame.set_image(*bytes);
+    ASSERT_TRUE(upload->Write(frame));
+  }
+  ASSERT_TRUE(upload->Finish().ok());
+}
+
+// A RUGD ground-truth colour label as an RGB image (R,G,B order).
+cv::Mat RugdLabelRgb(const fs::path& data, const std::string& sequence) {
+  const cv::Mat bgr = cv::imread(
+      (data / "rugd/RUGD_annotations" / sequence / (sequence + "_00001.png"))
+          .string(),
+      cv::IMREAD_COLOR);
+  cv::Mat rgb;
+  if (!bgr.empty()) cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  return rgb;
+}
+
+void WriteRgbPng(const fs::path& path, const cv::Mat& rgb) {
+  cv::Mat bgr;
+  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+  ASSERT_TRUE(cv::imwrite(path.string(), bgr));
+}
+
+// The stored annotation of frame 1 of `sequence`, as RUGD ids.
+cv::Mat StoredAnnotation(const fs::path& store_dir,
+                         const std::string& sequence) {
+  auto store = store::OpenSqliteStore({.data_dir = store_dir});
+  EXPECT_TRUE(store.ok()) << store.status();
+  if (!store.ok()) return {};
+  auto png = (*store)->ReadMask(sequence, 1, store::MaskKind::kAnnotation);
+  EXPECT_TRUE(png.ok()) << png.status();
+  if (!png.ok()) return {};
+  auto ids = data::DecodeLabelMap(*png, data::Ontology::Rugd());
+  EXPECT_TRUE(ids.ok()) << ids.status();
+  return ids.ok() ? *ids : cv::Mat();
+}
+
+// Issue 9's round trip: picks writes a CVAT task, the annotator paints a
+// mask (a RUGD ground truth, edited) in a recoloured labelmap, push-masks
+// reads it back, and the store holds exactly the edit.
+TEST_F(PicksCommandTest, CvatMaskRoundTripWithRugd) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const data::Ontology& rugd = data::Ontology::Rugd();
+  ASSERT_NO_FATAL_FAILURE(StartServer());
+  ASSERT_NO_FATAL_FAILURE(
+      UploadRugd(server_->target(), data, {"creek", "park-1", "trail-3"}));
+  const fs::path task = tmp_.path() / "task";
+  ASSERT_EQ(RunPicks({"--sequence", "creek,park-1", "--budget", "1", "--format",
+                      "cvat-mask", "--ontology", "rugd", "--out", task.string(),
+                      "--server", server_->target(), "--no-progress"}),
+            0);
+  EXPECT_EQ(*io::ReadFileBytes(task / "labelmap.txt"),
+            *FormatCvatLabelmap(rugd));
+  EXPECT_EQ(*io::ReadFileBytes(task / "ImageSets/Segmentation/default.txt"),
+            "creek_000001\npark-1_000001\n");
+  EXPECT_EQ(*io::ReadFileBytes(task / "JPEGImages/creek_000001.png"),
+            *io::ReadFileBytes(data / "rugd/RUGD_frames-with-annotations/creek/"
+                                      "creek_00001.png"));
+  EXPECT_TRUE(fs::exists(task / "JPEGImages/park-1_000001.png"));
+  const nlohmann::json manifest =
+      nlohmann::json::parse(*io::ReadFileBytes(task / "manifest.json"));
+  EXPECT_EQ(manifest["format"], "cvat-mask");
+  EXPECT_EQ(manifest["ontology"], "rugd");
+  ASSERT_EQ(manifest["picks"].size(), 2u);
+  EXPECT_EQ(manifest["picks"][0]["stem"], "creek_000001");
+  EXPECT_EQ(manifest["picks"][0]["file"], "JPEGImages/creek_000001.png");
+
+  // The annotation: creek's ground truth with a rectangle of rock painted
+  // over it, in a labelmap where the annotator recoloured tree.
+  cv::Mat edited = RugdLabelRgb(data, "creek");
+  ASSERT_FALSE(edited.empty());
+  const cv::Mat original = edited.clone();
+  const data::ClassInfo& rock = *rugd.Find(21);
+  const data::ClassInfo& tree = *rugd.Find(4);
+  cv::rectangle(edited, cv::Rect(100, 50, 120, 80),
+                cv::Scalar(rock.colour[0], rock.colour[1], rock.colour[2]),
+                cv::FILLED);
+  const auto expected = rugd.ColoursToIds(edited);
+  ASSERT_TRUE(expected.ok()) << expected.status();
+  const auto before = rugd.ColoursToIds(original);
+  ASSERT_TRUE(before.ok());
+  ASSERT_GT(cv::countNonZero(*expected != *before), 1000);  // It edits.
+  const cv::Scalar tree_rgb(tree.colour[0], tree.colour[1], tree.colour[2]);
+  // Tree pixels in the annotator's colour 1,2,3.
+  const auto recolour_tree = [&](const cv::Mat& rgb) {
+    cv::Mat is_tree;
+    cv::inRange(rgb, tree_rgb, tree_rgb, is_tree);
+    EXPECT_GT(cv::countNonZero(is_tree), 0);
+    cv::Mat out = rgb.clone();
+    out.setTo(cv::Scalar(1, 2, 3), is_tree);
+    return out;
+  };
+  const cv::Mat painted = recolour_tree(edited);
+  std::string labelmap = *io::ReadFileBytes(task / "labelmap.txt");
+  const size_t at = labelmap.find("\ntree:0,255,0::");
+  ASSERT_NE(at, std::string::npos);
+  labelmap.replace(at, 15, "\ntree:1,2,3::");
+  std::ofstream(task / "labelmap.txt", std::ios::trunc) << labelmap;
+  fs::create_directories(task / "SegmentationClass");
+  ASSERT_NO_FATAL_FAILURE(
+      WriteRgbPng(task / "SegmentationClass/creek_000001.png", painted));
+
+  // park-1's mask holds a colour the labelmap lacks: refused, naming the
+  // file, the colour and its first pixel, and nothing is sent.
+  const cv::Mat park = RugdLabelRgb(data, "park-1");
+  ASSERT_FALSE(park.empty());
+  cv::Mat stray = recolour_tree(park);
+  stray.at<cv::Vec3b>(7, 5) = {9, 9, 9};
+  const fs::path stray_path = task / "SegmentationClass/park-1_000001.png";
+  ASSERT_NO_FATAL_FAILURE(WriteRgbPng(stray_path, stray));
+  const std::vector<std::string> push = {
+      task.string(), "--format",    "cvat-mask", "--ontology",
+      "rugd",        "--annotator", "ann",       "--no-progress"};
+  std::vector<std::string> remote = push;
+  remote.insert(remote.end(), {"--server", server_->target()});
+  ::testing::internal::CaptureStderr();
+  EXPECT_EQ(RunPushMasks(remote), 1);
+  const std::string error = ::testing::internal::GetCapturedStderr();
+  EXPECT_THAT(error, ::testing::HasSubstr("INVALID_ARGUMENT"));
+  EXPECT_THAT(error, ::testing::HasSubstr(stray_path.string()));
+  EXPECT_THAT(error, ::testing::HasSubstr("(9,9,9) at pixel (5,7)"));
+  server_.reset();
+  {
+    auto store = store::OpenSqliteStore({.data_dir = store_dir()});
+    ASSERT_TRUE(store.ok());
+    EXPECT_TRUE(
+        (*store)->ListMasks("creek", store::MaskKind::kAnnotation)->empty());
+  }
+
+  // Without the stray mask the push goes through (embedded this time).
+  fs::remove(stray_path);
+  std::vector<std::string> embedded = push;
+  embedded.insert(embedded.end(), {"--data-dir", store_dir().string()});
+  ASSERT_EQ(RunPushMasks(embedded), 0);
+  const cv::Mat stored = StoredAnnotation(store_dir(), "creek");
+  ASSERT_EQ(stored.size(), expected->size());
+  EXPECT_EQ(cv::countNonZero(stored != *expected), 0);
+  EXPECT_EQ(stored.at<uchar>(60, 110), 21);  // Inside the rock rectangle.
+
+  // --format colour: a plain folder of RUGD colour labels named by index.
+  const fs::path colour_dir = tmp_.path() / "colour";
+  fs::create_directories(colour_dir);
+  const fs::path label =
+      data / "rugd/RUGD_annotations/trail-3/trail-3_00001.png";
+  fs::copy_file(label, colour_dir / "000001.png");
+  ASSERT_EQ(RunPushMasks({colour_dir.string(), "--format", "colour",
+                          "--sequence", "trail-3", "--ontology", "rugd",
+                          "--data-dir", store_dir().string(), "--no-progress"}),
+            0);
+  const auto reference = data::ReadLabelMap(label, rugd);
+  ASSERT_TRUE(reference.ok()) << reference.status();
+  const cv::Mat trail = StoredAnnotation(store_dir(), "trail-3");
+  ASSERT_EQ(trail.size(), reference->size());
+  EXPECT_EQ(cv::countNonZero(trail != *reference), 0);
+}
+
 TEST(PicksCommandFlagsTest, BadFlagsExitNonZero) {
   testing::ScopedTempDir tmp;
   const std::string data_dir = (tmp.path() / "store").string();
@@ -202,6 +381,18 @@ TEST(PicksCommandFlagsTest, BadFlagsExitNonZero) {
                       "--data-dir", data_dir, "--no-progress"}),
             1);  // NOT_FOUND from the server.
   EXPECT_EQ(RunPushMasks({out, "--sequence", "x", "--ontology", "nope"}), 1);
+  // The annotation formats: unknown names, and cvat-mask without ontology.
+  EXPECT_EQ(
+      RunPicks({"--sequence", "x", "--budget", "2", "--format", "coco",
+                "--ontology", "rugd", "--out", out, "--data-dir", data_dir}),
+      1);
+  EXPECT_EQ(RunPicks({"--sequence", "x", "--budget", "2", "--format",
+                      "cvat-mask", "--out", out, "--data-dir", data_dir}),
+            1);
+  EXPECT_EQ(RunPushMasks({out, "--sequence", "x", "--ontology", "rugd",
+                          "--format", "coco"}),
+            1);
+  EXPECT_EQ(RunPushMasks({out, "--ontology", "rugd"}), 1);  // No --sequence.
 }
 
 }  // namespace
