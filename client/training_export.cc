@@ -8,6 +8,7 @@
 #include "client/progress_bar.h"
 #include "core/util/sha256.h"
 #include "core/util/status_macros.h"
+#include "nlohmann/json.hpp"
 
 namespace transeg::client {
 namespace {
@@ -64,6 +65,29 @@ std::filesystem::path FramePath(TrainerLayout layout,
   }
   return std::filesystem::path(sequence) / "image_02" / "data" /
          absl::StrFormat("%010d%s", index, extension);
+}
+
+// DIR/<sequence>/intrinsics.json of the monodepth layout. monodepth2 keeps
+// K normalised by the image size (its KITTIDataset's self.K) and scales it
+// by each pyramid level's width and height, so the file carries both forms.
+std::string IntrinsicsJson(const v1::SequenceInfo& info) {
+  const v1::CameraIntrinsics& k = info.intrinsics();
+  const double w = info.width();
+  const double h = info.height();
+  const nlohmann::json json = {
+      {"fx", k.fx()},
+      {"fy", k.fy()},
+      {"cx", k.cx()},
+      {"cy", k.cy()},
+      {"width", info.width()},
+      {"height", info.height()},
+      {"K_normalized",
+       {{k.fx() / w, 0.0, k.cx() / w, 0.0},
+        {0.0, k.fy() / h, k.cy() / h, 0.0},
+        {0.0, 0.0, 1.0, 0.0},
+        {0.0, 0.0, 0.0, 1.0}}},
+  };
+  return json.dump(2) + "\n";
 }
 
 }  // namespace
@@ -148,6 +172,11 @@ absl::StatusOr<TrainingExportSummary> ExportForTraining(
     TRANSEG_RETURN_IF_ERROR(streamed);
 
     if (options.layout == TrainerLayout::kMonodepth) {
+      if (sequences[s].has_intrinsics()) {
+        TRANSEG_RETURN_IF_ERROR(WriteFile(dir / name / "intrinsics.json",
+                                          IntrinsicsJson(sequences[s])));
+        ++summary.sequences_with_intrinsics;
+      }
       const std::set<int64_t> stored(chosen[s].begin(), chosen[s].end());
       for (int64_t t : chosen[s]) {
         if (!stored.count(t - 1) || !stored.count(t + 1)) continue;

@@ -10,6 +10,12 @@
 //               {train,val}_files.txt with one line "<sequence> <index> l"
 //               per frame t whose neighbours t-1 and t+1 are stored (the
 //               [0, -1, 1] frame triplets its pose network trains on).
+//               A sequence uploaded with camera intrinsics also gets
+//               DIR/<sequence>/intrinsics.json: {"fx", "fy", "cx", "cy"}
+//               in pixels, "width", "height" of the frames, and
+//               "K_normalized", the 4x4 matrix monodepth2's KITTIDataset
+//               holds in self.K: [[fx/w, 0, cx/w, 0], [0, fy/h, cy/h, 0],
+//               [0, 0, 1, 0], [0, 0, 0, 1]].
 // Both write DIR/manifest.csv: "file,sequence,index,sha256" per exported
 // frame, so a trained model's outputs can be traced back to stored frames.
 // Frames are written byte for byte as stored (JPEG or PNG); their SHA-256
@@ -50,6 +56,8 @@ struct TrainingExportSummary {
   // kMonodepth only.
   int64_t train_triplets = 0;
   int64_t val_triplets = 0;
+  // kMonodepth only: sequences exported with an intrinsics.json.
+  int64_t sequences_with_intrinsics = 0;
   // kMonodepth only: the frames' extension, ".jpg" or ".png" (monodepth2
   // needs --png for the latter).
   std::string image_extension;

@@ -27,6 +27,21 @@ absl::StatusOr<std::map<int64_t, std::string>> StoredDigests(
   return digests;
 }
 
+// Whether the stored sequence lacks `intrinsics` (has none or others): then
+// a frame must reach the server even if all are stored. False for a new
+// sequence, whose first new frame sets them anyway.
+absl::StatusOr<bool> LacksIntrinsics(Client& client,
+                                     const std::string& sequence_id,
+                                     const v1::CameraIntrinsics& intrinsics) {
+  absl::StatusOr<v1::SequenceInfo> info = client.GetSequence(sequence_id);
+  if (absl::IsNotFound(info.status())) return false;
+  TRANSEG_RETURN_IF_ERROR(info.status());
+  if (!info->has_intrinsics()) return true;
+  const v1::CameraIntrinsics& k = info->intrinsics();
+  return k.fx() != intrinsics.fx() || k.fy() != intrinsics.fy() ||
+         k.cx() != intrinsics.cx() || k.cy() != intrinsics.cy();
+}
+
 }  // namespace
 
 absl::StatusOr<UploadReport> UploadFrames(Client& client, FrameSource& source,
@@ -34,6 +49,12 @@ absl::StatusOr<UploadReport> UploadFrames(Client& client, FrameSource& source,
   using DigestMap = std::map<int64_t, std::string>;
   TRANSEG_ASSIGN_OR_RETURN(const DigestMap stored,
                            StoredDigests(client, options.sequence_id));
+  bool resend_one_stored = false;
+  if (options.intrinsics) {
+    TRANSEG_ASSIGN_OR_RETURN(
+        resend_one_stored,
+        LacksIntrinsics(client, options.sequence_id, *options.intrinsics));
+  }
 
   UploadReport report;
   std::optional<ProgressBar> progress;
@@ -69,9 +90,13 @@ absl::StatusOr<UploadReport> UploadFrames(Client& client, FrameSource& source,
                          "another recording?)"));
         break;
       }
-      ++report.frames_skipped;
-      if (progress) progress->Advance(1, 0);
-      continue;
+      if (!resend_one_stored) {
+        ++report.frames_skipped;
+        if (progress) progress->Advance(1, 0);
+        continue;
+      }
+      // The server answers "already present" and applies the intrinsics.
+      resend_one_stored = false;
     }
     if (stream == nullptr) stream = client.StartUpload();
     message.set_sequence_id(options.sequence_id);
@@ -79,6 +104,7 @@ absl::StatusOr<UploadReport> UploadFrames(Client& client, FrameSource& source,
     message.set_capture_time_ns(frame.capture_time_ns);
     message.set_camera_id(options.camera_id);
     message.set_robot_id(options.robot_id);
+    if (options.intrinsics) *message.mutable_intrinsics() = *options.intrinsics;
     message.set_image(std::move(*encoded));
     const int64_t bytes = static_cast<int64_t>(message.image().size());
     if (!stream->Write(message)) break;  // Finish() below says why.

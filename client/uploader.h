@@ -10,6 +10,7 @@
 #define TRANSEG_CLIENT_UPLOADER_H_
 
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "absl/status/statusor.h"
@@ -24,6 +25,11 @@ struct UploadOptions {
   // Optional camera and robot identities stored with every frame.
   std::string camera_id;
   std::string robot_id;
+  // Optional camera intrinsics, in pixels of the frames, sent with every
+  // frame. When the sequence is stored without them (or with others), one
+  // stored frame is sent again as well so that the server sets them (or
+  // refuses the difference) even when no frame is new.
+  std::optional<v1::CameraIntrinsics> intrinsics;
   // Draw a progress bar on stderr.
   bool show_progress = true;
 };
@@ -43,7 +49,8 @@ struct UploadReport {
 };
 
 // Errors: the source's read errors, or the server's status for the first
-// rejected frame (frames sent before it stay stored; a re-run resumes).
+// rejected frame (frames sent before it stay stored; a re-run resumes), e.g.
+// INVALID_ARGUMENT for intrinsics that differ from the sequence's.
 absl::StatusOr<UploadReport> UploadFrames(Client& client, FrameSource& source,
                                           const UploadOptions& options);
 

@@ -16,6 +16,12 @@ store::FrameUpload ToFrameUpload(v1::Frame* frame) {
   upload.camera_id = frame->camera_id();
   upload.robot_id = frame->robot_id();
   upload.encoded = std::move(*frame->mutable_image());
+  // Presence, not value, says whether the frame carries intrinsics; the
+  // store checks the values.
+  if (frame->has_intrinsics()) {
+    const v1::CameraIntrinsics& k = frame->intrinsics();
+    upload.intrinsics = store::CameraIntrinsics{k.fx(), k.fy(), k.cx(), k.cy()};
+  }
   return upload;
 }
 
@@ -33,6 +39,15 @@ void ToProto(const store::SequenceInfo& info, v1::SequenceInfo* out) {
   out->set_total_bytes(info.total_bytes);
   out->set_created_time_ns(info.created_time_ns);
   out->set_updated_time_ns(info.updated_time_ns);
+  if (info.intrinsics) {
+    v1::CameraIntrinsics* k = out->mutable_intrinsics();
+    k->set_fx(info.intrinsics->fx);
+    k->set_fy(info.intrinsics->fy);
+    k->set_cx(info.intrinsics->cx);
+    k->set_cy(info.intrinsics->cy);
+  } else {
+    out->clear_intrinsics();
+  }
 }
 
 void ToProto(const store::FrameRecord& record, v1::Frame* out) {

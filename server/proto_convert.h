@@ -13,7 +13,8 @@
 
 namespace transeg::server {
 
-// Moves the image bytes out of `frame` (it is left without them).
+// Moves the image bytes out of `frame` (it is left without them). Its
+// intrinsics are copied when present (unchecked: the store validates them).
 store::FrameUpload ToFrameUpload(v1::Frame* frame);
 
 void ToProto(const store::SequenceInfo& info, v1::SequenceInfo* out);

@@ -1,13 +1,18 @@
 #include "client/training_export.h"
 
 #include <fstream>
+#include <optional>
 #include <sstream>
 #include <string>
 
+#include "absl/strings/str_format.h"
 #include "client/embedded_server.h"
+#include "client/frame_source.h"
+#include "client/uploader.h"
 #include "core/io/image.h"
 #include "core/util/sha256.h"
 #include "gtest/gtest.h"
+#include "nlohmann/json.hpp"
 #include "tests/testing/sample_data.h"
 #include "tests/testing/test_images.h"
 
@@ -194,6 +199,100 @@ TEST_F(TrainingExportTest, RefusesWhatTheTrainersCannotRead) {
           .status()
           .code(),
       absl::StatusCode::kFailedPrecondition);
+}
+
+v1::CameraIntrinsics Intrinsics(double fx, double fy, double cx, double cy) {
+  v1::CameraIntrinsics k;
+  k.set_fx(fx);
+  k.set_fy(fy);
+  k.set_cx(cx);
+  k.set_cy(cy);
+  return k;
+}
+
+// The path of `transeg upload --intrinsics`: the uploader sends them, the
+// sequence keeps them, and the monodepth export writes them next to the
+// frames; a sequence without them gets no file.
+TEST_F(TrainingExportTest, MonodepthExportWritesTheUploadedIntrinsics) {
+  const std::filesystem::path frames = out_.path() / "frames";
+  std::filesystem::create_directories(frames);
+  for (int i = 0; i < 3; ++i) {
+    std::ofstream(frames / absl::StrFormat("%03d.png", i), std::ios::binary)
+        << testing::NoisePng(64, 48, 10 + i);
+  }
+  auto upload = [&](const std::string& sequence,
+                    std::optional<v1::CameraIntrinsics> intrinsics) {
+    absl::StatusOr<std::unique_ptr<FrameSource>> source =
+        OpenFrameSource(frames.string());
+    EXPECT_TRUE(source.ok()) << source.status();
+    UploadOptions options;
+    options.sequence_id = sequence;
+    options.intrinsics = std::move(intrinsics);
+    options.show_progress = false;
+    return UploadFrames(*client_, **source, options);
+  };
+  // Uploaded first without intrinsics, completed with them: every frame is
+  // stored, so one is sent again to carry them.
+  ASSERT_TRUE(upload("calibrated", std::nullopt).ok());
+  const v1::CameraIntrinsics k = Intrinsics(50.5, 51.25, 31.75, 23.5);
+  absl::StatusOr<UploadReport> again = upload("calibrated", k);
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_EQ(again->frames_sent, 1);
+  EXPECT_EQ(again->frames_skipped, 2);
+  EXPECT_EQ(again->frames_stored, 0);
+  ASSERT_TRUE(again->sequence.has_intrinsics());
+  EXPECT_EQ(again->sequence.intrinsics().fx(), 50.5);
+  EXPECT_EQ(again->sequence.intrinsics().cy(), 23.5);
+  // The same ones again send nothing; others are refused naming both.
+  absl::StatusOr<UploadReport> same = upload("calibrated", k);
+  ASSERT_TRUE(same.ok()) << same.status();
+  EXPECT_EQ(same->frames_sent, 0);
+  absl::StatusOr<UploadReport> other =
+      upload("calibrated", Intrinsics(60, 60, 32, 24));
+  EXPECT_EQ(other.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(other.status().message().find("fx=60 fy=60 cx=32 cy=24"),
+            absl::string_view::npos)
+      << other.status();
+  EXPECT_NE(other.status().message().find("fx=50.5 fy=51.25 cx=31.75 cy=23.5"),
+            absl::string_view::npos)
+      << other.status();
+  // Bad values are the server's INVALID_ARGUMENT.
+  EXPECT_EQ(upload("bad", Intrinsics(0, 60, 32, 24)).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  ASSERT_TRUE(upload("plain", std::nullopt).ok());
+
+  absl::StatusOr<TrainingExportSummary> summary = ExportForTraining(
+      *client_, Options(TrainerLayout::kMonodepth, {"calibrated", "plain"}),
+      out_.path() / "export");
+  ASSERT_TRUE(summary.ok()) << summary.status();
+  EXPECT_EQ(summary->sequences_with_intrinsics, 1);
+  EXPECT_FALSE(
+      std::filesystem::exists(out_.path() / "export/plain/intrinsics.json"));
+  const nlohmann::json json = nlohmann::json::parse(
+      ReadText(out_.path() / "export/calibrated/intrinsics.json"));
+  EXPECT_EQ(json.at("fx").get<double>(), 50.5);
+  EXPECT_EQ(json.at("fy").get<double>(), 51.25);
+  EXPECT_EQ(json.at("cx").get<double>(), 31.75);
+  EXPECT_EQ(json.at("cy").get<double>(), 23.5);
+  EXPECT_EQ(json.at("width").get<int>(), 64);
+  EXPECT_EQ(json.at("height").get<int>(), 48);
+  // monodepth2's self.K for these values, worked out by hand: fx/w =
+  // 50.5/64, cx/w = 31.75/64, fy/h = 51.25/48, cy/h = 23.5/48. Every entry is
+  // a short binary fraction or the division's nearest double, so 4 ulps
+  // (EXPECT_DOUBLE_EQ) is ample.
+  const double expected[4][4] = {{0.7890625, 0, 0.49609375, 0},
+                                 {0, 51.25 / 48, 23.5 / 48, 0},
+                                 {0, 0, 1, 0},
+                                 {0, 0, 0, 1}};
+  const nlohmann::json& kn = json.at("K_normalized");
+  ASSERT_EQ(kn.size(), 4u);
+  for (int r = 0; r < 4; ++r) {
+    ASSERT_EQ(kn[r].size(), 4u);
+    for (int c = 0; c < 4; ++c) {
+      EXPECT_DOUBLE_EQ(kn[r][c].get<double>(), expected[r][c])
+          << "K_normalized[" << r << "][" << c << "]";
+    }
+  }
 }
 
 }  // namespace
