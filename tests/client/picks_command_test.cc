@@ -346,21 +346,50 @@ TEST_F(PicksCommandTest, CvatMaskRoundTripWithRugd) {
   EXPECT_EQ(cv::countNonZero(stored != *expected), 0);
   EXPECT_EQ(stored.at<uchar>(60, 110), 21);  // Inside the rock rectangle.
 
-  // --format colour: a plain folder of RUGD colour labels named by index.
-  const fs::path colour_dir = tmp_.path() / "colour";
-  fs::create_directories(colour_dir);
+  // --format colour: picks adds the colour legend; the annotator saves a
+  // RUGD colour label into the picks folder.
+  const fs::path colour_picks = tmp_.path() / "colour-picks";
+  ASSERT_EQ(
+      RunPicks({"--sequence", "trail-3", "--budget", "1", "--format", "colour",
+                "--ontology", "rugd", "--out", colour_picks.string(),
+                "--data-dir", store_dir().string(), "--no-progress"}),
+      0);
+  EXPECT_EQ(*io::ReadFileBytes(colour_picks / "colours.txt"),
+            FormatColourLegend(rugd));
+  ASSERT_TRUE(fs::exists(colour_picks / "trail-3/000001.png"));
   const fs::path label =
       data / "rugd/RUGD_annotations/trail-3/trail-3_00001.png";
-  fs::copy_file(label, colour_dir / "000001.png");
-  ASSERT_EQ(RunPushMasks({colour_dir.string(), "--format", "colour",
-                          "--sequence", "trail-3", "--ontology", "rugd",
-                          "--data-dir", store_dir().string(), "--no-progress"}),
-            0);
+  fs::create_directories(colour_picks / "trail-3/masks");
+  fs::copy_file(label, colour_picks / "trail-3/masks/000001.png");
+  const std::vector<std::string> colour_push = {
+      "--format",     "colour", "--sequence", "trail-3",
+      "--ontology",   "rugd",   "--data-dir", store_dir().string(),
+      "--no-progress"};
+  std::vector<std::string> args = {colour_picks.string()};
+  args.insert(args.end(), colour_push.begin(), colour_push.end());
+  ASSERT_EQ(RunPushMasks(args), 0);
   const auto reference = data::ReadLabelMap(label, rugd);
   ASSERT_TRUE(reference.ok()) << reference.status();
   const cv::Mat trail = StoredAnnotation(store_dir(), "trail-3");
   ASSERT_EQ(trail.size(), reference->size());
   EXPECT_EQ(cv::countNonZero(trail != *reference), 0);
+
+  // And a plain folder named by index, where a colour no RUGD class has is
+  // refused with the file, the colour, the pixel and the ontology.
+  const fs::path colour_dir = tmp_.path() / "colour";
+  fs::create_directories(colour_dir);
+  cv::Mat off = RugdLabelRgb(data, "trail-3");
+  off.at<cv::Vec3b>(3, 4) = {1, 2, 3};
+  ASSERT_NO_FATAL_FAILURE(WriteRgbPng(colour_dir / "1.png", off));
+  args = {colour_dir.string()};
+  args.insert(args.end(), colour_push.begin(), colour_push.end());
+  ::testing::internal::CaptureStderr();
+  EXPECT_EQ(RunPushMasks(args), 1);
+  const std::string colour_error = ::testing::internal::GetCapturedStderr();
+  EXPECT_THAT(colour_error,
+              ::testing::HasSubstr((colour_dir / "1.png").string()));
+  EXPECT_THAT(colour_error, ::testing::HasSubstr("(1,2,3) at pixel (4,3)"));
+  EXPECT_THAT(colour_error, ::testing::HasSubstr("ontology 'rugd'"));
 }
 
 TEST(PicksCommandFlagsTest, BadFlagsExitNonZero) {
