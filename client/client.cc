@@ -199,6 +199,26 @@ absl::StatusOr<v1::ScoreReport> Client::Score(const v1::ScoreRequest& request) {
   return report;
 }
 
+absl::StatusOr<v1::ModelList> Client::ListModels() {
+  v1::ModelList list;
+  auto context = UnaryContext();
+  auto stub = v1::SegmentationService::NewStub(channel_);
+  grpc::Status status =
+      stub->ListModels(context.get(), v1::ListModelsRequest(), &list);
+  if (!status.ok()) return FromGrpcStatus(status);
+  return list;
+}
+
+absl::StatusOr<v1::ModelList> Client::ReloadModels() {
+  v1::ModelList list;
+  auto context = UnaryContext();
+  auto stub = v1::SegmentationService::NewStub(channel_);
+  grpc::Status status =
+      stub->ReloadModels(context.get(), v1::ReloadModelsRequest(), &list);
+  if (!status.ok()) return FromGrpcStatus(status);
+  return list;
+}
+
 std::unique_ptr<Client::LiveStream> Client::StartLive() {
   std::unique_ptr<LiveStream> live(new LiveStream());
   live->context_.set_deadline(

@@ -108,6 +108,12 @@ class Client {
   // Score (pairs or a stored sequence). Errors: the server's.
   absl::StatusOr<v1::ScoreReport> Score(const v1::ScoreRequest& request);
 
+  // The server's models and versions (ListModels), or after a hot reload
+  // (ReloadModels, admin). Errors: the server's; a reload that refused a
+  // version is FAILED_PRECONDITION naming it.
+  absl::StatusOr<v1::ModelList> ListModels();
+  absl::StatusOr<v1::ModelList> ReloadModels();
+
   // One open SegmentLive stream. Write may run on one thread while Read
   // runs on another; each of them from one thread at a time.
   class LiveStream {

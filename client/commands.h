@@ -22,6 +22,7 @@ int RunPicks(const std::vector<std::string>& args);
 int RunPushMasks(const std::vector<std::string>& args);
 int RunLive(const std::vector<std::string>& args);
 int RunExport(const std::vector<std::string>& args);
+int RunModels(const std::vector<std::string>& args);
 
 }  // namespace transeg::client
 

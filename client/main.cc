@@ -34,6 +34,8 @@ constexpr Command kCommands[] = {
      "upload a folder of annotated label PNGs (SubmitMasks)"},
     {"score", transeg::client::RunScore,
      "score predictions: per-class IoU, mIoU or J&F"},
+    {"models", transeg::client::RunModels,
+     "the server's models and versions; --reload for a hot reload"},
     {"export", transeg::client::RunExport,
      "stored frames for the DINO or monodepth2 trainers"},
 };

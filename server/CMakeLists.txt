@@ -11,6 +11,7 @@ transeg_cc_library(NAME transeg_server_lib
     get_frames_reactor.cc
     get_segmentation_reactor.cc
     labelling_service.cc
+    model_catalog.cc
     model_registry.cc
     propagate_reactor.cc
     proto_convert.cc

@@ -48,6 +48,10 @@ const std::map<std::string, std::vector<Role>, std::less<>>& RoleTable() {
           {"/transeg.v1.SegmentationService/Score", {Role::kCi}},
           {"/transeg.v1.SegmentationService/Propagate", {Role::kCi}},
           {"/transeg.v1.SegmentationService/GetSegmentation", {Role::kCi}},
+          // Everyone may see which models (and versions) serve; reloading
+          // them (ReloadModels) is admin-only, as every unlisted method.
+          {"/transeg.v1.SegmentationService/ListModels",
+           {Role::kRobot, Role::kAnnotator, Role::kCi}},
       };
   return *table;
 }

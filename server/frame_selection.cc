@@ -122,9 +122,10 @@ absl::StatusOr<DescriptorSource> ResolveSource(const v1::SelectRequest& request,
             " needs a ViT: set model to one of the server's models (",
             absl::StrJoin(models.Names(), ", "), ")"));
       }
-      TRANSEG_ASSIGN_OR_RETURN(const vit::VitModel* vit, models.FindVit(model));
+      TRANSEG_ASSIGN_OR_RETURN(const ServedVit* vit, models.FindVit(model));
       TRANSEG_ASSIGN_OR_RETURN(
-          source.vit, features::VitFeatureExtractor::FromBorrowedModel(vit));
+          source.vit,
+          features::VitFeatureExtractor::FromBorrowedModel(vit->model.get()));
       source.extractor = source.vit.get();
       // The CLS token, or the patch tokens pooled to one cell (their mean).
       source.options =

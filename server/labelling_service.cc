@@ -55,7 +55,8 @@ grpc::ServerWriteReactor<v1::Frame>* LabellingService::GetFrames(
 
 grpc::ServerWriteReactor<v1::Pick>* LabellingService::SelectFrames(
     grpc::CallbackServerContext* context, const v1::SelectRequest* request) {
-  return new SelectFramesReactor(store_, models_, metrics_, context, *request);
+  return new SelectFramesReactor(store_, models_->Current(), metrics_, context,
+                                 *request);
 }
 
 grpc::ServerUnaryReactor* LabellingService::GetAnnotationStatus(

@@ -10,7 +10,7 @@
 #define TRANSEG_SERVER_LABELLING_SERVICE_H_
 
 #include "core/store/store.h"
-#include "server/model_registry.h"
+#include "server/model_catalog.h"
 #include "server/telemetry.h"
 #include "transeg/v1/labelling.grpc.pb.h"
 
@@ -20,7 +20,7 @@ class LabellingService final : public v1::LabellingService::CallbackService {
  public:
   // `store`, `models` (descriptor sources of SelectFrames) and `metrics`
   // are not owned and must outlive the service.
-  LabellingService(store::Store* store, const ModelRegistry* models,
+  LabellingService(store::Store* store, const ModelCatalog* models,
                    ServerMetrics* metrics)
       : store_(store), models_(models), metrics_(metrics) {}
 
@@ -53,7 +53,7 @@ class LabellingService final : public v1::LabellingService::CallbackService {
                                   v1::AnnotationStatus* out) const;
 
   store::Store* const store_;
-  const ModelRegistry* const models_;
+  const ModelCatalog* const models_;
   ServerMetrics* const metrics_;
 };
 

@@ -21,8 +21,9 @@ ABSL_FLAG(std::string, metrics_listen, "127.0.0.1:9464",
 ABSL_FLAG(std::string, data_dir, "",
           "Store directory (default: $XDG_DATA_HOME/transeg)");
 ABSL_FLAG(std::string, model_dir, "",
-          "Directory of ViT weights: each <name>.safetensors or <name>.pth is "
-          "the model <name>; empty: the builtin extractor only");
+          "Directory of ViT weights: <name>.safetensors|.pth, or versioned "
+          "<name>/<version>/ folders (docs/model-formats.md); loaded in the "
+          "background, reloaded on SIGHUP; empty: the builtin extractor only");
 ABSL_FLAG(std::string, services, "labelling,segmentation",
           "Comma-separated services to enable: labelling, segmentation");
 ABSL_FLAG(int64_t, max_frame_bytes, int64_t{32} << 20,
@@ -75,6 +76,8 @@ int main(int argc, char** argv) {
   options.tls_key_file = absl::GetFlag(FLAGS_tls_key);
   options.tls_client_ca_file = absl::GetFlag(FLAGS_tls_client_ca);
   options.auth_config_file = absl::GetFlag(FLAGS_auth_config);
+  // Listen at once; health says NOT_SERVING until the models are loaded.
+  options.load_models_in_background = true;
   options.enable_labelling = false;
   options.enable_segmentation = false;
   for (absl::string_view name :
@@ -97,6 +100,7 @@ int main(int argc, char** argv) {
   sigemptyset(&signals);
   sigaddset(&signals, SIGTERM);
   sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGHUP);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   absl::StatusOr<std::unique_ptr<transeg::server::Server>> server =
@@ -110,9 +114,15 @@ int main(int argc, char** argv) {
                "transeg-server: serving on %s (metrics port %d), data in %s\n",
                (*server)->target().c_str(), (*server)->metrics_port(),
                options.data_dir.c_str());
+  // SIGHUP reloads the model directory (hot reload); SIGTERM and SIGINT
+  // drain and stop.
   std::thread signal_waiter([&] {
     int received = 0;
-    sigwait(&signals, &received);
+    while (sigwait(&signals, &received) == 0 && received == SIGHUP) {
+      const absl::Status reloaded = (*server)->ReloadModels();
+      std::fprintf(stderr, "transeg-server: SIGHUP, models reloaded: %s\n",
+                   reloaded.ToString().c_str());
+    }
     std::fprintf(stderr, "transeg-server: signal %d, draining (up to %.1f s)\n",
                  received, absl::GetFlag(FLAGS_shutdown_grace_seconds));
     (*server)->Shutdown(

@@ -1,73 +1,249 @@
 #include "server/model_registry.h"
 
 #include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
 #include <system_error>
 #include <utility>
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "core/util/status_macros.h"
+#include "nlohmann/json.hpp"
+#include "opencv2/core.hpp"
 
 namespace transeg::server {
+namespace {
 
 namespace fs = std::filesystem;
 
-absl::StatusOr<std::unique_ptr<ModelRegistry>> ModelRegistry::Load(
-    const fs::path& model_dir) {
-  TRANSEG_ASSIGN_OR_RETURN(
-      std::unique_ptr<features::BuiltinFeatureExtractor> builtin,
-      features::BuiltinFeatureExtractor::Create());
-  std::map<std::string, std::unique_ptr<vit::VitModel>> vits;
-  if (model_dir.empty()) {
-    return std::unique_ptr<ModelRegistry>(
-        new ModelRegistry(std::move(builtin), std::move(vits)));
+bool IsWeightsFile(const fs::directory_entry& entry) {
+  const std::string ext = entry.path().extension().string();
+  return entry.is_regular_file() && (ext == ".safetensors" || ext == ".pth");
+}
+
+bool AllDigits(const std::string& s) {
+  return !s.empty() && std::all_of(s.begin(), s.end(), [](char c) {
+    return absl::ascii_isdigit(static_cast<unsigned char>(c));
+  });
+}
+
+// Version order: numbers as numbers (2 < 10), below any other name, which
+// compare as text.
+bool VersionLess(const std::string& a, const std::string& b) {
+  const bool na = AllDigits(a), nb = AllDigits(b);
+  if (na != nb) return na;
+  if (na) {
+    const std::string ta =
+        a.substr(std::min(a.find_first_not_of('0'), a.size() - 1));
+    const std::string tb =
+        b.substr(std::min(b.find_first_not_of('0'), b.size() - 1));
+    if (ta.size() != tb.size()) return ta.size() < tb.size();
+    return ta < tb;
   }
+  return a < b;
+}
+
+std::string ReadSmallFile(const fs::path& path) {
+  std::ifstream in(path);
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+// The active version folder of <dir>/<name>/ as a source.
+absl::StatusOr<ModelSource> VersionedSource(const fs::path& folder) {
+  const std::string name = folder.filename().string();
+  std::vector<std::string> versions;
+  for (const fs::directory_entry& entry : fs::directory_iterator(folder)) {
+    if (entry.is_directory())
+      versions.push_back(entry.path().filename().string());
+  }
+  if (versions.empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(folder.string(), ": no version folder"));
+  }
+  std::sort(versions.begin(), versions.end(), VersionLess);
+  std::string active = versions.back();
+  if (const fs::path marker = folder / "ACTIVE"; fs::exists(marker)) {
+    active = std::string(absl::StripAsciiWhitespace(ReadSmallFile(marker)));
+    if (std::find(versions.begin(), versions.end(), active) == versions.end()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(marker.string(), " names version \"", active,
+                       "\", which has no folder; versions: ",
+                       absl::StrJoin(versions, ", ")));
+    }
+  }
+  const fs::path version_dir = folder / active;
+  std::vector<fs::path> weights;
+  for (const fs::directory_entry& entry : fs::directory_iterator(version_dir)) {
+    if (IsWeightsFile(entry)) weights.push_back(entry.path());
+  }
+  if (weights.size() != 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(version_dir.string(), " holds ", weights.size(),
+                     " weight files (.safetensors/.pth); a version holds one"));
+  }
+  ModelSource source{.name = name,
+                     .version = active,
+                     .file = weights.front(),
+                     .declared_patch = 0};
+  if (const fs::path config = version_dir / "model.json"; fs::exists(config)) {
+    const nlohmann::json json =
+        nlohmann::json::parse(ReadSmallFile(config), nullptr, false);
+    if (json.is_discarded() || !json.is_object()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(config.string(), " is not a JSON object"));
+    }
+    const std::string kind = json.value("kind", "vit");
+    if (kind != "vit") {
+      return absl::InvalidArgumentError(
+          absl::StrCat(config.string(), ": kind \"", kind,
+                       "\" is not served (the server serves kind \"vit\")"));
+    }
+    if (json.contains("patch")) {
+      if (!json["patch"].is_number_integer() || json["patch"].get<int>() < 1) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            config.string(), ": \"patch\" must be an integer >= 1"));
+      }
+      source.declared_patch = json["patch"].get<int>();
+    }
+  }
+  return source;
+}
+
+}  // namespace
+
+absl::StatusOr<std::vector<ModelSource>> ScanModelDirectory(
+    const fs::path& model_dir) {
+  std::vector<ModelSource> sources;
+  if (model_dir.empty()) return sources;
   std::error_code error;
   if (!fs::is_directory(model_dir, error)) {
     return absl::NotFoundError(absl::StrCat(
         "model directory ", model_dir.string(), " does not exist"));
   }
-  // Sorted, so that the file named in a duplicate-name error is stable.
-  std::vector<fs::path> files;
-  for (const fs::directory_entry& entry : fs::directory_iterator(model_dir)) {
-    const std::string ext = entry.path().extension().string();
-    if (entry.is_regular_file() && (ext == ".safetensors" || ext == ".pth")) {
-      files.push_back(entry.path());
+  // Sorted, so that the path named in a duplicate-name error is stable.
+  std::vector<fs::directory_entry> entries{fs::directory_iterator(model_dir),
+                                           fs::directory_iterator()};
+  std::sort(entries.begin(), entries.end());
+  std::map<std::string, fs::path> path_of;
+  for (const fs::directory_entry& entry : entries) {
+    ModelSource source;
+    if (entry.is_directory()) {
+      TRANSEG_ASSIGN_OR_RETURN(source, VersionedSource(entry.path()));
+    } else if (IsWeightsFile(entry)) {
+      source = {.name = entry.path().stem().string(),
+                .version = "",
+                .file = entry.path(),
+                .declared_patch = 0};
+    } else {
+      continue;
     }
-  }
-  std::sort(files.begin(), files.end());
-  std::map<std::string, fs::path> file_of;
-  for (const fs::path& file : files) {
-    const std::string name = file.stem().string();
-    if (IsBuiltin(name)) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          file.string(), ": the name \"", name,
-          "\" is reserved for the builtin extractor; rename the file"));
-    }
-    if (auto [it, inserted] = file_of.emplace(name, file); !inserted) {
+    if (ModelRegistry::IsBuiltin(source.name)) {
       return absl::InvalidArgumentError(
-          absl::StrCat(it->second.string(), " and ", file.string(),
-                       " both give the model name \"", name, "\""));
+          absl::StrCat(entry.path().string(), ": the name \"", source.name,
+                       "\" is reserved for the builtin extractor; rename it"));
     }
-    TRANSEG_ASSIGN_OR_RETURN(vits[name], vit::VitModel::Load(file, {}));
+    if (auto [it, inserted] = path_of.emplace(source.name, entry.path());
+        !inserted) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(it->second.string(), " and ", entry.path().string(),
+                       " both give the model name \"", source.name, "\""));
+    }
+    sources.push_back(std::move(source));
   }
-  return std::unique_ptr<ModelRegistry>(
-      new ModelRegistry(std::move(builtin), std::move(vits)));
+  return sources;
+}
+
+absl::StatusOr<std::shared_ptr<const vit::VitModel>> LoadAndCheck(
+    const ModelSource& source) {
+  TRANSEG_ASSIGN_OR_RETURN(std::unique_ptr<vit::VitModel> model,
+                           vit::VitModel::Load(source.file, {}));
+  const vit::VitConfig& config = model->config();
+  auto refused = [&source](const std::string& why) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        source.file.string(), ": self-check failed, not served: ", why));
+  };
+  if (source.declared_patch != 0 &&
+      source.declared_patch != config.patch_size) {
+    return refused(absl::StrCat("model.json declares patch ",
+                                source.declared_patch, ", the weights have ",
+                                config.patch_size));
+  }
+  // A deterministic 4x3-patch colour ramp: every token sees a different
+  // input, so NaN or Inf anywhere in the weights reaches the output.
+  const int p = config.patch_size;
+  cv::Mat image(3 * p, 4 * p, CV_8UC3);
+  for (int y = 0; y < image.rows; ++y) {
+    for (int x = 0; x < image.cols; ++x) {
+      image.at<cv::Vec3b>(y, x) =
+          cv::Vec3b(static_cast<uchar>(7 * x), static_cast<uchar>(11 * y),
+                    static_cast<uchar>(5 * (x + y)));
+    }
+  }
+  absl::StatusOr<vit::VitOutput> out = model->Forward(image, {});
+  if (!out.ok()) return refused(std::string(out.status().message()));
+  if (out->grid_h != 3 || out->grid_w != 4 ||
+      out->patch_tokens.cols() != config.embed_dim) {
+    return refused("the forward pass gave an unexpected shape");
+  }
+  if (!out->patch_tokens.allFinite() || !out->cls_token.allFinite()) {
+    return refused("the forward pass gave non-finite values");
+  }
+  return std::shared_ptr<const vit::VitModel>(std::move(model));
+}
+
+ServedVit MakeServedVit(const ModelSource& source,
+                        std::shared_ptr<const vit::VitModel> model) {
+  return {.name = source.name,
+          .version = source.version,
+          .label = source.version.empty()
+                       ? source.name
+                       : absl::StrCat(source.name, "@", source.version),
+          .file = source.file,
+          .model = std::move(model)};
+}
+
+absl::StatusOr<std::shared_ptr<const ModelRegistry>> ModelRegistry::Create(
+    std::map<std::string, ServedVit> vits, bool loading) {
+  TRANSEG_ASSIGN_OR_RETURN(
+      std::unique_ptr<features::BuiltinFeatureExtractor> builtin,
+      features::BuiltinFeatureExtractor::Create());
+  return std::shared_ptr<const ModelRegistry>(
+      new ModelRegistry(std::move(builtin), std::move(vits), loading));
+}
+
+absl::StatusOr<std::shared_ptr<const ModelRegistry>> ModelRegistry::Load(
+    const fs::path& model_dir) {
+  TRANSEG_ASSIGN_OR_RETURN(const std::vector<ModelSource> sources,
+                           ScanModelDirectory(model_dir));
+  std::map<std::string, ServedVit> vits;
+  for (const ModelSource& source : sources) {
+    TRANSEG_ASSIGN_OR_RETURN(std::shared_ptr<const vit::VitModel> model,
+                             LoadAndCheck(source));
+    vits[source.name] = MakeServedVit(source, std::move(model));
+  }
+  return Create(std::move(vits));
 }
 
 bool ModelRegistry::IsBuiltin(const std::string& name) {
   return name.empty() || name == kBuiltin;
 }
 
-absl::StatusOr<const vit::VitModel*> ModelRegistry::FindVit(
+absl::StatusOr<const ServedVit*> ModelRegistry::FindVit(
     const std::string& name) const {
   auto it = vits_.find(name);
-  if (it == vits_.end()) {
-    return absl::NotFoundError(
-        absl::StrCat("no ViT model \"", name,
-                     "\"; available: ", absl::StrJoin(Names(), ", ")));
+  if (it != vits_.end()) return &it->second;
+  if (loading_) {
+    return absl::UnavailableError(absl::StrCat(
+        "the server is still loading its models; retry \"", name, "\" later"));
   }
-  return it->second.get();
+  return absl::NotFoundError(
+      absl::StrCat("no ViT model \"", name,
+                   "\"; available: ", absl::StrJoin(Names(), ", ")));
 }
 
 std::vector<std::string> ModelRegistry::Names() const {

@@ -172,10 +172,13 @@ class PropagateReactor::Sink final : public propagation::SequenceSink {
 };
 
 PropagateReactor::PropagateReactor(store::Store* store,
-                                   const ModelRegistry* models,
+                                   std::shared_ptr<const ModelRegistry> models,
                                    ServerMetrics* metrics,
                                    const v1::PropagateRequest& request)
-    : store_(store), models_(models), metrics_(metrics), request_(request) {
+    : store_(store),
+      models_(std::move(models)),
+      metrics_(metrics),
+      request_(request) {
   // Work() takes mu_ first, so worker_ is assigned before anything the
   // worker does can reach OnDone.
   absl::MutexLock lock(&mu_);
@@ -189,15 +192,17 @@ absl::Status PropagateReactor::Run() {
       store_->ListFrames(id, 0, std::numeric_limits<int64_t>::max()));
 
   // The model: NOT_FOUND (listing the models) for an unknown name.
+  // Results name the model with its version ("name@version").
   const bool builtin = ModelRegistry::IsBuiltin(request_.model());
-  const std::string model =
-      builtin ? ModelRegistry::kBuiltin : request_.model();
+  std::string model = ModelRegistry::kBuiltin;
   std::unique_ptr<features::FeatureExtractor> vit;
   if (!builtin) {
-    TRANSEG_ASSIGN_OR_RETURN(const vit::VitModel* found,
-                             models_->FindVit(model));
+    TRANSEG_ASSIGN_OR_RETURN(const ServedVit* found,
+                             models_->FindVit(request_.model()));
+    model = found->label;
     TRANSEG_ASSIGN_OR_RETURN(
-        vit, features::VitFeatureExtractor::FromBorrowedModel(found));
+        vit,
+        features::VitFeatureExtractor::FromBorrowedModel(found->model.get()));
   }
   const features::FeatureExtractor& extractor =
       builtin

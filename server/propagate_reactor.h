@@ -39,9 +39,11 @@ class PropagateReactor final
   // Results computed ahead of the client: at most this many wait to be sent.
   static constexpr size_t kQueueCapacity = 2;
 
-  // Starts the worker. `store`, `models` and `metrics` are not owned and
-  // must outlive the call. Deletes itself when done.
-  PropagateReactor(store::Store* store, const ModelRegistry* models,
+  // Starts the worker. `store` and `metrics` are not owned and must
+  // outlive the call; `models` is the snapshot the call works on, kept
+  // until it ends. Deletes itself when done.
+  PropagateReactor(store::Store* store,
+                   std::shared_ptr<const ModelRegistry> models,
                    ServerMetrics* metrics, const v1::PropagateRequest& request);
 
   void OnWriteDone(bool ok) override;
@@ -64,7 +66,8 @@ class PropagateReactor final
   void Pump();
 
   store::Store* const store_;
-  const ModelRegistry* const models_;
+  // The snapshot the call started with (server/model_catalog.h).
+  const std::shared_ptr<const ModelRegistry> models_;
   ServerMetrics* const metrics_;
   const v1::PropagateRequest request_;
 

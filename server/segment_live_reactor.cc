@@ -43,7 +43,11 @@ struct SegmentLiveReactor::Session {
   std::string sequence_id;
   // The built-in ontology of the reference masks, echoed in every reply.
   std::string ontology;
-  // The registry's builtin extractor, or vit_extractor.
+  // The snapshot the session's extractor comes from, and the label of the
+  // version it serves ("builtin", "name", "name@version").
+  std::shared_ptr<const ModelRegistry> models;
+  std::string label;
+  // The snapshot's builtin extractor, or vit_extractor.
   const features::FeatureExtractor* extractor = nullptr;
   std::unique_ptr<features::VitFeatureExtractor> vit_extractor;
   // The reference frames' size, which every live frame must have.
@@ -54,7 +58,7 @@ struct SegmentLiveReactor::Session {
 };
 
 SegmentLiveReactor::SegmentLiveReactor(const store::Store* store,
-                                       const ModelRegistry* models,
+                                       const ModelCatalog* models,
                                        ServerMetrics* metrics,
                                        const SegmentLiveOptions& options)
     : store_(store), models_(models), metrics_(metrics), options_(options) {
@@ -216,11 +220,15 @@ absl::Status SegmentLiveReactor::OpenSession(const v1::LiveFrame& first) {
   // The model first: an unknown name costs no reference loading.
   const bool builtin = ModelRegistry::IsBuiltin(first.model());
   session->model = builtin ? ModelRegistry::kBuiltin : first.model();
+  session->models = models_->Current();
+  session->label = ModelRegistry::kBuiltin;
   if (builtin) {
-    session->extractor = &models_->builtin();
+    session->extractor = &session->models->builtin();
   } else {
-    TRANSEG_ASSIGN_OR_RETURN(const vit::VitModel* vit,
-                             models_->FindVit(session->model));
+    TRANSEG_ASSIGN_OR_RETURN(const ServedVit* served,
+                             session->models->FindVit(session->model));
+    session->label = served->label;
+    const vit::VitModel* vit = served->model.get();
     // DINO's video-segmentation normalisation, as Propagate's.
     features::VitFeatureOptions vit_options;
     vit_options.num_threads = options_.propagation.num_threads;
@@ -336,6 +344,24 @@ absl::Status SegmentLiveReactor::CheckFixedFields(
   return absl::OkStatus();
 }
 
+absl::Status SegmentLiveReactor::FollowModelSwap(const v1::LiveFrame& message) {
+  if (ModelRegistry::IsBuiltin(session_->model)) return absl::OkStatus();
+  const std::shared_ptr<const ModelRegistry> current = models_->Current();
+  if (current == session_->models) return absl::OkStatus();
+  absl::StatusOr<const ServedVit*> served = current->FindVit(session_->model);
+  // A model that disappeared keeps serving the stream on its old version.
+  if (!served.ok() || (*served)->label == session_->label) {
+    return absl::OkStatus();
+  }
+  v1::LiveFrame first = message;
+  first.set_reference_sequence_id(session_->reference_id);
+  first.set_model(session_->model);
+  const int64_t last_index = session_->last_index;
+  TRANSEG_RETURN_IF_ERROR(OpenSession(first));
+  session_->last_index = last_index;
+  return absl::OkStatus();
+}
+
 absl::StatusOr<v1::FrameSegmentation> SegmentLiveReactor::Segment(
     const v1::LiveFrame& message) {
   const auto start = Clock::now();
@@ -356,6 +382,8 @@ absl::StatusOr<v1::FrameSegmentation> SegmentLiveReactor::Segment(
   } else {
     absl::Status fixed = CheckFixedFields(message);
     if (!fixed.ok()) return Prefixed(name, fixed);
+    absl::Status followed = FollowModelSwap(message);
+    if (!followed.ok()) return Prefixed(name, followed);
   }
   absl::StatusOr<cv::Mat> bgr = io::DecodeImage(frame.image());
   if (!bgr.ok()) return Prefixed(name, bgr.status());
@@ -391,7 +419,7 @@ absl::StatusOr<v1::FrameSegmentation> SegmentLiveReactor::Segment(
   reply.mutable_labels()->set_png(png.data(), png.size());
   reply.set_confidence(result->confidence);
   reply.set_frames_done(++frames_done_);
-  reply.set_model(session_->model);
+  reply.set_model(session_->label);
   reply.set_ontology(session_->ontology);
   reply.set_seconds(SecondsSince(start));
   return reply;

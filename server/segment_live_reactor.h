@@ -52,7 +52,7 @@
 #include "absl/synchronization/mutex.h"
 #include "core/propagation/label_propagation.h"
 #include "core/store/store.h"
-#include "server/model_registry.h"
+#include "server/model_catalog.h"
 #include "server/telemetry.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
 
@@ -74,7 +74,11 @@ class SegmentLiveReactor final
   // Starts the worker and the first read. Deletes itself once the call is
   // done and the worker has returned. `store`, `models` and `metrics` are
   // not owned and must outlive the call (the server waits for its calls).
-  SegmentLiveReactor(const store::Store* store, const ModelRegistry* models,
+  // A stream follows the catalog: when its model's active version changes
+  // mid-stream, the reference set is re-read with the new version and the
+  // replies from then on name it (the propagation context restarts from
+  // the references).
+  SegmentLiveReactor(const store::Store* store, const ModelCatalog* models,
                      ServerMetrics* metrics, const SegmentLiveOptions& options);
 
   void OnReadDone(bool ok) override;
@@ -104,6 +108,9 @@ class SegmentLiveReactor final
   // Resolves the model and loads the reference set named by the first
   // message into session_.
   absl::Status OpenSession(const v1::LiveFrame& first);
+  // Reopens the session when the catalog now serves another version of
+  // the session's model.
+  absl::Status FollowModelSwap(const v1::LiveFrame& message);
   // Checks a later message against the fields the first one fixed.
   absl::Status CheckFixedFields(const v1::LiveFrame& message) const;
   // The label map of one frame; opens the session with the first one.
@@ -120,7 +127,7 @@ class SegmentLiveReactor final
   void Unref();
 
   const store::Store* const store_;
-  const ModelRegistry* const models_;
+  const ModelCatalog* const models_;
   ServerMetrics* const metrics_;
   const SegmentLiveOptions options_;
   // Touched by the worker only.

@@ -179,11 +179,16 @@ absl::Status SegmentationService::Features(
                      ": give both sides (positive) or neither"));
   }
   const bool resize = height > 0;
+  // The snapshot this request works on; results name the version.
+  const std::shared_ptr<const ModelRegistry> models = models_->Current();
   const bool builtin = ModelRegistry::IsBuiltin(request.model());
-  const std::string name = builtin ? ModelRegistry::kBuiltin : request.model();
+  std::string name = ModelRegistry::kBuiltin;
   const vit::VitModel* vit = nullptr;
   if (!builtin) {
-    TRANSEG_ASSIGN_OR_RETURN(vit, models_->FindVit(name));
+    TRANSEG_ASSIGN_OR_RETURN(const ServedVit* served,
+                             models->FindVit(request.model()));
+    vit = served->model.get();
+    name = served->label;
   } else if (request.attention()) {
     return absl::InvalidArgumentError(
         "attention needs a ViT model; the builtin extractor has none");
@@ -198,7 +203,7 @@ absl::Status SegmentationService::Features(
       cv::resize(bgr, input, cv::Size(width, height), 0, 0, cv::INTER_LINEAR);
     }
     TRANSEG_ASSIGN_OR_RETURN(features::FeatureMap map,
-                             models_->builtin().Extract(input));
+                             models->builtin().Extract(input));
     metrics_->ObserveInference(name, SecondsSince(start));
     out->set_grid_height(map.grid_h);
     out->set_grid_width(map.grid_w);
@@ -249,6 +254,54 @@ grpc::ServerUnaryReactor* SegmentationService::ExtractFeatures(
   return reactor;
 }
 
+namespace {
+
+// The catalog's models as ListModels / ReloadModels report them.
+void DescribeModels(const ModelCatalog& catalog, v1::ModelList* out) {
+  const std::shared_ptr<const ModelRegistry> current = catalog.Current();
+  out->set_loaded(catalog.loaded());
+  v1::ModelInfo* builtin = out->add_models();
+  builtin->set_name(ModelRegistry::kBuiltin);
+  builtin->set_label(ModelRegistry::kBuiltin);
+  for (const ModelState& state : catalog.States()) {
+    v1::ModelInfo* info = out->add_models();
+    info->set_name(state.name);
+    info->set_version(state.version);
+    info->set_label(state.label);
+    info->set_file(state.file.string());
+    info->set_refused_version(state.refused_version);
+    info->set_refused_reason(state.refused_reason);
+    if (auto it = current->vits().find(state.name);
+        it != current->vits().end()) {
+      const vit::VitConfig& config = it->second.model->config();
+      info->set_patch_size(config.patch_size);
+      info->set_embed_dim(config.embed_dim);
+      info->set_depth(config.depth);
+    }
+  }
+}
+
+}  // namespace
+
+grpc::ServerUnaryReactor* SegmentationService::ListModels(
+    grpc::CallbackServerContext* context,
+    const v1::ListModelsRequest* /*request*/, v1::ModelList* response) {
+  DescribeModels(*models_, response);
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  reactor->Finish(grpc::Status::OK);
+  return reactor;
+}
+
+grpc::ServerUnaryReactor* SegmentationService::ReloadModels(
+    grpc::CallbackServerContext* context,
+    const v1::ReloadModelsRequest* /*request*/, v1::ModelList* response) {
+  const absl::Status reloaded = models_->Reload();
+  DescribeModels(*models_, response);
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  reactor->Finish(ToGrpcStatus(reloaded));
+  return reactor;
+}
+
 grpc::ServerBidiReactor<v1::LiveFrame, v1::FrameSegmentation>*
 SegmentationService::SegmentLive(grpc::CallbackServerContext* /*context*/) {
   return new SegmentLiveReactor(store_, models_, metrics_, live_);
@@ -259,9 +312,8 @@ absl::Status SegmentationService::ScoreStoredSequence(
   const std::string& id = request.sequence_id();
   TRANSEG_ASSIGN_OR_RETURN(const store::SequenceInfo info,
                            store_->GetSequence(id));
-  TRANSEG_ASSIGN_OR_RETURN(
-      const std::vector<store::MaskRecord> predictions,
-      store_->ListMasks(id, store::MaskKind::kPrediction));
+  TRANSEG_ASSIGN_OR_RETURN(const std::vector<store::MaskRecord> predictions,
+                           store_->ListMasks(id, store::MaskKind::kPrediction));
   TRANSEG_ASSIGN_OR_RETURN(
       const std::vector<store::MaskRecord> truths,
       store_->ListMasks(id, store::MaskKind::kGroundTruth));
@@ -293,8 +345,8 @@ absl::Status SegmentationService::ScoreStoredSequence(
       if (m->ontology != ontology) {
         return absl::FailedPreconditionError(absl::StrCat(
             "sequence ", id, ": the masks name different ontologies (\"",
-            ontology, "\", and \"", m->ontology, "\" at frame ", m->index,
-            " ", store::MaskKindName(m->kind), "); name one in the request"));
+            ontology, "\", and \"", m->ontology, "\" at frame ", m->index, " ",
+            store::MaskKindName(m->kind), "); name one in the request"));
       }
     }
     v1::LabelPair* pair = pairs->add_pairs();
@@ -310,10 +362,10 @@ absl::Status SegmentationService::ScoreStoredSequence(
     }
   }
   if (pairs->pairs_size() == 0) {
-    return absl::FailedPreconditionError(absl::StrCat(
-        "sequence ", id, ": no frame has both a prediction (",
-        predictions.size(), " frames) and ground truth (", truths.size(),
-        " frames)"));
+    return absl::FailedPreconditionError(
+        absl::StrCat("sequence ", id, ": no frame has both a prediction (",
+                     predictions.size(), " frames) and ground truth (",
+                     truths.size(), " frames)"));
   }
   scored.set_ontology(ontology);
   return ScoreRequestPairs(scored, out);
@@ -323,17 +375,17 @@ grpc::ServerUnaryReactor* SegmentationService::Score(
     grpc::CallbackServerContext* context, const v1::ScoreRequest* request,
     v1::ScoreReport* response) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  reactor->Finish(ToGrpcStatus(
-      request->source_case() == v1::ScoreRequest::kSequenceId
-          ? ScoreStoredSequence(*request, response)
-          : ScoreRequestPairs(*request, response)));
+  reactor->Finish(
+      ToGrpcStatus(request->source_case() == v1::ScoreRequest::kSequenceId
+                       ? ScoreStoredSequence(*request, response)
+                       : ScoreRequestPairs(*request, response)));
   return reactor;
 }
 
-grpc::ServerWriteReactor<v1::FrameSegmentation>*
-SegmentationService::Propagate(grpc::CallbackServerContext* /*context*/,
-                               const v1::PropagateRequest* request) {
-  return new PropagateReactor(store_, models_, metrics_, *request);
+grpc::ServerWriteReactor<v1::FrameSegmentation>* SegmentationService::Propagate(
+    grpc::CallbackServerContext* /*context*/,
+    const v1::PropagateRequest* request) {
+  return new PropagateReactor(store_, models_->Current(), metrics_, *request);
 }
 
 grpc::ServerWriteReactor<v1::FrameSegmentation>*

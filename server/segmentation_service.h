@@ -16,7 +16,7 @@
 
 #include "absl/status/status.h"
 #include "core/store/store.h"
-#include "server/model_registry.h"
+#include "server/model_catalog.h"
 #include "server/segment_live_reactor.h"
 #include "server/telemetry.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
@@ -30,7 +30,7 @@ class SegmentationService final
   // service. `max_response_bytes` is the server's send limit: larger feature
   // replies are refused with a message saying so. `live` configures every
   // SegmentLive call.
-  SegmentationService(store::Store* store, const ModelRegistry* models,
+  SegmentationService(store::Store* store, ModelCatalog* models,
                       ServerMetrics* metrics, int64_t max_response_bytes,
                       const SegmentLiveOptions& live = {})
       : store_(store),
@@ -38,6 +38,16 @@ class SegmentationService final
         metrics_(metrics),
         max_response_bytes_(max_response_bytes),
         live_(live) {}
+
+  // The models served (ModelCatalog::States of the current snapshot).
+  grpc::ServerUnaryReactor* ListModels(grpc::CallbackServerContext* context,
+                                       const v1::ListModelsRequest* request,
+                                       v1::ModelList* response) override;
+  // Hot reload (ModelCatalog::Reload); the reply lists the models after it.
+  // The weights load on this call's thread: reloads are rare admin calls.
+  grpc::ServerUnaryReactor* ReloadModels(grpc::CallbackServerContext* context,
+                                         const v1::ReloadModelsRequest* request,
+                                         v1::ModelList* response) override;
 
   // Segments a robot's frames in order from a stored reference set; the
   // protocol and its errors are in server/segment_live_reactor.h.
@@ -88,7 +98,7 @@ class SegmentationService final
                                    v1::ScoreReport* out) const;
 
   store::Store* const store_;
-  const ModelRegistry* const models_;
+  ModelCatalog* const models_;
   ServerMetrics* const metrics_;
   const int64_t max_response_bytes_;
   const SegmentLiveOptions live_;

@@ -9,13 +9,12 @@
 
 namespace transeg::server {
 
-SelectFramesReactor::SelectFramesReactor(store::Store* store,
-                                         const ModelRegistry* models,
-                                         ServerMetrics* metrics,
-                                         grpc::CallbackServerContext* context,
-                                         const v1::SelectRequest& request)
+SelectFramesReactor::SelectFramesReactor(
+    store::Store* store, std::shared_ptr<const ModelRegistry> models,
+    ServerMetrics* metrics, grpc::CallbackServerContext* context,
+    const v1::SelectRequest& request)
     : store_(store),
-      models_(models),
+      models_(std::move(models)),
       metrics_(metrics),
       context_(context),
       request_(request) {

@@ -26,9 +26,11 @@ namespace transeg::server {
 
 class SelectFramesReactor final : public grpc::ServerWriteReactor<v1::Pick> {
  public:
-  // Starts the worker. Deletes itself when done. `store`, `models` and
-  // `metrics` are not owned and outlive the call.
-  SelectFramesReactor(store::Store* store, const ModelRegistry* models,
+  // Starts the worker. Deletes itself when done. `store` and `metrics` are
+  // not owned and outlive the call; `models` is the snapshot the call
+  // works on, kept until it ends.
+  SelectFramesReactor(store::Store* store,
+                      std::shared_ptr<const ModelRegistry> models,
                       ServerMetrics* metrics,
                       grpc::CallbackServerContext* context,
                       const v1::SelectRequest& request);
@@ -45,7 +47,8 @@ class SelectFramesReactor final : public grpc::ServerWriteReactor<v1::Pick> {
   bool Cancelled() const;
 
   store::Store* const store_;
-  const ModelRegistry* const models_;
+  // The snapshot the call started with (server/model_catalog.h).
+  const std::shared_ptr<const ModelRegistry> models_;
   ServerMetrics* const metrics_;
   grpc::CallbackServerContext* const context_;
   const v1::SelectRequest request_;

@@ -1,6 +1,8 @@
 #include "server/server.h"
 
+#include <cstdio>
 #include <exception>
+#include <thread>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
@@ -13,6 +15,7 @@
 #include "prometheus/exposer.h"
 #include "server/auth.h"
 #include "server/labelling_service.h"
+#include "server/model_catalog.h"
 #include "server/model_registry.h"
 #include "server/segmentation_service.h"
 #include "server/telemetry.h"
@@ -23,7 +26,9 @@ struct Server::State {
   ServerOptions options;
   std::unique_ptr<store::Store> store;
   ServerMetrics metrics;
-  std::unique_ptr<ModelRegistry> models;
+  std::unique_ptr<ModelCatalog> models;
+  // The background load of load_models_in_background; joined at the end.
+  std::thread model_loader;
   std::unique_ptr<LabellingService> labelling;
   std::unique_ptr<SegmentationService> segmentation;
   std::unique_ptr<prometheus::Exposer> exposer;
@@ -83,8 +88,14 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
   builder.SetMaxSendMessageSize(static_cast<int>(max_message_bytes));
   // Both services use the models: SelectFrames (ViT descriptors) and
   // ExtractFeatures.
-  TRANSEG_ASSIGN_OR_RETURN(state->models,
-                           ModelRegistry::Load(options.model_dir));
+  // A directory that does not scan (missing, name clashes) fails the start
+  // in either mode; loading the weights may take long.
+  TRANSEG_RETURN_IF_ERROR(ScanModelDirectory(options.model_dir).status());
+  state->models = std::make_unique<ModelCatalog>(options.model_dir,
+                                                 options.before_model_load);
+  if (!options.load_models_in_background) {
+    TRANSEG_RETURN_IF_ERROR(state->models->Reload());
+  }
   if (options.enable_labelling) {
     state->labelling = std::make_unique<LabellingService>(
         state->store.get(), state->models.get(), &state->metrics);
@@ -114,9 +125,30 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
   }
   grpc::HealthCheckServiceInterface* health =
       state->grpc_server->GetHealthCheckService();
-  for (const std::string& name : state->service_names)
-    health->SetServingStatus(name, true);
-  health->SetServingStatus("", true);
+  const bool models_loaded = state->models->loaded();
+  for (const std::string& name : state->service_names) {
+    const bool needs_models =
+        name == v1::SegmentationService::service_full_name();
+    health->SetServingStatus(name, models_loaded || !needs_models);
+  }
+  health->SetServingStatus("", models_loaded);
+  if (!models_loaded) {
+    State* raw = state.get();
+    state->model_loader = std::thread([raw] {
+      const absl::Status loaded = raw->models->Reload();
+      if (!loaded.ok()) {
+        std::fprintf(stderr, "transeg-server: models: %s\n",
+                     loaded.ToString().c_str());
+      }
+      absl::MutexLock lock(&raw->mu);
+      if (raw->shut_down) return;  // Health stays NOT_SERVING.
+      grpc::HealthCheckServiceInterface* health =
+          raw->grpc_server->GetHealthCheckService();
+      for (const std::string& name : raw->service_names)
+        health->SetServingStatus(name, true);
+      health->SetServingStatus("", true);
+    });
+  }
   return std::unique_ptr<Server>(new Server(std::move(state)));
 }
 
@@ -146,6 +178,13 @@ void Server::Shutdown(absl::Duration drain) {
   state_->grpc_server->Shutdown(absl::ToChronoTime(absl::Now() + drain));
 }
 
-void Server::Wait() { state_->grpc_server->Wait(); }
+absl::Status Server::ReloadModels() { return state_->models->Reload(); }
+
+void Server::Wait() {
+  state_->grpc_server->Wait();
+  // A load still running finishes first: it touches the catalog and the
+  // health service, which the state owns.
+  if (state_->model_loader.joinable()) state_->model_loader.join();
+}
 
 }  // namespace transeg::server

@@ -9,6 +9,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -40,6 +41,15 @@ struct ServerOptions {
   // SegmentLive's back-pressure bound: frames of one call read but not yet
   // segmented, at most (SegmentLiveOptions::queue_frames), >= 1.
   int live_queue_frames = 4;
+  // false: Start loads every model of model_dir and fails on the first that
+  // does not load or pass its self-check. true (transeg-server): Start
+  // returns at once; segmentation and "" report NOT_SERVING until the models
+  // are loaded, a ViT asked for meanwhile is UNAVAILABLE, and a model that
+  // fails is left out (ListModels says why).
+  bool load_models_in_background = false;
+  // Called with each weights file before it is loaded (tests hold a load
+  // with it); empty: nothing.
+  std::function<void(const std::filesystem::path&)> before_model_load;
   // Security (server/auth.h, docs/security.md). PEM server certificate chain
   // and its private key: both set turns TLS on; both empty: plaintext.
   std::string tls_cert_file;
@@ -82,6 +92,10 @@ class Server {
   // flight finish until `drain` has passed, then cancel the rest.
   // Idempotent; thread-safe.
   void Shutdown(absl::Duration drain);
+
+  // Rescans model_dir and serves its active versions (ModelCatalog::Reload;
+  // transeg-server calls it on SIGHUP). Errors: those of Reload.
+  absl::Status ReloadModels();
 
   // Blocks until Shutdown has completed.
   void Wait();

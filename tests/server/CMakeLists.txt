@@ -11,3 +11,8 @@ transeg_cc_test(NAME selection_service_test SRCS selection_service_test.cc
   DEPS transeg_server_lib transeg_core_selection transeg_core_features transeg_core_store transeg_core_io
   LABELS integration TIMEOUT 300)
 transeg_cc_test(NAME propagation_service_test SRCS propagation_service_test.cc DEPS transeg_server_lib transeg_core_propagation transeg_core_io LABELS integration TIMEOUT 600)
+transeg_cc_test(NAME model_catalog_test SRCS model_catalog_test.cc
+  DEPS transeg_server_lib opencv_core)
+transeg_cc_test(NAME model_reload_test SRCS model_reload_test.cc
+  DEPS transeg_server_lib transeg_client_lib transeg_core_io transeg_core_store
+  LABELS integration)

@@ -63,6 +63,8 @@ const std::map<std::string, std::set<std::string>>& SpecifiedRoles() {
           {"/transeg.v1.SegmentationService/Score", {"ci"}},
           {"/transeg.v1.SegmentationService/Propagate", {"ci"}},
           {"/transeg.v1.SegmentationService/GetSegmentation", {"ci"}},
+          {"/transeg.v1.SegmentationService/ListModels",
+           {"robot", "annotator", "ci"}},
       };
   return *spec;
 }

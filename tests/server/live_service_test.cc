@@ -518,10 +518,8 @@ class LiveQueueTest : public ::testing::Test {
         store::OpenSqliteStore({.data_dir = dir_.path() / "store"});
     ASSERT_TRUE(store.ok()) << store.status();
     store_ = *std::move(store);
-    absl::StatusOr<std::unique_ptr<ModelRegistry>> models =
-        ModelRegistry::Load(fs::path());
-    ASSERT_TRUE(models.ok());
-    models_ = *std::move(models);
+    // No model directory: the builtin extractor only, loaded at once.
+    models_ = std::make_unique<ModelCatalog>(fs::path());
     SegmentLiveOptions live;
     live.queue_frames = kBound;
     service_ = std::make_unique<SegmentationService>(
@@ -578,7 +576,7 @@ class LiveQueueTest : public ::testing::Test {
   testing::ScopedTempDir dir_;
   ServerMetrics metrics_;
   std::unique_ptr<store::Store> store_;
-  std::unique_ptr<ModelRegistry> models_;
+  std::unique_ptr<ModelCatalog> models_;
   std::unique_ptr<SegmentationService> service_;
   std::unique_ptr<grpc::Server> server_;
   std::unique_ptr<v1::SegmentationService::Stub> stub_;

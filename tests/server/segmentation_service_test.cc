@@ -496,10 +496,8 @@ TEST_F(SegmentationServiceTest, StartFailsOnABadModelDirectory) {
 class StandaloneServiceTest : public ::testing::Test {
  protected:
   void Serve(const fs::path& model_dir, int64_t max_response_bytes) {
-    absl::StatusOr<std::unique_ptr<ModelRegistry>> models =
-        ModelRegistry::Load(model_dir);
-    ASSERT_TRUE(models.ok()) << models.status();
-    models_ = *std::move(models);
+    models_ = std::make_unique<ModelCatalog>(model_dir);
+    ASSERT_TRUE(models_->Reload().ok());
     service_ = std::make_unique<SegmentationService>(
         /*store=*/nullptr, models_.get(), &metrics_, max_response_bytes);
     grpc::ServerBuilder builder;
@@ -525,7 +523,7 @@ class StandaloneServiceTest : public ::testing::Test {
   }
 
   ServerMetrics metrics_;
-  std::unique_ptr<ModelRegistry> models_;
+  std::unique_ptr<ModelCatalog> models_;
   std::unique_ptr<SegmentationService> service_;
   std::unique_ptr<grpc::Server> server_;
   std::unique_ptr<v1::SegmentationService::Stub> stub_;
