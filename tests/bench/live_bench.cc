@@ -15,11 +15,7 @@
 // Reference set: DAVIS blackswan frames 0 and 25 with their masks; live
 // frames 1..kFrames. Run from the repository root (sample data at
 // ../shared/data or $TRANSEG_SAMPLE_DATA).
-#include <algorithm>
 #include <chrono>
-#include <cmath>
-#include <cstdlib>
-#include <filesystem>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -27,7 +23,6 @@
 #include <thread>
 #include <vector>
 
-#include "absl/strings/str_format.h"
 #include "benchmark/benchmark.h"
 #include "core/data/ontology.h"
 #include "core/features/builtin_feature_extractor.h"
@@ -38,43 +33,22 @@
 #include "grpcpp/grpcpp.h"
 #include "opencv2/imgcodecs.hpp"
 #include "server/server.h"
+#include "tests/bench/bench_sample_data.h"
 #include "transeg/v1/labelling.grpc.pb.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
 
 namespace transeg::server {
 namespace {
 
-namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
 constexpr int kFrames = 20;
 const std::vector<int> kReferences = {0, 25};
 
-fs::path DataDir() {
-  const char* env = std::getenv("TRANSEG_SAMPLE_DATA");
-  return env != nullptr ? fs::path(env) : fs::path("../shared/data");
-}
-
-std::string FramePath(int t) {
-  return (DataDir() / "davis2016/JPEGImages/480p/blackswan" /
-          absl::StrFormat("%05d.jpg", t))
-      .string();
-}
-
-std::string MaskPath(int t) {
-  return (DataDir() / "davis2016/Annotations/480p/blackswan" /
-          absl::StrFormat("%05d.png", t))
-      .string();
-}
-
-std::string Bytes(const std::string& path) {
-  absl::StatusOr<std::string> bytes = io::ReadFileBytes(path);
-  if (!bytes.ok()) {
-    std::fprintf(stderr, "%s\n", std::string(bytes.status().message()).c_str());
-    std::exit(1);
-  }
-  return *bytes;
-}
+using bench::BlackswanFramePath;
+using bench::BlackswanMaskPath;
+using bench::Quantile;
+using bench::ReadBytesOrExit;
 
 features::FeatureMap Features(const features::FeatureExtractor& extractor,
                               const cv::Mat& bgr) {
@@ -88,8 +62,8 @@ void BM_CoreLiveFrame(benchmark::State& state) {
   std::vector<cv::Mat> ref_labels;
   for (int t : kReferences) {
     ref_features.push_back(
-        Features(*extractor, *io::ReadImageFile(FramePath(t))));
-    ref_labels.push_back(*data::ReadLabelMap(MaskPath(t), *davis));
+        Features(*extractor, *io::ReadImageFile(BlackswanFramePath(t))));
+    ref_labels.push_back(*data::ReadLabelMap(BlackswanMaskPath(t), *davis));
   }
   auto propagator = *propagation::LabelPropagator::Create({}, {0, 1});
   if (!propagator->SetReferences(ref_features, ref_labels).ok()) {
@@ -97,7 +71,8 @@ void BM_CoreLiveFrame(benchmark::State& state) {
     return;
   }
   std::vector<std::string> frames;
-  for (int t = 1; t <= kFrames; ++t) frames.push_back(Bytes(FramePath(t)));
+  for (int t = 1; t <= kFrames; ++t)
+    frames.push_back(ReadBytesOrExit(BlackswanFramePath(t)));
   size_t i = 0;
   for (auto _ : state) {
     const cv::Mat bgr = *io::DecodeImage(frames[i++ % frames.size()]);
@@ -107,13 +82,6 @@ void BM_CoreLiveFrame(benchmark::State& state) {
     benchmark::DoNotOptimize(png.data());
   }
   state.SetItemsProcessed(state.iterations());
-}
-
-// The nearest-rank q-quantile.
-double Quantile(std::vector<double> v, double q) {
-  std::sort(v.begin(), v.end());
-  const size_t rank = static_cast<size_t>(std::ceil(q * v.size()));
-  return v[std::clamp<size_t>(rank, 1, v.size()) - 1];
 }
 
 void BM_SegmentLive(benchmark::State& state) {
@@ -135,7 +103,7 @@ void BM_SegmentLive(benchmark::State& state) {
       v1::Frame frame;
       frame.set_sequence_id("reference");
       frame.set_index(t);
-      frame.set_image(Bytes(FramePath(t)));
+      frame.set_image(ReadBytesOrExit(BlackswanFramePath(t)));
       writer->Write(frame);
     }
     writer->WritesDone();
@@ -151,7 +119,7 @@ void BM_SegmentLive(benchmark::State& state) {
       mask.set_index(t);
       mask.mutable_labels()->set_width(854);
       mask.mutable_labels()->set_height(480);
-      mask.mutable_labels()->set_png(Bytes(MaskPath(t)));
+      mask.mutable_labels()->set_png(ReadBytesOrExit(BlackswanMaskPath(t)));
       mask.set_ontology("davis");
       writer->Write(mask);
     }
@@ -159,7 +127,8 @@ void BM_SegmentLive(benchmark::State& state) {
     if (!writer->Finish().ok()) state.SkipWithError("masks failed");
   }
   std::vector<std::string> frames;
-  for (int t = 1; t <= kFrames; ++t) frames.push_back(Bytes(FramePath(t)));
+  for (int t = 1; t <= kFrames; ++t)
+    frames.push_back(ReadBytesOrExit(BlackswanFramePath(t)));
 
   std::vector<double> latencies;
   for (auto _ : state) {
