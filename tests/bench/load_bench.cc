@@ -401,7 +401,6 @@ std::unique_ptr<client::Client> ConnectRobot(const std::string& target,
 // One phase: `uploaders` + `live` robots started together.
 struct PhaseResult {
   std::string name;
-  double seconds = 0;  // Start -> the last robot finished.
   std::vector<RobotRun> upload;
   std::vector<RobotRun> live;
 };
@@ -419,7 +418,6 @@ PhaseResult RunPhase(const std::string& name, const std::string& target,
   const RobotLimits live_limits{seconds, max_frames,
                                 absl::GetFlag(FLAGS_live_fps)};
   std::vector<std::thread> robots;
-  const auto start = Clock::now();
   for (int r = 0; r < uploaders; ++r) {
     robots.emplace_back([&, r] {
       auto client = ConnectRobot(target, r);
@@ -435,7 +433,6 @@ PhaseResult RunPhase(const std::string& name, const std::string& target,
     });
   }
   for (std::thread& robot : robots) robot.join();
-  phase.seconds = SecondsSince(start);
   return phase;
 }
 
@@ -443,18 +440,20 @@ PhaseResult RunPhase(const std::string& name, const std::string& target,
 struct KindFigures {
   int robots = 0;
   int64_t frames = 0;
-  double frames_per_s = 0;  // All robots of the kind together.
+  double seconds = 0;       // The longest robot's run (send -> call done).
+  double frames_per_s = 0;  // All robots of the kind together, over seconds.
   double p50_ms = 0;
   double p99_ms = 0;
   int errors = 0;
 };
 
-KindFigures Summarise(const std::vector<RobotRun>& runs, double seconds) {
+KindFigures Summarise(const std::vector<RobotRun>& runs) {
   KindFigures figures;
   figures.robots = static_cast<int>(runs.size());
   std::vector<double> latencies;
   for (const RobotRun& run : runs) {
     figures.frames += run.frames;
+    figures.seconds = std::max(figures.seconds, run.seconds);
     figures.errors += static_cast<int>(run.errors.size());
     latencies.insert(latencies.end(), run.latencies_s.begin(),
                      run.latencies_s.end());
@@ -462,7 +461,8 @@ KindFigures Summarise(const std::vector<RobotRun>& runs, double seconds) {
       std::fprintf(stderr, "ERROR: %s\n", error.c_str());
     }
   }
-  figures.frames_per_s = seconds > 0 ? figures.frames / seconds : 0;
+  figures.frames_per_s =
+      figures.seconds > 0 ? figures.frames / figures.seconds : 0;
   figures.p50_ms = Quantile(latencies, 0.5) * 1e3;
   figures.p99_ms = Quantile(latencies, 0.99) * 1e3;
   return figures;
@@ -473,12 +473,12 @@ void PrintRow(const std::string& phase, const std::string& kind,
   const double per_robot = f.robots > 0 ? f.frames_per_s / f.robots : 0;
   const double alone_rate = alone.robots > 0 ? alone.frames_per_s : 0;
   std::printf(
-      "| %s | %s | %d | %lld | %.2f | %.2f (%.2fx) | %.1f / %.1f (%.2fx) | "
-      "%d |\n",
+      "| %s | %s | %d | %lld | %.1f | %.2f | %.2f (%.2fx) | %.1f / %.1f "
+      "(%.2fx) | %d |\n",
       phase.c_str(), kind.c_str(), f.robots, static_cast<long long>(f.frames),
-      f.frames_per_s, per_robot, alone_rate > 0 ? per_robot / alone_rate : 0,
-      f.p50_ms, f.p99_ms, alone.p50_ms > 0 ? f.p50_ms / alone.p50_ms : 0,
-      f.errors);
+      f.seconds, f.frames_per_s, per_robot,
+      alone_rate > 0 ? per_robot / alone_rate : 0, f.p50_ms, f.p99_ms,
+      alone.p50_ms > 0 ? f.p50_ms / alone.p50_ms : 0, f.errors);
 }
 
 std::string Mib(int64_t kb) { return absl::StrFormat("%.1f MiB", kb / 1024.0); }
@@ -565,10 +565,10 @@ int Run() {
   const MemoryKb after = (*server)->Memory();
   const std::string load_after = LoadAverage();
 
-  const KindFigures up1 = Summarise(upload_alone.upload, upload_alone.seconds);
-  const KindFigures live1 = Summarise(live_alone.live, live_alone.seconds);
-  const KindFigures upn = Summarise(concurrent.upload, concurrent.seconds);
-  const KindFigures liven = Summarise(concurrent.live, concurrent.seconds);
+  const KindFigures up1 = Summarise(upload_alone.upload);
+  const KindFigures live1 = Summarise(live_alone.live);
+  const KindFigures upn = Summarise(concurrent.upload);
+  const KindFigures liven = Summarise(concurrent.live);
 
   std::printf(
       "load_bench: %d robots (%d upload at %.1f frames/s, %d live at %.1f "
@@ -580,9 +580,9 @@ int Run() {
   std::printf("loadavg before: %s\nloadavg after:  %s\n", load_before.c_str(),
               load_after.c_str());
   std::printf(
-      "\n| phase | kind | robots | frames | frames/s (all) | frames/s per "
+      "\n| phase | kind | robots | frames | s | frames/s (all) | frames/s per "
       "robot (vs alone) | latency p50 / p99 ms (p50 vs alone) | errors |\n"
-      "|---|---|---|---|---|---|---|---|\n");
+      "|---|---|---|---|---|---|---|---|---|\n");
   PrintRow("alone", "upload", up1, up1);
   PrintRow("alone", "live", live1, live1);
   PrintRow("concurrent", "upload", upn, up1);
