@@ -19,8 +19,8 @@ transeg_cc_library(NAME transeg_client_lib
 # The HTML report of `transeg demo`.
 transeg_cc_library(NAME transeg_client_demo_report
   SRCS demo_report.cc
-  DEPS transeg_proto transeg_core_data transeg_core_eval transeg_core_util
-       absl::status absl::strings opencv_core opencv_imgproc)
+  DEPS transeg_proto transeg_core_data transeg_core_eval transeg_core_io
+       transeg_core_util absl::status absl::strings opencv_core opencv_imgproc)
 
 transeg_cc_binary(NAME transeg
   SRCS main.cc demo_command.cc export_command.cc models_command.cc features_command.cc live_command.cc picks_command.cc propagate_command.cc push_masks_command.cc score_command.cc select_command.cc sequence_commands.cc

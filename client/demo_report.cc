@@ -8,34 +8,12 @@
 #include "absl/strings/str_format.h"
 #include "core/eval/pictures.h"
 #include "core/eval/score.h"
+#include "core/io/image.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgproc.hpp"
 
 namespace transeg::client {
 namespace {
-
-std::string HtmlEscape(const std::string& s) {
-  std::string out;
-  for (char ch : s) {
-    switch (ch) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      default:
-        out += ch;
-    }
-  }
-  return out;
-}
 
 absl::Status CheckResult(const DemoSequenceResult& r) {
   auto invalid = [&r](absl::string_view why) {
@@ -141,8 +119,8 @@ std::string SequenceSection(const DemoSequenceResult& r,
   std::string html = absl::StrFormat(
       "<h2>%s</h2>\n<p>%s &middot; %d frames &middot; model <code>%s</code> "
       "&middot; %s</p>\n",
-      HtmlEscape(r.sequence_id), HtmlEscape(r.source), r.frames.size(),
-      HtmlEscape(r.model), ScoreSummary(r));
+      eval::XmlEscape(r.sequence_id), eval::XmlEscape(r.source),
+      r.frames.size(), eval::XmlEscape(r.model), ScoreSummary(r));
   std::string picks;
   for (int64_t k : r.keyframes)
     absl::StrAppend(&picks, picks.empty() ? "" : ", ", k);
@@ -167,17 +145,17 @@ std::string SequenceSection(const DemoSequenceResult& r,
       absl::StrAppend(
           &html,
           absl::StrFormat("<tr><td>%s</td><td>%.3f</td><td>%d</td></tr>\n",
-                          HtmlEscape(c.name()), c.iou(), c.gt_pixels()));
+                          eval::XmlEscape(c.name()), c.iou(), c.gt_pixels()));
     }
     absl::StrAppend(&html, "</table>\n<p><img src=\"",
-                    HtmlEscape(r.sequence_id),
+                    eval::XmlEscape(r.sequence_id),
                     "_iou.png\" alt=\"per-class IoU\"></p>\n");
   }
   std::string rows;
   for (int64_t i : shown) absl::StrAppend(&rows, rows.empty() ? "" : ", ", i);
   absl::StrAppend(&html, "<p>Contact sheet (frames ", rows,
                   "): frame | ground truth | prediction.</p>\n<p><img src=\"",
-                  HtmlEscape(r.sequence_id),
+                  eval::XmlEscape(r.sequence_id),
                   "_contact.png\" alt=\"contact sheet\"></p>\n");
   return html;
 }
@@ -212,7 +190,7 @@ absl::Status WriteDemoReport(const std::vector<DemoSequenceResult>& results,
         &html,
         absl::StrFormat("<tr><td>%s</td><td>%d</td><td>%d</td><td>%s</td>"
                         "</tr>\n",
-                        HtmlEscape(r.sequence_id), r.frames.size(),
+                        eval::XmlEscape(r.sequence_id), r.frames.size(),
                         r.keyframes.size(), ScoreSummary(r)));
   }
   absl::StrAppend(&html, "</table>\n");
@@ -236,19 +214,13 @@ absl::Status WriteDemoReport(const std::vector<DemoSequenceResult>& results,
   for (const StageTiming& t : timings) {
     absl::StrAppend(&html,
                     absl::StrFormat("<tr><td>%s</td><td>%.2f</td></tr>\n",
-                                    HtmlEscape(t.stage), t.seconds));
+                                    eval::XmlEscape(t.stage), t.seconds));
     total += t.seconds;
   }
   absl::StrAppend(
       &html, absl::StrFormat("<tr><th>total</th><th>%.2f</th></tr>\n", total),
       "</table>\n</body></html>\n");
-  const std::filesystem::path index = dir / "index.html";
-  std::ofstream out(index, std::ios::binary | std::ios::trunc);
-  out << html;
-  out.close();
-  if (!out)
-    return absl::InternalError(absl::StrCat("cannot write ", index.string()));
-  return absl::OkStatus();
+  return io::WriteFileBytes(dir / "index.html", html);
 }
 
 }  // namespace transeg::client

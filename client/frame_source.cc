@@ -52,8 +52,7 @@ class VideoSource final : public FrameSource {
   VideoSource(std::unique_ptr<cv::VideoCapture> capture,
               std::filesystem::path path, bool camera = false)
       : capture_(std::move(capture)), path_(std::move(path)) {
-    const double count =
-        camera ? -1 : capture_->get(cv::CAP_PROP_FRAME_COUNT);
+    const double count = camera ? -1 : capture_->get(cv::CAP_PROP_FRAME_COUNT);
     size_ = count > 0 ? static_cast<int64_t>(count) : -1;
   }
   int64_t size() const override { return size_; }

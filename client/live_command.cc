@@ -24,6 +24,7 @@
 #include "client/connection.h"
 #include "client/frame_source.h"
 #include "client/progress_bar.h"
+#include "core/io/image.h"
 #include "core/util/status_macros.h"
 
 namespace transeg::client {
@@ -134,16 +135,6 @@ class Sender {
   absl::Status status_ ABSL_GUARDED_BY(mu_);
 };
 
-absl::Status WriteFile(const fs::path& path, const std::string& bytes) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  out.close();
-  if (!out) {
-    return absl::InternalError(absl::StrCat("cannot write ", path.string()));
-  }
-  return absl::OkStatus();
-}
-
 absl::Status Live(const CommandLine& line) {
   TRANSEG_ASSIGN_OR_RETURN(const std::string reference,
                            line.Require("reference"));
@@ -216,8 +207,9 @@ absl::Status Live(const CommandLine& line) {
     confidence_sum += result.confidence();
     model = result.model();
     if (!out_dir.empty() && local.ok()) {
-      local = WriteFile(out_dir / absl::StrFormat("%06d.png", result.index()),
-                        result.labels().png());
+      local = io::WriteFileBytes(
+          out_dir / absl::StrFormat("%06d.png", result.index()),
+          result.labels().png());
       if (!local.ok()) stream->Cancel();
     }
     if (bar != nullptr) {

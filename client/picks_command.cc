@@ -24,6 +24,7 @@
 #include "client/connection.h"
 #include "client/progress_bar.h"
 #include "core/data/ontology.h"
+#include "core/io/image.h"
 #include "core/util/sha256.h"
 #include "core/util/status_macros.h"
 #include "nlohmann/json.hpp"
@@ -61,16 +62,6 @@ absl::StatusOr<std::string> Extension(const std::string& bytes,
   if (bytes.rfind("\xFF\xD8", 0) == 0) return std::string("jpg");
   return absl::DataLossError(
       absl::StrCat("frame ", name, " is neither JPEG nor PNG"));
-}
-
-absl::Status WriteBytes(const fs::path& path, const std::string& bytes) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  out.close();
-  if (!out) {
-    return absl::InternalError(absl::StrCat("cannot write ", path.string()));
-  }
-  return absl::OkStatus();
 }
 
 absl::StatusOr<int> Int32Flag(const CommandLine& line, const std::string& name,
@@ -176,7 +167,7 @@ absl::Status Picks(const CommandLine& line) {
                                     : fs::path(pick.sequence_id());
         const fs::path relative = folder / absl::StrCat(stem, ".", *ext);
         fs::create_directories(out_dir / folder, ec);
-        write_status = WriteBytes(out_dir / relative, bytes);
+        write_status = io::WriteFileBytes(out_dir / relative, bytes);
         if (!write_status.ok()) return false;
         picks.push_back(
             {{"sequence", pick.sequence_id()},
@@ -209,14 +200,15 @@ absl::Status Picks(const CommandLine& line) {
   if (format == MaskFormat::kCvatMask) {
     TRANSEG_ASSIGN_OR_RETURN(std::string labelmap,
                              FormatCvatLabelmap(*ontology));
-    TRANSEG_RETURN_IF_ERROR(WriteBytes(out_dir / "labelmap.txt", labelmap));
+    TRANSEG_RETURN_IF_ERROR(
+        io::WriteFileBytes(out_dir / "labelmap.txt", labelmap));
     const fs::path image_set = out_dir / "ImageSets" / "Segmentation";
     fs::create_directories(image_set, ec);
-    TRANSEG_RETURN_IF_ERROR(
-        WriteBytes(image_set / "default.txt", FormatCvatImageSet(stems)));
+    TRANSEG_RETURN_IF_ERROR(io::WriteFileBytes(image_set / "default.txt",
+                                               FormatCvatImageSet(stems)));
   } else if (format == MaskFormat::kColour) {
-    TRANSEG_RETURN_IF_ERROR(
-        WriteBytes(out_dir / "colours.txt", FormatColourLegend(*ontology)));
+    TRANSEG_RETURN_IF_ERROR(io::WriteFileBytes(out_dir / "colours.txt",
+                                               FormatColourLegend(*ontology)));
   }
   if (format != MaskFormat::kIds) {
     // ids folders keep the manifest they always had.
@@ -224,7 +216,7 @@ absl::Status Picks(const CommandLine& line) {
     manifest["ontology"] = ontology_name;
   }
   TRANSEG_RETURN_IF_ERROR(
-      WriteBytes(out_dir / "manifest.json", manifest.dump(2) + "\n"));
+      io::WriteFileBytes(out_dir / "manifest.json", manifest.dump(2) + "\n"));
   std::string counts;
   for (const auto& [id, n] : per_sequence)
     absl::StrAppend(&counts, counts.empty() ? "" : ", ", id, " ", n);

@@ -37,16 +37,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-absl::Status WriteBytes(const fs::path& path, const std::string& bytes) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  out.close();
-  if (!out) {
-    return absl::InternalError(absl::StrCat("cannot write ", path.string()));
-  }
-  return absl::OkStatus();
-}
-
 // Colour overlays and the video of a stored sequence's results: streams the
 // frames (GetFrames) and blends each one's labels over it.
 class OverlayWriter {
@@ -189,9 +179,9 @@ absl::Status PropagateStored(const CommandLine& line) {
           absl::StrCat(download_only ? "download " : "propagate ", sequence),
           result.frames_total());
     }
-    written =
-        WriteBytes(labels_dir / absl::StrFormat("%06d.png", result.index()),
-                   result.labels().png());
+    written = io::WriteFileBytes(
+        labels_dir / absl::StrFormat("%06d.png", result.index()),
+        result.labels().png());
     if (!written.ok()) return false;
     model = result.model();
     ontology_name = result.ontology();

@@ -17,21 +17,12 @@
 #include "client/connection.h"
 #include "core/data/ontology.h"
 #include "core/eval/score.h"
+#include "core/io/image.h"
 #include "core/util/status_macros.h"
 #include "google/protobuf/util/json_util.h"
 
 namespace transeg::client {
 namespace {
-
-absl::Status WriteText(const std::filesystem::path& path,
-                       const std::string& text) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out << text;
-  out.close();
-  if (!out)
-    return absl::InternalError(absl::StrCat("cannot write ", path.string()));
-  return absl::OkStatus();
-}
 
 // The stored form: the server's ScoreReport as a table (and JSON).
 absl::Status ScoreSequence(const CommandLine& line) {
@@ -93,7 +84,7 @@ absl::Status ScoreSequence(const CommandLine& line) {
            .ok()) {
     return absl::InternalError("cannot print the report as JSON");
   }
-  return WriteText(line.Get("json"), json);
+  return io::WriteFileBytes(line.Get("json"), json);
 }
 
 absl::Status Score(const CommandLine& line) {
@@ -123,7 +114,8 @@ absl::Status Score(const CommandLine& line) {
         absl::StrCat("--metric must be miou or jf, got '", metric, "'"));
   }
   std::fputs(table.c_str(), stdout);
-  if (line.Has("json")) return WriteText(line.Get("json"), json + "\n");
+  if (line.Has("json"))
+    return io::WriteFileBytes(line.Get("json"), json + "\n");
   return absl::OkStatus();
 }
 

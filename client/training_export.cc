@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "client/progress_bar.h"
+#include "core/io/image.h"
 #include "core/util/sha256.h"
 #include "core/util/status_macros.h"
 #include "nlohmann/json.hpp"
@@ -17,17 +18,12 @@ namespace {
 constexpr char kDinoClass[] = "transeg";
 constexpr char kSplitName[] = "transeg";
 
+// The layouts nest folders per sequence: create them as files arrive.
 absl::Status WriteFile(const std::filesystem::path& path,
                        const std::string& bytes) {
   std::error_code ec;
   std::filesystem::create_directories(path.parent_path(), ec);
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  out.close();
-  if (ec || !out) {
-    return absl::InternalError(absl::StrCat("cannot write ", path.string()));
-  }
-  return absl::OkStatus();
+  return io::WriteFileBytes(path, bytes);
 }
 
 // ".jpg" or ".png" from the encoded bytes' signature (the store accepts

@@ -56,6 +56,14 @@ std::string ChartTitle(const MiouReport& report) {
                          report.scores.present_ids.size());
 }
 
+// Chart geometry shared by the PNG and SVG renderings.
+constexpr int kChartLabelWidth = 190;
+constexpr int kChartBarWidth = 400;
+constexpr int kChartRow = 22;
+constexpr int kChartTop = 34;
+
+}  // namespace
+
 std::string XmlEscape(const std::string& s) {
   std::string out;
   for (char ch : s) {
@@ -78,14 +86,6 @@ std::string XmlEscape(const std::string& s) {
   }
   return out;
 }
-
-// Chart geometry shared by the PNG and SVG renderings.
-constexpr int kChartLabelWidth = 190;
-constexpr int kChartBarWidth = 400;
-constexpr int kChartRow = 22;
-constexpr int kChartTop = 34;
-
-}  // namespace
 
 absl::StatusOr<cv::Mat> ColourOverlay(const cv::Mat& frame, const cv::Mat& ids,
                                       const data::Ontology& ontology,

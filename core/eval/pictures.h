@@ -43,6 +43,10 @@ cv::Mat IouBarChart(const MiouReport& report);
 // The same chart as a standalone SVG document (names XML-escaped).
 std::string IouBarChartSvg(const MiouReport& report);
 
+// `s` with & < > " replaced by their entities: safe as XML or HTML text
+// and as a double-quoted attribute value.
+std::string XmlEscape(const std::string& s);
+
 // Writes a BGR image as PNG. Errors: INTERNAL when it cannot be written.
 absl::Status WritePng(const std::filesystem::path& path, const cv::Mat& image);
 

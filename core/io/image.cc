@@ -152,6 +152,17 @@ absl::StatusOr<std::string> ReadFileBytes(const std::filesystem::path& path) {
   return std::move(contents).str();
 }
 
+absl::Status WriteFileBytes(const std::filesystem::path& path,
+                            std::string_view bytes) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  out.close();
+  if (!out) {
+    return absl::InternalError(absl::StrCat(path.string(), ": cannot write"));
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<cv::Mat> ReadImageFile(const std::filesystem::path& path) {
   TRANSEG_ASSIGN_OR_RETURN(std::string bytes, ReadFileBytes(path));
   absl::StatusOr<cv::Mat> image = DecodeImage(bytes);

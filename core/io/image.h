@@ -46,6 +46,11 @@ absl::StatusOr<cv::Mat> DecodeImage(std::string_view bytes);
 // Errors: NOT_FOUND when the file does not exist, INTERNAL on read failure.
 absl::StatusOr<std::string> ReadFileBytes(const std::filesystem::path& path);
 
+// Writes `bytes` to `path`, replacing the file (its folder must exist).
+// Errors: INTERNAL naming the file when it cannot be written completely.
+absl::Status WriteFileBytes(const std::filesystem::path& path,
+                            std::string_view bytes);
+
 // ReadFileBytes + DecodeImage; error messages name the file.
 absl::StatusOr<cv::Mat> ReadImageFile(const std::filesystem::path& path);
 

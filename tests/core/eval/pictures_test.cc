@@ -119,5 +119,10 @@ TEST(PicturesTest, WritesChartByExtension) {
             absl::StatusCode::kInvalidArgument);
 }
 
+TEST(XmlEscapeTest, EscapesMarkupAndQuotes) {
+  EXPECT_EQ(XmlEscape(R"(a<b & "c">)"), "a&lt;b &amp; &quot;c&quot;&gt;");
+  EXPECT_EQ(XmlEscape("plain"), "plain");
+}
+
 }  // namespace
 }  // namespace transeg::eval

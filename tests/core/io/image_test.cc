@@ -121,5 +121,18 @@ TEST(ImageTest, MissingFileIsNotFound) {
             absl::StatusCode::kNotFound);
 }
 
+TEST(WriteFileBytesTest, WritesExactlyAndNamesAnUnwritablePath) {
+  testing::ScopedTempDir dir;
+  const std::string bytes("a\0b\xff", 4);
+  ASSERT_TRUE(WriteFileBytes(dir.path() / "f.bin", bytes).ok());
+  ASSERT_TRUE(WriteFileBytes(dir.path() / "f.bin", bytes).ok());  // replaces
+  EXPECT_EQ(*ReadFileBytes(dir.path() / "f.bin"), bytes);
+  const absl::Status status =
+      WriteFileBytes(dir.path() / "missing" / "f.bin", bytes);
+  EXPECT_EQ(status.code(), absl::StatusCode::kInternal);
+  EXPECT_NE(status.message().find("missing/f.bin"), absl::string_view::npos)
+      << status;
+}
+
 }  // namespace
 }  // namespace transeg::io
