@@ -236,18 +236,21 @@ class ServerProcess {
   int port_ = 0;
 };
 
-// Samples the server's VmRSS and connections every 100 ms while it lives.
+// Samples the server's VmRSS and connections every 100 ms while it lives,
+// and keeps every 50th VmRSS sample (one per 5 s) to show whether it
+// levels off.
 class ServerSampler {
  public:
   explicit ServerSampler(const ServerProcess& server)
       : thread_([this, &server] {
-          while (!stop_.load()) {
+          for (int sample = 0; !stop_.load(); ++sample) {
             const int64_t rss = server.Memory().rss;
             const int connections = server.Connections();
             {
               std::lock_guard<std::mutex> lock(mu_);
               max_rss_kb_ = std::max(max_rss_kb_, rss);
               max_connections_ = std::max(max_connections_, connections);
+              if (sample % 50 == 0) rss_every_5s_kb_.push_back(rss);
             }
             std::this_thread::sleep_for(std::chrono::milliseconds(100));
           }
@@ -264,11 +267,16 @@ class ServerSampler {
     std::lock_guard<std::mutex> lock(mu_);
     return max_connections_;
   }
+  std::vector<int64_t> rss_every_5s_kb() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return rss_every_5s_kb_;
+  }
 
  private:
   std::mutex mu_;
   int64_t max_rss_kb_ = 0;
   int max_connections_ = 0;
+  std::vector<int64_t> rss_every_5s_kb_;
   std::atomic<bool> stop_{false};
   std::thread thread_;
 };
@@ -551,6 +559,7 @@ int Run() {
   PhaseResult upload_alone, live_alone, concurrent;
   int64_t peak_rss_kb = 0;
   int max_connections = 0;
+  std::vector<int64_t> rss_series_kb;
   {
     ServerSampler sampler(**server);
     upload_alone = RunPhase("alone", target, 1, 0, baseline_seconds, images);
@@ -561,6 +570,7 @@ int Run() {
     std::this_thread::sleep_for(std::chrono::seconds(1));
     peak_rss_kb = sampler.max_rss_kb();
     max_connections = sampler.max_connections();
+    rss_series_kb = sampler.rss_every_5s_kb();
   }
   const MemoryKb after = (*server)->Memory();
   const std::string load_after = LoadAverage();
@@ -592,6 +602,10 @@ int Run() {
       "VmHWM %s\nserver established connections, most at once: %d\n",
       Mib(before.rss).c_str(), Mib(peak_rss_kb).c_str(), Mib(after.rss).c_str(),
       Mib(after.hwm).c_str(), max_connections);
+
+  std::printf("server VmRSS every 5 s from the first baseline, MiB:");
+  for (int64_t kb : rss_series_kb) std::printf(" %.0f", kb / 1024.0);
+  std::printf("\n");
 
   const absl::Status stopped = (*server)->Stop();
   if (!stopped.ok()) {
