@@ -6,28 +6,8 @@
 set -uo pipefail
 transeg=$1
 server=$2
-data=${TRANSEG_SAMPLE_DATA:-../shared/data}
+source "$(dirname "$0")/e2e_lib.sh"
 frames=$data/davis2016/JPEGImages/480p/blackswan
-if [[ ! -d $frames ]]; then
-  echo "SKIP: sample data not found at $data (set TRANSEG_SAMPLE_DATA)"
-  exit 77
-fi
-work=$(mktemp -d)
-server_pid=""
-cleanup() {
-  [[ -n $server_pid ]] && kill -9 "$server_pid" 2>/dev/null
-  rm -rf "$work"
-}
-trap cleanup EXIT
-passes=0
-failures=0
-check() {  # check DESCRIPTION COMMAND...: the command must succeed
-  if "${@:2}"; then
-    echo "ok   - $1"; passes=$((passes + 1))
-  else
-    echo "FAIL - $1"; failures=$((failures + 1))
-  fi
-}
 
 # Embedded mode: a fresh data dir, a full upload, then a resume that sends nothing.
 out=$("$transeg" upload "$frames" --sequence blackswan --data-dir "$work/store" --no-progress 2>"$work/err")
@@ -117,5 +97,4 @@ out=$("$transeg" upload "$frames" --sequence swan --server "$sock" --no-progress
 check "re-upload after restart sends nothing" grep -q "this run sent 0 frames" <<<"$out"
 kill -TERM "$server_pid"; wait "$server_pid"; server_pid=""
 
-echo "$passes passed, $failures failed"
-[[ $failures -eq 0 ]]
+e2e_finish

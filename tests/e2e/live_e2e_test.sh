@@ -8,28 +8,8 @@
 set -uo pipefail
 transeg=$1
 server=$2
-data=${TRANSEG_SAMPLE_DATA:-../shared/data}
+source "$(dirname "$0")/e2e_lib.sh"
 davis=$data/davis2016
-if [[ ! -d $davis/JPEGImages/480p/blackswan ]]; then
-  echo "SKIP: sample data not found at $data (set TRANSEG_SAMPLE_DATA)"
-  exit 77
-fi
-work=$(mktemp -d)
-server_pid=""
-cleanup() {
-  [[ -n $server_pid ]] && kill -9 "$server_pid" 2>/dev/null
-  rm -rf "$work"
-}
-trap cleanup EXIT
-passes=0
-failures=0
-check() {  # check DESCRIPTION COMMAND...: the command must succeed
-  if "${@:2}"; then
-    echo "ok   - $1"; passes=$((passes + 1))
-  else
-    echo "FAIL - $1"; failures=$((failures + 1))
-  fi
-}
 
 mkdir -p "$work/reference" "$work/live" "$work/masks"
 for i in 0 1 2 3 4 5 6 7; do
@@ -72,5 +52,4 @@ check "unknown reference is one NOT_FOUND line naming it" \
 check "the server still serves (2 frames)" grep -q ": 2 frames in" "$work/again.txt"
 kill -TERM "$server_pid"; wait "$server_pid"; server_pid=""
 
-echo "$passes passed, $failures failed"
-[[ $failures -eq 0 ]]
+e2e_finish

@@ -12,40 +12,10 @@
 set -uo pipefail
 transeg=$1
 server=$2
-data=${TRANSEG_SAMPLE_DATA:-../shared/data}
+certs=tests/server/testdata
+source "$(dirname "$0")/e2e_lib.sh"
 frames=$data/davis2016/JPEGImages/480p/blackswan
 truth=$data/davis2016/Annotations/480p/blackswan
-if [[ ! -d $frames ]]; then
-  echo "SKIP: sample data not found at $data (set TRANSEG_SAMPLE_DATA)"
-  exit 77
-fi
-certs=tests/server/testdata
-work=$(mktemp -d)
-server_pid=""
-cleanup() {
-  [[ -n $server_pid ]] && kill -9 "$server_pid" 2>/dev/null
-  rm -rf "$work"
-}
-trap cleanup EXIT
-passes=0
-failures=0
-check() {  # check DESCRIPTION COMMAND...: the command must succeed
-  if "${@:2}"; then
-    echo "ok   - $1"; passes=$((passes + 1))
-  else
-    echo "FAIL - $1"; failures=$((failures + 1))
-  fi
-}
-refused() {  # refused DESCRIPTION CODE PATTERN COMMAND...: exit 1, one line "CODE: ...PATTERN..."
-  local description=$1 code=$2 pattern=$3
-  "${@:4}" >/dev/null 2>"$work/err"
-  local rc=$?
-  if [[ $rc -eq 1 && $(wc -l <"$work/err") -eq 1 ]] && grep -q "$code: .*$pattern" "$work/err"; then
-    echo "ok   - $description"; passes=$((passes + 1))
-  else
-    echo "FAIL - $description (exit $rc: $(cat "$work/err"))"; failures=$((failures + 1))
-  fi
-}
 
 # A TLS server with the test tokens; 200 kB frames at most (DAVIS frames are
 # ~70 kB) so an oversized frame is cheap to make.
@@ -187,5 +157,4 @@ check "metrics count propagated frames" grep -q '^transeg_propagated_frames_tota
 kill -TERM "$server_pid"; wait "$server_pid"
 check "server exits 0 on SIGTERM" test $? -eq 0
 server_pid=""
-echo "$passes passed, $failures failed"
-[[ $failures -eq 0 ]]
+e2e_finish
