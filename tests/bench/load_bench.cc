@@ -294,6 +294,9 @@ struct RobotRun {
   double seconds = 0;               // First send -> the call finished.
   std::vector<double> latencies_s;  // One per frame (see the file comment).
   std::vector<std::string> errors;  // Each problem, described.
+  // Live: the most frames sent whose result had not come back, sampled at
+  // each result (server queue + transport buffers + the frame in work).
+  int64_t max_in_flight = 0;
 };
 
 // Sleeps until frame i's slot at `fps` (none when fps is 0).
@@ -379,6 +382,8 @@ RobotRun RunLiveRobot(client::Client& client, const std::string& session_id,
     }
     run.latencies_s.push_back(
         std::chrono::duration<double>(now - sent_at[result.index()]).count());
+    run.max_in_flight = std::max(
+        run.max_in_flight, static_cast<int64_t>(sent_at.size()) - run.frames);
     ++run.frames;
   }
   writer.join();
@@ -452,6 +457,7 @@ struct KindFigures {
   double frames_per_s = 0;  // All robots of the kind together, over seconds.
   double p50_ms = 0;
   double p99_ms = 0;
+  int64_t max_in_flight = 0;  // The largest of the robots' max_in_flight.
   int errors = 0;
 };
 
@@ -462,6 +468,7 @@ KindFigures Summarise(const std::vector<RobotRun>& runs) {
   for (const RobotRun& run : runs) {
     figures.frames += run.frames;
     figures.seconds = std::max(figures.seconds, run.seconds);
+    figures.max_in_flight = std::max(figures.max_in_flight, run.max_in_flight);
     figures.errors += static_cast<int>(run.errors.size());
     latencies.insert(latencies.end(), run.latencies_s.begin(),
                      run.latencies_s.end());
@@ -603,6 +610,11 @@ int Run() {
       Mib(before.rss).c_str(), Mib(peak_rss_kb).c_str(), Mib(after.rss).c_str(),
       Mib(after.hwm).c_str(), max_connections);
 
+  std::printf(
+      "live frames in flight per stream (sent, result not back), most: alone "
+      "%lld, concurrent %lld\n",
+      static_cast<long long>(live1.max_in_flight),
+      static_cast<long long>(liven.max_in_flight));
   std::printf("server VmRSS every 5 s from the first baseline, MiB:");
   for (int64_t kb : rss_series_kb) std::printf(" %.0f", kb / 1024.0);
   std::printf("\n");
