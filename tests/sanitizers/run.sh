@@ -7,7 +7,10 @@
 #   tests/sanitizers/run.sh [extra ctest arguments, e.g. -R store -L unit]
 #
 # Environment: BUILD_DIR (default build-asan), JOBS (default 2), EXCLUDE
-# (a ctest -E regex; default: none). Exit status: ctest's.
+# (a ctest -E regex; default: the deploy manifest tests, which compare the
+# Dockerfile's runtime packages with the libraries the build's binaries
+# link: an Asan build links libasan/libubsan, so they only apply to
+# Release). Exit status: ctest's.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
@@ -23,5 +26,5 @@ export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1:check_initia
 export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/tests/sanitizers/lsan.supp:print_suppressions=0}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 args=(--test-dir "$build" --output-on-failure -j"$jobs")
-[[ -n ${EXCLUDE:-} ]] && args+=(-E "$EXCLUDE")
+args+=(-E "${EXCLUDE:-^deploy_manifests}")
 ctest "${args[@]}" "$@"
