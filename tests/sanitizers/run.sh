@@ -22,7 +22,10 @@ cmake --build "$build" -j"$jobs"
 
 # Leaks count (LeakSanitizer runs at exit); the first report of any kind
 # ends the test that made it. The suppressions name only third-party code.
-export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1:check_initialization_order=1}
+# fast_unwind_on_malloc=0: Debian's OpenCV has no frame pointers, so the
+# fast unwinder stops inside it and leak stacks cannot be matched against
+# the suppressions (or attributed) without the slow one.
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1:check_initialization_order=1:fast_unwind_on_malloc=0}
 export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/tests/sanitizers/lsan.supp:print_suppressions=0}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 args=(--test-dir "$build" --output-on-failure -j"$jobs")
