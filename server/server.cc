@@ -39,6 +39,20 @@ struct Server::State {
 
   absl::Mutex mu;
   bool shut_down ABSL_GUARDED_BY(mu) = false;
+
+  // Marks each enabled service SERVING, except that SegmentationService and
+  // the whole server ("") wait until the models are loaded.
+  void ReportHealth() {
+    grpc::HealthCheckServiceInterface* health =
+        grpc_server->GetHealthCheckService();
+    const bool models_loaded = models->loaded();
+    for (const std::string& name : service_names) {
+      const bool needs_models =
+          name == v1::SegmentationService::service_full_name();
+      health->SetServingStatus(name, models_loaded || !needs_models);
+    }
+    health->SetServingStatus("", models_loaded);
+  }
 };
 
 Server::Server(std::unique_ptr<State> state) : state_(std::move(state)) {}
@@ -123,16 +137,8 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
     return absl::UnavailableError(absl::StrCat(
         "cannot listen on ", options.listen_address, " (address in use?)"));
   }
-  grpc::HealthCheckServiceInterface* health =
-      state->grpc_server->GetHealthCheckService();
-  const bool models_loaded = state->models->loaded();
-  for (const std::string& name : state->service_names) {
-    const bool needs_models =
-        name == v1::SegmentationService::service_full_name();
-    health->SetServingStatus(name, models_loaded || !needs_models);
-  }
-  health->SetServingStatus("", models_loaded);
-  if (!models_loaded) {
+  state->ReportHealth();
+  if (!state->models->loaded()) {
     State* raw = state.get();
     state->model_loader = std::thread([raw] {
       const absl::Status loaded = raw->models->Reload();
@@ -142,11 +148,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
       }
       absl::MutexLock lock(&raw->mu);
       if (raw->shut_down) return;  // Health stays NOT_SERVING.
-      grpc::HealthCheckServiceInterface* health =
-          raw->grpc_server->GetHealthCheckService();
-      for (const std::string& name : raw->service_names)
-        health->SetServingStatus(name, true);
-      health->SetServingStatus("", true);
+      raw->ReportHealth();
     });
   }
   return std::unique_ptr<Server>(new Server(std::move(state)));
