@@ -92,8 +92,10 @@ absl::Status Timed(const std::string& stage, std::vector<StageTiming>& timings,
   return status;
 }
 
-// Submits the label files of `indices` as masks of `kind`.
+// Submits the ground-truth ids (`labels`, one per frame) of `indices` as
+// masks of `kind`.
 absl::Status SubmitLabels(Client& client, const DemoInput& input,
+                          const std::vector<cv::Mat>& labels,
                           const std::vector<int64_t>& indices,
                           v1::MaskKind kind, const std::string& author,
                           bool show_progress) {
@@ -104,9 +106,7 @@ absl::Status SubmitLabels(Client& client, const DemoInput& input,
           input.sequence_id),
       static_cast<int64_t>(indices.size()));
   for (int64_t index : indices) {
-    TRANSEG_ASSIGN_OR_RETURN(
-        const cv::Mat ids,
-        data::ReadLabelMap(input.labels[index], *input.ontology));
+    const cv::Mat& ids = labels[index];
     std::vector<uchar> png;
     if (!cv::imencode(".png", ids, png)) {
       return absl::InternalError("PNG encoding of a label map failed");
@@ -140,6 +140,13 @@ absl::StatusOr<DemoSequenceResult> RunLoop(Client& client,
   result.source = input.source;
   result.ontology = input.ontology;
   result.score_is_jf = input.score_jf;
+  // The ground truth is read once: the simulated annotator, the scoring
+  // upload and the report all use these ids.
+  for (const std::filesystem::path& file : input.labels) {
+    TRANSEG_ASSIGN_OR_RETURN(cv::Mat ids,
+                             data::ReadLabelMap(file, *input.ontology));
+    result.ground_truth.push_back(std::move(ids));
+  }
 
   std::printf("[%s] upload %lld frames\n", id.c_str(),
               static_cast<long long>(n));
@@ -180,14 +187,15 @@ absl::StatusOr<DemoSequenceResult> RunLoop(Client& client,
   for (int64_t i = 0; i < n; ++i) all[i] = i;
   TRANSEG_RETURN_IF_ERROR(
       Timed(absl::StrCat(id, ": annotate keyframes (simulated)"), timings, [&] {
-        return SubmitLabels(client, input, result.keyframes,
-                            v1::MASK_KIND_ANNOTATION, "demo-annotator",
-                            show_progress);
+        return SubmitLabels(client, input, result.ground_truth,
+                            result.keyframes, v1::MASK_KIND_ANNOTATION,
+                            "demo-annotator", show_progress);
       }));
   TRANSEG_RETURN_IF_ERROR(
       Timed(absl::StrCat(id, ": upload ground truth"), timings, [&] {
-        return SubmitLabels(client, input, all, v1::MASK_KIND_GROUND_TRUTH,
-                            "demo-ci", show_progress);
+        return SubmitLabels(client, input, result.ground_truth, all,
+                            v1::MASK_KIND_GROUND_TRUTH, "demo-ci",
+                            show_progress);
       }));
 
   std::printf("[%s] propagate (bidirectional) from the keyframes\n",
@@ -247,14 +255,11 @@ absl::StatusOr<DemoSequenceResult> RunLoop(Client& client,
   TRANSEG_RETURN_IF_ERROR(decode_error);
   for (int64_t i = 0; i < n; ++i) {
     TRANSEG_ASSIGN_OR_RETURN(cv::Mat frame, io::ReadImageFile(input.frames[i]));
-    TRANSEG_ASSIGN_OR_RETURN(
-        cv::Mat gt, data::ReadLabelMap(input.labels[i], *input.ontology));
     if (result.predictions[i].empty()) {
       return absl::DataLossError(
           absl::StrCat("the server stored no result for frame ", id, "/", i));
     }
     result.frames.push_back(std::move(frame));
-    result.ground_truth.push_back(std::move(gt));
   }
   return result;
 }
