@@ -94,8 +94,10 @@ refused "ci may not upload" PERMISSION_DENIED "may not call" \
 # --- the same loop embedded: byte-identical outputs --------------------------
 embedded=(--data-dir "$work/embedded")
 "$transeg" upload "$frames" --sequence blackswan --no-progress "${embedded[@]}" >/dev/null
-check "embedded loop runs" bash -c "$(declare -f annotate propagate_and_score); transeg='$transeg' truth='$truth'; \
-  annotate '$work/e' ${embedded[*]} && propagate_and_score '$work/e' ${embedded[*]}"
+embedded_loop() {
+  annotate "$work/e" "${embedded[@]}" && propagate_and_score "$work/e" "${embedded[@]}"
+}
+check "embedded loop runs" embedded_loop
 check "picks are byte-identical remote and embedded" diff -r "$work/r/picks" "$work/e/picks"
 check "results are byte-identical remote and embedded" diff -r "$work/r/results" "$work/e/results"
 check "scores are byte-identical remote and embedded" cmp -s "$work/r/score.json" "$work/e/score.json"
