@@ -1,9 +1,12 @@
-# syntax=docker/dockerfile:1
 # transeg-server image. Build from the repository root (the build context must
 # hold the sources; .dockerignore keeps build trees and .git out):
 #   docker build -f deploy/Dockerfile -t transeg:0.1.0 .
 # docs/deploy.md explains running it; tests/deploy/validate_manifests.py
 # checks this file (COPY sources, runtime packages) without a Docker daemon.
+# No `# syntax=` line on purpose: it makes BuildKit pull the frontend image
+# docker/dockerfile from Docker Hub before anything else, and fails where
+# Docker Hub cannot be reached. The frontend built into Docker >= 20.10
+# already knows `RUN --mount=type=cache` (checked with 20.10.24).
 
 # ---- Stage 1: build on full Debian 12 with the project's own dependency list.
 FROM debian:12 AS build

@@ -29,7 +29,9 @@ so this script does the checks that matter for these manifests itself:
   Dockerfile: stages on Debian 12, every COPY source exists and is not
     excluded by .dockerignore, built files copied from the build stage are
     binaries CMake defines, non-root USER, a HEALTHCHECK through
-    transeg-health, the ports, ENTRYPOINT flags that exist; the runtime
+    transeg-health, the ports, ENTRYPOINT flags that exist, no `# syntax=`
+    parser directive (BuildKit would pull that frontend image from Docker
+    Hub before building, which fails offline); the runtime
     packages exist in Debian, none is -dev, and (with --binary) they are
     exactly the packages of the libraries the binaries link.
 
@@ -910,7 +912,20 @@ def linked_packages(binary):
 
 def check_dockerfile(repo, code, binaries, errors):
   path = os.path.join(repo, "deploy/Dockerfile")
-  docker = Dockerfile(read(path))
+  text = read(path)
+  docker = Dockerfile(text)
+  # Parser directives are `# name=value` comments before anything else.
+  # `syntax` makes BuildKit fetch the named frontend image first (from
+  # Docker Hub for docker/dockerfile:1): the build then fails without a
+  # registry, and the built-in frontend of Docker >= 20.10 has the
+  # RUN --mount syntax anyway.
+  for line in text.splitlines():
+    m = re.match(r"#\s*(\w+)\s*=", line)
+    if not m:
+      break
+    if m.group(1).lower() == "syntax":
+      errors.append("Dockerfile: a `# syntax=` directive pulls the frontend "
+                    "image from a registry before the build")
   stages = [a.split() for a in docker.all("FROM")]
   if len(stages) < 2 or stages[0][0] != "debian:12" or \
       stages[-1][0] != "debian:12-slim":
@@ -1128,6 +1143,9 @@ BREAKS = [
      "transeg_ingested_bytes_total is not on the dashboard"),
     ("deploy/grafana/transeg-dashboard.json", '"uid": "transeg-overview",',
      '"uid": "transeg-overview",,', "JSON does not parse"),
+    ("deploy/Dockerfile", "# transeg-server image.",
+     "# syntax=docker/dockerfile:1\n# transeg-server image.",
+     "`# syntax=` directive pulls the frontend"),
     ("deploy/Dockerfile", "COPY client client", "COPY clients client",
      "COPY source clients does not exist"),
     (".dockerignore", "compile_commands.json", "compile_commands.json\nclient",
