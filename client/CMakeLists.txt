@@ -9,6 +9,7 @@ transeg_cc_library(NAME transeg_client_lib
     connection.cc
     embedded_server.cc
     frame_source.cc
+    live_window.cc
     progress_bar.cc
     training_export.cc
     uploader.cc

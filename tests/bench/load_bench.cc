@@ -12,6 +12,10 @@
 //
 // Baseline in the same run: one robot of each kind alone, one kind at a
 // time, for --baseline_seconds; the concurrent phase is reported against it.
+// The concurrent phase runs twice: live robots with no bound on their frames
+// in flight, then with a client window of --live_max_in_flight frames
+// (client/live_window.h), which drops the camera frames that find it full,
+// as `transeg live` does.
 //
 // Measured: errors (any error is printed and the program exits 1);
 // latency per frame (live: frame handed to Write -> its result read;
@@ -53,6 +57,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "client/client.h"
+#include "client/live_window.h"
 #include "core/util/status_macros.h"
 #include "core/util/temp_dir.h"
 #include "tests/bench/bench_sample_data.h"
@@ -65,6 +70,9 @@ ABSL_FLAG(double, baseline_seconds, 10.0,
           "Length of each one-robot-alone baseline phase, s");
 ABSL_FLAG(int32_t, max_frames, 1000, "Frames per robot and phase, at most");
 ABSL_FLAG(double, live_fps, 2.0, "Frames/s each live robot sends");
+ABSL_FLAG(int32_t, live_max_in_flight, 2,
+          "Window of the live robots in the second concurrent phase: most "
+          "frames sent whose result has not come back (more are dropped)");
 ABSL_FLAG(double, upload_fps, 10.0,
           "Frames/s each uploading robot sends; 0: as fast as flow control "
           "allows");
@@ -283,9 +291,10 @@ class ServerSampler {
 
 // Bounds of one robot in one phase.
 struct RobotLimits {
-  double seconds = 0;  // Stops sending after this long.
-  int max_frames = 0;  // Or after this many frames.
-  double fps = 0;      // Send rate; 0: unpaced.
+  double seconds = 0;     // Stops sending after this long.
+  int max_frames = 0;     // Or after this many frames.
+  double fps = 0;         // Send rate; 0: unpaced.
+  int max_in_flight = 0;  // Live: the window (client/live_window.h); 0: none.
 };
 
 // What one robot measured.
@@ -294,9 +303,11 @@ struct RobotRun {
   double seconds = 0;               // First send -> the call finished.
   std::vector<double> latencies_s;  // One per frame (see the file comment).
   std::vector<std::string> errors;  // Each problem, described.
-  // Live: the most frames sent whose result had not come back, sampled at
-  // each result (server queue + transport buffers + the frame in work).
+  // Live: the most frames sent whose result had not come back (server
+  // queue + transport buffers + the frame in work), and the frames the
+  // window dropped.
   int64_t max_in_flight = 0;
+  int64_t dropped = 0;
 };
 
 // Sleeps until frame i's slot at `fps` (none when fps is 0).
@@ -343,36 +354,35 @@ RobotRun RunLiveRobot(client::Client& client, const std::string& session_id,
                       const RobotLimits& limits) {
   RobotRun run;
   std::unique_ptr<client::Client::LiveStream> stream = client.StartLive();
-  std::mutex mu;
-  std::vector<Clock::time_point> sent_at;  // Index i: frame i handed over.
+  // The robot is a camera: a frame that finds the window full is dropped.
+  client::LiveWindow window(
+      {.max_in_flight = limits.max_in_flight, .drop_when_full = true});
   const auto start = Clock::now();
   std::thread writer([&] {
+    bool first = true;
     for (int i = 0;
          i < limits.max_frames && SecondsSince(start) < limits.seconds; ++i) {
       WaitForSlot(start, i, limits.fps);
+      const client::LiveWindow::Admission admission = window.Admit(i);
+      if (admission == client::LiveWindow::Admission::kDropped) continue;
+      if (admission == client::LiveWindow::Admission::kClosed) break;
       v1::LiveFrame message;
-      if (i == 0) message.set_reference_sequence_id("reference");
+      if (first) message.set_reference_sequence_id("reference");
+      first = false;
       message.mutable_frame()->set_sequence_id(session_id);
       message.mutable_frame()->set_index(i);
       // Frame 0 is the reference; the live frames are 1..49, cycled.
       message.mutable_frame()->set_image(images[1 + i % (images.size() - 1)]);
-      {
-        std::lock_guard<std::mutex> lock(mu);
-        sent_at.push_back(Clock::now());
-      }
       if (!stream->Write(message)) break;  // Finish says why.
     }
     stream->WritesDone();
   });
   v1::FrameSegmentation result;
   while (stream->Read(&result)) {
-    const auto now = Clock::now();
-    std::lock_guard<std::mutex> lock(mu);
-    if (result.index() != run.frames ||
-        result.index() >= static_cast<int64_t>(sent_at.size())) {
-      run.errors.push_back(absl::StrCat("live ", session_id, ": result ",
-                                        result.index(), " where ", run.frames,
-                                        " was due"));
+    absl::StatusOr<double> in_flight = window.Complete(result.index());
+    if (!in_flight.ok()) {
+      run.errors.push_back(absl::StrCat("live ", session_id, ": ",
+                                        in_flight.status().message()));
       stream->Cancel();
       break;
     }
@@ -380,21 +390,21 @@ RobotRun RunLiveRobot(client::Client& client, const std::string& session_id,
       run.errors.push_back(absl::StrCat("live ", session_id, ": result ",
                                         result.index(), " has no labels"));
     }
-    run.latencies_s.push_back(
-        std::chrono::duration<double>(now - sent_at[result.index()]).count());
-    run.max_in_flight = std::max(
-        run.max_in_flight, static_cast<int64_t>(sent_at.size()) - run.frames);
+    run.latencies_s.push_back(*in_flight);
     ++run.frames;
   }
+  window.Close();
   writer.join();
   const absl::Status finished = stream->Finish();
   run.seconds = SecondsSince(start);
+  run.max_in_flight = window.max_in_flight_seen();
+  run.dropped = window.dropped();
   if (!finished.ok()) {
     run.errors.push_back(
         absl::StrCat("live ", session_id, ": ", finished.ToString()));
-  } else if (run.frames != static_cast<int64_t>(sent_at.size())) {
+  } else if (run.frames != window.admitted()) {
     run.errors.push_back(absl::StrCat("live ", session_id, ": ", run.frames,
-                                      " results for ", sent_at.size(),
+                                      " results for ", window.admitted(),
                                       " frames"));
   }
   return run;
@@ -418,8 +428,9 @@ struct PhaseResult {
   std::vector<RobotRun> live;
 };
 
+// `live_window`: the live robots' max_in_flight (0: no bound).
 PhaseResult RunPhase(const std::string& name, const std::string& target,
-                     int uploaders, int live, double seconds,
+                     int uploaders, int live, double seconds, int live_window,
                      const std::vector<std::string>& images) {
   PhaseResult phase;
   phase.name = name;
@@ -427,9 +438,9 @@ PhaseResult RunPhase(const std::string& name, const std::string& target,
   phase.live.resize(live);
   const int max_frames = absl::GetFlag(FLAGS_max_frames);
   const RobotLimits upload_limits{seconds, max_frames,
-                                  absl::GetFlag(FLAGS_upload_fps)};
+                                  absl::GetFlag(FLAGS_upload_fps), 0};
   const RobotLimits live_limits{seconds, max_frames,
-                                absl::GetFlag(FLAGS_live_fps)};
+                                absl::GetFlag(FLAGS_live_fps), live_window};
   std::vector<std::thread> robots;
   for (int r = 0; r < uploaders; ++r) {
     robots.emplace_back([&, r] {
@@ -458,6 +469,7 @@ struct KindFigures {
   double p50_ms = 0;
   double p99_ms = 0;
   int64_t max_in_flight = 0;  // The largest of the robots' max_in_flight.
+  int64_t dropped = 0;
   int errors = 0;
 };
 
@@ -469,6 +481,7 @@ KindFigures Summarise(const std::vector<RobotRun>& runs) {
     figures.frames += run.frames;
     figures.seconds = std::max(figures.seconds, run.seconds);
     figures.max_in_flight = std::max(figures.max_in_flight, run.max_in_flight);
+    figures.dropped += run.dropped;
     figures.errors += static_cast<int>(run.errors.size());
     latencies.insert(latencies.end(), run.latencies_s.begin(),
                      run.latencies_s.end());
@@ -487,13 +500,17 @@ void PrintRow(const std::string& phase, const std::string& kind,
               const KindFigures& f, const KindFigures& alone) {
   const double per_robot = f.robots > 0 ? f.frames_per_s / f.robots : 0;
   const double alone_rate = alone.robots > 0 ? alone.frames_per_s : 0;
+  // Uploads have no window: nothing is dropped, Write blocks instead.
+  const bool live = kind == "live";
   std::printf(
-      "| %s | %s | %d | %lld | %.1f | %.2f | %.2f (%.2fx) | %.1f / %.1f "
-      "(%.2fx) | %d |\n",
+      "| %s | %s | %d | %lld | %s | %s | %.1f | %.2f | %.2f (%.2fx) | "
+      "%.1f / %.1f (%.2fx) | %d |\n",
       phase.c_str(), kind.c_str(), f.robots, static_cast<long long>(f.frames),
-      f.seconds, f.frames_per_s, per_robot,
-      alone_rate > 0 ? per_robot / alone_rate : 0, f.p50_ms, f.p99_ms,
-      alone.p50_ms > 0 ? f.p50_ms / alone.p50_ms : 0, f.errors);
+      live ? absl::StrCat(f.dropped).c_str() : "-",
+      live ? absl::StrCat(f.max_in_flight).c_str() : "-", f.seconds,
+      f.frames_per_s, per_robot, alone_rate > 0 ? per_robot / alone_rate : 0,
+      f.p50_ms, f.p99_ms, alone.p50_ms > 0 ? f.p50_ms / alone.p50_ms : 0,
+      f.errors);
 }
 
 std::string Mib(int64_t kb) { return absl::StrFormat("%.1f MiB", kb / 1024.0); }
@@ -563,16 +580,20 @@ int Run() {
 
   const std::string load_before = LoadAverage();
   const MemoryKb before = (*server)->Memory();
-  PhaseResult upload_alone, live_alone, concurrent;
+  const int window = absl::GetFlag(FLAGS_live_max_in_flight);
+  const std::string windowed_name = absl::StrCat("concurrent, window ", window);
+  PhaseResult upload_alone, live_alone, concurrent, windowed;
   int64_t peak_rss_kb = 0;
   int max_connections = 0;
   std::vector<int64_t> rss_series_kb;
   {
     ServerSampler sampler(**server);
-    upload_alone = RunPhase("alone", target, 1, 0, baseline_seconds, images);
-    live_alone = RunPhase("alone", target, 0, 1, baseline_seconds, images);
+    upload_alone = RunPhase("alone", target, 1, 0, baseline_seconds, 0, images);
+    live_alone = RunPhase("alone", target, 0, 1, baseline_seconds, 0, images);
     concurrent = RunPhase("concurrent", target, upload_robots, live_robots,
-                          seconds, images);
+                          seconds, 0, images);
+    windowed = RunPhase("windowed", target, upload_robots, live_robots, seconds,
+                        window, images);
     // The server after its clients have gone.
     std::this_thread::sleep_for(std::chrono::seconds(1));
     peak_rss_kb = sampler.max_rss_kb();
@@ -586,35 +607,35 @@ int Run() {
   const KindFigures live1 = Summarise(live_alone.live);
   const KindFigures upn = Summarise(concurrent.upload);
   const KindFigures liven = Summarise(concurrent.live);
+  const KindFigures upw = Summarise(windowed.upload);
+  const KindFigures livew = Summarise(windowed.live);
 
   std::printf(
       "load_bench: %d robots (%d upload at %.1f frames/s, %d live at %.1f "
       "frames/s), %.1f s concurrent, %.1f s baselines, <= %d frames per "
-      "robot\n",
+      "robot; second concurrent phase with a live window of %d\n",
       robots, upload_robots, absl::GetFlag(FLAGS_upload_fps), live_robots,
       absl::GetFlag(FLAGS_live_fps), seconds, baseline_seconds,
-      absl::GetFlag(FLAGS_max_frames));
+      absl::GetFlag(FLAGS_max_frames), window);
   std::printf("loadavg before: %s\nloadavg after:  %s\n", load_before.c_str(),
               load_after.c_str());
   std::printf(
-      "\n| phase | kind | robots | frames | s | frames/s (all) | frames/s per "
-      "robot (vs alone) | latency p50 / p99 ms (p50 vs alone) | errors |\n"
-      "|---|---|---|---|---|---|---|---|---|\n");
+      "\n| phase | kind | robots | frames | dropped | most in flight | s | "
+      "frames/s (all) | frames/s per robot (vs alone) | latency p50 / p99 ms "
+      "(p50 vs alone) | errors |\n"
+      "|---|---|---|---|---|---|---|---|---|---|---|\n");
   PrintRow("alone", "upload", up1, up1);
   PrintRow("alone", "live", live1, live1);
   PrintRow("concurrent", "upload", upn, up1);
   PrintRow("concurrent", "live", liven, live1);
+  PrintRow(windowed_name, "upload", upw, up1);
+  PrintRow(windowed_name, "live", livew, live1);
   std::printf(
       "\nserver VmRSS: before %s, largest sampled (100 ms) %s, after %s; "
       "VmHWM %s\nserver established connections, most at once: %d\n",
       Mib(before.rss).c_str(), Mib(peak_rss_kb).c_str(), Mib(after.rss).c_str(),
       Mib(after.hwm).c_str(), max_connections);
 
-  std::printf(
-      "live frames in flight per stream (sent, result not back), most: alone "
-      "%lld, concurrent %lld\n",
-      static_cast<long long>(live1.max_in_flight),
-      static_cast<long long>(liven.max_in_flight));
   std::printf("server VmRSS every 5 s from the first baseline, MiB:");
   for (int64_t kb : rss_series_kb) std::printf(" %.0f", kb / 1024.0);
   std::printf("\n");
@@ -623,7 +644,8 @@ int Run() {
   if (!stopped.ok()) {
     std::fprintf(stderr, "ERROR: %s\n", stopped.ToString().c_str());
   }
-  const int errors = up1.errors + live1.errors + upn.errors + liven.errors;
+  const int errors = up1.errors + live1.errors + upn.errors + liven.errors +
+                     upw.errors + livew.errors;
   if (errors > 0 || !stopped.ok()) {
     std::fprintf(stderr, "load_bench: %d errors\n", errors);
     return 1;

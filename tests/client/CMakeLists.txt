@@ -15,3 +15,4 @@ transeg_cc_test(NAME picks_command_test
   DEPS transeg_client_lib transeg_server_lib transeg_core_data transeg_core_store
        transeg_core_io nlohmann_json::nlohmann_json
   LABELS integration)
+transeg_cc_test(NAME live_window_test SRCS live_window_test.cc DEPS transeg_client_lib)
