@@ -61,15 +61,27 @@ TEST(SqliteStoreCrashTest, KilledWriterLosesNothingAcknowledged) {
       RunWriter(dir.path(), next_index, fds[1]);
     }
     close(fds[1]);
-    // Let the writer store a few frames, then kill it at a random moment.
-    std::this_thread::sleep_for(std::chrono::milliseconds(
-        std::uniform_int_distribution<int>(20, 200)(rng)));
-    ASSERT_EQ(kill(child, SIGKILL), 0);
+    // Wait for the writer's first acknowledged frame, so that every round
+    // makes progress however slow the build (an ASan build needs over
+    // 200 ms to open the store), then kill it at a random moment after it:
+    // the delays span several frame writes, so kills land both between and
+    // inside writes.
+    int64_t index;
+    const bool first_acknowledged =
+        read(fds[0], &index, sizeof(index)) == sizeof(index);
+    if (first_acknowledged) {
+      acknowledged.insert(index);
+      next_index = std::max(next_index, index + 1);
+      std::this_thread::sleep_for(std::chrono::milliseconds(
+          std::uniform_int_distribution<int>(0, 100)(rng)));
+    }
+    kill(child, SIGKILL);
     int status = 0;
     ASSERT_EQ(waitpid(child, &status, 0), child);
+    ASSERT_TRUE(first_acknowledged)
+        << "the writer acknowledged no frame; it exited with status " << status;
     ASSERT_TRUE(WIFSIGNALED(status))
         << "writer exited by itself with " << WEXITSTATUS(status);
-    int64_t index;
     while (read(fds[0], &index, sizeof(index)) == sizeof(index)) {
       acknowledged.insert(index);
       next_index = std::max(next_index, index + 1);
@@ -89,8 +101,6 @@ TEST(SqliteStoreCrashTest, KilledWriterLosesNothingAcknowledged) {
     }
     absl::StatusOr<std::vector<FrameRecord>> visible =
         (*store)->ListFrames("crash", 0, next_index + 1);
-    if (acknowledged.empty() && !visible.ok())
-      continue;  // killed before any commit
     ASSERT_TRUE(visible.ok()) << visible.status();
     for (const FrameRecord& record : *visible) {
       absl::StatusOr<std::string> bytes =
@@ -100,8 +110,10 @@ TEST(SqliteStoreCrashTest, KilledWriterLosesNothingAcknowledged) {
       EXPECT_EQ(*bytes, FrameBytes(record.index));
     }
   }
+  // More than the one frame per round waited for: some kills came after
+  // several writes.
   EXPECT_GT(acknowledged.size(), static_cast<size_t>(kKills))
-      << "the writer made no progress";
+      << "the writer never got past its first frame";
 }
 
 }  // namespace
