@@ -7,6 +7,7 @@ transeg_cc_library(NAME transeg_grpc_status
 transeg_cc_library(NAME transeg_server_lib
   SRCS
     auth.cc
+    call_limit.cc
     frame_selection.cc
     get_frames_reactor.cc
     get_segmentation_reactor.cc

@@ -6,6 +6,7 @@
 #include "server/get_frames_reactor.h"
 #include "server/grpc_status.h"
 #include "server/proto_convert.h"
+#include "server/refused_call.h"
 #include "server/select_frames_reactor.h"
 #include "server/submit_masks_reactor.h"
 #include "server/upload_sequence_reactor.h"
@@ -55,8 +56,12 @@ grpc::ServerWriteReactor<v1::Frame>* LabellingService::GetFrames(
 
 grpc::ServerWriteReactor<v1::Pick>* LabellingService::SelectFrames(
     grpc::CallbackServerContext* context, const v1::SelectRequest* request) {
-  return new SelectFramesReactor(store_, models_->Current(), metrics_, context,
-                                 *request);
+  absl::StatusOr<CallLimit::Slot> slot = batch_calls_->Acquire();
+  if (!slot.ok()) {
+    return new RefusedCall<grpc::ServerWriteReactor<v1::Pick>>(slot.status());
+  }
+  return new SelectFramesReactor(*std::move(slot), store_, models_->Current(),
+                                 metrics_, context, *request);
 }
 
 grpc::ServerUnaryReactor* LabellingService::GetAnnotationStatus(

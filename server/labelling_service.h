@@ -10,6 +10,7 @@
 #define TRANSEG_SERVER_LABELLING_SERVICE_H_
 
 #include "core/store/store.h"
+#include "server/call_limit.h"
 #include "server/model_catalog.h"
 #include "server/telemetry.h"
 #include "transeg/v1/labelling.grpc.pb.h"
@@ -18,11 +19,15 @@ namespace transeg::server {
 
 class LabellingService final : public v1::LabellingService::CallbackService {
  public:
-  // `store`, `models` (descriptor sources of SelectFrames) and `metrics`
-  // are not owned and must outlive the service.
+  // `store`, `models` (descriptor sources of SelectFrames), `metrics` and
+  // `batch_calls` (the cap SelectFrames shares with Propagate) are not
+  // owned and must outlive the service.
   LabellingService(store::Store* store, const ModelCatalog* models,
-                   ServerMetrics* metrics)
-      : store_(store), models_(models), metrics_(metrics) {}
+                   ServerMetrics* metrics, CallLimit* batch_calls)
+      : store_(store),
+        models_(models),
+        metrics_(metrics),
+        batch_calls_(batch_calls) {}
 
   grpc::ServerReadReactor<v1::Frame>* UploadSequence(
       grpc::CallbackServerContext* context,
@@ -55,6 +60,7 @@ class LabellingService final : public v1::LabellingService::CallbackService {
   store::Store* const store_;
   const ModelCatalog* const models_;
   ServerMetrics* const metrics_;
+  CallLimit* const batch_calls_;
 };
 
 }  // namespace transeg::server

@@ -41,6 +41,12 @@ ABSL_FLAG(std::string, auth_config, "",
 ABSL_FLAG(int32_t, live_queue_frames, 4,
           "SegmentLive: frames of one call held between reading and the end "
           "of their segmentation, at most (back-pressure bound, >= 1)");
+ABSL_FLAG(int32_t, max_batch_calls, 4,
+          "SelectFrames and Propagate calls running at once, at most; more "
+          "are refused RESOURCE_EXHAUSTED (0: no cap)");
+ABSL_FLAG(int32_t, max_live_streams, 64,
+          "SegmentLive streams open at once, at most; more are refused "
+          "RESOURCE_EXHAUSTED (0: no cap)");
 ABSL_FLAG(double, shutdown_grace_seconds, 10.0,
           "On SIGTERM/SIGINT, how long calls in flight may finish before "
           "cancellation");
@@ -72,6 +78,8 @@ int main(int argc, char** argv) {
   options.model_dir = absl::GetFlag(FLAGS_model_dir);
   options.max_frame_bytes = absl::GetFlag(FLAGS_max_frame_bytes);
   options.live_queue_frames = absl::GetFlag(FLAGS_live_queue_frames);
+  options.max_batch_calls = absl::GetFlag(FLAGS_max_batch_calls);
+  options.max_live_streams = absl::GetFlag(FLAGS_max_live_streams);
   options.tls_cert_file = absl::GetFlag(FLAGS_tls_cert);
   options.tls_key_file = absl::GetFlag(FLAGS_tls_key);
   options.tls_client_ca_file = absl::GetFlag(FLAGS_tls_client_ca);

@@ -171,11 +171,12 @@ class PropagateReactor::Sink final : public propagation::SequenceSink {
   const char* const mode_;
 };
 
-PropagateReactor::PropagateReactor(store::Store* store,
+PropagateReactor::PropagateReactor(CallLimit::Slot slot, store::Store* store,
                                    std::shared_ptr<const ModelRegistry> models,
                                    ServerMetrics* metrics,
                                    const v1::PropagateRequest& request)
-    : store_(store),
+    : slot_(std::move(slot)),
+      store_(store),
       models_(std::move(models)),
       metrics_(metrics),
       request_(request) {

@@ -27,6 +27,7 @@
 #include "absl/status/status.h"
 #include "absl/synchronization/mutex.h"
 #include "core/store/store.h"
+#include "server/call_limit.h"
 #include "server/model_registry.h"
 #include "server/telemetry.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
@@ -41,8 +42,8 @@ class PropagateReactor final
 
   // Starts the worker. `store` and `metrics` are not owned and must
   // outlive the call; `models` is the snapshot the call works on, kept
-  // until it ends. Deletes itself when done.
-  PropagateReactor(store::Store* store,
+  // until it ends. Deletes itself when done, giving `slot` back then.
+  PropagateReactor(CallLimit::Slot slot, store::Store* store,
                    std::shared_ptr<const ModelRegistry> models,
                    ServerMetrics* metrics, const v1::PropagateRequest& request);
 
@@ -65,6 +66,8 @@ class PropagateReactor final
   // nothing is left to send. Called without mu_ held.
   void Pump();
 
+  // The call's place under the server's batch-call cap.
+  const CallLimit::Slot slot_;
   store::Store* const store_;
   // The snapshot the call started with (server/model_catalog.h).
   const std::shared_ptr<const ModelRegistry> models_;

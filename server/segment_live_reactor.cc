@@ -57,11 +57,16 @@ struct SegmentLiveReactor::Session {
   int64_t last_index = -1;
 };
 
-SegmentLiveReactor::SegmentLiveReactor(const store::Store* store,
+SegmentLiveReactor::SegmentLiveReactor(CallLimit::Slot slot,
+                                       const store::Store* store,
                                        const ModelCatalog* models,
                                        ServerMetrics* metrics,
                                        const SegmentLiveOptions& options)
-    : store_(store), models_(models), metrics_(metrics), options_(options) {
+    : slot_(std::move(slot)),
+      store_(store),
+      models_(models),
+      metrics_(metrics),
+      options_(options) {
   {
     absl::MutexLock lock(&mu_);
     read_in_flight_ = true;

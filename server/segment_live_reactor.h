@@ -52,6 +52,7 @@
 #include "absl/synchronization/mutex.h"
 #include "core/propagation/label_propagation.h"
 #include "core/store/store.h"
+#include "server/call_limit.h"
 #include "server/model_catalog.h"
 #include "server/telemetry.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
@@ -72,14 +73,16 @@ class SegmentLiveReactor final
     : public grpc::ServerBidiReactor<v1::LiveFrame, v1::FrameSegmentation> {
  public:
   // Starts the worker and the first read. Deletes itself once the call is
-  // done and the worker has returned. `store`, `models` and `metrics` are
+  // done and the worker has returned, giving `slot` back then. `store`,
+  // `models` and `metrics` are
   // not owned and must outlive the call (the server waits for its calls).
   // A stream follows the catalog: when its model's active version changes
   // mid-stream, the reference set is re-read with the new version and the
   // replies from then on name it (the propagation context restarts from
   // the references).
-  SegmentLiveReactor(const store::Store* store, const ModelCatalog* models,
-                     ServerMetrics* metrics, const SegmentLiveOptions& options);
+  SegmentLiveReactor(CallLimit::Slot slot, const store::Store* store,
+                     const ModelCatalog* models, ServerMetrics* metrics,
+                     const SegmentLiveOptions& options);
 
   void OnReadDone(bool ok) override;
   void OnWriteDone(bool ok) override;
@@ -126,6 +129,8 @@ class SegmentLiveReactor final
   // Drops one reference (the call's or the worker's); the last deletes.
   void Unref();
 
+  // The call's place under the server's live-stream cap.
+  const CallLimit::Slot slot_;
   const store::Store* const store_;
   const ModelCatalog* const models_;
   ServerMetrics* const metrics_;

@@ -19,6 +19,7 @@
 #include "server/grpc_status.h"
 #include "server/propagate_reactor.h"
 #include "server/proto_convert.h"
+#include "server/refused_call.h"
 
 namespace transeg::server {
 namespace {
@@ -304,7 +305,14 @@ grpc::ServerUnaryReactor* SegmentationService::ReloadModels(
 
 grpc::ServerBidiReactor<v1::LiveFrame, v1::FrameSegmentation>*
 SegmentationService::SegmentLive(grpc::CallbackServerContext* /*context*/) {
-  return new SegmentLiveReactor(store_, models_, metrics_, live_);
+  absl::StatusOr<CallLimit::Slot> slot = live_streams_->Acquire();
+  if (!slot.ok()) {
+    return new RefusedCall<
+        grpc::ServerBidiReactor<v1::LiveFrame, v1::FrameSegmentation>>(
+        slot.status());
+  }
+  return new SegmentLiveReactor(*std::move(slot), store_, models_, metrics_,
+                                live_);
 }
 
 absl::Status SegmentationService::ScoreStoredSequence(
@@ -385,7 +393,13 @@ grpc::ServerUnaryReactor* SegmentationService::Score(
 grpc::ServerWriteReactor<v1::FrameSegmentation>* SegmentationService::Propagate(
     grpc::CallbackServerContext* /*context*/,
     const v1::PropagateRequest* request) {
-  return new PropagateReactor(store_, models_->Current(), metrics_, *request);
+  absl::StatusOr<CallLimit::Slot> slot = batch_calls_->Acquire();
+  if (!slot.ok()) {
+    return new RefusedCall<grpc::ServerWriteReactor<v1::FrameSegmentation>>(
+        slot.status());
+  }
+  return new PropagateReactor(*std::move(slot), store_, models_->Current(),
+                              metrics_, *request);
 }
 
 grpc::ServerWriteReactor<v1::FrameSegmentation>*

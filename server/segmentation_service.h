@@ -16,6 +16,7 @@
 
 #include "absl/status/status.h"
 #include "core/store/store.h"
+#include "server/call_limit.h"
 #include "server/model_catalog.h"
 #include "server/segment_live_reactor.h"
 #include "server/telemetry.h"
@@ -26,16 +27,20 @@ namespace transeg::server {
 class SegmentationService final
     : public v1::SegmentationService::CallbackService {
  public:
-  // `store`, `models` and `metrics` are not owned and must outlive the
-  // service. `max_response_bytes` is the server's send limit: larger feature
-  // replies are refused with a message saying so. `live` configures every
-  // SegmentLive call.
+  // `store`, `models`, `metrics` and the caps (`batch_calls`, shared with
+  // SelectFrames, for Propagate; `live_streams` for SegmentLive) are not
+  // owned and must outlive the service. `max_response_bytes` is the
+  // server's send limit: larger feature replies are refused with a message
+  // saying so. `live` configures every SegmentLive call.
   SegmentationService(store::Store* store, ModelCatalog* models,
-                      ServerMetrics* metrics, int64_t max_response_bytes,
+                      ServerMetrics* metrics, CallLimit* batch_calls,
+                      CallLimit* live_streams, int64_t max_response_bytes,
                       const SegmentLiveOptions& live = {})
       : store_(store),
         models_(models),
         metrics_(metrics),
+        batch_calls_(batch_calls),
+        live_streams_(live_streams),
         max_response_bytes_(max_response_bytes),
         live_(live) {}
 
@@ -100,6 +105,8 @@ class SegmentationService final
   store::Store* const store_;
   ModelCatalog* const models_;
   ServerMetrics* const metrics_;
+  CallLimit* const batch_calls_;
+  CallLimit* const live_streams_;
   const int64_t max_response_bytes_;
   const SegmentLiveOptions live_;
 };

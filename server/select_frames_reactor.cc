@@ -10,10 +10,11 @@
 namespace transeg::server {
 
 SelectFramesReactor::SelectFramesReactor(
-    store::Store* store, std::shared_ptr<const ModelRegistry> models,
-    ServerMetrics* metrics, grpc::CallbackServerContext* context,
-    const v1::SelectRequest& request)
-    : store_(store),
+    CallLimit::Slot slot, store::Store* store,
+    std::shared_ptr<const ModelRegistry> models, ServerMetrics* metrics,
+    grpc::CallbackServerContext* context, const v1::SelectRequest& request)
+    : slot_(std::move(slot)),
+      store_(store),
       models_(std::move(models)),
       metrics_(metrics),
       context_(context),

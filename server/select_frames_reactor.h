@@ -17,6 +17,7 @@
 
 #include "absl/synchronization/mutex.h"
 #include "core/store/store.h"
+#include "server/call_limit.h"
 #include "server/frame_selection.h"
 #include "server/model_registry.h"
 #include "server/telemetry.h"
@@ -26,10 +27,10 @@ namespace transeg::server {
 
 class SelectFramesReactor final : public grpc::ServerWriteReactor<v1::Pick> {
  public:
-  // Starts the worker. Deletes itself when done. `store` and `metrics` are
-  // not owned and outlive the call; `models` is the snapshot the call
-  // works on, kept until it ends.
-  SelectFramesReactor(store::Store* store,
+  // Starts the worker. Deletes itself when done, giving `slot` back then.
+  // `store` and `metrics` are not owned and outlive the call; `models` is
+  // the snapshot the call works on, kept until it ends.
+  SelectFramesReactor(CallLimit::Slot slot, store::Store* store,
                       std::shared_ptr<const ModelRegistry> models,
                       ServerMetrics* metrics,
                       grpc::CallbackServerContext* context,
@@ -46,6 +47,8 @@ class SelectFramesReactor final : public grpc::ServerWriteReactor<v1::Pick> {
   absl::Status Stream(const FrameSelection& selection);
   bool Cancelled() const;
 
+  // The call's place under the server's batch-call cap.
+  const CallLimit::Slot slot_;
   store::Store* const store_;
   // The snapshot the call started with (server/model_catalog.h).
   const std::shared_ptr<const ModelRegistry> models_;

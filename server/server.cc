@@ -14,6 +14,7 @@
 #include "grpcpp/health_check_service_interface.h"
 #include "prometheus/exposer.h"
 #include "server/auth.h"
+#include "server/call_limit.h"
 #include "server/labelling_service.h"
 #include "server/model_catalog.h"
 #include "server/model_registry.h"
@@ -27,6 +28,9 @@ struct Server::State {
   std::unique_ptr<store::Store> store;
   ServerMetrics metrics;
   std::unique_ptr<ModelCatalog> models;
+  // Declared before the services: their calls hold slots until the end.
+  std::unique_ptr<CallLimit> batch_calls;
+  std::unique_ptr<CallLimit> live_streams;
   // The background load of load_models_in_background; joined at the end.
   std::thread model_loader;
   std::unique_ptr<LabellingService> labelling;
@@ -69,6 +73,12 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
                                                    options.live_queue_frames,
                                                    "; it must be >= 1"));
   }
+  if (options.max_batch_calls < 0 || options.max_live_streams < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("max_batch_calls is ", options.max_batch_calls,
+                     " and max_live_streams is ", options.max_live_streams,
+                     "; each must be >= 0 (0: no cap)"));
+  }
   auto state = std::make_unique<State>();
   state->options = options;
   // Bad TLS files or tokens stop the start before anything is opened.
@@ -110,9 +120,15 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
   if (!options.load_models_in_background) {
     TRANSEG_RETURN_IF_ERROR(state->models->Reload());
   }
+  state->batch_calls =
+      std::make_unique<CallLimit>("batch calls (SelectFrames, Propagate)",
+                                  "--max_batch_calls", options.max_batch_calls);
+  state->live_streams = std::make_unique<CallLimit>(
+      "SegmentLive streams", "--max_live_streams", options.max_live_streams);
   if (options.enable_labelling) {
     state->labelling = std::make_unique<LabellingService>(
-        state->store.get(), state->models.get(), &state->metrics);
+        state->store.get(), state->models.get(), &state->metrics,
+        state->batch_calls.get());
     builder.RegisterService(state->labelling.get());
     state->service_names.push_back(v1::LabellingService::service_full_name());
   }
@@ -121,7 +137,8 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
     live.queue_frames = options.live_queue_frames;
     state->segmentation = std::make_unique<SegmentationService>(
         state->store.get(), state->models.get(), &state->metrics,
-        max_message_bytes, live);
+        state->batch_calls.get(), state->live_streams.get(), max_message_bytes,
+        live);
     builder.RegisterService(state->segmentation.get());
     state->service_names.push_back(
         v1::SegmentationService::service_full_name());

@@ -41,6 +41,13 @@ struct ServerOptions {
   // SegmentLive's back-pressure bound: frames of one call read but not yet
   // segmented, at most (SegmentLiveOptions::queue_frames), >= 1.
   int live_queue_frames = 4;
+  // Caps on calls running at once (server/call_limit.h); a call beyond one
+  // is RESOURCE_EXHAUSTED. 0: no cap. Batch calls (SelectFrames and
+  // Propagate together) each work through whole sequences on a thread of
+  // their own, so a few at a time keep the cores busy and the memory
+  // bounded; a live stream holds a thread for as long as it lasts.
+  int max_batch_calls = 4;
+  int max_live_streams = 64;
   // false: Start loads every model of model_dir and fails on the first that
   // does not load or pass its self-check. true (transeg-server): Start
   // returns at once; segmentation and "" report NOT_SERVING until the models

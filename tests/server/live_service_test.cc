@@ -28,11 +28,13 @@
 #include "opencv2/imgcodecs.hpp"
 #include "opencv2/imgproc.hpp"
 #include "prometheus/metric_family.h"
+#include "server/call_limit.h"
 #include "server/model_registry.h"
 #include "server/segment_live_reactor.h"
 #include "server/segmentation_service.h"
 #include "server/server.h"
 #include "server/telemetry.h"
+#include "tests/server/server_fixture.h"
 #include "tests/testing/sample_data.h"
 #include "transeg/v1/labelling.grpc.pb.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
@@ -50,15 +52,11 @@ constexpr int kStoredFrames = 26;
 const std::vector<int> kAnnotated = {0, 25};
 
 std::string FramePath(const fs::path& data, int t) {
-  return (data / "davis2016/JPEGImages/480p/blackswan" /
-          absl::StrFormat("%05d.jpg", t))
-      .string();
+  return BlackswanFramePath(data, t).string();
 }
 
 std::string MaskPath(const fs::path& data, int t) {
-  return (data / "davis2016/Annotations/480p/blackswan" /
-          absl::StrFormat("%05d.png", t))
-      .string();
+  return BlackswanMaskPath(data, t).string();
 }
 
 std::string ReadBytes(const std::string& path) {
@@ -85,67 +83,24 @@ struct LiveResult {
   grpc::Status status;
 };
 
-class LiveServiceTest : public ::testing::Test {
+class LiveServiceTest : public ServerFixture {
  protected:
-  void SetUp() override { StartServer(fs::path()); }
+  void SetUp() override { StartServer(); }
 
   // (Re)starts the server over the same store with `model_dir`.
-  void StartServer(const fs::path& model_dir) {
-    labelling_.reset();
-    segmentation_.reset();
-    server_.reset();
+  void StartServerWithModels(const fs::path& model_dir) {
     ServerOptions options;
-    options.listen_address = "127.0.0.1:0";
-    options.metrics_address = "";
-    options.data_dir = dir_.path() / "store";
     options.model_dir = model_dir;
-    absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
-    ASSERT_TRUE(server.ok()) << server.status();
-    server_ = *std::move(server);
-    auto channel = grpc::CreateChannel(server_->target(),
-                                       grpc::InsecureChannelCredentials());
-    labelling_ = v1::LabellingService::NewStub(channel);
-    segmentation_ = v1::SegmentationService::NewStub(channel);
+    StartServer(options);
   }
 
   // Uploads frames 0..count-1 of blackswan as `sequence` and submits the
   // masks of `annotated` as annotations.
   void Store(const fs::path& data, const std::string& sequence, int count,
              const std::vector<int>& annotated) {
-    {
-      grpc::ClientContext context;
-      v1::UploadSummary summary;
-      auto writer = labelling_->UploadSequence(&context, &summary);
-      for (int t = 0; t < count; ++t) {
-        v1::Frame frame;
-        frame.set_sequence_id(sequence);
-        frame.set_index(t);
-        frame.set_image(ReadBytes(FramePath(data, t)));
-        ASSERT_TRUE(writer->Write(frame));
-      }
-      writer->WritesDone();
-      grpc::Status status = writer->Finish();
-      ASSERT_TRUE(status.ok()) << status.error_message();
-      ASSERT_EQ(summary.frames_stored(), count);
-    }
-    if (annotated.empty()) return;
-    grpc::ClientContext context;
-    v1::MaskReceipt receipt;
-    auto writer = labelling_->SubmitMasks(&context, &receipt);
-    for (int t : annotated) {
-      v1::Mask mask;
-      mask.set_sequence_id(sequence);
-      mask.set_index(t);
-      mask.mutable_labels()->set_width(854);
-      mask.mutable_labels()->set_height(480);
-      mask.mutable_labels()->set_png(ReadBytes(MaskPath(data, t)));
-      mask.set_ontology("davis");
-      mask.set_annotator("test");
-      ASSERT_TRUE(writer->Write(mask));
-    }
-    writer->WritesDone();
-    grpc::Status status = writer->Finish();
-    ASSERT_TRUE(status.ok()) << status.error_message();
+    ASSERT_NO_FATAL_FAILURE(
+        UploadBlackswan(data, sequence, FirstFrames(count)));
+    if (!annotated.empty()) SubmitBlackswanMasks(data, sequence, annotated);
   }
 
   // Sends `messages` from a second thread while reading every reply, as a
@@ -179,11 +134,6 @@ class LiveServiceTest : public ::testing::Test {
     EXPECT_TRUE(ok.status.ok()) << ok.status.error_message();
     EXPECT_EQ(ok.replies.size(), 1u);
   }
-
-  testing::ScopedTempDir dir_;
-  std::unique_ptr<Server> server_;
-  std::unique_ptr<v1::LabellingService::Stub> labelling_;
-  std::unique_ptr<v1::SegmentationService::Stub> segmentation_;
 };
 
 // Features as the server computes them: the DAVIS resize, then the
@@ -298,7 +248,7 @@ TEST_F(LiveServiceTest, ViTOfTheModelDirectoryEqualsCore) {
   fs::create_directories(models);
   const fs::path mini = "tests/testdata/vit/mini_dino.safetensors";
   fs::copy_file(mini, models / "mini.safetensors");
-  StartServer(models);
+  StartServerWithModels(models);
   Store(data, kReference, 1, {0});
   constexpr int kLive = 2;
   std::vector<v1::LiveFrame> messages;
@@ -523,7 +473,8 @@ class LiveQueueTest : public ::testing::Test {
     SegmentLiveOptions live;
     live.queue_frames = kBound;
     service_ = std::make_unique<SegmentationService>(
-        store_.get(), models_.get(), &metrics_, int64_t{64} << 20, live);
+        store_.get(), models_.get(), &metrics_, &no_cap_, &no_cap_,
+        int64_t{64} << 20, live);
     grpc::ServerBuilder builder;
     int port = 0;
     builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(),
@@ -575,6 +526,7 @@ class LiveQueueTest : public ::testing::Test {
 
   testing::ScopedTempDir dir_;
   ServerMetrics metrics_;
+  CallLimit no_cap_{"calls", "no flag", 0};  // Batch calls and streams.
   std::unique_ptr<store::Store> store_;
   std::unique_ptr<ModelCatalog> models_;
   std::unique_ptr<SegmentationService> service_;

@@ -22,6 +22,7 @@
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "server/server.h"
+#include "tests/server/server_fixture.h"
 #include "tests/testing/sample_data.h"
 #include "transeg/v1/labelling.grpc.pb.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
@@ -36,83 +37,21 @@ using ::testing::HasSubstr;
 constexpr int kFrames = 50;
 constexpr char kSequence[] = "blackswan";
 
-fs::path FramePath(const fs::path& data, int i) {
-  return data / "davis2016/JPEGImages/480p/blackswan" /
-         absl::StrFormat("%05d.jpg", i);
-}
-fs::path MaskPath(const fs::path& data, int i) {
-  return data / "davis2016/Annotations/480p/blackswan" /
-         absl::StrFormat("%05d.png", i);
-}
-
-class PropagationServiceTest : public ::testing::Test {
+class PropagationServiceTest : public ServerFixture {
  protected:
-  void StartServer(const fs::path& model_dir = fs::path()) {
-    labelling_.reset();
-    segmentation_.reset();
-    server_.reset();
+  void StartServerWithModels(const fs::path& model_dir) {
     ServerOptions options;
-    options.listen_address = "127.0.0.1:0";
-    options.metrics_address = "";
-    options.data_dir = data_dir_.path() / "store";
     options.model_dir = model_dir;
-    absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
-    ASSERT_TRUE(server.ok()) << server.status();
-    server_ = std::move(*server);
-    auto channel = grpc::CreateChannel(server_->target(),
-                                       grpc::InsecureChannelCredentials());
-    labelling_ = v1::LabellingService::NewStub(channel);
-    segmentation_ = v1::SegmentationService::NewStub(channel);
-  }
-
-  // Uploads frames [0, count) of blackswan as `sequence`.
-  void Upload(const fs::path& data, const std::string& sequence, int count) {
-    grpc::ClientContext context;
-    v1::UploadSummary summary;
-    auto writer = labelling_->UploadSequence(&context, &summary);
-    for (int i = 0; i < count; ++i) {
-      v1::Frame frame;
-      frame.set_sequence_id(sequence);
-      frame.set_index(i);
-      frame.set_image(*io::ReadFileBytes(FramePath(data, i)));
-      ASSERT_TRUE(writer->Write(frame));
-    }
-    writer->WritesDone();
-    const grpc::Status status = writer->Finish();
-    ASSERT_TRUE(status.ok()) << status.error_message();
-  }
-
-  // Submits the DAVIS masks of `indices` as `kind`.
-  void SubmitMasks(const fs::path& data, const std::string& sequence,
-                   const std::vector<int>& indices, v1::MaskKind kind) {
-    grpc::ClientContext context;
-    v1::MaskReceipt receipt;
-    auto writer = labelling_->SubmitMasks(&context, &receipt);
-    for (int i : indices) {
-      v1::Mask mask;
-      mask.set_sequence_id(sequence);
-      mask.set_index(i);
-      mask.set_ontology("davis");
-      mask.set_annotator("test");
-      mask.set_kind(kind);
-      mask.mutable_labels()->set_width(854);
-      mask.mutable_labels()->set_height(480);
-      mask.mutable_labels()->set_png(*io::ReadFileBytes(MaskPath(data, i)));
-      ASSERT_TRUE(writer->Write(mask));
-    }
-    writer->WritesDone();
-    const grpc::Status status = writer->Finish();
-    ASSERT_TRUE(status.ok()) << status.error_message();
+    StartServer(options);
   }
 
   // The fixture's sequence: 50 frames, annotations 0 and 49, ground truth
   // everywhere.
-  void UploadBlackswan(const fs::path& data) {
-    Upload(data, kSequence, kFrames);
-    std::vector<int> all(kFrames);
-    for (int i = 0; i < kFrames; ++i) all[i] = i;
-    SubmitMasks(data, kSequence, {0, kFrames - 1}, v1::MASK_KIND_ANNOTATION);
-    SubmitMasks(data, kSequence, all, v1::MASK_KIND_GROUND_TRUTH);
+  void StoreFixtureSequence(const fs::path& data) {
+    UploadBlackswan(data, kSequence, FirstFrames(kFrames));
+    SubmitBlackswanMasks(data, kSequence, {0, kFrames - 1});
+    SubmitBlackswanMasks(data, kSequence, FirstFrames(kFrames),
+                         v1::MASK_KIND_GROUND_TRUTH);
   }
 
   grpc::Status Propagate(const v1::PropagateRequest& request,
@@ -148,11 +87,6 @@ class PropagationServiceTest : public ::testing::Test {
     request.set_short_side(short_side);
     return request;
   }
-
-  transeg::testing::ScopedTempDir data_dir_;
-  std::unique_ptr<Server> server_;
-  std::unique_ptr<v1::LabellingService::Stub> labelling_;
-  std::unique_ptr<v1::SegmentationService::Stub> segmentation_;
 };
 
 cv::Mat Ids(const std::string& png) {
@@ -165,17 +99,19 @@ cv::Mat Ids(const std::string& png) {
 TEST_F(PropagationServiceTest, StreamsEveryFrameInOrderAsCorePropagates) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
   StartServer();
-  UploadBlackswan(data);
+  StoreFixtureSequence(data);
   // The same frames and masks as a folder, for core's own runner.
-  const fs::path frames = data_dir_.path() / "frames";
-  const fs::path masks = data_dir_.path() / "masks";
+  const fs::path frames = dir_.path() / "frames";
+  const fs::path masks = dir_.path() / "masks";
   fs::create_directories(frames);
   fs::create_directories(masks);
   for (int i = 0; i < kFrames; ++i) {
-    fs::copy_file(FramePath(data, i), frames / FramePath(data, i).filename());
+    fs::copy_file(BlackswanFramePath(data, i),
+                  frames / BlackswanFramePath(data, i).filename());
   }
   for (int i : {0, kFrames - 1}) {
-    fs::copy_file(MaskPath(data, i), masks / MaskPath(data, i).filename());
+    fs::copy_file(BlackswanMaskPath(data, i),
+                  masks / BlackswanMaskPath(data, i).filename());
   }
   auto extractor = features::BuiltinFeatureExtractor::Create();
   ASSERT_TRUE(extractor.ok());
@@ -194,7 +130,7 @@ TEST_F(PropagationServiceTest, StreamsEveryFrameInOrderAsCorePropagates) {
     options.mode = mode == v1::PROPAGATION_MODE_FORWARD
                        ? propagation::PropagationMode::kForward
                        : propagation::PropagationMode::kBidirectional;
-    const fs::path out = data_dir_.path() / v1::PropagationMode_Name(mode);
+    const fs::path out = dir_.path() / v1::PropagationMode_Name(mode);
     auto core =
         propagation::PropagateFolder(frames, masks, out, **extractor, options);
     ASSERT_TRUE(core.ok()) << core.status();
@@ -241,13 +177,13 @@ TEST_F(PropagationServiceTest, StreamsEveryFrameInOrderAsCorePropagates) {
 TEST_F(PropagationServiceTest, ViTModelOfTheModelDirectory) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
   const fs::path weights = "tests/testdata/vit/mini_dino.safetensors";
-  const fs::path models = data_dir_.path() / "models";
+  const fs::path models = dir_.path() / "models";
   fs::create_directories(models);
   fs::copy_file(weights, models / "mini.safetensors");
-  StartServer(models);
+  StartServerWithModels(models);
   constexpr int kCount = 6;
-  Upload(data, kSequence, kCount);
-  SubmitMasks(data, kSequence, {0}, v1::MASK_KIND_ANNOTATION);
+  UploadBlackswan(data, kSequence, FirstFrames(kCount));
+  SubmitBlackswanMasks(data, kSequence, {0});
   v1::PropagateRequest request = Request(v1::PROPAGATION_MODE_FORWARD, 64);
   request.set_model("mini");
   std::vector<v1::FrameSegmentation> results;
@@ -255,20 +191,22 @@ TEST_F(PropagationServiceTest, ViTModelOfTheModelDirectory) {
   ASSERT_TRUE(status.ok()) << status.error_message();
   ASSERT_EQ(results.size(), static_cast<size_t>(kCount));
 
-  const fs::path frames = data_dir_.path() / "frames";
-  const fs::path masks = data_dir_.path() / "masks";
+  const fs::path frames = dir_.path() / "frames";
+  const fs::path masks = dir_.path() / "masks";
   fs::create_directories(frames);
   fs::create_directories(masks);
   for (int i = 0; i < kCount; ++i) {
-    fs::copy_file(FramePath(data, i), frames / FramePath(data, i).filename());
+    fs::copy_file(BlackswanFramePath(data, i),
+                  frames / BlackswanFramePath(data, i).filename());
   }
-  fs::copy_file(MaskPath(data, 0), masks / MaskPath(data, 0).filename());
+  fs::copy_file(BlackswanMaskPath(data, 0),
+                masks / BlackswanMaskPath(data, 0).filename());
   auto extractor = features::CreateFeatureExtractor(weights.string());
   ASSERT_TRUE(extractor.ok()) << extractor.status();
   propagation::PropagateFolderOptions options;
   options.short_side = 64;
-  auto core = propagation::PropagateFolder(
-      frames, masks, data_dir_.path() / "out", **extractor, options);
+  auto core = propagation::PropagateFolder(frames, masks, dir_.path() / "out",
+                                           **extractor, options);
   ASSERT_TRUE(core.ok()) << core.status();
   for (int i = 0; i < kCount; ++i) {
     EXPECT_EQ(results[i].model(), "mini");
@@ -283,7 +221,7 @@ TEST_F(PropagationServiceTest, ViTModelOfTheModelDirectory) {
 TEST_F(PropagationServiceTest, StoredResultsSurviveARestartAndScore) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
   StartServer();
-  UploadBlackswan(data);
+  StoreFixtureSequence(data);
   std::vector<v1::FrameSegmentation> results;
   const grpc::Status status =
       Propagate(Request(v1::PROPAGATION_MODE_BIDIRECTIONAL, 0), &results);
@@ -307,7 +245,7 @@ TEST_F(PropagationServiceTest, StoredResultsSurviveARestartAndScore) {
     pair->mutable_ground_truth()->set_width(854);
     pair->mutable_ground_truth()->set_height(480);
     pair->mutable_ground_truth()->set_png(
-        *io::ReadFileBytes(MaskPath(data, i)));
+        *io::ReadFileBytes(BlackswanMaskPath(data, i)));
   }
   for (v1::Metric metric : {v1::METRIC_JF, v1::METRIC_MIOU}) {
     SCOPED_TRACE(v1::Metric_Name(metric));
@@ -340,7 +278,7 @@ TEST_F(PropagationServiceTest, StoredResultsSurviveARestartAndScore) {
 TEST_F(PropagationServiceTest, CancellationStopsTheWork) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
   StartServer();
-  UploadBlackswan(data);
+  StoreFixtureSequence(data);
   int read = 0;
   const auto start = std::chrono::steady_clock::now();
   {
@@ -378,7 +316,7 @@ TEST_F(PropagationServiceTest, CancellationStopsTheWork) {
 TEST_F(PropagationServiceTest, ShutdownDuringARunStopsTheWorker) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
   StartServer();
-  UploadBlackswan(data);
+  StoreFixtureSequence(data);
   grpc::ClientContext context;
   auto reader = segmentation_->Propagate(
       &context, Request(v1::PROPAGATION_MODE_BIDIRECTIONAL, 0));
@@ -407,9 +345,9 @@ TEST_F(PropagationServiceTest, ShutdownDuringARunStopsTheWorker) {
 TEST_F(PropagationServiceTest, BadInputsGetTheirCodes) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
   StartServer();
-  Upload(data, kSequence, 5);
-  Upload(data, "bare", 2);
-  SubmitMasks(data, kSequence, {0}, v1::MASK_KIND_ANNOTATION);
+  UploadBlackswan(data, kSequence, FirstFrames(5));
+  UploadBlackswan(data, "bare", FirstFrames(2));
+  SubmitBlackswanMasks(data, kSequence, {0});
 
   struct Case {
     const char* what;

@@ -23,6 +23,7 @@
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "opencv2/imgcodecs.hpp"
+#include "server/call_limit.h"
 #include "server/model_registry.h"
 #include "server/server.h"
 #include "server/telemetry.h"
@@ -499,7 +500,8 @@ class StandaloneServiceTest : public ::testing::Test {
     models_ = std::make_unique<ModelCatalog>(model_dir);
     ASSERT_TRUE(models_->Reload().ok());
     service_ = std::make_unique<SegmentationService>(
-        /*store=*/nullptr, models_.get(), &metrics_, max_response_bytes);
+        /*store=*/nullptr, models_.get(), &metrics_, &no_cap_, &no_cap_,
+        max_response_bytes);
     grpc::ServerBuilder builder;
     int port = 0;
     builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(),
@@ -523,6 +525,7 @@ class StandaloneServiceTest : public ::testing::Test {
   }
 
   ServerMetrics metrics_;
+  CallLimit no_cap_{"calls", "no flag", 0};  // Batch calls and streams.
   std::unique_ptr<ModelCatalog> models_;
   std::unique_ptr<SegmentationService> service_;
   std::unique_ptr<grpc::Server> server_;

@@ -1,0 +1,99 @@
+#include "tests/server/server_fixture.h"
+
+#include <numeric>
+
+#include "absl/strings/str_format.h"
+#include "core/io/image.h"
+#include "grpcpp/grpcpp.h"
+
+namespace transeg::server {
+
+namespace fs = std::filesystem;
+
+fs::path BlackswanFramePath(const fs::path& data, int t) {
+  return data / "davis2016/JPEGImages/480p/blackswan" /
+         absl::StrFormat("%05d.jpg", t);
+}
+
+fs::path BlackswanMaskPath(const fs::path& data, int t) {
+  return data / "davis2016/Annotations/480p/blackswan" /
+         absl::StrFormat("%05d.png", t);
+}
+
+namespace {
+
+std::string ReadBytes(const fs::path& path) {
+  absl::StatusOr<std::string> bytes = io::ReadFileBytes(path);
+  EXPECT_TRUE(bytes.ok()) << bytes.status();
+  return bytes.ok() ? *std::move(bytes) : std::string();
+}
+
+}  // namespace
+
+void ServerFixture::StartServer(ServerOptions options) {
+  labelling_.reset();
+  segmentation_.reset();
+  server_.reset();
+  options.listen_address = "127.0.0.1:0";
+  options.metrics_address = "";
+  options.data_dir = dir_.path() / "store";
+  absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
+  ASSERT_TRUE(server.ok()) << server.status();
+  server_ = *std::move(server);
+  auto channel = grpc::CreateChannel(server_->target(),
+                                     grpc::InsecureChannelCredentials());
+  labelling_ = v1::LabellingService::NewStub(channel);
+  segmentation_ = v1::SegmentationService::NewStub(channel);
+}
+
+void ServerFixture::UploadBlackswan(const fs::path& data,
+                                    const std::string& sequence,
+                                    const std::vector<int>& indices) {
+  grpc::ClientContext context;
+  v1::UploadSummary summary;
+  auto writer = labelling_->UploadSequence(&context, &summary);
+  for (int t : indices) {
+    v1::Frame frame;
+    frame.set_sequence_id(sequence);
+    frame.set_index(t);
+    frame.set_image(ReadBytes(BlackswanFramePath(data, t)));
+    ASSERT_TRUE(writer->Write(frame)) << "frame " << t;
+  }
+  writer->WritesDone();
+  const grpc::Status status = writer->Finish();
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  ASSERT_EQ(summary.frames_stored() + summary.frames_already_present(),
+            static_cast<int64_t>(indices.size()));
+}
+
+void ServerFixture::SubmitBlackswanMasks(const fs::path& data,
+                                         const std::string& sequence,
+                                         const std::vector<int>& indices,
+                                         v1::MaskKind kind) {
+  grpc::ClientContext context;
+  v1::MaskReceipt receipt;
+  auto writer = labelling_->SubmitMasks(&context, &receipt);
+  for (int t : indices) {
+    v1::Mask mask;
+    mask.set_sequence_id(sequence);
+    mask.set_index(t);
+    mask.set_ontology("davis");
+    mask.set_annotator("test");
+    mask.set_kind(kind);
+    mask.mutable_labels()->set_width(854);
+    mask.mutable_labels()->set_height(480);
+    mask.mutable_labels()->set_png(ReadBytes(BlackswanMaskPath(data, t)));
+    ASSERT_TRUE(writer->Write(mask)) << "mask " << t;
+  }
+  writer->WritesDone();
+  const grpc::Status status = writer->Finish();
+  ASSERT_TRUE(status.ok()) << status.error_message();
+}
+
+std::vector<int> ServerFixture::FirstFrames(int count) {
+  std::vector<int> indices(count);
+  std::iota(indices.begin(), indices.end(), 0);
+  return indices;
+}
+
+}  // namespace transeg::server
