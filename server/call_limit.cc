@@ -15,14 +15,16 @@ CallLimit::Slot::Slot(Slot&& other) noexcept
 
 CallLimit::Slot& CallLimit::Slot::operator=(Slot&& other) noexcept {
   if (this != &other) {
-    if (limit_ != nullptr) limit_->Release();
+    Reset();
     limit_ = std::exchange(other.limit_, nullptr);
   }
   return *this;
 }
 
-CallLimit::Slot::~Slot() {
-  if (limit_ != nullptr) limit_->Release();
+CallLimit::Slot::~Slot() { Reset(); }
+
+void CallLimit::Slot::Reset() {
+  if (limit_ != nullptr) std::exchange(limit_, nullptr)->Release();
 }
 
 absl::StatusOr<CallLimit::Slot> CallLimit::Acquire() {

@@ -29,15 +29,21 @@ class CallLimit {
   CallLimit(const CallLimit&) = delete;
   CallLimit& operator=(const CallLimit&) = delete;
 
-  // One place held by a running call; given back when destroyed. An empty
-  // (default-constructed or moved-from) Slot holds none. The CallLimit must
-  // outlive its Slots.
+  // One place held by a running call; given back by Reset or when
+  // destroyed. An empty (default-constructed, moved-from or reset) Slot
+  // holds none. The CallLimit must outlive its Slots. Not thread-safe: one
+  // thread at a time uses a Slot.
   class Slot {
    public:
     Slot() = default;
     Slot(Slot&& other) noexcept;
     Slot& operator=(Slot&& other) noexcept;
     ~Slot();
+
+    // Gives the place back now. A call does so when its work is over,
+    // before it finishes, so that a client that has seen the end of one
+    // call can start the next at once.
+    void Reset();
 
    private:
     friend class CallLimit;

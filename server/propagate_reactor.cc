@@ -290,6 +290,7 @@ absl::Status PropagateReactor::Run() {
 void PropagateReactor::Work() {
   { absl::MutexLock lock(&mu_); }
   const absl::Status status = Run();
+  slot_.Reset();  // The work is over: the client may start the next call.
   {
     absl::MutexLock lock(&mu_);
     worker_done_ = true;

@@ -206,6 +206,7 @@ void SegmentLiveReactor::Work() {
     mu_.Await(absl::Condition(&sent));
     if (broken_) status = absl::CancelledError("the client cancelled the call");
   }
+  slot_.Reset();  // The work is over: the client may start the next call.
   // A read may still be in flight: Finish ends it (OnReadDone(false)).
   Finish(ToGrpcStatus(status));
   Unref();  // The last touch of `this`.

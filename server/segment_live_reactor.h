@@ -129,8 +129,9 @@ class SegmentLiveReactor final
   // Drops one reference (the call's or the worker's); the last deletes.
   void Unref();
 
-  // The call's place under the server's live-stream cap.
-  const CallLimit::Slot slot_;
+  // The call's place under the server's live-stream cap; the worker
+  // gives it back before the call finishes.
+  CallLimit::Slot slot_;
   const store::Store* const store_;
   const ModelCatalog* const models_;
   ServerMetrics* const metrics_;

@@ -65,6 +65,7 @@ void SelectFramesReactor::Run() {
         static_cast<int64_t>(selection->picks.size()));
     status = Stream(*selection);
   }
+  slot_.Reset();  // The work is over: the client may start the next call.
   // A call the client gave up on ends CANCELLED whatever the worker was at.
   Finish(Cancelled() ? grpc::Status::CANCELLED : ToGrpcStatus(status));
 }

@@ -47,8 +47,9 @@ class SelectFramesReactor final : public grpc::ServerWriteReactor<v1::Pick> {
   absl::Status Stream(const FrameSelection& selection);
   bool Cancelled() const;
 
-  // The call's place under the server's batch-call cap.
-  const CallLimit::Slot slot_;
+  // The call's place under the server's batch-call cap; the worker
+  // gives it back before the call finishes.
+  CallLimit::Slot slot_;
   store::Store* const store_;
   // The snapshot the call started with (server/model_catalog.h).
   const std::shared_ptr<const ModelRegistry> models_;

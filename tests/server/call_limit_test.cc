@@ -1,12 +1,9 @@
 // The caps on calls running at once (server/call_limit.h): CallLimit on its
 // own, then the real server with one batch call and one live stream at most.
 // A call beyond a cap is RESOURCE_EXHAUSTED with a message naming the cap and
-// its flag, the running call is not disturbed, and once it has ended the
-// next call is served.
+// its flag, the running call is not disturbed, and once the client has seen
+// it end the next call is served at once.
 #include "server/call_limit.h"
-
-#include <chrono>
-#include <thread>
 
 #include "core/io/image.h"
 #include "gmock/gmock.h"
@@ -40,6 +37,10 @@ TEST(CallLimitTest, RefusesBeyondTheCapAndTakesCallsAgainWhenSlotsReturn) {
   EXPECT_TRUE(again.ok());
   *second = *std::move(again);  // The place second held is given back.
   EXPECT_EQ(limit.in_use(), 1);
+  second->Reset();
+  EXPECT_EQ(limit.in_use(), 0);
+  second->Reset();  // Empty now: nothing more to give back.
+  EXPECT_EQ(limit.in_use(), 0);
 }
 
 TEST(CallLimitTest, ZeroIsNoCap) {
@@ -80,23 +81,6 @@ class ServerCallLimitTest : public ServerFixture {
     }
     return reader->Finish();
   }
-
-  // Calls `call` until it is not RESOURCE_EXHAUSTED (a finished call gives
-  // its place back when the server has deleted it, just after the client
-  // saw its end), for 30 s at most.
-  template <typename Call>
-  static grpc::Status UntilAdmitted(Call call) {
-    const auto deadline =
-        std::chrono::steady_clock::now() + std::chrono::seconds(30);
-    for (;;) {
-      grpc::Status status = call();
-      if (status.error_code() != grpc::StatusCode::RESOURCE_EXHAUSTED ||
-          std::chrono::steady_clock::now() > deadline) {
-        return status;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-  }
 };
 
 TEST_F(ServerCallLimitTest, BatchCallsBeyondTheCapAreRefusedUntilOneEnds) {
@@ -131,7 +115,8 @@ TEST_F(ServerCallLimitTest, BatchCallsBeyondTheCapAreRefusedUntilOneEnds) {
   EXPECT_TRUE(finished.ok()) << finished.error_message();
   EXPECT_EQ(results, kFrames);
 
-  const grpc::Status after = UntilAdmitted([&] { return Select(); });
+  // The place was given back before the call ended: served at once.
+  const grpc::Status after = Select();
   EXPECT_TRUE(after.ok()) << after.error_message();
 }
 
@@ -178,7 +163,7 @@ TEST_F(ServerCallLimitTest, LiveStreamsBeyondTheCapAreRefusedUntilOneEnds) {
   const grpc::Status closed = open->Finish();
   EXPECT_TRUE(closed.ok()) << closed.error_message();
 
-  const grpc::Status after = UntilAdmitted(stream_once);
+  const grpc::Status after = stream_once();
   EXPECT_TRUE(after.ok()) << after.error_message();
 }
 
