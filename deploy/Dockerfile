@@ -1,6 +1,9 @@
 # transeg-server image. Build from the repository root (the build context must
-# hold the sources; .dockerignore keeps build trees and .git out):
-#   docker build -f deploy/Dockerfile -t transeg:0.1.0 .
+# hold the sources; .dockerignore keeps build trees and .git out), with
+# BuildKit (the default from Docker 23; 20.10's legacy builder refuses
+# RUN --mount):
+#   DOCKER_BUILDKIT=1 docker build -f deploy/Dockerfile -t transeg:0.1.0 .
+# deploy/image_smoke_test.sh builds it and checks the running container.
 # docs/deploy.md explains running it; tests/deploy/validate_manifests.py
 # checks this file (COPY sources, runtime packages) without a Docker daemon.
 # No `# syntax=` line on purpose: it makes BuildKit pull the frontend image
