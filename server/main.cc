@@ -10,6 +10,7 @@
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "server/server.h"
 
@@ -118,10 +119,19 @@ int main(int argc, char** argv) {
                  server.status().ToString().c_str());
     return 1;
   }
+  // The address as bound (the port filled in), then the one a client on
+  // this host dials: 0.0.0.0 listens on every interface, it is no target.
+  const std::string& listen = options.listen_address;
+  const std::string bound =
+      listen.rfind("unix:", 0) == 0
+          ? listen
+          : absl::StrCat(listen.substr(0, listen.rfind(':')), ":",
+                         (*server)->port());
   std::fprintf(stderr,
-               "transeg-server: serving on %s (metrics port %d), data in %s\n",
-               (*server)->target().c_str(), (*server)->metrics_port(),
-               options.data_dir.c_str());
+               "transeg-server: listening on %s, serving on %s (metrics port "
+               "%d), data in %s\n",
+               bound.c_str(), (*server)->target().c_str(),
+               (*server)->metrics_port(), options.data_dir.c_str());
   // SIGHUP reloads the model directory (hot reload); SIGTERM and SIGINT
   // drain and stop.
   std::thread signal_waiter([&] {
