@@ -163,6 +163,22 @@ groups:
             5 minutes: the server falls behind its producers (live:
             frames arrive faster than they are segmented; propagate: the
             client reads results slower than they are computed).
+      - alert: TransegCallsRefusedAtCapacity
+        expr: >-
+          sum by (namespace, pod, method) (
+            rate(transeg_rpc_errors_total{code="RESOURCE_EXHAUSTED",method=~"SelectFrames|Propagate|SegmentLive"}[5m]))
+          > 0
+        for: 10m
+        labels:
+          severity: warning
+        annotations:
+          summary: "{{ $labels.method }} calls refused on {{ $labels.pod }}"
+          description: >-
+            {{ $labels.method }} calls ended RESOURCE_EXHAUSTED for 10
+            minutes: the pod runs as many batch calls (--max_batch_calls)
+            or live streams (--max_live_streams) as it takes (docs/api.md,
+            Limits), or its volume is full. Add replicas or raise the cap
+            if the cores and memory allow it.
   - name: transeg.storage
     rules:
       - alert: TransegStoreVolumeFilling
