@@ -43,7 +43,10 @@ struct PoolSequence {
 
 // Where descriptors (and the student's features) come from.
 struct DescriptorSource {
+  // The students' extractor; with the DEPTH source the builtin one.
   const features::FeatureExtractor* extractor = nullptr;
+  // Set for the DEPTH source: the registry's sde network.
+  const sde::DepthNetwork* depth = nullptr;
   // Set for ViT sources: the extractor over the registry's model.
   std::unique_ptr<features::FeatureExtractor> vit;
   selection::DescriptorOptions options;
@@ -86,11 +89,39 @@ absl::Status CheckRequest(const v1::SelectRequest& request) {
     case v1::SELECTION_STRATEGY_UNSPECIFIED:
     case v1::SELECTION_STRATEGY_DIVERSITY:
     case v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY:
-      return absl::OkStatus();
+      break;
     default:
       return absl::InvalidArgumentError(
           absl::StrCat("unknown strategy ", request.strategy()));
   }
+  if (!v1::Student_IsValid(request.student())) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("unknown student ", request.student()));
+  }
+  if (request.student() != v1::STUDENT_UNSPECIFIED &&
+      request.strategy() != v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("student ", v1::Student_Name(request.student()),
+                     " is only used by strategy "
+                     "SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY"));
+  }
+  if (!request.depth_model().empty() &&
+      request.student() != v1::STUDENT_DEPTH) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("depth_model '", request.depth_model(),
+                     "' is only used by student STUDENT_DEPTH"));
+  }
+  return absl::OkStatus();
+}
+
+// "(a, b)", or what to do when the server serves no sde model.
+std::string SdeChoices(const ModelRegistry& models) {
+  const std::vector<std::string> names = models.SdeNames();
+  if (names.empty()) {
+    return "(it serves none: add a version of kind \"sde\" to the model "
+           "directory, docs/model-formats.md)";
+  }
+  return absl::StrCat("(", absl::StrJoin(names, ", "), ")");
 }
 
 absl::StatusOr<DescriptorSource> ResolveSource(const v1::SelectRequest& request,
@@ -136,14 +167,48 @@ absl::StatusOr<DescriptorSource> ResolveSource(const v1::SelectRequest& request,
                     selection::DescriptorKind::kPooledPatches, 1, 1};
       return source;
     }
-    case v1::DESCRIPTOR_SOURCE_DEPTH:
-      return absl::FailedPreconditionError(
-          "descriptor source DEPTH needs a self-supervised depth network, and "
-          "this server loads none; use BUILTIN, VIT_CLS or VIT_PATCH_MEAN");
+    case v1::DESCRIPTOR_SOURCE_DEPTH: {
+      if (ModelRegistry::IsBuiltin(model)) {
+        const std::string why = absl::StrCat(
+            "descriptor source ", kind_name,
+            " needs a self-supervised depth network: set model to one of the "
+            "server's sde models ",
+            SdeChoices(models));
+        // Nothing the client can name: the server's setup must change.
+        return models.SdeNames().empty() ? absl::FailedPreconditionError(why)
+                                         : absl::InvalidArgumentError(why);
+      }
+      TRANSEG_ASSIGN_OR_RETURN(const ServedSde* sde, models.FindSde(model));
+      source.depth = sde->network.get();
+      source.extractor = &models.builtin();
+      // Hoyer's descriptor: the decoder features pooled to 4 x 8 cells.
+      source.options = {selection::DescriptorKind::kDepthFeatures, 4, 8};
+      return source;
+    }
     default:
       return absl::InvalidArgumentError(
           absl::StrCat("unknown descriptor_source ", kind));
   }
+}
+
+// The teacher of STUDENT_DEPTH: depth_model, else the DEPTH source's model;
+// null for the other students.
+absl::StatusOr<const sde::DepthNetwork*> ResolveTeacher(
+    const v1::SelectRequest& request, const ModelRegistry& models) {
+  if (request.student() != v1::STUDENT_DEPTH) return nullptr;
+  std::string name = request.depth_model();
+  if (name.empty() &&
+      request.descriptor_source() == v1::DESCRIPTOR_SOURCE_DEPTH) {
+    name = request.model();
+  }
+  if (name.empty()) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("student STUDENT_DEPTH needs a teacher depth network: set "
+                     "depth_model to one of the server's sde models ",
+                     SdeChoices(models)));
+  }
+  TRANSEG_ASSIGN_OR_RETURN(const ServedSde* sde, models.FindSde(name));
+  return sde->network.get();
 }
 
 // The sequence's frames, earlier picks and annotations.
@@ -257,6 +322,41 @@ absl::StatusOr<std::vector<float>> LabelEntropy(
   return e;
 }
 
+// E(i) of every frame of `seq`: Hoyer's depth student (ridge regression
+// from the extractor's patch features to the teacher's pseudo-depth on the
+// same patch grid) trained on `labelled`, R_A's rows.
+absl::StatusOr<std::vector<float>> DepthStudentError(
+    const store::Store& store, const PoolSequence& seq,
+    absl::Span<const int> labelled, const features::FeatureExtractor& extractor,
+    const sde::DepthNetwork& teacher, const std::function<bool()>& cancelled) {
+  std::vector<features::FeatureMap> features;
+  std::vector<nn::Vector> targets;
+  for (const store::FrameRecord& frame : seq.frames) {
+    if (cancelled()) return Cancelled();
+    TRANSEG_ASSIGN_OR_RETURN(cv::Mat bgr, ReadDecoded(store, frame));
+    TRANSEG_ASSIGN_OR_RETURN(features::FeatureMap map, extractor.Extract(bgr));
+    TRANSEG_ASSIGN_OR_RETURN(sde::DepthOutput depth, teacher.Run(bgr));
+    TRANSEG_ASSIGN_OR_RETURN(
+        nn::Vector target,
+        selection::PseudoDepthTarget(depth.disparity, map.grid_h, map.grid_w));
+    features.push_back(std::move(map));
+    targets.push_back(std::move(target));
+  }
+  absl::StatusOr<std::vector<float>> e =
+      [&]() -> absl::StatusOr<std::vector<float>> {
+    TRANSEG_ASSIGN_OR_RETURN(std::unique_ptr<selection::DepthStudent> student,
+                             selection::DepthStudent::Create(
+                                 std::move(features), std::move(targets), {}));
+    return student->TrainAndScore(labelled);
+  }();
+  if (!e.ok()) {
+    return absl::Status(e.status().code(),
+                        absl::StrCat("depth student of sequence '", seq.id,
+                                     "': ", e.status().message()));
+  }
+  return e;
+}
+
 // Whether `row` was in the sequence's R_A before this round.
 bool IsSeed(const PoolSequence& seq, int row) {
   return std::find(seq.seeds.begin(), seq.seeds.end(), row) != seq.seeds.end();
@@ -270,8 +370,12 @@ absl::StatusOr<FrameSelection> SelectFramesFromStore(
   TRANSEG_RETURN_IF_ERROR(CheckRequest(request));
   TRANSEG_ASSIGN_OR_RETURN(DescriptorSource source,
                            ResolveSource(request, models));
+  TRANSEG_ASSIGN_OR_RETURN(const sde::DepthNetwork* teacher,
+                           ResolveTeacher(request, models));
   const bool uncertainty =
       request.strategy() == v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY;
+  // The label-entropy student needs masks; the depth student needs none.
+  const bool label_entropy = uncertainty && teacher == nullptr;
   const bool per_sequence = request.budget_per_sequence() > 0;
   std::vector<PoolSequence> pool;
   for (const std::string& id : request.sequence_ids()) {
@@ -296,7 +400,7 @@ absl::StatusOr<FrameSelection> SelectFramesFromStore(
           " exceeds the ", free, " frames of sequence '", seq.id,
           "' not yet picked or annotated (", seq.frames.size(), " stored)"));
     }
-    if (uncertainty && seq.annotated.empty()) {
+    if (label_entropy && seq.annotated.empty()) {
       return absl::FailedPreconditionError(absl::StrCat(
           "uncertainty needs annotated frames from an earlier round: sequence "
           "'",
@@ -343,7 +447,7 @@ absl::StatusOr<FrameSelection> SelectFramesFromStore(
   // Phi of every frame, sequence after sequence, one decoded frame at a time.
   TRANSEG_ASSIGN_OR_RETURN(std::unique_ptr<selection::FrameDescriber> describer,
                            selection::CreateFrameDescriber(
-                               source.options, nullptr, source.extractor));
+                               source.options, source.depth, source.extractor));
   std::vector<nn::Vector> rows;
   std::vector<int> lengths;
   for (const PoolSequence& seq : pool) {
@@ -383,10 +487,15 @@ absl::StatusOr<FrameSelection> SelectFramesFromStore(
 
   std::vector<float> e;
   if (uncertainty) {
-    for (const PoolSequence& seq : pool) {
+    for (size_t t = 0; t < pool.size(); ++t) {
+      // The depth student learns from R_A as the sampling starts from it:
+      // the seeds, or the first pick of a sequence without any.
       TRANSEG_ASSIGN_OR_RETURN(
           std::vector<float> part,
-          LabelEntropy(store, seq, *source.extractor, cancelled));
+          label_entropy
+              ? LabelEntropy(store, pool[t], *source.extractor, cancelled)
+              : DepthStudentError(store, pool[t], fps_seeds[t],
+                                  *source.extractor, *teacher, cancelled));
       e.insert(e.end(), part.begin(), part.end());
     }
   }

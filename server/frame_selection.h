@@ -9,6 +9,12 @@
 // at first_index. Only new picks are returned. The caller stores them
 // (Store::PutPicks) before acknowledging any.
 //
+// Students (DIVERSITY_UNCERTAINTY): the label-entropy student propagates
+// the annotated masks of each sequence; the depth student (STUDENT_DEPTH)
+// is trained per sequence on its R_A rows (seeds, or the first pick) with
+// the patch features of the descriptor extractor (the builtin one for the
+// DEPTH source) and the teacher sde model's pseudo-depth.
+//
 // Heavy: it decodes every frame of every sequence (twice with the
 // uncertainty strategy). Run it on a worker thread, never on a gRPC
 // callback thread.
@@ -42,14 +48,18 @@ struct FrameSelection {
 //     exactly one > 0; a budget larger than the frames not yet picked or
 //     annotated, or a global budget below one pick for each sequence
 //     without seeds; negative or non-finite lambda; negative round or
-//     first_index; unknown strategy or descriptor source; a model with the
-//     BUILTIN source, or none with a VIT_* source;
-//   NOT_FOUND: unknown sequence or model;
+//     first_index; unknown strategy, student or descriptor source; a model
+//     with the BUILTIN source, or none with a VIT_* source; none with the
+//     DEPTH source while the server serves sde models; a model of the
+//     wrong kind for the source or as depth_model (model and kind named);
+//     a student with DIVERSITY, a depth_model without STUDENT_DEPTH;
+//   NOT_FOUND: unknown sequence or model (the models of the kind listed);
 //   OUT_OF_RANGE: first_index is not a stored frame of a sequence that
 //     needs a first pick;
-//   FAILED_PRECONDITION: DIVERSITY_UNCERTAINTY for a sequence without
-//     annotated frames or whose masks hold no non-void class; DEPTH (no
-//     depth network is loaded by this server);
+//   FAILED_PRECONDITION: the label-entropy student for a sequence without
+//     annotated frames or whose masks hold no non-void class; DEPTH on a
+//     server serving no sde model; STUDENT_DEPTH without a teacher (neither
+//     depth_model nor the DEPTH source's model set);
 //   CANCELLED: `cancelled` returned true;
 //   those of the store (DATA_LOSS for a corrupt frame) and of decoding.
 // Thread-safe: `store` and `models` are only read.

@@ -15,7 +15,7 @@ ModelCatalog::ModelCatalog(
   // Only the builtin extractor's construction can fail, and it does not
   // (it has no inputs); an empty snapshot would still serve NOT_FOUND.
   absl::StatusOr<std::shared_ptr<const ModelRegistry>> initial =
-      ModelRegistry::Create({}, /*loading=*/!model_dir_.empty());
+      ModelRegistry::Create({}, {}, /*loading=*/!model_dir_.empty());
   current_ = initial.ok() ? *std::move(initial) : nullptr;
   loaded_ = model_dir_.empty();
 }
@@ -30,45 +30,71 @@ bool ModelCatalog::loaded() const {
   return loaded_;
 }
 
+namespace {
+
+// Serves the active version of `source` in `served`: the one of `previous`
+// when unchanged, else load + make (before_load called first); on a
+// refusal the previous version, if any. Fills `state`; returns the refusal.
+template <typename Served, typename LoadFn, typename MakeFn>
+absl::Status Serve(
+    const ModelSource& source, const std::map<std::string, Served>& previous,
+    LoadFn load, MakeFn make,
+    const std::function<void(const std::filesystem::path&)>& before_load,
+    std::map<std::string, Served>* served, ModelState* state) {
+  auto old = previous.find(source.name);
+  const bool unchanged = old != previous.end() &&
+                         old->second.version == source.version &&
+                         old->second.file == source.file;
+  absl::Status status;
+  if (unchanged) {
+    (*served)[source.name] = old->second;
+  } else {
+    if (before_load) before_load(source.file);
+    auto model = load(source);
+    if (model.ok()) {
+      (*served)[source.name] = make(source, *std::move(model));
+    } else {
+      state->refused_version = source.version;
+      state->refused_reason = std::string(model.status().message());
+      status = model.status();
+      // The previous version, if any, keeps serving.
+      if (old != previous.end()) (*served)[source.name] = old->second;
+    }
+  }
+  if (auto it = served->find(source.name); it != served->end()) {
+    state->version = it->second.version;
+    state->label = it->second.label;
+    state->file = it->second.file;
+  }
+  return status;
+}
+
+}  // namespace
+
 absl::Status ModelCatalog::Reload() {
   absl::MutexLock reload_lock(&reload_mu_);
   TRANSEG_ASSIGN_OR_RETURN(const std::vector<ModelSource> sources,
                            ScanModelDirectory(model_dir_));
   const std::shared_ptr<const ModelRegistry> previous = Current();
   std::map<std::string, ServedVit> vits;
+  std::map<std::string, ServedSde> sdes;
   std::map<std::string, ModelState> states;
   std::vector<std::string> refusals;
   for (const ModelSource& source : sources) {
     ModelState& state = states[source.name];
     state.name = source.name;
-    auto old = previous->vits().find(source.name);
-    const bool unchanged = old != previous->vits().end() &&
-                           old->second.version == source.version &&
-                           old->second.file == source.file;
-    if (unchanged) {
-      vits[source.name] = old->second;
-    } else {
-      if (before_load_) before_load_(source.file);
-      absl::StatusOr<std::shared_ptr<const vit::VitModel>> model =
-          LoadAndCheck(source);
-      if (model.ok()) {
-        vits[source.name] = MakeServedVit(source, *std::move(model));
-      } else {
-        state.refused_version = source.version;
-        state.refused_reason = std::string(model.status().message());
-        refusals.push_back(state.refused_reason);
-        // The previous version, if any, keeps serving.
-        if (old != previous->vits().end()) vits[source.name] = old->second;
-      }
-    }
-    if (auto served = vits.find(source.name); served != vits.end()) {
-      state.version = served->second.version;
-      state.label = served->second.label;
-      state.file = served->second.file;
-    }
+    state.kind = source.kind;
+    const absl::Status loaded =
+        source.kind == ModelKind::kSde
+            ? Serve(source, previous->sdes(), LoadAndCheckDepth, MakeServedSde,
+                    before_load_, &sdes, &state)
+            : Serve(source, previous->vits(), LoadAndCheck, MakeServedVit,
+                    before_load_, &vits, &state);
+    if (!loaded.ok()) refusals.push_back(std::string(loaded.message()));
   }
-  TRANSEG_ASSIGN_OR_RETURN(std::shared_ptr<const ModelRegistry> next,
-                           ModelRegistry::Create(std::move(vits)));
+  TRANSEG_ASSIGN_OR_RETURN(
+      std::shared_ptr<const ModelRegistry> next,
+      ModelRegistry::Create(std::move(vits), std::move(sdes)));
   {
     absl::MutexLock lock(&mu_);
     current_ = std::move(next);

@@ -28,6 +28,8 @@ namespace transeg::server {
 // What ListModels reports for one model name.
 struct ModelState {
   std::string name;
+  // What the active version is, from the latest scan.
+  ModelKind kind = ModelKind::kVit;
   // The version served and its label; empty when none is (its only
   // version failed).
   std::string version;
@@ -55,7 +57,8 @@ class ModelCatalog {
 
   // Rescans the directory and swaps in a snapshot of its active versions.
   // Unchanged versions are kept without reloading; a new version is loaded
-  // and self-checked (LoadAndCheck) before the swap. Reloads run one at a
+  // and self-checked (LoadAndCheck, LoadAndCheckDepth) before the swap; a
+  // name whose kind changed is loaded as new. Reloads run one at a
   // time. Returns OK when every active version is served; otherwise the
   // refusals, each naming the file and why (what could be served is
   // served). Errors from the scan itself (a missing directory, a name

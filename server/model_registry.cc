@@ -77,19 +77,11 @@ absl::StatusOr<ModelSource> VersionedSource(const fs::path& folder) {
     }
   }
   const fs::path version_dir = folder / active;
-  std::vector<fs::path> weights;
-  for (const fs::directory_entry& entry : fs::directory_iterator(version_dir)) {
-    if (IsWeightsFile(entry)) weights.push_back(entry.path());
-  }
-  if (weights.size() != 1) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(version_dir.string(), " holds ", weights.size(),
-                     " weight files (.safetensors/.pth); a version holds one"));
-  }
   ModelSource source{.name = name,
                      .version = active,
-                     .file = weights.front(),
-                     .declared_patch = 0};
+                     .file = fs::path(),
+                     .declared_patch = 0,
+                     .kind = ModelKind::kVit};
   if (const fs::path config = version_dir / "model.json"; fs::exists(config)) {
     const nlohmann::json json =
         nlohmann::json::parse(ReadSmallFile(config), nullptr, false);
@@ -98,10 +90,12 @@ absl::StatusOr<ModelSource> VersionedSource(const fs::path& folder) {
           absl::StrCat(config.string(), " is not a JSON object"));
     }
     const std::string kind = json.value("kind", "vit");
-    if (kind != "vit") {
-      return absl::InvalidArgumentError(
-          absl::StrCat(config.string(), ": kind \"", kind,
-                       "\" is not served (the server serves kind \"vit\")"));
+    if (kind == ModelKindName(ModelKind::kSde)) {
+      source.kind = ModelKind::kSde;
+    } else if (kind != ModelKindName(ModelKind::kVit)) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          config.string(), ": kind \"", kind,
+          "\" is not served (the server serves kinds \"vit\" and \"sde\")"));
     }
     if (json.contains("patch")) {
       if (!json["patch"].is_number_integer() || json["patch"].get<int>() < 1) {
@@ -111,7 +105,48 @@ absl::StatusOr<ModelSource> VersionedSource(const fs::path& folder) {
       source.declared_patch = json["patch"].get<int>();
     }
   }
+  if (source.kind == ModelKind::kSde) {
+    source.file = version_dir / "sde.json";
+    if (!fs::is_regular_file(source.file)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(version_dir.string(),
+                       " is an sde version (model.json) without sde.json, "
+                       "its depth network config"));
+    }
+    return source;
+  }
+  std::vector<fs::path> weights;
+  for (const fs::directory_entry& entry : fs::directory_iterator(version_dir)) {
+    if (IsWeightsFile(entry)) weights.push_back(entry.path());
+  }
+  if (weights.size() != 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(version_dir.string(), " holds ", weights.size(),
+                     " weight files (.safetensors/.pth); a version holds one"));
+  }
+  source.file = weights.front();
   return source;
+}
+
+// A deterministic colour ramp, `width` x `height`: every patch or
+// receptive field sees a different input, so NaN or Inf anywhere in the
+// weights reaches the output.
+cv::Mat RampImage(int width, int height) {
+  cv::Mat image(height, width, CV_8UC3);
+  for (int y = 0; y < image.rows; ++y) {
+    for (int x = 0; x < image.cols; ++x) {
+      image.at<cv::Vec3b>(y, x) =
+          cv::Vec3b(static_cast<uchar>(7 * x), static_cast<uchar>(11 * y),
+                    static_cast<uchar>(5 * (x + y)));
+    }
+  }
+  return image;
+}
+
+std::string Label(const ModelSource& source) {
+  return source.version.empty()
+             ? source.name
+             : absl::StrCat(source.name, "@", source.version);
 }
 
 }  // namespace
@@ -138,7 +173,8 @@ absl::StatusOr<std::vector<ModelSource>> ScanModelDirectory(
       source = {.name = entry.path().stem().string(),
                 .version = "",
                 .file = entry.path(),
-                .declared_patch = 0};
+                .declared_patch = 0,
+                .kind = ModelKind::kVit};
     } else {
       continue;
     }
@@ -173,17 +209,8 @@ absl::StatusOr<std::shared_ptr<const vit::VitModel>> LoadAndCheck(
                                 source.declared_patch, ", the weights have ",
                                 config.patch_size));
   }
-  // A deterministic 4x3-patch colour ramp: every token sees a different
-  // input, so NaN or Inf anywhere in the weights reaches the output.
-  const int p = config.patch_size;
-  cv::Mat image(3 * p, 4 * p, CV_8UC3);
-  for (int y = 0; y < image.rows; ++y) {
-    for (int x = 0; x < image.cols; ++x) {
-      image.at<cv::Vec3b>(y, x) =
-          cv::Vec3b(static_cast<uchar>(7 * x), static_cast<uchar>(11 * y),
-                    static_cast<uchar>(5 * (x + y)));
-    }
-  }
+  // 4 x 3 patches.
+  const cv::Mat image = RampImage(4 * config.patch_size, 3 * config.patch_size);
   absl::StatusOr<vit::VitOutput> out = model->Forward(image, {});
   if (!out.ok()) return refused(std::string(out.status().message()));
   if (out->grid_h != 3 || out->grid_w != 4 ||
@@ -196,24 +223,78 @@ absl::StatusOr<std::shared_ptr<const vit::VitModel>> LoadAndCheck(
   return std::shared_ptr<const vit::VitModel>(std::move(model));
 }
 
+absl::StatusOr<std::shared_ptr<const sde::DepthNetwork>> LoadAndCheckDepth(
+    const ModelSource& source) {
+  auto refused = [&source](const std::string& why) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        source.file.string(), ": self-check failed, not served: ", why));
+  };
+  // DepthNetwork's own errors name the ONNX file (or sde.json for a bad
+  // config); both are kept in the message.
+  absl::StatusOr<std::unique_ptr<sde::DepthNetwork>> loaded =
+      sde::DepthNetwork::Load(source.file);
+  if (!loaded.ok()) return refused(std::string(loaded.status().message()));
+  std::unique_ptr<sde::DepthNetwork> network = *std::move(loaded);
+  const sde::DepthNetworkConfig& config = network->config();
+  absl::StatusOr<sde::DepthOutput> out =
+      network->Run(RampImage(config.input_width, config.input_height));
+  if (!out.ok()) return refused(std::string(out.status().message()));
+  // The DEPTH descriptor pools the features to 4 x 8 cells (Hoyer).
+  if (out->channels < 1 || out->height < 4 || out->width < 8) {
+    return refused(absl::StrCat("decoder features \"", config.feature_output,
+                                "\" are ", out->channels, " x ", out->height,
+                                " x ", out->width,
+                                "; the descriptor needs at least 4 x 8 cells"));
+  }
+  if (out->disparity.type() != CV_32FC1 ||
+      out->disparity.rows != config.input_height ||
+      out->disparity.cols != config.input_width) {
+    return refused(absl::StrCat(
+        "disparity \"", config.disparity_output, "\" is ", out->disparity.cols,
+        " x ", out->disparity.rows, " with ", out->disparity.channels(),
+        " channel(s), not one channel at the input "
+        "size ",
+        config.input_width, " x ", config.input_height));
+  }
+  const bool finite_features =
+      std::all_of(out->features.begin(), out->features.end(),
+                  [](float v) { return std::isfinite(v); });
+  if (!finite_features || !cv::checkRange(out->disparity)) {
+    return refused("the forward pass gave non-finite values");
+  }
+  return std::shared_ptr<const sde::DepthNetwork>(std::move(network));
+}
+
+const char* ModelKindName(ModelKind kind) {
+  return kind == ModelKind::kSde ? "sde" : "vit";
+}
+
 ServedVit MakeServedVit(const ModelSource& source,
                         std::shared_ptr<const vit::VitModel> model) {
   return {.name = source.name,
           .version = source.version,
-          .label = source.version.empty()
-                       ? source.name
-                       : absl::StrCat(source.name, "@", source.version),
+          .label = Label(source),
           .file = source.file,
           .model = std::move(model)};
 }
 
+ServedSde MakeServedSde(const ModelSource& source,
+                        std::shared_ptr<const sde::DepthNetwork> network) {
+  return {.name = source.name,
+          .version = source.version,
+          .label = Label(source),
+          .file = source.file,
+          .network = std::move(network)};
+}
+
 absl::StatusOr<std::shared_ptr<const ModelRegistry>> ModelRegistry::Create(
-    std::map<std::string, ServedVit> vits, bool loading) {
+    std::map<std::string, ServedVit> vits,
+    std::map<std::string, ServedSde> sdes, bool loading) {
   TRANSEG_ASSIGN_OR_RETURN(
       std::unique_ptr<features::BuiltinFeatureExtractor> builtin,
       features::BuiltinFeatureExtractor::Create());
-  return std::shared_ptr<const ModelRegistry>(
-      new ModelRegistry(std::move(builtin), std::move(vits), loading));
+  return std::shared_ptr<const ModelRegistry>(new ModelRegistry(
+      std::move(builtin), std::move(vits), std::move(sdes), loading));
 }
 
 absl::StatusOr<std::shared_ptr<const ModelRegistry>> ModelRegistry::Load(
@@ -221,34 +302,75 @@ absl::StatusOr<std::shared_ptr<const ModelRegistry>> ModelRegistry::Load(
   TRANSEG_ASSIGN_OR_RETURN(const std::vector<ModelSource> sources,
                            ScanModelDirectory(model_dir));
   std::map<std::string, ServedVit> vits;
+  std::map<std::string, ServedSde> sdes;
   for (const ModelSource& source : sources) {
-    TRANSEG_ASSIGN_OR_RETURN(std::shared_ptr<const vit::VitModel> model,
-                             LoadAndCheck(source));
-    vits[source.name] = MakeServedVit(source, std::move(model));
+    if (source.kind == ModelKind::kSde) {
+      TRANSEG_ASSIGN_OR_RETURN(std::shared_ptr<const sde::DepthNetwork> network,
+                               LoadAndCheckDepth(source));
+      sdes[source.name] = MakeServedSde(source, std::move(network));
+    } else {
+      TRANSEG_ASSIGN_OR_RETURN(std::shared_ptr<const vit::VitModel> model,
+                               LoadAndCheck(source));
+      vits[source.name] = MakeServedVit(source, std::move(model));
+    }
   }
-  return Create(std::move(vits));
+  return Create(std::move(vits), std::move(sdes));
 }
 
 bool ModelRegistry::IsBuiltin(const std::string& name) {
   return name.empty() || name == kBuiltin;
 }
 
-absl::StatusOr<const ServedVit*> ModelRegistry::FindVit(
-    const std::string& name) const {
-  auto it = vits_.find(name);
-  if (it != vits_.end()) return &it->second;
+absl::Status ModelRegistry::Missing(
+    const std::string& name, const std::string& what,
+    const std::vector<std::string>& available) const {
   if (loading_) {
     return absl::UnavailableError(absl::StrCat(
         "the server is still loading its models; retry \"", name, "\" later"));
   }
-  return absl::NotFoundError(
-      absl::StrCat("no ViT model \"", name,
-                   "\"; available: ", absl::StrJoin(Names(), ", ")));
+  return absl::NotFoundError(absl::StrCat(
+      "no ", what, " model \"", name, "\"; available: ",
+      available.empty() ? "none" : absl::StrJoin(available, ", ")));
+}
+
+absl::StatusOr<const ServedVit*> ModelRegistry::FindVit(
+    const std::string& name) const {
+  auto it = vits_.find(name);
+  if (it != vits_.end()) return &it->second;
+  if (sdes_.count(name)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("model \"", name,
+                     "\" is of kind \"sde\" (a depth network), not a ViT; "
+                     "ViTs: ",
+                     absl::StrJoin(Names(), ", ")));
+  }
+  return Missing(name, "ViT", Names());
+}
+
+absl::StatusOr<const ServedSde*> ModelRegistry::FindSde(
+    const std::string& name) const {
+  auto it = sdes_.find(name);
+  if (it != sdes_.end()) return &it->second;
+  if (IsBuiltin(name) || vits_.count(name)) {
+    const std::string available =
+        SdeNames().empty() ? "none" : absl::StrJoin(SdeNames(), ", ");
+    return absl::InvalidArgumentError(absl::StrCat(
+        "model \"", name, "\" is of kind \"",
+        IsBuiltin(name) ? "builtin" : "vit",
+        "\", not a depth network (kind \"sde\"); sde models: ", available));
+  }
+  return Missing(name, "sde", SdeNames());
 }
 
 std::vector<std::string> ModelRegistry::Names() const {
   std::vector<std::string> names = {kBuiltin};
   for (const auto& [name, model] : vits_) names.push_back(name);
+  return names;
+}
+
+std::vector<std::string> ModelRegistry::SdeNames() const {
+  std::vector<std::string> names;
+  for (const auto& [name, model] : sdes_) names.push_back(name);
   return names;
 }
 

@@ -264,9 +264,11 @@ void DescribeModels(const ModelCatalog& catalog, v1::ModelList* out) {
   v1::ModelInfo* builtin = out->add_models();
   builtin->set_name(ModelRegistry::kBuiltin);
   builtin->set_label(ModelRegistry::kBuiltin);
+  builtin->set_kind(ModelRegistry::kBuiltin);
   for (const ModelState& state : catalog.States()) {
     v1::ModelInfo* info = out->add_models();
     info->set_name(state.name);
+    info->set_kind(ModelKindName(state.kind));
     info->set_version(state.version);
     info->set_label(state.label);
     info->set_file(state.file.string());
@@ -278,6 +280,12 @@ void DescribeModels(const ModelCatalog& catalog, v1::ModelList* out) {
       info->set_patch_size(config.patch_size);
       info->set_embed_dim(config.embed_dim);
       info->set_depth(config.depth);
+    }
+    if (auto it = current->sdes().find(state.name);
+        it != current->sdes().end()) {
+      const sde::DepthNetworkConfig& config = it->second.network->config();
+      info->set_input_width(config.input_width);
+      info->set_input_height(config.input_height);
     }
   }
 }

@@ -1,10 +1,12 @@
 #include "server/model_catalog.h"
 
 #include <fstream>
+#include <functional>
 #include <string>
 
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "nlohmann/json.hpp"
 #include "tests/testing/sample_data.h"
 
 namespace transeg::server {
@@ -14,6 +16,7 @@ namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
 const fs::path kMiniVit = "tests/testdata/vit/mini_dino.safetensors";
+const fs::path kTinySde = "tests/testdata/sde/tiny_monodepth";
 
 // The mini ViT's weights with the file's last float (a parameter of the
 // final norm) set to NaN: it loads, and only the self-check can tell.
@@ -31,6 +34,25 @@ class ModelCatalogTest : public ::testing::Test {
   void AddVersion(const std::string& version) {
     fs::create_directories(dir_ / "mini" / version);
     fs::copy_file(kMiniVit, dir_ / "mini" / version / "weights.safetensors");
+  }
+  // Puts the tiny monodepth at <dir>/depth/<version>/ (model.json of kind
+  // sde, sde.json naming net.onnx); `edit` changes the config first.
+  void AddSdeVersion(const std::string& version,
+                     const std::function<void(nlohmann::json*)>& edit = {}) {
+    const fs::path folder = dir_ / "depth" / version;
+    fs::create_directories(folder);
+    fs::copy_file(kTinySde.string() + ".onnx", folder / "net.onnx");
+    nlohmann::json config = nlohmann::json::parse(
+        std::ifstream(kTinySde.string() + ".json"), nullptr, false);
+    ASSERT_TRUE(config.is_object());
+    config["onnx"] = "net.onnx";
+    if (edit) edit(&config);
+    std::ofstream(folder / "sde.json") << config.dump();
+    std::ofstream(folder / "model.json") << R"({"kind": "sde"})";
+  }
+  std::string ServedSdeLabel(const ModelCatalog& catalog) {
+    absl::StatusOr<const ServedSde*> sde = catalog.Current()->FindSde("depth");
+    return sde.ok() ? (*sde)->label : std::string(sde.status().message());
   }
   std::string Served(const ModelCatalog& catalog) {
     absl::StatusOr<const ServedVit*> vit = catalog.Current()->FindVit("mini");
@@ -137,8 +159,10 @@ TEST_F(ModelCatalogTest, LayoutErrorsChangeNothing) {
        [&] { fs::remove(dir_ / "mini" / "ACTIVE"); }, "names version \"7\""},
       {[&] { fs::copy_file(kMiniVit, v1 / "second.safetensors"); },
        [&] { fs::remove(v1 / "second.safetensors"); }, "holds 2 weight files"},
+      {[&] { std::ofstream(v1 / "model.json") << R"({"kind": "onnx"})"; },
+       [&] { fs::remove(v1 / "model.json"); }, "kind \"onnx\""},
       {[&] { std::ofstream(v1 / "model.json") << R"({"kind": "sde"})"; },
-       [&] { fs::remove(v1 / "model.json"); }, "kind \"sde\""},
+       [&] { fs::remove(v1 / "model.json"); }, "without sde.json"},
       {[&] { fs::copy_file(kMiniVit, dir_ / "mini.safetensors"); },
        [&] { fs::remove(dir_ / "mini.safetensors"); },
        "both give the model name"},
@@ -157,6 +181,94 @@ TEST_F(ModelCatalogTest, LayoutErrorsChangeNothing) {
   fs::remove_all(dir_);
   EXPECT_EQ(catalog.Reload().code(), absl::StatusCode::kNotFound);
   EXPECT_EQ(Served(catalog), "mini@1");
+}
+
+TEST_F(ModelCatalogTest, AnSdeVersionIsServedNextToTheVitsAndSwapsOnReload) {
+  AddVersion("1");
+  AddSdeVersion("1");
+  ModelCatalog catalog(dir_);
+  EXPECT_EQ(catalog.Current()->FindSde("depth").status().code(),
+            absl::StatusCode::kUnavailable);
+  ASSERT_TRUE(catalog.Reload().ok());
+  EXPECT_EQ(ServedSdeLabel(catalog), "depth@1");
+  EXPECT_EQ(Served(catalog), "mini@1");
+  const std::vector<ModelState> states = catalog.States();
+  ASSERT_EQ(states.size(), 2u);
+  EXPECT_EQ(states[0].name, "depth");
+  EXPECT_EQ(states[0].kind, ModelKind::kSde);
+  EXPECT_EQ(states[0].file, dir_ / "depth" / "1" / "sde.json");
+  EXPECT_EQ(states[1].kind, ModelKind::kVit);
+  EXPECT_THAT(catalog.Current()->SdeNames(), ::testing::ElementsAre("depth"));
+  // Each kind is found only as itself, the kind named.
+  const absl::Status as_vit = catalog.Current()->FindVit("depth").status();
+  EXPECT_EQ(as_vit.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(as_vit.message()), HasSubstr("kind \"sde\""));
+  const absl::Status as_sde = catalog.Current()->FindSde("mini").status();
+  EXPECT_EQ(as_sde.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(as_sde.message()), HasSubstr("kind \"vit\""));
+  const absl::Status ghost = catalog.Current()->FindSde("ghost").status();
+  EXPECT_EQ(ghost.code(), absl::StatusCode::kNotFound);
+  EXPECT_THAT(std::string(ghost.message()), HasSubstr("available: depth"));
+
+  // The served network runs, at the configured input size.
+  const std::shared_ptr<const ModelRegistry> in_flight = catalog.Current();
+  const ServedSde* one = *in_flight->FindSde("depth");
+  absl::StatusOr<sde::DepthOutput> out =
+      one->network->Run(cv::Mat(48, 80, CV_8UC3, cv::Scalar(20, 90, 160)));
+  ASSERT_TRUE(out.ok()) << out.status();
+  EXPECT_EQ(out->disparity.cols, 128);
+  EXPECT_EQ(out->disparity.rows, 64);
+
+  // A new version swaps in; the earlier snapshot keeps version 1.
+  AddSdeVersion("2");
+  ASSERT_TRUE(catalog.Reload().ok());
+  EXPECT_EQ(ServedSdeLabel(catalog), "depth@2");
+  EXPECT_EQ((*in_flight->FindSde("depth"))->label, "depth@1");
+  EXPECT_NE((*catalog.Current()->FindSde("depth"))->network, one->network);
+  // Unchanged: shared, not reloaded.
+  const std::shared_ptr<const ModelRegistry> before = catalog.Current();
+  ASSERT_TRUE(catalog.Reload().ok());
+  EXPECT_EQ((*before->FindSde("depth"))->network,
+            (*catalog.Current()->FindSde("depth"))->network);
+}
+
+TEST_F(ModelCatalogTest, ABrokenSdeVersionIsRefusedAndThePreviousKeepsServing) {
+  AddSdeVersion("1");
+  ModelCatalog catalog(dir_);
+  ASSERT_TRUE(catalog.Reload().ok());
+
+  // An ONNX file that is no model.
+  AddSdeVersion("2");
+  std::ofstream(dir_ / "depth" / "2" / "net.onnx", std::ios::trunc)
+      << "not an onnx graph";
+  absl::Status reloaded = catalog.Reload();
+  EXPECT_EQ(reloaded.code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string(reloaded.message()), HasSubstr("depth/2/sde.json"));
+  EXPECT_THAT(std::string(reloaded.message()), HasSubstr("net.onnx"));
+  EXPECT_EQ(ServedSdeLabel(catalog), "depth@1");
+  ASSERT_EQ(catalog.States().size(), 1u);
+  EXPECT_EQ(catalog.States()[0].version, "1");
+  EXPECT_EQ(catalog.States()[0].refused_version, "2");
+  EXPECT_EQ(catalog.States()[0].kind, ModelKind::kSde);
+
+  // A config naming an output the graph lacks.
+  fs::remove_all(dir_ / "depth" / "2");
+  AddSdeVersion("3", [](nlohmann::json* config) {
+    (*config)["feature_output"] = "no_such_output";
+  });
+  reloaded = catalog.Reload();
+  EXPECT_EQ(reloaded.code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string(reloaded.message()), HasSubstr("depth/3/sde.json"));
+  EXPECT_THAT(std::string(reloaded.message()), HasSubstr("no_such_output"));
+  EXPECT_EQ(ServedSdeLabel(catalog), "depth@1");
+  EXPECT_EQ(catalog.States()[0].refused_version, "3");
+
+  // A good version 4 serves.
+  AddSdeVersion("4");
+  fs::remove_all(dir_ / "depth" / "3");
+  EXPECT_TRUE(catalog.Reload().ok());
+  EXPECT_EQ(ServedSdeLabel(catalog), "depth@4");
+  EXPECT_EQ(catalog.States()[0].refused_version, "");
 }
 
 }  // namespace

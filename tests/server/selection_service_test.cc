@@ -9,6 +9,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <set>
 #include <string>
@@ -20,8 +21,11 @@
 #include "core/features/builtin_feature_extractor.h"
 #include "core/features/vit_feature_extractor.h"
 #include "core/io/image.h"
+#include "core/io/npy.h"
+#include "core/sde/depth_network.h"
 #include "core/selection/descriptors.h"
 #include "core/selection/keyframe_propagation.h"
+#include "core/selection/select_command.h"
 #include "core/selection/sequence_selection.h"
 #include "core/selection/students.h"
 #include "core/store/sqlite_store.h"
@@ -29,10 +33,12 @@
 #include "gmock/gmock.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
+#include "server/frame_selection.h"
 #include "server/server.h"
 #include "tests/testing/sample_data.h"
 #include "tests/testing/test_images.h"
 #include "transeg/v1/labelling.grpc.pb.h"
+#include "transeg/v1/segmentation.grpc.pb.h"
 
 namespace transeg::server {
 namespace {
@@ -42,6 +48,7 @@ using ::testing::ElementsAreArray;
 using ::testing::HasSubstr;
 
 const fs::path kMiniVit = "tests/testdata/vit/mini_dino.safetensors";
+const fs::path kTinySde = "tests/testdata/sde/tiny_monodepth";
 
 struct Uploaded {
   std::string id;
@@ -699,6 +706,339 @@ TEST_F(SelectionServiceTest, VitDescriptorsEqualCore) {
     ASSERT_TRUE(expected.ok());
     ExpectPicksEqual(picks, Flatten({seq}, *expected));
   }
+}
+
+// A model directory with the tiny monodepth as sde model "depth" (version
+// 1) and the mini ViT as "mini"; returns the sde.json served.
+fs::path WriteDepthModels(const fs::path& models) {
+  const fs::path version = models / "depth" / "1";
+  fs::create_directories(version);
+  fs::copy_file(kTinySde.string() + ".onnx", version / "tiny_monodepth.onnx");
+  fs::copy_file(kTinySde.string() + ".json", version / "sde.json");
+  std::ofstream(version / "model.json") << R"({"kind": "sde"})";
+  fs::copy_file(kMiniVit, models / "mini.safetensors");
+  return version / "sde.json";
+}
+
+// Core's picks, compared field by field: same ranks and frames, values
+// within 1e-6 relative.
+void ExpectPicksEqualCore(const std::vector<v1::Pick>& picks,
+                          const std::vector<selection::Pick>& core,
+                          const std::string& sequence) {
+  ASSERT_EQ(picks.size(), core.size());
+  for (size_t k = 0; k < picks.size(); ++k) {
+    EXPECT_EQ(picks[k].rank(), static_cast<int>(k));
+    EXPECT_EQ(picks[k].sequence_id(), sequence) << k;
+    EXPECT_EQ(picks[k].index(), core[k].index) << k;
+    EXPECT_NEAR(picks[k].diversity(), core[k].diversity,
+                1e-6 * (1 + core[k].diversity))
+        << k;
+    EXPECT_NEAR(picks[k].uncertainty(), core[k].uncertainty,
+                1e-6 * (1 + core[k].uncertainty))
+        << k;
+    EXPECT_NEAR(picks[k].score(), core[k].score, 1e-6 * (1 + core[k].score))
+        << k;
+  }
+}
+
+class DepthSelectionTest : public SelectionServiceTest {
+ protected:
+  void SetUp() override {
+    sde_json_ = WriteDepthModels(data_dir_.path() / "models");
+    StartServer(data_dir_.path() / "models");
+  }
+
+  // The first `count` DAVIS frames of `name`, uploaded, and copied to a
+  // folder for core's `transeg select --frames`.
+  Uploaded UploadDavisAndCopy(const fs::path& data, const std::string& name,
+                              int count) {
+    frames_dir_ = data_dir_.path() / "frames" / name;
+    fs::create_directories(frames_dir_);
+    for (int i = 0; i < count; ++i) {
+      const std::string file = absl::StrFormat("%05d.jpg", i);
+      fs::copy_file(data / "davis2016/JPEGImages/480p" / name / file,
+                    frames_dir_ / file);
+    }
+    return UploadDavis(data, name, count);
+  }
+
+  // Hoyer's depth student on core's side: the builtin extractor's patch
+  // features, the tiny monodepth's pseudo-depth on the same grid, trained
+  // on `labelled`.
+  std::vector<float> CoreDepthStudentError(const Uploaded& seq,
+                                           const std::vector<int>& labelled) {
+    auto builtin = features::BuiltinFeatureExtractor::Create();
+    auto teacher = sde::DepthNetwork::Load(sde_json_);
+    EXPECT_TRUE(builtin.ok() && teacher.ok());
+    std::vector<features::FeatureMap> maps;
+    std::vector<nn::Vector> targets;
+    for (const std::string& bytes : seq.bytes) {
+      const cv::Mat bgr = *io::DecodeImage(bytes);
+      maps.push_back(*(*builtin)->Extract(bgr));
+      auto depth = (*teacher)->Run(bgr);
+      EXPECT_TRUE(depth.ok()) << depth.status();
+      targets.push_back(*selection::PseudoDepthTarget(
+          depth->disparity, maps.back().grid_h, maps.back().grid_w));
+    }
+    auto student = selection::DepthStudent::Create(std::move(maps),
+                                                   std::move(targets), {});
+    EXPECT_TRUE(student.ok()) << student.status();
+    auto e = (*student)->TrainAndScore(labelled);
+    EXPECT_TRUE(e.ok()) << e.status();
+    return *e;
+  }
+
+  // Core's `transeg select --features --uncertainty --lambda` on `phi`, `e`.
+  std::vector<selection::Pick> CoreSelectWithUncertainty(
+      const nn::RowMatrix& phi, const std::vector<float>& e, int budget) {
+    const fs::path dir = data_dir_.path() / "core";
+    fs::create_directories(dir);
+    EXPECT_TRUE(
+        io::WriteNpy(dir / "phi.npy", {phi.rows(), phi.cols()}, phi.data())
+            .ok());
+    EXPECT_TRUE(
+        io::WriteNpy(dir / "e.npy", {static_cast<int64_t>(e.size())}, e.data())
+            .ok());
+    selection::SelectCommandOptions options;
+    options.features = dir / "phi.npy";
+    options.uncertainty = dir / "e.npy";
+    options.lambda = kDefaultSelectionLambda;
+    options.budget = budget;
+    options.json_out = dir / "picks.json";
+    auto picks = selection::RunSelectCommand(options);
+    EXPECT_TRUE(picks.ok()) << picks.status();
+    return picks.ok() ? *picks : std::vector<selection::Pick>{};
+  }
+
+  // Core's DEPTH descriptors of the uploaded bytes, standardised.
+  nn::RowMatrix CoreDepthDescriptors(const Uploaded& seq) {
+    auto depth = sde::DepthNetwork::Load(sde_json_);
+    EXPECT_TRUE(depth.ok()) << depth.status();
+    auto describer = selection::CreateFrameDescriber(
+        {selection::DescriptorKind::kDepthFeatures, 4, 8}, depth->get(),
+        nullptr);
+    std::vector<cv::Mat> frames;
+    for (const std::string& b : seq.bytes)
+      frames.push_back(*io::DecodeImage(b));
+    auto phi = selection::DescribeFrames(**describer, frames, 2);
+    EXPECT_TRUE(phi.ok()) << phi.status();
+    EXPECT_TRUE(selection::StandardisePerChannel(
+                    (*describer)->cells_per_channel(), &*phi)
+                    .ok());
+    return *phi;
+  }
+
+  fs::path sde_json_;
+  fs::path frames_dir_;
+};
+
+TEST_F(DepthSelectionTest, DepthDescriptorsEqualCoreSelectCommand) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  UploadDavisAndCopy(data, "blackswan", 20);
+  v1::SelectRequest request = Request({"blackswan"}, 6, 0);
+  request.set_descriptor_source(v1::DESCRIPTOR_SOURCE_DEPTH);
+  request.set_model("depth");
+  std::vector<v1::Pick> picks;
+  grpc::Status status = Select(request, &picks);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+
+  // `transeg select --model sde.json --frames DIR --budget 6` on the files.
+  selection::SelectCommandOptions options;
+  options.model = sde_json_.string();
+  options.frames = frames_dir_;
+  options.budget = 6;
+  options.json_out = data_dir_.path() / "core.json";
+  auto core = selection::RunSelectCommand(options);
+  ASSERT_TRUE(core.ok()) << core.status();
+  ExpectPicksEqualCore(picks, *core, "blackswan");
+  // Not the builtin descriptor's picks under another name.
+  std::vector<v1::Pick> builtin;
+  ASSERT_TRUE(Select(Request({"blackswan"}, 6, 0), &builtin).ok());
+  std::vector<int64_t> depth_indices, builtin_indices;
+  for (const v1::Pick& p : picks) depth_indices.push_back(p.index());
+  for (const v1::Pick& p : builtin) builtin_indices.push_back(p.index());
+  EXPECT_NE(depth_indices, builtin_indices);
+}
+
+TEST_F(DepthSelectionTest, DepthStudentRoundZeroEqualsCore) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const Uploaded seq = UploadDavis(data, "blackswan", 20);
+  // R_A of round 0 is the first pick (frame 0): the student learns from it.
+  const std::vector<float> e = CoreDepthStudentError(seq, {0});
+  auto builtin = features::BuiltinFeatureExtractor::Create();
+  ASSERT_TRUE(builtin.ok());
+  struct Case {
+    v1::DescriptorSource source;
+    std::string model;
+    std::string depth_model;
+    nn::RowMatrix phi;
+  };
+  const Case cases[] = {
+      {v1::DESCRIPTOR_SOURCE_BUILTIN, "", "depth",
+       CoreDescriptors({seq}, **builtin,
+                       {selection::DescriptorKind::kPooledPatches, 4, 8},
+                       true)},
+      // depth_model defaults to the DEPTH source's model.
+      {v1::DESCRIPTOR_SOURCE_DEPTH, "depth", "", CoreDepthDescriptors(seq)},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(v1::DescriptorSource_Name(c.source));
+    v1::SelectRequest request = Request({"blackswan"}, 5, 0);
+    request.set_strategy(v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY);
+    request.set_student(v1::STUDENT_DEPTH);
+    request.set_descriptor_source(c.source);
+    request.set_model(c.model);
+    request.set_depth_model(c.depth_model);
+    std::vector<v1::Pick> picks;
+    grpc::Status status = Select(request, &picks);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+    const std::vector<selection::Pick> core =
+        CoreSelectWithUncertainty(c.phi, e, 5);
+    ExpectPicksEqualCore(picks, core, "blackswan");
+    // The student's error weighs in: picks after the first carry E > 0.
+    ASSERT_GE(picks.size(), 2u);
+    EXPECT_GT(picks[1].uncertainty(), 0.0);
+  }
+
+  // Round 1 needs no masks: the student learns from round 0's picks.
+  std::vector<v1::Pick> round0;
+  ASSERT_TRUE(Select(Request({"blackswan"}, 3, 0), &round0).ok());
+  std::vector<int> seeds;
+  for (const v1::Pick& p : round0) seeds.push_back(static_cast<int>(p.index()));
+  v1::SelectRequest request = Request({"blackswan"}, 3, 0);
+  request.set_round(1);
+  request.set_strategy(v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY);
+  request.set_student(v1::STUDENT_DEPTH);
+  request.set_depth_model("depth");
+  std::vector<v1::Pick> round1;
+  grpc::Status status = Select(request, &round1);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  selection::FpsOptions fps;
+  fps.selected = seeds;
+  fps.lambda = kDefaultSelectionLambda;
+  auto core = selection::FarthestPointSampling(
+      cases[0].phi, CoreDepthStudentError(seq, seeds), 6, fps);
+  ASSERT_TRUE(core.ok()) << core.status();
+  ExpectPicksEqualCore(
+      round1, std::vector<selection::Pick>(core->begin() + 3, core->end()),
+      "blackswan");
+}
+
+TEST_F(DepthSelectionTest, ModelsOfTheWrongKindAreRefusedByName) {
+  Uploaded seq{"noise", {}};
+  for (int i = 0; i < 6; ++i) seq.bytes.push_back(testing::NoisePng(64, 48, i));
+  Upload(seq);
+  struct Case {
+    const char* why;
+    v1::SelectRequest request;
+    grpc::StatusCode code;
+    std::vector<std::string> message;
+  };
+  std::vector<Case> cases;
+  v1::SelectRequest r = Request({"noise"}, 2, 0);
+  r.set_descriptor_source(v1::DESCRIPTOR_SOURCE_DEPTH);
+  r.set_model("mini");
+  cases.push_back({"DEPTH with a ViT",
+                   r,
+                   grpc::StatusCode::INVALID_ARGUMENT,
+                   {"\"mini\"", "kind \"vit\""}});
+  r.set_model("");
+  cases.push_back({"DEPTH without a model",
+                   r,
+                   grpc::StatusCode::INVALID_ARGUMENT,
+                   {"set model", "sde models (depth)"}});
+  r.set_model("ghost");
+  cases.push_back({"DEPTH with an unknown model",
+                   r,
+                   grpc::StatusCode::NOT_FOUND,
+                   {"\"ghost\"", "available: depth"}});
+  r = Request({"noise"}, 2, 0);
+  r.set_descriptor_source(v1::DESCRIPTOR_SOURCE_VIT_CLS);
+  r.set_model("depth");
+  cases.push_back({"VIT_CLS with an sde model",
+                   r,
+                   grpc::StatusCode::INVALID_ARGUMENT,
+                   {"\"depth\"", "kind \"sde\""}});
+  r = Request({"noise"}, 2, 0);
+  r.set_strategy(v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY);
+  r.set_student(v1::STUDENT_DEPTH);
+  cases.push_back({"depth student without a teacher",
+                   r,
+                   grpc::StatusCode::FAILED_PRECONDITION,
+                   {"set depth_model", "(depth)"}});
+  r.set_depth_model("mini");
+  cases.push_back({"ViT as the teacher",
+                   r,
+                   grpc::StatusCode::INVALID_ARGUMENT,
+                   {"\"mini\"", "kind \"vit\""}});
+  r.set_depth_model("ghost");
+  cases.push_back({"unknown teacher",
+                   r,
+                   grpc::StatusCode::NOT_FOUND,
+                   {"\"ghost\"", "available: depth"}});
+  r = Request({"noise"}, 2, 0);
+  r.set_student(v1::STUDENT_DEPTH);
+  r.set_depth_model("depth");
+  cases.push_back({"student with DIVERSITY",
+                   r,
+                   grpc::StatusCode::INVALID_ARGUMENT,
+                   {"only used by strategy"}});
+  r = Request({"noise"}, 2, 0);
+  r.set_strategy(v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY);
+  r.set_depth_model("depth");
+  cases.push_back({"depth_model without the depth student",
+                   r,
+                   grpc::StatusCode::INVALID_ARGUMENT,
+                   {"only used by student STUDENT_DEPTH"}});
+  r.set_depth_model("");
+  r.set_student(static_cast<v1::Student>(9));
+  cases.push_back({"unknown student",
+                   r,
+                   grpc::StatusCode::INVALID_ARGUMENT,
+                   {"unknown student 9"}});
+  r.set_student(v1::STUDENT_LABEL_ENTROPY);
+  cases.push_back({"label entropy without masks",
+                   r,
+                   grpc::StatusCode::FAILED_PRECONDITION,
+                   {"uncertainty needs annotated frames"}});
+  for (const Case& c : cases) {
+    std::vector<v1::Pick> picks;
+    grpc::Status s = Select(c.request, &picks);
+    EXPECT_EQ(s.error_code(), c.code) << c.why << ": " << s.error_message();
+    for (const std::string& part : c.message)
+      EXPECT_THAT(s.error_message(), HasSubstr(part)) << c.why;
+    EXPECT_TRUE(picks.empty()) << c.why;
+  }
+  EXPECT_EQ(Status("noise").picked_size(), 0);
+}
+
+TEST_F(DepthSelectionTest, ListModelsGivesEachKind) {
+  auto stub = v1::SegmentationService::NewStub(grpc::CreateChannel(
+      server_->target(), grpc::InsecureChannelCredentials()));
+  // The model directory loads in the background.
+  v1::ModelList list;
+  for (int attempt = 0; attempt < 200 && !list.loaded(); ++attempt) {
+    grpc::ClientContext context;
+    list.Clear();
+    ASSERT_TRUE(stub->ListModels(&context, {}, &list).ok());
+    if (!list.loaded())
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  ASSERT_TRUE(list.loaded());
+  ASSERT_EQ(list.models_size(), 3);
+  EXPECT_EQ(list.models(0).kind(), "builtin");
+  const v1::ModelInfo& depth = list.models(1);
+  EXPECT_EQ(depth.name(), "depth");
+  EXPECT_EQ(depth.kind(), "sde");
+  EXPECT_EQ(depth.label(), "depth@1");
+  EXPECT_EQ(depth.file(), sde_json_.string());
+  EXPECT_EQ(depth.input_width(), 128);
+  EXPECT_EQ(depth.input_height(), 64);
+  EXPECT_EQ(depth.patch_size(), 0);
+  const v1::ModelInfo& mini = list.models(2);
+  EXPECT_EQ(mini.kind(), "vit");
+  EXPECT_GT(mini.patch_size(), 0);
+  EXPECT_EQ(mini.input_width(), 0);
 }
 
 }  // namespace
