@@ -27,13 +27,19 @@ absl::Status Models(const CommandLine& line) {
   }
   TRANSEG_RETURN_IF_ERROR(list.status());
   if (!list->loaded()) std::printf("(the server is still loading models)\n");
-  std::printf("%-20s %-24s %-14s %s\n", "NAME", "SERVES", "ARCH", "FILE");
+  std::printf("%-20s %-8s %-24s %-14s %s\n", "NAME", "KIND", "SERVES", "ARCH",
+              "FILE");
   for (const v1::ModelInfo& m : list->models()) {
-    const std::string arch = m.patch_size() == 0
-                                 ? std::string("-")
-                                 : absl::StrCat("d", m.embed_dim(), "/p",
-                                                m.patch_size(), "x", m.depth());
-    std::printf("%-20s %-24s %-14s %s\n", m.name().c_str(),
+    // A ViT's width/patch x depth; an sde network's input size.
+    std::string arch = "-";
+    if (m.patch_size() != 0) {
+      arch = absl::StrCat("d", m.embed_dim(), "/p", m.patch_size(), "x",
+                          m.depth());
+    } else if (m.input_width() != 0) {
+      arch = absl::StrCat("in", m.input_width(), "x", m.input_height());
+    }
+    std::printf("%-20s %-8s %-24s %-14s %s\n", m.name().c_str(),
+                m.kind().empty() ? "-" : m.kind().c_str(),
                 m.label().empty() ? "(none)" : m.label().c_str(), arch.c_str(),
                 m.file().c_str());
     if (!m.refused_version().empty()) {

@@ -54,6 +54,14 @@ absl::StatusOr<v1::DescriptorSource> ParseDescriptor(const std::string& text) {
                    text, "'"));
 }
 
+absl::StatusOr<v1::Student> ParseStudent(const std::string& text) {
+  if (text.empty()) return v1::STUDENT_UNSPECIFIED;
+  if (text == "label-entropy") return v1::STUDENT_LABEL_ENTROPY;
+  if (text == "depth") return v1::STUDENT_DEPTH;
+  return absl::InvalidArgumentError(absl::StrCat(
+      "--student must be label-entropy or depth, got '", text, "'"));
+}
+
 // The file extension of stored frame bytes (JPEG or PNG, as the store
 // accepts).
 absl::StatusOr<std::string> Extension(const std::string& bytes,
@@ -101,6 +109,10 @@ absl::Status Picks(const CommandLine& line) {
                            ParseDescriptor(line.Get("descriptor")));
   request.set_descriptor_source(source);
   request.set_model(line.Get("model"));
+  TRANSEG_ASSIGN_OR_RETURN(v1::Student student,
+                           ParseStudent(line.Get("student")));
+  request.set_student(student);
+  request.set_depth_model(line.Get("depth-model"));
   request.set_include_images(true);
   TRANSEG_ASSIGN_OR_RETURN(MaskFormat format,
                            ParseMaskFormat(line.Get("format")));
@@ -234,6 +246,7 @@ int RunPicks(const std::vector<std::string>& args) {
       "--sequence S [--sequence T ...] (--budget K | --global-budget K) "
       "[--strategy diversity|uncertainty] [--lambda L] [--round R] "
       "[--descriptor builtin|vit-cls|vit-patch-mean|depth] [--model NAME] "
+      "[--student label-entropy|depth] [--depth-model NAME] "
       "[--format ids|cvat-mask|colour --ontology davis|rellis|rellis-train|"
       "rugd] --out DIR",
       {
@@ -242,8 +255,8 @@ int RunPicks(const std::vector<std::string>& args) {
           {"budget", "K", "new frames to pick in each sequence"},
           {"global-budget", "K", "new frames to pick over all sequences"},
           {"strategy", "NAME",
-           "diversity (eq. 2, default) or uncertainty (eq. 3; needs masks "
-           "from an earlier round)"},
+           "diversity (eq. 2, default) or uncertainty (eq. 3; the "
+           "label-entropy student needs masks from an earlier round)"},
           {"lambda", "L", "weight of the uncertainty (default 1000)"},
           {"round", "R", "selection round, 0-based (default 0)"},
           {"first-index", "I",
@@ -251,7 +264,15 @@ int RunPicks(const std::vector<std::string>& args) {
            "first frame)"},
           {"descriptor", "NAME",
            "builtin (default), vit-cls, vit-patch-mean or depth"},
-          {"model", "NAME", "the server's ViT for the vit-* descriptors"},
+          {"model", "NAME",
+           "the server's ViT for the vit-* descriptors, its sde model for "
+           "depth"},
+          {"student", "NAME",
+           "uncertainty's student: label-entropy (default) or depth (Hoyer's "
+           "depth student; needs no masks)"},
+          {"depth-model", "NAME",
+           "the sde model the depth student learns from (default: --model "
+           "with --descriptor depth)"},
           {"out", "DIR", "folder for the frames and manifest.json"},
           {"format", "NAME",
            "ids (default: DIR/<sequence>/<index>.<ext>), cvat-mask (a CVAT "

@@ -338,11 +338,12 @@ absl::StatusOr<const ServedVit*> ModelRegistry::FindVit(
   auto it = vits_.find(name);
   if (it != vits_.end()) return &it->second;
   if (sdes_.count(name)) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("model \"", name,
-                     "\" is of kind \"sde\" (a depth network), not a ViT; "
-                     "ViTs: ",
-                     absl::StrJoin(Names(), ", ")));
+    std::vector<std::string> vits;
+    for (const auto& [vit_name, vit] : vits_) vits.push_back(vit_name);
+    return absl::InvalidArgumentError(absl::StrCat(
+        "model \"", name,
+        "\" is of kind \"sde\" (a depth network), not a ViT; ViTs: ",
+        vits.empty() ? "none" : absl::StrJoin(vits, ", ")));
   }
   return Missing(name, "ViT", Names());
 }
