@@ -38,6 +38,17 @@ function(transeg_cc_binary)
   target_link_libraries(${ARG_NAME} PRIVATE ${ARG_DEPS})
 endfunction()
 
+# transeg_test_timeout(OUT seconds): sets OUT to the TIMEOUT a test that needs
+# `seconds` in Release gets in this build type: four times as much in Asan,
+# where sanitized code runs several times slower (live_service_test: 158 s
+# on a quiet machine, over 300 s beside other builds).
+function(transeg_test_timeout out seconds)
+  if(CMAKE_BUILD_TYPE STREQUAL "Asan")
+    math(EXPR seconds "${seconds} * 4")
+  endif()
+  set(${out} ${seconds} PARENT_SCOPE)
+endfunction()
+
 # transeg_cc_test(NAME name SRCS a_test.cc ... [DEPS ...] [LABELS unit|integration|e2e]
 #                 [TIMEOUT seconds])
 # Links GoogleTest's main and registers every TEST with ctest (gtest_discover_tests
@@ -54,6 +65,7 @@ function(transeg_cc_test)
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()
+  transeg_test_timeout(ARG_TIMEOUT ${ARG_TIMEOUT})
   set_tests_properties(${ARG_NAME} PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT ${ARG_TIMEOUT}
     ENVIRONMENT "TRANSEG_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endfunction()

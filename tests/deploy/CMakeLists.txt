@@ -20,4 +20,6 @@ add_test(NAME health_probe_test
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/health_probe_test.sh
           $<TARGET_FILE:transeg-server> $<TARGET_FILE:transeg-health>
   WORKING_DIRECTORY "${PROJECT_SOURCE_DIR}")
-set_tests_properties(health_probe_test PROPERTIES LABELS integration TIMEOUT 120)
+transeg_test_timeout(health_probe_timeout 120)
+set_tests_properties(health_probe_test PROPERTIES LABELS integration
+  TIMEOUT ${health_probe_timeout})

@@ -19,7 +19,8 @@ function(transeg_fuzz_target name)
   add_test(NAME fuzz_${name}_corpus
     COMMAND fuzz_${name}_replay "${CMAKE_CURRENT_SOURCE_DIR}/corpus/${name}"
     WORKING_DIRECTORY "${PROJECT_SOURCE_DIR}")
-  set_tests_properties(fuzz_${name}_corpus PROPERTIES LABELS unit TIMEOUT 120)
+  transeg_test_timeout(timeout 120)
+  set_tests_properties(fuzz_${name}_corpus PROPERTIES LABELS unit TIMEOUT ${timeout})
   if(TRANSEG_FUZZ)
     transeg_cc_binary(NAME fuzz_${name} SRCS fuzz_${name}.cc ${ARG_SRCS}
       DEPS transeg_fuzz_target ${ARG_DEPS})
