@@ -64,8 +64,7 @@ class ServerCallLimitTest : public ServerFixture {
     options.max_batch_calls = 1;
     options.max_live_streams = 1;
     ASSERT_NO_FATAL_FAILURE(StartServer(options));
-    ASSERT_NO_FATAL_FAILURE(
-        UploadBlackswan(data, kSequence, FirstFrames(kFrames)));
+    ASSERT_NO_FATAL_FAILURE(UploadBlackswan(data, kSequence, kFrames));
     ASSERT_NO_FATAL_FAILURE(SubmitBlackswanMasks(data, kSequence, {0}));
   }
 

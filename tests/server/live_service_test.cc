@@ -49,7 +49,7 @@ constexpr char kReference[] = "blackswan";
 constexpr char kRobot[] = "robot-1";
 // Frames uploaded to the reference sequence, and those annotated.
 constexpr int kStoredFrames = 26;
-const std::vector<int> kAnnotated = {0, 25};
+const std::vector<int64_t> kAnnotated = {0, 25};
 
 std::string FramePath(const fs::path& data, int t) {
   return BlackswanFramePath(data, t).string();
@@ -97,9 +97,8 @@ class LiveServiceTest : public ServerFixture {
   // Uploads frames 0..count-1 of blackswan as `sequence` and submits the
   // masks of `annotated` as annotations.
   void Store(const fs::path& data, const std::string& sequence, int count,
-             const std::vector<int>& annotated) {
-    ASSERT_NO_FATAL_FAILURE(
-        UploadBlackswan(data, sequence, FirstFrames(count)));
+             const std::vector<int64_t>& annotated) {
+    ASSERT_NO_FATAL_FAILURE(UploadBlackswan(data, sequence, count));
     if (!annotated.empty()) SubmitBlackswanMasks(data, sequence, annotated);
   }
 
@@ -172,7 +171,7 @@ TEST_F(LiveServiceTest, StreamsInOrderAndEqualsCorePropagation) {
   std::vector<features::FeatureMap> ref_features;
   std::vector<cv::Mat> ref_labels;
   std::vector<int> class_ids;
-  for (int t : kAnnotated) {
+  for (int64_t t : kAnnotated) {
     absl::StatusOr<cv::Mat> labels =
         data::ReadLabelMap(MaskPath(data, t), *davis);
     ASSERT_TRUE(labels.ok()) << labels.status();

@@ -48,7 +48,7 @@ class PropagationServiceTest : public ServerFixture {
   // The fixture's sequence: 50 frames, annotations 0 and 49, ground truth
   // everywhere.
   void StoreFixtureSequence(const fs::path& data) {
-    UploadBlackswan(data, kSequence, FirstFrames(kFrames));
+    UploadBlackswan(data, kSequence, kFrames);
     SubmitBlackswanMasks(data, kSequence, {0, kFrames - 1});
     SubmitBlackswanMasks(data, kSequence, FirstFrames(kFrames),
                          v1::MASK_KIND_GROUND_TRUTH);
@@ -182,7 +182,7 @@ TEST_F(PropagationServiceTest, ViTModelOfTheModelDirectory) {
   fs::copy_file(weights, models / "mini.safetensors");
   StartServerWithModels(models);
   constexpr int kCount = 6;
-  UploadBlackswan(data, kSequence, FirstFrames(kCount));
+  UploadBlackswan(data, kSequence, kCount);
   SubmitBlackswanMasks(data, kSequence, {0});
   v1::PropagateRequest request = Request(v1::PROPAGATION_MODE_FORWARD, 64);
   request.set_model("mini");
@@ -345,8 +345,8 @@ TEST_F(PropagationServiceTest, ShutdownDuringARunStopsTheWorker) {
 TEST_F(PropagationServiceTest, BadInputsGetTheirCodes) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
   StartServer();
-  UploadBlackswan(data, kSequence, FirstFrames(5));
-  UploadBlackswan(data, "bare", FirstFrames(2));
+  UploadBlackswan(data, kSequence, 5);
+  UploadBlackswan(data, "bare", 2);
   SubmitBlackswanMasks(data, kSequence, {0});
 
   struct Case {

@@ -35,6 +35,7 @@
 #include "gtest/gtest.h"
 #include "server/frame_selection.h"
 #include "server/server.h"
+#include "tests/server/server_fixture.h"
 #include "tests/testing/sample_data.h"
 #include "tests/testing/test_images.h"
 #include "transeg/v1/labelling.grpc.pb.h"
@@ -55,53 +56,25 @@ struct Uploaded {
   std::vector<std::string> bytes;  // By index 0..n-1.
 };
 
-class SelectionServiceTest : public ::testing::Test {
+class SelectionServiceTest : public ServerFixture {
  protected:
-  void SetUp() override { StartServer(fs::path()); }
+  void SetUp() override { StartServer(); }
 
-  // The metrics exposer is off unless asked for (it takes ~2 s to stop).
-  void StartServer(const fs::path& model_dir, bool with_metrics = false) {
-    stub_.reset();
-    server_.reset();
+  void StartServerWithModels(const fs::path& model_dir,
+                             bool with_metrics = false) {
     ServerOptions options;
-    options.listen_address = "127.0.0.1:0";
-    options.metrics_address = with_metrics ? "127.0.0.1:0" : "";
-    options.data_dir = data_dir_.path() / "store";
     options.model_dir = model_dir;
-    absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
-    ASSERT_TRUE(server.ok()) << server.status();
-    server_ = std::move(*server);
-    stub_ = v1::LabellingService::NewStub(grpc::CreateChannel(
-        server_->target(), grpc::InsecureChannelCredentials()));
+    StartServer(options, with_metrics);
   }
 
   void Upload(const Uploaded& sequence) {
-    grpc::ClientContext context;
-    v1::UploadSummary summary;
-    auto writer = stub_->UploadSequence(&context, &summary);
-    for (size_t i = 0; i < sequence.bytes.size(); ++i) {
-      v1::Frame frame;
-      frame.set_sequence_id(sequence.id);
-      frame.set_index(static_cast<int64_t>(i));
-      frame.set_image(sequence.bytes[i]);
-      ASSERT_TRUE(writer->Write(frame));
-    }
-    writer->WritesDone();
-    grpc::Status status = writer->Finish();
-    ASSERT_TRUE(status.ok()) << status.error_message();
+    UploadFrames(sequence.id, sequence.bytes);
   }
 
   // The first `count` frames of a DAVIS sequence, uploaded.
   Uploaded UploadDavis(const fs::path& data, const std::string& name,
                        int count) {
-    Uploaded out{name, {}};
-    const fs::path dir = data / "davis2016/JPEGImages/480p" / name;
-    for (int i = 0; i < count; ++i) {
-      absl::StatusOr<std::string> bytes =
-          io::ReadFileBytes(dir / absl::StrFormat("%05d.jpg", i));
-      EXPECT_TRUE(bytes.ok()) << bytes.status();
-      out.bytes.push_back(bytes.ok() ? *bytes : "");
-    }
+    Uploaded out{name, DavisFrames(data, name, count)};
     Upload(out);
     return out;
   }
@@ -109,34 +82,14 @@ class SelectionServiceTest : public ::testing::Test {
   // Submits DAVIS ground truth of `indices` as annotations.
   void Annotate(const fs::path& data, const std::string& name,
                 const std::vector<int64_t>& indices) {
-    grpc::ClientContext context;
-    v1::MaskReceipt receipt;
-    auto writer = stub_->SubmitMasks(&context, &receipt);
-    for (int64_t i : indices) {
-      v1::Mask mask;
-      mask.set_sequence_id(name);
-      mask.set_index(i);
-      mask.set_ontology("davis");
-      mask.set_annotator("test");
-      absl::StatusOr<std::string> png =
-          io::ReadFileBytes(data / "davis2016/Annotations/480p" / name /
-                            absl::StrFormat("%05d.png", i));
-      ASSERT_TRUE(png.ok()) << png.status();
-      mask.mutable_labels()->set_png(*png);
-      mask.mutable_labels()->set_width(854);
-      mask.mutable_labels()->set_height(480);
-      ASSERT_TRUE(writer->Write(mask));
-    }
-    writer->WritesDone();
-    grpc::Status status = writer->Finish();
-    ASSERT_TRUE(status.ok()) << status.error_message();
+    SubmitDavisMasks(data, name, name, indices);
   }
 
   // Runs SelectFrames to the end.
   grpc::Status Select(const v1::SelectRequest& request,
                       std::vector<v1::Pick>* picks) {
     grpc::ClientContext context;
-    auto reader = stub_->SelectFrames(&context, request);
+    auto reader = labelling_->SelectFrames(&context, request);
     v1::Pick pick;
     while (reader->Read(&pick)) picks->push_back(pick);
     return reader->Finish();
@@ -147,14 +100,11 @@ class SelectionServiceTest : public ::testing::Test {
     v1::AnnotationStatusRequest request;
     request.set_sequence_id(id);
     v1::AnnotationStatus status;
-    grpc::Status s = stub_->GetAnnotationStatus(&context, request, &status);
+    grpc::Status s =
+        labelling_->GetAnnotationStatus(&context, request, &status);
     EXPECT_TRUE(s.ok()) << s.error_message();
     return status;
   }
-
-  testing::ScopedTempDir data_dir_;
-  std::unique_ptr<Server> server_;
-  std::unique_ptr<v1::LabellingService::Stub> stub_;
 };
 
 v1::SelectRequest Request(const std::vector<std::string>& ids, int per,
@@ -325,7 +275,7 @@ TEST_F(SelectionServiceTest, PicksAreDurableBeforeTheFirstIsReceived) {
   grpc::ClientContext context;
   v1::SelectRequest request = Request({"blackswan"}, 6, 0);
   request.set_include_images(true);
-  auto reader = stub_->SelectFrames(&context, request);
+  auto reader = labelling_->SelectFrames(&context, request);
   v1::Pick first;
   ASSERT_TRUE(reader->Read(&first));
   // The stream is still open: all six picks are already stored.
@@ -339,9 +289,10 @@ TEST_F(SelectionServiceTest, PicksAreDurableBeforeTheFirstIsReceived) {
   std::sort(streamed.begin(), streamed.end());
   EXPECT_THAT(during.picked(), ElementsAreArray(streamed));
   // They survive a restart, and the store holds their scores.
-  stub_.reset();
+  labelling_.reset();
+  segmentation_.reset();
   server_.reset();
-  auto store = store::OpenSqliteStore({.data_dir = data_dir_.path() / "store"});
+  auto store = store::OpenSqliteStore({.data_dir = dir_.path() / "store"});
   ASSERT_TRUE(store.ok()) << store.status();
   auto records = (*store)->ListPicks("blackswan");
   ASSERT_TRUE(records.ok());
@@ -378,7 +329,7 @@ TEST_F(SelectionServiceTest, AnnotationStatusAfterPicksAndMasks) {
   v1::AnnotationStatusRequest ghost;
   ghost.set_sequence_id("ghost");
   v1::AnnotationStatus out;
-  grpc::Status s = stub_->GetAnnotationStatus(&context, ghost, &out);
+  grpc::Status s = labelling_->GetAnnotationStatus(&context, ghost, &out);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND);
   EXPECT_THAT(s.error_message(), HasSubstr("ghost"));
 }
@@ -511,8 +462,8 @@ TEST_F(SelectionServiceTest, CancellationStopsTheWork) {
   // A long selection (two sequences, every frame decoded and described),
   // cancelled while the worker computes.
   auto context = std::make_unique<grpc::ClientContext>();
-  auto reader =
-      stub_->SelectFrames(context.get(), Request({"blackswan", "cows"}, 5, 0));
+  auto reader = labelling_->SelectFrames(context.get(),
+                                         Request({"blackswan", "cows"}, 5, 0));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   const auto cancelled_at = std::chrono::steady_clock::now();
   context->TryCancel();
@@ -524,21 +475,21 @@ TEST_F(SelectionServiceTest, CancellationStopsTheWork) {
   // Shutting down waits for the cancelled call, whose worker must have
   // stopped: describing all 154 frames takes several seconds, and a call
   // still running would hold the shutdown for its 5 s drain.
-  stub_.reset();
+  labelling_.reset();
+  segmentation_.reset();
   server_.reset();
   const double seconds = std::chrono::duration<double>(
                              std::chrono::steady_clock::now() - cancelled_at)
                              .count();
   EXPECT_LT(seconds, 3.0);
   {
-    auto store =
-        store::OpenSqliteStore({.data_dir = data_dir_.path() / "store"});
+    auto store = store::OpenSqliteStore({.data_dir = dir_.path() / "store"});
     ASSERT_TRUE(store.ok());
     EXPECT_EQ((*store)->ListPicks("cows")->size(), 0u);
     EXPECT_EQ((*store)->ListPicks("blackswan")->size(), 0u);
   }
   // A fresh selection over the same store works.
-  StartServer(fs::path());
+  StartServer();
   std::vector<v1::Pick> small;
   ASSERT_TRUE(Select(Request({"blackswan"}, 2, 0), &small).ok());
   EXPECT_EQ(small.size(), 2u);
@@ -550,7 +501,7 @@ TEST_F(SelectionServiceTest, CancelAfterTheFirstPickEndsTheCall) {
   grpc::ClientContext context;
   v1::SelectRequest request = Request({"blackswan"}, 20, 0);
   request.set_include_images(true);
-  auto reader = stub_->SelectFrames(&context, request);
+  auto reader = labelling_->SelectFrames(&context, request);
   v1::Pick pick;
   ASSERT_TRUE(reader->Read(&pick));
   context.TryCancel();
@@ -663,7 +614,7 @@ std::string ScrapeMetrics(int port) {
 }
 
 TEST_F(SelectionServiceTest, CompletedRunsAreTimedAndCounted) {
-  StartServer(fs::path(), /*with_metrics=*/true);
+  StartServerWithModels(fs::path(), /*with_metrics=*/true);
   Uploaded seq{"noise", {}};
   for (int i = 0; i < 8; ++i) seq.bytes.push_back(testing::NoisePng(64, 48, i));
   Upload(seq);
@@ -677,10 +628,10 @@ TEST_F(SelectionServiceTest, CompletedRunsAreTimedAndCounted) {
 }
 
 TEST_F(SelectionServiceTest, VitDescriptorsEqualCore) {
-  const fs::path models = data_dir_.path() / "models";
+  const fs::path models = dir_.path() / "models";
   fs::create_directories(models);
   fs::copy_file(kMiniVit, models / "mini.safetensors");
-  StartServer(models);
+  StartServerWithModels(models);
   Uploaded seq{"noise", {}};
   for (int i = 0; i < 12; ++i)
     seq.bytes.push_back(testing::NoisePng(64, 48, i));
@@ -744,15 +695,15 @@ void ExpectPicksEqualCore(const std::vector<v1::Pick>& picks,
 class DepthSelectionTest : public SelectionServiceTest {
  protected:
   void SetUp() override {
-    sde_json_ = WriteDepthModels(data_dir_.path() / "models");
-    StartServer(data_dir_.path() / "models");
+    sde_json_ = WriteDepthModels(dir_.path() / "models");
+    StartServerWithModels(dir_.path() / "models");
   }
 
   // The first `count` DAVIS frames of `name`, uploaded, and copied to a
   // folder for core's `transeg select --frames`.
   Uploaded UploadDavisAndCopy(const fs::path& data, const std::string& name,
                               int count) {
-    frames_dir_ = data_dir_.path() / "frames" / name;
+    frames_dir_ = dir_.path() / "frames" / name;
     fs::create_directories(frames_dir_);
     for (int i = 0; i < count; ++i) {
       const std::string file = absl::StrFormat("%05d.jpg", i);
@@ -791,7 +742,7 @@ class DepthSelectionTest : public SelectionServiceTest {
   // Core's `transeg select --features --uncertainty --lambda` on `phi`, `e`.
   std::vector<selection::Pick> CoreSelectWithUncertainty(
       const nn::RowMatrix& phi, const std::vector<float>& e, int budget) {
-    const fs::path dir = data_dir_.path() / "core";
+    const fs::path dir = dir_.path() / "core";
     fs::create_directories(dir);
     EXPECT_TRUE(
         io::WriteNpy(dir / "phi.npy", {phi.rows(), phi.cols()}, phi.data())
@@ -847,7 +798,7 @@ TEST_F(DepthSelectionTest, DepthDescriptorsEqualCoreSelectCommand) {
   options.model = sde_json_.string();
   options.frames = frames_dir_;
   options.budget = 6;
-  options.json_out = data_dir_.path() / "core.json";
+  options.json_out = dir_.path() / "core.json";
   auto core = selection::RunSelectCommand(options);
   ASSERT_TRUE(core.ok()) << core.status();
   ExpectPicksEqualCore(picks, *core, "blackswan");

@@ -10,14 +10,22 @@ namespace transeg::server {
 
 namespace fs = std::filesystem;
 
-fs::path BlackswanFramePath(const fs::path& data, int t) {
-  return data / "davis2016/JPEGImages/480p/blackswan" /
+fs::path DavisFramePath(const fs::path& data, const std::string& name, int t) {
+  return data / "davis2016/JPEGImages/480p" / name /
          absl::StrFormat("%05d.jpg", t);
 }
 
-fs::path BlackswanMaskPath(const fs::path& data, int t) {
-  return data / "davis2016/Annotations/480p/blackswan" /
+fs::path DavisMaskPath(const fs::path& data, const std::string& name, int t) {
+  return data / "davis2016/Annotations/480p" / name /
          absl::StrFormat("%05d.png", t);
+}
+
+fs::path BlackswanFramePath(const fs::path& data, int t) {
+  return DavisFramePath(data, "blackswan", t);
+}
+
+fs::path BlackswanMaskPath(const fs::path& data, int t) {
+  return DavisMaskPath(data, "blackswan", t);
 }
 
 namespace {
@@ -30,12 +38,21 @@ std::string ReadBytes(const fs::path& path) {
 
 }  // namespace
 
-void ServerFixture::StartServer(ServerOptions options) {
+std::vector<std::string> DavisFrames(const fs::path& data,
+                                     const std::string& name, int count) {
+  std::vector<std::string> frames;
+  for (int t = 0; t < count; ++t) {
+    frames.push_back(ReadBytes(DavisFramePath(data, name, t)));
+  }
+  return frames;
+}
+
+void ServerFixture::StartServer(ServerOptions options, bool with_metrics) {
   labelling_.reset();
   segmentation_.reset();
   server_.reset();
   options.listen_address = "127.0.0.1:0";
-  options.metrics_address = "";
+  options.metrics_address = with_metrics ? "127.0.0.1:0" : "";
   options.data_dir = dir_.path() / "store";
   absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
   ASSERT_TRUE(server.ok()) << server.status();
@@ -46,34 +63,39 @@ void ServerFixture::StartServer(ServerOptions options) {
   segmentation_ = v1::SegmentationService::NewStub(channel);
 }
 
-void ServerFixture::UploadBlackswan(const fs::path& data,
-                                    const std::string& sequence,
-                                    const std::vector<int>& indices) {
+void ServerFixture::UploadFrames(const std::string& sequence,
+                                 const std::vector<std::string>& images) {
   grpc::ClientContext context;
   v1::UploadSummary summary;
   auto writer = labelling_->UploadSequence(&context, &summary);
-  for (int t : indices) {
+  for (size_t t = 0; t < images.size(); ++t) {
     v1::Frame frame;
     frame.set_sequence_id(sequence);
-    frame.set_index(t);
-    frame.set_image(ReadBytes(BlackswanFramePath(data, t)));
+    frame.set_index(static_cast<int64_t>(t));
+    frame.set_image(images[t]);
     ASSERT_TRUE(writer->Write(frame)) << "frame " << t;
   }
   writer->WritesDone();
   const grpc::Status status = writer->Finish();
   ASSERT_TRUE(status.ok()) << status.error_message();
   ASSERT_EQ(summary.frames_stored() + summary.frames_already_present(),
-            static_cast<int64_t>(indices.size()));
+            static_cast<int64_t>(images.size()));
 }
 
-void ServerFixture::SubmitBlackswanMasks(const fs::path& data,
-                                         const std::string& sequence,
-                                         const std::vector<int>& indices,
-                                         v1::MaskKind kind) {
+void ServerFixture::UploadBlackswan(const fs::path& data,
+                                    const std::string& sequence, int count) {
+  UploadFrames(sequence, DavisFrames(data, "blackswan", count));
+}
+
+void ServerFixture::SubmitDavisMasks(const fs::path& data,
+                                     const std::string& name,
+                                     const std::string& sequence,
+                                     const std::vector<int64_t>& indices,
+                                     v1::MaskKind kind) {
   grpc::ClientContext context;
   v1::MaskReceipt receipt;
   auto writer = labelling_->SubmitMasks(&context, &receipt);
-  for (int t : indices) {
+  for (int64_t t : indices) {
     v1::Mask mask;
     mask.set_sequence_id(sequence);
     mask.set_index(t);
@@ -82,7 +104,8 @@ void ServerFixture::SubmitBlackswanMasks(const fs::path& data,
     mask.set_kind(kind);
     mask.mutable_labels()->set_width(854);
     mask.mutable_labels()->set_height(480);
-    mask.mutable_labels()->set_png(ReadBytes(BlackswanMaskPath(data, t)));
+    mask.mutable_labels()->set_png(
+        ReadBytes(DavisMaskPath(data, name, static_cast<int>(t))));
     ASSERT_TRUE(writer->Write(mask)) << "mask " << t;
   }
   writer->WritesDone();
@@ -90,8 +113,15 @@ void ServerFixture::SubmitBlackswanMasks(const fs::path& data,
   ASSERT_TRUE(status.ok()) << status.error_message();
 }
 
-std::vector<int> ServerFixture::FirstFrames(int count) {
-  std::vector<int> indices(count);
+void ServerFixture::SubmitBlackswanMasks(const fs::path& data,
+                                         const std::string& sequence,
+                                         const std::vector<int64_t>& indices,
+                                         v1::MaskKind kind) {
+  SubmitDavisMasks(data, "blackswan", sequence, indices, kind);
+}
+
+std::vector<int64_t> ServerFixture::FirstFrames(int count) {
+  std::vector<int64_t> indices(count);
   std::iota(indices.begin(), indices.end(), 0);
   return indices;
 }

@@ -1,13 +1,15 @@
 // File: tests/server/server_fixture.h
 //
 // ServerFixture: the real transeg Server on 127.0.0.1:0 over a temporary
-// store, with a stub for each service, and the DAVIS blackswan uploads that
-// the service tests share (frames as JPEG, masks as DAVIS palette PNGs, 854 x
-// 480). Used by tests/server/*_test.cc; every helper ASSERTs, so call it
-// through ASSERT_NO_FATAL_FAILURE where the rest of the test depends on it.
+// store, with a stub for each service, and the uploads that the service
+// tests share: frames as given, DAVIS frames (JPEG) and masks (DAVIS palette
+// PNGs, 854 x 480). Used by tests/server/*_test.cc; every helper ASSERTs, so
+// call it through ASSERT_NO_FATAL_FAILURE where the rest of the test depends
+// on it.
 #ifndef TRANSEG_TESTS_SERVER_SERVER_FIXTURE_H_
 #define TRANSEG_TESTS_SERVER_SERVER_FIXTURE_H_
 
+#include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <string>
@@ -21,31 +23,49 @@
 
 namespace transeg::server {
 
-// Blackswan's frame `t` and its DAVIS annotation under the sample data.
+// Frame `t` of DAVIS sequence `name` and its annotation under the sample
+// data; the Blackswan ones for "blackswan".
+std::filesystem::path DavisFramePath(const std::filesystem::path& data,
+                                     const std::string& name, int t);
+std::filesystem::path DavisMaskPath(const std::filesystem::path& data,
+                                    const std::string& name, int t);
 std::filesystem::path BlackswanFramePath(const std::filesystem::path& data,
                                          int t);
 std::filesystem::path BlackswanMaskPath(const std::filesystem::path& data,
                                         int t);
+// The bytes of DAVIS `name`'s frames 0..count-1.
+std::vector<std::string> DavisFrames(const std::filesystem::path& data,
+                                     const std::string& name, int count);
 
 class ServerFixture : public ::testing::Test {
  protected:
   // (Re)starts the server over the fixture's store (dir_/store): `options`
-  // with the listen address, metrics address and data_dir replaced.
-  void StartServer(ServerOptions options = {});
+  // with the listen address (127.0.0.1:0), the metrics address (127.0.0.1:0
+  // with `with_metrics`, else none: the exposer takes ~2 s to stop) and
+  // data_dir replaced.
+  void StartServer(ServerOptions options = {}, bool with_metrics = false);
 
-  // Uploads blackswan frames `indices` (each under its own index) as
-  // `sequence` in one UploadSequence call.
+  // Uploads `images` as frames 0..n-1 of `sequence` in one UploadSequence
+  // call; each must be stored or already present.
+  void UploadFrames(const std::string& sequence,
+                    const std::vector<std::string>& images);
+  // Blackswan's frames 0..count-1 as `sequence`.
   void UploadBlackswan(const std::filesystem::path& data,
-                       const std::string& sequence,
-                       const std::vector<int>& indices);
-  // Submits blackswan's DAVIS masks of `indices` as `kind`, in one call.
+                       const std::string& sequence, int count);
+  // Submits DAVIS `name`'s masks of `indices` for `sequence` as `kind`, in
+  // one SubmitMasks call.
+  void SubmitDavisMasks(const std::filesystem::path& data,
+                        const std::string& name, const std::string& sequence,
+                        const std::vector<int64_t>& indices,
+                        v1::MaskKind kind = v1::MASK_KIND_ANNOTATION);
+  // Blackswan's masks of `indices` for `sequence`.
   void SubmitBlackswanMasks(const std::filesystem::path& data,
                             const std::string& sequence,
-                            const std::vector<int>& indices,
+                            const std::vector<int64_t>& indices,
                             v1::MaskKind kind = v1::MASK_KIND_ANNOTATION);
 
   // 0, 1, ..., count - 1.
-  static std::vector<int> FirstFrames(int count);
+  static std::vector<int64_t> FirstFrames(int count);
 
   testing::ScopedTempDir dir_;
   std::unique_ptr<Server> server_;
