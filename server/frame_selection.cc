@@ -124,6 +124,16 @@ std::string SdeChoices(const ModelRegistry& models) {
   return absl::StrCat("(", absl::StrJoin(names, ", "), ")");
 }
 
+// UNAVAILABLE while the server is still loading the models a `kind_name`
+// source needs: the lists of served models are not known yet.
+absl::Status StillLoading(const std::string& kind_name,
+                          const ModelRegistry& models) {
+  if (!models.loading()) return absl::OkStatus();
+  return absl::UnavailableError(absl::StrCat(
+      "descriptor source ", kind_name,
+      " needs the server's models, which are still loading; retry later"));
+}
+
 absl::StatusOr<DescriptorSource> ResolveSource(const v1::SelectRequest& request,
                                                const ModelRegistry& models) {
   DescriptorSource source;
@@ -136,8 +146,8 @@ absl::StatusOr<DescriptorSource> ResolveSource(const v1::SelectRequest& request,
       if (!ModelRegistry::IsBuiltin(model)) {
         return absl::InvalidArgumentError(absl::StrCat(
             "model '", model,
-            "' is only used by the VIT_CLS and VIT_PATCH_MEAN descriptor "
-            "sources; the builtin source takes none"));
+            "' is only used by the VIT_CLS, VIT_PATCH_MEAN and DEPTH "
+            "descriptor sources; the builtin source takes none"));
       }
       // Pooled patch statistics: the descriptor the selection-vs-random
       // benchmark measured (docs/benchmarks.md), richer than the 21-value
@@ -147,6 +157,7 @@ absl::StatusOr<DescriptorSource> ResolveSource(const v1::SelectRequest& request,
       return source;
     case v1::DESCRIPTOR_SOURCE_VIT_CLS:
     case v1::DESCRIPTOR_SOURCE_VIT_PATCH_MEAN: {
+      TRANSEG_RETURN_IF_ERROR(StillLoading(kind_name, models));
       if (ModelRegistry::IsBuiltin(model)) {
         return absl::InvalidArgumentError(absl::StrCat(
             "descriptor source ", kind_name,
@@ -168,6 +179,7 @@ absl::StatusOr<DescriptorSource> ResolveSource(const v1::SelectRequest& request,
       return source;
     }
     case v1::DESCRIPTOR_SOURCE_DEPTH: {
+      TRANSEG_RETURN_IF_ERROR(StillLoading(kind_name, models));
       if (ModelRegistry::IsBuiltin(model)) {
         const std::string why = absl::StrCat(
             "descriptor source ", kind_name,

@@ -158,6 +158,8 @@ class ModelRegistry {
   std::vector<std::string> Names() const;
   // The sde model names in ascending order.
   std::vector<std::string> SdeNames() const;
+  // True for the snapshot served before the first load has finished.
+  bool loading() const { return loading_; }
 
   const std::map<std::string, ServedVit>& vits() const { return vits_; }
   const std::map<std::string, ServedSde>& sdes() const { return sdes_; }

@@ -16,6 +16,7 @@
 #include "gtest/gtest.h"
 #include "server/server.h"
 #include "tests/testing/sample_data.h"
+#include "transeg/v1/labelling.grpc.pb.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
 
 namespace transeg::server {
@@ -125,6 +126,25 @@ TEST_F(ModelReloadTest, NotServingUntilLoadedThenHotSwapsUnderALiveStream) {
     ASSERT_TRUE(
         stub_->ListModels(&list_context, v1::ListModelsRequest(), &list).ok());
     EXPECT_FALSE(list.loaded());
+    // A descriptor source that needs a model, none named: the served
+    // models are not known yet, so UNAVAILABLE, not "serves none".
+    for (v1::DescriptorSource source :
+         {v1::DESCRIPTOR_SOURCE_DEPTH, v1::DESCRIPTOR_SOURCE_VIT_CLS}) {
+      auto labelling = v1::LabellingService::NewStub(client_->channel());
+      grpc::ClientContext select_context;
+      v1::SelectRequest select;
+      select.add_sequence_ids("blackswan");
+      select.set_budget_per_sequence(1);
+      select.set_descriptor_source(source);
+      auto reader = labelling->SelectFrames(&select_context, select);
+      v1::Pick pick;
+      EXPECT_FALSE(reader->Read(&pick));
+      const grpc::Status status = reader->Finish();
+      EXPECT_EQ(status.error_code(), grpc::StatusCode::UNAVAILABLE)
+          << v1::DescriptorSource_Name(source) << ": "
+          << status.error_message();
+      EXPECT_THAT(status.error_message(), HasSubstr("still loading"));
+    }
   }
   hold_load_.Notify();
   const absl::Time deadline = absl::Now() + absl::Seconds(30);
