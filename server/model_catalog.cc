@@ -69,6 +69,24 @@ absl::Status Serve(
   return status;
 }
 
+// After a refusal of `name`'s new version of the other kind (a ViT
+// replaced by an sde model or back): its previous version in `previous`, if
+// any, keeps serving under its own kind, as a refused version of the same
+// kind leaves the previous one serving.
+template <typename Served>
+void KeepPreviousOfOtherKind(const std::string& name, ModelKind kind,
+                             const std::map<std::string, Served>& previous,
+                             std::map<std::string, Served>* served,
+                             ModelState* state) {
+  auto old = previous.find(name);
+  if (old == previous.end()) return;
+  (*served)[name] = old->second;
+  state->kind = kind;
+  state->version = old->second.version;
+  state->label = old->second.label;
+  state->file = old->second.file;
+}
+
 }  // namespace
 
 absl::Status ModelCatalog::Reload() {
@@ -90,7 +108,16 @@ absl::Status ModelCatalog::Reload() {
                     before_load_, &sdes, &state)
             : Serve(source, previous->vits(), LoadAndCheck, MakeServedVit,
                     before_load_, &vits, &state);
-    if (!loaded.ok()) refusals.push_back(std::string(loaded.message()));
+    if (!loaded.ok()) {
+      refusals.push_back(std::string(loaded.message()));
+      if (source.kind == ModelKind::kSde) {
+        KeepPreviousOfOtherKind(source.name, ModelKind::kVit, previous->vits(),
+                                &vits, &state);
+      } else {
+        KeepPreviousOfOtherKind(source.name, ModelKind::kSde, previous->sdes(),
+                                &sdes, &state);
+      }
+    }
   }
   TRANSEG_ASSIGN_OR_RETURN(
       std::shared_ptr<const ModelRegistry> next,

@@ -271,5 +271,28 @@ TEST_F(ModelCatalogTest, ABrokenSdeVersionIsRefusedAndThePreviousKeepsServing) {
   EXPECT_EQ(catalog.States()[0].refused_version, "");
 }
 
+TEST_F(ModelCatalogTest, ARefusedVersionOfAnotherKindLeavesThePreviousServing) {
+  AddVersion("1");
+  ModelCatalog catalog(dir_);
+  ASSERT_TRUE(catalog.Reload().ok());
+  ASSERT_EQ(Served(catalog), "mini@1");
+
+  // "mini" version 2 is an sde model whose ONNX file is no graph.
+  const fs::path folder = dir_ / "mini" / "2";
+  fs::create_directories(folder);
+  std::ofstream(folder / "net.onnx") << "not an onnx graph";
+  std::ofstream(folder / "sde.json")
+      << R"({"onnx": "net.onnx", "input_width": 64, "input_height": 32})";
+  std::ofstream(folder / "model.json") << R"({"kind": "sde"})";
+  const absl::Status reloaded = catalog.Reload();
+  EXPECT_EQ(reloaded.code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string(reloaded.message()), HasSubstr("mini/2/sde.json"));
+  EXPECT_EQ(Served(catalog), "mini@1");
+  ASSERT_EQ(catalog.States().size(), 1u);
+  EXPECT_EQ(catalog.States()[0].kind, ModelKind::kVit);
+  EXPECT_EQ(catalog.States()[0].version, "1");
+  EXPECT_EQ(catalog.States()[0].refused_version, "2");
+}
+
 }  // namespace
 }  // namespace transeg::server
