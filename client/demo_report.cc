@@ -169,12 +169,7 @@ absl::Status WriteDemoReport(const std::vector<DemoSequenceResult>& results,
   for (const DemoSequenceResult& r : results) {
     TRANSEG_RETURN_IF_ERROR(CheckResult(r));
   }
-  std::error_code ec;
-  std::filesystem::create_directories(dir, ec);
-  if (ec) {
-    return absl::InternalError(
-        absl::StrCat("cannot create ", dir.string(), ": ", ec.message()));
-  }
+  TRANSEG_RETURN_IF_ERROR(io::CreateDirectories(dir));
   std::string html =
       "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\">\n"
       "<title>transeg demo report</title>\n<style>body{font-family:sans-serif;"

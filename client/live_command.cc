@@ -161,14 +161,7 @@ absl::Status Live(const CommandLine& line) {
                              OpenFrameSource(line.positional().front()));
   }
   const fs::path out_dir = line.Get("out");
-  if (!out_dir.empty()) {
-    std::error_code ec;
-    fs::create_directories(out_dir, ec);
-    if (ec) {
-      return absl::InternalError(
-          absl::StrCat("cannot create ", out_dir.string(), ": ", ec.message()));
-    }
-  }
+  if (!out_dir.empty()) TRANSEG_RETURN_IF_ERROR(io::CreateDirectories(out_dir));
   TRANSEG_ASSIGN_OR_RETURN(Connection connection, OpenConnection(line));
 
   v1::LiveFrame first_fields;

@@ -129,12 +129,7 @@ absl::Status Picks(const CommandLine& line) {
   }
   TRANSEG_ASSIGN_OR_RETURN(std::string out_flag, line.Require("out"));
   const fs::path out_dir(out_flag);
-  std::error_code ec;
-  fs::create_directories(out_dir, ec);
-  if (ec) {
-    return absl::InternalError(
-        absl::StrCat("cannot create ", out_dir.string(), ": ", ec.message()));
-  }
+  TRANSEG_RETURN_IF_ERROR(io::CreateDirectories(out_dir));
 
   TRANSEG_ASSIGN_OR_RETURN(Connection connection, OpenConnection(line));
   const int64_t total =
@@ -178,8 +173,10 @@ absl::Status Picks(const CommandLine& line) {
                                     ? fs::path("JPEGImages")
                                     : fs::path(pick.sequence_id());
         const fs::path relative = folder / absl::StrCat(stem, ".", *ext);
-        fs::create_directories(out_dir / folder, ec);
-        write_status = io::WriteFileBytes(out_dir / relative, bytes);
+        write_status = io::CreateDirectories(out_dir / folder);
+        if (write_status.ok()) {
+          write_status = io::WriteFileBytes(out_dir / relative, bytes);
+        }
         if (!write_status.ok()) return false;
         picks.push_back(
             {{"sequence", pick.sequence_id()},
@@ -215,7 +212,7 @@ absl::Status Picks(const CommandLine& line) {
     TRANSEG_RETURN_IF_ERROR(
         io::WriteFileBytes(out_dir / "labelmap.txt", labelmap));
     const fs::path image_set = out_dir / "ImageSets" / "Segmentation";
-    fs::create_directories(image_set, ec);
+    TRANSEG_RETURN_IF_ERROR(io::CreateDirectories(image_set));
     TRANSEG_RETURN_IF_ERROR(io::WriteFileBytes(image_set / "default.txt",
                                                FormatCvatImageSet(stems)));
   } else if (format == MaskFormat::kColour) {

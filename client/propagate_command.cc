@@ -48,12 +48,7 @@ class OverlayWriter {
     OverlayWriter writer;
     writer.overlays_dir_ = overlays_dir;
     if (!overlays_dir.empty()) {
-      std::error_code ec;
-      fs::create_directories(overlays_dir, ec);
-      if (ec) {
-        return absl::InternalError(absl::StrCat(
-            "cannot create ", overlays_dir.string(), ": ", ec.message()));
-      }
+      TRANSEG_RETURN_IF_ERROR(io::CreateDirectories(overlays_dir));
     }
     if (!video.empty()) {
       writer.video_ = std::make_unique<cv::VideoWriter>();
@@ -166,13 +161,8 @@ absl::Status PropagateStored(const CommandLine& line) {
   absl::Status written;
   auto on_result = [&](v1::FrameSegmentation& result) {
     if (labels.empty()) {  // Created with the first result, not on errors.
-      std::error_code ec;
-      fs::create_directories(labels_dir, ec);
-      if (ec) {
-        written = absl::InternalError(absl::StrCat(
-            "cannot create ", labels_dir.string(), ": ", ec.message()));
-        return false;
-      }
+      written = io::CreateDirectories(labels_dir);
+      if (!written.ok()) return false;
     }
     if (bar == nullptr && progress) {
       bar = std::make_unique<ProgressBar>(

@@ -21,8 +21,7 @@ constexpr char kSplitName[] = "transeg";
 // The layouts nest folders per sequence: create them as files arrive.
 absl::Status WriteFile(const std::filesystem::path& path,
                        const std::string& bytes) {
-  std::error_code ec;
-  std::filesystem::create_directories(path.parent_path(), ec);
+  TRANSEG_RETURN_IF_ERROR(io::CreateDirectories(path.parent_path()));
   return io::WriteFileBytes(path, bytes);
 }
 

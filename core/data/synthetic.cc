@@ -9,6 +9,7 @@
 #include "absl/strings/str_format.h"
 #include "core/data/label_png.h"
 #include "core/data/ontology.h"
+#include "core/io/image.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"
 
@@ -404,13 +405,8 @@ absl::StatusOr<SyntheticFrame> SyntheticSequence::Frame(int index) const {
 
 absl::Status WriteSyntheticSequence(const SyntheticSequence& sequence,
                                     const std::filesystem::path& dir) {
-  std::error_code ec;
   for (const char* sub : {"images", "labels", "depth"}) {
-    std::filesystem::create_directories(dir / sub, ec);
-    if (ec) {
-      return absl::InternalError(absl::StrCat(
-          (dir / sub).string(), ": cannot create: ", ec.message()));
-    }
+    TRANSEG_RETURN_IF_ERROR(io::CreateDirectories(dir / sub));
   }
   const std::vector<Rgb> palette = Ontology::Rellis3d().Palette();
   for (int i = 0; i < sequence.num_frames(); ++i) {

@@ -163,6 +163,16 @@ absl::Status WriteFileBytes(const std::filesystem::path& path,
   return absl::OkStatus();
 }
 
+absl::Status CreateDirectories(const std::filesystem::path& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) {
+    return absl::InternalError(
+        absl::StrCat("cannot create ", dir.string(), ": ", ec.message()));
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<cv::Mat> ReadImageFile(const std::filesystem::path& path) {
   TRANSEG_ASSIGN_OR_RETURN(std::string bytes, ReadFileBytes(path));
   absl::StatusOr<cv::Mat> image = DecodeImage(bytes);

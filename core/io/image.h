@@ -51,6 +51,10 @@ absl::StatusOr<std::string> ReadFileBytes(const std::filesystem::path& path);
 absl::Status WriteFileBytes(const std::filesystem::path& path,
                             std::string_view bytes);
 
+// Creates the folder `dir` and its missing parents; OK when it exists.
+// Errors: INTERNAL "cannot create <dir>: <reason>".
+absl::Status CreateDirectories(const std::filesystem::path& dir);
+
 // ReadFileBytes + DecodeImage; error messages name the file.
 absl::StatusOr<cv::Mat> ReadImageFile(const std::filesystem::path& path);
 

@@ -110,12 +110,7 @@ absl::StatusOr<PropagateFolderResult> PropagateFolder(
     keyframes.push_back(std::move(key));
   }
 
-  std::error_code ec;
-  fs::create_directories(out_dir, ec);
-  if (ec) {
-    return absl::InternalError(
-        absl::StrCat("cannot create ", out_dir.string(), ": ", ec.message()));
-  }
+  TRANSEG_RETURN_IF_ERROR(io::CreateDirectories(out_dir));
   PropagateFolderResult result;
   FolderWriter writer(frames, out_dir, ontology.Palette(), &result);
   PropagateSequenceOptions sequence_options;

@@ -1,5 +1,6 @@
 #include "core/io/image.h"
 
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -131,6 +132,22 @@ TEST(WriteFileBytesTest, WritesExactlyAndNamesAnUnwritablePath) {
       WriteFileBytes(dir.path() / "missing" / "f.bin", bytes);
   EXPECT_EQ(status.code(), absl::StatusCode::kInternal);
   EXPECT_NE(status.message().find("missing/f.bin"), absl::string_view::npos)
+      << status;
+}
+
+TEST(CreateDirectoriesTest, CreatesParentsKeepsExistingAndNamesAFailure) {
+  testing::ScopedTempDir dir;
+  const std::filesystem::path nested = dir.path() / "a" / "b" / "c";
+  ASSERT_TRUE(CreateDirectories(nested).ok());
+  EXPECT_TRUE(std::filesystem::is_directory(nested));
+  EXPECT_TRUE(CreateDirectories(nested).ok());  // Already there.
+  // A plain file where a folder must go.
+  ASSERT_TRUE(WriteFileBytes(dir.path() / "file", "x").ok());
+  const absl::Status status = CreateDirectories(dir.path() / "file" / "sub");
+  EXPECT_EQ(status.code(), absl::StatusCode::kInternal);
+  EXPECT_NE(status.message().find("cannot create " +
+                                  (dir.path() / "file" / "sub").string()),
+            absl::string_view::npos)
       << status;
 }
 
