@@ -474,16 +474,10 @@ class LiveQueueTest : public ::testing::Test {
     service_ = std::make_unique<SegmentationService>(
         store_.get(), models_.get(), &metrics_, &no_cap_, &no_cap_,
         int64_t{64} << 20, live);
-    grpc::ServerBuilder builder;
-    int port = 0;
-    builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(),
-                             &port);
-    builder.RegisterService(service_.get());
-    server_ = builder.BuildAndStart();
-    ASSERT_NE(server_, nullptr);
-    stub_ = v1::SegmentationService::NewStub(
-        grpc::CreateChannel(absl::StrFormat("127.0.0.1:%d", port),
-                            grpc::InsecureChannelCredentials()));
+    StandaloneServer alone = ServeAlone(service_.get());
+    ASSERT_NE(alone.server, nullptr);
+    server_ = std::move(alone.server);
+    stub_ = v1::SegmentationService::NewStub(alone.channel);
   }
 
   void TearDown() override {

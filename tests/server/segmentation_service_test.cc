@@ -27,6 +27,7 @@
 #include "server/model_registry.h"
 #include "server/server.h"
 #include "server/telemetry.h"
+#include "tests/server/server_fixture.h"
 #include "tests/testing/sample_data.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
 
@@ -502,16 +503,10 @@ class StandaloneServiceTest : public ::testing::Test {
     service_ = std::make_unique<SegmentationService>(
         /*store=*/nullptr, models_.get(), &metrics_, &no_cap_, &no_cap_,
         max_response_bytes);
-    grpc::ServerBuilder builder;
-    int port = 0;
-    builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(),
-                             &port);
-    builder.RegisterService(service_.get());
-    server_ = builder.BuildAndStart();
-    ASSERT_NE(server_, nullptr);
-    stub_ = v1::SegmentationService::NewStub(
-        grpc::CreateChannel(absl::StrFormat("127.0.0.1:%d", port),
-                            grpc::InsecureChannelCredentials()));
+    StandaloneServer alone = ServeAlone(service_.get());
+    ASSERT_NE(alone.server, nullptr);
+    server_ = std::move(alone.server);
+    stub_ = v1::SegmentationService::NewStub(alone.channel);
   }
 
   void TearDown() override {

@@ -47,6 +47,21 @@ std::vector<std::string> DavisFrames(const fs::path& data,
   return frames;
 }
 
+StandaloneServer ServeAlone(grpc::Service* service) {
+  grpc::ServerBuilder builder;
+  int port = 0;
+  builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(),
+                           &port);
+  builder.RegisterService(service);
+  StandaloneServer alone;
+  alone.server = builder.BuildAndStart();
+  if (alone.server != nullptr) {
+    alone.channel = grpc::CreateChannel(absl::StrFormat("127.0.0.1:%d", port),
+                                        grpc::InsecureChannelCredentials());
+  }
+  return alone;
+}
+
 void ServerFixture::StartServer(ServerOptions options, bool with_metrics) {
   labelling_.reset();
   segmentation_.reset();

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "server/server.h"
 #include "tests/testing/sample_data.h"
@@ -36,6 +37,15 @@ std::filesystem::path BlackswanMaskPath(const std::filesystem::path& data,
 // The bytes of DAVIS `name`'s frames 0..count-1.
 std::vector<std::string> DavisFrames(const std::filesystem::path& data,
                                      const std::string& name, int count);
+
+// A hand-built service (its own store, models or limits) alone on a gRPC
+// server at 127.0.0.1:<free port>, and a channel to it; `server` is null
+// when it could not start.
+struct StandaloneServer {
+  std::unique_ptr<grpc::Server> server;
+  std::shared_ptr<grpc::Channel> channel;
+};
+StandaloneServer ServeAlone(grpc::Service* service);
 
 class ServerFixture : public ::testing::Test {
  protected:
