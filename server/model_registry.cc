@@ -297,26 +297,6 @@ absl::StatusOr<std::shared_ptr<const ModelRegistry>> ModelRegistry::Create(
       std::move(builtin), std::move(vits), std::move(sdes), loading));
 }
 
-absl::StatusOr<std::shared_ptr<const ModelRegistry>> ModelRegistry::Load(
-    const fs::path& model_dir) {
-  TRANSEG_ASSIGN_OR_RETURN(const std::vector<ModelSource> sources,
-                           ScanModelDirectory(model_dir));
-  std::map<std::string, ServedVit> vits;
-  std::map<std::string, ServedSde> sdes;
-  for (const ModelSource& source : sources) {
-    if (source.kind == ModelKind::kSde) {
-      TRANSEG_ASSIGN_OR_RETURN(std::shared_ptr<const sde::DepthNetwork> network,
-                               LoadAndCheckDepth(source));
-      sdes[source.name] = MakeServedSde(source, std::move(network));
-    } else {
-      TRANSEG_ASSIGN_OR_RETURN(std::shared_ptr<const vit::VitModel> model,
-                               LoadAndCheck(source));
-      vits[source.name] = MakeServedVit(source, std::move(model));
-    }
-  }
-  return Create(std::move(vits), std::move(sdes));
-}
-
 bool ModelRegistry::IsBuiltin(const std::string& name) {
   return name.empty() || name == kBuiltin;
 }

@@ -129,12 +129,6 @@ class ModelRegistry {
       std::map<std::string, ServedVit> vits,
       std::map<std::string, ServedSde> sdes = {}, bool loading = false);
 
-  // ScanModelDirectory + LoadAndCheck / LoadAndCheckDepth of every model:
-  // the synchronous load.
-  // Errors: those of both.
-  static absl::StatusOr<std::shared_ptr<const ModelRegistry>> Load(
-      const std::filesystem::path& model_dir);
-
   // True for "builtin" and "".
   static bool IsBuiltin(const std::string& name);
 

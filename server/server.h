@@ -75,11 +75,12 @@ class Server {
   // Opens the store, loads the models of model_dir (both services use
   // them), binds both ports, starts serving and marks the enabled services
   // SERVING.
-  // Errors: INVALID_ARGUMENT for live_queue_frames < 1, bad security options
-  // (TLS files, tokens file, tokens without TLS; see ServerCredentialsFor in
-  // server/auth.h); what opening the store returns; what ModelRegistry::Load
-  // returns (the failing file named); UNAVAILABLE when an address cannot be
-  // bound.
+  // Errors: INVALID_ARGUMENT for live_queue_frames < 1, negative call caps,
+  // bad security options (TLS files, tokens file, tokens without TLS; see
+  // ServerCredentialsFor in server/auth.h); what opening the store returns;
+  // what ScanModelDirectory and, unless load_models_in_background,
+  // ModelCatalog::Reload return (the failing file named); UNAVAILABLE when
+  // an address cannot be bound.
   static absl::StatusOr<std::unique_ptr<Server>> Start(
       const ServerOptions& options);
 
