@@ -32,6 +32,14 @@ bool ModelCatalog::loaded() const {
 
 namespace {
 
+// What ListModels reports of the version `served` serves.
+template <typename Served>
+void DescribeServed(const Served& served, ModelState* state) {
+  state->version = served.version;
+  state->label = served.label;
+  state->file = served.file;
+}
+
 // Serves the active version of `source` in `served`: the one of `previous`
 // when unchanged, else load + make (before_load called first); on a
 // refusal the previous version, if any. Fills `state`; returns the refusal.
@@ -62,9 +70,7 @@ absl::Status Serve(
     }
   }
   if (auto it = served->find(source.name); it != served->end()) {
-    state->version = it->second.version;
-    state->label = it->second.label;
-    state->file = it->second.file;
+    DescribeServed(it->second, state);
   }
   return status;
 }
@@ -82,9 +88,7 @@ void KeepPreviousOfOtherKind(const std::string& name, ModelKind kind,
   if (old == previous.end()) return;
   (*served)[name] = old->second;
   state->kind = kind;
-  state->version = old->second.version;
-  state->label = old->second.label;
-  state->file = old->second.file;
+  DescribeServed(old->second, state);
 }
 
 }  // namespace

@@ -149,6 +149,13 @@ std::string Label(const ModelSource& source) {
              : absl::StrCat(source.name, "@", source.version);
 }
 
+// The refusal of a version that loaded but fails its self-check.
+absl::Status SelfCheckRefusal(const ModelSource& source,
+                              const std::string& why) {
+  return absl::FailedPreconditionError(absl::StrCat(
+      source.file.string(), ": self-check failed, not served: ", why));
+}
+
 }  // namespace
 
 absl::StatusOr<std::vector<ModelSource>> ScanModelDirectory(
@@ -200,8 +207,7 @@ absl::StatusOr<std::shared_ptr<const vit::VitModel>> LoadAndCheck(
                            vit::VitModel::Load(source.file, {}));
   const vit::VitConfig& config = model->config();
   auto refused = [&source](const std::string& why) {
-    return absl::FailedPreconditionError(absl::StrCat(
-        source.file.string(), ": self-check failed, not served: ", why));
+    return SelfCheckRefusal(source, why);
   };
   if (source.declared_patch != 0 &&
       source.declared_patch != config.patch_size) {
@@ -226,8 +232,7 @@ absl::StatusOr<std::shared_ptr<const vit::VitModel>> LoadAndCheck(
 absl::StatusOr<std::shared_ptr<const sde::DepthNetwork>> LoadAndCheckDepth(
     const ModelSource& source) {
   auto refused = [&source](const std::string& why) {
-    return absl::FailedPreconditionError(absl::StrCat(
-        source.file.string(), ": self-check failed, not served: ", why));
+    return SelfCheckRefusal(source, why);
   };
   // DepthNetwork's own errors name the ONNX file (or sde.json for a bad
   // config); both are kept in the message.
