@@ -174,7 +174,9 @@ absl::Status Live(const CommandLine& line) {
                      .drop_when_full = camera || fps > 0});
   Sender sender(*source, *stream, window, first_fields, max_frames, fps);
   g_interrupted = false;
-  std::signal(SIGINT, OnInterrupt);
+  // Ctrl-C ends the stream cleanly; the previous handler (an embedded
+  // server's drain) comes back after it.
+  const auto previous_interrupt = std::signal(SIGINT, OnInterrupt);
   std::thread sending([&sender] { sender.Run(); });
 
   const int64_t total = max_frames > 0 && source->size() >= 0
@@ -229,7 +231,7 @@ absl::Status Live(const CommandLine& line) {
   window.Close();
   sending.join();
   const absl::Status status = stream->Finish();
-  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGINT, previous_interrupt);
   if (bar != nullptr) bar->Finish();
   TRANSEG_RETURN_IF_ERROR(local);
   TRANSEG_RETURN_IF_ERROR(sender.status());

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "client/commands.h"
+#include "client/embedded_server.h"
 
 namespace {
 
@@ -59,7 +60,12 @@ int main(int argc, char** argv) {
   }
   const std::vector<std::string> args(argv + 2, argv + argc);
   for (const Command& c : kCommands) {
-    if (std::strcmp(argv[1], c.name) == 0) return c.run(args);
+    if (std::strcmp(argv[1], c.name) != 0) continue;
+    const int code = c.run(args);
+    // A drained embedded server failed the command's calls: the exit code
+    // says why, as the default action of the signal would have.
+    const int signal = transeg::client::StopSignal();
+    return signal != 0 ? 128 + signal : code;
   }
   std::fprintf(stderr, "transeg: unknown command '%s'\n", argv[1]);
   PrintUsage(stderr);

@@ -43,6 +43,7 @@ RUN apt-get update \
       libabsl20220623 \
       libgrpc++1.51 \
       libgrpc29 \
+      libjpeg62-turbo \
       libopencv-core406 \
       libopencv-dnn406 \
       libopencv-imgcodecs406 \
@@ -72,8 +73,9 @@ EXPOSE 50051 9464
 # ("" = the whole server) and exits 0 only on SERVING.
 HEALTHCHECK --interval=15s --timeout=5s --start-period=60s --retries=3 \
   CMD ["transeg-health", "--addr", "127.0.0.1:50051", "--timeout_seconds", "3"]
-# transeg-server is PID 1 on purpose: it blocks SIGTERM/SIGINT and takes
-# them in a sigwait thread, which works for PID 1, and it spawns no children
-# to reap. Arguments after the image name are appended (later flags win).
+# transeg-server is PID 1 on purpose: it installs handlers for SIGTERM,
+# SIGINT and SIGHUP (server/signal_watcher.h), which reach PID 1 (the kernel
+# drops only the signals left at their default action there), and it spawns
+# no children to reap. Arguments after the image name are appended (later flags win).
 ENTRYPOINT ["transeg-server", "--listen", "0.0.0.0:50051", \
             "--metrics_listen", "0.0.0.0:9464", "--data_dir", "/var/lib/transeg"]

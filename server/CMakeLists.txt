@@ -8,6 +8,7 @@ transeg_cc_library(NAME transeg_server_lib
   SRCS
     auth.cc
     call_limit.cc
+    signal_watcher.cc
     frame_selection.cc
     get_frames_reactor.cc
     get_segmentation_reactor.cc

@@ -5,14 +5,16 @@
 #include <cstdio>
 #include <cstdlib>
 #include <string>
-#include <thread>
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "absl/flags/usage.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
+#include "absl/time/time.h"
+#include "core/io/image.h"
 #include "server/server.h"
+#include "server/signal_watcher.h"
 
 ABSL_FLAG(
     std::string, listen, "127.0.0.1:50051",
@@ -29,6 +31,10 @@ ABSL_FLAG(std::string, services, "labelling,segmentation",
           "Comma-separated services to enable: labelling, segmentation");
 ABSL_FLAG(int64_t, max_frame_bytes, int64_t{32} << 20,
           "Largest encoded frame accepted, bytes");
+ABSL_FLAG(int64_t, max_frame_pixels, transeg::io::kDefaultMaxFramePixels,
+          "Most pixels (width x height) a frame may declare, checked before "
+          "decoding: uploads, SegmentLive and ExtractFeatures; default 2^25, "
+          "room for 8K UHD; at most 2^27");
 ABSL_FLAG(std::string, tls_cert, "",
           "PEM server certificate chain; with --tls_key turns TLS on");
 ABSL_FLAG(std::string, tls_key, "", "PEM private key of --tls_cert");
@@ -78,6 +84,7 @@ int main(int argc, char** argv) {
                          : absl::GetFlag(FLAGS_data_dir);
   options.model_dir = absl::GetFlag(FLAGS_model_dir);
   options.max_frame_bytes = absl::GetFlag(FLAGS_max_frame_bytes);
+  options.max_frame_pixels = absl::GetFlag(FLAGS_max_frame_pixels);
   options.live_queue_frames = absl::GetFlag(FLAGS_live_queue_frames);
   options.max_batch_calls = absl::GetFlag(FLAGS_max_batch_calls);
   options.max_live_streams = absl::GetFlag(FLAGS_max_live_streams);
@@ -103,15 +110,6 @@ int main(int argc, char** argv) {
     }
   }
 
-  // Block the shutdown signals in every thread (gRPC's included) and take
-  // them synchronously in one waiter thread.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  sigaddset(&signals, SIGHUP);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
-
   absl::StatusOr<std::unique_ptr<transeg::server::Server>> server =
       transeg::server::Server::Start(options);
   if (!server.ok()) {
@@ -133,21 +131,37 @@ int main(int argc, char** argv) {
                bound.c_str(), (*server)->target().c_str(),
                (*server)->metrics_port(), options.data_dir.c_str());
   // SIGHUP reloads the model directory (hot reload); SIGTERM and SIGINT
-  // drain and stop.
-  std::thread signal_waiter([&] {
-    int received = 0;
-    while (sigwait(&signals, &received) == 0 && received == SIGHUP) {
-      const absl::Status reloaded = (*server)->ReloadModels();
-      std::fprintf(stderr, "transeg-server: SIGHUP, models reloaded: %s\n",
-                   reloaded.ToString().c_str());
-    }
+  // drain and stop. Until the watcher is installed (the server has served
+  // nothing yet), a signal keeps its default action.
+  transeg::server::Server* const running = server->get();
+  const absl::Duration grace =
+      absl::Seconds(absl::GetFlag(FLAGS_shutdown_grace_seconds));
+  auto drain = [running, grace](int signal) {
     std::fprintf(stderr, "transeg-server: signal %d, draining (up to %.1f s)\n",
-                 received, absl::GetFlag(FLAGS_shutdown_grace_seconds));
-    (*server)->Shutdown(
-        absl::Seconds(absl::GetFlag(FLAGS_shutdown_grace_seconds)));
-  });
-  (*server)->Wait();
-  signal_waiter.join();
+                 signal, absl::ToDoubleSeconds(grace));
+    running->Shutdown(grace);
+  };
+  absl::StatusOr<std::unique_ptr<transeg::server::SignalWatcher>> watcher =
+      transeg::server::SignalWatcher::Start(
+          {{SIGHUP,
+            [running](int) {
+              const absl::Status reloaded = running->ReloadModels();
+              std::fprintf(stderr,
+                           "transeg-server: SIGHUP, models reloaded: %s\n",
+                           reloaded.ToString().c_str());
+            }},
+           {SIGTERM, drain},
+           {SIGINT, drain}});
+  if (!watcher.ok()) {
+    std::fprintf(stderr, "transeg-server: %s\n",
+                 watcher.status().ToString().c_str());
+    running->Shutdown(absl::ZeroDuration());
+    running->Wait();
+    return 1;
+  }
+  running->Wait();
+  // Stopped by a signal: the watcher is idle again, so this is prompt.
+  watcher->reset();
   std::fprintf(stderr, "transeg-server: stopped\n");
   return 0;
 }

@@ -391,7 +391,8 @@ absl::StatusOr<v1::FrameSegmentation> SegmentLiveReactor::Segment(
     absl::Status followed = FollowModelSwap(message);
     if (!followed.ok()) return Prefixed(name, followed);
   }
-  absl::StatusOr<cv::Mat> bgr = io::DecodeImage(frame.image());
+  absl::StatusOr<cv::Mat> bgr =
+      io::DecodeImage(frame.image(), options_.max_frame_pixels);
   if (!bgr.ok()) return Prefixed(name, bgr.status());
   if (bgr->size() != session_->frame_size) {
     return absl::InvalidArgumentError(absl::StrCat(

@@ -50,6 +50,7 @@
 
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
+#include "core/io/image.h"
 #include "core/propagation/label_propagation.h"
 #include "core/store/store.h"
 #include "server/call_limit.h"
@@ -65,6 +66,8 @@ struct SegmentLiveOptions {
   int queue_frames = 4;
   // Short side S of the DAVIS resize for features (as Propagate's default).
   int short_side = 480;
+  // Pixels a live frame may declare, at most (ServerOptions).
+  int64_t max_frame_pixels = io::kDefaultMaxFramePixels;
   // DINO's propagation parameters (design.md §1.3 defaults) and threads.
   propagation::PropagationOptions propagation;
 };

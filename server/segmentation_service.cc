@@ -194,7 +194,8 @@ absl::Status SegmentationService::Features(
     return absl::InvalidArgumentError(
         "attention needs a ViT model; the builtin extractor has none");
   }
-  TRANSEG_ASSIGN_OR_RETURN(cv::Mat bgr, io::DecodeImage(request.image()));
+  TRANSEG_ASSIGN_OR_RETURN(
+      cv::Mat bgr, io::DecodeImage(request.image(), live_.max_frame_pixels));
   out->set_model(name);
   const auto start = std::chrono::steady_clock::now();
   if (builtin) {

@@ -31,7 +31,8 @@ class SegmentationService final
   // SelectFrames, for Propagate; `live_streams` for SegmentLive) are not
   // owned and must outlive the service. `max_response_bytes` is the
   // server's send limit: larger feature replies are refused with a message
-  // saying so. `live` configures every SegmentLive call.
+  // saying so. `live` configures every SegmentLive call; its
+  // max_frame_pixels bounds ExtractFeatures' images too.
   SegmentationService(store::Store* store, ModelCatalog* models,
                       ServerMetrics* metrics, CallLimit* batch_calls,
                       CallLimit* live_streams, int64_t max_response_bytes,
@@ -62,7 +63,8 @@ class SegmentationService final
   // Features of one image from the named model. Errors: NOT_FOUND for an
   // unknown model (the available ones listed); INVALID_ARGUMENT for an
   // undecodable image, a resize with only one side or a negative side, an
-  // image smaller than a patch, or attention asked of the builtin extractor;
+  // image smaller than a patch, an image above the pixel limit, or
+  // attention asked of the builtin extractor;
   // RESOURCE_EXHAUSTED when the reply would exceed max_response_bytes.
   grpc::ServerUnaryReactor* ExtractFeatures(
       grpc::CallbackServerContext* context,

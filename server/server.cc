@@ -79,6 +79,12 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
                      " and max_live_streams is ", options.max_live_streams,
                      "; each must be >= 0 (0: no cap)"));
   }
+  if (options.max_frame_pixels < 1 ||
+      options.max_frame_pixels > io::kMaxImagePixels) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("max_frame_pixels is ", options.max_frame_pixels,
+                     "; it must be in 1 .. ", io::kMaxImagePixels));
+  }
   auto state = std::make_unique<State>();
   state->options = options;
   // Bad TLS files or tokens stop the start before anything is opened.
@@ -87,7 +93,8 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
   TRANSEG_ASSIGN_OR_RETURN(
       state->store,
       store::OpenSqliteStore({.data_dir = options.data_dir,
-                              .max_frame_bytes = options.max_frame_bytes}));
+                              .max_frame_bytes = options.max_frame_bytes,
+                              .max_frame_pixels = options.max_frame_pixels}));
 
   if (!options.metrics_address.empty()) {
     try {
@@ -135,6 +142,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
   if (options.enable_segmentation) {
     SegmentLiveOptions live;
     live.queue_frames = options.live_queue_frames;
+    live.max_frame_pixels = options.max_frame_pixels;
     state->segmentation = std::make_unique<SegmentationService>(
         state->store.get(), state->models.get(), &state->metrics,
         state->batch_calls.get(), state->live_streams.get(), max_message_bytes,
@@ -146,7 +154,12 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
   std::vector<
       std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>>
       interceptors;
-  interceptors.push_back(state->metrics.NewRpcInterceptorFactory());
+  // Health and reflection (v1alpha, the one gRPC 1.51 serves) are labelled
+  // by name too; any other path is "unknown".
+  std::vector<std::string> labelled = state->service_names;
+  labelled.push_back("grpc.health.v1.Health");
+  labelled.push_back("grpc.reflection.v1alpha.ServerReflection");
+  interceptors.push_back(state->metrics.NewRpcInterceptorFactory(labelled));
   builder.experimental().SetInterceptorCreators(std::move(interceptors));
 
   state->grpc_server = builder.BuildAndStart();

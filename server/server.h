@@ -15,6 +15,7 @@
 
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
+#include "core/io/image.h"
 
 namespace transeg::server {
 
@@ -38,6 +39,10 @@ struct ServerOptions {
   // a little above it, so frames up to this size get a precise error from
   // the store and larger messages RESOURCE_EXHAUSTED from gRPC. Default 32 MiB.
   int64_t max_frame_bytes = int64_t{32} << 20;
+  // Most pixels a frame may declare (uploads, SegmentLive, ExtractFeatures),
+  // checked from its header before decoding; in 1 .. io::kMaxImagePixels.
+  // Default io::kDefaultMaxFramePixels (2^25, room for 8K UHD).
+  int64_t max_frame_pixels = io::kDefaultMaxFramePixels;
   // SegmentLive's back-pressure bound: frames of one call read but not yet
   // segmented, at most (SegmentLiveOptions::queue_frames), >= 1.
   int live_queue_frames = 4;

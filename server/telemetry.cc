@@ -2,8 +2,14 @@
 
 #include <chrono>
 #include <string>
+#include <utility>
 
+#include "absl/container/flat_hash_set.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/string_view.h"
+#include "absl/synchronization/mutex.h"
+#include "google/protobuf/descriptor.h"
+#include "grpcpp/server_context.h"
 
 namespace transeg::server {
 namespace {
@@ -26,14 +32,19 @@ prometheus::Histogram::BucketBoundaries FrameBuckets() {
 }
 
 // "/transeg.v1.LabellingService/UploadSequence" -> service, method labels.
-prometheus::Labels MethodLabels(const char* full_method) {
-  absl::string_view name(full_method == nullptr ? "" : full_method);
-  if (!name.empty() && name.front() == '/') name.remove_prefix(1);
+// Any path that is not one of `known` gets the one label pair
+// {service="unknown", method="unknown"}: clients choose paths, and each new
+// one would otherwise be a new series (unbounded cardinality).
+prometheus::Labels MethodLabels(absl::string_view full_method,
+                                const absl::flat_hash_set<std::string>& known) {
+  if (!known.contains(full_method)) {
+    return {{"service", "unknown"}, {"method", "unknown"}};
+  }
+  absl::string_view name = full_method;
+  name.remove_prefix(1);  // the leading '/' every known path has
   const size_t slash = name.find('/');
   return {{"service", std::string(name.substr(0, slash))},
-          {"method", slash == absl::string_view::npos
-                         ? std::string()
-                         : std::string(name.substr(slash + 1))}};
+          {"method", std::string(name.substr(slash + 1))}};
 }
 
 const char* CodeName(grpc::StatusCode code) {
@@ -77,56 +88,130 @@ const char* CodeName(grpc::StatusCode code) {
   }
 }
 
-// Times one RPC from the creation of its interceptor (call start) to the
-// moment its status is sent, and counts streaming RPCs while they live (the
-// interceptor is destroyed with the call).
+// Times one RPC from the creation of its interceptor (call start) to its
+// end, records the code it ended with, and counts streaming RPCs while they
+// live (the interceptor is destroyed with the call).
+//
+// The end is the later of two hooks: PRE_SEND_STATUS (the handler's status)
+// and POST_RECV_CLOSE (gRPC's word on whether the call completed or was
+// cancelled). A call the client cancelled, whose deadline passed, or that
+// gRPC broke off (connection lost) is cancelled whatever status the handler
+// then sends: it is recorded DEADLINE_EXCEEDED when the deadline has passed,
+// else CANCELLED, never the handler's OK.
 class RpcTimingInterceptor final : public grpc::experimental::Interceptor {
  public:
-  RpcTimingInterceptor(ServerMetrics* metrics, const char* method,
-                       bool streaming)
+  RpcTimingInterceptor(ServerMetrics* metrics,
+                       grpc::experimental::ServerRpcInfo* info,
+                       prometheus::Labels labels, bool streaming)
       : metrics_(metrics),
-        method_(method),
+        info_(info),
+        labels_(std::move(labels)),
         streaming_(streaming),
         start_(std::chrono::steady_clock::now()) {
-    if (streaming_) metrics_->AddActiveStream(method_, +1);
+    if (streaming_) metrics_->AddActiveStream(labels_, +1);
   }
   ~RpcTimingInterceptor() override {
-    if (streaming_) metrics_->AddActiveStream(method_, -1);
+    // Both hooks normally run first; a call torn down without one of them
+    // is still recorded, with what is known.
+    Record(/*status_sent=*/false, /*closed=*/false, /*force=*/true);
+    if (streaming_) metrics_->AddActiveStream(labels_, -1);
   }
 
   void Intercept(
       grpc::experimental::InterceptorBatchMethods* methods) override {
+    using grpc::experimental::InterceptionHookPoints;
     if (methods->QueryInterceptionHookPoint(
-            grpc::experimental::InterceptionHookPoints::PRE_SEND_STATUS)) {
-      const std::chrono::duration<double> elapsed =
-          std::chrono::steady_clock::now() - start_;
-      metrics_->ObserveRpc(method_, methods->GetSendStatus().error_code(),
-                           elapsed.count());
+            InterceptionHookPoints::PRE_SEND_STATUS)) {
+      {
+        absl::MutexLock lock(&mu_);
+        sent_code_ = methods->GetSendStatus().error_code();
+      }
+      Record(/*status_sent=*/true, /*closed=*/false, /*force=*/false);
+    }
+    if (methods->QueryInterceptionHookPoint(
+            InterceptionHookPoints::POST_RECV_CLOSE)) {
+      // From POST_RECV_CLOSE on, gRPC knows whether the call was
+      // cancelled; a deadline cancels the call the moment it passes. Only
+      // a callback-API context may be asked here: a sync one (gRPC's own
+      // health Check) answers IsCancelled by plucking this very hook's
+      // completion again, which recurses until the stack overflows. Every
+      // transeg method and health Watch are callback calls.
+      const grpc::ServerContextBase* context = info_->server_context();
+      const bool cancelled =
+          dynamic_cast<const grpc::CallbackServerContext*>(context) !=
+              nullptr &&
+          context->IsCancelled();
+      const bool deadline_passed =
+          std::chrono::system_clock::now() >= context->deadline();
+      {
+        absl::MutexLock lock(&mu_);
+        cancelled_ = cancelled;
+        deadline_passed_ = deadline_passed;
+      }
+      Record(/*status_sent=*/false, /*closed=*/true, /*force=*/false);
     }
     methods->Proceed();
   }
 
  private:
+  void Record(bool status_sent, bool closed, bool force) {
+    grpc::StatusCode code;
+    {
+      absl::MutexLock lock(&mu_);
+      status_sent_ |= status_sent;
+      closed_ |= closed;
+      if (recorded_ || !(force || (status_sent_ && closed_))) return;
+      if (!status_sent_ && !closed_) return;  // never started: nothing ended
+      recorded_ = true;
+      code = sent_code_;
+      if (cancelled_) {
+        code = deadline_passed_ ? grpc::StatusCode::DEADLINE_EXCEEDED
+                                : grpc::StatusCode::CANCELLED;
+      }
+    }
+    const std::chrono::duration<double> elapsed =
+        std::chrono::steady_clock::now() - start_;
+    metrics_->ObserveRpc(labels_, code, elapsed.count());
+  }
+
   ServerMetrics* const metrics_;
-  const char* const method_;
+  grpc::experimental::ServerRpcInfo* const info_;
+  const prometheus::Labels labels_;
   const bool streaming_;
   const std::chrono::steady_clock::time_point start_;
+  absl::Mutex mu_;
+  bool status_sent_ ABSL_GUARDED_BY(mu_) = false;
+  bool closed_ ABSL_GUARDED_BY(mu_) = false;
+  bool cancelled_ ABSL_GUARDED_BY(mu_) = false;
+  bool deadline_passed_ ABSL_GUARDED_BY(mu_) = false;
+  bool recorded_ ABSL_GUARDED_BY(mu_) = false;
+  grpc::StatusCode sent_code_ ABSL_GUARDED_BY(mu_) = grpc::StatusCode::UNKNOWN;
 };
 
 class RpcTimingInterceptorFactory final
     : public grpc::experimental::ServerInterceptorFactoryInterface {
  public:
-  explicit RpcTimingInterceptorFactory(ServerMetrics* metrics)
-      : metrics_(metrics) {}
+  RpcTimingInterceptorFactory(ServerMetrics* metrics,
+                              absl::flat_hash_set<std::string> known)
+      : metrics_(metrics), known_(std::move(known)) {}
   grpc::experimental::Interceptor* CreateServerInterceptor(
       grpc::experimental::ServerRpcInfo* info) override {
+    // info->method() of a path no service registered points into the
+    // call's own buffers, freed before the interceptor: it is read here,
+    // once, and only the labels are kept.
+    const char* method = info->method();
+    prometheus::Labels labels = MethodLabels(
+        method == nullptr ? absl::string_view() : absl::string_view(method),
+        known_);
     const bool streaming =
         info->type() != grpc::experimental::ServerRpcInfo::Type::UNARY;
-    return new RpcTimingInterceptor(metrics_, info->method(), streaming);
+    return new RpcTimingInterceptor(metrics_, info, std::move(labels),
+                                    streaming);
   }
 
  private:
   ServerMetrics* const metrics_;
+  const absl::flat_hash_set<std::string> known_;
 };
 
 }  // namespace
@@ -206,19 +291,25 @@ ServerMetrics::ServerMetrics()
                            .Name("transeg_auth_rejections_total")
                            .Help("Calls refused by the bearer-token check, "
                                  "by code.")
-                           .Register(*registry_)) {}
+                           .Register(*registry_)) {
+  // Both series exist from the start, at 0 when no token check runs
+  // (--auth_config unset): a dashboard shows 0, not "no data".
+  auth_rejections_.Add({{"code", CodeName(grpc::StatusCode::UNAUTHENTICATED)}});
+  auth_rejections_.Add(
+      {{"code", CodeName(grpc::StatusCode::PERMISSION_DENIED)}});
+}
 
-void ServerMetrics::ObserveRpc(const char* full_method, grpc::StatusCode code,
-                               double seconds) {
-  prometheus::Labels labels = MethodLabels(full_method);
+void ServerMetrics::ObserveRpc(prometheus::Labels labels,
+                               grpc::StatusCode code, double seconds) {
   labels["code"] = CodeName(code);
   static const prometheus::Histogram::BucketBoundaries kBuckets = RpcBuckets();
   rpc_duration_.Add(labels, kBuckets).Observe(seconds);
   if (code != grpc::StatusCode::OK) rpc_errors_.Add(labels).Increment();
 }
 
-void ServerMetrics::AddActiveStream(const char* full_method, int delta) {
-  active_streams_.Add(MethodLabels(full_method)).Increment(delta);
+void ServerMetrics::AddActiveStream(const prometheus::Labels& labels,
+                                    int delta) {
+  active_streams_.Add(labels).Increment(delta);
 }
 
 void ServerMetrics::AddIngestedFrame(int64_t encoded_bytes) {
@@ -262,8 +353,19 @@ void ServerMetrics::AddAuthRejection(grpc::StatusCode code) {
 }
 
 std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>
-ServerMetrics::NewRpcInterceptorFactory() {
-  return std::make_unique<RpcTimingInterceptorFactory>(this);
+ServerMetrics::NewRpcInterceptorFactory(
+    const std::vector<std::string>& service_names) {
+  absl::flat_hash_set<std::string> known;
+  for (const std::string& name : service_names) {
+    const google::protobuf::ServiceDescriptor* service =
+        google::protobuf::DescriptorPool::generated_pool()->FindServiceByName(
+            name);
+    if (service == nullptr) continue;  // its calls count as unknown
+    for (int i = 0; i < service->method_count(); ++i) {
+      known.insert(absl::StrCat("/", name, "/", service->method(i)->name()));
+    }
+  }
+  return std::make_unique<RpcTimingInterceptorFactory>(this, std::move(known));
 }
 
 }  // namespace transeg::server

@@ -9,6 +9,7 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "grpcpp/support/server_interceptor.h"
 #include "prometheus/counter.h"
@@ -28,14 +29,16 @@ class ServerMetrics {
   // Shared with the HTTP exposer, which serialises it on each scrape.
   std::shared_ptr<prometheus::Registry> registry() const { return registry_; }
 
-  // Records one finished RPC (and counts it as an error unless OK).
-  // `full_method` is gRPC's "/package.Service/Method". Thread-safe.
-  void ObserveRpc(const char* full_method, grpc::StatusCode code,
+  // Records one finished RPC (and counts it as an error unless OK);
+  // `method` holds its service and method labels. Called by the RPC
+  // interceptor. Thread-safe.
+  void ObserveRpc(prometheus::Labels method, grpc::StatusCode code,
                   double seconds);
 
   // Adds `delta` (+1 at the start, -1 at the end) to the streaming RPCs in
-  // flight of `full_method`. Called by the RPC interceptor. Thread-safe.
-  void AddActiveStream(const char* full_method, int delta);
+  // flight of `method` (service and method labels). Called by the RPC
+  // interceptor. Thread-safe.
+  void AddActiveStream(const prometheus::Labels& method, int delta);
 
   // Counts a frame newly stored by an upload. Thread-safe.
   void AddIngestedFrame(int64_t encoded_bytes);
@@ -73,10 +76,14 @@ class ServerMetrics {
   // Thread-safe.
   void AddAuthRejection(grpc::StatusCode code);
 
-  // A factory for the interceptor that times every RPC; ObserveRpc is called
-  // when the server sends the call's status. `this` must outlive the server.
+  // A factory for the interceptor that times every RPC and records the code
+  // it ended with (the handler's status, or CANCELLED / DEADLINE_EXCEEDED
+  // for a call broken off). The methods of `service_names` (full names as
+  // in the generated descriptor pool, e.g. "transeg.v1.LabellingService")
+  // are labelled by name; every other path a client calls is labelled
+  // service="unknown", method="unknown". `this` must outlive the server.
   std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>
-  NewRpcInterceptorFactory();
+  NewRpcInterceptorFactory(const std::vector<std::string>& service_names);
 
  private:
   std::shared_ptr<prometheus::Registry> registry_;

@@ -1,4 +1,5 @@
 find_package(ZLIB REQUIRED)  # crc32 for the torch zip reader
+find_package(JPEG REQUIRED)  # checks a JPEG's data whole (image.cc)
 transeg_cc_library(NAME transeg_core_io
   SRCS
     dtype.cc
@@ -10,4 +11,5 @@ transeg_cc_library(NAME transeg_core_io
     torch_checkpoint.cc
     zip_archive.cc
   DEPS transeg_core_util opencv_core opencv_imgcodecs opencv_imgproc absl::status absl::statusor absl::strings
-    absl::str_format nlohmann_json::nlohmann_json ZLIB::ZLIB)
+    absl::str_format nlohmann_json::nlohmann_json ZLIB::ZLIB
+  PRIVATE_DEPS JPEG::JPEG)

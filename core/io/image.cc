@@ -1,8 +1,15 @@
 #include "core/io/image.h"
 
+#include <algorithm>
+#include <csetjmp>
+#include <cstdio>
 #include <fstream>
 #include <sstream>
 #include <vector>
+
+// libjpeg's headers need FILE and size_t declared before them.
+#include <jerror.h>
+#include <jpeglib.h>
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
@@ -75,6 +82,68 @@ absl::StatusOr<cv::Size> JpegFrameSize(std::string_view bytes) {
   return absl::InvalidArgumentError("JPEG has no complete frame header");
 }
 
+// libjpeg's error manager for CheckJpegData: a fatal error jumps back out
+// of libjpeg; a warning that means lost data is kept (the first one) and
+// fails the check.
+struct JpegErrors {
+  jpeg_error_mgr manager;  // first: libjpeg casts its pointer to this
+  std::jmp_buf escape;
+  bool corrupt = false;
+  char message[JMSG_LENGTH_MAX] = {};
+};
+
+bool IsDataLoss(int message_code) {
+  switch (message_code) {
+    case JWRN_HIT_MARKER:         // premature end of data segment
+    case JWRN_JPEG_EOF:           // premature end of JPEG file
+    case JWRN_HUFF_BAD_CODE:      // bad Huffman code
+    case JWRN_MUST_RESYNC:        // restart marker lost
+    case JWRN_BOGUS_PROGRESSION:  // inconsistent progressive scans
+      return true;
+    default:
+      return false;
+  }
+}
+
+[[noreturn]] void OnJpegError(j_common_ptr info) {
+  JpegErrors* errors = reinterpret_cast<JpegErrors*>(info->err);
+  (*info->err->format_message)(info, errors->message);
+  std::longjmp(errors->escape, 1);
+}
+
+void OnJpegMessage(j_common_ptr info, int level) {
+  if (level >= 0) return;  // trace messages
+  JpegErrors* errors = reinterpret_cast<JpegErrors*>(info->err);
+  if (!errors->corrupt && IsDataLoss(info->err->msg_code)) {
+    errors->corrupt = true;
+    (*info->err->format_message)(info, errors->message);
+  }
+}
+
+// Entropy-decodes every scan of `bytes` (no IDCT, no colour conversion) and
+// reads to EOI; returns libjpeg's complaint when the data is incomplete or
+// damaged, else an empty string. No C++ object with a destructor lives
+// across the setjmp, so the longjmp out of libjpeg skips none.
+std::string JpegDataProblem(std::string_view bytes) {
+  jpeg_decompress_struct info;
+  JpegErrors errors;
+  info.err = jpeg_std_error(&errors.manager);
+  errors.manager.error_exit = OnJpegError;
+  errors.manager.emit_message = OnJpegMessage;
+  if (setjmp(errors.escape) != 0) {
+    jpeg_destroy_decompress(&info);
+    return errors.message;
+  }
+  jpeg_create_decompress(&info);
+  jpeg_mem_src(&info, reinterpret_cast<const unsigned char*>(bytes.data()),
+               static_cast<unsigned long>(bytes.size()));
+  jpeg_read_header(&info, TRUE);
+  jpeg_read_coefficients(&info);
+  if (!errors.corrupt) jpeg_finish_decompress(&info);
+  jpeg_destroy_decompress(&info);
+  return errors.corrupt ? errors.message : "";
+}
+
 }  // namespace
 
 absl::StatusOr<cv::Size> DeclaredImageSize(std::string_view bytes) {
@@ -103,15 +172,25 @@ absl::StatusOr<cv::Size> DeclaredImageSize(std::string_view bytes) {
       "image is neither JPEG nor PNG (unrecognised magic bytes)");
 }
 
-absl::StatusOr<cv::Mat> DecodeImage(std::string_view bytes) {
+absl::StatusOr<cv::Mat> DecodeImage(std::string_view bytes,
+                                    int64_t max_pixels) {
   if (bytes.empty()) return absl::InvalidArgumentError("image is empty");
   TRANSEG_ASSIGN_OR_RETURN(const cv::Size declared, DeclaredImageSize(bytes));
-  // Checked before imdecode allocates the declared size.
-  if (int64_t{declared.width} * declared.height > kMaxImagePixels) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(ImageFormatName(SniffImageFormat(bytes)),
-                     " image declares ", declared.width, "x", declared.height,
-                     " pixels, more than the limit of ", kMaxImagePixels));
+  // Checked before anything allocates the declared size.
+  const int64_t limit = std::min(max_pixels, kMaxImagePixels);
+  const ImageFormat format = SniffImageFormat(bytes);
+  if (int64_t{declared.width} * declared.height > limit) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        ImageFormatName(format), " image declares ", declared.width, "x",
+        declared.height, " = ", int64_t{declared.width} * declared.height,
+        " pixels, more than the limit of ", limit));
+  }
+  if (format == ImageFormat::kJpeg) {
+    const std::string problem = JpegDataProblem(bytes);
+    if (!problem.empty()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("jpeg image does not decode: ", problem));
+    }
   }
   // imdecode wants a Mat header over the bytes; it does not modify them.
   const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8UC1,
@@ -124,9 +203,8 @@ absl::StatusOr<cv::Mat> DecodeImage(std::string_view bytes) {
         absl::StrCat("image does not decode: ", e.what()));
   }
   if (decoded.empty()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(ImageFormatName(SniffImageFormat(bytes)),
-                     " image does not decode (truncated or corrupt)"));
+    return absl::InvalidArgumentError(absl::StrCat(
+        ImageFormatName(format), " image does not decode (truncated or corrupt)"));
   }
   if (decoded.depth() != CV_8U) {
     // 16-bit PNG: keep the high byte, as 8-bit viewers do.

@@ -29,6 +29,12 @@ const char* ImageFormatName(ImageFormat format);
 // without it 200 bytes of JPEG could make a decoder allocate gigabytes.
 inline constexpr int64_t kMaxImagePixels = int64_t{1} << 27;
 
+// The default limit for camera frames (the server's --max_frame_pixels):
+// 2^25 = 33,554,432 pixels, room for 8K UHD (7680 x 4320). Decoding one
+// such frame takes about 100 MiB; 2^27 pixels would take 384 MiB, and a
+// 72 KB JPEG can declare that many.
+inline constexpr int64_t kDefaultMaxFramePixels = int64_t{1} << 25;
+
 // Width and height as the JPEG frame header (SOFn) or PNG IHDR of `bytes`
 // declares them, read without decoding.
 // Errors: INVALID_ARGUMENT when `bytes` is neither JPEG nor PNG or the
@@ -36,11 +42,20 @@ inline constexpr int64_t kMaxImagePixels = int64_t{1} << 27;
 absl::StatusOr<cv::Size> DeclaredImageSize(std::string_view bytes);
 
 // Decodes JPEG or PNG `bytes` into an 8-bit, 3-channel BGR image.
-// Grey and 16-bit inputs are converted; alpha is dropped.
+// Grey and 16-bit inputs are converted; alpha is dropped. A JPEG's
+// entropy-coded data is checked whole first: OpenCV (through libjpeg) turns
+// a truncated or damaged JPEG into a complete-looking image, grey where the
+// data is missing, with only a warning on stderr. Warnings that say data is
+// missing or undecodable (premature end of data segment or of file, bad
+// Huffman code, lost restart markers, an inconsistent
+// progression) fail the decode; harmless ones (extraneous bytes before a
+// marker, which many UVC cameras write, or an unknown JFIF revision) do not.
 // Errors: INVALID_ARGUMENT when `bytes` is empty, is not JPEG/PNG, declares
-// more than kMaxImagePixels pixels (checked before any decoding), or does
-// not decode (truncated, corrupt).
-absl::StatusOr<cv::Mat> DecodeImage(std::string_view bytes);
+// more than `max_pixels` pixels (checked before any decoding; at most
+// kMaxImagePixels whatever `max_pixels` says), or does not decode
+// (truncated, corrupt; the message quotes libjpeg's complaint).
+absl::StatusOr<cv::Mat> DecodeImage(std::string_view bytes,
+                                    int64_t max_pixels = kMaxImagePixels);
 
 // Reads a whole file into memory.
 // Errors: NOT_FOUND when the file does not exist, INTERNAL on read failure.

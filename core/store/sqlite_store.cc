@@ -251,8 +251,11 @@ SequenceInfo SequenceHeaderFromRow(const Statement& q, const std::string& id,
 class SqliteStore final : public Store {
  public:
   SqliteStore(sqlite3* db, std::unique_ptr<BlobStore> blobs,
-              int64_t max_frame_bytes)
-      : db_(db), blobs_(std::move(blobs)), max_frame_bytes_(max_frame_bytes) {}
+              int64_t max_frame_bytes, int64_t max_frame_pixels)
+      : db_(db),
+        blobs_(std::move(blobs)),
+        max_frame_bytes_(max_frame_bytes),
+        max_frame_pixels_(max_frame_pixels) {}
   ~SqliteStore() override { sqlite3_close(db_); }
 
   absl::StatusOr<PutOutcome> PutFrame(const FrameUpload& frame) override;
@@ -306,6 +309,7 @@ class SqliteStore final : public Store {
   sqlite3* const db_ ABSL_GUARDED_BY(mu_);
   const std::unique_ptr<BlobStore> blobs_;
   const int64_t max_frame_bytes_;
+  const int64_t max_frame_pixels_;
 };
 
 absl::Status SqliteStore::Exec(const char* sql) const {
@@ -373,7 +377,8 @@ absl::StatusOr<PutOutcome> SqliteStore::PutFrame(const FrameUpload& frame) {
           "frame ", name, " is already stored with different bytes"));
     }
   }
-  absl::StatusOr<cv::Mat> image = io::DecodeImage(frame.encoded);
+  absl::StatusOr<cv::Mat> image =
+      io::DecodeImage(frame.encoded, max_frame_pixels_);
   if (!image.ok()) {
     return absl::InvalidArgumentError(
         absl::StrCat("frame ", name, ": ", image.status().message()));
@@ -868,8 +873,8 @@ absl::StatusOr<std::unique_ptr<Store>> OpenSqliteStore(
     return status;
   }
   sqlite3_busy_timeout(db, 10000);
-  auto store = std::make_unique<SqliteStore>(db, std::move(blobs),
-                                             options.max_frame_bytes);
+  auto store = std::make_unique<SqliteStore>(
+      db, std::move(blobs), options.max_frame_bytes, options.max_frame_pixels);
   // The schema version guards against an older binary misreading newer data.
   int version = 0;
   {

@@ -19,6 +19,7 @@
 #include <memory>
 
 #include "absl/status/statusor.h"
+#include "core/io/image.h"
 #include "core/store/store.h"
 
 namespace transeg::store {
@@ -28,6 +29,9 @@ struct SqliteStoreOptions {
   std::filesystem::path data_dir;
   // Largest encoded frame accepted, in bytes. Default: 64 MiB.
   int64_t max_frame_bytes = int64_t{64} << 20;
+  // Most pixels a frame may declare, checked from its header before it is
+  // decoded (io::DecodeImage). Default io::kDefaultMaxFramePixels.
+  int64_t max_frame_pixels = io::kDefaultMaxFramePixels;
 };
 
 // Opens (creating if needed) the store in options.data_dir.

@@ -11,21 +11,39 @@
 #include <cstring>
 #include <thread>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "absl/strings/string_view.h"
+#include "core/util/status_macros.h"
 
 extern char** environ;
 
 namespace transeg::crash {
 namespace {
 
-// posix_spawn with stdout and stderr appended to `log`.
+// posix_spawn with stdout and stderr appended to `log`, in this process's
+// environment with the "NAME=value" entries of `environment` set.
 absl::StatusOr<pid_t> Spawn(const std::vector<std::string>& argv,
-                            const std::filesystem::path& log) {
+                            const std::filesystem::path& log,
+                            const std::vector<std::string>& environment = {}) {
   std::vector<char*> args;
   for (const std::string& arg : argv)
     args.push_back(const_cast<char*>(arg.c_str()));
   args.push_back(nullptr);
+  std::vector<char*> env;
+  for (char** entry = environ; *entry != nullptr; ++entry) {
+    const absl::string_view name(*entry, std::strcspn(*entry, "="));
+    bool replaced = false;
+    for (const std::string& set : environment) {
+      replaced |= absl::StartsWith(set, absl::StrCat(name, "="));
+    }
+    if (!replaced) env.push_back(*entry);
+  }
+  for (const std::string& set : environment) {
+    env.push_back(const_cast<char*>(set.c_str()));
+  }
+  env.push_back(nullptr);
   posix_spawn_file_actions_t actions;
   posix_spawn_file_actions_init(&actions);
   posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, log.c_str(),
@@ -33,7 +51,7 @@ absl::StatusOr<pid_t> Spawn(const std::vector<std::string>& argv,
   posix_spawn_file_actions_adddup2(&actions, STDOUT_FILENO, STDERR_FILENO);
   pid_t pid = 0;
   const int rc =
-      posix_spawn(&pid, args[0], &actions, nullptr, args.data(), environ);
+      posix_spawn(&pid, args[0], &actions, nullptr, args.data(), env.data());
   posix_spawn_file_actions_destroy(&actions);
   if (rc != 0) {
     return absl::InternalError(absl::StrCat(
@@ -90,13 +108,14 @@ absl::StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(
     const Options& options) {
   std::error_code ec;
   std::filesystem::remove(options.socket, ec);  // a killed server leaves it
-  absl::StatusOr<pid_t> pid =
-      Spawn({options.binary.string(),
-             absl::StrCat("--listen=unix:", options.socket.string()),
-             "--metrics_listen=",
-             absl::StrCat("--data_dir=", options.data_dir.string()),
-             "--services=labelling"},
-            options.log);
+  std::vector<std::string> argv = {
+      options.binary.string(),
+      absl::StrCat("--listen=unix:", options.socket.string()),
+      "--metrics_listen=",
+      absl::StrCat("--data_dir=", options.data_dir.string()),
+      absl::StrCat("--services=", options.services)};
+  argv.insert(argv.end(), options.flags.begin(), options.flags.end());
+  absl::StatusOr<pid_t> pid = Spawn(argv, options.log, options.environment);
   if (!pid.ok()) return pid.status();
   std::unique_ptr<ServerProcess> server(
       new ServerProcess(*pid, options.socket));
@@ -139,15 +158,28 @@ void ServerProcess::Kill() {
 }
 
 absl::StatusOr<int> ServerProcess::Terminate(absl::Duration timeout) {
-  if (pid_ <= 0)
+  TRANSEG_RETURN_IF_ERROR(Signal(SIGTERM));
+  return Wait(timeout);
+}
+
+absl::Status ServerProcess::Signal(int signal) {
+  if (pid_ <= 0) {
     return absl::FailedPreconditionError("the server is not running");
-  kill(pid_, SIGTERM);
+  }
+  kill(pid_, signal);
+  return absl::OkStatus();
+}
+
+absl::StatusOr<int> ServerProcess::Wait(absl::Duration timeout) {
+  if (pid_ <= 0) {
+    return absl::FailedPreconditionError("the server is not running");
+  }
   int code = 0;
   if (!WaitWithTimeout(pid_, timeout, &code)) {
     Kill();
     return absl::DeadlineExceededError(
         absl::StrCat("transeg-server did not stop within ",
-                     absl::FormatDuration(timeout), " of SIGTERM"));
+                     absl::FormatDuration(timeout)));
   }
   pid_ = -1;
   return code;

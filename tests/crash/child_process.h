@@ -43,10 +43,16 @@ class ServerProcess {
     std::filesystem::path log;
     // How long Start waits for the health service to say SERVING.
     absl::Duration start_timeout = absl::Seconds(20);
+    // --services.
+    std::string services = "labelling";
+    // More flags, e.g. "--shutdown_grace_seconds=2".
+    std::vector<std::string> flags = {};
+    // "NAME=value" entries added to (or replacing in) the server's
+    // environment, e.g. LD_PRELOAD or LD_LIBRARY_PATH.
+    std::vector<std::string> environment = {};
   };
 
-  // Spawns the server (labelling service only, no metrics port) and waits
-  // until it serves. Errors: INTERNAL when it cannot be spawned or exits
+  // Spawns the server (no metrics port) and waits until it serves. Errors: INTERNAL when it cannot be spawned or exits
   // early; DEADLINE_EXCEEDED when it does not serve within start_timeout
   // (it is then killed).
   static absl::StatusOr<std::unique_ptr<ServerProcess>> Start(
@@ -64,9 +70,18 @@ class ServerProcess {
   // SIGKILL, then reap. Idempotent.
   void Kill();
 
-  // SIGTERM (graceful drain), then waits up to `timeout` and returns the
-  // exit status. Errors: DEADLINE_EXCEEDED (after a SIGKILL) on timeout.
+  // SIGTERM (graceful drain), then Wait(timeout).
   absl::StatusOr<int> Terminate(absl::Duration timeout);
+
+  // Sends `signal` to the server. Errors: FAILED_PRECONDITION when it has
+  // already exited.
+  absl::Status Signal(int signal);
+
+  // Waits up to `timeout` for the server to exit and returns its exit
+  // status (128 + n when killed by signal n). Errors: FAILED_PRECONDITION
+  // when it was already reaped; DEADLINE_EXCEEDED (after a SIGKILL) on
+  // timeout.
+  absl::StatusOr<int> Wait(absl::Duration timeout);
 
  private:
   ServerProcess(pid_t pid, std::filesystem::path socket)

@@ -3,7 +3,7 @@ transeg_cc_library(NAME transeg_server_test_fixture
   SRCS server_fixture.cc
   DEPS transeg_server_lib transeg_testing transeg_core_io GTest::gtest absl::strings gRPC::grpc++)
 transeg_cc_test(NAME labelling_service_test SRCS labelling_service_test.cc
-  DEPS transeg_server_lib transeg_client_lib transeg_core_io opencv_core opencv_imgcodecs
+  DEPS transeg_server_test_fixture transeg_server_lib transeg_client_lib transeg_core_io opencv_core opencv_imgcodecs
   LABELS integration)
 transeg_cc_test(NAME segmentation_service_test SRCS segmentation_service_test.cc DEPS transeg_server_test_fixture transeg_server_lib transeg_core_eval transeg_core_vit opencv_imgcodecs LABELS integration)
 transeg_cc_test(NAME auth_test SRCS auth_test.cc DEPS transeg_server_lib transeg_core_io LABELS integration)
@@ -22,3 +22,5 @@ transeg_cc_test(NAME model_reload_test SRCS model_reload_test.cc
   LABELS integration)
 transeg_cc_test(NAME call_limit_test SRCS call_limit_test.cc
   DEPS transeg_server_test_fixture transeg_server_lib transeg_core_io LABELS integration)
+transeg_cc_test(NAME rpc_metrics_test SRCS rpc_metrics_test.cc
+  DEPS transeg_server_test_fixture transeg_server_lib transeg_proto LABELS integration)

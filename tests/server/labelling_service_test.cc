@@ -1,10 +1,6 @@
 // Integration test: the real server on 127.0.0.1:0, driven through the
 // generated stubs and the typed client, uploading the real DAVIS blackswan
 // sequence (50 frames) and a catalogue of bad inputs.
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
-#include <unistd.h>
 
 #include <fstream>
 #include <string>
@@ -23,6 +19,7 @@
 #include "gtest/gtest.h"
 #include "opencv2/imgcodecs.hpp"
 #include "server/server.h"
+#include "tests/server/server_fixture.h"
 #include "tests/testing/sample_data.h"
 #include "tests/testing/test_images.h"
 #include "transeg/v1/labelling.grpc.pb.h"
@@ -46,30 +43,6 @@ v1::Frame MakeFrame(const std::string& sequence, int64_t index,
   frame.set_index(index);
   frame.set_image(std::move(image));
   return frame;
-}
-
-// Plain HTTP/1.0 GET of the metrics page.
-std::string HttpGet(int port, const std::string& path) {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<uint16_t>(port));
-  inet_pton(AF_INET, "127.0.0.1", &addr.sin_addr);
-  if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0) {
-    close(fd);
-    return "";
-  }
-  const std::string request = absl::StrCat("GET ", path, " HTTP/1.0\r\n\r\n");
-  if (write(fd, request.data(), request.size()) < 0) {
-    close(fd);
-    return "";
-  }
-  std::string response;
-  char buffer[4096];
-  ssize_t n;
-  while ((n = read(fd, buffer, sizeof(buffer))) > 0) response.append(buffer, n);
-  close(fd);
-  return response;
 }
 
 class LabellingServiceTest : public ::testing::Test {
@@ -248,6 +221,7 @@ TEST_F(LabellingServiceTest, BadInputsGetPreciseCodesAndKeepEarlierFrames) {
     const char* names;  // text the message must contain ("" = gRPC's own)
   };
   const std::string oversized(2 * kMaxFrameBytes, 'x');
+  const std::string jpeg = testing::NoiseJpeg(64, 48, 4);
   std::string below_limit = Png(64, 48, 2);
   below_limit.resize(kMaxFrameBytes - 1000,
                      '\0');  // valid PNG header, junk tail
@@ -266,6 +240,22 @@ TEST_F(LabellingServiceTest, BadInputsGetPreciseCodesAndKeepEarlierFrames) {
        grpc::StatusCode::ALREADY_EXISTS, "seq/0"},
       {"oversized message", MakeFrame("seq", 8, oversized),
        grpc::StatusCode::RESOURCE_EXHAUSTED, ""},
+      // A robot's frame cut short decodes in OpenCV to a grey-filled image;
+      // it is refused, naming the frame and libjpeg's complaint.
+      {"jpeg cut in half",
+       MakeFrame("seq", 9, testing::CutJpeg(jpeg, jpeg.size() / 2)),
+       grpc::StatusCode::INVALID_ARGUMENT,
+       "frame seq/9: jpeg image does not decode: Premature end of JPEG file"},
+      {"jpeg headers only", MakeFrame("seq", 10, testing::JpegHeadersOnly(jpeg)),
+       grpc::StatusCode::INVALID_ARGUMENT,
+       "frame seq/10: jpeg image does not decode: Premature end of JPEG file"},
+      // Under 2^27 pixels, but far above what a camera sends: refused from
+      // the header, before ~380 MiB are decoded.
+      {"11000x11000 declared",
+       MakeFrame("seq", 11, testing::JpegDeclaring(jpeg, 11000, 11000)),
+       grpc::StatusCode::INVALID_ARGUMENT,
+       "frame seq/11: jpeg image declares 11000x11000 = 121000000 pixels, "
+       "more than the limit of 33554432"},
   };
   for (const Case& c : cases) {
     // Two good frames first: they must stay stored after the bad one.

@@ -36,6 +36,7 @@
 #include "server/telemetry.h"
 #include "tests/server/server_fixture.h"
 #include "tests/testing/sample_data.h"
+#include "tests/testing/test_images.h"
 #include "transeg/v1/labelling.grpc.pb.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
 
@@ -393,6 +394,22 @@ TEST_F(LiveServiceTest, BadInputsGetTheirCodesAndTheServerKeepsServing) {
        grpc::StatusCode::INVALID_ARGUMENT,
        1,
        {"robot-1/1"}},
+      {"truncated frame",
+       {Live(f0, 0, kReference), Live(testing::CutJpeg(f1, f1.size() / 2), 1)},
+       grpc::StatusCode::INVALID_ARGUMENT,
+       1,
+       {"robot-1/1", "jpeg image does not decode: Premature end of JPEG file"}},
+      {"headers only",
+       {Live(f0, 0, kReference), Live(testing::JpegHeadersOnly(f1), 1)},
+       grpc::StatusCode::INVALID_ARGUMENT,
+       1,
+       {"robot-1/1", "Premature end of JPEG file"}},
+      {"above the pixel limit",
+       {Live(f0, 0, kReference),
+        Live(testing::JpegDeclaring(f1, 11000, 11000), 1)},
+       grpc::StatusCode::INVALID_ARGUMENT,
+       1,
+       {"robot-1/1", "11000x11000", "more than the limit of 33554432"}},
       {"size change",
        {Live(f0, 0, kReference), Live(small_bytes, 1)},
        grpc::StatusCode::INVALID_ARGUMENT,

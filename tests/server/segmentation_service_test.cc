@@ -29,6 +29,7 @@
 #include "server/telemetry.h"
 #include "tests/server/server_fixture.h"
 #include "tests/testing/sample_data.h"
+#include "tests/testing/test_images.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
 
 namespace transeg::server {
@@ -409,6 +410,7 @@ TEST_F(SegmentationServiceTest, VitFeaturesEqualVitModelForward) {
 TEST_F(SegmentationServiceTest, BadFeatureRequestsGetTheirCodes) {
   StartServerWithMiniVit();
   const std::string png = GreyPng(Ids(4, 4, std::vector<uint8_t>(16, 7)));
+  const std::string jpeg = testing::NoiseJpeg(64, 48, 3);
   struct Case {
     std::string what;
     std::string model;
@@ -435,6 +437,16 @@ TEST_F(SegmentationServiceTest, BadFeatureRequestsGetTheirCodes) {
        grpc::StatusCode::INVALID_ARGUMENT, "give both sides"},
       {"smaller than a patch", "builtin", png, false, 4, 4,
        grpc::StatusCode::INVALID_ARGUMENT, ""},
+      {"truncated jpeg", "builtin", testing::CutJpeg(jpeg, jpeg.size() / 2), false, 0,
+       0, grpc::StatusCode::INVALID_ARGUMENT,
+       "jpeg image does not decode: Premature end of JPEG file"},
+      {"jpeg headers only", "mini", testing::JpegHeadersOnly(jpeg), false, 0, 0,
+       grpc::StatusCode::INVALID_ARGUMENT,
+       "jpeg image does not decode: Premature end of JPEG file"},
+      {"above the pixel limit", "builtin", testing::JpegDeclaring(jpeg, 11000, 11000),
+       false, 0, 0, grpc::StatusCode::INVALID_ARGUMENT,
+       "declares 11000x11000 = 121000000 pixels, more than the limit of "
+       "33554432"},
   };
   for (const Case& c : cases) {
     v1::ExtractFeaturesRequest request;

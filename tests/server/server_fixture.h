@@ -47,6 +47,10 @@ struct StandaloneServer {
 };
 StandaloneServer ServeAlone(grpc::Service* service);
 
+// The body of a plain HTTP/1.0 GET of `path` on 127.0.0.1:`port`, headers
+// included; "" when nothing answers.
+std::string HttpGet(int port, const std::string& path);
+
 class ServerFixture : public ::testing::Test {
  protected:
   // (Re)starts the server over the fixture's store (dir_/store): `options`

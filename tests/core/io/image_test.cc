@@ -7,6 +7,7 @@
 #include "gtest/gtest.h"
 #include "opencv2/imgcodecs.hpp"
 #include "tests/testing/sample_data.h"
+#include "tests/testing/test_images.h"
 
 namespace transeg::io {
 namespace {
@@ -98,6 +99,81 @@ TEST(ImageTest, RejectsADeclaredSizeAboveTheLimitBeforeDecoding) {
               absl::string_view::npos)
         << decoded.status();
   }
+}
+
+// A robot's frame cut by a dropped link or a full disk: OpenCV decodes what
+// is there and fills the rest with grey, printing only "Corrupt JPEG data:
+// premature end of data segment". Such frames were stored, picked and
+// propagated; they must not decode.
+TEST(ImageTest, RejectsTruncatedAndHeaderOnlyJpegs) {
+  const std::string jpeg = testing::NoiseJpeg(96, 64, 7);
+  ASSERT_TRUE(DecodeImage(jpeg).ok());
+  const std::string headers = testing::JpegHeadersOnly(jpeg);
+  ASSERT_LT(headers.size(), 1000u);  // the issue's "700-byte JPEG"
+  ASSERT_TRUE(DeclaredImageSize(headers).ok());  // looks fine to a header check
+  struct Case {
+    std::string bytes;
+    const char* why;
+    const char* says;  // libjpeg's complaint, quoted
+  };
+  const Case cases[] = {
+      {testing::CutJpeg(jpeg, jpeg.size() / 2), "cut in half",
+       "Premature end of JPEG file"},
+      {testing::CutJpeg(jpeg, jpeg.size() / 2) + "\xFF\xD9",
+       "cut in half, end marker written", "premature end of data segment"},
+      {testing::CutJpeg(jpeg, jpeg.size() - 2), "EOI missing",
+       "Premature end of JPEG file"},
+      {headers, "headers only", "Premature end of JPEG file"},
+  };
+  for (const Case& c : cases) {
+    absl::StatusOr<cv::Mat> decoded = DecodeImage(c.bytes);
+    EXPECT_EQ(decoded.status().code(), absl::StatusCode::kInvalidArgument)
+        << c.why;
+    EXPECT_NE(decoded.status().message().find(c.says), absl::string_view::npos)
+        << c.why << ": " << decoded.status();
+  }
+}
+
+TEST(ImageTest, RejectsAPngCutShort) {
+  const std::string png = testing::NoisePng(96, 64, 7);
+  for (size_t kept : {png.size() / 2, png.size() - 12}) {
+    absl::StatusOr<cv::Mat> decoded = DecodeImage(png.substr(0, kept));
+    EXPECT_EQ(decoded.status().code(), absl::StatusCode::kInvalidArgument)
+        << kept << " of " << png.size() << " bytes";
+  }
+}
+
+// Extraneous bytes before a marker are a warning many UVC cameras trigger
+// on every frame; the image itself is whole, so it decodes.
+TEST(ImageTest, AcceptsExtraneousBytesBeforeTheEndMarker) {
+  const std::string jpeg = testing::NoiseJpeg(96, 64, 7);
+  ASSERT_EQ(jpeg.substr(jpeg.size() - 2), "\xFF\xD9");
+  std::string padded = jpeg.substr(0, jpeg.size() - 2) + std::string(5, '\x00');
+  padded += "\xFF\xD9";
+  absl::StatusOr<cv::Mat> decoded = DecodeImage(padded);
+  ASSERT_TRUE(decoded.ok()) << decoded.status();
+  absl::StatusOr<cv::Mat> original = DecodeImage(jpeg);
+  ASSERT_TRUE(original.ok());
+  EXPECT_EQ(cv::norm(*decoded, *original, cv::NORM_INF), 0.0);
+}
+
+TEST(ImageTest, HonoursACallersPixelLimit) {
+  const std::string jpeg = testing::NoiseJpeg(40, 30, 1);  // 1200 pixels
+  EXPECT_TRUE(DecodeImage(jpeg, 1200).ok());
+  absl::StatusOr<cv::Mat> refused = DecodeImage(jpeg, 1199);
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(refused.status().message().find(
+                "declares 40x30 = 1200 pixels, more than the limit of 1199"),
+            absl::string_view::npos)
+      << refused.status();
+  // 11000 x 11000 is under 2^27 but over the default frame limit; the
+  // patched header is refused before any decoding.
+  const std::string huge = testing::JpegDeclaring(jpeg, 11000, 11000);
+  absl::StatusOr<cv::Mat> big = DecodeImage(huge, kDefaultMaxFramePixels);
+  EXPECT_EQ(big.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(big.status().message().find("121000000 pixels"),
+            absl::string_view::npos)
+      << big.status();
 }
 
 TEST(ImageTest, SniffsFormat) {
