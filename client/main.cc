@@ -65,7 +65,12 @@ int main(int argc, char** argv) {
     // A drained embedded server failed the command's calls: the exit code
     // says why, as the default action of the signal would have.
     const int signal = transeg::client::StopSignal();
-    return signal != 0 ? 128 + signal : code;
+    if (signal == 0) return code;
+    std::fprintf(stderr,
+                 "transeg: stopped by signal %d; the embedded server drained "
+                 "first, so everything it acknowledged is stored\n",
+                 signal);
+    return 128 + signal;
   }
   std::fprintf(stderr, "transeg: unknown command '%s'\n", argv[1]);
   PrintUsage(stderr);

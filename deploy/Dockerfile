@@ -51,7 +51,6 @@ RUN apt-get update \
       libopencv-videoio406 \
       libpng16-16 \
       libprometheus-cpp-core1.0 \
-      libprometheus-cpp-pull1.0 \
       libprotobuf32 \
       libsqlite3-0 \
       libssl3 \

@@ -12,6 +12,13 @@ packages=(
   libeigen3-dev libabsl-dev prometheus-cpp-dev libsqlite3-dev libssl-dev
   nlohmann-json3-dev libpng-dev zlib1g-dev
   libgtest-dev libgmock-dev libbenchmark-dev python3-yaml
+  # libjpeg: the JPEG data check (core/io/image.cc).
+  libjpeg-dev
+  # OpenBLAS-pthread becomes libblas.so.3 (Debian's alternatives), as it does
+  # wherever Debian's numpy, scipy or torch is installed: the state users'
+  # machines are in, so the suite runs in it; the reference BLAS stays for
+  # shutdown_drain_test's second state (LD_LIBRARY_PATH).
+  libopenblas0-pthread libblas3 liblapack3
 )
 
 missing=()

@@ -13,6 +13,7 @@ transeg_cc_library(NAME transeg_server_lib
     get_frames_reactor.cc
     get_segmentation_reactor.cc
     labelling_service.cc
+    metrics_http_server.cc
     model_catalog.cc
     model_registry.cc
     propagate_reactor.cc
@@ -30,7 +31,7 @@ transeg_cc_library(NAME transeg_server_lib
        transeg_core_propagation
        opencv_core opencv_imgproc
        absl::statusor absl::time absl::synchronization absl::strings
-       gRPC::grpc++ gRPC::grpc++_reflection prometheus-cpp::core prometheus-cpp::pull
+       gRPC::grpc++ gRPC::grpc++_reflection prometheus-cpp::core
   PRIVATE_DEPS nlohmann_json::nlohmann_json OpenSSL::Crypto)
 
 transeg_cc_binary(NAME transeg-server

@@ -1,7 +1,6 @@
 #include "server/server.h"
 
 #include <cstdio>
-#include <exception>
 #include <thread>
 #include <vector>
 
@@ -12,10 +11,10 @@
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/health_check_service_interface.h"
-#include "prometheus/exposer.h"
 #include "server/auth.h"
 #include "server/call_limit.h"
 #include "server/labelling_service.h"
+#include "server/metrics_http_server.h"
 #include "server/model_catalog.h"
 #include "server/model_registry.h"
 #include "server/segmentation_service.h"
@@ -35,7 +34,7 @@ struct Server::State {
   std::thread model_loader;
   std::unique_ptr<LabellingService> labelling;
   std::unique_ptr<SegmentationService> segmentation;
-  std::unique_ptr<prometheus::Exposer> exposer;
+  std::unique_ptr<MetricsHttpServer> metrics_http;
   std::unique_ptr<grpc::Server> grpc_server;
   int port = 0;
   int metrics_port = 0;
@@ -97,16 +96,11 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
                               .max_frame_pixels = options.max_frame_pixels}));
 
   if (!options.metrics_address.empty()) {
-    try {
-      state->exposer =
-          std::make_unique<prometheus::Exposer>(options.metrics_address);
-    } catch (const std::exception& e) {
-      return absl::UnavailableError(absl::StrCat(
-          "cannot serve metrics on ", options.metrics_address, ": ", e.what()));
-    }
-    state->exposer->RegisterCollectable(state->metrics.registry());
-    const std::vector<int> ports = state->exposer->GetListeningPorts();
-    state->metrics_port = ports.empty() ? 0 : ports.front();
+    TRANSEG_ASSIGN_OR_RETURN(
+        state->metrics_http,
+        MetricsHttpServer::Start(options.metrics_address,
+                                 state->metrics.registry()));
+    state->metrics_port = state->metrics_http->port();
   }
 
   grpc::EnableDefaultHealthCheckService(true);

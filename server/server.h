@@ -1,8 +1,8 @@
 // File: server/server.h
 //
 // The transeg gRPC server: LabellingService and SegmentationService over one
-// Store, with grpc.health.v1, server reflection and a Prometheus exposer on
-// its own HTTP port. Used by transeg-server (main.cc) and, in-process, by the
+// Store, with grpc.health.v1, server reflection and a Prometheus /metrics
+// endpoint on its own HTTP port (MetricsHttpServer). Used by transeg-server (main.cc) and, in-process, by the
 // `transeg` CLI's embedded mode.
 #ifndef TRANSEG_SERVER_SERVER_H_
 #define TRANSEG_SERVER_SERVER_H_
@@ -24,7 +24,7 @@ struct ServerOptions {
   // "unix:/path/to/socket".
   std::string listen_address = "127.0.0.1:50051";
   // Prometheus HTTP address "host:port" (port 0 picks a free one); empty
-  // disables the exposer.
+  // disables the /metrics endpoint.
   std::string metrics_address = "127.0.0.1:9464";
   // Directory of the embedded store (database + blobs).
   std::filesystem::path data_dir;
@@ -98,7 +98,7 @@ class Server {
   int port() const;
   // "host:port" clients can dial (or the unix: address as given).
   std::string target() const;
-  // The bound metrics port, 0 when the exposer is disabled.
+  // The bound metrics port, 0 when metrics are disabled.
   int metrics_port() const;
 
   // Graceful shutdown: health NOT_SERVING, stop accepting calls, let calls in

@@ -26,7 +26,8 @@ class ServerMetrics {
   ServerMetrics(const ServerMetrics&) = delete;
   ServerMetrics& operator=(const ServerMetrics&) = delete;
 
-  // Shared with the HTTP exposer, which serialises it on each scrape.
+  // Shared with the /metrics server (MetricsHttpServer), which serialises
+  // it on each scrape.
   std::shared_ptr<prometheus::Registry> registry() const { return registry_; }
 
   // Records one finished RPC (and counts it as an error unless OK);

@@ -16,15 +16,16 @@ transeg_cc_test(NAME full_disk_test SRCS full_disk_test.cc
        SQLite::SQLite3
   LABELS integration TIMEOUT 120)
 
-# SIGTERM drains transeg-server in three machine states (a library thread
-# started before main, the system BLAS, the reference BLAS).
-add_library(thread_at_load SHARED thread_at_load.cc)
-target_link_libraries(thread_at_load PRIVATE Threads::Threads)
+# SIGTERM drains transeg-server and /metrics serves in three machine states
+# (a library like OpenBLAS-pthread preloaded, the system BLAS, the reference
+# BLAS).
+add_library(openblas_like SHARED openblas_like.cc)
+target_link_libraries(openblas_like PRIVATE Threads::Threads)
 transeg_cc_test(NAME shutdown_drain_test SRCS shutdown_drain_test.cc child_process.cc
-  DEPS transeg_client_lib transeg_proto transeg_core_io transeg_core_util
+  DEPS transeg_client_lib transeg_server_test_fixture transeg_proto transeg_core_io transeg_core_util
        absl::strings absl::str_format absl::time gRPC::grpc++
   LABELS integration TIMEOUT 240)
 target_compile_definitions(shutdown_drain_test PRIVATE
   TRANSEG_SERVER_BINARY="$<TARGET_FILE:transeg-server>"
-  TRANSEG_THREAD_AT_LOAD_LIBRARY="$<TARGET_FILE:thread_at_load>")
-add_dependencies(shutdown_drain_test transeg-server thread_at_load)
+  TRANSEG_OPENBLAS_LIKE_LIBRARY="$<TARGET_FILE:openblas_like>")
+add_dependencies(shutdown_drain_test transeg-server openblas_like)

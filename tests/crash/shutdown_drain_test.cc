@@ -4,10 +4,12 @@
 // and the process exits 0 with every acknowledged frame stored.
 //
 // Each test runs in three machine states:
-// - "library thread": LD_PRELOAD of thread_at_load.so, a library that starts
-//   a thread in its constructor with no signal blocked, as OpenBLAS-pthread
-//   does. This fails on any server that only blocks signals in main and
-//   sigwaits: the kernel hands the SIGTERM to that thread, default action.
+// - "OpenBLAS-like": LD_PRELOAD of openblas_like.so, a library that starts
+//   a thread in its constructor with no signal blocked and has 60 KiB of
+//   static TLS, as OpenBLAS-pthread does. A server that only blocks signals
+//   in main and sigwaits fails here (the kernel hands SIGTERM to that
+//   thread, default action), and so did /metrics on civetweb's 100 KiB
+//   worker stacks.
 // - "system BLAS": whatever libblas.so.3 is here (OpenBLAS-pthread where
 //   deploy/install-deps.sh ran: CI's state, and every machine with Debian's
 //   numpy or torch).
@@ -19,6 +21,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <mutex>
 #include <string>
@@ -36,6 +39,7 @@
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "tests/crash/child_process.h"
+#include "tests/server/server_fixture.h"
 #include "tests/testing/sample_data.h"
 #include "tests/testing/test_images.h"
 
@@ -48,12 +52,12 @@ using ::testing::AnyOf;
 constexpr char kReferenceBlas[] = "/usr/lib/x86_64-linux-gnu/blas";
 constexpr char kReferenceLapack[] = "/usr/lib/x86_64-linux-gnu/lapack";
 
-enum class MachineState { kLibraryThread, kSystemBlas, kReferenceBlas };
+enum class MachineState { kOpenBlasLike, kSystemBlas, kReferenceBlas };
 
 std::string Name(const ::testing::TestParamInfo<MachineState>& info) {
   switch (info.param) {
-    case MachineState::kLibraryThread:
-      return "LibraryThread";
+    case MachineState::kOpenBlasLike:
+      return "OpenBlasLike";
     case MachineState::kSystemBlas:
       return "SystemBlas";
     case MachineState::kReferenceBlas:
@@ -133,12 +137,12 @@ class ShutdownDrainTest : public ::testing::TestWithParam<MachineState> {
     options.services = "labelling,segmentation";
     options.flags = {absl::StrCat("--shutdown_grace_seconds=", grace_seconds)};
     switch (GetParam()) {
-      case MachineState::kLibraryThread:
+      case MachineState::kOpenBlasLike:
       {
         // ASan wants its runtime first; the preload comes before it.
         const char* asan = std::getenv("ASAN_OPTIONS");
         options.environment = {
-            absl::StrCat("LD_PRELOAD=", TRANSEG_THREAD_AT_LOAD_LIBRARY),
+            absl::StrCat("LD_PRELOAD=", TRANSEG_OPENBLAS_LIKE_LIBRARY),
             absl::StrCat("ASAN_OPTIONS=", asan != nullptr ? asan : "",
                          ":verify_asan_link_order=0")};
       }
@@ -309,8 +313,35 @@ TEST_P(ShutdownDrainTest, SighupReloadsWithoutStopping) {
   EXPECT_EQ(*code, 0) << Log();
 }
 
+// /metrics answers scrape after scrape, and the server lives on. With
+// prometheus-cpp-pull's civetweb workers (100 KiB stacks, less the TLS of
+// every library loaded) the OpenBLAS-like state crashed the first scrape.
+TEST_P(ShutdownDrainTest, MetricsScrapesAreServed) {
+  ServerProcess::Options options = Options(/*grace_seconds=*/5);
+  options.flags.push_back("--metrics_listen=127.0.0.1:0");  // last one wins
+  absl::StatusOr<std::unique_ptr<ServerProcess>> started =
+      ServerProcess::Start(options);
+  ASSERT_TRUE(started.ok()) << started.status() << Log();
+  server_ = *std::move(started);
+  // The start line names the port: "... (metrics port P), data in ...".
+  const std::string log = Log();
+  const size_t at = log.find("(metrics port ");
+  ASSERT_NE(at, std::string::npos) << log;
+  const int port = std::atoi(log.c_str() + at + std::strlen("(metrics port "));
+  ASSERT_GT(port, 0) << log;
+  for (int scrape = 0; scrape < 20; ++scrape) {
+    const std::string page = server::HttpGet(port, "/metrics");
+    ASSERT_NE(page.find("HTTP/1.1 200 OK"), std::string::npos)
+        << "scrape " << scrape << ": " << page << Log();
+    EXPECT_NE(page.find("transeg_rpc_duration_seconds"), std::string::npos);
+  }
+  absl::StatusOr<int> code = server_->Terminate(absl::Seconds(20));
+  ASSERT_TRUE(code.ok()) << code.status();
+  EXPECT_EQ(*code, 0) << Log();
+}
+
 INSTANTIATE_TEST_SUITE_P(MachineStates, ShutdownDrainTest,
-                         ::testing::Values(MachineState::kLibraryThread,
+                         ::testing::Values(MachineState::kOpenBlasLike,
                                            MachineState::kSystemBlas,
                                            MachineState::kReferenceBlas),
                          Name);

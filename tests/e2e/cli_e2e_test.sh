@@ -97,4 +97,20 @@ out=$("$transeg" upload "$frames" --sequence swan --server "$sock" --no-progress
 check "re-upload after restart sends nothing" grep -q "this run sent 0 frames" <<<"$out"
 kill -TERM "$server_pid"; wait "$server_pid"; server_pid=""
 
+# SIGTERM to a CLI command drains its embedded server (whatever threads the
+# libraries started): the upload in flight is stored whole or not acked, the
+# CLI exits 128 + 15, and the same command then resumes and completes.
+cows=$data/davis2016/JPEGImages/480p/cows
+"$transeg" upload "$cows" --sequence cows --data-dir "$work/embedded" --no-progress \
+  >"$work/cut.out" 2>"$work/cut.err" &
+cli_pid=$!
+for _ in $(seq 100); do [[ -f $work/embedded/transeg.db ]] && break; sleep 0.05; done
+sleep 0.3
+kill -TERM "$cli_pid"
+wait "$cli_pid"
+check "the CLI exits 143 on SIGTERM" test $? -eq 143
+check "the CLI drained its embedded server" grep -q "draining the embedded server" "$work/cut.err"
+out=$("$transeg" upload "$cows" --sequence cows --data-dir "$work/embedded" --no-progress)
+check "the cut upload resumes to all 104 frames" grep -q "cows: 104 frames stored" <<<"$out"
+
 e2e_finish

@@ -24,3 +24,5 @@ transeg_cc_test(NAME call_limit_test SRCS call_limit_test.cc
   DEPS transeg_server_test_fixture transeg_server_lib transeg_core_io LABELS integration)
 transeg_cc_test(NAME rpc_metrics_test SRCS rpc_metrics_test.cc
   DEPS transeg_server_test_fixture transeg_server_lib transeg_proto LABELS integration)
+transeg_cc_test(NAME metrics_http_server_test SRCS metrics_http_server_test.cc
+  DEPS transeg_server_test_fixture transeg_server_lib prometheus-cpp::core)

@@ -162,7 +162,7 @@ std::shared_ptr<grpc::ChannelCredentials> TlsCredentials(
 class AuthTest : public ::testing::Test {
  protected:
   // TLS with the test server certificate and the sample tokens, both
-  // services, no metrics exposer.
+  // services, no metrics endpoint.
   ServerOptions SecureOptions() {
     ServerOptions options;
     options.listen_address = "127.0.0.1:0";

@@ -49,7 +49,7 @@ class LabellingServiceTest : public ::testing::Test {
  protected:
   void SetUp() override { StartServer(); }
 
-  // The exposer is off unless asked for: its HTTP server takes ~2 s to stop.
+  // Metrics are off unless asked for (one more port per server).
   void StartServer(bool with_metrics = false) {
     ServerOptions options;
     options.listen_address = "127.0.0.1:0";

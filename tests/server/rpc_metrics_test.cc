@@ -59,7 +59,7 @@ bool IsUtf8(absl::string_view text) {
 }
 
 // The value of the sample line `series` (name and labels exactly as the
-// exposer writes them), or -1 when the page has no such line.
+// /metrics page writes them), or -1 when the page has no such line.
 double Sample(const std::string& page, const std::string& series) {
   for (absl::string_view line : absl::StrSplit(page, '\n')) {
     if (absl::StartsWith(line, series) && line.size() > series.size() &&

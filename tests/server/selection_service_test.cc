@@ -2,10 +2,6 @@
 // on 127.0.0.1:0, real DAVIS frames uploaded through it, picks compared with
 // core/selection run directly on the same bytes, rounds with submitted
 // masks, durability, cancellation and every bad input.
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
-#include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
@@ -594,25 +590,6 @@ TEST_F(SelectionServiceTest, BadInputsGetPreciseCodes) {
   EXPECT_EQ(picks.size(), 10u);
 }
 
-// The Prometheus page of the server's exposer (plain HTTP/1.0 GET).
-std::string ScrapeMetrics(int port) {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<uint16_t>(port));
-  inet_pton(AF_INET, "127.0.0.1", &addr.sin_addr);
-  std::string page;
-  const std::string request = "GET /metrics HTTP/1.0\r\n\r\n";
-  if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) == 0 &&
-      write(fd, request.data(), request.size()) > 0) {
-    char buffer[4096];
-    ssize_t n;
-    while ((n = read(fd, buffer, sizeof(buffer))) > 0) page.append(buffer, n);
-  }
-  close(fd);
-  return page;
-}
-
 TEST_F(SelectionServiceTest, CompletedRunsAreTimedAndCounted) {
   StartServerWithModels(fs::path(), /*with_metrics=*/true);
   Uploaded seq{"noise", {}};
@@ -622,7 +599,7 @@ TEST_F(SelectionServiceTest, CompletedRunsAreTimedAndCounted) {
   ASSERT_TRUE(Select(Request({"noise"}, 3, 0), &picks).ok());
   std::vector<v1::Pick> none;
   EXPECT_FALSE(Select(Request({"noise"}, 30, 0), &none).ok());
-  const std::string page = ScrapeMetrics(server_->metrics_port());
+  const std::string page = HttpGet(server_->metrics_port(), "/metrics");
   EXPECT_THAT(page, HasSubstr("transeg_frames_picked_total 3"));
   EXPECT_THAT(page, HasSubstr("transeg_selection_seconds_count 1"));
 }

@@ -55,7 +55,7 @@ class ServerFixture : public ::testing::Test {
  protected:
   // (Re)starts the server over the fixture's store (dir_/store): `options`
   // with the listen address (127.0.0.1:0), the metrics address (127.0.0.1:0
-  // with `with_metrics`, else none: the exposer takes ~2 s to stop) and
+  // with `with_metrics`, else none) and
   // data_dir replaced.
   void StartServer(ServerOptions options = {}, bool with_metrics = false);
 
