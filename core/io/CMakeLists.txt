@@ -1,4 +1,4 @@
-find_package(ZLIB REQUIRED)  # crc32 for the torch zip reader
+find_package(ZLIB REQUIRED)  # crc32, inflate and deflate for the ZIP reader and writer
 transeg_cc_library(NAME transeg_core_io
   SRCS
     dtype.cc
@@ -9,5 +9,6 @@ transeg_cc_library(NAME transeg_core_io
     safetensors.cc
     torch_checkpoint.cc
     zip_archive.cc
+    zip_writer.cc
   DEPS transeg_core_util opencv_core opencv_imgcodecs opencv_imgproc absl::status absl::statusor absl::strings
     absl::str_format nlohmann_json::nlohmann_json ZLIB::ZLIB)

@@ -25,6 +25,9 @@ constexpr size_t kZip64EndSize = 56;
 constexpr size_t kCentralHeaderSize = 46;
 constexpr size_t kLocalHeaderSize = 30;
 constexpr uint32_t kMax32 = 0xFFFFFFFFu;
+constexpr uint16_t kStored = 0;
+constexpr uint16_t kDeflated = 8;
+constexpr uint64_t kMaxDeflateRatio = 1032;
 
 // Little-endian field reads from a bounds-checked buffer.
 uint16_t U16(std::string_view b, size_t at) {
@@ -51,6 +54,14 @@ uint32_t Crc32(const void* data, uint64_t length) {
     length -= chunk;
   }
   return static_cast<uint32_t>(crc);
+}
+
+// DATA_LOSS unless the entry's `entry.size` bytes at `data` have its CRC-32.
+absl::Status CheckCrc(const std::string& path, const std::string& name,
+                      const ZipArchive::Entry& entry, const void* data) {
+  if (Crc32(data, entry.size) == entry.crc32) return absl::OkStatus();
+  return absl::DataLossError(absl::StrCat(path, ": entry ", name,
+                                          " fails its CRC-32 check (corrupt)"));
 }
 
 }  // namespace
@@ -186,19 +197,14 @@ absl::Status ZipArchive::ParseCentralDirectory() {
   return absl::OkStatus();
 }
 
-absl::StatusOr<uint64_t> ZipArchive::DataOffset(const std::string& name) const {
+absl::StatusOr<uint64_t> ZipArchive::LocalDataOffset(
+    const std::string& name) const {
   const auto it = entries_.find(name);
   if (it == entries_.end()) {
     return absl::NotFoundError(
         absl::StrCat(file_->path(), ": no entry ", name, " in the archive"));
   }
   const Entry& entry = it->second;
-  if (entry.method != 0) {
-    return absl::UnimplementedError(absl::StrCat(
-        file_->path(), ": entry ", name, " is compressed (method ",
-        entry.method,
-        "); only stored entries are supported, as torch.save writes them"));
-  }
   char header[kLocalHeaderSize];
   TRANSEG_RETURN_IF_ERROR(
       file_->ReadAt(entry.local_header_offset, kLocalHeaderSize, header,
@@ -212,10 +218,24 @@ absl::StatusOr<uint64_t> ZipArchive::DataOffset(const std::string& name) const {
   // differ from the central one, so the data offset comes from here.
   const uint64_t data_offset = entry.local_header_offset + kLocalHeaderSize +
                                U16(local, 26) + U16(local, 28);
-  if (data_offset > file_->size() || entry.size > file_->size() - data_offset) {
+  const uint64_t data_size =
+      entry.method == kStored ? entry.size : entry.compressed_size;
+  if (data_offset > file_->size() || data_size > file_->size() - data_offset) {
     return absl::DataLossError(
-        absl::StrCat(file_->path(), ": entry ", name, " (", entry.size,
+        absl::StrCat(file_->path(), ": entry ", name, " (", data_size,
                      " bytes) runs past the end of the file (truncated?)"));
+  }
+  return data_offset;
+}
+
+absl::StatusOr<uint64_t> ZipArchive::DataOffset(const std::string& name) const {
+  TRANSEG_ASSIGN_OR_RETURN(const uint64_t data_offset, LocalDataOffset(name));
+  const Entry& entry = entries_.at(name);
+  if (entry.method != kStored) {
+    return absl::UnimplementedError(absl::StrCat(
+        file_->path(), ": entry ", name, " is compressed (method ",
+        entry.method,
+        "); only stored entries are supported, as torch.save writes them"));
   }
   return data_offset;
 }
@@ -239,18 +259,54 @@ absl::Status ZipArchive::ReadEntry(const std::string& name, void* dst,
   const Entry& entry = entries_.at(name);
   TRANSEG_RETURN_IF_ERROR(file_->ReadAt(data_offset, entry.size, dst,
                                         absl::StrCat("entry ", name)));
-  if (verify_crc && Crc32(dst, entry.size) != entry.crc32) {
-    return absl::DataLossError(absl::StrCat(
-        file_->path(), ": entry ", name, " fails its CRC-32 check (corrupt)"));
-  }
-  return absl::OkStatus();
+  return verify_crc ? CheckCrc(file_->path(), name, entry, dst)
+                    : absl::OkStatus();
 }
 
 absl::StatusOr<std::string> ZipArchive::ReadEntryString(
     const std::string& name) const {
-  TRANSEG_RETURN_IF_ERROR(DataOffset(name).status());
-  std::string bytes(entries_.at(name).size, '\0');
-  TRANSEG_RETURN_IF_ERROR(ReadEntry(name, bytes.data(), /*verify_crc=*/true));
+  TRANSEG_ASSIGN_OR_RETURN(const uint64_t data_offset, LocalDataOffset(name));
+  const Entry& entry = entries_.at(name);
+  if (entry.method == kStored) {
+    std::string bytes(entry.size, '\0');
+    TRANSEG_RETURN_IF_ERROR(ReadEntry(name, bytes.data(), /*verify_crc=*/true));
+    return bytes;
+  }
+  if (entry.method != kDeflated) {
+    return absl::UnimplementedError(absl::StrCat(
+        file_->path(), ": entry ", name, " uses method ", entry.method,
+        "; only stored (0) and deflated (8) are "
+        "supported"));
+  }
+  // DEFLATE expands at most about 1032:1, so a larger claimed size is a
+  // corrupt (or hostile) directory, refused before allocating it.
+  if (entry.size > kMax32 ||
+      entry.size > (entry.compressed_size + 1) * kMaxDeflateRatio) {
+    return absl::DataLossError(absl::StrCat(
+        file_->path(), ": entry ", name, " claims ", entry.size, " bytes from ",
+        entry.compressed_size, " compressed (corrupt)"));
+  }
+  TRANSEG_ASSIGN_OR_RETURN(std::string compressed,
+                           file_->ReadString(data_offset, entry.compressed_size,
+                                             absl::StrCat("entry ", name)));
+  std::string bytes(entry.size, '\0');
+  z_stream z{};
+  if (inflateInit2(&z, -MAX_WBITS) != Z_OK) {
+    return absl::InternalError("zlib inflateInit2 failed");
+  }
+  z.next_in = reinterpret_cast<Bytef*>(compressed.data());
+  z.avail_in = static_cast<uInt>(compressed.size());
+  z.next_out = reinterpret_cast<Bytef*>(bytes.data());
+  z.avail_out = static_cast<uInt>(bytes.size());
+  const int result = inflate(&z, Z_FINISH);
+  const uint64_t inflated = z.total_out;
+  inflateEnd(&z);
+  if (result != Z_STREAM_END || inflated != entry.size) {
+    return absl::DataLossError(absl::StrCat(file_->path(), ": entry ", name,
+                                            " does not inflate to its ",
+                                            entry.size, " bytes (corrupt)"));
+  }
+  TRANSEG_RETURN_IF_ERROR(CheckCrc(file_->path(), name, entry, bytes.data()));
   return bytes;
 }
 

@@ -1,10 +1,12 @@
 // File: core/io/zip_archive.h
 //
-// A read-only view of a ZIP archive's stored (uncompressed) entries, enough
-// for the files torch.save writes since PyTorch 1.6: the central directory
-// (with ZIP64 end records and extra fields) is parsed at Open, and entries are
-// read with one pread each, CRC-32 checked on request. Compressed entries are
-// listed but cannot be read. Layout: docs/model-formats.md.
+// A read-only view of a ZIP archive, enough for the files torch.save writes
+// since PyTorch 1.6 and for the task archives CVAT exports: the central
+// directory (with ZIP64 end records and extra fields) is parsed at Open.
+// Stored (uncompressed) entries are read with one pread each, in part or
+// whole, CRC-32 checked on request; deflated entries (CVAT's, Python
+// zipfile's ZIP_DEFLATED) only whole, through ReadEntryString. Layout:
+// docs/model-formats.md.
 #ifndef TRANSEG_CORE_IO_ZIP_ARCHIVE_H_
 #define TRANSEG_CORE_IO_ZIP_ARCHIVE_H_
 
@@ -66,13 +68,20 @@ class ZipArchive {
   absl::Status ReadEntry(const std::string& name, void* dst,
                          bool verify_crc) const;
 
-  // ReadEntry into a new string (CRC always checked).
+  // The whole entry `name`, stored or deflated (inflated here), CRC-32
+  // always checked. Errors: NOT_FOUND for an unknown name; UNIMPLEMENTED for
+  // another compression method; DATA_LOSS for a bad local header, data
+  // running past the file, a size DEFLATE cannot reach from the compressed
+  // size, data that does not inflate to the entry's size, or a CRC mismatch.
   absl::StatusOr<std::string> ReadEntryString(const std::string& name) const;
 
  private:
   explicit ZipArchive(std::unique_ptr<RandomAccessFile> file)
       : file_(std::move(file)) {}
   absl::Status ParseCentralDirectory();
+  // DataOffset for any compression method; the bounds check covers the
+  // entry's bytes as stored in the file.
+  absl::StatusOr<uint64_t> LocalDataOffset(const std::string& name) const;
 
   std::unique_ptr<RandomAccessFile> file_;
   std::map<std::string, Entry> entries_;
