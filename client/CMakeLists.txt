@@ -8,6 +8,7 @@ transeg_cc_library(NAME transeg_client_lib
     command_support.cc
     connection.cc
     embedded_server.cc
+    file_tree.cc
     frame_source.cc
     live_window.cc
     progress_bar.cc

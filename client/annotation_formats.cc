@@ -47,18 +47,19 @@ bool ParseColour(absl::string_view text, data::Rgb* colour) {
   return true;
 }
 
-// Stem -> frame of the picks listed in DIR/manifest.json (none without one).
+// Stem -> frame of the picks listed in the task's manifest.json (none
+// without one).
 absl::StatusOr<std::map<std::string, FrameRef>> ManifestStems(
-    const fs::path& dir) {
+    const FileTree& task) {
   std::map<std::string, FrameRef> stems;
-  const fs::path path = dir / "manifest.json";
-  if (!fs::exists(path)) return stems;
-  TRANSEG_ASSIGN_OR_RETURN(std::string text, io::ReadFileBytes(path));
+  const std::string path = "manifest.json";
+  if (!task.Contains(path)) return stems;
+  TRANSEG_ASSIGN_OR_RETURN(std::string text, task.Read(path));
   const nlohmann::json manifest = nlohmann::json::parse(text, nullptr, false);
   if (manifest.is_discarded() || !manifest.contains("picks") ||
       !manifest["picks"].is_array()) {
     return absl::InvalidArgumentError(
-        absl::StrCat(path.string(), " is not a `transeg picks` manifest"));
+        absl::StrCat(task.Name(path), " is not a `transeg picks` manifest"));
   }
   for (const nlohmann::json& pick : manifest["picks"]) {
     if (!pick.contains("stem")) continue;  // An ids-format pick.
@@ -66,7 +67,7 @@ absl::StatusOr<std::map<std::string, FrameRef>> ManifestStems(
         !pick["sequence"].is_string() || !pick.contains("index") ||
         !pick["index"].is_number_integer()) {
       return absl::InvalidArgumentError(absl::StrCat(
-          path.string(), ": a pick with a stem but no sequence or index"));
+          task.Name(path), ": a pick with a stem but no sequence or index"));
     }
     stems[pick["stem"].get<std::string>()] = {
         pick["sequence"].get<std::string>(), pick["index"].get<int64_t>()};
@@ -248,42 +249,47 @@ absl::StatusOr<std::string> EncodeIdPng(const cv::Mat& ids) {
   return std::string(encoded.begin(), encoded.end());
 }
 
-absl::StatusOr<std::vector<CvatMask>> ListCvatMasks(const fs::path& dir) {
-  const fs::path class_dir = dir / "SegmentationClass";
-  if (!fs::is_directory(class_dir)) {
-    return absl::NotFoundError(absl::StrCat(
-        class_dir.string(), " is missing: not a CVAT segmentation mask task"));
-  }
-  TRANSEG_ASSIGN_OR_RETURN(auto manifest_stems, ManifestStems(dir));
+absl::StatusOr<std::vector<CvatMask>> ListCvatMasks(const FileTree& task) {
+  const std::string class_dir = "SegmentationClass/";
+  TRANSEG_ASSIGN_OR_RETURN(auto manifest_stems, ManifestStems(task));
   std::vector<CvatMask> masks;
-  for (const fs::directory_entry& e : fs::directory_iterator(class_dir)) {
-    std::string ext = e.path().extension().string();
-    std::transform(ext.begin(), ext.end(), ext.begin(),
-                   [](unsigned char c) { return std::tolower(c); });
-    if (!e.is_regular_file() || ext != ".png") continue;
-    const std::string stem = e.path().stem().string();
+  bool has_class_dir = false;
+  for (const std::string& file : task.files()) {
+    if (file.rfind(class_dir, 0) != 0) continue;
+    has_class_dir = true;
+    // CVAT names a mask after its image's path in the task, which keeps
+    // the folders of the archive the task was made from
+    // (SegmentationClass/JPEGImages/<stem>.png): only the stem counts.
+    const fs::path name = fs::path(file).filename();
+    if (!HasExtension(name, ".png")) continue;
+    const std::string stem = name.stem().string();
     const auto listed = manifest_stems.find(stem);
     if (listed != manifest_stems.end()) {
-      masks.push_back({listed->second, e.path()});
+      masks.push_back({listed->second, file});
       continue;
     }
     absl::StatusOr<FrameRef> frame = ParseCvatStem(stem);
     if (!frame.ok()) {
       return absl::InvalidArgumentError(absl::StrCat(
-          e.path().string(), ": ", std::string(frame.status().message())));
+          task.Name(file), ": ", std::string(frame.status().message())));
     }
-    masks.push_back({*std::move(frame), e.path()});
+    masks.push_back({*std::move(frame), file});
+  }
+  if (!has_class_dir) {
+    return absl::NotFoundError(
+        absl::StrCat(task.Name(class_dir),
+                     " is missing: not a CVAT segmentation mask export"));
   }
   std::sort(masks.begin(), masks.end(),
             [](const CvatMask& a, const CvatMask& b) {
-              return std::tie(a.frame.sequence, a.frame.index, a.path) <
-                     std::tie(b.frame.sequence, b.frame.index, b.path);
+              return std::tie(a.frame.sequence, a.frame.index, a.file) <
+                     std::tie(b.frame.sequence, b.frame.index, b.file);
             });
   for (size_t k = 1; k < masks.size(); ++k) {
     if (masks[k].frame == masks[k - 1].frame) {
       return absl::InvalidArgumentError(
-          absl::StrCat(masks[k - 1].path.string(), " and ",
-                       masks[k].path.string(), " both name frame ",
+          absl::StrCat(task.Name(masks[k - 1].file), " and ",
+                       task.Name(masks[k].file), " both name frame ",
                        masks[k].frame.sequence, "/", masks[k].frame.index));
     }
   }

@@ -5,8 +5,9 @@
 //   - ids: label PNGs holding class ids (what the store keeps);
 //   - colour: RUGD-style colour-coded RGB PNGs, colours = the ontology's;
 //   - cvat-mask: a CVAT "Segmentation mask 1.1" task (docs/annotation-
-//     formats.md): labelmap.txt, ImageSets/Segmentation/default.txt,
-//     JPEGImages/<stem>.<ext>, SegmentationClass/<stem>.png, with stems
+//     formats.md), a folder or a ZIP archive: labelmap.txt,
+//     ImageSets/Segmentation/default.txt, JPEGImages/<stem>.<ext>,
+//     SegmentationClass/[<folders>/]<stem>.png, with stems
 //     "<sequence>_<index, 6 digits>".
 // Everything here is stateless and thread-safe.
 #ifndef TRANSEG_CLIENT_ANNOTATION_FORMATS_H_
@@ -19,6 +20,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "client/file_tree.h"
 #include "core/data/label_png.h"
 #include "core/data/ontology.h"
 #include "opencv2/core.hpp"
@@ -32,7 +34,8 @@ enum class MaskFormat { kIds, kCvatMask, kColour };
 // Errors: INVALID_ARGUMENT for any other text, quoting it.
 absl::StatusOr<MaskFormat> ParseMaskFormat(const std::string& text);
 
-// CVAT's name for the black class it puts first in every labelmap.
+// CVAT's name for its black class: its exporter adds a black "background"
+// label to a task that has none (CVAT's formats/utils.py make_colormap).
 inline constexpr char kCvatBackground[] = "background";
 
 // One line of a CVAT labelmap.txt: "name:R,G,B:parts:actions".
@@ -112,18 +115,22 @@ absl::StatusOr<std::string> EncodeIdPng(const cv::Mat& ids);
 // A colour mask of a CVAT task and the frame it labels.
 struct CvatMask {
   FrameRef frame;
-  std::filesystem::path path;
+  // The mask's path in the task (FileTree::Read).
+  std::string file;
 };
 
-// The masks of a CVAT task folder `dir`: every DIR/SegmentationClass/*.png,
-// its stem resolved through DIR/manifest.json (the "stem" of a pick written
-// by `transeg picks --format cvat-mask`) when that lists it, else through
-// ParseCvatStem. Sorted by (sequence, index).
-// Errors: NOT_FOUND without DIR/SegmentationClass; INVALID_ARGUMENT naming
-// the file for a stem that resolves to no frame, two files naming one frame,
-// or a malformed manifest.json.
-absl::StatusOr<std::vector<CvatMask>> ListCvatMasks(
-    const std::filesystem::path& dir);
+// The masks of a CVAT "Segmentation mask 1.1" export `task` (a folder or the
+// ZIP CVAT writes): every PNG under SegmentationClass/, at any depth (CVAT
+// writes SegmentationClass/JPEGImages/<stem>.png for a task made from an
+// archive holding JPEGImages/), its stem resolved through the task's
+// manifest.json (the "stem" of a pick written by `transeg picks --format
+// cvat-mask`) when that lists it, else through ParseCvatStem. Frames CVAT
+// holds no mask for have no file, so they are not listed. Sorted by
+// (sequence, index).
+// Errors: NOT_FOUND when nothing lies under SegmentationClass/;
+// INVALID_ARGUMENT naming the file for a stem that resolves to no frame,
+// two files naming one frame, or a malformed manifest.json.
+absl::StatusOr<std::vector<CvatMask>> ListCvatMasks(const FileTree& task);
 
 }  // namespace transeg::client
 

@@ -2,7 +2,9 @@
 
 #include <cstdio>
 
+#include "absl/strings/str_cat.h"
 #include "client/connection.h"
+#include "core/util/status_macros.h"
 
 namespace transeg::client {
 
@@ -29,6 +31,16 @@ int RunCommand(const CommandSpec& spec, const std::vector<std::string>& args,
                absl::StatusCodeToString(status.code()).c_str(),
                std::string(status.message()).c_str());
   return 1;
+}
+
+absl::StatusOr<int> Int32Flag(const CommandLine& line, const std::string& name,
+                              int fallback) {
+  TRANSEG_ASSIGN_OR_RETURN(const int64_t value, line.GetInt(name, fallback));
+  if (value < 0 || value > (int64_t{1} << 30)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--", name, " must be between 0 and 2^30, got ", value));
+  }
+  return static_cast<int>(value);
 }
 
 }  // namespace transeg::client

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "absl/status/status.h"
+#include "absl/status/statusor.h"
 #include "client/command_line.h"
 
 namespace transeg::client {
@@ -29,6 +30,13 @@ struct CommandSpec {
 // message" on stderr, one line).
 int RunCommand(const CommandSpec& spec, const std::vector<std::string>& args,
                const std::function<absl::Status(const CommandLine&)>& body);
+
+// The int flag `name` of `line` (`fallback` when absent), which must lie in
+// [0, 2^30] to fit the int options it sets.
+// Errors: GetInt's; INVALID_ARGUMENT "--<name> must be between 0 and 2^30,
+// got <value>".
+absl::StatusOr<int> Int32Flag(const CommandLine& line, const std::string& name,
+                              int fallback);
 
 }  // namespace transeg::client
 

@@ -1,5 +1,6 @@
 // `transeg picks`: runs SelectFrames and writes the frames to annotate into
-// a folder an annotation tool opens (client/annotation_formats.h):
+// a folder an annotation tool opens (client/annotation_formats.h), or into
+// a ZIP archive of that folder when --out ends in ".zip" (what CVAT takes):
 //   --format ids (default) or colour:
 //     DIR/<sequence>/<index, 6 digits>.<jpg|png>  the stored bytes as they are
 //     DIR/colours.txt            colour only: the ontology's colours to paint
@@ -22,9 +23,9 @@
 #include "client/command_support.h"
 #include "client/commands.h"
 #include "client/connection.h"
+#include "client/file_tree.h"
 #include "client/progress_bar.h"
 #include "core/data/ontology.h"
-#include "core/io/image.h"
 #include "core/util/sha256.h"
 #include "core/util/status_macros.h"
 #include "nlohmann/json.hpp"
@@ -70,16 +71,6 @@ absl::StatusOr<std::string> Extension(const std::string& bytes,
   if (bytes.rfind("\xFF\xD8", 0) == 0) return std::string("jpg");
   return absl::DataLossError(
       absl::StrCat("frame ", name, " is neither JPEG nor PNG"));
-}
-
-absl::StatusOr<int> Int32Flag(const CommandLine& line, const std::string& name,
-                              int fallback) {
-  TRANSEG_ASSIGN_OR_RETURN(int64_t value, line.GetInt(name, fallback));
-  if (value < 0 || value > (int64_t{1} << 30)) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("--", name, " must be between 0 and 2^30, got ", value));
-  }
-  return static_cast<int>(value);
 }
 
 absl::Status Picks(const CommandLine& line) {
@@ -129,7 +120,8 @@ absl::Status Picks(const CommandLine& line) {
   }
   TRANSEG_ASSIGN_OR_RETURN(std::string out_flag, line.Require("out"));
   const fs::path out_dir(out_flag);
-  TRANSEG_RETURN_IF_ERROR(io::CreateDirectories(out_dir));
+  TRANSEG_ASSIGN_OR_RETURN(std::unique_ptr<FileTreeWriter> out,
+                           FileTreeWriter::Create(out_dir));
 
   TRANSEG_ASSIGN_OR_RETURN(Connection connection, OpenConnection(line));
   const int64_t total =
@@ -173,10 +165,7 @@ absl::Status Picks(const CommandLine& line) {
                                     ? fs::path("JPEGImages")
                                     : fs::path(pick.sequence_id());
         const fs::path relative = folder / absl::StrCat(stem, ".", *ext);
-        write_status = io::CreateDirectories(out_dir / folder);
-        if (write_status.ok()) {
-          write_status = io::WriteFileBytes(out_dir / relative, bytes);
-        }
+        write_status = out->Write(relative.generic_string(), bytes);
         if (!write_status.ok()) return false;
         picks.push_back(
             {{"sequence", pick.sequence_id()},
@@ -209,23 +198,20 @@ absl::Status Picks(const CommandLine& line) {
   if (format == MaskFormat::kCvatMask) {
     TRANSEG_ASSIGN_OR_RETURN(std::string labelmap,
                              FormatCvatLabelmap(*ontology));
-    TRANSEG_RETURN_IF_ERROR(
-        io::WriteFileBytes(out_dir / "labelmap.txt", labelmap));
-    const fs::path image_set = out_dir / "ImageSets" / "Segmentation";
-    TRANSEG_RETURN_IF_ERROR(io::CreateDirectories(image_set));
-    TRANSEG_RETURN_IF_ERROR(io::WriteFileBytes(image_set / "default.txt",
-                                               FormatCvatImageSet(stems)));
+    TRANSEG_RETURN_IF_ERROR(out->Write("labelmap.txt", labelmap));
+    TRANSEG_RETURN_IF_ERROR(out->Write("ImageSets/Segmentation/default.txt",
+                                       FormatCvatImageSet(stems)));
   } else if (format == MaskFormat::kColour) {
-    TRANSEG_RETURN_IF_ERROR(io::WriteFileBytes(out_dir / "colours.txt",
-                                               FormatColourLegend(*ontology)));
+    TRANSEG_RETURN_IF_ERROR(
+        out->Write("colours.txt", FormatColourLegend(*ontology)));
   }
   if (format != MaskFormat::kIds) {
     // ids folders keep the manifest they always had.
     manifest["format"] = line.Get("format");
     manifest["ontology"] = ontology_name;
   }
-  TRANSEG_RETURN_IF_ERROR(
-      io::WriteFileBytes(out_dir / "manifest.json", manifest.dump(2) + "\n"));
+  TRANSEG_RETURN_IF_ERROR(out->Write("manifest.json", manifest.dump(2) + "\n"));
+  TRANSEG_RETURN_IF_ERROR(out->Finish());
   std::string counts;
   for (const auto& [id, n] : per_sequence)
     absl::StrAppend(&counts, counts.empty() ? "" : ", ", id, " ", n);
@@ -245,7 +231,7 @@ int RunPicks(const std::vector<std::string>& args) {
       "[--descriptor builtin|vit-cls|vit-patch-mean|depth] [--model NAME] "
       "[--student label-entropy|depth] [--depth-model NAME] "
       "[--format ids|cvat-mask|colour --ontology davis|rellis|rellis-train|"
-      "rugd] --out DIR",
+      "rugd] --out DIR|FILE.zip",
       {
           {"sequence", "NAME",
            "sequence to pick from (repeat, or separate with commas)"},
@@ -270,7 +256,9 @@ int RunPicks(const std::vector<std::string>& args) {
           {"depth-model", "NAME",
            "the sde model the depth student learns from (default: --model "
            "with --descriptor depth)"},
-          {"out", "DIR", "folder for the frames and manifest.json"},
+          {"out", "DIR",
+           "folder for the frames and manifest.json, or FILE.zip for the "
+           "same files in a ZIP archive (CVAT imports ZIPs)"},
           {"format", "NAME",
            "ids (default: DIR/<sequence>/<index>.<ext>), cvat-mask (a CVAT "
            "Segmentation mask 1.1 task) or colour (ids layout plus "

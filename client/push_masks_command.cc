@@ -1,14 +1,16 @@
 // `transeg push-masks DIR --sequence S --ontology O`: uploads annotators'
-// label PNGs through SubmitMasks. With --format ids (default, id PNGs) or
-// colour (colour-coded RGB PNGs in the ontology's colours), DIR is either
+// label PNGs through SubmitMasks. DIR is a folder or a ZIP archive of one
+// (client/file_tree.h). With --format ids (default, id PNGs) or colour
+// (colour-coded RGB PNGs in the ontology's colours), DIR is either
 //   - a folder of label PNGs named like frames: the stem is the frame index
 //     as a number (000012.png, 12.png); other files are ignored; or
 //   - a folder written by `transeg picks` (it holds manifest.json): the
 //     masks of sequence S's picks are DIR/S/masks/<frame stem>.png, where
 //     the annotation tool saves them; picks without a mask yet are skipped
 //     and counted.
-// With --format cvat-mask DIR is a CVAT "Segmentation mask 1.1" export:
-// SegmentationClass/<sequence>_<index>.png in the colours of DIR/labelmap.txt,
+// With --format cvat-mask DIR is a CVAT "Segmentation mask 1.1" export (the
+// ZIP CVAT writes, or its contents): SegmentationClass/[<folders>/]
+// <sequence>_<index>.png in the colours of DIR/labelmap.txt,
 // whose names are matched to the ontology's classes (--sequence, optional,
 // keeps one sequence of a task holding several).
 // Every mask is decoded and checked against the ontology here first, so a
@@ -31,6 +33,7 @@
 #include "client/command_support.h"
 #include "client/commands.h"
 #include "client/connection.h"
+#include "client/file_tree.h"
 #include "client/progress_bar.h"
 #include "core/data/ontology.h"
 #include "core/io/image.h"
@@ -45,7 +48,8 @@ namespace fs = std::filesystem;
 struct MaskFile {
   std::string sequence;
   int64_t index = 0;
-  fs::path path;
+  // Its path in the FileTree.
+  std::string file;
 };
 
 // The frame index a file stem names, or -1.
@@ -59,27 +63,26 @@ int64_t IndexOfStem(const std::string& stem) {
   return absl::SimpleAtoi(stem, &index) ? index : -1;
 }
 
-// Label PNGs of a plain folder, by index. Errors: INVALID_ARGUMENT for two
-// files naming one index, or none at all.
-absl::StatusOr<std::vector<MaskFile>> ListFolder(const fs::path& dir,
+// Label PNGs at the top of a plain folder (or archive), by index. Errors:
+// INVALID_ARGUMENT for two files naming one index.
+absl::StatusOr<std::vector<MaskFile>> ListFolder(const FileTree& tree,
                                                  const std::string& sequence) {
   std::vector<MaskFile> files;
-  for (const fs::directory_entry& e : fs::directory_iterator(dir)) {
-    std::string ext = e.path().extension().string();
-    std::transform(ext.begin(), ext.end(), ext.begin(),
-                   [](unsigned char c) { return std::tolower(c); });
-    if (!e.is_regular_file() || ext != ".png") continue;
-    const int64_t index = IndexOfStem(e.path().stem().string());
-    if (index >= 0) files.push_back({sequence, index, e.path()});
+  for (const std::string& file : tree.files()) {
+    const fs::path path(file);
+    if (file.find('/') != std::string::npos || !HasExtension(path, ".png"))
+      continue;
+    const int64_t index = IndexOfStem(path.stem().string());
+    if (index >= 0) files.push_back({sequence, index, file});
   }
   std::sort(files.begin(), files.end(),
             [](const MaskFile& a, const MaskFile& b) {
-              return a.index != b.index ? a.index < b.index : a.path < b.path;
+              return a.index != b.index ? a.index < b.index : a.file < b.file;
             });
   for (size_t k = 1; k < files.size(); ++k) {
     if (files[k].index == files[k - 1].index) {
       return absl::InvalidArgumentError(absl::StrCat(
-          files[k - 1].path.string(), " and ", files[k].path.string(),
+          tree.Name(files[k - 1].file), " and ", tree.Name(files[k].file),
           " both name frame ", files[k].index));
     }
   }
@@ -89,28 +92,29 @@ absl::StatusOr<std::vector<MaskFile>> ListFolder(const fs::path& dir,
 // The masks of `sequence`'s picks in a `transeg picks` folder; `missing`
 // counts picks without one.
 absl::StatusOr<std::vector<MaskFile>> ListFromManifest(
-    const fs::path& dir, const std::string& sequence, int* missing) {
-  const fs::path manifest_path = dir / "manifest.json";
-  TRANSEG_ASSIGN_OR_RETURN(std::string text, io::ReadFileBytes(manifest_path));
+    const FileTree& tree, const std::string& sequence, int* missing) {
+  const std::string manifest_path = "manifest.json";
+  TRANSEG_ASSIGN_OR_RETURN(std::string text, tree.Read(manifest_path));
   nlohmann::json manifest = nlohmann::json::parse(text, nullptr, false);
   if (manifest.is_discarded() || !manifest.contains("picks") ||
       !manifest["picks"].is_array()) {
     return absl::InvalidArgumentError(absl::StrCat(
-        manifest_path.string(), " is not a `transeg picks` manifest"));
+        tree.Name(manifest_path), " is not a `transeg picks` manifest"));
   }
   std::vector<MaskFile> files;
   for (const nlohmann::json& pick : manifest["picks"]) {
     if (!pick.contains("sequence") || !pick.contains("index") ||
         !pick.contains("file") || !pick["index"].is_number_integer() ||
         !pick["file"].is_string()) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          manifest_path.string(), ": a pick without sequence, index or file"));
+      return absl::InvalidArgumentError(
+          absl::StrCat(tree.Name(manifest_path),
+                       ": a pick without sequence, index or file"));
     }
     if (pick["sequence"] != sequence) continue;
-    const fs::path mask =
-        dir / sequence / "masks" /
-        (fs::path(pick["file"].get<std::string>()).stem().string() + ".png");
-    if (!fs::exists(mask)) {
+    const std::string mask = absl::StrCat(
+        sequence, "/masks/",
+        fs::path(pick["file"].get<std::string>()).stem().string(), ".png");
+    if (!tree.Contains(mask)) {
       ++*missing;
       continue;
     }
@@ -152,42 +156,39 @@ absl::Status PushMasks(const CommandLine& line) {
     return absl::InvalidArgumentError(absl::StrCat(
         "--kind must be annotation or ground-truth, got '", kind_name, "'"));
   }
-  if (!fs::is_directory(dir)) {
-    return absl::NotFoundError(
-        absl::StrCat(dir.string(), " is not a directory"));
-  }
+  TRANSEG_ASSIGN_OR_RETURN(const FileTree tree, FileTree::Open(dir));
   int missing = 0;
   std::vector<MaskFile> files;
   std::string looked_for;
   // cvat-mask: the labelmap's colours bound to the ontology's ids.
   std::optional<data::Ontology> labelmap;
   if (format == MaskFormat::kCvatMask) {
-    const fs::path labelmap_path = dir / "labelmap.txt";
-    TRANSEG_ASSIGN_OR_RETURN(std::string text,
-                             io::ReadFileBytes(labelmap_path));
+    const std::string labelmap_path = "labelmap.txt";
+    TRANSEG_ASSIGN_OR_RETURN(std::string text, tree.Read(labelmap_path));
     absl::StatusOr<std::vector<LabelmapEntry>> entries =
         ParseCvatLabelmap(text);
     if (!entries.ok()) {
       return absl::InvalidArgumentError(
-          absl::StrCat(labelmap_path.string(), ": ",
+          absl::StrCat(tree.Name(labelmap_path), ": ",
                        std::string(entries.status().message())));
     }
     TRANSEG_ASSIGN_OR_RETURN(
-        labelmap, BindLabelmap(*entries, *ontology, labelmap_path.string()));
-    TRANSEG_ASSIGN_OR_RETURN(std::vector<CvatMask> masks, ListCvatMasks(dir));
+        labelmap, BindLabelmap(*entries, *ontology, tree.Name(labelmap_path)));
+    TRANSEG_ASSIGN_OR_RETURN(std::vector<CvatMask> masks, ListCvatMasks(tree));
     for (CvatMask& m : masks) {
       if (sequence.empty() || m.frame.sequence == sequence)
-        files.push_back({m.frame.sequence, m.frame.index, std::move(m.path)});
+        files.push_back({m.frame.sequence, m.frame.index, std::move(m.file)});
     }
-    looked_for = absl::StrCat(" (looked for SegmentationClass/",
+    looked_for = absl::StrCat(" (looked for SegmentationClass/[...]",
                               sequence.empty() ? "<sequence>" : sequence,
-                              "_<index>.png)");
-  } else if (fs::exists(dir / "manifest.json")) {
-    TRANSEG_ASSIGN_OR_RETURN(files, ListFromManifest(dir, sequence, &missing));
+                              "_<index>.png; CVAT writes none for frames "
+                              "without a mask)");
+  } else if (tree.Contains("manifest.json")) {
+    TRANSEG_ASSIGN_OR_RETURN(files, ListFromManifest(tree, sequence, &missing));
     looked_for = absl::StrCat(" (looked for ", sequence,
                               "/masks/<frame>.png of ", missing, " picks)");
   } else {
-    TRANSEG_ASSIGN_OR_RETURN(files, ListFolder(dir, sequence));
+    TRANSEG_ASSIGN_OR_RETURN(files, ListFolder(tree, sequence));
     looked_for = " (expected PNGs named by frame index)";
   }
   if (files.empty()) {
@@ -199,19 +200,19 @@ absl::Status PushMasks(const CommandLine& line) {
   // push with nothing sent.
   std::vector<v1::Mask> masks;
   for (const MaskFile& file : files) {
-    TRANSEG_ASSIGN_OR_RETURN(std::string png, io::ReadFileBytes(file.path));
+    TRANSEG_ASSIGN_OR_RETURN(std::string png, tree.Read(file.file));
     absl::StatusOr<cv::Mat> ids;
     if (format == MaskFormat::kIds) {
       ids = data::DecodeLabelMap(png, *ontology);
       if (!ids.ok()) {
         return absl::Status(
             ids.status().code(),
-            absl::StrCat(file.path.string(), ": ", ids.status().message()));
+            absl::StrCat(tree.Name(file.file), ": ", ids.status().message()));
       }
     } else {
       ids = DecodeColourMask(
           png, format == MaskFormat::kCvatMask ? *labelmap : *ontology,
-          file.path.string());
+          tree.Name(file.file));
       TRANSEG_RETURN_IF_ERROR(ids.status());
       TRANSEG_ASSIGN_OR_RETURN(png, EncodeIdPng(*ids));
     }
@@ -253,7 +254,7 @@ absl::Status PushMasks(const CommandLine& line) {
       if (at != std::string::npos &&
           (at + frame.size() == m.size() ||
            !std::isdigit(static_cast<unsigned char>(m[at + frame.size()])))) {
-        file = f.path.string();
+        file = tree.Name(f.file);
       }
     }
     return absl::Status(receipt.status().code(),

@@ -1,15 +1,17 @@
 // The annotation-tool layouts: CVAT labelmap.txt written and parsed, stems,
 // colour masks mapped to ids (unknown colours named with file, colour and
-// first pixel), and a CVAT task folder listed.
+// first pixel), and CVAT exports listed from a folder or a ZIP archive.
 #include "client/annotation_formats.h"
 
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <string>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
+#include "client/file_tree.h"
 #include "core/io/image.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -219,7 +221,8 @@ TEST(CvatStemTest, ImageSetAndLegend) {
 TEST(ListCvatMasksTest, ResolvesStemsThroughManifestThenPattern) {
   testing::ScopedTempDir tmp;
   const fs::path dir = tmp.path();
-  EXPECT_EQ(ListCvatMasks(dir).status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(ListCvatMasks(*FileTree::Open(dir)).status().code(),
+            absl::StatusCode::kNotFound);
   fs::create_directories(dir / "SegmentationClass");
   std::ofstream(dir / "SegmentationClass/zeta_000004.png") << "x";
   std::ofstream(dir / "SegmentationClass/renamed.png") << "x";
@@ -227,23 +230,145 @@ TEST(ListCvatMasksTest, ResolvesStemsThroughManifestThenPattern) {
   std::ofstream(dir / "manifest.json")
       << R"({"picks": [{"sequence": "alpha", "index": 9, "stem": "renamed"},
                        {"sequence": "alpha", "index": 2, "file": "alpha/2.png"}]})";
-  const auto masks = ListCvatMasks(dir);
+  const auto masks = ListCvatMasks(*FileTree::Open(dir));
   ASSERT_TRUE(masks.ok()) << masks.status();
   ASSERT_EQ(masks->size(), 2u);
   EXPECT_EQ((*masks)[0].frame, (FrameRef{"alpha", 9}));
-  EXPECT_EQ((*masks)[0].path.filename(), "renamed.png");
+  EXPECT_EQ((*masks)[0].file, "SegmentationClass/renamed.png");
   EXPECT_EQ((*masks)[1].frame, (FrameRef{"zeta", 4}));
 
   // Two files naming one frame, and a stem naming none.
   std::ofstream(dir / "SegmentationClass/zeta_4.png") << "x";
-  const auto twice = ListCvatMasks(dir);
+  const auto twice = ListCvatMasks(*FileTree::Open(dir));
   ASSERT_FALSE(twice.ok());
   EXPECT_THAT(twice.status().message(), HasSubstr("both name frame zeta/4"));
   fs::remove(dir / "SegmentationClass/zeta_4.png");
   std::ofstream(dir / "SegmentationClass/preview.png") << "x";
-  const auto stray = ListCvatMasks(dir);
+  const auto stray = ListCvatMasks(*FileTree::Open(dir));
   ASSERT_FALSE(stray.ok());
   EXPECT_THAT(stray.status().message(), HasSubstr("preview.png: "));
+}
+
+// An 8x6 RUGD mask: the top row background (black), columns < 4 grass,
+// the rest tree, in the colours `colours` gives those names.
+cv::Mat PaintedMask(const std::map<std::string, data::Rgb>& colours) {
+  cv::Mat rgb(6, 8, CV_8UC3);
+  for (int y = 0; y < rgb.rows; ++y) {
+    for (int x = 0; x < rgb.cols; ++x) {
+      const data::Rgb c = colours.at(y == 0  ? "background"
+                                     : x < 4 ? "grass"
+                                             : "tree");
+      rgb.at<cv::Vec3b>(y, x) = {c[0], c[1], c[2]};
+    }
+  }
+  return rgb;
+}
+
+// The files of a CVAT "Segmentation mask 1.1" export of a task made from an
+// archive that kept its JPEGImages/ folder, as CVAT writes them: the item
+// ids hold the folder, so masks nest as SegmentationClass/JPEGImages/, the
+// labelmap is sorted by name (datumaro's VOC exporter sorts the label map
+// it is given), and frame creek_000002, left unannotated, has no mask.
+std::map<std::string, std::string> CvatExport(
+    const std::map<std::string, data::Rgb>& colours) {
+  std::string labelmap = "# label:color_rgb:parts:actions\n";
+  for (const auto& [name, c] : colours) {  // std::map: sorted by name.
+    labelmap += absl::StrCat(name, ":", c[0], ",", c[1], ",", c[2], "::\n");
+  }
+  const std::string mask = RgbPng(PaintedMask(colours));
+  return {
+      {"labelmap.txt", labelmap},
+      {"ImageSets/Segmentation/default.txt",
+       "JPEGImages/creek_000001\nJPEGImages/creek_000002\n"
+       "JPEGImages/creek_000003\n"},
+      {"SegmentationClass/JPEGImages/creek_000001.png", mask},
+      {"SegmentationClass/JPEGImages/creek_000003.png", mask},
+      {"SegmentationObject/JPEGImages/creek_000001.png", mask},
+      {"SegmentationObject/JPEGImages/creek_000003.png", mask},
+  };
+}
+
+TEST(CvatExportTest, NestedMasksAndAnAlphabeticalLabelmapFromZipOrFolder) {
+  testing::ScopedTempDir tmp;
+  const data::Ontology& rugd = data::Ontology::Rugd();
+  // CVAT's order puts "background" after "asphalt"; tree is recoloured.
+  const std::map<std::string, data::Rgb> colours = {{"asphalt", {64, 64, 64}},
+                                                    {"background", {0, 0, 0}},
+                                                    {"grass", {0, 102, 0}},
+                                                    {"tree", {1, 2, 3}}};
+  const std::map<std::string, std::string> files = CvatExport(colours);
+  const fs::path zip_path = tmp.path() / "export.zip";
+  {
+    auto zip = FileTreeWriter::Create(zip_path);
+    ASSERT_TRUE(zip.ok()) << zip.status();
+    for (const auto& [name, bytes] : files)
+      ASSERT_TRUE((*zip)->Write(name, bytes).ok());
+    ASSERT_TRUE((*zip)->Finish().ok());
+  }
+  const fs::path folder = tmp.path() / "export";
+  for (const auto& [name, bytes] : files) {
+    fs::create_directories((folder / name).parent_path());
+    std::ofstream(folder / name, std::ios::binary) << bytes;
+  }
+  cv::Mat expected(6, 8, CV_8UC1);
+  for (int y = 0; y < 6; ++y) {
+    for (int x = 0; x < 8; ++x) {
+      const char* name = y == 0 ? "void" : x < 4 ? "grass" : "tree";
+      for (const data::ClassInfo& c : rugd.classes()) {
+        if (c.name == name) expected.at<uchar>(y, x) = c.id;
+      }
+    }
+  }
+  for (const fs::path& path : {zip_path, folder}) {
+    SCOPED_TRACE(path.string());
+    const absl::StatusOr<FileTree> task = FileTree::Open(path);
+    ASSERT_TRUE(task.ok()) << task.status();
+    const auto entries = ParseCvatLabelmap(*task->Read("labelmap.txt"));
+    ASSERT_TRUE(entries.ok()) << entries.status();
+    ASSERT_EQ(entries->size(), 4u);
+    EXPECT_EQ((*entries)[0].name, "asphalt");
+    const auto bound = BindLabelmap(*entries, rugd, task->Name("labelmap.txt"));
+    ASSERT_TRUE(bound.ok()) << bound.status();
+    const auto masks = ListCvatMasks(*task);
+    ASSERT_TRUE(masks.ok()) << masks.status();
+    // creek_000002 has no mask and is not listed; SegmentationObject is not
+    // read.
+    ASSERT_EQ(masks->size(), 2u);
+    EXPECT_EQ((*masks)[0].frame, (FrameRef{"creek", 1}));
+    EXPECT_EQ((*masks)[0].file,
+              "SegmentationClass/JPEGImages/creek_000001.png");
+    EXPECT_EQ((*masks)[1].frame, (FrameRef{"creek", 3}));
+    for (const CvatMask& mask : *masks) {
+      const auto ids = DecodeColourMask(*task->Read(mask.file), *bound,
+                                        task->Name(mask.file));
+      ASSERT_TRUE(ids.ok()) << ids.status();
+      EXPECT_EQ(cv::countNonZero(*ids != expected), 0);
+    }
+  }
+  // The same stem in two folders is one frame twice.
+  fs::create_directories(folder / "SegmentationClass/other");
+  fs::copy_file(folder / "SegmentationClass/JPEGImages/creek_000001.png",
+                folder / "SegmentationClass/other/creek_000001.png");
+  const auto twice = ListCvatMasks(*FileTree::Open(folder));
+  ASSERT_FALSE(twice.ok());
+  EXPECT_THAT(twice.status().message(), HasSubstr("both name frame creek/1"));
+}
+
+TEST(FileTreeTest, NamesFilesAndRefusesWhatIsNeitherFolderNorZip) {
+  testing::ScopedTempDir tmp;
+  EXPECT_EQ(FileTree::Open(tmp.path() / "missing").status().code(),
+            absl::StatusCode::kNotFound);
+  std::ofstream(tmp.path() / "notes.txt") << "not a zip";
+  const auto text = FileTree::Open(tmp.path() / "notes.txt");
+  EXPECT_EQ(text.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(text.status().message(), HasSubstr("neither a folder nor a ZIP"));
+  const auto folder = FileTree::Open(tmp.path());
+  ASSERT_TRUE(folder.ok());
+  EXPECT_EQ(folder->Name("a/b.png"), (tmp.path() / "a/b.png").string());
+  EXPECT_EQ(folder->Read("nope.png").status().code(),
+            absl::StatusCode::kNotFound);
+  EXPECT_TRUE(HasExtension("X.ZIP", ".zip"));
+  EXPECT_FALSE(HasExtension("x.zip.txt", ".zip"));
 }
 
 }  // namespace

@@ -12,6 +12,7 @@
 #include "client/annotation_formats.h"
 #include "client/client.h"
 #include "client/commands.h"
+#include "client/file_tree.h"
 #include "core/data/ontology.h"
 #include "core/io/image.h"
 #include "core/store/sqlite_store.h"
@@ -390,6 +391,96 @@ TEST_F(PicksCommandTest, CvatMaskRoundTripWithRugd) {
               ::testing::HasSubstr((colour_dir / "1.png").string()));
   EXPECT_THAT(colour_error, ::testing::HasSubstr("(1,2,3) at pixel (4,3)"));
   EXPECT_THAT(colour_error, ::testing::HasSubstr("ontology 'rugd'"));
+}
+
+// Issue 18: the ZIPs CVAT takes and gives. picks writes the task as a ZIP
+// holding exactly the files of the folder form; CVAT's export of it (a
+// task made from that archive keeps JPEGImages/ in its image names, so the
+// masks nest under SegmentationClass/JPEGImages/; the labelmap sorted by
+// name; no PNG for the frame nobody annotated) is pushed as the ZIP itself.
+TEST_F(PicksCommandTest, CvatZipBothWays) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const data::Ontology& rugd = data::Ontology::Rugd();
+  ASSERT_NO_FATAL_FAILURE(StartServer());
+  ASSERT_NO_FATAL_FAILURE(
+      UploadRugd(server_->target(), data, {"creek", "park-1"}));
+  const std::vector<std::string> picks = {
+      "--sequence", "creek,park-1",    "--budget",     "1",
+      "--format",   "cvat-mask",       "--ontology",   "rugd",
+      "--server",   server_->target(), "--no-progress"};
+  const fs::path task_zip = tmp_.path() / "task.zip";
+  const fs::path task_dir = tmp_.path() / "task";
+  for (const fs::path& out : {task_zip, task_dir}) {
+    std::vector<std::string> args = picks;
+    args.insert(args.end(), {"--out", out.string()});
+    ASSERT_EQ(RunPicks(args), 0);
+  }
+  EXPECT_FALSE(fs::exists(tmp_.path() / "task.zip.partial"));
+  const absl::StatusOr<FileTree> zip = FileTree::Open(task_zip);
+  ASSERT_TRUE(zip.ok()) << zip.status();
+  std::map<std::string, std::string> zipped;
+  for (const std::string& file : zip->files()) zipped[file] = *zip->Read(file);
+  EXPECT_EQ(zipped, Tree(task_dir));
+  EXPECT_EQ(zipped.count("JPEGImages/creek_000001.png"), 1u);
+
+  // CVAT's export: alphabetical labelmap (tree recoloured), creek's mask
+  // nested, park-1 unannotated.
+  const auto entries = ParseCvatLabelmap(zipped.at("labelmap.txt"));
+  ASSERT_TRUE(entries.ok()) << entries.status();
+  std::map<std::string, data::Rgb> colours;
+  for (const LabelmapEntry& e : *entries) colours[e.name] = e.colour;
+  colours["tree"] = {1, 2, 3};
+  std::string labelmap = "# label:color_rgb:parts:actions\n";
+  for (const auto& [name, c] : colours) {
+    labelmap += absl::StrFormat("%s:%d,%d,%d::\n", name, c[0], c[1], c[2]);
+  }
+  ASSERT_NE(labelmap.find("asphalt"), std::string::npos);
+  ASSERT_LT(labelmap.find("asphalt"), labelmap.find("background"));
+  cv::Mat painted = RugdLabelRgb(data, "creek");
+  ASSERT_FALSE(painted.empty());
+  const auto expected = rugd.ColoursToIds(painted);
+  ASSERT_TRUE(expected.ok()) << expected.status();
+  const data::ClassInfo& tree = *rugd.Find(4);
+  const cv::Scalar tree_rgb(tree.colour[0], tree.colour[1], tree.colour[2]);
+  cv::Mat is_tree;
+  cv::inRange(painted, tree_rgb, tree_rgb, is_tree);
+  ASSERT_GT(cv::countNonZero(is_tree), 0);
+  painted.setTo(cv::Scalar(1, 2, 3), is_tree);
+  cv::Mat bgr;
+  cv::cvtColor(painted, bgr, cv::COLOR_RGB2BGR);
+  std::vector<uchar> png;
+  ASSERT_TRUE(cv::imencode(".png", bgr, png));
+  const fs::path export_zip = tmp_.path() / "export.zip";
+  {
+    auto out = FileTreeWriter::Create(export_zip);
+    ASSERT_TRUE(out.ok()) << out.status();
+    ASSERT_TRUE((*out)->Write("labelmap.txt", labelmap).ok());
+    ASSERT_TRUE((*out)
+                    ->Write("ImageSets/Segmentation/default.txt",
+                            "JPEGImages/creek_000001\n"
+                            "JPEGImages/park-1_000001\n")
+                    .ok());
+    ASSERT_TRUE((*out)
+                    ->Write("SegmentationClass/JPEGImages/creek_000001.png",
+                            std::string(png.begin(), png.end()))
+                    .ok());
+    ASSERT_TRUE((*out)->Finish().ok());
+  }
+  ::testing::internal::CaptureStdout();
+  ASSERT_EQ(
+      RunPushMasks({export_zip.string(), "--format", "cvat-mask", "--ontology",
+                    "rugd", "--server", server_->target(), "--no-progress"}),
+      0);
+  EXPECT_THAT(::testing::internal::GetCapturedStdout(),
+              ::testing::HasSubstr("sequence creek: 1 masks sent, 1 stored"));
+  server_.reset();
+  const cv::Mat stored = StoredAnnotation(store_dir(), "creek");
+  ASSERT_EQ(stored.size(), expected->size());
+  EXPECT_EQ(cv::countNonZero(stored != *expected), 0);
+  auto store = store::OpenSqliteStore({.data_dir = store_dir()});
+  ASSERT_TRUE(store.ok());
+  EXPECT_TRUE(
+      (*store)->ListMasks("park-1", store::MaskKind::kAnnotation)->empty());
 }
 
 TEST(PicksCommandFlagsTest, BadFlagsExitNonZero) {
