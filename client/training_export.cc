@@ -1,5 +1,7 @@
 #include "client/training_export.h"
 
+#include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <set>
 
@@ -14,9 +16,8 @@
 namespace transeg::client {
 namespace {
 
-// The pseudo-class folder of the DINO layout and the monodepth2 split name.
+// The pseudo-class folder of the DINO layout.
 constexpr char kDinoClass[] = "transeg";
-constexpr char kSplitName[] = "transeg";
 
 // The layouts nest folders per sequence: create them as files arrive.
 absl::Status WriteFile(const std::filesystem::path& path,
@@ -85,7 +86,61 @@ std::string IntrinsicsJson(const v1::SequenceInfo& info) {
   return json.dump(2) + "\n";
 }
 
+// The warning for a sequence whose principal point is far enough from the
+// centre that monodepth2's flip augmentation misplaces it, or "".
+std::string OffCentreWarning(const v1::SequenceInfo& info) {
+  const double offset = info.intrinsics().cx() / info.width() - 0.5;
+  if (std::abs(offset) <= kMaxPrincipalPointOffset) return "";
+  return absl::StrFormat(
+      "sequence %s: cx = %g px is %.1f%% of the width off centre (%g); "
+      "monodepth2's horizontal flip assumes a centred principal point, so "
+      "flipped frames would see it at %g px: turn the flip off "
+      "(docs/training.md)",
+      info.sequence_id(), info.intrinsics().cx(), 100 * std::abs(offset),
+      info.width() / 2.0, info.width() - info.intrinsics().cx());
+}
+
+// Splits the triplet lines into train and val: val takes
+// max(n / val_every, batch_size) of them spread evenly (line k when
+// floor((k + 1) * v / n) steps up, i.e. every val_every-th when n is a
+// multiple), train the rest.
+absl::Status SplitTriplets(const std::vector<std::string>& triplets,
+                           const TrainingExportOptions& options,
+                           TrainingExportSummary* summary, std::string* train,
+                           std::string* val) {
+  const int64_t n = static_cast<int64_t>(triplets.size());
+  const int64_t b = options.batch_size;
+  const int64_t v = std::max<int64_t>(n / options.val_every, b);
+  if (n - v < b) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "monodepth2 drops incomplete batches (drop_last), so its train and "
+        "val splits need ",
+        b, " triplets each at --batch_size ", b, ": this export has ", n,
+        " (frames whose neighbours t-1 and t+1 are both stored) and needs at "
+        "least ",
+        2 * b, ", e.g. ", 2 * b + 2,
+        " consecutive frames of one sequence; export more frames or train "
+        "with a smaller --batch_size (--batch-size here)"));
+  }
+  for (int64_t k = 0; k < n; ++k) {
+    if ((k + 1) * v / n > k * v / n) {
+      *val += triplets[k];
+      ++summary->val_triplets;
+    } else {
+      *train += triplets[k];
+      ++summary->train_triplets;
+    }
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
+
+int64_t DinoIterationsPerEpoch(int64_t frames, int gpus,
+                               int batch_size_per_gpu) {
+  const int64_t per_gpu = (frames + gpus - 1) / gpus;
+  return per_gpu / batch_size_per_gpu;
+}
 
 absl::StatusOr<TrainingExportSummary> ExportForTraining(
     Client& client, const TrainingExportOptions& options,
@@ -97,6 +152,13 @@ absl::StatusOr<TrainingExportSummary> ExportForTraining(
   if (options.val_every < 2) {
     return absl::InvalidArgumentError(
         absl::StrCat("val_every must be >= 2, not ", options.val_every));
+  }
+  if (options.batch_size < 1 || options.dino_batch_size_per_gpu < 1 ||
+      options.dino_gpus < 1) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "batch sizes and the GPU count must be >= 1, not batch_size ",
+        options.batch_size, ", dino_batch_size_per_gpu ",
+        options.dino_batch_size_per_gpu, ", dino_gpus ", options.dino_gpus));
   }
   TRANSEG_ASSIGN_OR_RETURN(const std::vector<v1::SequenceInfo> sequences,
                            ChosenSequences(client, options.sequences));
@@ -118,9 +180,25 @@ absl::StatusOr<TrainingExportSummary> ExportForTraining(
 
   TrainingExportSummary summary;
   summary.sequences = static_cast<int64_t>(sequences.size());
-  std::string manifest = "file,sequence,index,sha256\n";
+  // The split files come from the stored indices alone, so an export too
+  // short for monodepth2 is refused before any frame is fetched.
   std::string train_lines;
   std::string val_lines;
+  if (options.layout == TrainerLayout::kMonodepth) {
+    std::vector<std::string> triplets;  // "<sequence> <t> l", export order.
+    for (size_t s = 0; s < sequences.size(); ++s) {
+      const std::set<int64_t> stored(chosen[s].begin(), chosen[s].end());
+      for (int64_t t : chosen[s]) {
+        if (stored.count(t - 1) && stored.count(t + 1)) {
+          triplets.push_back(
+              absl::StrCat(sequences[s].sequence_id(), " ", t, " l\n"));
+        }
+      }
+    }
+    TRANSEG_RETURN_IF_ERROR(
+        SplitTriplets(triplets, options, &summary, &train_lines, &val_lines));
+  }
+  std::string manifest = "file,sequence,index,sha256\n";
   ProgressBar progress("export", total);
   for (size_t s = 0; s < sequences.size(); ++s) {
     const std::string& name = sequences[s].sequence_id();
@@ -171,33 +249,37 @@ absl::StatusOr<TrainingExportSummary> ExportForTraining(
         TRANSEG_RETURN_IF_ERROR(WriteFile(dir / name / "intrinsics.json",
                                           IntrinsicsJson(sequences[s])));
         ++summary.sequences_with_intrinsics;
-      }
-      const std::set<int64_t> stored(chosen[s].begin(), chosen[s].end());
-      for (int64_t t : chosen[s]) {
-        if (!stored.count(t - 1) || !stored.count(t + 1)) continue;
-        const int64_t k = summary.train_triplets + summary.val_triplets;
-        const std::string line = absl::StrCat(name, " ", t, " l\n");
-        if (k % options.val_every == options.val_every - 1) {
-          val_lines += line;
-          ++summary.val_triplets;
-        } else {
-          train_lines += line;
-          ++summary.train_triplets;
-        }
+        std::string warning = OffCentreWarning(sequences[s]);
+        if (!warning.empty()) summary.warnings.push_back(std::move(warning));
       }
     }
   }
   if (options.show_progress) progress.Finish();
 
   if (options.layout == TrainerLayout::kMonodepth) {
-    if (summary.train_triplets == 0) {
-      return absl::FailedPreconditionError(
-          "no frame has both neighbours stored: monodepth2 trains on "
-          "(t-1, t, t+1) triplets");
-    }
-    const std::filesystem::path splits = dir / "splits" / kSplitName;
+    const std::filesystem::path splits = dir / "splits" / kMonodepthSplit;
     TRANSEG_RETURN_IF_ERROR(WriteFile(splits / "train_files.txt", train_lines));
     TRANSEG_RETURN_IF_ERROR(WriteFile(splits / "val_files.txt", val_lines));
+  } else {
+    summary.dino_iterations_per_epoch =
+        DinoIterationsPerEpoch(summary.frames_written, options.dino_gpus,
+                               options.dino_batch_size_per_gpu);
+    if (summary.dino_iterations_per_epoch == 0) {
+      const int64_t needed =
+          int64_t{options.dino_gpus} * (options.dino_batch_size_per_gpu - 1) +
+          1;
+      summary.warnings.push_back(absl::StrCat(
+          summary.frames_written,
+          " frames give main_dino.py 0 iterations per "
+          "epoch at --batch_size_per_gpu ",
+          options.dino_batch_size_per_gpu, " on ", options.dino_gpus,
+          " GPUs (drop_last; its logger then "
+          "divides by zero): it needs at least ",
+          needed,
+          " frames; export "
+          "more (a smaller --stride) or train with fewer GPUs or a smaller "
+          "--batch_size_per_gpu (docs/training.md)"));
+    }
   }
   TRANSEG_RETURN_IF_ERROR(WriteFile(dir / "manifest.csv", manifest));
   return summary;

@@ -2,6 +2,7 @@
 
 #include <fstream>
 #include <optional>
+#include <set>
 #include <sstream>
 #include <string>
 
@@ -98,6 +99,14 @@ TEST_F(TrainingExportTest, DinoLayoutIsOneImageFolderClassWithStride) {
   ASSERT_TRUE(all.ok()) << all.status();
   EXPECT_EQ(all->frames_written, 11);
   EXPECT_EQ(CountFiles(out_.path() / "all" / "transeg"), 11);
+  // 11 frames are no batch of 64 on any of 8 GPUs: warned, with the need.
+  EXPECT_EQ(all->dino_iterations_per_epoch, 0);
+  ASSERT_EQ(all->warnings.size(), 1u);
+  EXPECT_NE(all->warnings[0].find("11 frames give main_dino.py 0 iterations"),
+            std::string::npos)
+      << all->warnings[0];
+  EXPECT_NE(all->warnings[0].find("at least 505 frames"), std::string::npos)
+      << all->warnings[0];
   // Byte for byte as uploaded.
   EXPECT_EQ(ReadText(out_.path() / "all/transeg/blackswan_000006.jpg"),
             frames[5].second);
@@ -107,10 +116,15 @@ TEST_F(TrainingExportTest, DinoLayoutIsOneImageFolderClassWithStride) {
       [] {
         auto o = Options(TrainerLayout::kDino);
         o.stride = 3;
+        o.dino_gpus = 1;
+        o.dino_batch_size_per_gpu = 2;
         return o;
       }(),
       out_.path() / "strided");
   ASSERT_TRUE(strided.ok()) << strided.status();
+  // 4 frames on one GPU at 2 per batch are 2 iterations, no warning.
+  EXPECT_EQ(strided->dino_iterations_per_epoch, 2);
+  EXPECT_TRUE(strided->warnings.empty());
   // Every third stored frame: stored ranks 0, 3, 6, 9 = indices 0, 3, 7, 10.
   EXPECT_EQ(ReadText(out_.path() / "strided/manifest.csv"),
             "file,sequence,index,sha256\n"
@@ -135,6 +149,7 @@ TEST_F(TrainingExportTest, MonodepthLayoutHasKittiFoldersAndTripletSplits) {
       [] {
         auto o = Options(TrainerLayout::kMonodepth);
         o.val_every = 3;
+        o.batch_size = 2;
         return o;
       }(),
       out_.path());
@@ -145,14 +160,17 @@ TEST_F(TrainingExportTest, MonodepthLayoutHasKittiFoldersAndTripletSplits) {
   EXPECT_TRUE(std::filesystem::exists(
       out_.path() / "blackswan/image_02/data/0000000011.jpg"));
   // Frames with both neighbours: 1..3 and 7..10 (4 and 6 border the gap, 0
-  // and 11 the ends); every third of them goes to val.
+  // and 11 the ends). One in three of these 7 goes to val: 7 / 3 = 2 (no
+  // fewer than the batch of 2), spread evenly: triplets k = 3 and 6, where
+  // (k + 1) * 2 / 7 steps up.
   EXPECT_EQ(summary->train_triplets, 5);
   EXPECT_EQ(summary->val_triplets, 2);
-  EXPECT_EQ(ReadText(out_.path() / "splits/transeg/train_files.txt"),
-            "blackswan 1 l\nblackswan 2 l\nblackswan 7 l\nblackswan 8 l\n"
-            "blackswan 10 l\n");
-  EXPECT_EQ(ReadText(out_.path() / "splits/transeg/val_files.txt"),
-            "blackswan 3 l\nblackswan 9 l\n");
+  const std::filesystem::path split = out_.path() / "splits" / kMonodepthSplit;
+  EXPECT_EQ(ReadText(split / "train_files.txt"),
+            "blackswan 1 l\nblackswan 2 l\nblackswan 3 l\nblackswan 8 l\n"
+            "blackswan 9 l\n");
+  EXPECT_EQ(ReadText(split / "val_files.txt"),
+            "blackswan 7 l\nblackswan 10 l\n");
 }
 
 TEST_F(TrainingExportTest, RefusesWhatTheTrainersCannotRead) {
@@ -160,20 +178,25 @@ TEST_F(TrainingExportTest, RefusesWhatTheTrainersCannotRead) {
   Upload("blackswan", BlackswanWithGap(data));
   Upload("pngs", {{0, testing::NoisePng(64, 48, 1)},
                   {1, testing::NoisePng(64, 48, 2)},
-                  {2, testing::NoisePng(64, 48, 3)}});
-  absl::StatusOr<TrainingExportSummary> mixed = ExportForTraining(
-      *client_, Options(TrainerLayout::kMonodepth), out_.path() / "mixed");
+                  {2, testing::NoisePng(64, 48, 3)},
+                  {3, testing::NoisePng(64, 48, 4)}});
+  TrainingExportOptions all = Options(TrainerLayout::kMonodepth);
+  all.batch_size = 1;
+  absl::StatusOr<TrainingExportSummary> mixed =
+      ExportForTraining(*client_, all, out_.path() / "mixed");
   EXPECT_EQ(mixed.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_NE(mixed.status().message().find("pngs/0 is .png"),
             absl::string_view::npos)
       << mixed.status();
-  // One PNG sequence alone is fine (monodepth2 --png).
+  // One PNG sequence alone is fine (monodepth2 --png), at --batch_size 1.
+  TrainingExportOptions pngs = Options(TrainerLayout::kMonodepth, {"pngs"});
+  pngs.batch_size = 1;
   absl::StatusOr<TrainingExportSummary> png =
-      ExportForTraining(*client_, Options(TrainerLayout::kMonodepth, {"pngs"}),
-                        out_.path() / "png");
+      ExportForTraining(*client_, pngs, out_.path() / "png");
   ASSERT_TRUE(png.ok()) << png.status();
   EXPECT_EQ(png->image_extension, ".png");
   EXPECT_EQ(png->train_triplets, 1);
+  EXPECT_EQ(png->val_triplets, 1);
 
   EXPECT_EQ(ExportForTraining(
                 *client_, Options(TrainerLayout::kDino, {"ghost"}), out_.path())
@@ -199,6 +222,93 @@ TEST_F(TrainingExportTest, RefusesWhatTheTrainersCannotRead) {
           .status()
           .code(),
       absl::StatusCode::kFailedPrecondition);
+  TrainingExportOptions no_gpu = Options(TrainerLayout::kDino);
+  no_gpu.dino_gpus = 0;
+  EXPECT_EQ(ExportForTraining(*client_, no_gpu, out_.path()).status().code(),
+            absl::StatusCode::kInvalidArgument);
+}
+
+// monodepth2's validation DataLoader drops the incomplete batch and its
+// val() fails on an empty one, so the val split never holds fewer than
+// --batch_size triplets, and an export too short for a train and a val
+// batch is refused saying how many frames it takes.
+TEST_F(TrainingExportTest, MonodepthValSplitHoldsAtLeastOneBatch) {
+  std::vector<std::pair<int64_t, std::string>> frames;
+  for (int i = 0; i < 30; ++i)
+    frames.emplace_back(i, testing::NoisePng(32, 24, 100 + i));
+  Upload("drive", frames);
+  // 28 triplets: 28 / 10 = 2 would be one in ten; 12 (the batch) go to val.
+  absl::StatusOr<TrainingExportSummary> summary = ExportForTraining(
+      *client_, Options(TrainerLayout::kMonodepth), out_.path() / "drive");
+  ASSERT_TRUE(summary.ok()) << summary.status();
+  EXPECT_EQ(summary->val_triplets, kMonodepthBatchSize);
+  EXPECT_EQ(summary->train_triplets, 28 - kMonodepthBatchSize);
+  const std::filesystem::path split =
+      out_.path() / "drive/splits" / kMonodepthSplit;
+  const std::string train = ReadText(split / "train_files.txt");
+  const std::string val = ReadText(split / "val_files.txt");
+  // Each triplet t = 1..28 in exactly one file; val spread over the whole
+  // sequence, not bunched at its start.
+  std::set<int> seen;
+  int first_val = 100;
+  int last_val = -1;
+  for (const auto& [text, is_val] : {std::pair{train, false}, {val, true}}) {
+    std::istringstream lines(text);
+    std::string sequence, side;
+    int t = 0;
+    while (lines >> sequence >> t >> side) {
+      EXPECT_EQ(sequence, "drive");
+      EXPECT_EQ(side, "l");
+      EXPECT_TRUE(seen.insert(t).second) << t;
+      if (is_val) {
+        first_val = std::min(first_val, t);
+        last_val = std::max(last_val, t);
+      }
+    }
+  }
+  EXPECT_EQ(seen.size(), 28u);
+  EXPECT_EQ(*seen.begin(), 1);
+  EXPECT_EQ(*seen.rbegin(), 28);
+  EXPECT_LE(first_val, 3);
+  EXPECT_EQ(last_val, 28);
+
+  // 25 frames: 23 triplets, one short of a train and a val batch of 12.
+  Upload("short-drive", std::vector<std::pair<int64_t, std::string>>(
+                            frames.begin(), frames.begin() + 25));
+  absl::StatusOr<TrainingExportSummary> refused = ExportForTraining(
+      *client_, Options(TrainerLayout::kMonodepth, {"short-drive"}),
+      out_.path() / "short");
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(refused.status().message().find("this export has 23"),
+            absl::string_view::npos)
+      << refused.status();
+  EXPECT_NE(refused.status().message().find("needs at least 24"),
+            absl::string_view::npos)
+      << refused.status();
+  EXPECT_NE(refused.status().message().find("26 consecutive frames"),
+            absl::string_view::npos)
+      << refused.status();
+  EXPECT_FALSE(std::filesystem::exists(out_.path() / "short"));  // Nothing.
+}
+
+// main_dino.py's iterations per epoch, counted the way its DataLoader does:
+// each of the GPUs' DistributedSampler shards has ceil(frames / gpus)
+// samples, cut into whole batches.
+TEST(DinoIterationsTest, CountsWholeBatchesPerGpuShard) {
+  for (int frames : {0, 1, 63, 64, 504, 505, 512, 1023, 1024, 5000}) {
+    for (int gpus : {1, 3, 8}) {
+      for (int batch : {1, 16, 64}) {
+        int shard = 0;  // Samples of rank 0: indices r, r + gpus, ...
+        for (int i = 0; i < (frames + gpus - 1) / gpus * gpus; i += gpus)
+          ++shard;
+        EXPECT_EQ(DinoIterationsPerEpoch(frames, gpus, batch), shard / batch)
+            << frames << " frames, " << gpus << " GPUs, batch " << batch;
+      }
+    }
+  }
+  // The documented command's edge: 8 GPUs x 64.
+  EXPECT_EQ(DinoIterationsPerEpoch(504, kDinoGpus, kDinoBatchSizePerGpu), 0);
+  EXPECT_EQ(DinoIterationsPerEpoch(505, kDinoGpus, kDinoBatchSizePerGpu), 1);
 }
 
 v1::CameraIntrinsics Intrinsics(double fx, double fy, double cx, double cy) {
@@ -261,11 +371,16 @@ TEST_F(TrainingExportTest, MonodepthExportWritesTheUploadedIntrinsics) {
             absl::StatusCode::kInvalidArgument);
   ASSERT_TRUE(upload("plain", std::nullopt).ok());
 
-  absl::StatusOr<TrainingExportSummary> summary = ExportForTraining(
-      *client_, Options(TrainerLayout::kMonodepth, {"calibrated", "plain"}),
-      out_.path() / "export");
+  // Two sequences of 3 frames: a triplet each, one batch of 1 per split.
+  TrainingExportOptions options =
+      Options(TrainerLayout::kMonodepth, {"calibrated", "plain"});
+  options.batch_size = 1;
+  absl::StatusOr<TrainingExportSummary> summary =
+      ExportForTraining(*client_, options, out_.path() / "export");
   ASSERT_TRUE(summary.ok()) << summary.status();
   EXPECT_EQ(summary->sequences_with_intrinsics, 1);
+  // cx = 31.75 of 64 is 0.4% off centre: no warning.
+  EXPECT_TRUE(summary->warnings.empty());
   EXPECT_FALSE(
       std::filesystem::exists(out_.path() / "export/plain/intrinsics.json"));
   const nlohmann::json json = nlohmann::json::parse(
@@ -293,6 +408,18 @@ TEST_F(TrainingExportTest, MonodepthExportWritesTheUploadedIntrinsics) {
           << "K_normalized[" << r << "][" << c << "]";
     }
   }
+
+  // cx = 40 of 64 is 12.5% off centre: monodepth2's flip would misplace the
+  // principal point, so the export warns, naming the sequence.
+  ASSERT_TRUE(upload("offcentre", Intrinsics(50, 50, 40, 24)).ok());
+  options.sequences = {"calibrated", "offcentre"};
+  absl::StatusOr<TrainingExportSummary> off =
+      ExportForTraining(*client_, options, out_.path() / "off");
+  ASSERT_TRUE(off.ok()) << off.status();
+  ASSERT_EQ(off->warnings.size(), 1u);
+  EXPECT_NE(off->warnings[0].find("sequence offcentre: cx = 40 px is 12.5%"),
+            std::string::npos)
+      << off->warnings[0];
 }
 
 }  // namespace
