@@ -16,3 +16,10 @@ transeg_cc_test(NAME picks_command_test
        transeg_core_io nlohmann_json::nlohmann_json
   LABELS integration)
 transeg_cc_test(NAME live_window_test SRCS live_window_test.cc DEPS transeg_client_lib)
+# docs/training.md's trainer commands against monodepth2's argument list
+# (tests/testdata/monodepth2) and the export's constants; no torch needed.
+add_test(NAME trainer_commands_test
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/trainer_commands_test.py
+          --repo ${PROJECT_SOURCE_DIR}
+  WORKING_DIRECTORY "${PROJECT_SOURCE_DIR}")
+set_tests_properties(trainer_commands_test PROPERTIES LABELS unit TIMEOUT 60)
