@@ -8,25 +8,13 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "core/io/zip_format.h"
 #include "core/util/status_macros.h"
 
 namespace transeg::io {
 namespace {
 
-constexpr uint32_t kLocalHeaderSignature = 0x04034b50;
-constexpr uint32_t kCentralHeaderSignature = 0x02014b50;
-constexpr uint32_t kEndSignature = 0x06054b50;
-constexpr uint32_t kZip64EndSignature = 0x06064b50;
-constexpr uint32_t kZip64LocatorSignature = 0x07064b50;
-constexpr uint16_t kZip64ExtraId = 0x0001;
-constexpr size_t kEndSize = 22;
-constexpr size_t kZip64LocatorSize = 20;
-constexpr size_t kZip64EndSize = 56;
-constexpr size_t kCentralHeaderSize = 46;
-constexpr size_t kLocalHeaderSize = 30;
-constexpr uint32_t kMax32 = 0xFFFFFFFFu;
-constexpr uint16_t kStored = 0;
-constexpr uint16_t kDeflated = 8;
+// DEFLATE expands at most about 1032:1 (a 258-byte match per 2 bits).
 constexpr uint64_t kMaxDeflateRatio = 1032;
 
 // Little-endian field reads from a bounds-checked buffer.
@@ -78,20 +66,21 @@ absl::StatusOr<std::unique_ptr<ZipArchive>> ZipArchive::Open(
 absl::Status ZipArchive::ParseCentralDirectory() {
   const std::string& path = file_->path();
   const uint64_t file_size = file_->size();
-  if (file_size < kEndSize) {
+  if (file_size < zip::kEndSize) {
     return absl::InvalidArgumentError(
         absl::StrCat(path, ": not a ZIP archive (", file_size, " bytes)"));
   }
   // The end record sits in the last 22 + 65535 (maximum comment) bytes.
-  const uint64_t tail_size = std::min<uint64_t>(file_size, kEndSize + 0xFFFF);
+  const uint64_t tail_size =
+      std::min<uint64_t>(file_size, zip::kEndSize + 0xFFFF);
   const uint64_t tail_start = file_size - tail_size;
   TRANSEG_ASSIGN_OR_RETURN(
       const std::string tail,
       file_->ReadString(tail_start, tail_size, "ZIP end record"));
   size_t end_at = std::string_view::npos;
-  for (size_t at = tail.size() - kEndSize + 1; at-- > 0;) {
-    if (U32(tail, at) == kEndSignature &&
-        at + kEndSize + U16(tail, at + 20) == tail.size()) {
+  for (size_t at = tail.size() - zip::kEndSize + 1; at-- > 0;) {
+    if (U32(tail, at) == zip::kEndSignature &&
+        at + zip::kEndSize + U16(tail, at + 20) == tail.size()) {
       end_at = at;
       break;
     }
@@ -113,14 +102,16 @@ absl::Status ZipArchive::ParseCentralDirectory() {
 
   // A ZIP64 locator directly before the end record points at the ZIP64 end
   // record, whose 64-bit fields replace the saturated 16/32-bit ones.
-  if (end_at >= kZip64LocatorSize &&
-      U32(tail, end_at - kZip64LocatorSize) == kZip64LocatorSignature) {
-    const uint64_t zip64_end_offset = U64(tail, end_at - kZip64LocatorSize + 8);
+  if (end_at >= zip::kZip64LocatorSize &&
+      U32(tail, end_at - zip::kZip64LocatorSize) ==
+          zip::kZip64LocatorSignature) {
+    const uint64_t zip64_end_offset =
+        U64(tail, end_at - zip::kZip64LocatorSize + 8);
     TRANSEG_ASSIGN_OR_RETURN(
         const std::string record,
-        file_->ReadString(zip64_end_offset, kZip64EndSize,
+        file_->ReadString(zip64_end_offset, zip::kZip64EndSize,
                           "ZIP64 end-of-central-directory record"));
-    if (U32(record, 0) != kZip64EndSignature) {
+    if (U32(record, 0) != zip::kZip64EndSignature) {
       return absl::DataLossError(
           absl::StrCat(path, ": bad ZIP64 end-of-central-directory record"));
     }
@@ -141,8 +132,8 @@ absl::Status ZipArchive::ParseCentralDirectory() {
 
   size_t at = 0;
   for (uint64_t i = 0; i < count; ++i) {
-    if (directory.size() - at < kCentralHeaderSize ||
-        U32(directory, at) != kCentralHeaderSignature) {
+    if (directory.size() - at < zip::kCentralHeaderSize ||
+        U32(directory, at) != zip::kCentralHeaderSignature) {
       return absl::DataLossError(
           absl::StrCat(path, ": central directory entry ", i, " of ", count,
                        " is malformed or truncated"));
@@ -157,12 +148,12 @@ absl::Status ZipArchive::ParseCentralDirectory() {
     const size_t extra_len = U16(directory, at + 30);
     const size_t comment_len = U16(directory, at + 32);
     entry.local_header_offset = U32(directory, at + 42);
-    if (directory.size() - at - kCentralHeaderSize <
+    if (directory.size() - at - zip::kCentralHeaderSize <
         name_len + extra_len + comment_len) {
       return absl::DataLossError(absl::StrCat(
           path, ": central directory entry ", i, " runs past the directory"));
     }
-    std::string name = directory.substr(at + kCentralHeaderSize, name_len);
+    std::string name = directory.substr(at + zip::kCentralHeaderSize, name_len);
     if (flags & 0x1) {
       return absl::UnimplementedError(
           absl::StrCat(path, ": entry ", name, " is encrypted"));
@@ -170,17 +161,17 @@ absl::Status ZipArchive::ParseCentralDirectory() {
     // ZIP64 extra field: 8-byte values for exactly the fields saturated at
     // 0xFFFFFFFF, in the order size, compressed size, local header offset.
     const std::string_view extra = std::string_view(directory).substr(
-        at + kCentralHeaderSize + name_len, extra_len);
+        at + zip::kCentralHeaderSize + name_len, extra_len);
     for (size_t e = 0; e + 4 <= extra.size();) {
       const uint16_t id = U16(extra, e);
       const size_t len = U16(extra, e + 2);
       if (e + 4 + len > extra.size()) break;
-      if (id == kZip64ExtraId) {
+      if (id == zip::kZip64ExtraId) {
         size_t field = e + 4;
         uint64_t* saturated[] = {&entry.size, &entry.compressed_size,
                                  &entry.local_header_offset};
         for (uint64_t* value : saturated) {
-          if (*value != kMax32) continue;
+          if (*value != zip::kMax32) continue;
           if (field + 8 > e + 4 + len) {
             return absl::DataLossError(absl::StrCat(
                 path, ": entry ", name, ": ZIP64 extra field too short"));
@@ -191,7 +182,7 @@ absl::Status ZipArchive::ParseCentralDirectory() {
       }
       e += 4 + len;
     }
-    at += kCentralHeaderSize + name_len + extra_len + comment_len;
+    at += zip::kCentralHeaderSize + name_len + extra_len + comment_len;
     entries_[std::move(name)] = entry;
   }
   return absl::OkStatus();
@@ -205,21 +196,22 @@ absl::StatusOr<uint64_t> ZipArchive::LocalDataOffset(
         absl::StrCat(file_->path(), ": no entry ", name, " in the archive"));
   }
   const Entry& entry = it->second;
-  char header[kLocalHeaderSize];
+  char header[zip::kLocalHeaderSize];
   TRANSEG_RETURN_IF_ERROR(
-      file_->ReadAt(entry.local_header_offset, kLocalHeaderSize, header,
+      file_->ReadAt(entry.local_header_offset, zip::kLocalHeaderSize, header,
                     absl::StrCat("local header of ", name)));
-  const std::string_view local(header, kLocalHeaderSize);
-  if (U32(local, 0) != kLocalHeaderSignature) {
+  const std::string_view local(header, zip::kLocalHeaderSize);
+  if (U32(local, 0) != zip::kLocalHeaderSignature) {
     return absl::DataLossError(
         absl::StrCat(file_->path(), ": bad local header for entry ", name));
   }
   // The local extra field (torch pads it to align data to 64 bytes) may
   // differ from the central one, so the data offset comes from here.
-  const uint64_t data_offset = entry.local_header_offset + kLocalHeaderSize +
-                               U16(local, 26) + U16(local, 28);
+  const uint64_t data_offset = entry.local_header_offset +
+                               zip::kLocalHeaderSize + U16(local, 26) +
+                               U16(local, 28);
   const uint64_t data_size =
-      entry.method == kStored ? entry.size : entry.compressed_size;
+      entry.method == zip::kStored ? entry.size : entry.compressed_size;
   if (data_offset > file_->size() || data_size > file_->size() - data_offset) {
     return absl::DataLossError(
         absl::StrCat(file_->path(), ": entry ", name, " (", data_size,
@@ -231,7 +223,7 @@ absl::StatusOr<uint64_t> ZipArchive::LocalDataOffset(
 absl::StatusOr<uint64_t> ZipArchive::DataOffset(const std::string& name) const {
   TRANSEG_ASSIGN_OR_RETURN(const uint64_t data_offset, LocalDataOffset(name));
   const Entry& entry = entries_.at(name);
-  if (entry.method != kStored) {
+  if (entry.method != zip::kStored) {
     return absl::UnimplementedError(absl::StrCat(
         file_->path(), ": entry ", name, " is compressed (method ",
         entry.method,
@@ -267,12 +259,12 @@ absl::StatusOr<std::string> ZipArchive::ReadEntryString(
     const std::string& name) const {
   TRANSEG_ASSIGN_OR_RETURN(const uint64_t data_offset, LocalDataOffset(name));
   const Entry& entry = entries_.at(name);
-  if (entry.method == kStored) {
+  if (entry.method == zip::kStored) {
     std::string bytes(entry.size, '\0');
     TRANSEG_RETURN_IF_ERROR(ReadEntry(name, bytes.data(), /*verify_crc=*/true));
     return bytes;
   }
-  if (entry.method != kDeflated) {
+  if (entry.method != zip::kDeflated) {
     return absl::UnimplementedError(absl::StrCat(
         file_->path(), ": entry ", name, " uses method ", entry.method,
         "; only stored (0) and deflated (8) are "
@@ -280,7 +272,7 @@ absl::StatusOr<std::string> ZipArchive::ReadEntryString(
   }
   // DEFLATE expands at most about 1032:1, so a larger claimed size is a
   // corrupt (or hostile) directory, refused before allocating it.
-  if (entry.size > kMax32 ||
+  if (entry.size > zip::kMax32 ||
       entry.size > (entry.compressed_size + 1) * kMaxDeflateRatio) {
     return absl::DataLossError(absl::StrCat(
         file_->path(), ": entry ", name, " claims ", entry.size, " bytes from ",

@@ -3,21 +3,16 @@
 #include <zlib.h>
 
 #include <cerrno>
-#include <limits>
 #include <system_error>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "core/io/zip_format.h"
 #include "core/util/status_macros.h"
 
 namespace transeg::io {
 namespace {
 
-constexpr uint32_t kLocalHeaderSignature = 0x04034b50;
-constexpr uint32_t kCentralHeaderSignature = 0x02014b50;
-constexpr uint32_t kEndSignature = 0x06054b50;
-constexpr uint16_t kStored = 0;
-constexpr uint16_t kDeflated = 8;
 // General purpose flag bit 11: the name is UTF-8 (set only for non-ASCII
 // names, as Python's zipfile does).
 constexpr uint16_t kUtf8Flag = 0x0800;
@@ -29,7 +24,6 @@ constexpr uint16_t kDosTime = 0;
 constexpr uint16_t kMadeBy = (3 << 8) | 20;
 // -rw-r--r--, a regular file, in the external attributes' high half.
 constexpr uint32_t kUnixRegularFile = 0100644u << 16;
-constexpr uint64_t kMax32 = std::numeric_limits<uint32_t>::max();
 constexpr size_t kMaxEntries = 0xFFFF;
 
 void Put16(std::string* out, uint16_t v) {
@@ -130,15 +124,16 @@ absl::Status ZipWriter::Add(const std::string& name, std::string_view bytes) {
         path_.string(), ": entry ", name,
         " passes 4 GiB, which needs ZIP64; this writer does not write it"));
   };
-  if (bytes.size() > kMax32) return past_4gib();
+  if (bytes.size() > zip::kMax32) return past_4gib();
   TRANSEG_ASSIGN_OR_RETURN(std::string deflated, Deflate(bytes));
   const bool deflate = deflated.size() < bytes.size();
   const std::string_view data = deflate ? std::string_view(deflated) : bytes;
-  if (offset_ > kMax32 || data.size() > kMax32 - offset_) return past_4gib();
+  if (offset_ > zip::kMax32 || data.size() > zip::kMax32 - offset_)
+    return past_4gib();
   const uint32_t crc = static_cast<uint32_t>(
       crc32(crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(bytes.data()),
             static_cast<uInt>(bytes.size())));
-  const uint16_t method = deflate ? kDeflated : kStored;
+  const uint16_t method = deflate ? zip::kDeflated : zip::kStored;
   const uint16_t flags = IsAscii(name) ? 0 : kUtf8Flag;
   const uint16_t needed = deflate ? 20 : 10;
   const auto common = [&](std::string* out) {
@@ -154,11 +149,11 @@ absl::Status ZipWriter::Add(const std::string& name, std::string_view bytes) {
     Put16(out, 0);  // Extra field length.
   };
   std::string local;
-  Put32(&local, kLocalHeaderSignature);
+  Put32(&local, zip::kLocalHeaderSignature);
   common(&local);
   local += name;
 
-  Put32(&directory_, kCentralHeaderSignature);
+  Put32(&directory_, zip::kCentralHeaderSignature);
   Put16(&directory_, kMadeBy);
   common(&directory_);
   Put16(&directory_, 0);  // Comment length.
@@ -178,14 +173,14 @@ absl::Status ZipWriter::Finish() {
         absl::StrCat(path_.string(), ": Finish called twice"));
   }
   const uint64_t directory_offset = offset_;
-  if (directory_offset + directory_.size() > kMax32) {
+  if (directory_offset + directory_.size() > zip::kMax32) {
     return absl::UnimplementedError(
         absl::StrCat(path_.string(),
                      ": the archive passes 4 GiB, which needs ZIP64; this "
                      "writer does not write it"));
   }
   std::string end;
-  Put32(&end, kEndSignature);
+  Put32(&end, zip::kEndSignature);
   Put16(&end, 0);  // This disk.
   Put16(&end, 0);  // The directory's disk.
   Put16(&end, static_cast<uint16_t>(names_.size()));

@@ -279,15 +279,11 @@ TEST_F(TrainingExportTest, MonodepthValSplitHoldsAtLeastOneBatch) {
       *client_, Options(TrainerLayout::kMonodepth, {"short-drive"}),
       out_.path() / "short");
   EXPECT_EQ(refused.status().code(), absl::StatusCode::kFailedPrecondition);
-  EXPECT_NE(refused.status().message().find("this export has 23"),
-            absl::string_view::npos)
-      << refused.status();
-  EXPECT_NE(refused.status().message().find("needs at least 24"),
-            absl::string_view::npos)
-      << refused.status();
-  EXPECT_NE(refused.status().message().find("26 consecutive frames"),
-            absl::string_view::npos)
-      << refused.status();
+  for (const char* part :
+       {"this export has 23", "needs at least 24", "26 consecutive frames"}) {
+    EXPECT_NE(refused.status().message().find(part), absl::string_view::npos)
+        << part << " in " << refused.status();
+  }
   EXPECT_FALSE(std::filesystem::exists(out_.path() / "short"));  // Nothing.
 }
 
