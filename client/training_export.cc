@@ -92,7 +92,8 @@ std::string OffCentreWarning(const v1::SequenceInfo& info) {
   const double offset = info.intrinsics().cx() / info.width() - 0.5;
   if (std::abs(offset) <= kMaxPrincipalPointOffset) return "";
   return absl::StrFormat(
-      "sequence %s: cx = %g px is %.1f%% of the width off centre (%g); "
+      "sequence %s: cx = %g px is %.1f%% of the width from the centre (%g "
+      "px); "
       "monodepth2's horizontal flip assumes a centred principal point, so "
       "flipped frames would see it at %g px: turn the flip off "
       "(docs/training.md)",
@@ -116,8 +117,8 @@ absl::Status SplitTriplets(const std::vector<std::string>& triplets,
         "monodepth2 drops incomplete batches (drop_last), so its train and "
         "val splits need ",
         b, " triplets each at --batch_size ", b, ": this export has ", n,
-        " (frames whose neighbours t-1 and t+1 are both stored) and needs at "
-        "least ",
+        " triplets (frames whose neighbours t-1 and t+1 are both stored) and "
+        "needs at least ",
         2 * b, ", e.g. ", 2 * b + 2,
         " consecutive frames of one sequence; export more frames or train "
         "with a smaller --batch_size (--batch-size here)"));
