@@ -6,7 +6,9 @@ transeg_cc_test(NAME frame_source_test SRCS frame_source_test.cc
 transeg_cc_test(NAME demo_report_test SRCS demo_report_test.cc
   DEPS transeg_client_demo_report opencv_core opencv_imgcodecs)
 transeg_cc_test(NAME connection_test SRCS connection_test.cc DEPS transeg_client_lib transeg_server_lib LABELS integration)
-transeg_cc_test(NAME training_export_test SRCS training_export_test.cc
+# The library and, compiled in, the `transeg export` command.
+transeg_cc_test(NAME training_export_test
+  SRCS training_export_test.cc ${PROJECT_SOURCE_DIR}/client/export_command.cc
   DEPS transeg_client_lib transeg_core_io LABELS integration)
 # The picks / push-masks commands, compiled in with the client library.
 transeg_cc_test(NAME picks_command_test

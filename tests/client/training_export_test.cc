@@ -7,6 +7,7 @@
 #include <string>
 
 #include "absl/strings/str_format.h"
+#include "client/commands.h"
 #include "client/embedded_server.h"
 #include "client/frame_source.h"
 #include "client/uploader.h"
@@ -226,6 +227,66 @@ TEST_F(TrainingExportTest, RefusesWhatTheTrainersCannotRead) {
   no_gpu.dino_gpus = 0;
   EXPECT_EQ(ExportForTraining(*client_, no_gpu, out_.path()).status().code(),
             absl::StatusCode::kInvalidArgument);
+}
+
+// `transeg export` as the CLI runs it: the summary lines on stdout, the
+// small-export warning on stderr only, bad batch sizes refused.
+TEST_F(TrainingExportTest, ExportCommandWarnsOnStderr) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  Upload("blackswan", BlackswanWithGap(data));
+  const auto run = [&](std::vector<std::string> args, std::string* out,
+                       std::string* err) {
+    args.insert(args.end(), {"--server", server_->target(), "--no-progress"});
+    ::testing::internal::CaptureStdout();
+    ::testing::internal::CaptureStderr();
+    const int code = RunExport(args);
+    *out = ::testing::internal::GetCapturedStdout();
+    *err = ::testing::internal::GetCapturedStderr();
+    return code;
+  };
+  std::string out, err;
+  ASSERT_EQ(run({"--for", "dino", (out_.path() / "d8").string()}, &out, &err),
+            0)
+      << err;
+  EXPECT_NE(out.find("exported 11 frames of 1 sequences"), std::string::npos)
+      << out;
+  EXPECT_NE(out.find("main_dino.py: 0 iterations per epoch at "
+                     "--batch_size_per_gpu 64 on 8 GPUs\n"),
+            std::string::npos)
+      << out;
+  EXPECT_EQ(out.find("warning"), std::string::npos) << out;
+  EXPECT_EQ(err.rfind("transeg export: warning: 11 frames give main_dino.py 0 "
+                      "iterations",
+                      0),
+            0u)
+      << err;
+  ASSERT_EQ(run({"--for", "dino", (out_.path() / "d1").string(), "--gpus", "1",
+                 "--batch-size", "4"},
+                &out, &err),
+            0);
+  EXPECT_NE(out.find("main_dino.py: 2 iterations per epoch at "
+                     "--batch_size_per_gpu 4 on 1 GPUs"),
+            std::string::npos)
+      << out;
+  EXPECT_EQ(err, "");
+  // monodepth: 7 triplets are short of 2 x 12; at --batch-size 2 they do.
+  EXPECT_EQ(
+      run({"--for", "monodepth", (out_.path() / "m").string()}, &out, &err), 1);
+  EXPECT_NE(err.find("FAILED_PRECONDITION"), std::string::npos) << err;
+  ASSERT_EQ(run({"--for", "monodepth", (out_.path() / "m").string(),
+                 "--batch-size", "2", "--val-every", "3"},
+                &out, &err),
+            0)
+      << err;
+  EXPECT_NE(out.find(absl::StrFormat("splits/%s: 5 train and 2 val triplets",
+                                     kMonodepthSplit)),
+            std::string::npos)
+      << out;
+  EXPECT_EQ(
+      run({"--for", "dino", (out_.path() / "x").string(), "--batch-size", "0"},
+          &out, &err),
+      1);
+  EXPECT_NE(err.find("INVALID_ARGUMENT"), std::string::npos) << err;
 }
 
 // monodepth2's validation DataLoader drops the incomplete batch and its
