@@ -177,6 +177,22 @@ TEST_F(PicksCommandTest, PushMasksTakesAFolderNamedByIndex) {
       server_->target(), "--no-progress"};
   ASSERT_EQ(RunPushMasks(args), 0);
   ASSERT_EQ(RunPushMasks(args), 0);  // Unchanged the second time.
+  // The same files as a ZIP push the same masks; a PNG in a subfolder is
+  // no mask of a plain folder.
+  {
+    auto zip = FileTreeWriter::Create(tmp_.path() / "labels.zip");
+    ASSERT_TRUE(zip.ok()) << zip.status();
+    for (const auto& [file, bytes] : Tree(dir))
+      ASSERT_TRUE((*zip)->Write(file, bytes).ok());
+    ASSERT_TRUE((*zip)->Write("sub/7.png", "not read").ok());
+    ASSERT_TRUE((*zip)->Finish().ok());
+  }
+  std::vector<std::string> zipped = args;
+  zipped[0] = (tmp_.path() / "labels.zip").string();
+  ::testing::internal::CaptureStdout();
+  ASSERT_EQ(RunPushMasks(zipped), 0);
+  EXPECT_THAT(::testing::internal::GetCapturedStdout(),
+              ::testing::HasSubstr("2 masks sent, 0 stored, 2 unchanged"));
   // A mask of a frame that is not stored fails, naming the file.
   fs::copy_file(gt / "00012.png", dir / "12.png");
   EXPECT_EQ(RunPushMasks(args), 1);
