@@ -4,9 +4,10 @@
 // since PyTorch 1.6 and for the task archives CVAT exports: the central
 // directory (with ZIP64 end records and extra fields) is parsed at Open.
 // Stored (uncompressed) entries are read with one pread each, in part or
-// whole, CRC-32 checked on request; deflated entries (CVAT's, Python
-// zipfile's ZIP_DEFLATED) only whole, through ReadEntryString. Layout:
-// docs/model-formats.md.
+// whole, CRC-32 checked on request; deflated entries (an export re-zipped
+// by zip -r or a file manager, Python zipfile's ZIP_DEFLATED) only whole,
+// through ReadEntryString. Layout: docs/model-formats.md, and
+// docs/annotation-formats.md "ZIP archives".
 #ifndef TRANSEG_CORE_IO_ZIP_ARCHIVE_H_
 #define TRANSEG_CORE_IO_ZIP_ARCHIVE_H_
 

@@ -1,7 +1,8 @@
 // The ZIP reader and writer against each other and against Python's
 // zipfile (an independent implementation, run when /usr/bin/python3 is
-// there): deflated entries as CVAT exports them, stored ones, determinism,
-// and the corruptions the reader must refuse without crashing.
+// there): deflated entries (a re-zipped export), stored ones (CVAT's own
+// make_zip_archive stores), determinism, and the corruptions the reader
+// must refuse without crashing.
 #include "core/io/zip_archive.h"
 
 #include <cstdio>
@@ -134,8 +135,8 @@ TEST(ZipWriterTest, PythonZipfileAgreesBothWays) {
   ASSERT_NO_FATAL_FAILURE(WriteSample(ours));
   WriteBytes(tmp.path() / "labelmap.txt", Compressible());
   // Python checks every CRC of ours and the bytes of two entries, then
-  // writes a deflated archive as CVAT's exporter does (zipfile,
-  // ZIP_DEFLATED) with a directory entry.
+  // writes a deflated archive (zipfile, ZIP_DEFLATED) with a directory
+  // entry, as `zip -r` would.
   const std::string script = R"(import sys, zipfile
 with zipfile.ZipFile(sys.argv[1]) as z:
     assert z.testzip() is None
