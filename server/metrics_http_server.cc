@@ -117,10 +117,10 @@ absl::StatusOr<std::unique_ptr<MetricsHttpServer>> MetricsHttpServer::Start(
   sockaddr_storage bound = {};
   socklen_t length = sizeof(bound);
   getsockname(fd, reinterpret_cast<sockaddr*>(&bound), &length);
-  const int port = ntohs(
-      bound.ss_family == AF_INET6
-          ? reinterpret_cast<const sockaddr_in6*>(&bound)->sin6_port
-          : reinterpret_cast<const sockaddr_in*>(&bound)->sin_port);
+  const int port =
+      ntohs(bound.ss_family == AF_INET6
+                ? reinterpret_cast<const sockaddr_in6*>(&bound)->sin6_port
+                : reinterpret_cast<const sockaddr_in*>(&bound)->sin_port);
   int stop[2];
   if (pipe2(stop, O_CLOEXEC) != 0) {
     const std::string error = std::strerror(errno);

@@ -148,11 +148,17 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
   std::vector<
       std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>>
       interceptors;
-  // Health and reflection (v1alpha, the one gRPC 1.51 serves) are labelled
-  // by name too; any other path is "unknown".
-  std::vector<std::string> labelled = state->service_names;
-  labelled.push_back("grpc.health.v1.Health");
-  labelled.push_back("grpc.reflection.v1alpha.ServerReflection");
+  // The methods labelled by name; any other path is "unknown". gRPC serves
+  // health and reflection (v1alpha, the one 1.51 has) from its own code,
+  // which need not link their descriptors into this binary: named here.
+  std::vector<std::string> labelled = {
+      "/grpc.health.v1.Health/Check", "/grpc.health.v1.Health/Watch",
+      "/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo"};
+  for (const std::string& service : state->service_names) {
+    TRANSEG_ASSIGN_OR_RETURN(std::vector<std::string> paths,
+                             MethodPaths(service));
+    labelled.insert(labelled.end(), paths.begin(), paths.end());
+  }
   interceptors.push_back(state->metrics.NewRpcInterceptorFactory(labelled));
   builder.experimental().SetInterceptorCreators(std::move(interceptors));
 

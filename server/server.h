@@ -2,8 +2,8 @@
 //
 // The transeg gRPC server: LabellingService and SegmentationService over one
 // Store, with grpc.health.v1, server reflection and a Prometheus /metrics
-// endpoint on its own HTTP port (MetricsHttpServer). Used by transeg-server (main.cc) and, in-process, by the
-// `transeg` CLI's embedded mode.
+// endpoint on its own HTTP port (MetricsHttpServer). Used by transeg-server
+// (main.cc) and, in-process, by the `transeg` CLI's embedded mode.
 #ifndef TRANSEG_SERVER_SERVER_H_
 #define TRANSEG_SERVER_SERVER_H_
 

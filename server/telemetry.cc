@@ -88,6 +88,12 @@ const char* CodeName(grpc::StatusCode code) {
   }
 }
 
+// A client's own timer ends its call at the deadline and tells the server
+// with a cancel, which may arrive a little before the server's copy of the
+// deadline (computed from grpc-timeout when the call reached it): a cancel
+// this close to the deadline is the deadline's.
+constexpr std::chrono::milliseconds kDeadlineSlack(250);
+
 // Times one RPC from the creation of its interceptor (call start) to its
 // end, records the code it ended with, and counts streaming RPCs while they
 // live (the interceptor is destroyed with the call).
@@ -137,12 +143,12 @@ class RpcTimingInterceptor final : public grpc::experimental::Interceptor {
       // completion again, which recurses until the stack overflows. Every
       // transeg method and health Watch are callback calls.
       const grpc::ServerContextBase* context = info_->server_context();
-      const bool cancelled =
-          dynamic_cast<const grpc::CallbackServerContext*>(context) !=
-              nullptr &&
-          context->IsCancelled();
+      const bool cancelled = dynamic_cast<const grpc::CallbackServerContext*>(
+                                 context) != nullptr &&
+                             context->IsCancelled();
       const bool deadline_passed =
-          std::chrono::system_clock::now() >= context->deadline();
+          std::chrono::system_clock::now() + kDeadlineSlack >=
+          context->deadline();
       {
         absl::MutexLock lock(&mu_);
         cancelled_ = cancelled;
@@ -299,8 +305,8 @@ ServerMetrics::ServerMetrics()
       {{"code", CodeName(grpc::StatusCode::PERMISSION_DENIED)}});
 }
 
-void ServerMetrics::ObserveRpc(prometheus::Labels labels,
-                               grpc::StatusCode code, double seconds) {
+void ServerMetrics::ObserveRpc(prometheus::Labels labels, grpc::StatusCode code,
+                               double seconds) {
   labels["code"] = CodeName(code);
   static const prometheus::Histogram::BucketBoundaries kBuckets = RpcBuckets();
   rpc_duration_.Add(labels, kBuckets).Observe(seconds);
@@ -354,18 +360,27 @@ void ServerMetrics::AddAuthRejection(grpc::StatusCode code) {
 
 std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>
 ServerMetrics::NewRpcInterceptorFactory(
-    const std::vector<std::string>& service_names) {
-  absl::flat_hash_set<std::string> known;
-  for (const std::string& name : service_names) {
-    const google::protobuf::ServiceDescriptor* service =
-        google::protobuf::DescriptorPool::generated_pool()->FindServiceByName(
-            name);
-    if (service == nullptr) continue;  // its calls count as unknown
-    for (int i = 0; i < service->method_count(); ++i) {
-      known.insert(absl::StrCat("/", name, "/", service->method(i)->name()));
-    }
+    const std::vector<std::string>& method_paths) {
+  return std::make_unique<RpcTimingInterceptorFactory>(
+      this, absl::flat_hash_set<std::string>(method_paths.begin(),
+                                             method_paths.end()));
+}
+
+absl::StatusOr<std::vector<std::string>> MethodPaths(
+    const std::string& service_full_name) {
+  const google::protobuf::ServiceDescriptor* service =
+      google::protobuf::DescriptorPool::generated_pool()->FindServiceByName(
+          service_full_name);
+  if (service == nullptr) {
+    return absl::NotFoundError(absl::StrCat("service ", service_full_name,
+                                            " is not in the descriptor pool"));
   }
-  return std::make_unique<RpcTimingInterceptorFactory>(this, std::move(known));
+  std::vector<std::string> paths;
+  for (int i = 0; i < service->method_count(); ++i) {
+    paths.push_back(
+        absl::StrCat("/", service_full_name, "/", service->method(i)->name()));
+  }
+  return paths;
 }
 
 }  // namespace transeg::server

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/status/statusor.h"
 #include "grpcpp/support/server_interceptor.h"
 #include "prometheus/counter.h"
 #include "prometheus/family.h"
@@ -79,12 +80,12 @@ class ServerMetrics {
 
   // A factory for the interceptor that times every RPC and records the code
   // it ended with (the handler's status, or CANCELLED / DEADLINE_EXCEEDED
-  // for a call broken off). The methods of `service_names` (full names as
-  // in the generated descriptor pool, e.g. "transeg.v1.LabellingService")
-  // are labelled by name; every other path a client calls is labelled
-  // service="unknown", method="unknown". `this` must outlive the server.
+  // for a call broken off). Calls to `method_paths` ("/package.Service/
+  // Method") are labelled by service and method; every other path a client
+  // calls is labelled service="unknown", method="unknown". `this` must
+  // outlive the server.
   std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>
-  NewRpcInterceptorFactory(const std::vector<std::string>& service_names);
+  NewRpcInterceptorFactory(const std::vector<std::string>& method_paths);
 
  private:
   std::shared_ptr<prometheus::Registry> registry_;
@@ -104,6 +105,14 @@ class ServerMetrics {
   prometheus::Family<prometheus::Gauge>& queue_depth_;
   prometheus::Family<prometheus::Counter>& auth_rejections_;
 };
+
+// "/<service>/<Method>" for each method of `service_full_name` in the
+// generated descriptor pool (e.g. "transeg.v1.LabellingService": its
+// messages are linked wherever the service is). Errors: NOT_FOUND when the
+// pool does not have it (gRPC's own health service, for one, is served
+// without linking health.pb.cc into the binary).
+absl::StatusOr<std::vector<std::string>> MethodPaths(
+    const std::string& service_full_name);
 
 }  // namespace transeg::server
 

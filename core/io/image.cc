@@ -203,8 +203,9 @@ absl::StatusOr<cv::Mat> DecodeImage(std::string_view bytes,
         absl::StrCat("image does not decode: ", e.what()));
   }
   if (decoded.empty()) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        ImageFormatName(format), " image does not decode (truncated or corrupt)"));
+    return absl::InvalidArgumentError(
+        absl::StrCat(ImageFormatName(format),
+                     " image does not decode (truncated or corrupt)"));
   }
   if (decoded.depth() != CV_8U) {
     // 16-bit PNG: keep the high byte, as 8-bit viewers do.

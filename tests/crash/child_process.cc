@@ -177,9 +177,8 @@ absl::StatusOr<int> ServerProcess::Wait(absl::Duration timeout) {
   int code = 0;
   if (!WaitWithTimeout(pid_, timeout, &code)) {
     Kill();
-    return absl::DeadlineExceededError(
-        absl::StrCat("transeg-server did not stop within ",
-                     absl::FormatDuration(timeout)));
+    return absl::DeadlineExceededError(absl::StrCat(
+        "transeg-server did not stop within ", absl::FormatDuration(timeout)));
   }
   pid_ = -1;
   return code;

@@ -52,9 +52,9 @@ class ServerProcess {
     std::vector<std::string> environment = {};
   };
 
-  // Spawns the server (no metrics port) and waits until it serves. Errors: INTERNAL when it cannot be spawned or exits
-  // early; DEADLINE_EXCEEDED when it does not serve within start_timeout
-  // (it is then killed).
+  // Spawns the server (no metrics port) and waits until it serves. Errors:
+  // INTERNAL when it cannot be spawned or exits early; DEADLINE_EXCEEDED when
+  // it does not serve within start_timeout (it is then killed).
   static absl::StatusOr<std::unique_ptr<ServerProcess>> Start(
       const Options& options);
 

@@ -137,16 +137,14 @@ class ShutdownDrainTest : public ::testing::TestWithParam<MachineState> {
     options.services = "labelling,segmentation";
     options.flags = {absl::StrCat("--shutdown_grace_seconds=", grace_seconds)};
     switch (GetParam()) {
-      case MachineState::kOpenBlasLike:
-      {
+      case MachineState::kOpenBlasLike: {
         // ASan wants its runtime first; the preload comes before it.
         const char* asan = std::getenv("ASAN_OPTIONS");
         options.environment = {
             absl::StrCat("LD_PRELOAD=", TRANSEG_OPENBLAS_LIKE_LIBRARY),
             absl::StrCat("ASAN_OPTIONS=", asan != nullptr ? asan : "",
                          ":verify_asan_link_order=0")};
-      }
-        break;
+      } break;
       case MachineState::kSystemBlas:
         break;
       case MachineState::kReferenceBlas:
@@ -202,7 +200,8 @@ TEST_P(ShutdownDrainTest, SigtermDuringAnUploadLetsItFinish) {
   constexpr int kFrames = 12;
   std::unique_ptr<client::Client::UploadStream> upload = client_->StartUpload();
   for (int i = 0; i < kFrames / 2; ++i) {
-    ASSERT_TRUE(upload->Write(Frame("drive", i, testing::NoiseJpeg(64, 48, i))));
+    ASSERT_TRUE(
+        upload->Write(Frame("drive", i, testing::NoiseJpeg(64, 48, i))));
   }
   ASSERT_TRUE(server_->Signal(SIGTERM).ok());
   const absl::Time signalled = absl::Now();
@@ -277,9 +276,9 @@ TEST_P(ShutdownDrainTest, SigtermDuringAPropagateEndsItByTheDeadline) {
   const absl::Time ended = absl::Now();
   ASSERT_NE(signalled, absl::InfiniteFuture()) << status << Log();
   // Cut off at the deadline (UNAVAILABLE or CANCELLED), unless it was done.
-  EXPECT_THAT(status.code(), AnyOf(absl::StatusCode::kOk,
-                                   absl::StatusCode::kUnavailable,
-                                   absl::StatusCode::kCancelled))
+  EXPECT_THAT(status.code(),
+              AnyOf(absl::StatusCode::kOk, absl::StatusCode::kUnavailable,
+                    absl::StatusCode::kCancelled))
       << status;
   if (status.ok()) {
     EXPECT_EQ(results, kFrames);
@@ -335,6 +334,11 @@ TEST_P(ShutdownDrainTest, MetricsScrapesAreServed) {
         << "scrape " << scrape << ": " << page << Log();
     EXPECT_NE(page.find("transeg_rpc_duration_seconds"), std::string::npos);
   }
+  // ServerProcess::Start asked health Check until SERVING: the binary
+  // labels gRPC's own health service by name, not "unknown".
+  EXPECT_NE(server::HttpGet(port, "/metrics")
+                .find("method=\"Check\",service=\"grpc.health.v1.Health\""),
+            std::string::npos);
   absl::StatusOr<int> code = server_->Terminate(absl::Seconds(20));
   ASSERT_TRUE(code.ok()) << code.status();
   EXPECT_EQ(*code, 0) << Log();

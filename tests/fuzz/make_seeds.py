@@ -4,7 +4,8 @@
 Images, label maps and mask requests are generated from first principles
 (PNG chunks, protobuf wire format) so that no dataset file enters the repo;
 the one JPEG seed, corpus/image/gradient.jpg (16x12), was written once with
-OpenCV's cv::imencode at quality 90 and is not regenerated here. The weight-format
+OpenCV's cv::imencode at quality 90 and is not regenerated here (its cut and
+headers-only copies are). The weight-format
 corpora (npy, safetensors, torch_checkpoint, pickle) are copies of the
 tests/testdata/io/ fixtures, plus the data.pkl of each fixture .pth.
 Crashes that run_fuzzers.sh finds are added beside the seeds, never
@@ -114,6 +115,20 @@ def safetensors(tensors):
     return struct.pack("<Q", len(text)) + text + data
 
 
+def damaged_jpegs():
+    """gradient.jpg as robots' frames arrive when a write or link is cut:
+    its first half, and its headers alone (up to the end of the SOS
+    segment, no entropy-coded data, no EOI). io::DecodeImage refuses both."""
+    with open(os.path.join(CORPUS, "image", "gradient.jpg"), "rb") as f:
+        jpeg = f.read()
+    sos = jpeg.index(b"\xff\xda")
+    (length,) = struct.unpack(">H", jpeg[sos + 2:sos + 4])
+    return {
+        "gradient_cut_half.jpg": jpeg[:len(jpeg) // 2],
+        "gradient_headers_only.jpg": jpeg[:sos + 2 + length],
+    }
+
+
 def write(target, files):
     directory = os.path.join(CORPUS, target)
     os.makedirs(directory, exist_ok=True)
@@ -158,6 +173,7 @@ def main():
     images = pngs()
     write("label_map", images)
     write("image", {k: v for k, v in images.items() if k != "grey_16bit.png"})
+    write("image", damaged_jpegs())
     write("mask_request", {
         "png_davis.bin": mask("seq", 0, label_map_png(8, 6, images["davis_0_255.png"]), "davis"),
         "png_rellis.bin": mask("seq", 1, label_map_png(8, 6, images["rellis_ids.png"]), "rellis"),

@@ -246,7 +246,8 @@ TEST_F(LabellingServiceTest, BadInputsGetPreciseCodesAndKeepEarlierFrames) {
        MakeFrame("seq", 9, testing::CutJpeg(jpeg, jpeg.size() / 2)),
        grpc::StatusCode::INVALID_ARGUMENT,
        "frame seq/9: jpeg image does not decode: Premature end of JPEG file"},
-      {"jpeg headers only", MakeFrame("seq", 10, testing::JpegHeadersOnly(jpeg)),
+      {"jpeg headers only",
+       MakeFrame("seq", 10, testing::JpegHeadersOnly(jpeg)),
        grpc::StatusCode::INVALID_ARGUMENT,
        "frame seq/10: jpeg image does not decode: Premature end of JPEG file"},
       // Under 2^27 pixels, but far above what a camera sends: refused from

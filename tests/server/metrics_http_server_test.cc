@@ -70,8 +70,8 @@ TEST_F(MetricsHttpServerTest, ServesTheRegistryInTextFormat) {
   EXPECT_THAT(page, HasSubstr("# TYPE transeg_test_total counter"));
   EXPECT_THAT(page, HasSubstr("transeg_test_total{kind=\"a\"} 3"));
   const size_t body = page.find("\r\n\r\n") + 4;
-  EXPECT_THAT(page, HasSubstr(absl::StrCat("Content-Length: ",
-                                           page.size() - body, "\r\n")));
+  EXPECT_THAT(page, HasSubstr(absl::StrCat(
+                        "Content-Length: ", page.size() - body, "\r\n")));
   // A query string is ignored, as Prometheus' own params are.
   EXPECT_THAT(HttpGet(server_->port(), "/metrics?name[]=x"),
               HasSubstr("transeg_test_total"));
@@ -101,8 +101,7 @@ TEST_F(MetricsHttpServerTest, AStalledClientDelaysTheNextScrapeOnlyBriefly) {
   addr.sin_family = AF_INET;
   addr.sin_port = htons(static_cast<uint16_t>(port));
   inet_pton(AF_INET, "127.0.0.1", &addr.sin_addr);
-  ASSERT_EQ(connect(idle, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)),
-            0);
+  ASSERT_EQ(connect(idle, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
   EXPECT_THAT(HttpGet(port, "/metrics"), HasSubstr("transeg_test_total"));
   close(idle);
 }

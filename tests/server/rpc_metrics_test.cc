@@ -235,8 +235,9 @@ TEST_F(RpcMetricsTest, BrokenOffCallsAreRecordedWithTheCodeTheyEndedWith) {
 
 TEST_F(RpcMetricsTest, AuthRejectionsAreExportedAtZeroWithoutTokens) {
   const std::string page = Scrape();
-  EXPECT_EQ(Sample(page, "transeg_auth_rejections_total{code=\"UNAUTHENTICATED\"}"),
-            0)
+  EXPECT_EQ(
+      Sample(page, "transeg_auth_rejections_total{code=\"UNAUTHENTICATED\"}"),
+      0)
       << page;
   EXPECT_EQ(
       Sample(page, "transeg_auth_rejections_total{code=\"PERMISSION_DENIED\"}"),

@@ -109,7 +109,7 @@ TEST(ImageTest, RejectsTruncatedAndHeaderOnlyJpegs) {
   const std::string jpeg = testing::NoiseJpeg(96, 64, 7);
   ASSERT_TRUE(DecodeImage(jpeg).ok());
   const std::string headers = testing::JpegHeadersOnly(jpeg);
-  ASSERT_LT(headers.size(), 1000u);  // the "700-byte JPEG"
+  ASSERT_LT(headers.size(), 1000u);              // the "700-byte JPEG"
   ASSERT_TRUE(DeclaredImageSize(headers).ok());  // looks fine to a header check
   struct Case {
     std::string bytes;
