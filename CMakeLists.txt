@@ -1,6 +1,9 @@
 # transeg: labelling-selection and segmentation services for off-road robot
-# video (OffRoadTranSeg). The link graph below is the architecture:
-#   client -> proto;  server -> proto, core;  core -> Eigen, OpenCV, Abseil, SQLite.
+# video (OffRoadTranSeg). The link graph is the architecture
+# (docs/architecture.md):
+#   client (commands -> rpc -> io) -> server (for the embedded mode), proto, core
+#   server (rpc -> jobs -> models -> ops) -> proto, core
+#   proto: generated code + grpc_status;  core -> Eigen, OpenCV, Abseil, SQLite
 # core/ never links gRPC or protobuf.
 cmake_minimum_required(VERSION 3.25)
 project(transeg VERSION 0.1.0 LANGUAGES CXX)

@@ -1,30 +1,13 @@
-# The `transeg` CLI. Talks to servers only through the generated stubs; the
-# embedded mode links the server library to start one in-process.
-transeg_cc_library(NAME transeg_client_lib
-  SRCS
-    annotation_formats.cc
-    client.cc
-    command_line.cc
-    command_support.cc
-    connection.cc
-    embedded_server.cc
-    file_tree.cc
-    frame_source.cc
-    live_window.cc
-    progress_bar.cc
-    training_export.cc
-    uploader.cc
-  DEPS transeg_proto transeg_grpc_status transeg_server_lib transeg_core_data transeg_core_io
-       transeg_core_util absl::statusor absl::strings absl::time gRPC::grpc++ opencv_core
-       opencv_imgcodecs opencv_imgproc opencv_videoio nlohmann_json::nlohmann_json)
-
-# The HTML report of `transeg demo`.
-transeg_cc_library(NAME transeg_client_demo_report
-  SRCS demo_report.cc
-  DEPS transeg_proto transeg_core_data transeg_core_eval transeg_core_io
-       transeg_core_util absl::status absl::strings opencv_core opencv_imgproc)
+# The `transeg` CLI, one target per room (docs/architecture.md):
+#   transeg -> commands -> rpc -> io
+# io: frame sources, annotation formats, files and ZIPs, the demo report,
+# the progress bar (no gRPC); rpc: the stubs' wrapper, the embedded server,
+# the resumable uploader, the live window; commands: one file per command,
+# the command line, connections, training exports.
+add_subdirectory(io)
+add_subdirectory(rpc)
+add_subdirectory(commands)
 
 transeg_cc_binary(NAME transeg
-  SRCS main.cc demo_command.cc export_command.cc models_command.cc features_command.cc live_command.cc picks_command.cc propagate_command.cc push_masks_command.cc score_command.cc select_command.cc sequence_commands.cc
-  DEPS transeg_client_lib transeg_client_demo_report transeg_core_data transeg_core_eval transeg_core_features transeg_core_propagation transeg_core_selection transeg_core_vit absl::strings
-       nlohmann_json::nlohmann_json)
+  SRCS main.cc
+  DEPS transeg_client_commands transeg_client_rpc)

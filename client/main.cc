@@ -4,8 +4,8 @@
 #include <string>
 #include <vector>
 
-#include "client/commands.h"
-#include "client/embedded_server.h"
+#include "client/commands/commands.h"
+#include "client/rpc/embedded_server.h"
 
 namespace {
 

@@ -1,5 +1,6 @@
-# The wire API: generated protobuf + gRPC code, nothing else. Only server/ and
-# client/ link it; core/ never does.
+# The wire API: generated protobuf + gRPC code, and grpc_status (the one
+# mapping of absl::Status onto the wire's grpc::Status). Only server/ and
+# client/ link them; core/ never does.
 set(TRANSEG_PROTOS
   ${CMAKE_CURRENT_SOURCE_DIR}/transeg/v1/common.proto
   ${CMAKE_CURRENT_SOURCE_DIR}/transeg/v1/labelling.proto
@@ -20,3 +21,9 @@ protobuf_generate(TARGET transeg_proto LANGUAGE grpc
   PLUGIN "protoc-gen-grpc=$<TARGET_FILE:gRPC::grpc_cpp_plugin>"
   IMPORT_DIRS "${CMAKE_CURRENT_SOURCE_DIR}"
   PROTOC_OUT_DIR "${TRANSEG_PROTO_OUT}")
+
+# absl::Status <-> grpc::Status, in exactly one place, for both ends of the
+# wire (server/ and client/).
+transeg_cc_library(NAME transeg_grpc_status
+  SRCS grpc_status.cc
+  DEPS absl::status gRPC::grpc++)

@@ -1,42 +1,26 @@
-# The gRPC edge: thin services translating proto <-> core, health,
-# reflection, metrics. Status mapping lives only in grpc_status.
-transeg_cc_library(NAME transeg_grpc_status
-  SRCS grpc_status.cc
-  DEPS absl::status gRPC::grpc++)
+# The gRPC edge, one target per room (docs/architecture.md), each linking
+# only the rooms below it:
+#   transeg-server -> transeg_server (assembly) -> rpc -> jobs -> models -> ops
+# rpc: the two services, one reactor per streaming RPC, proto <-> core;
+# jobs: store + core work with no streaming; models: the model directory and
+# the served catalog; ops: auth, call caps, telemetry, /metrics, signals.
+# absl::Status <-> grpc::Status is proto/grpc_status, shared with client/.
+add_subdirectory(ops)
+add_subdirectory(models)
+add_subdirectory(jobs)
+add_subdirectory(rpc)
 
-transeg_cc_library(NAME transeg_server_lib
-  SRCS
-    auth.cc
-    call_limit.cc
-    signal_watcher.cc
-    frame_selection.cc
-    get_frames_reactor.cc
-    get_segmentation_reactor.cc
-    labelling_service.cc
-    metrics_http_server.cc
-    model_catalog.cc
-    model_registry.cc
-    propagate_reactor.cc
-    proto_convert.cc
-    segment_live_reactor.cc
-    segmentation_service.cc
-    select_frames_reactor.cc
-    server.cc
-    telemetry.cc
-    submit_masks_reactor.cc
-    upload_sequence_reactor.cc
-  DEPS transeg_proto transeg_grpc_status transeg_core_store transeg_core_data transeg_core_util
-       transeg_core_eval transeg_core_features transeg_core_vit transeg_core_io
-       transeg_core_selection
-       transeg_core_propagation
-       opencv_core opencv_imgproc
+transeg_cc_library(NAME transeg_server
+  SRCS server.cc
+  DEPS transeg_server_rpc transeg_server_models transeg_server_ops transeg_proto
+       transeg_core_store transeg_core_io transeg_core_util
        absl::statusor absl::time absl::synchronization absl::strings
-       gRPC::grpc++ gRPC::grpc++_reflection prometheus-cpp::core
-  PRIVATE_DEPS nlohmann_json::nlohmann_json OpenSSL::Crypto)
+       gRPC::grpc++ gRPC::grpc++_reflection)
 
 transeg_cc_binary(NAME transeg-server
   SRCS main.cc
-  DEPS transeg_server_lib absl::flags absl::flags_parse absl::flags_usage absl::strings)
+  DEPS transeg_server transeg_server_ops absl::flags absl::flags_parse absl::flags_usage
+       absl::strings)
 
 # The container HEALTHCHECK's grpc.health.v1 client: the proto library only,
 # so the runtime image needs no extra packages for it.

@@ -14,7 +14,7 @@
 #include "absl/time/time.h"
 #include "core/io/image.h"
 #include "server/server.h"
-#include "server/signal_watcher.h"
+#include "server/ops/signal_watcher.h"
 
 ABSL_FLAG(
     std::string, listen, "127.0.0.1:50051",
@@ -88,10 +88,10 @@ int main(int argc, char** argv) {
   options.live_queue_frames = absl::GetFlag(FLAGS_live_queue_frames);
   options.max_batch_calls = absl::GetFlag(FLAGS_max_batch_calls);
   options.max_live_streams = absl::GetFlag(FLAGS_max_live_streams);
-  options.tls_cert_file = absl::GetFlag(FLAGS_tls_cert);
-  options.tls_key_file = absl::GetFlag(FLAGS_tls_key);
-  options.tls_client_ca_file = absl::GetFlag(FLAGS_tls_client_ca);
-  options.auth_config_file = absl::GetFlag(FLAGS_auth_config);
+  options.security.tls_cert_file = absl::GetFlag(FLAGS_tls_cert);
+  options.security.tls_key_file = absl::GetFlag(FLAGS_tls_key);
+  options.security.tls_client_ca_file = absl::GetFlag(FLAGS_tls_client_ca);
+  options.security.auth_config_file = absl::GetFlag(FLAGS_auth_config);
   // Listen at once; health says NOT_SERVING until the models are loaded.
   options.load_models_in_background = true;
   options.enable_labelling = false;

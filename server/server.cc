@@ -11,14 +11,14 @@
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/health_check_service_interface.h"
-#include "server/auth.h"
-#include "server/call_limit.h"
-#include "server/labelling_service.h"
-#include "server/metrics_http_server.h"
-#include "server/model_catalog.h"
-#include "server/model_registry.h"
-#include "server/segmentation_service.h"
-#include "server/telemetry.h"
+#include "server/ops/auth.h"
+#include "server/ops/call_limit.h"
+#include "server/rpc/labelling_service.h"
+#include "server/ops/metrics_http_server.h"
+#include "server/models/model_catalog.h"
+#include "server/models/model_directory.h"
+#include "server/rpc/segmentation_service.h"
+#include "server/ops/telemetry.h"
 
 namespace transeg::server {
 
@@ -88,7 +88,8 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
   state->options = options;
   // Bad TLS files or tokens stop the start before anything is opened.
   TRANSEG_ASSIGN_OR_RETURN(std::shared_ptr<grpc::ServerCredentials> credentials,
-                           ServerCredentialsFor(options, &state->metrics));
+                           ServerCredentialsFor(options.security, options.listen_address,
+                                                &state->metrics));
   TRANSEG_ASSIGN_OR_RETURN(
       state->store,
       store::OpenSqliteStore({.data_dir = options.data_dir,

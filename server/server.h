@@ -16,6 +16,7 @@
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
 #include "core/io/image.h"
+#include "server/ops/auth.h"
 
 namespace transeg::server {
 
@@ -62,17 +63,8 @@ struct ServerOptions {
   // Called with each weights file before it is loaded (tests hold a load
   // with it); empty: nothing.
   std::function<void(const std::filesystem::path&)> before_model_load;
-  // Security (server/auth.h, docs/security.md). PEM server certificate chain
-  // and its private key: both set turns TLS on; both empty: plaintext.
-  std::string tls_cert_file;
-  std::string tls_key_file;
-  // PEM CA of client certificates: when set (TLS required), clients must
-  // present a certificate it signed (mTLS).
-  std::string tls_client_ca_file;
-  // JSON tokens file (names, SHA-256 of the tokens, roles): when set, every
-  // RPC but health and reflection needs "authorization: Bearer <token>" with
-  // a role that allows it. Needs TLS unless listen_address is unix:.
-  std::string auth_config_file;
+  // Transport security and tokens (server/ops/auth.h, docs/security.md).
+  SecurityOptions security;
 };
 
 class Server {

@@ -14,13 +14,13 @@ transeg_cc_binary(NAME store_bench SRCS store_bench.cc
   DEPS transeg_core_store transeg_core_util opencv_core opencv_imgcodecs absl::strings
        benchmark::benchmark)
 transeg_cc_binary(NAME live_bench SRCS live_bench.cc
-  DEPS transeg_server_lib transeg_core_propagation transeg_core_features transeg_core_data
+  DEPS transeg_server transeg_core_propagation transeg_core_features transeg_core_data
        transeg_core_io transeg_core_vit transeg_core_util opencv_imgcodecs opencv_imgproc
        benchmark::benchmark)
 # Load test (issue 8): robots against a transeg-server child process; a plain
 # program. The ctest entry is its --quick smoke run (~10 s).
 transeg_cc_binary(NAME load_bench SRCS load_bench.cc
-  DEPS transeg_client_lib transeg_core_util absl::flags absl::flags_parse
+  DEPS transeg_client_commands transeg_core_util absl::flags absl::flags_parse
        absl::flags_usage absl::strings)
 target_compile_definitions(load_bench PRIVATE
   TRANSEG_SERVER_BINARY="$<TARGET_FILE:transeg-server>")

@@ -1,23 +1,22 @@
-transeg_cc_test(NAME command_line_test SRCS command_line_test.cc DEPS transeg_client_lib)
+transeg_cc_test(NAME command_line_test SRCS command_line_test.cc DEPS transeg_client_commands)
 transeg_cc_test(NAME annotation_formats_test SRCS annotation_formats_test.cc
-  DEPS transeg_client_lib transeg_core_data opencv_core opencv_imgcodecs)
+  DEPS transeg_client_io transeg_core_data opencv_core opencv_imgcodecs)
 transeg_cc_test(NAME frame_source_test SRCS frame_source_test.cc
-  DEPS transeg_client_lib opencv_core opencv_imgcodecs opencv_videoio)
+  DEPS transeg_client_io opencv_core opencv_imgcodecs opencv_videoio)
 transeg_cc_test(NAME demo_report_test SRCS demo_report_test.cc
-  DEPS transeg_client_demo_report opencv_core opencv_imgcodecs)
-transeg_cc_test(NAME connection_test SRCS connection_test.cc DEPS transeg_client_lib transeg_server_lib LABELS integration)
-# The library and, compiled in, the `transeg export` command.
+  DEPS transeg_client_io opencv_core opencv_imgcodecs)
+transeg_cc_test(NAME connection_test SRCS connection_test.cc DEPS transeg_client_commands transeg_server LABELS integration)
+# The library and the `transeg export` command.
 transeg_cc_test(NAME training_export_test
-  SRCS training_export_test.cc ${PROJECT_SOURCE_DIR}/client/export_command.cc
-  DEPS transeg_client_lib transeg_core_io LABELS integration)
-# The picks / push-masks commands, compiled in with the client library.
+  SRCS training_export_test.cc
+  DEPS transeg_client_commands transeg_core_io LABELS integration)
+# The picks / push-masks commands (transeg_client_commands).
 transeg_cc_test(NAME picks_command_test
-  SRCS picks_command_test.cc ${PROJECT_SOURCE_DIR}/client/picks_command.cc
-       ${PROJECT_SOURCE_DIR}/client/push_masks_command.cc
-  DEPS transeg_client_lib transeg_server_lib transeg_core_data transeg_core_store
+  SRCS picks_command_test.cc
+  DEPS transeg_client_commands transeg_server transeg_core_data transeg_core_store
        transeg_core_io nlohmann_json::nlohmann_json
   LABELS integration)
-transeg_cc_test(NAME live_window_test SRCS live_window_test.cc DEPS transeg_client_lib)
+transeg_cc_test(NAME live_window_test SRCS live_window_test.cc DEPS transeg_client_rpc)
 # docs/training.md's trainer commands against monodepth2's argument list
 # (tests/testdata/monodepth2) and the export's constants; no torch needed.
 add_test(NAME trainer_commands_test

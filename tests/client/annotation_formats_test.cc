@@ -1,7 +1,7 @@
 // The annotation-tool layouts: CVAT labelmap.txt written and parsed, stems,
 // colour masks mapped to ids (unknown colours named with file, colour and
 // first pixel), and CVAT exports listed from a folder or a ZIP archive.
-#include "client/annotation_formats.h"
+#include "client/io/annotation_formats.h"
 
 #include <filesystem>
 #include <fstream>
@@ -11,7 +11,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
-#include "client/file_tree.h"
+#include "client/io/file_tree.h"
 #include "core/io/image.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"

@@ -1,6 +1,6 @@
 // The TLS and token flags of client/connection against the real server
 // with TLS, mTLS and the sample tokens of tests/server/testdata.
-#include "client/connection.h"
+#include "client/commands/connection.h"
 
 #include <cstdlib>
 #include <string>
@@ -41,12 +41,12 @@ class ConnectionTest : public ::testing::Test {
     options.metrics_address = "";
     options.data_dir = dir_.path() / "store";
     options.enable_segmentation = false;
-    options.auth_config_file = TestData("tokens.json");
+    options.security.auth_config_file = TestData("tokens.json");
     if (!unix_socket) {
-      options.tls_cert_file = TestData("server.pem");
-      options.tls_key_file = TestData("server.key");
+      options.security.tls_cert_file = TestData("server.pem");
+      options.security.tls_key_file = TestData("server.key");
     }
-    if (mutual_tls) options.tls_client_ca_file = TestData("ca.pem");
+    if (mutual_tls) options.security.tls_client_ca_file = TestData("ca.pem");
     absl::StatusOr<std::unique_ptr<server::Server>> server =
         server::Server::Start(options);
     ASSERT_TRUE(server.ok()) << server.status();

@@ -1,4 +1,4 @@
-#include "client/demo_report.h"
+#include "client/io/demo_report.h"
 
 #include <fstream>
 #include <sstream>

@@ -1,4 +1,4 @@
-#include "client/frame_source.h"
+#include "client/io/frame_source.h"
 
 #include <fstream>
 #include <vector>

@@ -1,4 +1,4 @@
-#include "client/live_window.h"
+#include "client/rpc/live_window.h"
 
 #include <atomic>
 #include <chrono>

@@ -9,10 +9,10 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
-#include "client/annotation_formats.h"
-#include "client/client.h"
-#include "client/commands.h"
-#include "client/file_tree.h"
+#include "client/io/annotation_formats.h"
+#include "client/rpc/client.h"
+#include "client/commands/commands.h"
+#include "client/io/file_tree.h"
 #include "core/data/ontology.h"
 #include "core/io/image.h"
 #include "core/store/sqlite_store.h"

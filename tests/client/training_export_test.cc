@@ -1,4 +1,4 @@
-#include "client/training_export.h"
+#include "client/commands/training_export.h"
 
 #include <fstream>
 #include <optional>
@@ -7,10 +7,10 @@
 #include <string>
 
 #include "absl/strings/str_format.h"
-#include "client/commands.h"
-#include "client/embedded_server.h"
-#include "client/frame_source.h"
-#include "client/uploader.h"
+#include "client/commands/commands.h"
+#include "client/rpc/embedded_server.h"
+#include "client/io/frame_source.h"
+#include "client/rpc/uploader.h"
 #include "core/io/image.h"
 #include "core/util/sha256.h"
 #include "gtest/gtest.h"

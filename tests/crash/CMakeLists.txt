@@ -2,7 +2,7 @@
 # crash_test drives real transeg-server and transeg processes from this
 # build tree, SIGKILLing the server at random points.
 transeg_cc_test(NAME crash_test SRCS crash_test.cc child_process.cc
-  DEPS transeg_client_lib transeg_core_store transeg_core_io transeg_core_util
+  DEPS transeg_client_commands transeg_core_store transeg_core_io transeg_core_util
        absl::strings absl::str_format absl::time gRPC::grpc++
   LABELS integration TIMEOUT 240)
 target_compile_definitions(crash_test PRIVATE
@@ -12,7 +12,7 @@ add_dependencies(crash_test transeg-server transeg)
 
 # The data directory on a 2 MiB tmpfs (skips without CAP_SYS_ADMIN).
 transeg_cc_test(NAME full_disk_test SRCS full_disk_test.cc
-  DEPS transeg_server_lib transeg_client_lib transeg_core_store transeg_core_io
+  DEPS transeg_server transeg_client_commands transeg_core_store transeg_core_io
        SQLite::SQLite3
   LABELS integration TIMEOUT 120)
 
@@ -22,7 +22,7 @@ transeg_cc_test(NAME full_disk_test SRCS full_disk_test.cc
 add_library(openblas_like SHARED openblas_like.cc)
 target_link_libraries(openblas_like PRIVATE Threads::Threads)
 transeg_cc_test(NAME shutdown_drain_test SRCS shutdown_drain_test.cc child_process.cc
-  DEPS transeg_client_lib transeg_server_test_fixture transeg_proto transeg_core_io transeg_core_util
+  DEPS transeg_client_commands transeg_server_test_fixture transeg_proto transeg_core_io transeg_core_util
        absl::strings absl::str_format absl::time gRPC::grpc++
   LABELS integration TIMEOUT 240)
 target_compile_definitions(shutdown_drain_test PRIVATE

@@ -18,9 +18,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "client/client.h"
-#include "client/frame_source.h"
-#include "client/uploader.h"
+#include "client/rpc/client.h"
+#include "client/io/frame_source.h"
+#include "client/rpc/uploader.h"
 #include "core/io/image.h"
 #include "core/store/sqlite_store.h"
 #include "gmock/gmock.h"

@@ -32,7 +32,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
-#include "client/client.h"
+#include "client/rpc/client.h"
 #include "core/io/image.h"
 #include "gmock/gmock.h"
 #include "grpc/health/v1/health.grpc.pb.h"

@@ -35,7 +35,7 @@ transeg_fuzz_target(pickle DEPS transeg_core_io)
 transeg_fuzz_target(image DEPS transeg_core_io)
 transeg_fuzz_target(label_map DEPS transeg_core_data)
 # ToLabelIds is compiled in from its source rather than linked from
-# transeg_server_lib, so the fuzz build need not build the whole server.
+# transeg_server, so the fuzz build need not build the whole server.
 transeg_fuzz_target(mask_request
-  SRCS "${PROJECT_SOURCE_DIR}/server/proto_convert.cc"
+  SRCS "${PROJECT_SOURCE_DIR}/server/rpc/proto_convert.cc"
   DEPS transeg_proto transeg_core_data opencv_core)

@@ -5,7 +5,7 @@
 #include <string>
 
 #include "core/data/ontology.h"
-#include "server/proto_convert.h"
+#include "server/rpc/proto_convert.h"
 #include "tests/fuzz/fuzz_target.h"
 #include "transeg/v1/labelling.pb.h"
 

@@ -2,7 +2,7 @@
 // from tests/server/testdata (make_certs.sh), the sample tokens file, every
 // RPC of both services called with every role's token, bad tokens, mTLS,
 // untrusted CAs, bad configuration, and tokens over a unix socket.
-#include "server/auth.h"
+#include "server/ops/auth.h"
 
 #include <cstdlib>
 #include <fstream>
@@ -21,7 +21,7 @@
 #include "grpcpp/security/auth_context.h"
 #include "gtest/gtest.h"
 #include "server/server.h"
-#include "server/telemetry.h"
+#include "server/ops/telemetry.h"
 #include "tests/testing/sample_data.h"
 #include "transeg/v1/labelling.grpc.pb.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
@@ -168,9 +168,9 @@ class AuthTest : public ::testing::Test {
     options.listen_address = "127.0.0.1:0";
     options.metrics_address = "";
     options.data_dir = data_dir_.path() / "store";
-    options.tls_cert_file = TestData("server.pem");
-    options.tls_key_file = TestData("server.key");
-    options.auth_config_file = TestData("tokens.json");
+    options.security.tls_cert_file = TestData("server.pem");
+    options.security.tls_key_file = TestData("server.key");
+    options.security.auth_config_file = TestData("tokens.json");
     return options;
   }
 
@@ -350,7 +350,7 @@ TEST_F(AuthTest, PlaintextClientsAndUntrustedCasCannotConnect) {
 
 TEST_F(AuthTest, MutualTlsRequiresAClientCertificateOfTheClientCa) {
   ServerOptions options = SecureOptions();
-  options.tls_client_ca_file = TestData("ca.pem");
+  options.security.tls_client_ca_file = TestData("ca.pem");
   ASSERT_NO_FATAL_FAILURE(Start(options));
   const std::string method = "/transeg.v1.LabellingService/ListSequences";
   EXPECT_EQ(
@@ -373,8 +373,8 @@ TEST_F(AuthTest, MutualTlsRequiresAClientCertificateOfTheClientCa) {
 
 TEST_F(AuthTest, MutualTlsWithoutTokensAdmitsEveryCertifiedClient) {
   ServerOptions options = SecureOptions();
-  options.tls_client_ca_file = TestData("ca.pem");
-  options.auth_config_file = "";
+  options.security.tls_client_ca_file = TestData("ca.pem");
+  options.security.auth_config_file = "";
   ASSERT_NO_FATAL_FAILURE(Start(options));
   const grpc::Status status =
       CallMethod(Channel(TlsCredentials("ca.pem", "client.pem", "client.key")),
@@ -428,7 +428,7 @@ TEST_F(AuthTest, BadTokensFilesStopTheStartNamingFileAndProblem) {
         (data_dir_.path() / absl::StrCat("tokens", index++, ".json")).string();
     std::ofstream(file) << c.contents;
     ServerOptions options = SecureOptions();
-    options.auth_config_file = file;
+    options.security.auth_config_file = file;
     const absl::StatusOr<std::unique_ptr<Server>> server =
         Server::Start(options);
     ASSERT_FALSE(server.ok());
@@ -437,7 +437,7 @@ TEST_F(AuthTest, BadTokensFilesStopTheStartNamingFileAndProblem) {
     EXPECT_THAT(server.status().message(), HasSubstr(c.problem));
   }
   ServerOptions options = SecureOptions();
-  options.auth_config_file = (data_dir_.path() / "absent.json").string();
+  options.security.auth_config_file = (data_dir_.path() / "absent.json").string();
   const absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
   ASSERT_FALSE(server.ok());
   EXPECT_EQ(server.status().code(), absl::StatusCode::kInvalidArgument);
@@ -454,44 +454,44 @@ TEST_F(AuthTest, InconsistentSecurityOptionsStopTheStart) {
   std::vector<Case> cases;
   {
     ServerOptions o = SecureOptions();
-    o.tls_cert_file = "";
-    o.tls_key_file = "";
+    o.security.tls_cert_file = "";
+    o.security.tls_key_file = "";
     cases.push_back({"tokens over plaintext TCP", o, "need TLS"});
   }
   {
     ServerOptions o = SecureOptions();
-    o.tls_key_file = "";
+    o.security.tls_key_file = "";
     cases.push_back({"certificate without key", o, "both a certificate"});
   }
   {
     ServerOptions o = SecureOptions();
-    o.tls_cert_file = "";
-    o.tls_key_file = "";
-    o.auth_config_file = "";
-    o.tls_client_ca_file = TestData("ca.pem");
+    o.security.tls_cert_file = "";
+    o.security.tls_key_file = "";
+    o.security.auth_config_file = "";
+    o.security.tls_client_ca_file = TestData("ca.pem");
     cases.push_back({"client CA without TLS", o, "--tls_client_ca"});
   }
   {
     ServerOptions o = SecureOptions();
-    o.tls_key_file = TestData("server.pem");
+    o.security.tls_key_file = TestData("server.pem");
     cases.push_back(
         {"certificate as key", o, "no unencrypted PEM private key"});
   }
   {
     ServerOptions o = SecureOptions();
-    o.tls_key_file = TestData("client.key");
+    o.security.tls_key_file = TestData("client.key");
     cases.push_back({"another certificate's key", o,
                      "client.key is not the key of --tls_cert"});
   }
   {
     ServerOptions o = SecureOptions();
-    o.tls_cert_file = TestData("tokens.json");
+    o.security.tls_cert_file = TestData("tokens.json");
     cases.push_back(
         {"JSON as certificate", o, "tokens.json: no PEM certificate"});
   }
   {
     ServerOptions o = SecureOptions();
-    o.tls_client_ca_file = TestData("absent.pem");
+    o.security.tls_client_ca_file = TestData("absent.pem");
     cases.push_back({"missing client CA", o, "absent.pem: cannot read"});
   }
   for (const Case& c : cases) {
@@ -506,8 +506,8 @@ TEST_F(AuthTest, InconsistentSecurityOptionsStopTheStart) {
 
 TEST_F(AuthTest, TokensOverAUnixSocketUseLocalCredentials) {
   ServerOptions options = SecureOptions();
-  options.tls_cert_file = "";
-  options.tls_key_file = "";
+  options.security.tls_cert_file = "";
+  options.security.tls_key_file = "";
   options.listen_address =
       absl::StrCat("unix:", (data_dir_.path() / "auth.sock").string());
   ASSERT_NO_FATAL_FAILURE(Start(options));

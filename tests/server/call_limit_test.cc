@@ -3,7 +3,7 @@
 // A call beyond a cap is RESOURCE_EXHAUSTED with a message naming the cap and
 // its flag, the running call is not disturbed, and once the client has seen
 // it end the next call is served at once.
-#include "server/call_limit.h"
+#include "server/ops/call_limit.h"
 
 #include "core/io/image.h"
 #include "gmock/gmock.h"

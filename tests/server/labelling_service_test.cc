@@ -8,9 +8,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "client/client.h"
-#include "client/frame_source.h"
-#include "client/uploader.h"
+#include "client/rpc/client.h"
+#include "client/io/frame_source.h"
+#include "client/rpc/uploader.h"
 #include "core/data/ontology.h"
 #include "core/io/image.h"
 #include "core/store/sqlite_store.h"

@@ -1,4 +1,4 @@
-#include "server/model_catalog.h"
+#include "server/models/model_catalog.h"
 
 #include <fstream>
 #include <functional>

@@ -8,7 +8,7 @@
 
 #include "absl/synchronization/notification.h"
 #include "absl/time/clock.h"
-#include "client/client.h"
+#include "client/rpc/client.h"
 #include "core/io/image.h"
 #include "core/store/sqlite_store.h"
 #include "gmock/gmock.h"

@@ -4,7 +4,7 @@
 // core/eval; ExtractFeatures against core/features and core/vit directly;
 // and a catalogue of bad inputs, each with its code, after which the server
 // still serves.
-#include "server/segmentation_service.h"
+#include "server/rpc/segmentation_service.h"
 
 #include <filesystem>
 #include <fstream>
@@ -23,10 +23,10 @@
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "opencv2/imgcodecs.hpp"
-#include "server/call_limit.h"
-#include "server/model_registry.h"
+#include "server/ops/call_limit.h"
+#include "server/models/model_directory.h"
 #include "server/server.h"
-#include "server/telemetry.h"
+#include "server/ops/telemetry.h"
 #include "tests/server/server_fixture.h"
 #include "tests/testing/sample_data.h"
 #include "tests/testing/test_images.h"

@@ -29,7 +29,7 @@
 #include "gmock/gmock.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
-#include "server/frame_selection.h"
+#include "server/jobs/frame_selection.h"
 #include "server/server.h"
 #include "tests/server/server_fixture.h"
 #include "tests/testing/sample_data.h"

@@ -1,0 +1,382 @@
+// `transeg demo`: the main job, end to end, through the real gRPC services
+// (embedded by default, or --server). For a synthetic off-road sequence
+// (seeded, core/data) and, when the sample data is present, the DAVIS
+// blackswan sequence, it:
+//   1. uploads the frames (resumable: a re-run sends nothing),
+//   2. picks keyframes with automatic data selection (SelectFrames),
+//   3. annotates them from ground truth, as a simulated annotator would
+//      (SubmitMasks), and uploads the ground truth of every frame for
+//      scoring (SubmitMasks, kind GROUND_TRUTH, what CI does),
+//   4. propagates the masks to every frame (Propagate),
+//   5. scores the stored results against the ground truth (Score),
+// then downloads the stored results (GetSegmentation) and writes an HTML
+// report (client/demo_report.h), printing where it is.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <functional>
+#include <optional>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "client/commands/command_support.h"
+#include "client/commands/commands.h"
+#include "client/commands/connection.h"
+#include "client/io/demo_report.h"
+#include "client/io/progress_bar.h"
+#include "client/rpc/uploader.h"
+#include "core/data/ontology.h"
+#include "core/data/synthetic.h"
+#include "core/io/image.h"
+#include "core/util/status_macros.h"
+#include "opencv2/imgcodecs.hpp"
+
+namespace transeg::client {
+namespace {
+
+// One sequence the demo runs the loop on: its frames and ground-truth label
+// files, in index order.
+struct DemoInput {
+  std::string sequence_id;
+  std::string source;
+  const data::Ontology* ontology = nullptr;
+  std::vector<std::filesystem::path> frames;
+  std::vector<std::filesystem::path> labels;
+  bool score_jf = false;
+};
+
+std::vector<std::filesystem::path> SortedFiles(const std::filesystem::path& dir,
+                                               const std::string& extension) {
+  std::vector<std::filesystem::path> files;
+  std::error_code ec;
+  for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
+    if (entry.path().extension() == extension) files.push_back(entry.path());
+  }
+  std::sort(files.begin(), files.end());
+  return files;
+}
+
+// The DAVIS 2016 folder to use: --davis, else $TRANSEG_SAMPLE_DATA/davis2016,
+// else ../shared/data/davis2016; nullopt when absent or --no-davis.
+std::optional<std::filesystem::path> DavisRoot(const CommandLine& line) {
+  if (line.Has("no-davis")) return std::nullopt;
+  std::vector<std::filesystem::path> candidates;
+  if (line.Has("davis")) {
+    candidates.push_back(line.Get("davis"));
+  } else {
+    if (const char* env = std::getenv("TRANSEG_SAMPLE_DATA")) {
+      candidates.push_back(std::filesystem::path(env) / "davis2016");
+    }
+    candidates.push_back("../shared/data/davis2016");
+  }
+  for (const auto& dir : candidates) {
+    if (std::filesystem::is_directory(dir / "JPEGImages/480p/blackswan")) {
+      return dir;
+    }
+  }
+  return std::nullopt;
+}
+
+double SecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+      .count();
+}
+
+// Times `stage` into `timings`.
+absl::Status Timed(const std::string& stage, std::vector<StageTiming>& timings,
+                   const std::function<absl::Status()>& body) {
+  const auto start = std::chrono::steady_clock::now();
+  absl::Status status = body();
+  timings.push_back({stage, SecondsSince(start)});
+  return status;
+}
+
+// Submits the ground-truth ids (`labels`, one per frame) of `indices` as
+// masks of `kind`.
+absl::Status SubmitLabels(Client& client, const DemoInput& input,
+                          const std::vector<cv::Mat>& labels,
+                          const std::vector<int64_t>& indices,
+                          v1::MaskKind kind, const std::string& author,
+                          bool show_progress) {
+  std::unique_ptr<Client::MaskStream> stream = client.StartSubmitMasks();
+  ProgressBar progress(
+      absl::StrCat(
+          kind == v1::MASK_KIND_GROUND_TRUTH ? "ground truth " : "annotate ",
+          input.sequence_id),
+      static_cast<int64_t>(indices.size()));
+  for (int64_t index : indices) {
+    const cv::Mat& ids = labels[index];
+    std::vector<uchar> png;
+    if (!cv::imencode(".png", ids, png)) {
+      return absl::InternalError("PNG encoding of a label map failed");
+    }
+    v1::Mask mask;
+    mask.set_sequence_id(input.sequence_id);
+    mask.set_index(index);
+    mask.mutable_labels()->set_width(ids.cols);
+    mask.mutable_labels()->set_height(ids.rows);
+    mask.mutable_labels()->set_png(png.data(), png.size());
+    mask.set_ontology(input.ontology->name());
+    mask.set_annotator(author);
+    mask.set_kind(kind);
+    if (!stream->Write(mask)) break;  // Finish says why.
+    if (show_progress) progress.Advance(1, static_cast<int64_t>(png.size()));
+  }
+  TRANSEG_RETURN_IF_ERROR(stream->Finish().status());
+  if (show_progress) progress.Finish();
+  return absl::OkStatus();
+}
+
+// Runs the whole loop on one sequence and gathers what the report shows.
+absl::StatusOr<DemoSequenceResult> RunLoop(Client& client,
+                                           const DemoInput& input, int budget,
+                                           bool show_progress,
+                                           std::vector<StageTiming>& timings) {
+  const std::string& id = input.sequence_id;
+  const int64_t n = static_cast<int64_t>(input.frames.size());
+  DemoSequenceResult result;
+  result.sequence_id = id;
+  result.source = input.source;
+  result.ontology = input.ontology;
+  result.score_is_jf = input.score_jf;
+  // The ground truth is read once: the simulated annotator, the scoring
+  // upload and the report all use these ids.
+  for (const std::filesystem::path& file : input.labels) {
+    TRANSEG_ASSIGN_OR_RETURN(cv::Mat ids,
+                             data::ReadLabelMap(file, *input.ontology));
+    result.ground_truth.push_back(std::move(ids));
+  }
+
+  std::printf("[%s] upload %lld frames\n", id.c_str(),
+              static_cast<long long>(n));
+  TRANSEG_RETURN_IF_ERROR(Timed(absl::StrCat(id, ": upload"), timings, [&] {
+    TRANSEG_ASSIGN_OR_RETURN(
+        std::unique_ptr<FrameSource> source,
+        OpenFrameSource(input.frames.front().parent_path()));
+    UploadOptions upload;
+    upload.sequence_id = id;
+    upload.camera_id = "demo";
+    upload.show_progress = show_progress;
+    TRANSEG_ASSIGN_OR_RETURN(const UploadReport report,
+                             UploadFrames(client, *source, upload));
+    std::printf("      sent %lld frames (%.1f MB), %lld already stored\n",
+                static_cast<long long>(report.frames_sent),
+                report.bytes_sent / 1e6,
+                static_cast<long long>(report.frames_skipped));
+    return absl::OkStatus();
+  }));
+
+  TRANSEG_RETURN_IF_ERROR(
+      Timed(absl::StrCat(id, ": select keyframes (ADS)"), timings, [&] {
+        v1::SelectRequest request;
+        request.add_sequence_ids(id);
+        request.set_budget_per_sequence(budget);
+        request.set_strategy(v1::SELECTION_STRATEGY_DIVERSITY);
+        return client.SelectFrames(request, [&](v1::Pick& pick) {
+          result.keyframes.push_back(pick.index());
+          return true;
+        });
+      }));
+  std::string picked;
+  for (int64_t k : result.keyframes) absl::StrAppend(&picked, " ", k);
+  std::printf("[%s] ADS picked %zu keyframes:%s\n", id.c_str(),
+              result.keyframes.size(), picked.c_str());
+
+  std::vector<int64_t> all(n);
+  for (int64_t i = 0; i < n; ++i) all[i] = i;
+  TRANSEG_RETURN_IF_ERROR(
+      Timed(absl::StrCat(id, ": annotate keyframes (simulated)"), timings, [&] {
+        return SubmitLabels(client, input, result.ground_truth,
+                            result.keyframes, v1::MASK_KIND_ANNOTATION,
+                            "demo-annotator", show_progress);
+      }));
+  TRANSEG_RETURN_IF_ERROR(
+      Timed(absl::StrCat(id, ": upload ground truth"), timings, [&] {
+        return SubmitLabels(client, input, result.ground_truth, all,
+                            v1::MASK_KIND_GROUND_TRUTH, "demo-ci",
+                            show_progress);
+      }));
+
+  std::printf("[%s] propagate (bidirectional) from the keyframes\n",
+              id.c_str());
+  TRANSEG_RETURN_IF_ERROR(Timed(absl::StrCat(id, ": propagate"), timings, [&] {
+    v1::PropagateRequest request;
+    request.set_sequence_id(id);
+    request.set_mode(v1::PROPAGATION_MODE_BIDIRECTIONAL);
+    ProgressBar progress(absl::StrCat("propagate ", id), n);
+    TRANSEG_RETURN_IF_ERROR(
+        client.Propagate(request, [&](v1::FrameSegmentation& frame) {
+          result.model = frame.model();
+          if (show_progress) progress.Advance(1, frame.labels().png().size());
+          return true;
+        }));
+    if (show_progress) progress.Finish();
+    return absl::OkStatus();
+  }));
+
+  TRANSEG_RETURN_IF_ERROR(Timed(absl::StrCat(id, ": score"), timings, [&] {
+    v1::ScoreRequest request;
+    request.set_sequence_id(id);
+    request.set_metric(input.score_jf ? v1::METRIC_JF : v1::METRIC_MIOU);
+    request.set_ontology(input.ontology->name());
+    TRANSEG_ASSIGN_OR_RETURN(result.score, client.Score(request));
+    return absl::OkStatus();
+  }));
+  if (input.score_jf) {
+    std::printf("[%s] J&F %.3f (J %.3f, F %.3f) over %lld frames\n", id.c_str(),
+                result.score.j_and_f(), result.score.j().mean(),
+                result.score.f().mean(),
+                static_cast<long long>(result.score.frames()));
+  } else {
+    std::printf("[%s] mIoU %.3f, pixel accuracy %.3f over %lld frames\n",
+                id.c_str(), result.score.miou(), result.score.pixel_accuracy(),
+                static_cast<long long>(result.score.frames()));
+  }
+
+  // The report shows the stored results as the server returns them.
+  result.predictions.assign(n, cv::Mat());
+  v1::GetSegmentationRequest request;
+  request.set_sequence_id(id);
+  absl::Status decode_error;
+  TRANSEG_RETURN_IF_ERROR(
+      client.GetSegmentation(request, [&](v1::FrameSegmentation& frame) {
+        absl::StatusOr<cv::Mat> ids =
+            data::DecodeLabelMap(frame.labels().png(), *input.ontology);
+        if (!ids.ok() || frame.index() < 0 || frame.index() >= n) {
+          decode_error = absl::DataLossError(
+              absl::StrCat("stored result of frame ", id, "/", frame.index(),
+                           " does not decode: ", ids.status().message()));
+          return false;
+        }
+        result.predictions[frame.index()] = *ids;
+        return true;
+      }));
+  TRANSEG_RETURN_IF_ERROR(decode_error);
+  for (int64_t i = 0; i < n; ++i) {
+    TRANSEG_ASSIGN_OR_RETURN(cv::Mat frame, io::ReadImageFile(input.frames[i]));
+    if (result.predictions[i].empty()) {
+      return absl::DataLossError(
+          absl::StrCat("the server stored no result for frame ", id, "/", i));
+    }
+    result.frames.push_back(std::move(frame));
+  }
+  return result;
+}
+
+absl::Status Demo(const CommandLine& line) {
+  data::SyntheticOptions synthetic;
+  TRANSEG_ASSIGN_OR_RETURN(const int64_t frames, line.GetInt("frames", 30));
+  TRANSEG_ASSIGN_OR_RETURN(const int64_t width,
+                           line.GetInt("width", synthetic.width));
+  TRANSEG_ASSIGN_OR_RETURN(const int64_t height,
+                           line.GetInt("height", synthetic.height));
+  TRANSEG_ASSIGN_OR_RETURN(const int64_t seed, line.GetInt("seed", 1));
+  TRANSEG_ASSIGN_OR_RETURN(const double difficulty,
+                           line.GetDouble("difficulty", synthetic.difficulty));
+  TRANSEG_ASSIGN_OR_RETURN(const int64_t budget, line.GetInt("budget", 3));
+  synthetic.num_frames = static_cast<int>(frames);
+  synthetic.width = static_cast<int>(width);
+  synthetic.height = static_cast<int>(height);
+  synthetic.seed = static_cast<uint64_t>(seed);
+  synthetic.difficulty = difficulty;
+  TRANSEG_ASSIGN_OR_RETURN(const data::SyntheticSequence sequence,
+                           data::SyntheticSequence::Create(synthetic));
+  const bool show_progress = !line.Has("no-progress");
+
+  // Rendered frames, labels and the report go under --out.
+  const std::filesystem::path out = line.Get("out", "transeg-demo");
+  const std::filesystem::path rendered = out / "synthetic";
+  std::printf(
+      "rendering %d synthetic off-road frames (%dx%d, difficulty %.2f, seed "
+      "%llu) into %s\n",
+      synthetic.num_frames, synthetic.width, synthetic.height,
+      synthetic.difficulty, static_cast<unsigned long long>(synthetic.seed),
+      rendered.c_str());
+  // A clean folder: frames of an earlier run with more frames must not be
+  // uploaded with this one.
+  std::error_code ec;
+  std::filesystem::remove_all(rendered, ec);
+  TRANSEG_RETURN_IF_ERROR(data::WriteSyntheticSequence(sequence, rendered));
+
+  std::vector<DemoInput> inputs;
+  inputs.push_back(
+      // Every rendering parameter is in the name: other parameters give
+      // other frames, which must not meet under one sequence.
+      {.sequence_id =
+           absl::StrFormat("demo-offroad-seed%d-%dx%d-%df-d%.0f",
+                           synthetic.seed, synthetic.width, synthetic.height,
+                           synthetic.num_frames, 100 * synthetic.difficulty),
+       .source = absl::StrFormat("synthetic off-road, seed %d, difficulty %.2f",
+                                 synthetic.seed, synthetic.difficulty),
+       .ontology = &data::Ontology::Rellis3d(),
+       .frames = SortedFiles(rendered / "images", ".png"),
+       .labels = SortedFiles(rendered / "labels", ".png"),
+       .score_jf = false});
+  if (const std::optional<std::filesystem::path> davis = DavisRoot(line)) {
+    inputs.push_back(
+        {.sequence_id = "demo-davis-blackswan",
+         .source = absl::StrCat("DAVIS 2016 blackswan (", davis->string(), ")"),
+         .ontology = &data::Ontology::Davis(),
+         .frames = SortedFiles(*davis / "JPEGImages/480p/blackswan", ".jpg"),
+         .labels = SortedFiles(*davis / "Annotations/480p/blackswan", ".png"),
+         .score_jf = true});
+  } else {
+    std::printf("DAVIS sample data not found: synthetic sequence only\n");
+  }
+  for (const DemoInput& input : inputs) {
+    if (input.frames.empty() || input.frames.size() != input.labels.size()) {
+      return absl::FailedPreconditionError(
+          absl::StrCat(input.source, ": ", input.frames.size(), " frames but ",
+                       input.labels.size(), " label files"));
+    }
+  }
+
+  TRANSEG_ASSIGN_OR_RETURN(Connection connection, OpenConnection(line));
+  std::printf("server: %s\n", connection.embedded
+                                  ? "embedded (this process, real gRPC)"
+                                  : line.Get("server").c_str());
+  std::vector<StageTiming> timings;
+  std::vector<DemoSequenceResult> results;
+  for (const DemoInput& input : inputs) {
+    TRANSEG_ASSIGN_OR_RETURN(
+        DemoSequenceResult result,
+        RunLoop(*connection.client, input, static_cast<int>(budget),
+                show_progress, timings));
+    results.push_back(std::move(result));
+  }
+  const std::filesystem::path report = out / "report";
+  TRANSEG_RETURN_IF_ERROR(WriteDemoReport(results, timings, report));
+  std::printf("report: %s\n",
+              std::filesystem::absolute(report / "index.html").c_str());
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+int RunDemo(const std::vector<std::string>& args) {
+  const CommandSpec spec{
+      "demo",
+      "[--out DIR] [--frames N] [--budget K] [--width W] [--height H] "
+      "[--difficulty D] [--seed S] [--davis DIR | --no-davis]",
+      {
+          {"out", "DIR",
+           "rendered frames and the report go here (default ./transeg-demo)"},
+          {"frames", "N", "synthetic frames to render (default 30)"},
+          {"budget", "K", "keyframes ADS picks per sequence (default 3)"},
+          {"width", "W", "frame width in pixels (default 480)"},
+          {"height", "H", "frame height in pixels (default 320)"},
+          {"difficulty", "D",
+           "0 easy .. 1 hard: motion, occlusion, lighting (default 0.5)"},
+          {"seed", "S",
+           "world seed; equal seeds give identical frames (default 1)"},
+          {"davis", "DIR",
+           "DAVIS 2016 folder (default: $TRANSEG_SAMPLE_DATA/davis2016 or "
+           "../shared/data/davis2016 when present)"},
+          {"no-davis", "", "synthetic sequence only"},
+          {"no-progress", "", "do not draw progress bars"},
+      }};
+  return RunCommand(spec, args, Demo);
+}
+
+}  // namespace transeg::client

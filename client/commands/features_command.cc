@@ -1,0 +1,56 @@
+// `transeg features`: DINO ViT features of one image as .npy files
+// (docs/cli-contract.md). Runs locally through core/vit on a local weight
+// file; --server is not needed (the ExtractFeatures RPC serves the models of
+// a server's --model_dir instead).
+#include <algorithm>
+#include <thread>
+
+#include "client/commands/command_support.h"
+#include "client/commands/commands.h"
+#include "core/util/status_macros.h"
+#include "core/vit/features_export.h"
+
+namespace transeg::client {
+namespace {
+
+absl::Status Features(const CommandLine& line) {
+  TRANSEG_ASSIGN_OR_RETURN(const std::string model, line.Require("model"));
+  TRANSEG_ASSIGN_OR_RETURN(const std::string image, line.Require("image"));
+  TRANSEG_ASSIGN_OR_RETURN(const std::string out, line.Require("out"));
+  vit::FeaturesOptions options;
+  options.attention = line.Has("attention");
+  if (line.Has("resize")) {
+    TRANSEG_RETURN_IF_ERROR(
+        vit::ParseResizeArgument(line.Get("resize"), &options));
+  }
+  TRANSEG_ASSIGN_OR_RETURN(
+      const int64_t threads,
+      line.GetInt("threads",
+                  std::max(1u, std::thread::hardware_concurrency())));
+  options.num_threads = static_cast<int>(threads);
+  return vit::RunFeaturesCommand(model, image, out, options);
+}
+
+}  // namespace
+
+int RunFeatures(const std::vector<std::string>& args) {
+  const CommandSpec spec{
+      "features",
+      "--model FILE --image IMG --out DIR [--attention] [--resize HxW] "
+      "[--threads N]",
+      {
+          {"model", "FILE",
+           "ViT weights: .safetensors (DINO or HF names) or DINO .pth"},
+          {"image", "IMG",
+           "JPEG/PNG image, used at its size cropped to the patch grid"},
+          {"out", "DIR",
+           "writes patch_tokens.npy, cls_token.npy (and attention.npy)"},
+          {"attention", "",
+           "also write the last block's attention [heads, 1+N, 1+N]"},
+          {"resize", "HxW", "resize bilinearly to H x W first"},
+          {"threads", "N", "threads for the forward pass (default: all cores)"},
+      }};
+  return RunCommand(spec, args, Features);
+}
+
+}  // namespace transeg::client

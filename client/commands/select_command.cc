@@ -1,0 +1,68 @@
+// `transeg select`: automatic data selection (farthest point sampling with
+// optional uncertainty, eq. 2 / eq. 3 of the design) over descriptors in a
+// .npy file or computed from a folder of frames (docs/cli-contract.md).
+// Runs locally through core/selection; SelectFrames over stored sequences is
+// the LabellingService's job, and --server is not needed here.
+#include "core/selection/select_command.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <thread>
+
+#include "client/commands/command_support.h"
+#include "client/commands/commands.h"
+#include "core/util/status_macros.h"
+
+namespace transeg::client {
+namespace {
+
+absl::Status Select(const CommandLine& line) {
+  if (!line.Has("budget")) {
+    return absl::InvalidArgumentError("--budget is required");
+  }
+  selection::SelectCommandOptions options;
+  options.features = line.Get("features");
+  options.uncertainty = line.Get("uncertainty");
+  options.model = line.Get("model");
+  options.frames = line.Get("frames");
+  TRANSEG_ASSIGN_OR_RETURN(options.lambda, line.GetDouble("lambda", 0.0));
+  TRANSEG_ASSIGN_OR_RETURN(const int64_t first, line.GetInt("first", 0));
+  TRANSEG_ASSIGN_OR_RETURN(const int64_t budget, line.GetInt("budget", 0));
+  TRANSEG_ASSIGN_OR_RETURN(const std::string json, line.Require("json"));
+  TRANSEG_ASSIGN_OR_RETURN(
+      const int64_t threads,
+      line.GetInt("threads",
+                  std::max(1u, std::thread::hardware_concurrency())));
+  options.first = static_cast<int>(first);
+  options.budget = static_cast<int>(budget);
+  options.json_out = json;
+  options.num_threads = static_cast<int>(threads);
+  TRANSEG_ASSIGN_OR_RETURN(const std::vector<selection::Pick> picks,
+                           selection::RunSelectCommand(options));
+  std::printf("%zu picks written to %s\n", picks.size(), json.c_str());
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+int RunSelect(const std::vector<std::string>& args) {
+  const CommandSpec spec{
+      "select",
+      "(--features FILE.npy [--uncertainty FILE.npy --lambda L] [--first I] | "
+      "--model FILE|builtin --frames DIR) --budget K --json OUT",
+      {
+          {"features", "FILE.npy",
+           "float32 [N, d] descriptors, one row per frame"},
+          {"uncertainty", "FILE.npy", "float32 [N] per-frame uncertainty E"},
+          {"lambda", "L", "weight of the uncertainty (eq. 3)"},
+          {"first", "I", "index of the first pick (default 0)"},
+          {"model", "FILE|builtin", "descriptors from a model over --frames"},
+          {"frames", "DIR", "folder of frames (*.jpg, *.png, sorted by name)"},
+          {"budget", "K", "frames to pick"},
+          {"json", "OUT", "writes {\"picks\": [...], \"scores\": [...]}"},
+          {"threads", "N", "worker threads (default: all cores)"},
+      }};
+  return RunCommand(spec, args, Select);
+}
+
+}  // namespace transeg::client

@@ -1,0 +1,72 @@
+// File: server/jobs/frame_selection.h
+//
+// What SelectFrames computes, apart from streaming: a SelectRequest checked
+// and resolved against the Store and the ModelRegistry, descriptors of
+// every stored frame, the student's uncertainty when asked for, and core's
+// selection (core/selection: SelectPerSequence or SelectGlobal, eq. 2 or
+// eq. 3). Seeds of R_A: the sequence's picks of earlier rounds (in round
+// and rank order), then its annotated frames; a sequence with none starts
+// at first_index. Only new picks are returned. The caller stores them
+// (Store::PutPicks) before acknowledging any.
+//
+// Students (DIVERSITY_UNCERTAINTY): the label-entropy student propagates
+// the annotated masks of each sequence; the depth student (STUDENT_DEPTH)
+// is trained per sequence on its R_A rows (seeds, or the first pick) with
+// the patch features of the descriptor extractor (the builtin one for the
+// DEPTH source) and the teacher sde model's pseudo-depth.
+//
+// Heavy: it decodes every frame of every sequence (twice with the
+// uncertainty strategy). Run it on a worker thread, never on a gRPC
+// callback thread.
+#ifndef TRANSEG_SERVER_JOBS_FRAME_SELECTION_H_
+#define TRANSEG_SERVER_JOBS_FRAME_SELECTION_H_
+
+#include <functional>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/store/store.h"
+#include "server/models/model_directory.h"
+#include "transeg/v1/labelling.pb.h"
+
+namespace transeg::server {
+
+// lambda_E when SelectRequest.lambda is 0 (unset): Hoyer's value.
+inline constexpr double kDefaultSelectionLambda = 1000.0;
+
+struct FrameSelection {
+  // The round's new picks in pick order; rank is the position in it.
+  std::vector<store::PickRecord> picks;
+  // frames[k]: the stored frame of picks[k].
+  std::vector<store::FrameRecord> frames;
+};
+
+// Runs the selection `request` describes. `cancelled` is polled between
+// frames; when it returns true the work stops with CANCELLED.
+// Errors (the offending sequence, frame or field named):
+//   INVALID_ARGUMENT: no sequence or a repeated one; budgets negative or not
+//     exactly one > 0; a budget larger than the frames not yet picked or
+//     annotated, or a global budget below one pick for each sequence
+//     without seeds; negative or non-finite lambda; negative round or
+//     first_index; unknown strategy, student or descriptor source; a model
+//     with the BUILTIN source, or none with a VIT_* source; none with the
+//     DEPTH source while the server serves sde models; a model of the
+//     wrong kind for the source or as depth_model (model and kind named);
+//     a student with DIVERSITY, a depth_model without STUDENT_DEPTH;
+//   NOT_FOUND: unknown sequence or model (the models of the kind listed);
+//   OUT_OF_RANGE: first_index is not a stored frame of a sequence that
+//     needs a first pick;
+//   FAILED_PRECONDITION: the label-entropy student for a sequence without
+//     annotated frames or whose masks hold no non-void class; DEPTH on a
+//     server serving no sde model; STUDENT_DEPTH without a teacher (neither
+//     depth_model nor the DEPTH source's model set);
+//   CANCELLED: `cancelled` returned true;
+//   those of the store (DATA_LOSS for a corrupt frame) and of decoding.
+// Thread-safe: `store` and `models` are only read.
+absl::StatusOr<FrameSelection> SelectFramesFromStore(
+    const store::Store& store, const ModelRegistry& models,
+    const v1::SelectRequest& request, const std::function<bool()>& cancelled);
+
+}  // namespace transeg::server
+
+#endif  // TRANSEG_SERVER_JOBS_FRAME_SELECTION_H_

@@ -1,0 +1,388 @@
+// File: server/rpc/propagate_reactor.cc
+#include "server/rpc/propagate_reactor.h"
+
+#include <algorithm>
+#include <limits>
+#include <map>
+#include <utility>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "core/data/ontology.h"
+#include "core/features/vit_feature_extractor.h"
+#include "core/io/image.h"
+#include "core/propagation/propagate_sequence.h"
+#include "core/util/status_macros.h"
+#include "opencv2/imgcodecs.hpp"
+#include "proto/grpc_status.h"
+
+namespace transeg::server {
+namespace {
+
+std::string FrameName(const std::string& sequence, int64_t index) {
+  return absl::StrCat(sequence, "/", index);
+}
+
+// The stored frames of one sequence, in index order.
+class StoredFrames final : public propagation::FrameSource {
+ public:
+  StoredFrames(const store::Store* store,
+               std::vector<store::FrameRecord> records)
+      : store_(store), records_(std::move(records)) {}
+
+  int size() const override { return static_cast<int>(records_.size()); }
+  absl::StatusOr<cv::Mat> Read(int t) const override {
+    const store::FrameRecord& r = records_[t];
+    TRANSEG_ASSIGN_OR_RETURN(std::string bytes,
+                             store_->ReadFrame(r.sequence_id, r.index));
+    absl::StatusOr<cv::Mat> bgr = io::DecodeImage(bytes);
+    if (!bgr.ok()) {
+      return absl::Status(bgr.status().code(),
+                          absl::StrCat("frame ", Name(t), ": ",
+                                       std::string(bgr.status().message())));
+    }
+    return bgr;
+  }
+  std::string Name(int t) const override {
+    return FrameName(records_[t].sequence_id, records_[t].index);
+  }
+
+  const store::FrameRecord& record(int t) const { return records_[t]; }
+
+ private:
+  const store::Store* const store_;
+  const std::vector<store::FrameRecord> records_;
+};
+
+// A request parameter: 0 gives the default, negative values are refused.
+template <typename T>
+absl::StatusOr<T> Parameter(const char* name, T value, T default_value) {
+  if (value < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(name, " ", value, " is negative (0 = the default ",
+                     default_value, ")"));
+  }
+  return value == 0 ? default_value : value;
+}
+
+absl::StatusOr<propagation::PropagateSequenceOptions> ToOptions(
+    const v1::PropagateRequest& request) {
+  propagation::PropagateSequenceOptions options;
+  switch (request.mode()) {
+    case v1::PROPAGATION_MODE_UNSPECIFIED:
+    case v1::PROPAGATION_MODE_FORWARD:
+      options.mode = propagation::PropagationMode::kForward;
+      break;
+    case v1::PROPAGATION_MODE_BIDIRECTIONAL:
+      options.mode = propagation::PropagationMode::kBidirectional;
+      break;
+    default:
+      return absl::InvalidArgumentError(
+          absl::StrCat("unknown propagation mode ", request.mode()));
+  }
+  propagation::PropagationOptions& p = options.propagation;
+  TRANSEG_ASSIGN_OR_RETURN(
+      options.short_side,
+      Parameter("short_side", request.short_side(), options.short_side));
+  TRANSEG_ASSIGN_OR_RETURN(p.topk, Parameter("topk", request.topk(), p.topk));
+  TRANSEG_ASSIGN_OR_RETURN(
+      p.n_last_frames,
+      Parameter("n_last_frames", request.n_last_frames(), p.n_last_frames));
+  TRANSEG_ASSIGN_OR_RETURN(
+      p.neighborhood,
+      Parameter("neighborhood", request.neighborhood(), p.neighborhood));
+  TRANSEG_ASSIGN_OR_RETURN(const double temperature,
+                           Parameter("temperature", request.temperature(),
+                                     static_cast<double>(p.temperature)));
+  p.temperature = static_cast<float>(temperature);
+  p.num_threads =
+      static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  return options;
+}
+
+}  // namespace
+
+// Stores each result, then queues its message; waits for room before each
+// frame so the worker never runs more than kQueueCapacity frames ahead.
+class PropagateReactor::Sink final : public propagation::SequenceSink {
+ public:
+  Sink(PropagateReactor* reactor, const StoredFrames& frames, std::string model,
+       std::string ontology, const char* mode)
+      : reactor_(reactor),
+        frames_(frames),
+        model_(std::move(model)),
+        ontology_(std::move(ontology)),
+        mode_(mode) {}
+
+  absl::Status BeforeFrame() override { return reactor_->WaitForRoom(); }
+
+  absl::Status Write(propagation::SequenceFrame frame) override {
+    const store::FrameRecord& record = frames_.record(frame.position);
+    std::vector<uint8_t> png;
+    try {
+      if (!cv::imencode(".png", frame.labels, png)) {
+        return absl::InternalError(absl::StrCat("cannot encode the labels of ",
+                                                frames_.Name(frame.position)));
+      }
+    } catch (const cv::Exception& e) {
+      return absl::InternalError(absl::StrCat("cannot encode the labels of ",
+                                              frames_.Name(frame.position),
+                                              ": ", e.what()));
+    }
+    store::MaskUpload upload;
+    upload.sequence_id = record.sequence_id;
+    upload.index = record.index;
+    upload.kind = store::MaskKind::kPrediction;
+    upload.png.assign(png.begin(), png.end());
+    upload.ontology = ontology_;
+    upload.author = model_;
+    upload.confidence = std::clamp<double>(frame.confidence, 0.0, 1.0);
+    // Durable before the client hears of it.
+    TRANSEG_ASSIGN_OR_RETURN(const store::MaskOutcome outcome,
+                             reactor_->store_->PutMask(upload));
+    if (outcome != store::MaskOutcome::kUnchanged) {
+      reactor_->metrics_->AddStoredMask(
+          store::MaskKindName(store::MaskKind::kPrediction));
+    }
+    reactor_->metrics_->ObservePropagatedFrame(mode_, frame.seconds);
+
+    auto message = std::make_unique<v1::FrameSegmentation>();
+    message->set_sequence_id(record.sequence_id);
+    message->set_index(record.index);
+    v1::LabelMap* labels = message->mutable_labels();
+    labels->set_width(frame.labels.cols);
+    labels->set_height(frame.labels.rows);
+    labels->set_png(std::move(upload.png));
+    message->set_confidence(upload.confidence);
+    message->set_frames_done(frame.position + 1);
+    message->set_frames_total(frames_.size());
+    message->set_model(model_);
+    message->set_seconds(frame.seconds);
+    message->set_keyframe(frame.keyframe);
+    message->set_ontology(ontology_);
+    return reactor_->Enqueue(std::move(message));
+  }
+
+ private:
+  PropagateReactor* const reactor_;
+  const StoredFrames& frames_;
+  const std::string model_;
+  const std::string ontology_;
+  const char* const mode_;
+};
+
+PropagateReactor::PropagateReactor(CallLimit::Slot slot, store::Store* store,
+                                   std::shared_ptr<const ModelRegistry> models,
+                                   ServerMetrics* metrics,
+                                   const v1::PropagateRequest& request)
+    : slot_(std::move(slot)),
+      store_(store),
+      models_(std::move(models)),
+      metrics_(metrics),
+      request_(request) {
+  // Work() takes mu_ first, so worker_ is assigned before anything the
+  // worker does can reach OnDone.
+  absl::MutexLock lock(&mu_);
+  worker_ = std::thread([this] { Work(); });
+}
+
+absl::Status PropagateReactor::Run() {
+  const std::string& id = request_.sequence_id();
+  TRANSEG_ASSIGN_OR_RETURN(
+      std::vector<store::FrameRecord> records,
+      store_->ListFrames(id, 0, std::numeric_limits<int64_t>::max()));
+
+  // The model: NOT_FOUND (listing the models) for an unknown name.
+  // Results name the model with its version ("name@version").
+  const bool builtin = ModelRegistry::IsBuiltin(request_.model());
+  std::string model = ModelRegistry::kBuiltin;
+  std::unique_ptr<features::FeatureExtractor> vit;
+  if (!builtin) {
+    TRANSEG_ASSIGN_OR_RETURN(const ServedVit* found,
+                             models_->FindVit(request_.model()));
+    model = found->label;
+    TRANSEG_ASSIGN_OR_RETURN(
+        vit,
+        features::VitFeatureExtractor::FromBorrowedModel(found->model.get()));
+  }
+  const features::FeatureExtractor& extractor =
+      builtin
+          ? static_cast<const features::FeatureExtractor&>(models_->builtin())
+          : *vit;
+  TRANSEG_ASSIGN_OR_RETURN(const propagation::PropagateSequenceOptions options,
+                           ToOptions(request_));
+
+  // Keyframes: the requested ones, or every annotated frame.
+  TRANSEG_ASSIGN_OR_RETURN(const std::vector<store::MaskRecord> annotations,
+                           store_->ListMasks(id, store::MaskKind::kAnnotation));
+  if (annotations.empty()) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("sequence ", id,
+                     " has no annotation masks: submit masks (SubmitMasks, "
+                     "kind annotation) before propagating"));
+  }
+  std::map<int64_t, int> position;
+  for (size_t t = 0; t < records.size(); ++t) {
+    position[records[t].index] = static_cast<int>(t);
+  }
+  std::map<int64_t, const store::MaskRecord*> annotated;
+  for (const store::MaskRecord& m : annotations) annotated[m.index] = &m;
+  std::vector<int64_t> keyframes(request_.keyframes().begin(),
+                                 request_.keyframes().end());
+  if (keyframes.empty()) {
+    for (const auto& [index, mask] : annotated) keyframes.push_back(index);
+  }
+  std::sort(keyframes.begin(), keyframes.end());
+  keyframes.erase(std::unique(keyframes.begin(), keyframes.end()),
+                  keyframes.end());
+  for (int64_t k : keyframes) {
+    if (!position.contains(k)) {
+      return absl::OutOfRangeError(absl::StrCat("keyframe ", FrameName(id, k),
+                                                " is not a stored frame"));
+    }
+    if (!annotated.contains(k)) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("keyframe ", FrameName(id, k),
+                       " has no annotation mask: submit one first"));
+    }
+  }
+  // One ontology for the whole run: the annotations'.
+  const std::string ontology_name = annotated[keyframes.front()]->ontology;
+  for (int64_t k : keyframes) {
+    if (annotated[k]->ontology != ontology_name) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "the annotations name different ontologies: ",
+          FrameName(id, keyframes.front()), " \"", ontology_name, "\", ",
+          FrameName(id, k), " \"", annotated[k]->ontology, "\""));
+    }
+  }
+  const data::Ontology* ontology = data::Ontology::FindBuiltin(ontology_name);
+  if (ontology == nullptr) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "the annotations name an unknown ontology \"", ontology_name, "\""));
+  }
+  std::vector<propagation::KeyframeLabels> labels;
+  for (int64_t k : keyframes) {
+    propagation::KeyframeLabels key;
+    key.position = position[k];
+    key.name = absl::StrCat(FrameName(id, k), " (annotation)");
+    TRANSEG_ASSIGN_OR_RETURN(
+        const std::string png,
+        store_->ReadMask(id, k, store::MaskKind::kAnnotation));
+    absl::StatusOr<cv::Mat> ids = data::DecodeLabelMap(png, *ontology);
+    if (!ids.ok()) {
+      return absl::Status(ids.status().code(),
+                          absl::StrCat("mask ", key.name, ": ",
+                                       std::string(ids.status().message())));
+    }
+    key.labels = *std::move(ids);
+    labels.push_back(std::move(key));
+  }
+
+  const StoredFrames frames(store_, std::move(records));
+  Sink sink(this, frames, model, ontology_name,
+            propagation::PropagationModeName(options.mode));
+  return propagation::PropagateSequence(frames, std::move(labels), *ontology,
+                                        extractor, options, sink)
+      .status();
+}
+
+void PropagateReactor::Work() {
+  { absl::MutexLock lock(&mu_); }
+  const absl::Status status = Run();
+  slot_.Reset();  // The work is over: the client may start the next call.
+  {
+    absl::MutexLock lock(&mu_);
+    worker_done_ = true;
+    result_ = status;
+  }
+  // Nothing of `this` may be touched after Pump: it can end the call.
+  Pump();
+}
+
+absl::Status PropagateReactor::WaitForRoom() {
+  absl::MutexLock lock(&mu_);
+  auto room = [this]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+    return cancelled_ || queue_.size() < kQueueCapacity;
+  };
+  mu_.Await(absl::Condition(&room));
+  if (cancelled_) {
+    return absl::CancelledError("the call was cancelled");
+  }
+  return absl::OkStatus();
+}
+
+absl::Status PropagateReactor::Enqueue(
+    std::unique_ptr<v1::FrameSegmentation> message) {
+  TRANSEG_RETURN_IF_ERROR(WaitForRoom());
+  {
+    absl::MutexLock lock(&mu_);
+    queue_.push_back(std::move(message));
+  }
+  metrics_->AddQueueDepth("propagate", 1);
+  Pump();
+  return absl::OkStatus();
+}
+
+void PropagateReactor::Pump() {
+  const v1::FrameSegmentation* next = nullptr;
+  bool finish = false;
+  grpc::Status status;
+  int dropped = 0;
+  {
+    absl::MutexLock lock(&mu_);
+    if (finished_ || writing_) return;
+    if (cancelled_) {
+      // Nobody will read them.
+      dropped = static_cast<int>(queue_.size());
+      queue_.clear();
+    }
+    if (!queue_.empty()) {
+      writing_ = true;
+      next = queue_.front().get();
+    } else if (worker_done_) {
+      finished_ = true;
+      finish = true;
+      status = cancelled_ ? grpc::Status::CANCELLED : ToGrpcStatus(result_);
+    }
+  }
+  if (dropped > 0) metrics_->AddQueueDepth("propagate", -dropped);
+  if (next != nullptr) {
+    StartWrite(next);
+  } else if (finish) {
+    Finish(status);
+  }
+}
+
+void PropagateReactor::OnWriteDone(bool ok) {
+  {
+    absl::MutexLock lock(&mu_);
+    queue_.pop_front();
+    writing_ = false;
+    if (!ok) cancelled_ = true;  // The client went away.
+  }
+  metrics_->AddQueueDepth("propagate", -1);
+  Pump();
+}
+
+void PropagateReactor::OnCancel() {
+  {
+    absl::MutexLock lock(&mu_);
+    cancelled_ = true;
+  }
+  Pump();
+}
+
+void PropagateReactor::OnDone() {
+  // The call ends only after the worker is done; it may still be returning
+  // from Finish (on its own thread, or on this one when gRPC ran OnDone
+  // inline).
+  if (worker_.get_id() == std::this_thread::get_id()) {
+    worker_.detach();
+  } else {
+    worker_.join();
+  }
+  delete this;
+}
+
+}  // namespace transeg::server

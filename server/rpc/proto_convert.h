@@ -1,0 +1,41 @@
+// File: server/rpc/proto_convert.h
+//
+// Translation between wire messages (transeg.v1) and core types. Services
+// call these and nothing else touches both worlds.
+#ifndef TRANSEG_SERVER_RPC_PROTO_CONVERT_H_
+#define TRANSEG_SERVER_RPC_PROTO_CONVERT_H_
+
+#include "absl/status/statusor.h"
+#include "core/data/ontology.h"
+#include "core/store/store.h"
+#include "opencv2/core.hpp"
+#include "transeg/v1/common.pb.h"
+
+namespace transeg::server {
+
+// Moves the image bytes out of `frame` (it is left without them). Its
+// intrinsics are copied when present (unchecked: the store validates them).
+store::FrameUpload ToFrameUpload(v1::Frame* frame);
+
+void ToProto(const store::SequenceInfo& info, v1::SequenceInfo* out);
+
+// Fills every field but the image bytes.
+void ToProto(const store::FrameRecord& record, v1::Frame* out);
+
+// The largest label map accepted over the wire, in pixels (2^27, e.g.
+// 16384 x 8192): bounds what a few RLE runs can make the server allocate.
+inline constexpr int64_t kMaxLabelMapPixels = int64_t{1} << 27;
+
+// Decodes a wire label map to ids (CV_8UC1) and checks it. A PNG is read as
+// data::DecodeLabelMap reads label files (grey ids, palette indices, DAVIS
+// {0,255} masks as object 1); RLE ids are taken as they are. Checks: width
+// and height positive with at most kMaxLabelMapPixels pixels, and equal to
+// the decoded PNG's size; RLE ids and lengths of one count, ids 0-255, runs
+// summing to width * height; every id a class of `ontology`.
+// Errors: INVALID_ARGUMENT saying which check failed.
+absl::StatusOr<cv::Mat> ToLabelIds(const v1::LabelMap& labels,
+                                   const data::Ontology& ontology);
+
+}  // namespace transeg::server
+
+#endif  // TRANSEG_SERVER_RPC_PROTO_CONVERT_H_

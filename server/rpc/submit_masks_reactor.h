@@ -1,0 +1,40 @@
+// File: server/rpc/submit_masks_reactor.h
+//
+// The reactor of one SubmitMasks call. Like uploads, it reads one mask at a
+// time and makes it durable before reading the next; the first bad mask ends
+// the call with its status, and the masks stored before it stay stored.
+// Each mask is checked against its frame (stored, same size) and against
+// its ontology (a built-in name; every id a class of it). PNG masks are
+// stored byte for byte, RLE masks as grey id PNGs.
+#ifndef TRANSEG_SERVER_RPC_SUBMIT_MASKS_REACTOR_H_
+#define TRANSEG_SERVER_RPC_SUBMIT_MASKS_REACTOR_H_
+
+#include "core/store/store.h"
+#include "server/ops/telemetry.h"
+#include "transeg/v1/labelling.grpc.pb.h"
+
+namespace transeg::server {
+
+class SubmitMasksReactor final : public grpc::ServerReadReactor<v1::Mask> {
+ public:
+  // Starts reading. Deletes itself when the call is done. `store` and
+  // `metrics` are not owned.
+  SubmitMasksReactor(store::Store* store, ServerMetrics* metrics,
+                     v1::MaskReceipt* receipt);
+
+  void OnReadDone(bool ok) override;
+  void OnDone() override { delete this; }
+
+ private:
+  // Validates mask_ and stores it as `*kind`.
+  absl::StatusOr<store::MaskOutcome> Ingest(store::MaskKind* kind);
+
+  store::Store* const store_;
+  ServerMetrics* const metrics_;
+  v1::MaskReceipt* const receipt_;
+  v1::Mask mask_;
+};
+
+}  // namespace transeg::server
+
+#endif  // TRANSEG_SERVER_RPC_SUBMIT_MASKS_REACTOR_H_
