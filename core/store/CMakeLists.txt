@@ -1,6 +1,8 @@
 transeg_cc_library(NAME transeg_core_store
   SRCS
     blob_store.cc
+    sqlite_schema.cc
+    sqlite_statement.cc
     sqlite_store.cc
     store.cc
   DEPS transeg_core_util absl::status absl::statusor

@@ -14,96 +14,12 @@
 #include "absl/synchronization/mutex.h"
 #include "core/io/image.h"
 #include "core/store/blob_store.h"
+#include "core/store/sqlite_schema.h"
+#include "core/store/sqlite_statement.h"
 #include "core/util/status_macros.h"
 
 namespace transeg::store {
 namespace {
-
-// 1: sequences, frames. 2: masks (additive: a version-1 database upgrades
-// by creating the table). 3: masks keyed by (sequence, index, kind) with a
-// confidence, and picks; a version-2 database upgrades by copying its masks
-// as kind 'annotation' (kMigrateMasksV2). 4: nullable camera intrinsics
-// fx, fy, cx, cy on sequences; versions 1-3 upgrade by adding the columns
-// (kMigrateIntrinsicsV3), their sequences then have none.
-constexpr int kSchemaVersion = 4;
-
-// Durability settings: WAL lets readers run beside the writer; FULL makes
-// every commit fsync the WAL, which PutFrame's acknowledgement relies on.
-constexpr const char* kSchema = R"sql(
-PRAGMA journal_mode = WAL;
-PRAGMA synchronous = FULL;
-PRAGMA foreign_keys = ON;
-CREATE TABLE IF NOT EXISTS sequences (
-  id          TEXT PRIMARY KEY,
-  width       INTEGER NOT NULL,
-  height      INTEGER NOT NULL,
-  created_ns  INTEGER NOT NULL,
-  updated_ns  INTEGER NOT NULL,
-  fx          REAL,
-  fy          REAL,
-  cx          REAL,
-  cy          REAL
-) WITHOUT ROWID;
-CREATE TABLE IF NOT EXISTS frames (
-  sequence_id      TEXT NOT NULL REFERENCES sequences(id),
-  idx              INTEGER NOT NULL,
-  sha256           TEXT NOT NULL,
-  format           TEXT NOT NULL,
-  size_bytes       INTEGER NOT NULL,
-  capture_time_ns  INTEGER NOT NULL,
-  camera_id        TEXT NOT NULL,
-  robot_id         TEXT NOT NULL,
-  stored_ns        INTEGER NOT NULL,
-  PRIMARY KEY (sequence_id, idx)
-) WITHOUT ROWID;
-CREATE TABLE IF NOT EXISTS label_maps (
-  sequence_id  TEXT NOT NULL,
-  idx          INTEGER NOT NULL,
-  kind         TEXT NOT NULL,
-  sha256       TEXT NOT NULL,
-  ontology     TEXT NOT NULL,
-  author       TEXT NOT NULL,
-  confidence   REAL NOT NULL,
-  size_bytes   INTEGER NOT NULL,
-  stored_ns    INTEGER NOT NULL,
-  PRIMARY KEY (sequence_id, kind, idx),
-  FOREIGN KEY (sequence_id, idx) REFERENCES frames(sequence_id, idx)
-) WITHOUT ROWID;
-CREATE TABLE IF NOT EXISTS picks (
-  sequence_id  TEXT NOT NULL,
-  round        INTEGER NOT NULL,
-  rank         INTEGER NOT NULL,
-  idx          INTEGER NOT NULL,
-  diversity    REAL NOT NULL,
-  uncertainty  REAL NOT NULL,
-  score        REAL NOT NULL,
-  strategy     TEXT NOT NULL,
-  batch_begin  INTEGER NOT NULL,
-  batch_end    INTEGER NOT NULL,
-  stored_ns    INTEGER NOT NULL,
-  PRIMARY KEY (sequence_id, round, rank),
-  FOREIGN KEY (sequence_id, idx) REFERENCES frames(sequence_id, idx)
-) WITHOUT ROWID;
-)sql";
-
-// Schema 2 kept one annotation per frame in `masks`; schema 3 keeps them in
-// label_maps beside the other kinds. Runs in the upgrade transaction.
-constexpr const char* kMigrateMasksV2 = R"sql(
-INSERT INTO label_maps (sequence_id, idx, kind, sha256, ontology, author,
-                        confidence, size_bytes, stored_ns)
-  SELECT sequence_id, idx, 'annotation', sha256, ontology, annotator, 0,
-         size_bytes, stored_ns FROM masks;
-DROP TABLE masks;
-)sql";
-
-// Schemas 1-3 had no intrinsics; NULL (the default of an added column) is
-// "none". Runs in the upgrade transaction.
-constexpr const char* kMigrateIntrinsicsV3 = R"sql(
-ALTER TABLE sequences ADD COLUMN fx REAL;
-ALTER TABLE sequences ADD COLUMN fy REAL;
-ALTER TABLE sequences ADD COLUMN cx REAL;
-ALTER TABLE sequences ADD COLUMN cy REAL;
-)sql";
 
 int64_t NowNs() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
@@ -115,76 +31,36 @@ std::string FrameName(const std::string& sequence, int64_t index) {
   return absl::StrCat(sequence, "/", index);
 }
 
-// The Status of a failed SQLite call on `db`. SQLITE_FULL (a write of the
-// database or its WAL hit ENOSPC) is RESOURCE_EXHAUSTED naming the data
-// directory, so that clients see "no room" rather than a server fault and an
-// operator knows what to grow; SQLite has then rolled the statement back, so
-// nothing is acknowledged. Anything else is INTERNAL.
-absl::Status SqliteError(sqlite3* db, absl::string_view what,
-                         absl::string_view detail) {
-  if (sqlite3_errcode(db) == SQLITE_FULL) {
-    const char* file = sqlite3_db_filename(db, "main");
-    const std::filesystem::path dir =
-        file != nullptr ? std::filesystem::path(file).parent_path()
-                        : std::filesystem::path();
-    return absl::ResourceExhaustedError(
-        absl::StrCat("no space left for the store: data directory ",
-                     dir.string(), " is full (", what, ": ", detail, ")"));
-  }
-  return absl::InternalError(absl::StrCat(what, ": ", detail));
+// The columns ListFrames selects, in the order FrameRecordFromRow reads
+// them.
+constexpr const char* kFrameColumns =
+    "idx, sha256, format, size_bytes, capture_time_ns, camera_id, robot_id, "
+    "stored_ns";
+
+// The frame of sequence `id`, whose frames are all `size`.
+FrameRecord FrameRecordFromRow(const SqliteStatement& q, const std::string& id,
+                               cv::Size size) {
+  FrameRecord r;
+  r.sequence_id = id;
+  r.index = q.Int(0);
+  r.sha256 = q.Text(1);
+  r.format = q.Text(2);
+  r.size_bytes = q.Int(3);
+  r.capture_time_ns = q.Int(4);
+  r.camera_id = q.Text(5);
+  r.robot_id = q.Text(6);
+  r.stored_time_ns = q.Int(7);
+  r.width = size.width;
+  r.height = size.height;
+  return r;
 }
-
-// A prepared statement, finalized on destruction.
-class Statement {
- public:
-  Statement(sqlite3* db, const char* sql) : db_(db) {
-    rc_ = sqlite3_prepare_v2(db, sql, -1, &stmt_, nullptr);
-  }
-  ~Statement() { sqlite3_finalize(stmt_); }
-  Statement(const Statement&) = delete;
-  Statement& operator=(const Statement&) = delete;
-
-  absl::Status prepared() const {
-    if (rc_ == SQLITE_OK) return absl::OkStatus();
-    return SqliteError(db_, "sqlite prepare", sqlite3_errmsg(db_));
-  }
-  void Bind(int i, int64_t v) { sqlite3_bind_int64(stmt_, i, v); }
-  void Bind(int i, double v) { sqlite3_bind_double(stmt_, i, v); }
-  void Bind(int i, const std::string& v) {
-    sqlite3_bind_text(stmt_, i, v.data(), static_cast<int>(v.size()),
-                      SQLITE_TRANSIENT);
-  }
-  // Advances; returns true while a row is available.
-  absl::StatusOr<bool> Step() {
-    const int rc = sqlite3_step(stmt_);
-    if (rc == SQLITE_ROW) return true;
-    if (rc == SQLITE_DONE) return false;
-    return SqliteError(db_, "sqlite step", sqlite3_errmsg(db_));
-  }
-  int64_t Int(int col) const { return sqlite3_column_int64(stmt_, col); }
-  bool IsNull(int col) const {
-    return sqlite3_column_type(stmt_, col) == SQLITE_NULL;
-  }
-  double Real(int col) const { return sqlite3_column_double(stmt_, col); }
-  std::string Text(int col) const {
-    const auto* p =
-        reinterpret_cast<const char*>(sqlite3_column_text(stmt_, col));
-    return p == nullptr ? std::string()
-                        : std::string(p, sqlite3_column_bytes(stmt_, col));
-  }
-
- private:
-  sqlite3* db_;
-  sqlite3_stmt* stmt_ = nullptr;
-  int rc_;
-};
 
 // The columns every mask query selects, in the order MaskRecordFromRow
 // reads them.
 constexpr const char* kMaskColumns =
     "idx, sha256, ontology, author, confidence, size_bytes, stored_ns";
 
-MaskRecord MaskRecordFromRow(const Statement& q, const std::string& id,
+MaskRecord MaskRecordFromRow(const SqliteStatement& q, const std::string& id,
                              MaskKind kind) {
   MaskRecord r;
   r.sequence_id = id;
@@ -205,7 +81,7 @@ constexpr const char* kPickColumns =
     "idx, round, rank, diversity, uncertainty, score, strategy, batch_begin, "
     "batch_end, stored_ns";
 
-PickRecord PickRecordFromRow(const Statement& q, const std::string& id) {
+PickRecord PickRecordFromRow(const SqliteStatement& q, const std::string& id) {
   PickRecord r;
   r.sequence_id = id;
   r.index = q.Int(0);
@@ -222,7 +98,7 @@ PickRecord PickRecordFromRow(const Statement& q, const std::string& id) {
 
 // The intrinsics in columns first..first+3 (fx, fy, cx, cy), or
 // std::nullopt when they are NULL (PutFrame sets all four or none).
-std::optional<CameraIntrinsics> IntrinsicsFromRow(const Statement& q,
+std::optional<CameraIntrinsics> IntrinsicsFromRow(const SqliteStatement& q,
                                                   int first) {
   if (q.IsNull(first)) return std::nullopt;
   return CameraIntrinsics{q.Real(first), q.Real(first + 1), q.Real(first + 2),
@@ -236,8 +112,8 @@ constexpr const char* kSequenceColumns =
 
 // The sequences row of `id` read from columns first.. (kSequenceColumns);
 // the frame statistics are left for LoadSequence.
-SequenceInfo SequenceHeaderFromRow(const Statement& q, const std::string& id,
-                                   int first) {
+SequenceInfo SequenceHeaderFromRow(const SqliteStatement& q,
+                                   const std::string& id, int first) {
   SequenceInfo info;
   info.id = id;
   info.width = static_cast<int>(q.Int(first));
@@ -285,11 +161,8 @@ class SqliteStore final : public Store {
                                                        int64_t index,
                                                        MaskKind kind) const
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  // The body of PutPicks, inside its transaction.
-  absl::Status ReplacePicks(int round,
-                            const std::vector<std::string>& sequences,
-                            const std::vector<PickRecord>& picks)
-      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // In one transaction: stores or replaces the row of `mask`, whose blob
+  // `digest` is durable already.
   absl::StatusOr<MaskOutcome> UpsertMaskRow(const MaskUpload& mask,
                                             const std::string& digest)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
@@ -297,10 +170,13 @@ class SqliteStore final : public Store {
   absl::StatusOr<std::string> StoredDigest(const std::string& id,
                                            int64_t index) const
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  absl::Status Exec(const char* sql) const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // `header` completed with its frame count, ranges and bytes.
   absl::StatusOr<SequenceInfo> LoadSequence(SequenceInfo header) const
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // In one transaction: re-checks (id, index) and the sequence's size and
+  // intrinsics, then inserts the row of `frame`, whose blob is durable
+  // already, or only sets the sequence's intrinsics when the frame is
+  // stored. `record` carries the digest, format and size.
   absl::StatusOr<PutOutcome> InsertRow(const FrameUpload& frame,
                                        const FrameRecord& record)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
@@ -312,24 +188,16 @@ class SqliteStore final : public Store {
   const int64_t max_frame_pixels_;
 };
 
-absl::Status SqliteStore::Exec(const char* sql) const {
-  char* error = nullptr;
-  if (sqlite3_exec(db_, sql, nullptr, nullptr, &error) != SQLITE_OK) {
-    absl::Status status = SqliteError(db_, "sqlite", error ? error : "?");
-    sqlite3_free(error);
-    return status;
-  }
-  return absl::OkStatus();
-}
-
 absl::StatusOr<std::string> SqliteStore::StoredDigest(const std::string& id,
                                                       int64_t index) const {
-  Statement q(db_,
-              "SELECT sha256 FROM frames WHERE sequence_id = ?1 AND idx = ?2");
-  TRANSEG_RETURN_IF_ERROR(q.prepared());
+  TRANSEG_ASSIGN_OR_RETURN(
+      SqliteStatement q,
+      SqliteStatement::Prepare(
+          db_,
+          "SELECT sha256 FROM frames WHERE sequence_id = ?1 AND idx = ?2"));
   q.Bind(1, id);
   q.Bind(2, index);
-  TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
+  TRANSEG_ASSIGN_OR_RETURN(const bool row, q.Step());
   return row ? q.Text(0) : std::string();
 }
 
@@ -398,56 +266,52 @@ absl::StatusOr<PutOutcome> SqliteStore::PutFrame(const FrameUpload& frame) {
 absl::StatusOr<PutOutcome> SqliteStore::InsertRow(const FrameUpload& frame,
                                                   const FrameRecord& record) {
   const std::string name = FrameName(frame.sequence_id, frame.index);
-  TRANSEG_RETURN_IF_ERROR(Exec("BEGIN IMMEDIATE"));
   // Everything below runs in the transaction; any early return rolls back.
-  auto rollback = [this](absl::Status status) {
-    Exec("ROLLBACK").IgnoreError();
-    return status;
-  };
+  TRANSEG_ASSIGN_OR_RETURN(SqliteTransaction transaction,
+                           SqliteTransaction::Begin(db_));
   // Re-check under the transaction: another upload may have won the race.
-  absl::StatusOr<std::string> stored =
-      StoredDigest(frame.sequence_id, frame.index);
-  if (!stored.ok()) return rollback(stored.status());
-  const bool already_present = *stored == record.sha256;
-  if (!already_present && !stored->empty()) {
-    return rollback(absl::AlreadyExistsError(absl::StrCat(
-        "frame ", name, " is already stored with different bytes")));
+  TRANSEG_ASSIGN_OR_RETURN(const std::string stored,
+                           StoredDigest(frame.sequence_id, frame.index));
+  const bool already_present = stored == record.sha256;
+  if (!already_present && !stored.empty()) {
+    return absl::AlreadyExistsError(absl::StrCat(
+        "frame ", name, " is already stored with different bytes"));
   }
-  Statement q(db_,
-              "SELECT width, height, fx, fy, cx, cy FROM sequences "
-              "WHERE id = ?1");
-  if (absl::Status s = q.prepared(); !s.ok()) return rollback(s);
+  TRANSEG_ASSIGN_OR_RETURN(
+      SqliteStatement q,
+      SqliteStatement::Prepare(db_,
+                               "SELECT width, height, fx, fy, cx, cy FROM "
+                               "sequences WHERE id = ?1"));
   q.Bind(1, frame.sequence_id);
-  absl::StatusOr<bool> row = q.Step();
-  if (!row.ok()) return rollback(row.status());
-  if (!already_present && *row &&
+  TRANSEG_ASSIGN_OR_RETURN(const bool row, q.Step());
+  if (!already_present && row &&
       (q.Int(0) != record.width || q.Int(1) != record.height)) {
-    return rollback(absl::InvalidArgumentError(
+    return absl::InvalidArgumentError(
         absl::StrCat("frame ", name, " is ", record.width, "x", record.height,
                      " but sequence '", frame.sequence_id, "' holds ", q.Int(0),
-                     "x", q.Int(1), " frames")));
+                     "x", q.Int(1), " frames"));
   }
   // The first frame with intrinsics sets the sequence's; every later one
   // must agree exactly (the same calibration sent again), because one
   // sequence is one camera and a depth trainer reads one K per sequence.
   const std::optional<CameraIntrinsics> known =
-      *row ? IntrinsicsFromRow(q, 2) : std::nullopt;
+      row ? IntrinsicsFromRow(q, 2) : std::nullopt;
   if (frame.intrinsics && known && *known != *frame.intrinsics) {
-    return rollback(absl::InvalidArgumentError(
+    return absl::InvalidArgumentError(
         absl::StrCat("frame ", name, " has intrinsics ",
                      FormatIntrinsics(*frame.intrinsics), " but sequence '",
-                     frame.sequence_id, "' has ", FormatIntrinsics(*known))));
+                     frame.sequence_id, "' has ", FormatIntrinsics(*known)));
   }
   const bool set_intrinsics = frame.intrinsics.has_value() && !known;
   if (already_present && !set_intrinsics) {
-    TRANSEG_RETURN_IF_ERROR(Exec("COMMIT"));
+    TRANSEG_RETURN_IF_ERROR(transaction.Commit());
     return PutOutcome::kAlreadyPresent;
   }
   const int64_t now = NowNs();
   const char* sequence_sql =
-      !*row ? "INSERT INTO sequences (id, updated_ns, created_ns, width, "
-              "height, fx, fy, cx, cy) VALUES (?1, ?2, ?2, ?3, ?4, ?5, ?6, "
-              "?7, ?8)"
+      !row ? "INSERT INTO sequences (id, updated_ns, created_ns, width, "
+             "height, fx, fy, cx, cy) VALUES (?1, ?2, ?2, ?3, ?4, ?5, ?6, "
+             "?7, ?8)"
       : already_present
           ? "UPDATE sequences SET fx = ?5, fy = ?6, cx = ?7, cy = ?8 "
             "WHERE id = ?1"
@@ -455,11 +319,11 @@ absl::StatusOr<PutOutcome> SqliteStore::InsertRow(const FrameUpload& frame,
           ? "UPDATE sequences SET updated_ns = ?2, fx = ?5, fy = ?6, "
             "cx = ?7, cy = ?8 WHERE id = ?1"
           : "UPDATE sequences SET updated_ns = ?2 WHERE id = ?1";
-  Statement upsert(db_, sequence_sql);
-  if (absl::Status s = upsert.prepared(); !s.ok()) return rollback(s);
+  TRANSEG_ASSIGN_OR_RETURN(SqliteStatement upsert,
+                           SqliteStatement::Prepare(db_, sequence_sql));
   upsert.Bind(1, frame.sequence_id);
   if (!already_present) upsert.Bind(2, now);
-  if (!*row) {
+  if (!row) {
     upsert.Bind(3, int64_t{record.width});
     upsert.Bind(4, int64_t{record.height});
   }
@@ -470,18 +334,18 @@ absl::StatusOr<PutOutcome> SqliteStore::InsertRow(const FrameUpload& frame,
     upsert.Bind(7, frame.intrinsics->cx);
     upsert.Bind(8, frame.intrinsics->cy);
   }
-  if (absl::StatusOr<bool> r = upsert.Step(); !r.ok())
-    return rollback(r.status());
+  TRANSEG_RETURN_IF_ERROR(upsert.Step().status());
   if (already_present) {
-    if (absl::Status s = Exec("COMMIT"); !s.ok()) return rollback(s);
+    TRANSEG_RETURN_IF_ERROR(transaction.Commit());
     return PutOutcome::kAlreadyPresent;
   }
-  Statement insert(
-      db_,
-      "INSERT INTO frames (sequence_id, idx, sha256, format, size_bytes, "
-      "capture_time_ns, camera_id, robot_id, stored_ns) "
-      "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)");
-  if (absl::Status s = insert.prepared(); !s.ok()) return rollback(s);
+  TRANSEG_ASSIGN_OR_RETURN(
+      SqliteStatement insert,
+      SqliteStatement::Prepare(
+          db_,
+          "INSERT INTO frames (sequence_id, idx, sha256, format, size_bytes, "
+          "capture_time_ns, camera_id, robot_id, stored_ns) "
+          "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)"));
   insert.Bind(1, frame.sequence_id);
   insert.Bind(2, frame.index);
   insert.Bind(3, record.sha256);
@@ -491,28 +355,26 @@ absl::StatusOr<PutOutcome> SqliteStore::InsertRow(const FrameUpload& frame,
   insert.Bind(7, frame.camera_id);
   insert.Bind(8, frame.robot_id);
   insert.Bind(9, now);
-  if (absl::StatusOr<bool> r = insert.Step(); !r.ok())
-    return rollback(r.status());
-  // With synchronous=FULL the commit returns after the WAL is fsynced.
-  if (absl::Status s = Exec("COMMIT"); !s.ok()) return rollback(s);
+  TRANSEG_RETURN_IF_ERROR(insert.Step().status());
+  TRANSEG_RETURN_IF_ERROR(transaction.Commit());
   return PutOutcome::kStored;
 }
 
 absl::StatusOr<SequenceInfo> SqliteStore::LoadSequence(
     SequenceInfo header) const {
   SequenceInfo info = std::move(header);
-  Statement q(
-      db_,
-      "SELECT idx, size_bytes FROM frames WHERE sequence_id = ?1 ORDER BY idx");
-  TRANSEG_RETURN_IF_ERROR(q.prepared());
+  TRANSEG_ASSIGN_OR_RETURN(
+      SqliteStatement q,
+      SqliteStatement::Prepare(db_,
+                               "SELECT idx, size_bytes FROM frames WHERE "
+                               "sequence_id = ?1 ORDER BY idx"));
   q.Bind(1, info.id);
-  std::vector<int64_t> indices;
-  while (true) {
-    TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
-    if (!row) break;
-    indices.push_back(q.Int(0));
-    info.total_bytes += q.Int(1);
-  }
+  TRANSEG_ASSIGN_OR_RETURN(
+      const std::vector<int64_t> indices,
+      CollectRows<int64_t>(q, [&info](const SqliteStatement& row) {
+        info.total_bytes += row.Int(1);
+        return row.Int(0);
+      }));
   info.frame_count = static_cast<int64_t>(indices.size());
   info.stored_ranges = IndicesToRanges(indices);
   return info;
@@ -521,12 +383,13 @@ absl::StatusOr<SequenceInfo> SqliteStore::LoadSequence(
 absl::StatusOr<SequenceInfo> SqliteStore::GetSequence(
     const std::string& id) const {
   absl::MutexLock lock(&mu_);
-  Statement q(db_, absl::StrCat("SELECT ", kSequenceColumns,
-                                " FROM sequences WHERE id = ?1")
-                       .c_str());
-  TRANSEG_RETURN_IF_ERROR(q.prepared());
+  TRANSEG_ASSIGN_OR_RETURN(
+      SqliteStatement q,
+      SqliteStatement::Prepare(db_,
+                               absl::StrCat("SELECT ", kSequenceColumns,
+                                            " FROM sequences WHERE id = ?1")));
   q.Bind(1, id);
-  TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
+  TRANSEG_ASSIGN_OR_RETURN(const bool row, q.Step());
   if (!row)
     return absl::NotFoundError(
         absl::StrCat("sequence '", id, "' does not exist"));
@@ -535,55 +398,32 @@ absl::StatusOr<SequenceInfo> SqliteStore::GetSequence(
 
 absl::StatusOr<std::vector<SequenceInfo>> SqliteStore::ListSequences() const {
   absl::MutexLock lock(&mu_);
-  Statement q(db_, absl::StrCat("SELECT id, ", kSequenceColumns,
-                                " FROM sequences ORDER BY id")
-                       .c_str());
-  TRANSEG_RETURN_IF_ERROR(q.prepared());
-  std::vector<SequenceInfo> result;
-  while (true) {
-    TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
-    if (!row) break;
-    TRANSEG_ASSIGN_OR_RETURN(
-        SequenceInfo info,
-        LoadSequence(SequenceHeaderFromRow(q, q.Text(0), 1)));
-    result.push_back(std::move(info));
-  }
-  return result;
+  TRANSEG_ASSIGN_OR_RETURN(
+      SqliteStatement q, SqliteStatement::Prepare(
+                             db_, absl::StrCat("SELECT id, ", kSequenceColumns,
+                                               " FROM sequences ORDER BY id")));
+  return CollectRows<SequenceInfo>(q, [this](const SqliteStatement& row) {
+    mu_.AssertHeld();
+    return LoadSequence(SequenceHeaderFromRow(row, row.Text(0), 1));
+  });
 }
 
 absl::StatusOr<std::vector<FrameRecord>> SqliteStore::ListFrames(
     const std::string& id, int64_t begin, int64_t end) const {
   absl::MutexLock lock(&mu_);
   TRANSEG_ASSIGN_OR_RETURN(const cv::Size size, SequenceSize(id));
-  Statement q(
-      db_,
-      "SELECT idx, sha256, format, size_bytes, capture_time_ns, camera_id, "
-      "robot_id, "
-      "stored_ns FROM frames WHERE sequence_id = ?1 AND idx >= ?2 AND idx < ?3 "
-      "ORDER BY idx");
-  TRANSEG_RETURN_IF_ERROR(q.prepared());
+  TRANSEG_ASSIGN_OR_RETURN(
+      SqliteStatement q,
+      SqliteStatement::Prepare(
+          db_, absl::StrCat("SELECT ", kFrameColumns,
+                            " FROM frames WHERE sequence_id = ?1 AND "
+                            "idx >= ?2 AND idx < ?3 ORDER BY idx")));
   q.Bind(1, id);
   q.Bind(2, begin);
   q.Bind(3, end);
-  std::vector<FrameRecord> records;
-  while (true) {
-    TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
-    if (!row) break;
-    FrameRecord r;
-    r.sequence_id = id;
-    r.index = q.Int(0);
-    r.sha256 = q.Text(1);
-    r.format = q.Text(2);
-    r.size_bytes = q.Int(3);
-    r.capture_time_ns = q.Int(4);
-    r.camera_id = q.Text(5);
-    r.robot_id = q.Text(6);
-    r.stored_time_ns = q.Int(7);
-    r.width = size.width;
-    r.height = size.height;
-    records.push_back(std::move(r));
-  }
-  return records;
+  return CollectRows<FrameRecord>(q, [&](const SqliteStatement& row) {
+    return FrameRecordFromRow(row, id, size);
+  });
 }
 
 absl::StatusOr<std::string> SqliteStore::ReadFrame(const std::string& id,
@@ -602,10 +442,12 @@ absl::StatusOr<std::string> SqliteStore::ReadFrame(const std::string& id,
 
 absl::StatusOr<cv::Size> SqliteStore::SequenceSize(
     const std::string& id) const {
-  Statement q(db_, "SELECT width, height FROM sequences WHERE id = ?1");
-  TRANSEG_RETURN_IF_ERROR(q.prepared());
+  TRANSEG_ASSIGN_OR_RETURN(
+      SqliteStatement q,
+      SqliteStatement::Prepare(
+          db_, "SELECT width, height FROM sequences WHERE id = ?1"));
   q.Bind(1, id);
-  TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
+  TRANSEG_ASSIGN_OR_RETURN(const bool row, q.Step());
   if (!row) {
     return absl::NotFoundError(
         absl::StrCat("sequence '", id, "' does not exist"));
@@ -615,15 +457,16 @@ absl::StatusOr<cv::Size> SqliteStore::SequenceSize(
 
 absl::StatusOr<std::optional<MaskRecord>> SqliteStore::StoredMask(
     const std::string& id, int64_t index, MaskKind kind) const {
-  Statement q(db_, absl::StrCat("SELECT ", kMaskColumns,
-                                " FROM label_maps WHERE sequence_id = ?1 AND "
-                                "kind = ?2 AND idx = ?3")
-                       .c_str());
-  TRANSEG_RETURN_IF_ERROR(q.prepared());
+  TRANSEG_ASSIGN_OR_RETURN(
+      SqliteStatement q,
+      SqliteStatement::Prepare(
+          db_, absl::StrCat("SELECT ", kMaskColumns,
+                            " FROM label_maps WHERE sequence_id = ?1 AND "
+                            "kind = ?2 AND idx = ?3")));
   q.Bind(1, id);
-  q.Bind(2, std::string(MaskKindName(kind)));
+  q.Bind(2, MaskKindName(kind));
   q.Bind(3, index);
-  TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
+  TRANSEG_ASSIGN_OR_RETURN(const bool row, q.Step());
   if (!row) return std::optional<MaskRecord>();
   return std::optional<MaskRecord>(MaskRecordFromRow(q, id, kind));
 }
@@ -686,59 +529,50 @@ absl::StatusOr<MaskOutcome> SqliteStore::PutMask(const MaskUpload& mask) {
 
 absl::StatusOr<MaskOutcome> SqliteStore::UpsertMaskRow(
     const MaskUpload& mask, const std::string& digest) {
-  TRANSEG_RETURN_IF_ERROR(Exec("BEGIN IMMEDIATE"));
-  auto rollback = [this](absl::Status status) {
-    Exec("ROLLBACK").IgnoreError();
-    return status;
-  };
-  absl::StatusOr<std::optional<MaskRecord>> stored =
-      StoredMask(mask.sequence_id, mask.index, mask.kind);
-  if (!stored.ok()) return rollback(stored.status());
-  Statement upsert(
-      db_,
-      "INSERT INTO label_maps (sequence_id, idx, kind, sha256, ontology, "
-      "author, confidence, size_bytes, stored_ns) "
-      "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9) "
-      "ON CONFLICT (sequence_id, kind, idx) DO UPDATE SET "
-      "sha256 = excluded.sha256, ontology = excluded.ontology, "
-      "author = excluded.author, confidence = excluded.confidence, "
-      "size_bytes = excluded.size_bytes, stored_ns = excluded.stored_ns");
-  if (absl::Status s = upsert.prepared(); !s.ok()) return rollback(s);
+  TRANSEG_ASSIGN_OR_RETURN(SqliteTransaction transaction,
+                           SqliteTransaction::Begin(db_));
+  TRANSEG_ASSIGN_OR_RETURN(const std::optional<MaskRecord> stored,
+                           StoredMask(mask.sequence_id, mask.index, mask.kind));
+  TRANSEG_ASSIGN_OR_RETURN(
+      SqliteStatement upsert,
+      SqliteStatement::Prepare(
+          db_,
+          "INSERT INTO label_maps (sequence_id, idx, kind, sha256, ontology, "
+          "author, confidence, size_bytes, stored_ns) "
+          "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9) "
+          "ON CONFLICT (sequence_id, kind, idx) DO UPDATE SET "
+          "sha256 = excluded.sha256, ontology = excluded.ontology, "
+          "author = excluded.author, confidence = excluded.confidence, "
+          "size_bytes = excluded.size_bytes, stored_ns = excluded.stored_ns"));
   upsert.Bind(1, mask.sequence_id);
   upsert.Bind(2, mask.index);
-  upsert.Bind(3, std::string(MaskKindName(mask.kind)));
+  upsert.Bind(3, MaskKindName(mask.kind));
   upsert.Bind(4, digest);
   upsert.Bind(5, mask.ontology);
   upsert.Bind(6, mask.author);
   upsert.Bind(7, mask.confidence);
   upsert.Bind(8, static_cast<int64_t>(mask.png.size()));
   upsert.Bind(9, NowNs());
-  if (absl::StatusOr<bool> r = upsert.Step(); !r.ok()) {
-    return rollback(r.status());
-  }
-  // With synchronous=FULL the commit returns after the WAL is fsynced.
-  if (absl::Status s = Exec("COMMIT"); !s.ok()) return rollback(s);
-  return stored->has_value() ? MaskOutcome::kReplaced : MaskOutcome::kStored;
+  TRANSEG_RETURN_IF_ERROR(upsert.Step().status());
+  TRANSEG_RETURN_IF_ERROR(transaction.Commit());
+  return stored.has_value() ? MaskOutcome::kReplaced : MaskOutcome::kStored;
 }
 
 absl::StatusOr<std::vector<MaskRecord>> SqliteStore::ListMasks(
     const std::string& id, MaskKind kind) const {
   absl::MutexLock lock(&mu_);
   TRANSEG_RETURN_IF_ERROR(SequenceSize(id).status());
-  Statement q(db_, absl::StrCat("SELECT ", kMaskColumns,
-                                " FROM label_maps WHERE sequence_id = ?1 AND "
-                                "kind = ?2 ORDER BY idx")
-                       .c_str());
-  TRANSEG_RETURN_IF_ERROR(q.prepared());
+  TRANSEG_ASSIGN_OR_RETURN(
+      SqliteStatement q,
+      SqliteStatement::Prepare(
+          db_, absl::StrCat("SELECT ", kMaskColumns,
+                            " FROM label_maps WHERE sequence_id = ?1 AND "
+                            "kind = ?2 ORDER BY idx")));
   q.Bind(1, id);
-  q.Bind(2, std::string(MaskKindName(kind)));
-  std::vector<MaskRecord> records;
-  while (true) {
-    TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
-    if (!row) break;
-    records.push_back(MaskRecordFromRow(q, id, kind));
-  }
-  return records;
+  q.Bind(2, MaskKindName(kind));
+  return CollectRows<MaskRecord>(q, [&](const SqliteStatement& row) {
+    return MaskRecordFromRow(row, id, kind);
+  });
 }
 
 absl::StatusOr<std::string> SqliteStore::ReadMask(const std::string& id,
@@ -764,27 +598,14 @@ absl::Status SqliteStore::PutPicks(int round,
         absl::StrCat("selection round ", round, " is negative"));
   }
   absl::MutexLock lock(&mu_);
-  TRANSEG_RETURN_IF_ERROR(Exec("BEGIN IMMEDIATE"));
-  if (absl::Status s = ReplacePicks(round, sequences, picks); !s.ok()) {
-    Exec("ROLLBACK").IgnoreError();
-    return s;
-  }
-  // With synchronous=FULL the commit returns after the WAL is fsynced.
-  if (absl::Status s = Exec("COMMIT"); !s.ok()) {
-    Exec("ROLLBACK").IgnoreError();
-    return s;
-  }
-  return absl::OkStatus();
-}
-
-absl::Status SqliteStore::ReplacePicks(
-    int round, const std::vector<std::string>& sequences,
-    const std::vector<PickRecord>& picks) {
+  TRANSEG_ASSIGN_OR_RETURN(SqliteTransaction transaction,
+                           SqliteTransaction::Begin(db_));
   for (const std::string& id : sequences) {
     TRANSEG_RETURN_IF_ERROR(SequenceSize(id).status());
-    Statement erase(db_,
-                    "DELETE FROM picks WHERE sequence_id = ?1 AND round = ?2");
-    TRANSEG_RETURN_IF_ERROR(erase.prepared());
+    TRANSEG_ASSIGN_OR_RETURN(
+        SqliteStatement erase,
+        SqliteStatement::Prepare(
+            db_, "DELETE FROM picks WHERE sequence_id = ?1 AND round = ?2"));
     erase.Bind(1, id);
     erase.Bind(2, static_cast<int64_t>(round));
     TRANSEG_RETURN_IF_ERROR(erase.Step().status());
@@ -804,12 +625,12 @@ absl::Status SqliteStore::ReplacePicks(
       return absl::OutOfRangeError(
           absl::StrCat("pick of frame ", name, ": the frame is not stored"));
     }
-    Statement insert(
-        db_, absl::StrCat("INSERT INTO picks (sequence_id, ", kPickColumns,
-                          ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, "
-                          "?10, ?11)")
-                 .c_str());
-    TRANSEG_RETURN_IF_ERROR(insert.prepared());
+    TRANSEG_ASSIGN_OR_RETURN(
+        SqliteStatement insert,
+        SqliteStatement::Prepare(
+            db_, absl::StrCat("INSERT INTO picks (sequence_id, ", kPickColumns,
+                              ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, "
+                              "?10, ?11)")));
     insert.Bind(1, pick.sequence_id);
     insert.Bind(2, pick.index);
     insert.Bind(3, static_cast<int64_t>(pick.round));
@@ -823,26 +644,23 @@ absl::Status SqliteStore::ReplacePicks(
     insert.Bind(11, now);
     TRANSEG_RETURN_IF_ERROR(insert.Step().status());
   }
-  return absl::OkStatus();
+  return transaction.Commit();
 }
 
 absl::StatusOr<std::vector<PickRecord>> SqliteStore::ListPicks(
     const std::string& id) const {
   absl::MutexLock lock(&mu_);
   TRANSEG_RETURN_IF_ERROR(SequenceSize(id).status());
-  Statement q(db_, absl::StrCat("SELECT ", kPickColumns,
-                                " FROM picks WHERE sequence_id = ?1 ORDER BY "
-                                "round, rank")
-                       .c_str());
-  TRANSEG_RETURN_IF_ERROR(q.prepared());
+  TRANSEG_ASSIGN_OR_RETURN(
+      SqliteStatement q,
+      SqliteStatement::Prepare(
+          db_, absl::StrCat("SELECT ", kPickColumns,
+                            " FROM picks WHERE sequence_id = ?1 ORDER BY "
+                            "round, rank")));
   q.Bind(1, id);
-  std::vector<PickRecord> records;
-  while (true) {
-    TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
-    if (!row) break;
-    records.push_back(PickRecordFromRow(q, id));
-  }
-  return records;
+  return CollectRows<PickRecord>(q, [&id](const SqliteStatement& row) {
+    return PickRecordFromRow(row, id);
+  });
 }
 
 }  // namespace
@@ -875,35 +693,7 @@ absl::StatusOr<std::unique_ptr<Store>> OpenSqliteStore(
   sqlite3_busy_timeout(db, 10000);
   auto store = std::make_unique<SqliteStore>(
       db, std::move(blobs), options.max_frame_bytes, options.max_frame_pixels);
-  // The schema version guards against an older binary misreading newer data.
-  int version = 0;
-  {
-    Statement q(db, "PRAGMA user_version");
-    TRANSEG_RETURN_IF_ERROR(q.prepared());
-    TRANSEG_ASSIGN_OR_RETURN(bool row, q.Step());
-    if (row) version = static_cast<int>(q.Int(0));
-  }
-  if (version > kSchemaVersion) {
-    return absl::FailedPreconditionError(
-        absl::StrCat(db_path.string(), " has schema version ", version,
-                     "; this build understands up to ", kSchemaVersion));
-  }
-  char* error = nullptr;
-  // One transaction: an interrupted upgrade leaves the old version intact.
-  // A version-0 database is new: kSchema has just created every table in
-  // its current form.
-  const bool before_intrinsics = version >= 1 && version <= 3;
-  const std::string script = absl::StrCat(
-      kSchema, "BEGIN IMMEDIATE;", version == 2 ? kMigrateMasksV2 : "",
-      before_intrinsics ? kMigrateIntrinsicsV3 : "",
-      "PRAGMA user_version = ", kSchemaVersion, "; COMMIT;");
-  if (sqlite3_exec(db, script.c_str(), nullptr, nullptr, &error) != SQLITE_OK) {
-    absl::Status status =
-        SqliteError(db, absl::StrCat("cannot initialise ", db_path.string()),
-                    error ? error : "?");
-    sqlite3_free(error);
-    return status;
-  }
+  TRANSEG_RETURN_IF_ERROR(InitSqliteSchema(db, db_path));
   return store;
 }
 

@@ -3,3 +3,7 @@ transeg_cc_test(NAME sqlite_store_test SRCS sqlite_store_test.cc
   DEPS transeg_core_store opencv_core opencv_imgcodecs SQLite::SQLite3)
 transeg_cc_test(NAME sqlite_store_crash_test SRCS sqlite_store_crash_test.cc
   DEPS transeg_core_store opencv_core opencv_imgcodecs TIMEOUT 600)
+transeg_cc_test(NAME sqlite_statement_test SRCS sqlite_statement_test.cc
+  DEPS transeg_core_store SQLite::SQLite3)
+transeg_cc_test(NAME sqlite_schema_test SRCS sqlite_schema_test.cc
+  DEPS transeg_core_store SQLite::SQLite3)
