@@ -73,7 +73,7 @@ EXPOSE 50051 9464
 HEALTHCHECK --interval=15s --timeout=5s --start-period=60s --retries=3 \
   CMD ["transeg-health", "--addr", "127.0.0.1:50051", "--timeout_seconds", "3"]
 # transeg-server is PID 1 on purpose: it installs handlers for SIGTERM,
-# SIGINT and SIGHUP (server/signal_watcher.h), which reach PID 1 (the kernel
+# SIGINT and SIGHUP (server/ops/signal_watcher.h), which reach PID 1 (the kernel
 # drops only the signals left at their default action there), and it spawns
 # no children to reap. Arguments after the image name are appended (later flags win).
 ENTRYPOINT ["transeg-server", "--listen", "0.0.0.0:50051", \

@@ -47,7 +47,7 @@ struct ServerOptions {
   // SegmentLive's back-pressure bound: frames of one call read but not yet
   // segmented, at most (SegmentLiveOptions::queue_frames), >= 1.
   int live_queue_frames = 4;
-  // Caps on calls running at once (server/call_limit.h); a call beyond one
+  // Caps on calls running at once (server/ops/call_limit.h); a call beyond one
   // is RESOURCE_EXHAUSTED. 0: no cap. Batch calls (SelectFrames and
   // Propagate together) each work through whole sequences on a thread of
   // their own, so a few at a time keep the cores busy and the memory
@@ -74,7 +74,7 @@ class Server {
   // SERVING.
   // Errors: INVALID_ARGUMENT for live_queue_frames < 1, negative call caps,
   // bad security options (TLS files, tokens file, tokens without TLS; see
-  // ServerCredentialsFor in server/auth.h); what opening the store returns;
+  // ServerCredentialsFor in server/ops/auth.h); what opening the store returns;
   // what ScanModelDirectory and, unless load_models_in_background,
   // ModelCatalog::Reload return (the failing file named); UNAVAILABLE when
   // an address cannot be bound.

@@ -4,7 +4,7 @@
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "core/util/status_macros.h"
 #include "grpcpp/security/credentials.h"
 
@@ -60,7 +60,7 @@ absl::StatusOr<std::shared_ptr<grpc::ChannelCredentials>> RemoteCredentials(
   } else if (!token.empty()) {
     // gRPC attaches call credentials only to secure channels; a unix socket
     // is one through local credentials (the server side of this is
-    // ServerCredentialsFor in server/auth.h).
+    // ServerCredentialsFor in server/ops/auth.h).
     if (!absl::StartsWith(target, "unix:")) {
       return absl::InvalidArgumentError(absl::StrCat(
           "a token (--token or $TRANSEG_TOKEN) to ", target,

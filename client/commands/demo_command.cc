@@ -10,7 +10,7 @@
 //   4. propagates the masks to every frame (Propagate),
 //   5. scores the stored results against the ground truth (Score),
 // then downloads the stored results (GetSegmentation) and writes an HTML
-// report (client/demo_report.h), printing where it is.
+// report (client/io/demo_report.h), printing where it is.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -29,6 +29,7 @@
 #include "core/data/ontology.h"
 #include "core/data/synthetic.h"
 #include "core/io/image.h"
+#include "core/util/elapsed.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"
 
@@ -76,11 +77,6 @@ std::optional<std::filesystem::path> DavisRoot(const CommandLine& line) {
     }
   }
   return std::nullopt;
-}
-
-double SecondsSince(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
-      .count();
 }
 
 // Times `stage` into `timings`.

@@ -1,5 +1,5 @@
 // `transeg export --for dino|monodepth DIR`: the stored frames in the layout
-// the official self-supervised trainers read (client/training_export.h,
+// the official self-supervised trainers read (client/commands/training_export.h,
 // docs/training.md).
 #include <cstdio>
 #include <string>

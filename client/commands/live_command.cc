@@ -3,8 +3,8 @@
 // throughput (frames/s) and latency (send to result) on a progress line,
 // with a summary at the end. Frames of a folder are sent byte for byte (PNG
 // stays PNG, so results are deterministic); video and camera frames are
-// JPEG q95 (client/frame_source.h). At most --max-in-flight frames await
-// their result (client/live_window.h): a camera or --fps source drops the
+// JPEG q95 (client/io/frame_source.h). At most --max-in-flight frames await
+// their result (client/rpc/live_window.h): a camera or --fps source drops the
 // frames that find the window full, so the latency stays bounded under
 // load; a file source waits. Ctrl-C stops sending; the frames already sent
 // are still received and counted.
@@ -25,9 +25,9 @@
 #include "client/commands/commands.h"
 #include "client/commands/connection.h"
 #include "client/io/frame_source.h"
-#include "client/rpc/live_window.h"
 #include "client/io/progress_bar.h"
-#include "core/io/image.h"
+#include "client/rpc/live_window.h"
+#include "core/io/file.h"
 #include "core/util/status_macros.h"
 
 namespace transeg::client {
@@ -52,7 +52,7 @@ double Quantile(std::vector<double> values, double q) {
 // The sending half: reads the source and writes frames until it ends, the
 // stream breaks, --max-frames frames were taken from the source or Ctrl-C;
 // then half-closes. Each frame first asks the window for a place
-// (client/live_window.h): a real-time source drops the frames that find it
+// (client/rpc/live_window.h): a real-time source drops the frames that find it
 // full, a recorded one waits.
 class Sender {
  public:

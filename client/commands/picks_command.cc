@@ -1,5 +1,5 @@
 // `transeg picks`: runs SelectFrames and writes the frames to annotate into
-// a folder an annotation tool opens (client/annotation_formats.h), or into
+// a folder an annotation tool opens (client/io/annotation_formats.h), or into
 // a ZIP archive of that folder when --out ends in ".zip" (what CVAT takes):
 //   --format ids (default) or colour:
 //     DIR/<sequence>/<index, 6 digits>.<jpg|png>  the stored bytes as they are

@@ -26,6 +26,7 @@
 #include "core/data/ontology.h"
 #include "core/eval/pictures.h"
 #include "core/features/feature_extractor.h"
+#include "core/io/file.h"
 #include "core/io/image.h"
 #include "core/propagation/propagate_folder.h"
 #include "core/util/status_macros.h"

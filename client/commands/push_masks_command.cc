@@ -1,6 +1,6 @@
 // `transeg push-masks DIR --sequence S --ontology O`: uploads annotators'
 // label PNGs through SubmitMasks. DIR is a folder or a ZIP archive of one
-// (client/file_tree.h). With --format ids (default, id PNGs) or colour
+// (client/io/file_tree.h). With --format ids (default, id PNGs) or colour
 // (colour-coded RGB PNGs in the ontology's colours), DIR is either
 //   - a folder of label PNGs named like frames: the stem is the frame index
 //     as a number (000012.png, 12.png); other files are ignored; or
@@ -29,14 +29,13 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
-#include "client/io/annotation_formats.h"
 #include "client/commands/command_support.h"
 #include "client/commands/commands.h"
 #include "client/commands/connection.h"
+#include "client/io/annotation_formats.h"
 #include "client/io/file_tree.h"
 #include "client/io/progress_bar.h"
 #include "core/data/ontology.h"
-#include "core/io/image.h"
 #include "core/util/status_macros.h"
 #include "nlohmann/json.hpp"
 

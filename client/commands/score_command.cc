@@ -17,7 +17,7 @@
 #include "client/commands/connection.h"
 #include "core/data/ontology.h"
 #include "core/eval/score.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "core/util/status_macros.h"
 #include "google/protobuf/util/json_util.h"
 

@@ -8,7 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "client/io/progress_bar.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "core/util/sha256.h"
 #include "core/util/status_macros.h"
 #include "nlohmann/json.hpp"

@@ -11,7 +11,6 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
-#include "core/io/image.h"
 #include "core/util/status_macros.h"
 #include "nlohmann/json.hpp"
 #include "opencv2/imgcodecs.hpp"

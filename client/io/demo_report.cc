@@ -8,7 +8,7 @@
 #include "absl/strings/str_format.h"
 #include "core/eval/pictures.h"
 #include "core/eval/score.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgproc.hpp"
 

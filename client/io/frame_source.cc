@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"
 #include "opencv2/videoio.hpp"

@@ -27,7 +27,7 @@ struct ClientOptions {
   // Largest message accepted from the server, bytes (one frame). Default 64
   // MiB.
   int max_receive_bytes = 64 << 20;
-  // Channel credentials (TLS, tokens: client/connection.h builds them);
+  // Channel credentials (TLS, tokens: client/commands/connection.h builds them);
   // null: plaintext.
   std::shared_ptr<grpc::ChannelCredentials> credentials;
   // With TLS: the name the server certificate must carry, when it differs

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "absl/strings/str_cat.h"
+#include "core/io/file.h"
 #include "core/io/image.h"
 #include "core/util/status_macros.h"
 

@@ -7,6 +7,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "core/io/file.h"
 #include "core/io/image.h"
 #include "core/util/status_macros.h"
 #include "nlohmann/json.hpp"

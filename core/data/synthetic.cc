@@ -9,7 +9,7 @@
 #include "absl/strings/str_format.h"
 #include "core/data/label_png.h"
 #include "core/data/ontology.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"
 

@@ -3,6 +3,7 @@ find_package(JPEG REQUIRED)  # checks a JPEG's data whole (image.cc)
 transeg_cc_library(NAME transeg_core_io
   SRCS
     dtype.cc
+    file.cc
     image.cc
     npy.cc
     pickle.cc

@@ -57,19 +57,6 @@ absl::StatusOr<cv::Size> DeclaredImageSize(std::string_view bytes);
 absl::StatusOr<cv::Mat> DecodeImage(std::string_view bytes,
                                     int64_t max_pixels = kMaxImagePixels);
 
-// Reads a whole file into memory.
-// Errors: NOT_FOUND when the file does not exist, INTERNAL on read failure.
-absl::StatusOr<std::string> ReadFileBytes(const std::filesystem::path& path);
-
-// Writes `bytes` to `path`, replacing the file (its folder must exist).
-// Errors: INTERNAL naming the file when it cannot be written completely.
-absl::Status WriteFileBytes(const std::filesystem::path& path,
-                            std::string_view bytes);
-
-// Creates the folder `dir` and its missing parents; OK when it exists.
-// Errors: INTERNAL "cannot create <dir>: <reason>".
-absl::Status CreateDirectories(const std::filesystem::path& dir);
-
 // ReadFileBytes + DecodeImage; error messages name the file.
 absl::StatusOr<cv::Mat> ReadImageFile(const std::filesystem::path& path);
 

@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/data/datasets.h"
 #include "core/data/label_png.h"
+#include "core/io/file.h"
 #include "core/io/image.h"
 #include "core/util/status_macros.h"
 

@@ -11,6 +11,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "core/propagation/label_propagator.h"
+#include "core/util/elapsed.h"
 #include "core/util/status_macros.h"
 #include "core/vit/preprocess.h"
 #include "opencv2/imgproc.hpp"
@@ -19,10 +20,6 @@ namespace transeg::propagation {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double SecondsSince(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
 
 absl::Status AtFrame(const FrameSource& frames, int t,
                      const absl::Status& status) {

@@ -10,7 +10,7 @@
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "core/util/status_macros.h"
 
 namespace transeg::store {
@@ -73,13 +73,9 @@ bool IsHexDigest(const std::string& digest) {
 
 absl::StatusOr<std::unique_ptr<BlobStore>> BlobStore::Open(
     const std::filesystem::path& root) {
-  std::error_code ec;
-  std::filesystem::create_directories(root / "tmp", ec);
-  if (ec) {
-    return absl::InternalError(absl::StrCat("cannot create blob directory ",
-                                            root.string(), ": ", ec.message()));
-  }
+  TRANSEG_RETURN_IF_ERROR(io::CreateDirectories(root / "tmp"));
   // Files in tmp/ are writes that never reached their final name.
+  std::error_code ec;
   for (const auto& entry :
        std::filesystem::directory_iterator(root / "tmp", ec)) {
     std::filesystem::remove(entry.path(), ec);

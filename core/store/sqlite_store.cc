@@ -12,10 +12,12 @@
 #include "absl/base/thread_annotations.h"
 #include "absl/strings/str_cat.h"
 #include "absl/synchronization/mutex.h"
+#include "core/io/file.h"
 #include "core/io/image.h"
 #include "core/store/blob_store.h"
 #include "core/store/sqlite_schema.h"
 #include "core/store/sqlite_statement.h"
+#include "core/store/store.h"
 #include "core/util/status_macros.h"
 
 namespace transeg::store {
@@ -25,10 +27,6 @@ int64_t NowNs() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
              std::chrono::system_clock::now().time_since_epoch())
       .count();
-}
-
-std::string FrameName(const std::string& sequence, int64_t index) {
-  return absl::StrCat(sequence, "/", index);
 }
 
 // The columns ListFrames selects, in the order FrameRecordFromRow reads
@@ -669,13 +667,7 @@ absl::StatusOr<std::unique_ptr<Store>> OpenSqliteStore(
     const SqliteStoreOptions& options) {
   if (options.data_dir.empty())
     return absl::InvalidArgumentError("data_dir is empty");
-  std::error_code ec;
-  std::filesystem::create_directories(options.data_dir, ec);
-  if (ec) {
-    return absl::InternalError(absl::StrCat("cannot create data directory ",
-                                            options.data_dir.string(), ": ",
-                                            ec.message()));
-  }
+  TRANSEG_RETURN_IF_ERROR(io::CreateDirectories(options.data_dir));
   TRANSEG_ASSIGN_OR_RETURN(std::unique_ptr<BlobStore> blobs,
                            BlobStore::Open(options.data_dir / "blobs"));
   const std::filesystem::path db_path = options.data_dir / "transeg.db";

@@ -79,6 +79,10 @@ const char* MaskKindName(MaskKind kind) {
   return "unknown";
 }
 
+std::string FrameName(const std::string& sequence, int64_t index) {
+  return absl::StrCat(sequence, "/", index);
+}
+
 std::vector<IndexRange> IndicesToRanges(
     const std::vector<int64_t>& sorted_indices) {
   std::vector<IndexRange> ranges;

@@ -264,6 +264,10 @@ absl::Status ValidateSequenceId(const std::string& id);
 // INVALID_ARGUMENT saying which value is wrong otherwise.
 absl::Status ValidateIntrinsics(const CameraIntrinsics& intrinsics);
 
+// "<sequence>/<index>": how every message names a frame (docs/architecture.md
+// "Errors").
+std::string FrameName(const std::string& sequence, int64_t index);
+
 // "fx=<fx> fy=<fy> cx=<cx> cy=<cy>", for messages.
 std::string FormatIntrinsics(const CameraIntrinsics& intrinsics);
 

@@ -7,6 +7,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
+#include "core/io/file.h"
 #include "core/io/image.h"
 #include "core/io/npy.h"
 #include "core/util/status_macros.h"
@@ -39,12 +40,7 @@ absl::Status WriteFeatures(const VitModel& model, const cv::Mat& bgr_image,
     forward.preprocess.width = options.resize_width;
   }
   TRANSEG_ASSIGN_OR_RETURN(VitOutput out, model.Forward(bgr_image, forward));
-  std::error_code error;
-  std::filesystem::create_directories(out_dir, error);
-  if (error) {
-    return absl::InternalError(absl::StrCat("cannot create ", out_dir.string(),
-                                            ": ", error.message()));
-  }
+  TRANSEG_RETURN_IF_ERROR(io::CreateDirectories(out_dir));
   TRANSEG_RETURN_IF_ERROR(
       io::WriteNpy(out_dir / "patch_tokens.npy",
                    {out.patch_tokens.rows(), out.patch_tokens.cols()},

@@ -1,7 +1,8 @@
-# Store + core work behind the RPCs that stream nothing of their own: frame
-# selection over stored sequences.
+# Store + core work behind the RPCs, as plain functions the reactors call:
+# frame selection over stored sequences, the stored frames and keyframes a
+# Propagate run starts from.
 transeg_cc_library(NAME transeg_server_jobs
-  SRCS frame_selection.cc
+  SRCS frame_selection.cc stored_propagation.cc
   DEPS transeg_proto transeg_server_models transeg_core_selection transeg_core_store
-       transeg_core_features transeg_core_data transeg_core_io transeg_core_util
+       transeg_core_features transeg_core_propagation transeg_core_data transeg_core_io transeg_core_util
        opencv_core absl::statusor absl::strings)

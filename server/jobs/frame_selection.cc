@@ -115,7 +115,7 @@ absl::Status CheckRequest(const v1::SelectRequest& request) {
 }
 
 // "(a, b)", or what to do when the server serves no sde model.
-std::string SdeChoices(const ModelRegistry& models) {
+std::string SdeChoices(const ServedModels& models) {
   const std::vector<std::string> names = models.SdeNames();
   if (names.empty()) {
     return "(it serves none: add a version of kind \"sde\" to the model "
@@ -127,7 +127,7 @@ std::string SdeChoices(const ModelRegistry& models) {
 // UNAVAILABLE while the server is still loading the models a `kind_name`
 // source needs: the lists of served models are not known yet.
 absl::Status StillLoading(const std::string& kind_name,
-                          const ModelRegistry& models) {
+                          const ServedModels& models) {
   if (!models.loading()) return absl::OkStatus();
   return absl::UnavailableError(absl::StrCat(
       "descriptor source ", kind_name,
@@ -135,7 +135,7 @@ absl::Status StillLoading(const std::string& kind_name,
 }
 
 absl::StatusOr<DescriptorSource> ResolveSource(const v1::SelectRequest& request,
-                                               const ModelRegistry& models) {
+                                               const ServedModels& models) {
   DescriptorSource source;
   const std::string& model = request.model();
   const v1::DescriptorSource kind = request.descriptor_source();
@@ -143,7 +143,7 @@ absl::StatusOr<DescriptorSource> ResolveSource(const v1::SelectRequest& request,
   switch (kind) {
     case v1::DESCRIPTOR_SOURCE_UNSPECIFIED:
     case v1::DESCRIPTOR_SOURCE_BUILTIN:
-      if (!ModelRegistry::IsBuiltin(model)) {
+      if (!ServedModels::IsBuiltin(model)) {
         return absl::InvalidArgumentError(absl::StrCat(
             "model '", model,
             "' is only used by the VIT_CLS, VIT_PATCH_MEAN and DEPTH "
@@ -158,7 +158,7 @@ absl::StatusOr<DescriptorSource> ResolveSource(const v1::SelectRequest& request,
     case v1::DESCRIPTOR_SOURCE_VIT_CLS:
     case v1::DESCRIPTOR_SOURCE_VIT_PATCH_MEAN: {
       TRANSEG_RETURN_IF_ERROR(StillLoading(kind_name, models));
-      if (ModelRegistry::IsBuiltin(model)) {
+      if (ServedModels::IsBuiltin(model)) {
         return absl::InvalidArgumentError(absl::StrCat(
             "descriptor source ", kind_name,
             " needs a ViT: set model to one of the server's models (",
@@ -180,7 +180,7 @@ absl::StatusOr<DescriptorSource> ResolveSource(const v1::SelectRequest& request,
     }
     case v1::DESCRIPTOR_SOURCE_DEPTH: {
       TRANSEG_RETURN_IF_ERROR(StillLoading(kind_name, models));
-      if (ModelRegistry::IsBuiltin(model)) {
+      if (ServedModels::IsBuiltin(model)) {
         const std::string why = absl::StrCat(
             "descriptor source ", kind_name,
             " needs a self-supervised depth network: set model to one of the "
@@ -206,7 +206,7 @@ absl::StatusOr<DescriptorSource> ResolveSource(const v1::SelectRequest& request,
 // The teacher of STUDENT_DEPTH: depth_model, else the DEPTH source's model;
 // null for the other students.
 absl::StatusOr<const sde::DepthNetwork*> ResolveTeacher(
-    const v1::SelectRequest& request, const ModelRegistry& models) {
+    const v1::SelectRequest& request, const ServedModels& models) {
   if (request.student() != v1::STUDENT_DEPTH) return nullptr;
   std::string name = request.depth_model();
   if (name.empty() &&
@@ -377,7 +377,7 @@ bool IsSeed(const PoolSequence& seq, int row) {
 }  // namespace
 
 absl::StatusOr<FrameSelection> SelectFramesFromStore(
-    const store::Store& store, const ModelRegistry& models,
+    const store::Store& store, const ServedModels& models,
     const v1::SelectRequest& request, const std::function<bool()>& cancelled) {
   TRANSEG_RETURN_IF_ERROR(CheckRequest(request));
   TRANSEG_ASSIGN_OR_RETURN(DescriptorSource source,

@@ -1,7 +1,7 @@
 // File: server/jobs/frame_selection.h
 //
 // What SelectFrames computes, apart from streaming: a SelectRequest checked
-// and resolved against the Store and the ModelRegistry, descriptors of
+// and resolved against the Store and the ServedModels, descriptors of
 // every stored frame, the student's uncertainty when asked for, and core's
 // selection (core/selection: SelectPerSequence or SelectGlobal, eq. 2 or
 // eq. 3). Seeds of R_A: the sequence's picks of earlier rounds (in round
@@ -64,7 +64,7 @@ struct FrameSelection {
 //   those of the store (DATA_LOSS for a corrupt frame) and of decoding.
 // Thread-safe: `store` and `models` are only read.
 absl::StatusOr<FrameSelection> SelectFramesFromStore(
-    const store::Store& store, const ModelRegistry& models,
+    const store::Store& store, const ServedModels& models,
     const v1::SelectRequest& request, const std::function<bool()>& cancelled);
 
 }  // namespace transeg::server

@@ -14,13 +14,13 @@ ModelCatalog::ModelCatalog(
     : model_dir_(std::move(model_dir)), before_load_(std::move(before_load)) {
   // Only the builtin extractor's construction can fail, and it does not
   // (it has no inputs); an empty snapshot would still serve NOT_FOUND.
-  absl::StatusOr<std::shared_ptr<const ModelRegistry>> initial =
-      ModelRegistry::Create({}, {}, /*loading=*/!model_dir_.empty());
+  absl::StatusOr<std::shared_ptr<const ServedModels>> initial =
+      ServedModels::Create({}, {}, /*loading=*/!model_dir_.empty());
   current_ = initial.ok() ? *std::move(initial) : nullptr;
   loaded_ = model_dir_.empty();
 }
 
-std::shared_ptr<const ModelRegistry> ModelCatalog::Current() const {
+std::shared_ptr<const ServedModels> ModelCatalog::Current() const {
   absl::MutexLock lock(&mu_);
   return current_;
 }
@@ -97,7 +97,7 @@ absl::Status ModelCatalog::Reload() {
   absl::MutexLock reload_lock(&reload_mu_);
   TRANSEG_ASSIGN_OR_RETURN(const std::vector<ModelSource> sources,
                            ScanModelDirectory(model_dir_));
-  const std::shared_ptr<const ModelRegistry> previous = Current();
+  const std::shared_ptr<const ServedModels> previous = Current();
   std::map<std::string, ServedVit> vits;
   std::map<std::string, ServedSde> sdes;
   std::map<std::string, ModelState> states;
@@ -124,8 +124,8 @@ absl::Status ModelCatalog::Reload() {
     }
   }
   TRANSEG_ASSIGN_OR_RETURN(
-      std::shared_ptr<const ModelRegistry> next,
-      ModelRegistry::Create(std::move(vits), std::move(sdes)));
+      std::shared_ptr<const ServedModels> next,
+      ServedModels::Create(std::move(vits), std::move(sdes)));
   {
     absl::MutexLock lock(&mu_);
     current_ = std::move(next);

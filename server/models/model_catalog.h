@@ -1,7 +1,7 @@
 // File: server/models/model_catalog.h
 //
 // The server's models over time. The catalog holds the current
-// ModelRegistry snapshot and replaces it when the model directory changes
+// ServedModels snapshot and replaces it when the model directory changes
 // (hot reload): Reload scans the directory, loads and self-checks every
 // version it does not serve yet, and swaps in a new snapshot in one atomic
 // step. Requests take Current() when they start and keep that snapshot,
@@ -50,7 +50,7 @@ class ModelCatalog {
       std::function<void(const std::filesystem::path&)> before_load = {});
 
   // The snapshot to serve a request with; never null.
-  std::shared_ptr<const ModelRegistry> Current() const;
+  std::shared_ptr<const ServedModels> Current() const;
 
   // True once the first Reload has finished.
   bool loaded() const;
@@ -73,7 +73,7 @@ class ModelCatalog {
   const std::function<void(const std::filesystem::path&)> before_load_;
   absl::Mutex reload_mu_;  // Held for a whole Reload.
   mutable absl::Mutex mu_;
-  std::shared_ptr<const ModelRegistry> current_ ABSL_GUARDED_BY(mu_);
+  std::shared_ptr<const ServedModels> current_ ABSL_GUARDED_BY(mu_);
   bool loaded_ ABSL_GUARDED_BY(mu_) = false;
   std::map<std::string, ModelState> states_ ABSL_GUARDED_BY(mu_);
 };

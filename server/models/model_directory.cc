@@ -185,7 +185,7 @@ absl::StatusOr<std::vector<ModelSource>> ScanModelDirectory(
     } else {
       continue;
     }
-    if (ModelRegistry::IsBuiltin(source.name)) {
+    if (ServedModels::IsBuiltin(source.name)) {
       return absl::InvalidArgumentError(
           absl::StrCat(entry.path().string(), ": the name \"", source.name,
                        "\" is reserved for the builtin extractor; rename it"));
@@ -292,21 +292,21 @@ ServedSde MakeServedSde(const ModelSource& source,
           .network = std::move(network)};
 }
 
-absl::StatusOr<std::shared_ptr<const ModelRegistry>> ModelRegistry::Create(
+absl::StatusOr<std::shared_ptr<const ServedModels>> ServedModels::Create(
     std::map<std::string, ServedVit> vits,
     std::map<std::string, ServedSde> sdes, bool loading) {
   TRANSEG_ASSIGN_OR_RETURN(
       std::unique_ptr<features::BuiltinFeatureExtractor> builtin,
       features::BuiltinFeatureExtractor::Create());
-  return std::shared_ptr<const ModelRegistry>(new ModelRegistry(
+  return std::shared_ptr<const ServedModels>(new ServedModels(
       std::move(builtin), std::move(vits), std::move(sdes), loading));
 }
 
-bool ModelRegistry::IsBuiltin(const std::string& name) {
+bool ServedModels::IsBuiltin(const std::string& name) {
   return name.empty() || name == kBuiltin;
 }
 
-absl::Status ModelRegistry::Missing(
+absl::Status ServedModels::Missing(
     const std::string& name, const std::string& what,
     const std::vector<std::string>& available) const {
   if (loading_) {
@@ -318,7 +318,7 @@ absl::Status ModelRegistry::Missing(
       available.empty() ? "none" : absl::StrJoin(available, ", ")));
 }
 
-absl::StatusOr<const ServedVit*> ModelRegistry::FindVit(
+absl::StatusOr<const ServedVit*> ServedModels::FindVit(
     const std::string& name) const {
   auto it = vits_.find(name);
   if (it != vits_.end()) return &it->second;
@@ -333,7 +333,7 @@ absl::StatusOr<const ServedVit*> ModelRegistry::FindVit(
   return Missing(name, "ViT", Names());
 }
 
-absl::StatusOr<const ServedSde*> ModelRegistry::FindSde(
+absl::StatusOr<const ServedSde*> ServedModels::FindSde(
     const std::string& name) const {
   auto it = sdes_.find(name);
   if (it != sdes_.end()) return &it->second;
@@ -348,13 +348,13 @@ absl::StatusOr<const ServedSde*> ModelRegistry::FindSde(
   return Missing(name, "sde", SdeNames());
 }
 
-std::vector<std::string> ModelRegistry::Names() const {
+std::vector<std::string> ServedModels::Names() const {
   std::vector<std::string> names = {kBuiltin};
   for (const auto& [name, model] : vits_) names.push_back(name);
   return names;
 }
 
-std::vector<std::string> ModelRegistry::SdeNames() const {
+std::vector<std::string> ServedModels::SdeNames() const {
   std::vector<std::string> names;
   for (const auto& [name, model] : sdes_) names.push_back(name);
   return names;

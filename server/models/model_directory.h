@@ -1,10 +1,10 @@
 // File: server/models/model_directory.h
 //
-// The models a server offers. A ModelRegistry is one immutable snapshot:
+// The models a server offers. ServedModels is one immutable snapshot of them:
 // "builtin" (or ""), the weight-free extractor (core/features), always
 // there, plus the models of the model directory, each at one version: DINO
 // ViTs (core/vit, kind "vit") and self-supervised depth networks (core/sde,
-// kind "sde"). A ModelCatalog (server/model_catalog.h) owns the current
+// kind "sde"). A ModelCatalog (server/models/model_catalog.h) owns the current
 // snapshot and swaps in new ones when versions change; every request works
 // on the snapshot it started with.
 //
@@ -116,7 +116,7 @@ ServedSde MakeServedSde(const ModelSource& source,
                         std::shared_ptr<const sde::DepthNetwork> network);
 
 // Immutable; safe to share between threads.
-class ModelRegistry {
+class ServedModels {
  public:
   // The name of the weight-free extractor.
   static constexpr char kBuiltin[] = "builtin";
@@ -125,7 +125,7 @@ class ModelRegistry {
   // at most). `loading` marks the snapshot a server serves before its first
   // load has finished: FindVit and FindSde then answer UNAVAILABLE instead
   // of NOT_FOUND.
-  static absl::StatusOr<std::shared_ptr<const ModelRegistry>> Create(
+  static absl::StatusOr<std::shared_ptr<const ServedModels>> Create(
       std::map<std::string, ServedVit> vits,
       std::map<std::string, ServedSde> sdes = {}, bool loading = false);
 
@@ -159,7 +159,7 @@ class ModelRegistry {
   const std::map<std::string, ServedSde>& sdes() const { return sdes_; }
 
  private:
-  ModelRegistry(
+  ServedModels(
       std::shared_ptr<const features::BuiltinFeatureExtractor> builtin,
       std::map<std::string, ServedVit> vits,
       std::map<std::string, ServedSde> sdes, bool loading)

@@ -9,7 +9,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "core/util/sha256.h"
 #include "core/util/status_macros.h"
 #include "grpcpp/security/auth_context.h"
@@ -406,8 +406,7 @@ absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> ServerCredentialsFor(
     // credentials give it the security connector that runs the processor.
     if (!absl::StartsWith(listen_address, "unix:")) {
       return absl::InvalidArgumentError(absl::StrCat(
-          "bearer tokens (--auth_config) on the TCP address ",
-          listen_address,
+          "bearer tokens (--auth_config) on the TCP address ", listen_address,
           " need TLS (--tls_cert, --tls_key): tokens must not travel in "
           "clear text; only a unix: socket may go without"));
     }

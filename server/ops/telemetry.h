@@ -73,7 +73,7 @@ class ServerMetrics {
   void AddQueueDepth(const char* queue, int delta);
 
   // Counts a call the bearer-token check refused before any handler ran
-  // (server/auth.h); `code` is UNAUTHENTICATED or PERMISSION_DENIED. These
+  // (server/ops/auth.h); `code` is UNAUTHENTICATED or PERMISSION_DENIED. These
   // calls never reach the RPC interceptor, so ObserveRpc does not see them.
   // Thread-safe.
   void AddAuthRejection(grpc::StatusCode code);

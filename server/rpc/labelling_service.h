@@ -4,7 +4,7 @@
 // core/store. Every handler converts the request, calls core, converts the
 // answer back and maps the absl::Status with ToGrpcStatus.
 // Implemented: UploadSequence, ListSequences, GetSequence, GetFrames,
-// SubmitMasks, SelectFrames (server/select_frames_reactor.h),
+// SubmitMasks, SelectFrames (server/rpc/select_frames_reactor.h),
 // GetAnnotationStatus.
 #ifndef TRANSEG_SERVER_RPC_LABELLING_SERVICE_H_
 #define TRANSEG_SERVER_RPC_LABELLING_SERVICE_H_

@@ -12,47 +12,14 @@
 #include "core/features/vit_feature_extractor.h"
 #include "core/io/image.h"
 #include "core/propagation/propagate_sequence.h"
+#include "core/store/store.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"
 #include "proto/grpc_status.h"
+#include "server/jobs/stored_propagation.h"
 
 namespace transeg::server {
 namespace {
-
-std::string FrameName(const std::string& sequence, int64_t index) {
-  return absl::StrCat(sequence, "/", index);
-}
-
-// The stored frames of one sequence, in index order.
-class StoredFrames final : public propagation::FrameSource {
- public:
-  StoredFrames(const store::Store* store,
-               std::vector<store::FrameRecord> records)
-      : store_(store), records_(std::move(records)) {}
-
-  int size() const override { return static_cast<int>(records_.size()); }
-  absl::StatusOr<cv::Mat> Read(int t) const override {
-    const store::FrameRecord& r = records_[t];
-    TRANSEG_ASSIGN_OR_RETURN(std::string bytes,
-                             store_->ReadFrame(r.sequence_id, r.index));
-    absl::StatusOr<cv::Mat> bgr = io::DecodeImage(bytes);
-    if (!bgr.ok()) {
-      return absl::Status(bgr.status().code(),
-                          absl::StrCat("frame ", Name(t), ": ",
-                                       std::string(bgr.status().message())));
-    }
-    return bgr;
-  }
-  std::string Name(int t) const override {
-    return FrameName(records_[t].sequence_id, records_[t].index);
-  }
-
-  const store::FrameRecord& record(int t) const { return records_[t]; }
-
- private:
-  const store::Store* const store_;
-  const std::vector<store::FrameRecord> records_;
-};
 
 // A request parameter: 0 gives the default, negative values are refused.
 template <typename T>
@@ -172,7 +139,7 @@ class PropagateReactor::Sink final : public propagation::SequenceSink {
 };
 
 PropagateReactor::PropagateReactor(CallLimit::Slot slot, store::Store* store,
-                                   std::shared_ptr<const ModelRegistry> models,
+                                   std::shared_ptr<const ServedModels> models,
                                    ServerMetrics* metrics,
                                    const v1::PropagateRequest& request)
     : slot_(std::move(slot)),
@@ -194,8 +161,8 @@ absl::Status PropagateReactor::Run() {
 
   // The model: NOT_FOUND (listing the models) for an unknown name.
   // Results name the model with its version ("name@version").
-  const bool builtin = ModelRegistry::IsBuiltin(request_.model());
-  std::string model = ModelRegistry::kBuiltin;
+  const bool builtin = ServedModels::IsBuiltin(request_.model());
+  std::string model = ServedModels::kBuiltin;
   std::unique_ptr<features::FeatureExtractor> vit;
   if (!builtin) {
     TRANSEG_ASSIGN_OR_RETURN(const ServedVit* found,
@@ -212,78 +179,17 @@ absl::Status PropagateReactor::Run() {
   TRANSEG_ASSIGN_OR_RETURN(const propagation::PropagateSequenceOptions options,
                            ToOptions(request_));
 
-  // Keyframes: the requested ones, or every annotated frame.
-  TRANSEG_ASSIGN_OR_RETURN(const std::vector<store::MaskRecord> annotations,
-                           store_->ListMasks(id, store::MaskKind::kAnnotation));
-  if (annotations.empty()) {
-    return absl::FailedPreconditionError(
-        absl::StrCat("sequence ", id,
-                     " has no annotation masks: submit masks (SubmitMasks, "
-                     "kind annotation) before propagating"));
-  }
-  std::map<int64_t, int> position;
-  for (size_t t = 0; t < records.size(); ++t) {
-    position[records[t].index] = static_cast<int>(t);
-  }
-  std::map<int64_t, const store::MaskRecord*> annotated;
-  for (const store::MaskRecord& m : annotations) annotated[m.index] = &m;
-  std::vector<int64_t> keyframes(request_.keyframes().begin(),
-                                 request_.keyframes().end());
-  if (keyframes.empty()) {
-    for (const auto& [index, mask] : annotated) keyframes.push_back(index);
-  }
-  std::sort(keyframes.begin(), keyframes.end());
-  keyframes.erase(std::unique(keyframes.begin(), keyframes.end()),
-                  keyframes.end());
-  for (int64_t k : keyframes) {
-    if (!position.contains(k)) {
-      return absl::OutOfRangeError(absl::StrCat("keyframe ", FrameName(id, k),
-                                                " is not a stored frame"));
-    }
-    if (!annotated.contains(k)) {
-      return absl::FailedPreconditionError(
-          absl::StrCat("keyframe ", FrameName(id, k),
-                       " has no annotation mask: submit one first"));
-    }
-  }
-  // One ontology for the whole run: the annotations'.
-  const std::string ontology_name = annotated[keyframes.front()]->ontology;
-  for (int64_t k : keyframes) {
-    if (annotated[k]->ontology != ontology_name) {
-      return absl::FailedPreconditionError(absl::StrCat(
-          "the annotations name different ontologies: ",
-          FrameName(id, keyframes.front()), " \"", ontology_name, "\", ",
-          FrameName(id, k), " \"", annotated[k]->ontology, "\""));
-    }
-  }
-  const data::Ontology* ontology = data::Ontology::FindBuiltin(ontology_name);
-  if (ontology == nullptr) {
-    return absl::FailedPreconditionError(absl::StrCat(
-        "the annotations name an unknown ontology \"", ontology_name, "\""));
-  }
-  std::vector<propagation::KeyframeLabels> labels;
-  for (int64_t k : keyframes) {
-    propagation::KeyframeLabels key;
-    key.position = position[k];
-    key.name = absl::StrCat(FrameName(id, k), " (annotation)");
-    TRANSEG_ASSIGN_OR_RETURN(
-        const std::string png,
-        store_->ReadMask(id, k, store::MaskKind::kAnnotation));
-    absl::StatusOr<cv::Mat> ids = data::DecodeLabelMap(png, *ontology);
-    if (!ids.ok()) {
-      return absl::Status(ids.status().code(),
-                          absl::StrCat("mask ", key.name, ": ",
-                                       std::string(ids.status().message())));
-    }
-    key.labels = *std::move(ids);
-    labels.push_back(std::move(key));
-  }
-
+  TRANSEG_ASSIGN_OR_RETURN(
+      StoredKeyframes keyframes,
+      ResolveKeyframes(*store_, id, records,
+                       std::vector<int64_t>(request_.keyframes().begin(),
+                                            request_.keyframes().end())));
   const StoredFrames frames(store_, std::move(records));
-  Sink sink(this, frames, model, ontology_name,
+  Sink sink(this, frames, model, keyframes.ontology_name,
             propagation::PropagationModeName(options.mode));
-  return propagation::PropagateSequence(frames, std::move(labels), *ontology,
-                                        extractor, options, sink)
+  return propagation::PropagateSequence(frames, std::move(keyframes.labels),
+                                        *keyframes.ontology, extractor, options,
+                                        sink)
       .status();
 }
 

@@ -44,7 +44,7 @@ class PropagateReactor final
   // outlive the call; `models` is the snapshot the call works on, kept
   // until it ends. Deletes itself when done, giving `slot` back then.
   PropagateReactor(CallLimit::Slot slot, store::Store* store,
-                   std::shared_ptr<const ModelRegistry> models,
+                   std::shared_ptr<const ServedModels> models,
                    ServerMetrics* metrics, const v1::PropagateRequest& request);
 
   void OnWriteDone(bool ok) override;
@@ -70,8 +70,8 @@ class PropagateReactor final
   // gives it back before the call finishes.
   CallLimit::Slot slot_;
   store::Store* const store_;
-  // The snapshot the call started with (server/model_catalog.h).
-  const std::shared_ptr<const ModelRegistry> models_;
+  // The snapshot the call started with (server/models/model_catalog.h).
+  const std::shared_ptr<const ServedModels> models_;
   ServerMetrics* const metrics_;
   const v1::PropagateRequest request_;
 

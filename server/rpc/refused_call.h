@@ -1,7 +1,7 @@
 // File: server/rpc/refused_call.h
 //
 // RefusedCall is the reactor of a streaming call refused before any work
-// started (server/call_limit.h: the server is at its cap): it finishes the
+// started (server/ops/call_limit.h: the server is at its cap): it finishes the
 // call with `status` at once and deletes itself when gRPC is done with it.
 #ifndef TRANSEG_SERVER_RPC_REFUSED_CALL_H_
 #define TRANSEG_SERVER_RPC_REFUSED_CALL_H_

@@ -11,6 +11,7 @@
 #include "core/io/image.h"
 #include "core/propagation/label_propagator.h"
 #include "core/propagation/propagate_sequence.h"
+#include "core/util/elapsed.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"
 #include "proto/grpc_status.h"
@@ -19,10 +20,6 @@ namespace transeg::server {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double SecondsSince(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
 
 // `status` with `what` in front of its message, same code.
 absl::Status Prefixed(const std::string& what, const absl::Status& status) {
@@ -45,7 +42,7 @@ struct SegmentLiveReactor::Session {
   std::string ontology;
   // The snapshot the session's extractor comes from, and the label of the
   // version it serves ("builtin", "name", "name@version").
-  std::shared_ptr<const ModelRegistry> models;
+  std::shared_ptr<const ServedModels> models;
   std::string label;
   // The snapshot's builtin extractor, or vit_extractor.
   const features::FeatureExtractor* extractor = nullptr;
@@ -224,10 +221,10 @@ absl::Status SegmentLiveReactor::OpenSession(const v1::LiveFrame& first) {
   const std::string reference =
       absl::StrCat("reference sequence \"", session->reference_id, "\"");
   // The model first: an unknown name costs no reference loading.
-  const bool builtin = ModelRegistry::IsBuiltin(first.model());
-  session->model = builtin ? ModelRegistry::kBuiltin : first.model();
+  const bool builtin = ServedModels::IsBuiltin(first.model());
+  session->model = builtin ? ServedModels::kBuiltin : first.model();
   session->models = models_->Current();
-  session->label = ModelRegistry::kBuiltin;
+  session->label = ServedModels::kBuiltin;
   if (builtin) {
     session->extractor = &session->models->builtin();
   } else {
@@ -330,8 +327,8 @@ absl::Status SegmentLiveReactor::CheckFixedFields(
         "\" differs from the stream's \"", session_->reference_id,
         "\" (leave it empty after the first message)"));
   }
-  if (!message.model().empty() && (ModelRegistry::IsBuiltin(message.model())
-                                       ? ModelRegistry::kBuiltin
+  if (!message.model().empty() && (ServedModels::IsBuiltin(message.model())
+                                       ? ServedModels::kBuiltin
                                        : message.model()) != session_->model) {
     return absl::InvalidArgumentError(absl::StrCat(
         "model \"", message.model(), "\" differs from the stream's \"",
@@ -351,8 +348,8 @@ absl::Status SegmentLiveReactor::CheckFixedFields(
 }
 
 absl::Status SegmentLiveReactor::FollowModelSwap(const v1::LiveFrame& message) {
-  if (ModelRegistry::IsBuiltin(session_->model)) return absl::OkStatus();
-  const std::shared_ptr<const ModelRegistry> current = models_->Current();
+  if (ServedModels::IsBuiltin(session_->model)) return absl::OkStatus();
+  const std::shared_ptr<const ServedModels> current = models_->Current();
   if (current == session_->models) return absl::OkStatus();
   absl::StatusOr<const ServedVit*> served = current->FindVit(session_->model);
   // A model that disappeared keeps serving the stream on its old version.

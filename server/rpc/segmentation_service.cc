@@ -13,10 +13,11 @@
 #include "core/eval/confusion_matrix.h"
 #include "core/eval/davis.h"
 #include "core/io/image.h"
+#include "core/util/elapsed.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgproc.hpp"
-#include "server/rpc/get_segmentation_reactor.h"
 #include "proto/grpc_status.h"
+#include "server/rpc/get_segmentation_reactor.h"
 #include "server/rpc/propagate_reactor.h"
 #include "server/rpc/proto_convert.h"
 #include "server/rpc/refused_call.h"
@@ -163,11 +164,6 @@ void SetTensor(std::initializer_list<int64_t> shape, const float* values,
                 static_cast<size_t>(count) * sizeof(float));
 }
 
-double SecondsSince(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
-      .count();
-}
-
 }  // namespace
 
 absl::Status SegmentationService::Features(
@@ -181,9 +177,9 @@ absl::Status SegmentationService::Features(
   }
   const bool resize = height > 0;
   // The snapshot this request works on; results name the version.
-  const std::shared_ptr<const ModelRegistry> models = models_->Current();
-  const bool builtin = ModelRegistry::IsBuiltin(request.model());
-  std::string name = ModelRegistry::kBuiltin;
+  const std::shared_ptr<const ServedModels> models = models_->Current();
+  const bool builtin = ServedModels::IsBuiltin(request.model());
+  std::string name = ServedModels::kBuiltin;
   const vit::VitModel* vit = nullptr;
   if (!builtin) {
     TRANSEG_ASSIGN_OR_RETURN(const ServedVit* served,
@@ -260,12 +256,12 @@ namespace {
 
 // The catalog's models as ListModels / ReloadModels report them.
 void DescribeModels(const ModelCatalog& catalog, v1::ModelList* out) {
-  const std::shared_ptr<const ModelRegistry> current = catalog.Current();
+  const std::shared_ptr<const ServedModels> current = catalog.Current();
   out->set_loaded(catalog.loaded());
   v1::ModelInfo* builtin = out->add_models();
-  builtin->set_name(ModelRegistry::kBuiltin);
-  builtin->set_label(ModelRegistry::kBuiltin);
-  builtin->set_kind(ModelRegistry::kBuiltin);
+  builtin->set_name(ServedModels::kBuiltin);
+  builtin->set_label(ServedModels::kBuiltin);
+  builtin->set_kind(ServedModels::kBuiltin);
   for (const ModelState& state : catalog.States()) {
     v1::ModelInfo* info = out->add_models();
     info->set_name(state.name);

@@ -3,11 +3,11 @@
 // transeg.v1.SegmentationService: a thin translator between the wire API and
 // core. Implemented: Score over uploaded pairs (core/eval: one confusion
 // matrix for mIoU, the DAVIS semi-supervised protocol for J&F) and
-// ExtractFeatures (core/vit, core/features, through the ModelRegistry);
-// SegmentLive (server/segment_live_reactor.h: a stored reference set as
-// context, bounded queues); Propagate (server/propagate_reactor.h: a worker
+// ExtractFeatures (core/vit, core/features, through the ServedModels);
+// SegmentLive (server/rpc/segment_live_reactor.h: a stored reference set as
+// context, bounded queues); Propagate (server/rpc/propagate_reactor.h: a worker
 // thread, results stored then streamed through a bounded queue) and
-// GetSegmentation (server/get_segmentation_reactor.h); Score of a stored
+// GetSegmentation (server/rpc/get_segmentation_reactor.h); Score of a stored
 // sequence (its predictions against its ground truth, scored as pairs).
 #ifndef TRANSEG_SERVER_RPC_SEGMENTATION_SERVICE_H_
 #define TRANSEG_SERVER_RPC_SEGMENTATION_SERVICE_H_
@@ -56,7 +56,7 @@ class SegmentationService final
                                          v1::ModelList* response) override;
 
   // Segments a robot's frames in order from a stored reference set; the
-  // protocol and its errors are in server/segment_live_reactor.h.
+  // protocol and its errors are in server/rpc/segment_live_reactor.h.
   grpc::ServerBidiReactor<v1::LiveFrame, v1::FrameSegmentation>* SegmentLive(
       grpc::CallbackServerContext* context) override;
 
@@ -73,13 +73,13 @@ class SegmentationService final
 
   // Propagates a stored sequence's annotations to all its frames on a
   // worker thread, storing and streaming each frame's result; the protocol
-  // and its errors are in server/propagate_reactor.h and segmentation.proto.
+  // and its errors are in server/rpc/propagate_reactor.h and segmentation.proto.
   grpc::ServerWriteReactor<v1::FrameSegmentation>* Propagate(
       grpc::CallbackServerContext* context,
       const v1::PropagateRequest* request) override;
 
   // Streams the stored predictions of a sequence in index order
-  // (server/get_segmentation_reactor.h).
+  // (server/rpc/get_segmentation_reactor.h).
   grpc::ServerWriteReactor<v1::FrameSegmentation>* GetSegmentation(
       grpc::CallbackServerContext* context,
       const v1::GetSegmentationRequest* request) override;

@@ -11,7 +11,7 @@ namespace transeg::server {
 
 SelectFramesReactor::SelectFramesReactor(
     CallLimit::Slot slot, store::Store* store,
-    std::shared_ptr<const ModelRegistry> models, ServerMetrics* metrics,
+    std::shared_ptr<const ServedModels> models, ServerMetrics* metrics,
     grpc::CallbackServerContext* context, const v1::SelectRequest& request)
     : slot_(std::move(slot)),
       store_(store),

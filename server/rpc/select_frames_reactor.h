@@ -1,7 +1,7 @@
 // File: server/rpc/select_frames_reactor.h
 //
 // The reactor of one SelectFrames call. A worker thread it owns runs the
-// selection (server/frame_selection.h: decoding, descriptors, students,
+// selection (server/jobs/frame_selection.h: decoding, descriptors, students,
 // sampling — never on a gRPC callback thread), stores the round's picks
 // durably (Store::PutPicks) and only then streams them, one StartWrite at a
 // time, each written after the previous one completed; with include_images
@@ -31,7 +31,7 @@ class SelectFramesReactor final : public grpc::ServerWriteReactor<v1::Pick> {
   // `store` and `metrics` are not owned and outlive the call; `models` is
   // the snapshot the call works on, kept until it ends.
   SelectFramesReactor(CallLimit::Slot slot, store::Store* store,
-                      std::shared_ptr<const ModelRegistry> models,
+                      std::shared_ptr<const ServedModels> models,
                       ServerMetrics* metrics,
                       grpc::CallbackServerContext* context,
                       const v1::SelectRequest& request);
@@ -51,8 +51,8 @@ class SelectFramesReactor final : public grpc::ServerWriteReactor<v1::Pick> {
   // gives it back before the call finishes.
   CallLimit::Slot slot_;
   store::Store* const store_;
-  // The snapshot the call started with (server/model_catalog.h).
-  const std::shared_ptr<const ModelRegistry> models_;
+  // The snapshot the call started with (server/models/model_catalog.h).
+  const std::shared_ptr<const ServedModels> models_;
   ServerMetrics* const metrics_;
   grpc::CallbackServerContext* const context_;
   const v1::SelectRequest request_;

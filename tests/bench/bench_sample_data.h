@@ -17,7 +17,7 @@
 
 #include "absl/status/statusor.h"
 #include "absl/strings/str_format.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 
 namespace transeg::bench {
 

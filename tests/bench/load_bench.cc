@@ -14,7 +14,7 @@
 // time, for --baseline_seconds; the concurrent phase is reported against it.
 // The concurrent phase runs twice: live robots with no bound on their frames
 // in flight, then with a client window of --live_max_in_flight frames
-// (client/live_window.h), which drops the camera frames that find it full,
+// (client/rpc/live_window.h), which drops the camera frames that find it full,
 // as `transeg live` does.
 //
 // Measured: errors (any error is printed and the program exits 1);
@@ -294,7 +294,7 @@ struct RobotLimits {
   double seconds = 0;     // Stops sending after this long.
   int max_frames = 0;     // Or after this many frames.
   double fps = 0;         // Send rate; 0: unpaced.
-  int max_in_flight = 0;  // Live: the window (client/live_window.h); 0: none.
+  int max_in_flight = 0;  // Live: the window (client/rpc/live_window.h); 0: none.
 };
 
 // What one robot measured.

@@ -9,12 +9,12 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
-#include "client/io/annotation_formats.h"
-#include "client/rpc/client.h"
 #include "client/commands/commands.h"
+#include "client/io/annotation_formats.h"
 #include "client/io/file_tree.h"
+#include "client/rpc/client.h"
 #include "core/data/ontology.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "core/store/sqlite_store.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"

@@ -8,7 +8,7 @@ at), with and without its optional `[--png]`, as monodepth2's own parser
 would parse it: an unknown flag or a --split outside its choices fails.
 Then the split it names must be the folder the `cp` line copies and the one
 `transeg export --for monodepth` writes (kMonodepthSplit in
-client/training_export.h).
+client/commands/training_export.h).
 
 DINO: the torchrun line's --nproc_per_node and --batch_size_per_gpu (absent:
 main_dino.py's default, 64) must be the numbers the export's small-export
@@ -64,7 +64,7 @@ def command_lines(block):
 def header_constant(header, name):
     match = re.search(name + r"(?:\[\])? = \"?([\w]+)\"?;", header)
     if match is None:
-        sys.exit(f"FAIL: no {name} in client/training_export.h")
+        sys.exit(f"FAIL: no {name} in client/commands/training_export.h")
     return match.group(1)
 
 
@@ -75,7 +75,7 @@ def main():
     repo = args.repo
     with open(os.path.join(repo, "docs/training.md")) as f:
         docs = f.read()
-    with open(os.path.join(repo, "client/training_export.h")) as f:
+    with open(os.path.join(repo, "client/commands/training_export.h")) as f:
         header = f.read()
     monodepth2 = monodepth2_parser(
         os.path.join(repo, "tests/testdata/monodepth2/train_options.json"))

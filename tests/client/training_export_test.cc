@@ -8,10 +8,10 @@
 
 #include "absl/strings/str_format.h"
 #include "client/commands/commands.h"
-#include "client/rpc/embedded_server.h"
 #include "client/io/frame_source.h"
+#include "client/rpc/embedded_server.h"
 #include "client/rpc/uploader.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "core/util/sha256.h"
 #include "gtest/gtest.h"
 #include "nlohmann/json.hpp"

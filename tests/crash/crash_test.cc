@@ -33,10 +33,10 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "client/rpc/client.h"
 #include "client/io/frame_source.h"
+#include "client/rpc/client.h"
 #include "client/rpc/uploader.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "core/store/sqlite_store.h"
 #include "core/util/sha256.h"
 #include "grpcpp/grpcpp.h"

@@ -18,10 +18,10 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "client/rpc/client.h"
 #include "client/io/frame_source.h"
+#include "client/rpc/client.h"
 #include "client/rpc/uploader.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "core/store/sqlite_store.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"

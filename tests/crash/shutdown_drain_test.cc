@@ -33,7 +33,7 @@
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "client/rpc/client.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "gmock/gmock.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
@@ -180,15 +180,6 @@ class ShutdownDrainTest : public ::testing::TestWithParam<MachineState> {
                                     std::istreambuf_iterator<char>()));
   }
 
-  static v1::Frame Frame(const std::string& sequence, int64_t index,
-                         std::string image) {
-    v1::Frame frame;
-    frame.set_sequence_id(sequence);
-    frame.set_index(index);
-    frame.set_image(std::move(image));
-    return frame;
-  }
-
   testing::ScopedTempDir dir_;
   std::unique_ptr<ServerProcess> server_;
   std::unique_ptr<client::Client> client_;
@@ -200,8 +191,8 @@ TEST_P(ShutdownDrainTest, SigtermDuringAnUploadLetsItFinish) {
   constexpr int kFrames = 12;
   std::unique_ptr<client::Client::UploadStream> upload = client_->StartUpload();
   for (int i = 0; i < kFrames / 2; ++i) {
-    ASSERT_TRUE(
-        upload->Write(Frame("drive", i, testing::NoiseJpeg(64, 48, i))));
+    ASSERT_TRUE(upload->Write(
+        server::MakeFrame("drive", i, testing::NoiseJpeg(64, 48, i))));
   }
   ASSERT_TRUE(server_->Signal(SIGTERM).ok());
   const absl::Time signalled = absl::Now();
@@ -210,7 +201,8 @@ TEST_P(ShutdownDrainTest, SigtermDuringAnUploadLetsItFinish) {
       << "health never said NOT_SERVING" << Log();
   health.Stop();
   for (int i = kFrames / 2; i < kFrames; ++i) {
-    ASSERT_TRUE(upload->Write(Frame("drive", i, testing::NoiseJpeg(64, 48, i))))
+    ASSERT_TRUE(upload->Write(
+        server::MakeFrame("drive", i, testing::NoiseJpeg(64, 48, i))))
         << "frame " << i << Log();
   }
   absl::StatusOr<v1::UploadSummary> summary = upload->Finish();
@@ -241,7 +233,8 @@ TEST_P(ShutdownDrainTest, SigtermDuringAPropagateEndsItByTheDeadline) {
     absl::StatusOr<std::string> bytes =
         io::ReadFileBytes(frames / absl::StrFormat("%05d.jpg", i));
     ASSERT_TRUE(bytes.ok()) << bytes.status();
-    ASSERT_TRUE(upload->Write(Frame("blackswan", i, *std::move(bytes))));
+    ASSERT_TRUE(
+        upload->Write(server::MakeFrame("blackswan", i, *std::move(bytes))));
   }
   ASSERT_TRUE(upload->Finish().ok());
   absl::StatusOr<std::string> mask = io::ReadFileBytes(

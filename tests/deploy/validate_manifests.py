@@ -19,13 +19,13 @@ so this script does the checks that matter for these manifests itself:
     passes the same checks, except that its probes are exec probes running
     transeg-health with that program's flags; every certificate, key and
     tokens path lies in a mounted Secret or ConfigMap key; the tokens file
-    follows server/auth.cc's rules.
+    follows server/ops/auth.cc's rules.
   Prometheus (deploy/prometheus/*.yml): every alert rule has expr, for,
     labels.severity and annotations summary/description; every metric in an
-    expression is a family of server/telemetry.cc (or one of the few
+    expression is a family of server/ops/telemetry.cc (or one of the few
     Kubernetes metrics named below); the adapter rule serves the HPA's metric.
   Grafana (deploy/grafana/*.json): parses, every panel query names existing
-    metrics, and every family of server/telemetry.cc is on the dashboard.
+    metrics, and every family of server/ops/telemetry.cc is on the dashboard.
   Dockerfile: stages on Debian 12, every COPY source exists and is not
     excluded by .dockerignore, built files copied from the build stage are
     binaries CMake defines, non-root USER, a HEALTHCHECK through
@@ -63,7 +63,7 @@ EXTERNAL_METRICS = {
 # Packages every Debian image has (dpkg and apt depend on them): linked
 # libraries from these need no line in the runtime stage.
 BASE_IMAGE_PACKAGES = {"libc6", "libgcc-s1"}
-# Roles of the tokens file (server/auth.h).
+# Roles of the tokens file (server/ops/auth.h).
 TOKEN_ROLES = {"robot", "annotator", "ci", "admin"}
 # Keys of the TLS Secret the TLS patch mounts (kubernetes.io/tls plus the
 # CA, as cert-manager writes them).
@@ -250,7 +250,7 @@ class Code:
   """Names the deployment files may refer to, read from the sources."""
 
   def __init__(self, repo):
-    telemetry = read(os.path.join(repo, "server/telemetry.cc"))
+    telemetry = read(os.path.join(repo, "server/ops/telemetry.cc"))
     self.families = set(re.findall(r'\.Name\("(transeg_\w+)"\)', telemetry))
     histograms = re.findall(
         r'BuildHistogram\(\)\s*\.Name\("(transeg_\w+)"\)', telemetry)
@@ -295,7 +295,7 @@ def check_expr(expr, where, code, errors):
     if name.startswith("transeg_"):
       if name not in code.series:
         errors.append(f"{where}: unknown metric {name} (not a family of "
-                      "server/telemetry.cc)")
+                      "server/ops/telemetry.cc)")
     elif name not in EXTERNAL_METRICS:
       errors.append(f"{where}: unknown metric {name}")
 
@@ -409,7 +409,7 @@ def kubectl_agrees(repo, errors):
 
 
 def check_tokens(where, config_map, errors):
-  """The tokens file of a ConfigMap, by the rules of server/auth.cc."""
+  """The tokens file of a ConfigMap, by the rules of server/ops/auth.cc."""
   for key, text in (config_map.get("data") or {}).items():
     try:
       tokens = json.loads(text).get("tokens")
@@ -694,7 +694,7 @@ def check_k8s(repo, code, docker, errors):
       name = metric.get("pods", {}).get("metric", {}).get("name")
       if metric.get("type") == "Pods" and name not in code.families:
         errors.append(f"{where}: Pods metric {name} is not a family of "
-                      "server/telemetry.cc")
+                      "server/ops/telemetry.cc")
   for where, monitor in by_kind.get("ServiceMonitor", []):
     spec = monitor.get("spec", {})
     selector = spec.get("selector", {}).get("matchLabels", {})

@@ -1,5 +1,5 @@
 // Fuzz target: what SubmitMasks does with a client's message before the
-// store sees it (server/submit_masks_reactor.cc): parse a v1::Mask, look its
+// store sees it (server/rpc/submit_masks_reactor.cc): parse a v1::Mask, look its
 // ontology up by name, and check and decode its labels with
 // server::ToLabelIds (PNG or run-length, sizes, ids).
 #include <string>

@@ -26,3 +26,5 @@ transeg_cc_test(NAME rpc_metrics_test SRCS rpc_metrics_test.cc
   DEPS transeg_server_test_fixture transeg_server transeg_proto LABELS integration)
 transeg_cc_test(NAME metrics_http_server_test SRCS metrics_http_server_test.cc
   DEPS transeg_server_test_fixture transeg_server prometheus-cpp::core)
+transeg_cc_test(NAME stored_propagation_test SRCS stored_propagation_test.cc
+  DEPS transeg_server_jobs transeg_core_store)

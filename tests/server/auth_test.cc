@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "gmock/gmock.h"
 #include "google/protobuf/descriptor.h"
 #include "grpc/health/v1/health.grpc.pb.h"
@@ -20,8 +20,8 @@
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/security/auth_context.h"
 #include "gtest/gtest.h"
-#include "server/server.h"
 #include "server/ops/telemetry.h"
+#include "server/server.h"
 #include "tests/testing/sample_data.h"
 #include "transeg/v1/labelling.grpc.pb.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
@@ -437,7 +437,8 @@ TEST_F(AuthTest, BadTokensFilesStopTheStartNamingFileAndProblem) {
     EXPECT_THAT(server.status().message(), HasSubstr(c.problem));
   }
   ServerOptions options = SecureOptions();
-  options.security.auth_config_file = (data_dir_.path() / "absent.json").string();
+  options.security.auth_config_file =
+      (data_dir_.path() / "absent.json").string();
   const absl::StatusOr<std::unique_ptr<Server>> server = Server::Start(options);
   ASSERT_FALSE(server.ok());
   EXPECT_EQ(server.status().code(), absl::StatusCode::kInvalidArgument);

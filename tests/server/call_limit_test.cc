@@ -1,11 +1,11 @@
-// The caps on calls running at once (server/call_limit.h): CallLimit on its
+// The caps on calls running at once (server/ops/call_limit.h): CallLimit on its
 // own, then the real server with one batch call and one live stream at most.
 // A call beyond a cap is RESOURCE_EXHAUSTED with a message naming the cap and
 // its flag, the running call is not disturbed, and once the client has seen
 // it end the next call is served at once.
 #include "server/ops/call_limit.h"
 
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "gmock/gmock.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"

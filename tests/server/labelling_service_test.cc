@@ -8,11 +8,11 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "client/rpc/client.h"
 #include "client/io/frame_source.h"
+#include "client/rpc/client.h"
 #include "client/rpc/uploader.h"
 #include "core/data/ontology.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "core/store/sqlite_store.h"
 #include "gmock/gmock.h"
 #include "grpcpp/grpcpp.h"
@@ -34,15 +34,6 @@ constexpr int64_t kMaxFrameBytes = 1
 
 std::string Png(int width, int height, int seed) {
   return testing::NoisePng(width, height, seed);
-}
-
-v1::Frame MakeFrame(const std::string& sequence, int64_t index,
-                    std::string image) {
-  v1::Frame frame;
-  frame.set_sequence_id(sequence);
-  frame.set_index(index);
-  frame.set_image(std::move(image));
-  return frame;
 }
 
 class LabellingServiceTest : public ::testing::Test {

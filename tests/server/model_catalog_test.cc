@@ -87,7 +87,7 @@ TEST_F(ModelCatalogTest, ASwapLeavesEarlierSnapshotsServing) {
   AddVersion("1");
   ModelCatalog catalog(dir_);
   ASSERT_TRUE(catalog.Reload().ok());
-  const std::shared_ptr<const ModelRegistry> in_flight = catalog.Current();
+  const std::shared_ptr<const ServedModels> in_flight = catalog.Current();
   AddVersion("2");
   ASSERT_TRUE(catalog.Reload().ok());
   EXPECT_EQ(Served(catalog), "mini@2");
@@ -98,7 +98,7 @@ TEST_F(ModelCatalogTest, ASwapLeavesEarlierSnapshotsServing) {
       old->model->Forward(cv::Mat(16, 16, CV_8UC3, cv::Scalar(9, 99, 199)), {})
           .ok());
   // An unchanged version is shared, not reloaded.
-  const std::shared_ptr<const ModelRegistry> before = catalog.Current();
+  const std::shared_ptr<const ServedModels> before = catalog.Current();
   ASSERT_TRUE(catalog.Reload().ok());
   EXPECT_EQ((*before->FindVit("mini"))->model,
             (*catalog.Current()->FindVit("mini"))->model);
@@ -211,7 +211,7 @@ TEST_F(ModelCatalogTest, AnSdeVersionIsServedNextToTheVitsAndSwapsOnReload) {
   EXPECT_THAT(std::string(ghost.message()), HasSubstr("available: depth"));
 
   // The served network runs, at the configured input size.
-  const std::shared_ptr<const ModelRegistry> in_flight = catalog.Current();
+  const std::shared_ptr<const ServedModels> in_flight = catalog.Current();
   const ServedSde* one = *in_flight->FindSde("depth");
   absl::StatusOr<sde::DepthOutput> out =
       one->network->Run(cv::Mat(48, 80, CV_8UC3, cv::Scalar(20, 90, 160)));
@@ -226,7 +226,7 @@ TEST_F(ModelCatalogTest, AnSdeVersionIsServedNextToTheVitsAndSwapsOnReload) {
   EXPECT_EQ((*in_flight->FindSde("depth"))->label, "depth@1");
   EXPECT_NE((*catalog.Current()->FindSde("depth"))->network, one->network);
   // Unchanged: shared, not reloaded.
-  const std::shared_ptr<const ModelRegistry> before = catalog.Current();
+  const std::shared_ptr<const ServedModels> before = catalog.Current();
   ASSERT_TRUE(catalog.Reload().ok());
   EXPECT_EQ((*before->FindSde("depth"))->network,
             (*catalog.Current()->FindSde("depth"))->network);

@@ -9,7 +9,7 @@
 #include "absl/synchronization/notification.h"
 #include "absl/time/clock.h"
 #include "client/rpc/client.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "core/store/sqlite_store.h"
 #include "gmock/gmock.h"
 #include "grpcpp/grpcpp.h"

@@ -16,7 +16,7 @@
 #include "core/data/ontology.h"
 #include "core/features/builtin_feature_extractor.h"
 #include "core/features/feature_extractor.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "core/propagation/propagate_folder.h"
 #include "gmock/gmock.h"
 #include "grpcpp/grpcpp.h"

@@ -1,4 +1,4 @@
-// Integration test of the RPC metrics (server/telemetry.h) as a client that
+// Integration test of the RPC metrics (server/ops/telemetry.h) as a client that
 // does not use transeg's own stubs sees them: calls to methods no service
 // registered, calls broken off by deadline, cancel or gRPC's own size limit,
 // and a cancelled health Watch, then the /metrics page as Prometheus reads
@@ -134,14 +134,6 @@ class RpcMetricsTest : public ServerFixture {
     return done.get_future().get();
   }
 
-  v1::Frame Frame(int64_t index, std::string image) {
-    v1::Frame frame;
-    frame.set_sequence_id("broken");
-    frame.set_index(index);
-    frame.set_image(std::move(image));
-    return frame;
-  }
-
   std::shared_ptr<grpc::Channel> channel_;
 };
 
@@ -187,7 +179,7 @@ TEST_F(RpcMetricsTest, BrokenOffCallsAreRecordedWithTheCodeTheyEndedWith) {
                          std::chrono::milliseconds(500));
     v1::UploadSummary summary;
     auto writer = labelling_->UploadSequence(&context, &summary);
-    ASSERT_TRUE(writer->Write(Frame(0, frame)));
+    ASSERT_TRUE(writer->Write(MakeFrame("broken", 0, frame)));
     std::this_thread::sleep_for(std::chrono::milliseconds(900));
     EXPECT_EQ(writer->Finish().error_code(),
               grpc::StatusCode::DEADLINE_EXCEEDED);
@@ -197,7 +189,7 @@ TEST_F(RpcMetricsTest, BrokenOffCallsAreRecordedWithTheCodeTheyEndedWith) {
     grpc::ClientContext context;
     v1::UploadSummary summary;
     auto writer = labelling_->UploadSequence(&context, &summary);
-    ASSERT_TRUE(writer->Write(Frame(1, frame)));
+    ASSERT_TRUE(writer->Write(MakeFrame("broken", 1, frame)));
     context.TryCancel();
     EXPECT_EQ(writer->Finish().error_code(), grpc::StatusCode::CANCELLED);
     AwaitSample(UploadSeries("CANCELLED"), 1);
@@ -208,7 +200,7 @@ TEST_F(RpcMetricsTest, BrokenOffCallsAreRecordedWithTheCodeTheyEndedWith) {
     grpc::ClientContext context;
     v1::UploadSummary summary;
     auto writer = labelling_->UploadSequence(&context, &summary);
-    writer->Write(Frame(2, std::string(2 * kMaxFrameBytes, 'x')));
+    writer->Write(MakeFrame("broken", 2, std::string(2 * kMaxFrameBytes, 'x')));
     EXPECT_EQ(writer->Finish().error_code(),
               grpc::StatusCode::RESOURCE_EXHAUSTED);
     AwaitSample(UploadSeries("CANCELLED"), 2);

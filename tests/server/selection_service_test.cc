@@ -16,6 +16,7 @@
 #include "core/data/ontology.h"
 #include "core/features/builtin_feature_extractor.h"
 #include "core/features/vit_feature_extractor.h"
+#include "core/io/file.h"
 #include "core/io/image.h"
 #include "core/io/npy.h"
 #include "core/sde/depth_network.h"

@@ -9,7 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "grpcpp/grpcpp.h"
 
 namespace transeg::server {
@@ -51,6 +51,15 @@ std::vector<std::string> DavisFrames(const fs::path& data,
     frames.push_back(ReadBytes(DavisFramePath(data, name, t)));
   }
   return frames;
+}
+
+v1::Frame MakeFrame(const std::string& sequence, int64_t index,
+                    std::string image) {
+  v1::Frame frame;
+  frame.set_sequence_id(sequence);
+  frame.set_index(index);
+  frame.set_image(std::move(image));
+  return frame;
 }
 
 std::string HttpGet(int port, const std::string& path) {

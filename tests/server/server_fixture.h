@@ -47,6 +47,10 @@ struct StandaloneServer {
 };
 StandaloneServer ServeAlone(grpc::Service* service);
 
+// An upload message: frame `index` of `sequence` with its encoded bytes.
+v1::Frame MakeFrame(const std::string& sequence, int64_t index,
+                    std::string image);
+
 // The body of a plain HTTP/1.0 GET of `path` on 127.0.0.1:`port`, headers
 // included; "" when nothing answers.
 std::string HttpGet(int port, const std::string& path);

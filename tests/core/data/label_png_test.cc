@@ -5,7 +5,6 @@
 #include <string>
 #include <vector>
 
-#include "core/io/image.h"
 #include "gtest/gtest.h"
 #include "opencv2/imgcodecs.hpp"
 #include "tests/testing/sample_data.h"

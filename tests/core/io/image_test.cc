@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "core/io/file.h"
 #include "gtest/gtest.h"
 #include "opencv2/imgcodecs.hpp"
 #include "tests/testing/sample_data.h"
@@ -196,35 +197,6 @@ TEST(ImageTest, ReadsRealDavisFrame) {
 TEST(ImageTest, MissingFileIsNotFound) {
   EXPECT_EQ(ReadImageFile("/nonexistent/x.png").status().code(),
             absl::StatusCode::kNotFound);
-}
-
-TEST(WriteFileBytesTest, WritesExactlyAndNamesAnUnwritablePath) {
-  testing::ScopedTempDir dir;
-  const std::string bytes("a\0b\xff", 4);
-  ASSERT_TRUE(WriteFileBytes(dir.path() / "f.bin", bytes).ok());
-  ASSERT_TRUE(WriteFileBytes(dir.path() / "f.bin", bytes).ok());  // replaces
-  EXPECT_EQ(*ReadFileBytes(dir.path() / "f.bin"), bytes);
-  const absl::Status status =
-      WriteFileBytes(dir.path() / "missing" / "f.bin", bytes);
-  EXPECT_EQ(status.code(), absl::StatusCode::kInternal);
-  EXPECT_NE(status.message().find("missing/f.bin"), absl::string_view::npos)
-      << status;
-}
-
-TEST(CreateDirectoriesTest, CreatesParentsKeepsExistingAndNamesAFailure) {
-  testing::ScopedTempDir dir;
-  const std::filesystem::path nested = dir.path() / "a" / "b" / "c";
-  ASSERT_TRUE(CreateDirectories(nested).ok());
-  EXPECT_TRUE(std::filesystem::is_directory(nested));
-  EXPECT_TRUE(CreateDirectories(nested).ok());  // Already there.
-  // A plain file where a folder must go.
-  ASSERT_TRUE(WriteFileBytes(dir.path() / "file", "x").ok());
-  const absl::Status status = CreateDirectories(dir.path() / "file" / "sub");
-  EXPECT_EQ(status.code(), absl::StatusCode::kInternal);
-  EXPECT_NE(status.message().find("cannot create " +
-                                  (dir.path() / "file" / "sub").string()),
-            absl::string_view::npos)
-      << status;
 }
 
 }  // namespace
