@@ -103,7 +103,11 @@ constexpr std::chrono::milliseconds kDeadlineSlack(250);
 // cancelled). A call the client cancelled, whose deadline passed, or that
 // gRPC broke off (connection lost) is cancelled whatever status the handler
 // then sends: it is recorded DEADLINE_EXCEEDED when the deadline has passed,
-// else CANCELLED, never the handler's OK.
+// else CANCELLED, never the handler's OK. Only callback-API calls (every
+// transeg method, health Watch) wait for POST_RECV_CLOSE: a sync call
+// (gRPC's own health Check) cannot be asked whether it was cancelled (see
+// Intercept), and its close may come long after its status, so it is
+// recorded with its status.
 class RpcTimingInterceptor final : public grpc::experimental::Interceptor {
  public:
   RpcTimingInterceptor(ServerMetrics* metrics,
@@ -113,6 +117,8 @@ class RpcTimingInterceptor final : public grpc::experimental::Interceptor {
         info_(info),
         labels_(std::move(labels)),
         streaming_(streaming),
+        callback_(dynamic_cast<const grpc::CallbackServerContext*>(
+                      info->server_context()) != nullptr),
         start_(std::chrono::steady_clock::now()) {
     if (streaming_) metrics_->AddActiveStream(labels_, +1);
   }
@@ -132,10 +138,10 @@ class RpcTimingInterceptor final : public grpc::experimental::Interceptor {
         absl::MutexLock lock(&mu_);
         sent_code_ = methods->GetSendStatus().error_code();
       }
-      Record(/*status_sent=*/true, /*closed=*/false, /*force=*/false);
+      Record(/*status_sent=*/true, /*closed=*/!callback_, /*force=*/false);
     }
-    if (methods->QueryInterceptionHookPoint(
-            InterceptionHookPoints::POST_RECV_CLOSE)) {
+    if (callback_ && methods->QueryInterceptionHookPoint(
+                         InterceptionHookPoints::POST_RECV_CLOSE)) {
       // From POST_RECV_CLOSE on, gRPC knows whether the call was
       // cancelled; a deadline cancels the call the moment it passes. Only
       // a callback-API context may be asked here: a sync one (gRPC's own
@@ -143,9 +149,7 @@ class RpcTimingInterceptor final : public grpc::experimental::Interceptor {
       // completion again, which recurses until the stack overflows. Every
       // transeg method and health Watch are callback calls.
       const grpc::ServerContextBase* context = info_->server_context();
-      const bool cancelled = dynamic_cast<const grpc::CallbackServerContext*>(
-                                 context) != nullptr &&
-                             context->IsCancelled();
+      const bool cancelled = context->IsCancelled();
       const bool deadline_passed =
           std::chrono::system_clock::now() + kDeadlineSlack >=
           context->deadline();
@@ -184,6 +188,7 @@ class RpcTimingInterceptor final : public grpc::experimental::Interceptor {
   grpc::experimental::ServerRpcInfo* const info_;
   const prometheus::Labels labels_;
   const bool streaming_;
+  const bool callback_;
   const std::chrono::steady_clock::time_point start_;
   absl::Mutex mu_;
   bool status_sent_ ABSL_GUARDED_BY(mu_) = false;

@@ -67,7 +67,8 @@ std::string Name(const ::testing::TestParamInfo<MachineState>& info) {
 }
 
 // Watches the whole server's health ("") until the stream ends, keeping
-// each status it was told and when.
+// when it was told NOT_SERVING. The constructor returns once the server has
+// answered the Watch (the stream is then a call in flight on the server).
 class HealthWatch {
  public:
   explicit HealthWatch(const std::shared_ptr<grpc::Channel>& channel)
@@ -78,13 +79,23 @@ class HealthWatch {
       grpc::health::v1::HealthCheckResponse response;
       while (reader->Read(&response)) {
         std::lock_guard<std::mutex> lock(mu_);
+        answered_ = true;
         if (response.status() ==
             grpc::health::v1::HealthCheckResponse::NOT_SERVING) {
           not_serving_at_ = absl::Now();
         }
       }
       reader->Finish().IgnoreError();
+      std::lock_guard<std::mutex> lock(mu_);
+      answered_ = true;  // or refused: either way, no longer waiting
     });
+    for (int i = 0; i < 1000; ++i) {
+      {
+        std::lock_guard<std::mutex> lock(mu_);
+        if (answered_) break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
   }
   ~HealthWatch() { Stop(); }
 
@@ -115,6 +126,7 @@ class HealthWatch {
   std::unique_ptr<grpc::health::v1::Health::Stub> stub_;
   grpc::ClientContext context_;
   std::mutex mu_;
+  bool answered_ = false;
   absl::Time not_serving_at_ = absl::InfiniteFuture();
   std::thread thread_;
 };
@@ -193,6 +205,12 @@ TEST_P(ShutdownDrainTest, SigtermDuringAnUploadLetsItFinish) {
   for (int i = 0; i < kFrames / 2; ++i) {
     ASSERT_TRUE(upload->Write(
         server::MakeFrame("drive", i, testing::NoiseJpeg(64, 48, i))));
+  }
+  // The upload is a call in flight on the server once a frame is stored.
+  for (int i = 0; i < 1000; ++i) {
+    absl::StatusOr<v1::SequenceInfo> info = client_->GetSequence("drive");
+    if (info.ok() && info->frame_count() > 0) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   ASSERT_TRUE(server_->Signal(SIGTERM).ok());
   const absl::Time signalled = absl::Now();
