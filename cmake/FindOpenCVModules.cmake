@@ -1,5 +1,5 @@
 # Finds the OpenCV modules transeg uses from Debian's per-module packages
-# (libopencv-{core,imgproc,imgcodecs,videoio,dnn}-dev). Their CMake config ships
+# (libopencv-{core,imgproc,imgcodecs,video,videoio,dnn}-dev). Their CMake config ships
 # only with the libopencv-dev metapackage, which drags in Qt, VTK and MPI
 # (~90 packages), so the modules are located directly.
 #

@@ -48,6 +48,7 @@ RUN apt-get update \
       libopencv-dnn406 \
       libopencv-imgcodecs406 \
       libopencv-imgproc406 \
+      libopencv-video406 \
       libopencv-videoio406 \
       libpng16-16 \
       libprometheus-cpp-core1.0 \

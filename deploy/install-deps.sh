@@ -8,7 +8,7 @@ packages=(
   build-essential cmake pkg-config ccache git
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
-  libopencv-videoio-dev libopencv-dnn-dev
+  libopencv-video-dev libopencv-videoio-dev libopencv-dnn-dev
   libeigen3-dev libabsl-dev prometheus-cpp-dev libsqlite3-dev libssl-dev
   nlohmann-json3-dev libpng-dev zlib1g-dev
   libgtest-dev libgmock-dev libbenchmark-dev python3-yaml

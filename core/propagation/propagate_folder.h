@@ -38,6 +38,10 @@ struct PropagateFolderOptions {
   // Fusion of the two directions in kBidirectional; temporal distance
   // measured marginally better on DAVIS (docs/benchmarks.md).
   FusionRule fusion = FusionRule::kTemporalDistance;
+  // DINO's method or the flow-guided one, and the latter's parameters
+  // (PropagateSequenceOptions).
+  PropagationMethod method = PropagationMethod::kDino;
+  FlowGuidedOptions flow;
   // Ontology the masks are read in ("davis", "rellis", "rugd", ... or a JSON
   // file, as Ontology::FromNameOrFile): ids outside it are an error, its
   // void ids carry no label, its palette colours the output PNGs.

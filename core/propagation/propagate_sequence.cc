@@ -31,23 +31,59 @@ absl::Status AtFrame(const FrameSource& frames, int t,
                                    std::string(status.message())));
 }
 
-// Original size of frame t and its features at the DAVIS resize.
-absl::Status LoadFeatures(const FrameSource& frames,
-                          const features::FeatureExtractor& extractor,
-                          int short_side, int t, cv::Size* size,
-                          features::FeatureMap* features) {
+// The DAVIS resize of the file comment, for an extractor of `patch` pixels.
+absl::StatusOr<cv::Mat> DavisResize(const cv::Mat& bgr, int short_side,
+                                    int patch) {
+  const cv::Size target =
+      vit::DavisResizeTarget(bgr.rows, bgr.cols, short_side);
+  if (target.width < patch || target.height < patch) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "resize to short side ", short_side, " leaves less than one patch"));
+  }
+  cv::Mat resized;
+  try {
+    cv::resize(bgr, resized, target, 0, 0, cv::INTER_LINEAR);
+  } catch (const cv::Exception& e) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("resize failed: ", e.what()));
+  }
+  return resized;
+}
+
+// One frame as propagation reads it.
+struct LoadedFrame {
+  // Size of the original frame.
+  cv::Size size;
+  features::FeatureMap features;
+  // kFlowGuided only: FineGuide of the resized frame.
+  cv::Mat guide;
+};
+
+absl::StatusOr<LoadedFrame> LoadFrame(
+    const FrameSource& frames, const features::FeatureExtractor& extractor,
+    const PropagateSequenceOptions& options, int t) {
   TRANSEG_ASSIGN_OR_RETURN(cv::Mat bgr, frames.Read(t));
-  *size = bgr.size();
-  absl::StatusOr<features::FeatureMap> map =
-      DavisFeatures(extractor, bgr, short_side);
+  LoadedFrame out;
+  out.size = bgr.size();
+  absl::StatusOr<cv::Mat> resized =
+      DavisResize(bgr, options.short_side, extractor.patch_size());
+  if (!resized.ok()) return AtFrame(frames, t, resized.status());
+  absl::StatusOr<features::FeatureMap> map = extractor.Extract(*resized);
   if (!map.ok()) return AtFrame(frames, t, map.status());
-  *features = std::move(*map);
-  return absl::OkStatus();
+  out.features = std::move(*map);
+  if (options.method == PropagationMethod::kFlowGuided) {
+    out.guide = FineGuide(
+        *resized, FineGridSize(out.features.grid_h, out.features.grid_w,
+                               out.features.patch_size, options.flow.stride));
+  }
+  return out;
 }
 
 struct Keyframe {
   KeyframeLabels annotation;
   features::FeatureMap features;
+  // kFlowGuided only: the frame's fine guide.
+  cv::Mat guide;
   // Time spent reading the frame and computing its features.
   double seconds = 0.0;
 };
@@ -64,20 +100,8 @@ struct PendingFrame {
 absl::StatusOr<features::FeatureMap> DavisFeatures(
     const features::FeatureExtractor& extractor, const cv::Mat& bgr,
     int short_side) {
-  const cv::Size target =
-      vit::DavisResizeTarget(bgr.rows, bgr.cols, short_side);
-  if (target.width < extractor.patch_size() ||
-      target.height < extractor.patch_size()) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "resize to short side ", short_side, " leaves less than one patch"));
-  }
-  cv::Mat resized;
-  try {
-    cv::resize(bgr, resized, target, 0, 0, cv::INTER_LINEAR);
-  } catch (const cv::Exception& e) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("resize failed: ", e.what()));
-  }
+  TRANSEG_ASSIGN_OR_RETURN(
+      cv::Mat resized, DavisResize(bgr, short_side, extractor.patch_size()));
   return extractor.Extract(resized);
 }
 
@@ -111,6 +135,24 @@ const char* PropagationModeName(PropagationMode mode) {
   return mode == PropagationMode::kForward ? "forward" : "bidirectional";
 }
 
+absl::StatusOr<PropagationMethod> ParsePropagationMethod(
+    const std::string& text) {
+  if (text == "dino") return PropagationMethod::kDino;
+  if (text == "flow") return PropagationMethod::kFlowGuided;
+  return absl::InvalidArgumentError(
+      absl::StrCat("--method '", text, "': expected dino or flow"));
+}
+
+const char* PropagationMethodName(PropagationMethod method) {
+  return method == PropagationMethod::kDino ? "dino" : "flow";
+}
+
+PropagationMethod DefaultPropagationMethod(
+    const features::FeatureExtractor& extractor) {
+  return extractor.name() == "builtin" ? PropagationMethod::kFlowGuided
+                                       : PropagationMethod::kDino;
+}
+
 absl::StatusOr<FusionRule> ParseFusionRule(const std::string& text) {
   if (text == "distance") return FusionRule::kTemporalDistance;
   if (text == "confidence") return FusionRule::kConfidence;
@@ -140,6 +182,7 @@ absl::StatusOr<PropagateSequenceSummary> PropagateSequence(
     const data::Ontology& ontology, const features::FeatureExtractor& extractor,
     const PropagateSequenceOptions& options, SequenceSink& sink) {
   TRANSEG_RETURN_IF_ERROR(ValidatePropagationOptions(options.propagation));
+  TRANSEG_RETURN_IF_ERROR(ValidateFlowGuidedOptions(options.flow));
   if (options.short_side < 1) {
     return absl::InvalidArgumentError(
         absl::StrCat("short side ", options.short_side, " must be >= 1"));
@@ -179,9 +222,11 @@ absl::StatusOr<PropagateSequenceSummary> PropagateSequence(
     const auto start = Clock::now();
     Keyframe key;
     const int k = annotation.position;
-    cv::Size frame_size;
-    TRANSEG_RETURN_IF_ERROR(LoadFeatures(frames, extractor, options.short_side,
-                                         k, &frame_size, &key.features));
+    TRANSEG_ASSIGN_OR_RETURN(LoadedFrame loaded,
+                             LoadFrame(frames, extractor, options, k));
+    const cv::Size frame_size = loaded.size;
+    key.features = std::move(loaded.features);
+    key.guide = std::move(loaded.guide);
     if (annotation.labels.size() != frame_size) {
       return absl::InvalidArgumentError(absl::StrCat(
           "mask ", annotation.name, " is ", annotation.labels.cols, "x",
@@ -208,6 +253,14 @@ absl::StatusOr<PropagateSequenceSummary> PropagateSequence(
   TRANSEG_ASSIGN_OR_RETURN(
       std::unique_ptr<LabelPropagator> propagator,
       LabelPropagator::Create(options.propagation, summary.class_ids));
+  const bool flow_guided = options.method == PropagationMethod::kFlowGuided;
+  std::unique_ptr<FlowGuidedPass> flow_pass;
+  if (flow_guided) {
+    TRANSEG_ASSIGN_OR_RETURN(
+        flow_pass,
+        FlowGuidedPass::Create(options.flow,
+                               static_cast<int>(summary.class_ids.size())));
+  }
 
   // Propagates from `key` over positions from, from+step, ... (excluding
   // stop), handing each frame's soft map, size and compute time to `take`.
@@ -216,14 +269,25 @@ absl::StatusOr<PropagateSequenceSummary> PropagateSequence(
                  const Take& take) -> absl::Status {
     TRANSEG_RETURN_IF_ERROR(
         propagator->SetKeyframe(key.features, key.annotation.labels));
+    if (flow_guided) {
+      TRANSEG_RETURN_IF_ERROR(flow_pass->Start(
+          key.guide,
+          OneHot(ResizeLabelsNearest(key.annotation.labels, key.guide.size()),
+                 summary.class_ids)));
+    }
     for (int t = from; t != stop; t += step) {
       TRANSEG_RETURN_IF_ERROR(sink.BeforeFrame());
       const auto start = Clock::now();
       PendingFrame frame;
-      features::FeatureMap map;
-      TRANSEG_RETURN_IF_ERROR(LoadFeatures(
-          frames, extractor, options.short_side, t, &frame.size, &map));
-      absl::StatusOr<nn::RowMatrix> soft = propagator->PushSoft(map);
+      TRANSEG_ASSIGN_OR_RETURN(LoadedFrame loaded,
+                               LoadFrame(frames, extractor, options, t));
+      frame.size = loaded.size;
+      absl::StatusOr<nn::RowMatrix> soft =
+          propagator->PushSoft(loaded.features);
+      if (flow_guided && soft.ok()) {
+        soft = flow_pass->Step(loaded.guide, *soft, loaded.features.grid_h,
+                               loaded.features.grid_w);
+      }
       if (!soft.ok()) return AtFrame(frames, t, soft.status());
       frame.soft = std::move(*soft);
       frame.seconds = SecondsSince(start);
@@ -236,7 +300,10 @@ absl::StatusOr<PropagateSequenceSummary> PropagateSequence(
     const auto start = Clock::now();
     SequenceFrame out;
     out.position = t;
-    out.labels = propagator->Decode(frame.soft, frame.size);
+    out.labels = flow_guided
+                     ? DecodeFineLabels(frame.soft, flow_pass->fine_size(),
+                                        summary.class_ids, frame.size)
+                     : propagator->Decode(frame.soft, frame.size);
     out.confidence = MeanMaxProbability(frame.soft);
     out.seconds = frame.seconds + SecondsSince(start);
     return sink.Write(std::move(out));

@@ -35,6 +35,7 @@
 #include "core/data/ontology.h"
 #include "core/features/feature_extractor.h"
 #include "core/nn/matrix.h"
+#include "core/propagation/flow_guided_pass.h"
 #include "core/propagation/label_propagation.h"
 #include "opencv2/core.hpp"
 
@@ -45,6 +46,16 @@ enum class PropagationMode {
   kForward,
   // Frames between two keyframes from both, fused.
   kBidirectional,
+};
+
+// How each frame's soft labels are computed from its context.
+enum class PropagationMethod {
+  // DINO's eval_video_segmentation.py exactly (label_propagation.h): the
+  // affinity vote on the patch grid, decoded as DINO decodes.
+  kDino,
+  // The vote fused with the previous frame's labels warped by optical flow
+  // and refined to the image's edges on a finer grid (flow_guided_pass.h).
+  kFlowGuided,
 };
 
 // How kBidirectional fuses the forward map F (from k1) and backward map B
@@ -92,6 +103,12 @@ struct PropagateSequenceOptions {
   // Fusion of the two directions in kBidirectional; temporal distance
   // measured marginally better on DAVIS (docs/benchmarks.md).
   FusionRule fusion = FusionRule::kTemporalDistance;
+  // DINO's method (the default here, checked against DINO's code) or the
+  // flow-guided one; DefaultPropagationMethod says which an extractor
+  // should get.
+  PropagationMethod method = PropagationMethod::kDino;
+  // kFlowGuided's parameters.
+  FlowGuidedOptions flow;
 };
 
 // The result of one frame.
@@ -169,6 +186,19 @@ nn::RowMatrix FuseSoftLabels(const nn::RowMatrix& f, const nn::RowMatrix& b,
 absl::StatusOr<PropagationMode> ParsePropagationMode(const std::string& text);
 // "forward" / "bidirectional" (the inverse of ParsePropagationMode).
 const char* PropagationModeName(PropagationMode mode);
+// "dino" / "flow". Errors: INVALID_ARGUMENT naming the value.
+absl::StatusOr<PropagationMethod> ParsePropagationMethod(
+    const std::string& text);
+
+// "dino" / "flow" (the inverse of ParsePropagationMethod).
+const char* PropagationMethodName(PropagationMethod method);
+
+// The method measured best for `extractor` (docs/benchmarks.md, "Flow-guided
+// propagation"): kFlowGuided for the builtin extractor, kDino for ViT
+// features.
+PropagationMethod DefaultPropagationMethod(
+    const features::FeatureExtractor& extractor);
+
 // "distance" / "confidence". Errors: INVALID_ARGUMENT naming the value.
 absl::StatusOr<FusionRule> ParseFusionRule(const std::string& text);
 // "0,12,40" -> {0, 12, 40}. Errors: INVALID_ARGUMENT for a non-integer or

@@ -3,6 +3,7 @@ transeg_cc_library(NAME transeg_core_selection
     descriptors.cc
     fps.cc
     keyframe_propagation.cc
+    propagation_keyframes.cc
     select_command.cc
     sequence_selection.cc
     students.cc

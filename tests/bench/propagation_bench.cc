@@ -16,6 +16,7 @@
 //   propagation_bench --jf_table=../shared/data/davis2016 [--threads=2]
 //     [--short_side=480] [--builtin=colour,context,spread,orientation,bias]
 //     [--only=<substring of a configuration label>] [--keep=DIR]
+//     [--method=dino|flow] [--flow=weight,guide_radius,guide_eps,stride]
 // propagates blackswan, car-shadow and cows with the builtin extractor,
 // forward and bidirectional (both fusion rules) from 1, 3 and 5 evenly
 // spaced keyframes, scores with core/eval and prints a markdown table.
@@ -181,6 +182,8 @@ std::vector<int> EvenKeyframes(int frames, int count) {
 
 int RunJfTable(const std::string& root, int threads, int short_side,
                const features::BuiltinFeatureOptions& builtin,
+               propagation::PropagationMethod method,
+               const propagation::FlowGuidedOptions& flow,
                const std::string& only, const std::string& keep) {
   const std::vector<std::string> sequences = {"blackswan", "car-shadow",
                                               "cows"};
@@ -237,6 +240,8 @@ int RunJfTable(const std::string& root, int threads, int short_side,
       options.keyframes = EvenKeyframes(count, config.keyframes);
       options.mode = config.mode;
       options.fusion = config.fusion;
+      options.method = method;
+      options.flow = flow;
       options.short_side = short_side;
       options.propagation.num_threads = threads;
       const auto start = std::chrono::steady_clock::now();
@@ -278,6 +283,9 @@ int main(int argc, char** argv) {
   int threads = 2;
   int short_side = 480;
   transeg::features::BuiltinFeatureOptions builtin;
+  transeg::propagation::PropagationMethod method =
+      transeg::propagation::PropagationMethod::kDino;
+  transeg::propagation::FlowGuidedOptions flow;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     auto value = [&](const std::string& flag) -> const char* {
@@ -288,6 +296,25 @@ int main(int argc, char** argv) {
     if (const char* v = value("--only=")) only = v;
     if (const char* v = value("--keep=")) keep = v;
     if (const char* v = value("--short_side=")) short_side = std::atoi(v);
+    if (const char* v = value("--method=")) {
+      auto parsed = transeg::propagation::ParsePropagationMethod(v);
+      if (!parsed.ok()) return 2;
+      method = *parsed;
+    }
+    if (const char* v = value("--flow=")) {
+      // weight,radius,eps,stride
+      std::vector<float> w;
+      for (absl::string_view part : absl::StrSplit(v, ',')) {
+        float f = 0;
+        if (!absl::SimpleAtof(part, &f)) return 2;
+        w.push_back(f);
+      }
+      if (w.size() != 4) return 2;
+      flow.flow_weight = w[0];
+      flow.guide_radius = static_cast<int>(w[1]);
+      flow.guide_eps = w[2];
+      flow.stride = static_cast<int>(w[3]);
+    }
     if (const char* v = value("--builtin=")) {
       std::vector<float> w;
       for (absl::string_view part : absl::StrSplit(v, ',')) {
@@ -304,8 +331,8 @@ int main(int argc, char** argv) {
     }
   }
   if (!jf_root.empty()) {
-    return transeg::RunJfTable(jf_root, threads, short_side, builtin, only,
-                               keep);
+    return transeg::RunJfTable(jf_root, threads, short_side, builtin, method,
+                               flow, only, keep);
   }
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();

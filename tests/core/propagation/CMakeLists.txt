@@ -8,3 +8,5 @@ transeg_cc_test(NAME propagation_pytorch_golden_test SRCS pytorch_golden_test.cc
   DEPS transeg_core_propagation transeg_core_io)
 transeg_cc_test(NAME propagate_sequence_test SRCS propagate_sequence_test.cc
   DEPS transeg_core_propagation)
+transeg_cc_test(NAME flow_guided_pass_test SRCS flow_guided_pass_test.cc
+  DEPS transeg_core_propagation)

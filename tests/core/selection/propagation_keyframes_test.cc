@@ -1,0 +1,159 @@
+// File: tests/core/selection/propagation_keyframes_test.cc
+#include "core/selection/propagation_keyframes.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <random>
+
+namespace transeg::selection {
+namespace {
+
+// The predicted error of `keys` (ascending) by its definition, frame by
+// frame: no prefix sums, no DP.
+double ErrorByDefinition(const std::vector<double>& path,
+                         const std::vector<int>& keys,
+                         BatchAssignment assignment) {
+  double total = 0.0;
+  for (int t = 0; t < static_cast<int>(path.size()); ++t) {
+    double best = std::numeric_limits<double>::infinity();
+    for (size_t i = 0; i < keys.size(); ++i) {
+      const bool allowed = assignment == BatchAssignment::kNearest ||
+                           keys[i] <= t || (i == 0 && t < keys[0]);
+      if (allowed && (assignment == BatchAssignment::kNearest ||
+                      i + 1 == keys.size() || keys[i + 1] > t || t < keys[0])) {
+        best = std::min(best, std::abs(path[t] - path[keys[i]]));
+      }
+    }
+    total += best;
+  }
+  return total;
+}
+
+// The least error over every K-subset of N frames.
+double BruteForce(const std::vector<double>& path, int k,
+                  BatchAssignment assignment) {
+  const int n = static_cast<int>(path.size());
+  double best = std::numeric_limits<double>::infinity();
+  for (unsigned mask = 0; mask < (1u << n); ++mask) {
+    if (__builtin_popcount(mask) != k) continue;
+    std::vector<int> keys;
+    for (int t = 0; t < n; ++t) {
+      if (mask & (1u << t)) keys.push_back(t);
+    }
+    best = std::min(best, ErrorByDefinition(path, keys, assignment));
+  }
+  return best;
+}
+
+nn::RowMatrix RandomWalk(int n, int d, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::exponential_distribution<float> jump(1.0f);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  nn::RowMatrix x(n, d);
+  x.row(0).setZero();
+  for (int t = 1; t < n; ++t) {
+    const float scale = jump(rng);  // uneven change: some frames jump
+    for (int c = 0; c < d; ++c) x(t, c) = x(t - 1, c) + scale * g(rng);
+  }
+  return x;
+}
+
+TEST(PropagationKeyframesTest, PathIsTimeAndFeatureChange) {
+  nn::RowMatrix phi(4, 1);
+  phi << 0.0f, 1.0f, 1.0f, 3.0f;  // steps 1, 0, 2: mean 1
+  auto path = PropagationPath(phi, 0.5);
+  ASSERT_TRUE(path.ok());
+  EXPECT_DOUBLE_EQ((*path)[1], 1.0);
+  EXPECT_DOUBLE_EQ((*path)[2], 1.5);
+  EXPECT_DOUBLE_EQ((*path)[3], 3.0);
+  path = PropagationPath(phi, 0.0);
+  EXPECT_DOUBLE_EQ((*path)[3], 3.0);
+  EXPECT_DOUBLE_EQ((*path)[2], 2.0);
+}
+
+TEST(PropagationKeyframesTest, DpEqualsExhaustiveSearch) {
+  for (unsigned seed = 1; seed <= 4; ++seed) {
+    const nn::RowMatrix phi = RandomWalk(13, 3, seed);
+    for (BatchAssignment a :
+         {BatchAssignment::kNearest, BatchAssignment::kPrevious}) {
+      PropagationKeyframeOptions options;
+      options.assignment = a;
+      options.feature_weight = 0.7;
+      auto path = PropagationPath(phi, options.feature_weight);
+      auto picked = SelectPropagationKeyframes(phi, 4, options);
+      ASSERT_TRUE(picked.ok()) << picked.status();
+      ASSERT_EQ(picked->keyframes.size(), 4u);
+      ASSERT_EQ(picked->predicted_error.size(), 4u);
+      for (int k = 1; k <= 4; ++k) {
+        EXPECT_NEAR(picked->predicted_error[k - 1], BruteForce(*path, k, a),
+                    1e-9)
+            << "seed " << seed << " k " << k;
+      }
+      EXPECT_NEAR(ErrorByDefinition(*path, picked->keyframes, a),
+                  picked->predicted_error.back(), 1e-9);
+    }
+  }
+}
+
+TEST(PropagationKeyframesTest, TimeAloneGivesBatchMedians) {
+  // 15 identical frames: keyframes in the middle of 3 batches of 5 (not
+  // at 0, 5, 10 as even spacing puts them).
+  const nn::RowMatrix phi = nn::RowMatrix::Zero(15, 2);
+  auto picked = SelectPropagationKeyframes(phi, 3, {});
+  ASSERT_TRUE(picked.ok());
+  EXPECT_EQ(picked->keyframes, (std::vector<int>{2, 7, 12}));
+  EXPECT_DOUBLE_EQ(picked->predicted_error.back(), 3 * (2 + 1 + 0 + 1 + 2));
+  // Forward batches: frames before the first keyframe come backward from
+  // it, so it sits a little in, and the later batches are longer.
+  picked = SelectPropagationKeyframes(
+      phi, 3, {.assignment = BatchAssignment::kPrevious});
+  EXPECT_EQ(picked->keyframes, (std::vector<int>{3, 7, 11}));  // 6 + 6 + 6 + 6
+}
+
+TEST(PropagationKeyframesTest, SceneCutGetsAKeyframeOnEachSide) {
+  // Frames 0..7 one scene, 8..19 another; with feature weight 1 the cut is
+  // the whole path, and one keyframe per scene.
+  nn::RowMatrix phi = nn::RowMatrix::Zero(20, 1);
+  for (int t = 8; t < 20; ++t) phi(t, 0) = 10.0f;
+  auto picked = SelectPropagationKeyframes(phi, 2, {.feature_weight = 1.0});
+  ASSERT_TRUE(picked.ok());
+  ASSERT_EQ(picked->keyframes.size(), 2u);
+  EXPECT_LT(picked->keyframes[0], 8);
+  EXPECT_GE(picked->keyframes[1], 8);
+  EXPECT_NEAR(picked->predicted_error.back(), 0.0, 1e-9);
+}
+
+TEST(PropagationKeyframesTest, BudgetClippedToTheFrames) {
+  auto picked = SelectPropagationKeyframes(nn::RowMatrix::Zero(3, 1), 5, {});
+  ASSERT_TRUE(picked.ok());
+  EXPECT_EQ(picked->keyframes, (std::vector<int>{0, 1, 2}));
+  EXPECT_DOUBLE_EQ(picked->predicted_error.back(), 0.0);
+}
+
+TEST(PropagationKeyframesTest, AllocateBudgetByMarginalGain) {
+  // Sequence 0 gains 10 then 1; sequence 1 gains 4 then 3.
+  const std::vector<std::vector<double>> errors = {{20, 10, 9}, {10, 6, 3}};
+  EXPECT_EQ(*AllocateBudget(errors, 2), (std::vector<int>{1, 1}));
+  EXPECT_EQ(*AllocateBudget(errors, 3), (std::vector<int>{2, 1}));
+  EXPECT_EQ(*AllocateBudget(errors, 4), (std::vector<int>{2, 2}));
+  EXPECT_EQ(*AllocateBudget(errors, 5), (std::vector<int>{2, 3}));
+  EXPECT_EQ(*AllocateBudget(errors, 6), (std::vector<int>{3, 3}));
+}
+
+TEST(PropagationKeyframesTest, Errors) {
+  EXPECT_FALSE(SelectPropagationKeyframes(nn::RowMatrix(0, 2), 1, {}).ok());
+  EXPECT_FALSE(
+      SelectPropagationKeyframes(nn::RowMatrix::Zero(4, 2), 0, {}).ok());
+  EXPECT_FALSE(SelectPropagationKeyframes(nn::RowMatrix::Zero(4, 2), 1,
+                                          {.feature_weight = 1.5})
+                   .ok());
+  EXPECT_FALSE(AllocateBudget({}, 1).ok());
+  EXPECT_FALSE(AllocateBudget({{1.0}, {}}, 2).ok());
+  EXPECT_FALSE(AllocateBudget({{1.0}, {2.0}}, 1).ok());
+  EXPECT_FALSE(AllocateBudget({{1.0}, {2.0}}, 3).ok());
+}
+
+}  // namespace
+}  // namespace transeg::selection
