@@ -29,3 +29,9 @@ add_test(NAME load_bench_quick COMMAND load_bench --quick
   WORKING_DIRECTORY "${PROJECT_SOURCE_DIR}")
 set_tests_properties(load_bench_quick PROPERTIES LABELS integration TIMEOUT 120
   SKIP_RETURN_CODE 77)
+# Issue 19's quality table (propagation methods x keyframe strategies on the
+# sample clips); a plain program.
+transeg_cc_binary(NAME quality_bench SRCS quality_bench.cc
+  DEPS transeg_core_selection transeg_core_propagation transeg_core_features
+       transeg_core_eval transeg_core_data transeg_core_io opencv_imgcodecs
+       absl::strings)
