@@ -14,8 +14,10 @@ class PathCosts {
  public:
   explicit PathCosts(std::vector<double> path) : path_(std::move(path)) {
     prefix_.assign(path_.size() + 1, 0.0);
+    squares_.assign(path_.size() + 1, 0.0);
     for (size_t t = 0; t < path_.size(); ++t) {
       prefix_[t + 1] = prefix_[t] + path_[t];
+      squares_[t + 1] = squares_[t] + path_[t] * path_[t];
     }
   }
   int size() const { return static_cast<int>(path_.size()); }
@@ -32,20 +34,24 @@ class PathCosts {
   }
   // Frames strictly between keyframes k1 < k2.
   double Between(int k1, int k2, BatchAssignment assignment) const {
-    if (assignment == BatchAssignment::kPrevious) {
+    if (assignment == BatchAssignment::kForward) {
       return After(k1, k1 + 1, k2);
     }
-    // P is non-decreasing: frames up to the midpoint go to k1.
-    const double mid = 0.5 * (path_[k1] + path_[k2]);
-    const int m = static_cast<int>(
-        std::upper_bound(path_.begin() + k1 + 1, path_.begin() + k2, mid) -
-        path_.begin());
-    return After(k1, k1 + 1, m) + Before(k2, m, k2);
+    // Sum of (x - a)(b - x) / (b - a) over the frames' x = P(t), from the
+    // sums of x and x^2.
+    const double a = path_[k1];
+    const double b = path_[k2];
+    if (b <= a) return 0.0;
+    const int n = k2 - k1 - 1;
+    const double s1 = prefix_[k2] - prefix_[k1 + 1];
+    const double s2 = squares_[k2] - squares_[k1 + 1];
+    return (-s2 + (a + b) * s1 - n * a * b) / (b - a);
   }
 
  private:
   std::vector<double> path_;
   std::vector<double> prefix_;
+  std::vector<double> squares_;
 };
 
 }  // namespace

@@ -15,18 +15,23 @@
 //   P(0) = 0,  P(t) = P(t-1) + (1 - w) + w * d(t) / mean(d),
 //   d(t) = ||Phi_t - Phi_{t-1}||_2,
 //
-// in units of frames (w = feature_weight; w = 0 is time alone), and the
-// predicted error of t from k is |P(t) - P(k)|. A frame takes its labels
-// from the keyframe of its batch:
-//   - kNearest (bidirectional propagation): the nearer of the keyframes
-//     before and after it along P, so the keyframes are the 1-D k-medians
-//     (temporal k-medoids) of the path: each represents its batch, where FPS
-//     picks outliers;
-//   - kPrevious (forward batches, PropagateSequence's kForward): the
-//     keyframe at or before it; frames before the first keyframe from the
-//     first.
-// The DP is exact for this cost: O(K N^2) time (a segment's cost in O(1) or
-// O(log N) from prefix sums), O(K N) memory. For a fleet, the optimal cost
+// in units of frames (w = feature_weight; w = 0 is time alone). The error
+// of a frame propagated from keyframe k is modelled as a variance that grows
+// along the path, d = |P(t) - P(k)| (each step adds its own independent
+// error), and a frame takes its labels from the keyframes of its batch:
+//   - kBidirectional (PropagateSequence's kBidirectional): a frame between
+//     keyframes k1 < t < k2 gets both maps fused with weights (k2 - t) /
+//     (k2 - k1) and (t - k1) / (k2 - k1), the inverse-variance weights of
+//     two estimates of variance d1 and d2, whose fusion has variance
+//     d1 d2 / (d1 + d2); frames before the first or after the last keyframe
+//     have one estimate, d. Unlike FPS's outliers, each keyframe sits
+//     inside its batch, and the end batches are shorter (a third of an inner
+//     batch on a steady path, where even spacing puts frame 0 and leaves the
+//     end one-sided);
+//   - kForward (PropagateSequence's kForward): the keyframe at or before
+//     it, d; frames before the first keyframe from the first.
+// The DP is exact for this cost: O(K N^2) time (a segment's cost in O(1) from
+// prefix sums), O(K N) memory. For a fleet, the optimal cost
 // of every budget 1..K comes out of the same DP, and AllocateBudget spends a
 // global budget by marginal predicted gain.
 #ifndef TRANSEG_CORE_SELECTION_PROPAGATION_KEYFRAMES_H_
@@ -39,18 +44,19 @@
 
 namespace transeg::selection {
 
+// Which keyframes label a frame (the propagation mode the picks are for).
 enum class BatchAssignment {
-  // Each frame from the nearer keyframe along the path (bidirectional).
-  kNearest,
-  // Each frame from the keyframe at or before it (forward batches).
-  kPrevious,
+  // Both keyframes around it, fused (bidirectional propagation).
+  kBidirectional,
+  // The keyframe at or before it (forward batches).
+  kForward,
 };
 
 struct PropagationKeyframeOptions {
   // w of the file comment: the share of the path that is feature change
   // (the rest is time), in [0, 1].
   double feature_weight = 0.5;
-  BatchAssignment assignment = BatchAssignment::kNearest;
+  BatchAssignment assignment = BatchAssignment::kBidirectional;
 };
 
 struct PropagationKeyframes {

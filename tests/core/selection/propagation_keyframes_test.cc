@@ -17,16 +17,20 @@ double ErrorByDefinition(const std::vector<double>& path,
                          BatchAssignment assignment) {
   double total = 0.0;
   for (int t = 0; t < static_cast<int>(path.size()); ++t) {
-    double best = std::numeric_limits<double>::infinity();
-    for (size_t i = 0; i < keys.size(); ++i) {
-      const bool allowed = assignment == BatchAssignment::kNearest ||
-                           keys[i] <= t || (i == 0 && t < keys[0]);
-      if (allowed && (assignment == BatchAssignment::kNearest ||
-                      i + 1 == keys.size() || keys[i + 1] > t || t < keys[0])) {
-        best = std::min(best, std::abs(path[t] - path[keys[i]]));
-      }
+    int before = -1, after = -1;
+    for (int k : keys) {
+      if (k <= t) before = k;
+      if (k >= t && after < 0) after = k;
     }
-    total += best;
+    if (before < 0) before = after;  // frames before the first keyframe
+    const double d1 = std::abs(path[t] - path[before]);
+    if (assignment == BatchAssignment::kForward || after < 0 ||
+        after == before) {
+      total += d1;
+      continue;
+    }
+    const double d2 = std::abs(path[after] - path[t]);
+    total += d1 + d2 > 0 ? d1 * d2 / (d1 + d2) : 0.0;
   }
   return total;
 }
@@ -77,7 +81,7 @@ TEST(PropagationKeyframesTest, DpEqualsExhaustiveSearch) {
   for (unsigned seed = 1; seed <= 4; ++seed) {
     const nn::RowMatrix phi = RandomWalk(13, 3, seed);
     for (BatchAssignment a :
-         {BatchAssignment::kNearest, BatchAssignment::kPrevious}) {
+         {BatchAssignment::kBidirectional, BatchAssignment::kForward}) {
       PropagationKeyframeOptions options;
       options.assignment = a;
       options.feature_weight = 0.7;
@@ -97,19 +101,29 @@ TEST(PropagationKeyframesTest, DpEqualsExhaustiveSearch) {
   }
 }
 
-TEST(PropagationKeyframesTest, TimeAloneGivesBatchMedians) {
-  // 15 identical frames: keyframes in the middle of 3 batches of 5 (not
-  // at 0, 5, 10 as even spacing puts them).
-  const nn::RowMatrix phi = nn::RowMatrix::Zero(15, 2);
-  auto picked = SelectPropagationKeyframes(phi, 3, {});
+TEST(PropagationKeyframesTest, TimeAloneKeepsKeyframesInsideTheBatches) {
+  // 16 identical frames, 4 keyframes, bidirectional: the optimum (checked
+  // by exhaustive search) keeps the first and last keyframes 1-2 frames in
+  // from the ends, and beats even spacing (0, 4, 8, 12).
+  const nn::RowMatrix phi = nn::RowMatrix::Zero(16, 2);
+  auto picked = SelectPropagationKeyframes(phi, 4, {});
   ASSERT_TRUE(picked.ok());
-  EXPECT_EQ(picked->keyframes, (std::vector<int>{2, 7, 12}));
-  EXPECT_DOUBLE_EQ(picked->predicted_error.back(), 3 * (2 + 1 + 0 + 1 + 2));
+  std::vector<double> path(16);
+  for (int t = 0; t < 16; ++t) path[t] = t;
+  EXPECT_NEAR(picked->predicted_error.back(),
+              BruteForce(path, 4, BatchAssignment::kBidirectional), 1e-9);
+  EXPECT_LT(
+      picked->predicted_error.back(),
+      ErrorByDefinition(path, {0, 4, 8, 12}, BatchAssignment::kBidirectional));
+  EXPECT_GE(picked->keyframes.front(), 1);
+  EXPECT_LE(picked->keyframes.front(), 2);
+  EXPECT_GE(picked->keyframes.back(), 13);
+  EXPECT_LE(picked->keyframes.back(), 14);
   // Forward batches: frames before the first keyframe come backward from
-  // it, so it sits a little in, and the later batches are longer.
+  // it, so it sits a little in, and each keyframe starts its batch.
   picked = SelectPropagationKeyframes(
-      phi, 3, {.assignment = BatchAssignment::kPrevious});
-  EXPECT_EQ(picked->keyframes, (std::vector<int>{3, 7, 11}));  // 6 + 6 + 6 + 6
+      nn::RowMatrix::Zero(15, 2), 3, {.assignment = BatchAssignment::kForward});
+  EXPECT_EQ(picked->keyframes, (std::vector<int>{3, 7, 11}));  // 6+6+6+6
 }
 
 TEST(PropagationKeyframesTest, SceneCutGetsAKeyframeOnEachSide) {
