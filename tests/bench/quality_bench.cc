@@ -23,6 +23,16 @@
 // every run (they do not depend on the keyframes).
 //
 //   build/tests/bench/quality_bench [--clips=davis,rugd,synthetic]
+//
+// Cost (--cost=N): a synthetic 854 x 480 sequence of N frames (difficulty
+// 0.5) propagated by the flow-guided method, bidirectionally from frames 0
+// and N-1 (one batch: every backward map is held until the forward pass
+// emits its frame, the worst case for memory), features computed as the
+// service does (not reused); prints seconds per frame (both passes, all
+// work of PropagateSequence) and the peak RSS.
+//   build/tests/bench/quality_bench --cost=1000 [--method=dino|flow]
+#include <sys/resource.h>
+
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -58,11 +68,16 @@ struct Clip {
   std::vector<cv::Mat> labels;  // CV_8UC1 ids in `ontology`.
   const data::Ontology* ontology = nullptr;
   bool davis = false;  // J&F; otherwise mIoU.
+  // Short side of the DAVIS resize for features: for the methods, and for
+  // the strategy sweep (8 runs per K: DAVIS at half resolution there, as
+  // the selection benchmark, to fit the 2-core machine).
+  int short_side = 480;
+  int strategy_short_side = 480;
 };
 
 absl::StatusOr<Clip> DavisClip(const std::string& name) {
   const auto root = bench::SampleDataDir() / "davis2016";
-  Clip clip{"DAVIS " + name, {}, {}, &data::Ontology::Davis(), true};
+  Clip clip{"DAVIS " + name, {}, {}, &data::Ontology::Davis(), true, 480, 240};
   for (int i = 0;; ++i) {
     const std::string stem = absl::StrFormat("%05d", i);
     const auto jpg = root / "JPEGImages/480p" / name / (stem + ".jpg");
@@ -227,11 +242,12 @@ struct Runner {
   int frames = 0;
 
   Score Propagate(std::vector<int> keys, propagation::PropagationMethod method,
-                  const propagation::FlowGuidedOptions& flow) {
+                  const propagation::FlowGuidedOptions& flow, int short_side) {
     std::vector<propagation::KeyframeLabels> annotations;
     for (int k : keys) annotations.push_back({k, clip.labels[k], ""});
     propagation::PropagateSequenceOptions options;
     options.propagation.num_threads = 2;
+    options.short_side = short_side;
     options.mode = keys.size() > 1
                        ? propagation::PropagationMode::kBidirectional
                        : propagation::PropagationMode::kForward;
@@ -281,6 +297,79 @@ std::string ClassRow(const Clip& clip, const std::string& label,
   return row + " |";
 }
 
+class SyntheticFrames : public propagation::FrameSource {
+ public:
+  explicit SyntheticFrames(const data::SyntheticSequence& sequence)
+      : sequence_(sequence) {}
+  int size() const override { return sequence_.num_frames(); }
+  absl::StatusOr<cv::Mat> Read(int t) const override {
+    absl::StatusOr<data::SyntheticFrame> frame = sequence_.Frame(t);
+    if (!frame.ok()) return frame.status();
+    return frame->image;
+  }
+  std::string Name(int t) const override { return absl::StrCat(t); }
+
+ private:
+  const data::SyntheticSequence& sequence_;
+};
+
+double PeakRssMiB() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<double>(usage.ru_maxrss) / 1024.0;  // KiB on Linux.
+}
+
+int RunCost(int n, propagation::PropagationMethod method) {
+  data::SyntheticOptions o;
+  o.num_frames = n;
+  o.width = 854;
+  o.height = 480;
+  o.difficulty = 0.5;
+  absl::StatusOr<data::SyntheticSequence> sequence =
+      data::SyntheticSequence::Create(o);
+  absl::StatusOr<std::unique_ptr<features::BuiltinFeatureExtractor>> builtin =
+      features::BuiltinFeatureExtractor::Create({});
+  if (!sequence.ok() || !builtin.ok()) return 1;
+  std::vector<propagation::KeyframeLabels> keys;
+  for (int k : {0, n - 1}) {
+    keys.push_back({k, sequence->Frame(k)->labels, absl::StrCat(k)});
+  }
+  propagation::PropagateSequenceOptions options;
+  options.propagation.num_threads = 2;
+  options.mode = propagation::PropagationMode::kBidirectional;
+  options.method = method;
+  SyntheticFrames frames(*sequence);
+  double frame_seconds = 0.0;
+  struct Timing : propagation::SequenceSink {
+    double* seconds;
+    absl::Status BeforeFrame() override { return absl::OkStatus(); }
+    absl::Status Write(propagation::SequenceFrame frame) override {
+      *seconds += frame.seconds;
+      return absl::OkStatus();
+    }
+  } timing;
+  timing.seconds = &frame_seconds;
+  const auto start = std::chrono::steady_clock::now();
+  auto summary = propagation::PropagateSequence(frames, std::move(keys),
+                                                data::Ontology::Rellis3d(),
+                                                **builtin, options, timing);
+  const double wall =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+          .count();
+  if (!summary.ok()) {
+    std::fprintf(stderr, "%s\n",
+                 std::string(summary.status().message()).c_str());
+    return 1;
+  }
+  std::printf(
+      "%s, %d frames 854x480, %zu classes: %.3f s/frame wall (%.3f s/frame "
+      "in PropagateSequence's own accounting, rendering excluded), peak RSS "
+      "%.0f MiB\n",
+      propagation::PropagationMethodName(method), n, summary->class_ids.size(),
+      wall / n, frame_seconds / n, PeakRssMiB());
+  return 0;
+}
+
 int Run(const std::vector<std::string>& kinds) {
   absl::StatusOr<std::unique_ptr<features::BuiltinFeatureExtractor>> builtin =
       features::BuiltinFeatureExtractor::Create({});
@@ -302,7 +391,7 @@ int Run(const std::vector<std::string>& kinds) {
   std::printf(
       "## methods (evenly spaced keyframes)\n\n| clip | K | copy nearest | "
       "flow alone | DINO | flow-guided |\n|---|---|---|---|---|---|\n");
-  std::vector<std::string> strategy_rows, class_rows;
+  std::vector<std::string> strategy_rows, class_rows, dp_rows;
   for (const auto& load : loaders) {
     absl::StatusOr<Clip> clip = load();
     if (!clip.ok()) {
@@ -319,12 +408,14 @@ int Run(const std::vector<std::string>& kinds) {
     for (int k : {1, 3, 5}) {
       const std::vector<int> keys = Uniform(n, k);
       const Score copy = ScoreClip(*clip, CopyNearest(*clip, keys));
-      const Score alone = runner.Propagate(
-          keys, propagation::PropagationMethod::kFlowGuided, flow_alone);
-      const Score dino =
-          runner.Propagate(keys, propagation::PropagationMethod::kDino, flow);
-      const Score guided = runner.Propagate(
-          keys, propagation::PropagationMethod::kFlowGuided, flow);
+      const Score alone =
+          runner.Propagate(keys, propagation::PropagationMethod::kFlowGuided,
+                           flow_alone, clip->short_side);
+      const Score dino = runner.Propagate(
+          keys, propagation::PropagationMethod::kDino, flow, clip->short_side);
+      const Score guided =
+          runner.Propagate(keys, propagation::PropagationMethod::kFlowGuided,
+                           flow, clip->short_side);
       std::printf("| %s | %d | %.3f | %.3f | %.3f | %.3f |\n",
                   clip->name.c_str(), k, copy.value, alone.value, dino.value,
                   guided.value);
@@ -348,7 +439,7 @@ int Run(const std::vector<std::string>& kinds) {
     }
     auto propagate = [&](const std::vector<int>& keys) {
       return runner.Propagate(keys, propagation::PropagationMethod::kFlowGuided,
-                              flow);
+                              flow, clip->strategy_short_side);
     };
     for (int k : {3, 5, 10}) {
       auto fps = selection::FarthestPointSampling(*phi, {}, k, {});
@@ -379,15 +470,30 @@ int Run(const std::vector<std::string>& kinds) {
           s_uni.value, mean, std::sqrt(var), s_dp.value - s_uni.value,
           s_dp.value - mean));
       std::fprintf(stderr, "%s\n", strategy_rows.back().c_str());
-      if (!clip->davis && k == 5) {
-        class_rows.push_back(ClassRow(*clip, "K = 5 DP, flow-guided", s_dp));
+      if (k == 5) {
+        // The default strategy's picks at the methods' resolution.
+        const Score full = runner.Propagate(
+            dp->keyframes, propagation::PropagationMethod::kFlowGuided, flow,
+            clip->short_side);
+        dp_rows.push_back(absl::StrFormat("| %s | 5 | DP %s | %.3f |",
+                                          clip->name, Keys(dp->keyframes),
+                                          full.value));
+        if (!clip->davis) {
+          class_rows.push_back(ClassRow(*clip, "K = 5 DP, flow-guided", full));
+        }
       }
     }
     std::fprintf(stderr, "%s: %.3f s per propagated frame (features reused)\n",
                  clip->name.c_str(), runner.seconds / runner.frames);
   }
   std::printf(
-      "\n## strategies (flow-guided, bidirectional)\n\n| clip | K | eq. 2 | "
+      "\n## default strategy, methods' resolution (flow-guided, "
+      "bidirectional)\n\n| clip | K | keyframes | score "
+      "|\n|---|---|---|---|\n");
+  for (const std::string& row : dp_rows) std::printf("%s\n", row.c_str());
+  std::printf(
+      "\n## strategies (flow-guided, bidirectional; DAVIS at short side "
+      "240)\n\n| clip | K | eq. 2 | "
       "DP (picks) | uniform | random mean ± sd | DP − uniform | DP − random "
       "|\n|---|---|---|---|---|---|---|---|\n");
   for (const std::string& row : strategy_rows) std::printf("%s\n", row.c_str());
@@ -403,15 +509,28 @@ int Run(const std::vector<std::string>& kinds) {
 
 int main(int argc, char** argv) {
   std::vector<std::string> kinds = {"davis", "rugd", "synthetic"};
+  int cost_frames = 0;
+  transeg::propagation::PropagationMethod method =
+      transeg::propagation::PropagationMethod::kFlowGuided;
   for (int i = 1; i < argc; ++i) {
     const absl::string_view arg = argv[i];
+    if (arg.rfind("--cost=", 0) == 0) {
+      cost_frames = std::atoi(argv[i] + 7);
+    }
+    if (arg.rfind("--method=", 0) == 0) {
+      auto parsed = transeg::propagation::ParsePropagationMethod(
+          std::string(arg.substr(9)));
+      if (!parsed.ok()) return 2;
+      method = *parsed;
+    }
     if (arg.rfind("--clips=", 0) == 0) {
       kinds.clear();
-      for (absl::string_view part :
-           absl::StrSplit(absl::string_view(arg.substr(8)), ',', absl::SkipEmpty())) {
+      for (absl::string_view part : absl::StrSplit(
+               absl::string_view(arg.substr(8)), ',', absl::SkipEmpty())) {
         kinds.emplace_back(part);
       }
     }
   }
+  if (cost_frames > 0) return transeg::RunCost(cost_frames, method);
   return transeg::Run(kinds);
 }
