@@ -181,6 +181,10 @@ TEST(ParseTest, ModesFusionKeyframes) {
   EXPECT_FALSE(ParsePropagationMode("both").ok());
   EXPECT_EQ(*ParseFusionRule("distance"), FusionRule::kTemporalDistance);
   EXPECT_FALSE(ParseFusionRule("x").ok());
+  EXPECT_EQ(*ParsePropagationMethod("dino"), PropagationMethod::kDino);
+  EXPECT_EQ(*ParsePropagationMethod("flow"), PropagationMethod::kFlowGuided);
+  EXPECT_FALSE(ParsePropagationMethod("optical").ok());
+  EXPECT_STREQ(PropagationMethodName(PropagationMethod::kFlowGuided), "flow");
   EXPECT_EQ(*ParseKeyframes("0,12,40"), (std::vector<int>{0, 12, 40}));
   EXPECT_FALSE(ParseKeyframes("0,-1").ok());
   EXPECT_FALSE(ParseKeyframes("a").ok());
@@ -215,6 +219,39 @@ TEST(PropagateFolderDavisTest, BlackswanPrefixIsSegmented) {
   auto report = eval::ScoreVideoObjects(tmp.path() / "out", gt, {});
   ASSERT_TRUE(report.ok()) << report.status();
   EXPECT_GT(report->summary.j_and_f, 0.8);
+}
+
+// Real video, issue 19: DAVIS car-shadow (40 frames, a fast car and its
+// shadow, the builtin extractor's worst sample clip) at short side 240 from
+// frame 0 alone. The flow-guided method must beat DINO's by a clear margin
+// (measured J&F 0.640 against 0.668 at 4c8be5e; it prints both), keep the
+// keyframe's classes only, and the builtin extractor must default to it.
+TEST(PropagateFolderDavisTest, FlowGuidedBeatsDinoOnCarShadow) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  transeg::testing::ScopedTempDir tmp;
+  const fs::path frames = data / "davis2016/JPEGImages/480p/car-shadow";
+  const fs::path gt = data / "davis2016/Annotations/480p/car-shadow";
+  auto extractor = features::BuiltinFeatureExtractor::Create();
+  ASSERT_TRUE(extractor.ok());
+  EXPECT_EQ(DefaultPropagationMethod(**extractor),
+            PropagationMethod::kFlowGuided);
+  double jf[2] = {0, 0};
+  for (PropagationMethod method :
+       {PropagationMethod::kDino, PropagationMethod::kFlowGuided}) {
+    PropagateFolderOptions options;
+    options.short_side = 240;
+    options.propagation.num_threads = 2;
+    options.method = method;
+    const fs::path out = tmp.path() / PropagationMethodName(method);
+    auto result = PropagateFolder(frames, gt, out, **extractor, options);
+    ASSERT_TRUE(result.ok()) << result.status();
+    EXPECT_EQ(result->class_ids, (std::vector<int>{0, 1}));
+    auto report = eval::ScoreVideoObjects(out, gt, {});
+    ASSERT_TRUE(report.ok()) << report.status();
+    jf[method == PropagationMethod::kFlowGuided] = report->summary.j_and_f;
+  }
+  std::printf("car-shadow J&F at 240: dino %.4f, flow %.4f\n", jf[0], jf[1]);
+  EXPECT_GT(jf[1], jf[0] + 0.02);
 }
 
 }  // namespace
