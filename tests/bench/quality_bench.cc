@@ -23,6 +23,7 @@
 // every run (they do not depend on the keyframes).
 //
 //   build/tests/bench/quality_bench [--clips=davis,rugd,synthetic]
+//     [--method_k=1,3,5] [--strategy_k=3,5,10] (empty lists skip a table)
 //
 // Cost (--cost=N): a synthetic 854 x 480 sequence of N frames (difficulty
 // 0.5) propagated by the flow-guided method, bidirectionally from frames 0
@@ -370,7 +371,9 @@ int RunCost(int n, propagation::PropagationMethod method) {
   return 0;
 }
 
-int Run(const std::vector<std::string>& kinds) {
+int Run(const std::vector<std::string>& kinds,
+        const std::vector<int>& method_ks,
+        const std::vector<int>& strategy_ks) {
   absl::StatusOr<std::unique_ptr<features::BuiltinFeatureExtractor>> builtin =
       features::BuiltinFeatureExtractor::Create({});
   if (!builtin.ok()) return 1;
@@ -405,7 +408,7 @@ int Run(const std::vector<std::string>& kinds) {
     propagation::FlowGuidedOptions flow_alone;
     flow_alone.flow_weight = 1.0f;
     const propagation::FlowGuidedOptions flow;
-    for (int k : {1, 3, 5}) {
+    for (int k : method_ks) {
       const std::vector<int> keys = Uniform(n, k);
       const Score copy = ScoreClip(*clip, CopyNearest(*clip, keys));
       const Score alone =
@@ -424,6 +427,9 @@ int Run(const std::vector<std::string>& kinds) {
         class_rows.push_back(ClassRow(*clip, "K = 5 uniform, DINO", dino));
         class_rows.push_back(
             ClassRow(*clip, "K = 5 uniform, flow-guided", guided));
+        std::fprintf(stderr, "%s\n%s\n",
+                     class_rows[class_rows.size() - 2].c_str(),
+                     class_rows.back().c_str());
       }
     }
     // Descriptors for eq. 2 and the DP.
@@ -441,7 +447,7 @@ int Run(const std::vector<std::string>& kinds) {
       return runner.Propagate(keys, propagation::PropagationMethod::kFlowGuided,
                               flow, clip->strategy_short_side);
     };
-    for (int k : {3, 5, 10}) {
+    for (int k : strategy_ks) {
       auto fps = selection::FarthestPointSampling(*phi, {}, k, {});
       auto dp = selection::SelectPropagationKeyframes(*phi, k, {});
       if (!fps.ok() || !dp.ok()) return 1;
@@ -470,17 +476,20 @@ int Run(const std::vector<std::string>& kinds) {
           s_uni.value, mean, std::sqrt(var), s_dp.value - s_uni.value,
           s_dp.value - mean));
       std::fprintf(stderr, "%s\n", strategy_rows.back().c_str());
-      if (k == 5) {
-        // The default strategy's picks at the methods' resolution.
-        const Score full = runner.Propagate(
-            dp->keyframes, propagation::PropagationMethod::kFlowGuided, flow,
-            clip->short_side);
-        dp_rows.push_back(absl::StrFormat("| %s | 5 | DP %s | %.3f |",
-                                          clip->name, Keys(dp->keyframes),
-                                          full.value));
-        if (!clip->davis) {
-          class_rows.push_back(ClassRow(*clip, "K = 5 DP, flow-guided", full));
-        }
+    }
+    {
+      // The default strategy's K = 5 picks at the methods' resolution.
+      auto dp = selection::SelectPropagationKeyframes(*phi, 5, {});
+      if (!dp.ok()) return 1;
+      const Score full = runner.Propagate(
+          dp->keyframes, propagation::PropagationMethod::kFlowGuided, flow,
+          clip->short_side);
+      dp_rows.push_back(absl::StrFormat("| %s | 5 | DP %s | %.3f |", clip->name,
+                                        Keys(dp->keyframes), full.value));
+      std::fprintf(stderr, "%s\n", dp_rows.back().c_str());
+      if (!clip->davis) {
+        class_rows.push_back(ClassRow(*clip, "K = 5 DP, flow-guided", full));
+        std::fprintf(stderr, "%s\n", class_rows.back().c_str());
       }
     }
     std::fprintf(stderr, "%s: %.3f s per propagated frame (features reused)\n",
@@ -510,10 +519,21 @@ int Run(const std::vector<std::string>& kinds) {
 int main(int argc, char** argv) {
   std::vector<std::string> kinds = {"davis", "rugd", "synthetic"};
   int cost_frames = 0;
+  std::vector<int> method_ks = {1, 3, 5}, strategy_ks = {3, 5, 10};
+  auto ints = [](absl::string_view text) {
+    std::vector<int> out;
+    for (absl::string_view part :
+         absl::StrSplit(text, ',', absl::SkipEmpty())) {
+      out.push_back(std::atoi(std::string(part).c_str()));
+    }
+    return out;
+  };
   transeg::propagation::PropagationMethod method =
       transeg::propagation::PropagationMethod::kFlowGuided;
   for (int i = 1; i < argc; ++i) {
     const absl::string_view arg = argv[i];
+    if (arg.rfind("--method_k=", 0) == 0) method_ks = ints(arg.substr(11));
+    if (arg.rfind("--strategy_k=", 0) == 0) strategy_ks = ints(arg.substr(13));
     if (arg.rfind("--cost=", 0) == 0) {
       cost_frames = std::atoi(argv[i] + 7);
     }
@@ -532,5 +552,5 @@ int main(int argc, char** argv) {
     }
   }
   if (cost_frames > 0) return transeg::RunCost(cost_frames, method);
-  return transeg::Run(kinds);
+  return transeg::Run(kinds, method_ks, strategy_ks);
 }
