@@ -364,7 +364,8 @@ int RunCost(int n, propagation::PropagationMethod method) {
   }
   std::printf(
       "%s, %d frames 854x480, %zu classes: %.3f s/frame wall (%.3f s/frame "
-      "in PropagateSequence's own accounting, rendering excluded), peak RSS "
+      "in PropagateSequence's own per-frame accounting; both include rendering "
+      "the synthetic frame), peak RSS "
       "%.0f MiB\n",
       propagation::PropagationMethodName(method), n, summary->class_ids.size(),
       wall / n, frame_seconds / n, PeakRssMiB());

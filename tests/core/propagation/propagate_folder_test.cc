@@ -224,7 +224,7 @@ TEST(PropagateFolderDavisTest, BlackswanPrefixIsSegmented) {
 // Real video, issue 19: DAVIS car-shadow (40 frames, a fast car and its
 // shadow, the builtin extractor's worst sample clip) at short side 240 from
 // frame 0 alone. The flow-guided method must beat DINO's by a clear margin
-// (measured J&F 0.640 against 0.668 at 4c8be5e; it prints both), keep the
+// (measured J&F 0.640 against 0.668 at 53820c3; it prints both), keep the
 // keyframe's classes only, and the builtin extractor must default to it.
 TEST(PropagateFolderDavisTest, FlowGuidedBeatsDinoOnCarShadow) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
