@@ -1,11 +1,11 @@
 // Fuzz target: what SubmitMasks does with a client's message before the
-// store sees it (server/submit_masks_reactor.cc): parse a v1::Mask, look its
+// store sees it (server/rpc/submit_masks_reactor.cc): parse a v1::Mask, look its
 // ontology up by name, and check and decode its labels with
 // server::ToLabelIds (PNG or run-length, sizes, ids).
 #include <string>
 
 #include "core/data/ontology.h"
-#include "server/proto_convert.h"
+#include "server/rpc/proto_convert.h"
 #include "tests/fuzz/fuzz_target.h"
 #include "transeg/v1/labelling.pb.h"
 

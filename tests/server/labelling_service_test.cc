@@ -8,11 +8,11 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "client/client.h"
-#include "client/frame_source.h"
-#include "client/uploader.h"
+#include "client/io/frame_source.h"
+#include "client/rpc/client.h"
+#include "client/rpc/uploader.h"
 #include "core/data/ontology.h"
-#include "core/io/image.h"
+#include "core/io/file.h"
 #include "core/store/sqlite_store.h"
 #include "gmock/gmock.h"
 #include "grpcpp/grpcpp.h"
@@ -34,15 +34,6 @@ constexpr int64_t kMaxFrameBytes = 1
 
 std::string Png(int width, int height, int seed) {
   return testing::NoisePng(width, height, seed);
-}
-
-v1::Frame MakeFrame(const std::string& sequence, int64_t index,
-                    std::string image) {
-  v1::Frame frame;
-  frame.set_sequence_id(sequence);
-  frame.set_index(index);
-  frame.set_image(std::move(image));
-  return frame;
 }
 
 class LabellingServiceTest : public ::testing::Test {
@@ -246,7 +237,8 @@ TEST_F(LabellingServiceTest, BadInputsGetPreciseCodesAndKeepEarlierFrames) {
        MakeFrame("seq", 9, testing::CutJpeg(jpeg, jpeg.size() / 2)),
        grpc::StatusCode::INVALID_ARGUMENT,
        "frame seq/9: jpeg image does not decode: Premature end of JPEG file"},
-      {"jpeg headers only", MakeFrame("seq", 10, testing::JpegHeadersOnly(jpeg)),
+      {"jpeg headers only",
+       MakeFrame("seq", 10, testing::JpegHeadersOnly(jpeg)),
        grpc::StatusCode::INVALID_ARGUMENT,
        "frame seq/10: jpeg image does not decode: Premature end of JPEG file"},
       // Under 2^27 pixels, but far above what a camera sends: refused from

@@ -4,7 +4,7 @@
 // core/eval; ExtractFeatures against core/features and core/vit directly;
 // and a catalogue of bad inputs, each with its code, after which the server
 // still serves.
-#include "server/segmentation_service.h"
+#include "server/rpc/segmentation_service.h"
 
 #include <filesystem>
 #include <fstream>
@@ -17,16 +17,17 @@
 #include "core/data/ontology.h"
 #include "core/eval/score.h"
 #include "core/features/builtin_feature_extractor.h"
+#include "core/io/file.h"
 #include "core/io/image.h"
 #include "core/vit/vit_model.h"
 #include "gmock/gmock.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "opencv2/imgcodecs.hpp"
-#include "server/call_limit.h"
-#include "server/model_registry.h"
+#include "server/models/model_directory.h"
+#include "server/ops/call_limit.h"
+#include "server/ops/telemetry.h"
 #include "server/server.h"
-#include "server/telemetry.h"
 #include "tests/server/server_fixture.h"
 #include "tests/testing/sample_data.h"
 #include "tests/testing/test_images.h"
@@ -437,14 +438,15 @@ TEST_F(SegmentationServiceTest, BadFeatureRequestsGetTheirCodes) {
        grpc::StatusCode::INVALID_ARGUMENT, "give both sides"},
       {"smaller than a patch", "builtin", png, false, 4, 4,
        grpc::StatusCode::INVALID_ARGUMENT, ""},
-      {"truncated jpeg", "builtin", testing::CutJpeg(jpeg, jpeg.size() / 2), false, 0,
-       0, grpc::StatusCode::INVALID_ARGUMENT,
+      {"truncated jpeg", "builtin", testing::CutJpeg(jpeg, jpeg.size() / 2),
+       false, 0, 0, grpc::StatusCode::INVALID_ARGUMENT,
        "jpeg image does not decode: Premature end of JPEG file"},
       {"jpeg headers only", "mini", testing::JpegHeadersOnly(jpeg), false, 0, 0,
        grpc::StatusCode::INVALID_ARGUMENT,
        "jpeg image does not decode: Premature end of JPEG file"},
-      {"above the pixel limit", "builtin", testing::JpegDeclaring(jpeg, 11000, 11000),
-       false, 0, 0, grpc::StatusCode::INVALID_ARGUMENT,
+      {"above the pixel limit", "builtin",
+       testing::JpegDeclaring(jpeg, 11000, 11000), false, 0, 0,
+       grpc::StatusCode::INVALID_ARGUMENT,
        "declares 11000x11000 = 121000000 pixels, more than the limit of "
        "33554432"},
   };
