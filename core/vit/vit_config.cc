@@ -9,6 +9,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "core/vit/preprocess.h"
 
 namespace transeg::vit {
 
@@ -17,6 +18,8 @@ namespace {
 // A bound far above any real ViT; keeps a hostile "blocks.99999999" name from
 // turning into a huge allocation before the missing-tensor check rejects it.
 constexpr int kMaxDepth = 256;
+// Likewise for register tokens (the official models have 4).
+constexpr int kMaxRegisters = 64;
 
 std::string ShapeString(const std::vector<int64_t>& shape) {
   return absl::StrCat("[", absl::StrJoin(shape, ","), "]");
@@ -42,7 +45,27 @@ absl::Status BadShape(const std::string& name, const io::Tensor& t,
 
 }  // namespace
 
+std::array<float, 3> VitConfig::VideoStd() const {
+  return layer_scale ? kImageNetStd : kDavisStd;
+}
+
 std::string VitConfig::Name() const {
+  if (layer_scale) {
+    const char* size = nullptr;
+    if (mlp_hidden == 4 * embed_dim && patch_size == 14 &&
+        (num_register_tokens == 0 || num_register_tokens == 4)) {
+      if (embed_dim == 384 && depth == 12) size = "s";
+      if (embed_dim == 768 && depth == 12) size = "b";
+      if (embed_dim == 1024 && depth == 24) size = "l";
+    }
+    if (size != nullptr) {
+      return absl::StrCat("dinov2_vit", size, "14",
+                          num_register_tokens == 4 ? "_reg" : "");
+    }
+    return absl::StrCat("dinov2(dim=", embed_dim, ",depth=", depth,
+                        ",heads=", num_heads,
+                        ",registers=", num_register_tokens, ")/", patch_size);
+  }
   const char* official = nullptr;
   if (depth == 12 && mlp_hidden == 4 * embed_dim) {
     if (embed_dim == 192) official = "vit_tiny";
@@ -125,6 +148,23 @@ absl::StatusOr<VitConfig> InferVitConfig(const io::TensorMap& dino_named) {
                     absl::StrCat("[H,", dim, "]"));
   }
   config.mlp_hidden = static_cast<int>(fs[0]);
+
+  config.layer_scale = dino_named.count("blocks.0.ls1.gamma") != 0;
+  auto registers = dino_named.find("register_tokens");
+  if (registers != dino_named.end()) {
+    const std::vector<int64_t>& rs = registers->second.shape;
+    if (rs.size() != 3 || rs[0] != 1 || rs[1] < 1 || rs[1] > kMaxRegisters ||
+        rs[2] != dim) {
+      return BadShape(
+          "register_tokens", registers->second,
+          absl::StrCat("[1,R,", dim, "] with 1 <= R <= ", kMaxRegisters));
+    }
+    config.num_register_tokens = static_cast<int>(rs[1]);
+    // dinov2/hub/backbones.py: every *_reg model sets
+    // interpolate_antialias=True, interpolate_offset=0.0.
+    config.interpolate_offset = 0.0;
+    config.interpolate_antialias = true;
+  }
   return config;
 }
 

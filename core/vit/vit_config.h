@@ -1,13 +1,15 @@
 // File: core/vit/vit_config.h
 //
-// The hyper-parameters of a DINO vision transformer (design.md §1.1,
-// ../shared/docs/research/dino.md §1), inferred from the weight tensors so a
-// file is self-describing: vit_tiny/small/base with patch 8 or 16 at depth 12
-// are the official ones, and any depth or width that is a multiple of the head
-// size 64 loads the same way (the test fixtures use shallow models).
+// The hyper-parameters of a DINO or DINOv2 vision transformer (design.md
+// §1.1, ../shared/docs/research/dino.md §1, docs/vit.md), inferred from the
+// weight tensors so a file is self-describing: DINO's vit_tiny/small/base
+// with patch 8 or 16, DINOv2's ViT-S/B/L with patch 14 (with or without
+// registers), and any depth or width that is a multiple of the head size 64
+// (the test fixtures use shallow models).
 #ifndef TRANSEG_CORE_VIT_VIT_CONFIG_H_
 #define TRANSEG_CORE_VIT_VIT_CONFIG_H_
 
+#include <array>
 #include <string>
 
 #include "absl/status/statusor.h"
@@ -34,9 +36,29 @@ struct VitConfig {
   // LayerNorm epsilon of norm1, norm2 and the final norm. DINO's factories
   // set 1e-6; the Hugging Face hub configs' 1e-12 is not used.
   float layer_norm_eps = 1e-6f;
+  // DINOv2's LayerScale: x += ls1 * attn(...), x += ls2 * mlp(...), from
+  // blocks.N.ls1.gamma / ls2.gamma. Its presence marks a DINOv2 model.
+  bool layer_scale = false;
+  // DINOv2's register tokens (register_tokens [1,R,D]): inserted after CLS,
+  // after the position embedding was added (they get none).
+  int num_register_tokens = 0;
+  // interpolate_pos_encoding's settings (dinov2/hub/backbones.py): the
+  // scale factor is (grid + offset) / pos_grid when offset != 0, otherwise
+  // the target size is given; antialias selects PyTorch's antialiased
+  // bicubic. DINO and DINOv2 without registers: 0.1, false; DINOv2 with
+  // registers: 0, true.
+  double interpolate_offset = 0.1;
+  bool interpolate_antialias = false;
 
-  // "vit_small/8" for the official widths at depth 12, otherwise
-  // "vit(dim=64,depth=2,heads=1)/8".
+  // The normalisation std (RGB) the model family evaluates with on video:
+  // DINO's eval_video_segmentation.py 0.228 quirk (kDavisStd) for DINO,
+  // ImageNet's 0.229 (kImageNetStd) for DINOv2.
+  std::array<float, 3> VideoStd() const;
+
+  // "vit_small/8" for DINO's official widths at depth 12, "dinov2_vits14" or
+  // "dinov2_vitb14_reg" for DINOv2's hub models, otherwise e.g.
+  // "vit(dim=64,depth=2,heads=1)/8" or
+  // "dinov2(dim=64,depth=2,heads=1,registers=4)/14".
   std::string Name() const;
 };
 
@@ -44,7 +66,9 @@ struct VitConfig {
 // (vit_weights.h maps the other namings first): D from cls_token [1,1,D], p
 // from patch_embed.proj.weight [D,3,p,p], the grid from pos_embed
 // [1,1+g^2,D], depth from the block indices blocks.0 .. blocks.(depth-1), the
-// MLP width from blocks.0.mlp.fc1.weight [H,D].
+// MLP width from blocks.0.mlp.fc1.weight [H,D], LayerScale from the presence
+// of blocks.0.ls1.gamma, the registers from register_tokens [1,R,D] (and with
+// them the interpolation settings above).
 // Errors: INVALID_ARGUMENT naming the tensor when one of those is missing or
 // has a shape that fits no ViT (D not a multiple of 64, a non-square kernel,
 // a non-square position grid, no blocks).

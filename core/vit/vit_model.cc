@@ -47,6 +47,17 @@ nn::RowMatrix Patches(const ImageTensor& image, int p) {
   return patches;
 }
 
+// x += branch, or x += gamma * branch with DINOv2's LayerScale (gamma is
+// empty without it).
+void AddResidual(const nn::RowMatrix& branch, const nn::Vector& gamma,
+                 Eigen::Ref<nn::RowMatrix> x) {
+  if (gamma.size() == 0) {
+    x += branch;
+  } else {
+    x.array() += branch.array().rowwise() * gamma.transpose().array();
+  }
+}
+
 // Fewer token rows than this per worker thread and the per-block barrier
 // costs more than the split saves.
 constexpr Eigen::Index kMinRowsPerWorker = 64;
@@ -88,19 +99,29 @@ absl::StatusOr<std::unique_ptr<VitModel>> VitModel::FromTensors(
 }
 
 nn::RowMatrix VitModel::PositionEmbedding(int grid_h, int grid_w) const {
-  const int g = weights_.config.pos_grid;
-  // DINO returns pos_embed untouched only when npatch == N and w == h.
+  const VitConfig& c = weights_.config;
+  const int g = c.pos_grid;
+  // DINO and DINOv2 return pos_embed untouched only when npatch == N and
+  // w == h.
   if (grid_h == g && grid_w == g) return weights_.pos_embed;
   const Eigen::Index d = weights_.pos_embed.cols();
   const nn::RowMatrix grid =
       weights_.pos_embed.bottomRows(weights_.pos_embed.rows() - 1);
-  // scale_factor = ((H/p + 0.1) / sqrt(N), (W/p + 0.1) / sqrt(N)), the +0.1
-  // of DINO issue #8; the kernel samples at (dst + 0.5) / scale - 0.5.
-  const double sqrt_n = std::sqrt(static_cast<double>(g) * g);
   nn::RowMatrix resized;
-  nn::BicubicResizeScaleFactor(grid, g, g, grid_h, grid_w,
-                               (grid_h + 0.1) / sqrt_n, (grid_w + 0.1) / sqrt_n,
-                               &resized);
+  if (c.interpolate_offset != 0.0) {
+    // scale_factor = ((H/p + offset) / M, (W/p + offset) / M), the +0.1 of
+    // DINO issue #8; the kernel samples at (dst + 0.5) / scale - 0.5.
+    nn::BicubicResizeScaleFactor(grid, g, g, grid_h, grid_w,
+                                 (grid_h + c.interpolate_offset) / g,
+                                 (grid_w + c.interpolate_offset) / g, &resized);
+  } else if (c.interpolate_antialias) {
+    nn::BicubicResizeAntialias(grid, g, g, grid_h, grid_w, &resized);
+  } else {
+    // size=(H/p, W/p) without antialias: the scale PyTorch uses is g / out.
+    nn::BicubicResizeScaleFactor(grid, g, g, grid_h, grid_w,
+                                 static_cast<double>(grid_h) / g,
+                                 static_cast<double>(grid_w) / g, &resized);
+  }
   nn::RowMatrix pos(1 + resized.rows(), d);
   pos.row(0) = weights_.pos_embed.row(0);
   pos.bottomRows(resized.rows()) = resized;
@@ -133,16 +154,20 @@ absl::StatusOr<VitOutput> VitModel::ForwardTensor(
   out.grid_h = image.height / p;
   out.grid_w = image.width / p;
   const Eigen::Index n = static_cast<Eigen::Index>(out.grid_h) * out.grid_w;
-  const Eigen::Index tokens = 1 + n;
+  const Eigen::Index r = c.num_register_tokens;
+  const Eigen::Index tokens = 1 + r + n;
 
-  // Tokens: x = [cls; PatchEmbed(img)] + pos_embed (interpolated).
+  // Tokens: x = [cls; PatchEmbed(img)] + pos_embed (interpolated), then the
+  // registers inserted after CLS without a position: [cls; registers;
+  // patches] (DINOv2's prepare_tokens_with_masks).
   nn::RowMatrix patch_tokens;
   nn::Linear(Patches(image, p), weights_.patch_embed, options.num_threads,
              &patch_tokens);
+  const nn::RowMatrix pos = PositionEmbedding(out.grid_h, out.grid_w);
   nn::RowMatrix x(tokens, c.embed_dim);
-  x.row(0) = weights_.cls_token.transpose();
-  x.bottomRows(n) = patch_tokens;
-  x += PositionEmbedding(out.grid_h, out.grid_w);
+  x.row(0) = weights_.cls_token.transpose() + pos.row(0);
+  x.middleRows(1, r) = weights_.register_tokens;
+  x.bottomRows(n) = patch_tokens + pos.bottomRows(n);
 
   // Shared across the row workers: the residual stream x (each worker owns a
   // row range), the fused qkv (double-buffered by block parity, see below)
@@ -188,13 +213,13 @@ absl::StatusOr<VitOutput> VitModel::ForwardTensor(
       nn::SelfAttention(block_qkv, attention, r0, r1, mixed,
                         b + 1 == c.depth ? probabilities : nullptr);
       nn::LinearInto(mixed, w.proj, projected);
-      x_rows += projected;
+      AddResidual(projected, w.ls1, x_rows);
       // x = x + fc2(GELU(fc1(norm2(x))))
       nn::LayerNorm(x_rows, w.norm2, c.layer_norm_eps, normed);
       nn::LinearInto(normed, w.fc1, hidden);
       nn::GeluInPlace(hidden);
       nn::LinearInto(hidden, w.fc2, projected);
-      x_rows += projected;
+      AddResidual(projected, w.ls2, x_rows);
       const int layer = b - (c.depth - options.num_intermediate_layers);
       if (layer >= 0) {
         nn::LayerNorm(x_rows, weights_.norm, c.layer_norm_eps,
@@ -212,6 +237,7 @@ absl::StatusOr<VitOutput> VitModel::ForwardTensor(
   for (std::thread& t : threads) t.join();
 
   out.cls_token = x.row(0).transpose();
+  out.register_tokens = x.middleRows(1, r);
   out.patch_tokens = x.bottomRows(n);
   return out;
 }

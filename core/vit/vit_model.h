@@ -1,6 +1,8 @@
 // File: core/vit/vit_model.h
 //
-// DINO's vision transformer (Caron et al. 2021; design.md §1.1), forward pass
+// DINO's vision transformer (Caron et al. 2021; design.md §1.1) and DINOv2's
+// (Oquab et al. 2023, with the registers of Darcet et al. 2023: LayerScale,
+// register tokens, its pos-embed interpolation; docs/vit.md), forward pass
 // only, on Eigen. Produces what transeg uses: the last block's patch tokens
 // after the final LayerNorm (label propagation), the CLS token (frame
 // descriptor for selection), the last block's self-attention (maps shown to
@@ -31,9 +33,9 @@ namespace transeg::vit {
 struct ForwardOptions {
   // Resize policy, channel order and normalisation of the input image.
   PreprocessOptions preprocess;
-  // Also return the last block's softmaxed attention [heads, 1+N, 1+N]
-  // (N = grid_h * grid_w). This costs heads * (1+N)^2 floats; without it no
-  // N x N matrix is ever built.
+  // Also return the last block's softmaxed attention [heads, T, T] over the
+  // T = 1 + R + N tokens (R registers, N = grid_h * grid_w patches). This
+  // costs heads * T^2 floats; without it no N x N matrix is ever built.
   bool attention = false;
   // Also return the outputs of the last n blocks (0 <= n <= depth), each
   // through the final LayerNorm, as DINO's get_intermediate_layers(x, n).
@@ -44,7 +46,8 @@ struct ForwardOptions {
 };
 
 // Softmaxed self-attention of one block, C order [num_heads, tokens, tokens];
-// token 0 is CLS, token 1 + y * grid_w + x the patch (y, x).
+// token 0 is CLS, tokens 1 .. R the registers, token 1 + R + y * grid_w + x
+// the patch (y, x).
 struct AttentionMaps {
   int num_heads = 0;
   int num_tokens = 0;
@@ -60,11 +63,14 @@ struct VitOutput {
   nn::RowMatrix patch_tokens;
   // [D]: the CLS token of the same layer (DINO's forward(x)).
   nn::Vector cls_token;
+  // [R, D]: DINOv2's register tokens of the same layer (forward_features'
+  // x_norm_regtokens); 0 rows without registers.
+  nn::RowMatrix register_tokens;
   // The last block's attention, when ForwardOptions::attention.
   std::optional<AttentionMaps> attention;
   // ForwardOptions::num_intermediate_layers entries, oldest block first, each
-  // [1 + N, D] with the CLS token in row 0, all through the final norm; the
-  // last one equals [cls_token; patch_tokens].
+  // [1 + R + N, D] in token order, all through the final norm; the last one
+  // equals [cls_token; register_tokens; patch_tokens].
   std::vector<nn::RowMatrix> intermediate_layers;
 };
 
@@ -106,7 +112,8 @@ class VitModel {
  private:
   explicit VitModel(VitWeights weights) : weights_(std::move(weights)) {}
 
-  // DINO's interpolate_pos_encoding for a grid_h x grid_w input: [1 + N, D].
+  // interpolate_pos_encoding for a grid_h x grid_w input, with the config's
+  // offset and antialias (DINO's, DINOv2's): [1 + N, D].
   nn::RowMatrix PositionEmbedding(int grid_h, int grid_w) const;
 
   VitWeights weights_;

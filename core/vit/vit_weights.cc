@@ -56,9 +56,10 @@ bool IsWeightOrBias(absl::string_view suffix) {
 constexpr std::array<absl::string_view, 6> kDinoBlockLayers = {
     "norm1", "attn.qkv", "attn.proj", "norm2", "mlp.fc1", "mlp.fc2"};
 
-// Hugging Face ViTLayer sub-layer -> DINO sub-layer. query/key/value map to
-// the transient names attn.q / attn.k / attn.v, merged afterwards.
-constexpr std::array<std::pair<absl::string_view, absl::string_view>, 8>
+// Hugging Face ViTLayer and Dinov2Layer sub-layer -> DINO sub-layer.
+// query/key/value map to the transient names attn.q / attn.k / attn.v,
+// merged afterwards.
+constexpr std::array<std::pair<absl::string_view, absl::string_view>, 12>
     kHfBlockLayers = {{{"layernorm_before", "norm1"},
                        {"attention.attention.query", "attn.q"},
                        {"attention.attention.key", "attn.k"},
@@ -66,7 +67,23 @@ constexpr std::array<std::pair<absl::string_view, absl::string_view>, 8>
                        {"attention.output.dense", "attn.proj"},
                        {"layernorm_after", "norm2"},
                        {"intermediate.dense", "mlp.fc1"},
-                       {"output.dense", "mlp.fc2"}}};
+                       {"output.dense", "mlp.fc2"},
+                       // Dinov2Layer keeps DINOv2's own sub-layer names.
+                       {"norm1", "norm1"},
+                       {"norm2", "norm2"},
+                       {"mlp.fc1", "mlp.fc1"},
+                       {"mlp.fc2", "mlp.fc2"}}};
+
+// DINOv2's LayerScale: Hugging Face Dinov2LayerScale -> DINOv2 (the whole
+// parameter name after "blocks.N.").
+constexpr std::array<std::pair<absl::string_view, absl::string_view>, 2>
+    kLayerScales = {{{"layer_scale1.lambda1", "ls1.gamma"},
+                     {"layer_scale2.lambda1", "ls2.gamma"}}};
+
+// The SwiGLU feed-forward of DINOv2 ViT-g: SwiGLUFFNFused's w12 / w3, Hugging
+// Face Dinov2SwiGLUFFN's weights_in / weights_out.
+constexpr std::array<absl::string_view, 4> kSwiGluLayers = {
+    "mlp.w12.", "mlp.w3.", "mlp.weights_in.", "mlp.weights_out."};
 
 // Maps a file's tensor name to DINO's, std::nullopt for the heads that are
 // not part of the backbone.
@@ -82,29 +99,64 @@ absl::StatusOr<std::optional<std::string>> DinoName(
       absl::StartsWith(name, "classifier.")) {
     return std::optional<std::string>();
   }
-  if (name == "cls_token" || name == "pos_embed" ||
-      name == "patch_embed.proj.weight" || name == "patch_embed.proj.bias" ||
-      name == "norm.weight" || name == "norm.bias") {
+  if (name == "cls_token" || name == "pos_embed" || name == "register_tokens" ||
+      name == "mask_token" || name == "patch_embed.proj.weight" ||
+      name == "patch_embed.proj.bias" || name == "norm.weight" ||
+      name == "norm.bias") {
     return std::optional<std::string>(std::string(name));
   }
   std::string index;
   absl::string_view rest;
   absl::string_view block_name = name;
-  if (Consume("blocks.", &block_name) &&
-      SplitBlockIndex(block_name, &index, &rest)) {
-    for (absl::string_view layer : kDinoBlockLayers) {
-      absl::string_view suffix = rest;
-      if (Consume(layer, &suffix) && Consume(".", &suffix) &&
-          IsWeightOrBias(suffix)) {
-        return std::optional<std::string>(std::string(name));
+  const bool dino_block = Consume("blocks.", &block_name);
+  const bool hf_block = !dino_block && Consume("encoder.layer.", &block_name);
+  if ((dino_block || hf_block) && SplitBlockIndex(block_name, &index, &rest)) {
+    for (absl::string_view swiglu : kSwiGluLayers) {
+      if (absl::StartsWith(rest, swiglu)) {
+        return absl::UnimplementedError(absl::StrCat(
+            "tensor ", original,
+            " belongs to a SwiGLU feed-forward (DINOv2 ViT-g's mlp.w12/mlp.w3"
+            "): not supported, transeg's ViT has the GELU MLP "
+            "(mlp.fc1/mlp.fc2) only"));
+      }
+    }
+    for (const auto& [hf, dino] : kLayerScales) {
+      if (rest == (hf_block ? hf : dino)) {
+        return std::optional<std::string>(
+            absl::StrCat("blocks.", index, ".", dino));
+      }
+    }
+    if (dino_block) {
+      for (absl::string_view layer : kDinoBlockLayers) {
+        absl::string_view suffix = rest;
+        if (Consume(layer, &suffix) && Consume(".", &suffix) &&
+            IsWeightOrBias(suffix)) {
+          return std::optional<std::string>(std::string(name));
+        }
+      }
+    } else {
+      for (const auto& [hf, dino] : kHfBlockLayers) {
+        absl::string_view suffix = rest;
+        if (Consume(hf, &suffix) && Consume(".", &suffix) &&
+            IsWeightOrBias(suffix)) {
+          return std::optional<std::string>(
+              absl::StrCat("blocks.", index, ".", dino, ".", suffix));
+        }
       }
     }
   }
-  // Hugging Face ViTModel.
-  if (name == "embeddings.cls_token")
+  // Hugging Face ViTModel and Dinov2Model embeddings and final norm.
+  if (name == "embeddings.cls_token") {
     return std::optional<std::string>("cls_token");
+  }
   if (name == "embeddings.position_embeddings") {
     return std::optional<std::string>("pos_embed");
+  }
+  if (name == "embeddings.register_tokens") {
+    return std::optional<std::string>("register_tokens");
+  }
+  if (name == "embeddings.mask_token") {
+    return std::optional<std::string>("mask_token");
   }
   absl::string_view suffix = name;
   if (Consume("embeddings.patch_embeddings.projection.", &suffix) &&
@@ -116,21 +168,10 @@ absl::StatusOr<std::optional<std::string>> DinoName(
   if (Consume("layernorm.", &suffix) && IsWeightOrBias(suffix)) {
     return std::optional<std::string>(absl::StrCat("norm.", suffix));
   }
-  block_name = name;
-  if (Consume("encoder.layer.", &block_name) &&
-      SplitBlockIndex(block_name, &index, &rest)) {
-    for (const auto& [hf, dino] : kHfBlockLayers) {
-      suffix = rest;
-      if (Consume(hf, &suffix) && Consume(".", &suffix) &&
-          IsWeightOrBias(suffix)) {
-        return std::optional<std::string>(
-            absl::StrCat("blocks.", index, ".", dino, ".", suffix));
-      }
-    }
-  }
   return absl::InvalidArgumentError(
       absl::StrCat("unknown tensor ", original,
-                   ": not a DINO or Hugging Face ViT backbone parameter"));
+                   ": not a DINO, DINOv2 or Hugging Face ViT backbone "
+                   "parameter"));
 }
 
 bool IsFloat(io::DType dtype) {
@@ -282,6 +323,14 @@ absl::StatusOr<VitWeights> VitWeightsFromTensors(io::TensorMap tensors) {
       {"patch_embed.proj.bias", {d}},
       {"norm.weight", {d}},
       {"norm.bias", {d}}};
+  if (c.num_register_tokens > 0) {
+    expected.push_back({"register_tokens", {1, c.num_register_tokens, d}});
+  }
+  // DINOv2's mask token is checked, then dropped: it only replaces masked
+  // patches in training (prepare_tokens_with_masks with masks=None).
+  if (renamed.tensors.count("mask_token") != 0) {
+    expected.push_back({"mask_token", {1, d}});
+  }
   for (int b = 0; b < c.depth; ++b) {
     const std::string block = absl::StrCat("blocks.", b, ".");
     const std::vector<std::pair<std::string, std::vector<int64_t>>> layers = {
@@ -290,6 +339,10 @@ absl::StatusOr<VitWeights> VitWeightsFromTensors(io::TensorMap tensors) {
     for (const auto& [layer, shape] : layers) {
       expected.push_back({absl::StrCat(block, layer, ".weight"), shape});
       expected.push_back({absl::StrCat(block, layer, ".bias"), {shape[0]}});
+    }
+    if (c.layer_scale) {
+      expected.push_back({block + "ls1.gamma", {d}});
+      expected.push_back({block + "ls2.gamma", {d}});
     }
   }
   for (const auto& [name, shape] : expected) {
@@ -308,6 +361,10 @@ absl::StatusOr<VitWeights> VitWeightsFromTensors(io::TensorMap tensors) {
 
   w.cls_token = TakeVector(&renamed, "cls_token");
   w.pos_embed = TakeMatrix(&renamed, "pos_embed", grid_tokens, d);
+  w.register_tokens =
+      c.num_register_tokens > 0
+          ? TakeMatrix(&renamed, "register_tokens", c.num_register_tokens, d)
+          : nn::RowMatrix(0, d);
   w.patch_embed.weight =
       TakeMatrix(&renamed, "patch_embed.proj.weight", d, 3 * p * p);
   w.patch_embed.bias = TakeVector(&renamed, "patch_embed.proj.bias");
@@ -332,6 +389,10 @@ absl::StatusOr<VitWeights> VitWeightsFromTensors(io::TensorMap tensors) {
     norm("norm2", &bw.norm2);
     linear("mlp.fc1", h, d, &bw.fc1);
     linear("mlp.fc2", d, h, &bw.fc2);
+    if (c.layer_scale) {
+      bw.ls1 = TakeVector(&renamed, block + "ls1.gamma");
+      bw.ls2 = TakeVector(&renamed, block + "ls2.gamma");
+    }
   }
   return w;
 }

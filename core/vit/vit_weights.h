@@ -1,18 +1,26 @@
 // File: core/vit/vit_weights.h
 //
-// The parameters of a DINO ViT, one struct per layer, and the single loader
-// that turns a weight file's tensors into them. Accepted namings
-// (../shared/docs/research/dino.md §2):
+// The parameters of a DINO or DINOv2 ViT, one struct per layer, and the
+// single loader that turns a weight file's tensors into them. Accepted
+// namings (../shared/docs/research/dino.md §2, docs/model-formats.md):
 //   - DINO's own state_dict names (cls_token, pos_embed, patch_embed.proj.*,
 //     blocks.N.{norm1,attn.qkv,attn.proj,norm2,mlp.fc1,mlp.fc2}.*, norm.*);
+//   - DINOv2's hub names: DINO's plus blocks.N.ls1.gamma / ls2.gamma
+//     (LayerScale), register_tokens and mask_token (checked, then dropped:
+//     it only replaces masked patches in training);
 //   - the same behind the prefixes of full checkpoints ("module.",
 //     "backbone."), whose DINO projection head ("head.*") is ignored as DINO's
 //     load_pretrained_weights ignores it;
 //   - Hugging Face ViTModel names (embeddings.*, encoder.layer.N.*,
 //     layernorm.*), with or without the "vit." prefix of
 //     ViTForImageClassification (whose "classifier.*" and "pooler.*" are
-//     ignored), query/key/value merged into DINO's [q|k|v] rows.
-// Every tensor is checked against the inferred architecture before use.
+//     ignored), query/key/value merged into DINO's [q|k|v] rows;
+//   - Hugging Face Dinov2Model / Dinov2WithRegistersModel names
+//     (embeddings.{mask_token,register_tokens}, encoder.layer.N.{norm1,norm2,
+//     mlp.fc1,mlp.fc2,layer_scale1.lambda1,layer_scale2.lambda1}.*).
+// DINOv2 ViT-g's SwiGLU feed-forward (mlp.w12/w3, HF mlp.weights_in/out) is
+// refused (UNIMPLEMENTED). Every tensor is checked against the inferred
+// architecture before use.
 #ifndef TRANSEG_CORE_VIT_VIT_WEIGHTS_H_
 #define TRANSEG_CORE_VIT_VIT_WEIGHTS_H_
 
@@ -40,6 +48,10 @@ struct BlockWeights {
   nn::LinearWeights fc1;
   // [D, H].
   nn::LinearWeights fc2;
+  // DINOv2's LayerScale gammas [D] after attention and MLP; empty when
+  // !config.layer_scale.
+  nn::Vector ls1;
+  nn::Vector ls2;
 };
 
 struct VitWeights {
@@ -51,6 +63,8 @@ struct VitWeights {
   nn::Vector cls_token;
   // [1 + pos_grid^2, D]: row 0 for the CLS token, then the grid row-major.
   nn::RowMatrix pos_embed;
+  // [num_register_tokens, D] (DINOv2 with registers), else 0 rows.
+  nn::RowMatrix register_tokens;
   // config.depth blocks, input side first.
   std::vector<BlockWeights> blocks;
   // The final LayerNorm.
@@ -63,7 +77,7 @@ struct VitWeights {
 // shape against the width given by the CLS token).
 // Errors: INVALID_ARGUMENT naming the file's tensor for an unknown name, a
 // missing or mis-shaped query/key/value part, or two names that map to the
-// same DINO name.
+// same DINO name; UNIMPLEMENTED naming the tensor for a SwiGLU MLP.
 absl::StatusOr<io::TensorMap> ToDinoNames(io::TensorMap tensors);
 
 // Builds the weights from tensors in any accepted naming: ToDinoNames, then
@@ -72,7 +86,8 @@ absl::StatusOr<io::TensorMap> ToDinoNames(io::TensorMap tensors);
 // `tensors` (the values are moved, not copied, where possible).
 // Errors: INVALID_ARGUMENT naming the tensor for a missing, unknown or
 // mis-shaped tensor (with both shapes) or a non-float dtype; DATA_LOSS when a
-// tensor holds fewer or more values than its shape says.
+// tensor holds fewer or more values than its shape says; UNIMPLEMENTED for a
+// SwiGLU MLP (ToDinoNames).
 absl::StatusOr<VitWeights> VitWeightsFromTensors(io::TensorMap tensors);
 
 struct VitLoadOptions {
