@@ -91,9 +91,12 @@ absl::StatusOr<std::optional<std::string>> DinoName(
     const std::string& original) {
   absl::string_view name = original;
   // Full checkpoints nest the backbone as "module.backbone.*" (student) or
-  // "backbone.*" (teacher); ViTForImageClassification uses "vit.*".
+  // "backbone.*" (teacher); ViTForImageClassification uses "vit.*",
+  // Dinov2(WithRegisters)ForImageClassification "dinov2.*" /
+  // "dinov2_with_registers.*".
   while (Consume("module.", &name) || Consume("backbone.", &name) ||
-         Consume("vit.", &name)) {
+         Consume("vit.", &name) || Consume("dinov2.", &name) ||
+         Consume("dinov2_with_registers.", &name)) {
   }
   if (absl::StartsWith(name, "head.") || absl::StartsWith(name, "pooler.") ||
       absl::StartsWith(name, "classifier.")) {

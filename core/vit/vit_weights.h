@@ -17,7 +17,9 @@
 //     ignored), query/key/value merged into DINO's [q|k|v] rows;
 //   - Hugging Face Dinov2Model / Dinov2WithRegistersModel names
 //     (embeddings.{mask_token,register_tokens}, encoder.layer.N.{norm1,norm2,
-//     mlp.fc1,mlp.fc2,layer_scale1.lambda1,layer_scale2.lambda1}.*).
+//     mlp.fc1,mlp.fc2,layer_scale1.lambda1,layer_scale2.lambda1}.*), with or
+//     without the "dinov2." / "dinov2_with_registers." prefix of their
+//     *ForImageClassification.
 // DINOv2 ViT-g's SwiGLU feed-forward (mlp.w12/w3, HF mlp.weights_in/out) is
 // refused (UNIMPLEMENTED). Every tensor is checked against the inferred
 // architecture before use.
@@ -71,10 +73,10 @@ struct VitWeights {
   nn::LayerNormWeights norm;
 };
 
-// Renames `tensors` to DINO's names: strips "module.", "backbone." and
-// "vit." prefixes, drops the heads listed above, maps Hugging Face names and
-// merges their query/key/value into attn.qkv (after checking each part's
-// shape against the width given by the CLS token).
+// Renames `tensors` to DINO's names: strips "module.", "backbone.", "vit.",
+// "dinov2." and "dinov2_with_registers." prefixes, drops the heads listed
+// above, maps Hugging Face names and merges their query/key/value into attn.qkv
+// (after checking each part's shape against the width given by the CLS token).
 // Errors: INVALID_ARGUMENT naming the file's tensor for an unknown name, a
 // missing or mis-shaped query/key/value part, or two names that map to the
 // same DINO name; UNIMPLEMENTED naming the tensor for a SwiGLU MLP.

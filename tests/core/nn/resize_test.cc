@@ -27,6 +27,26 @@ TEST(BicubicResizeTest, MatchesTorchScaleFactorSemantics) {
   EXPECT_GT((by_size - out).cwiseAbs().maxCoeff(), 1e-3);
 }
 
+TEST(BicubicResizeTest, MatchesTorchAntialiasedSizeSemantics) {
+  // make_dinov2_fixtures.py: F.interpolate(x, size=(9, 3), mode='bicubic',
+  // antialias=True) on a [1,3,6,5] grid: up in height, down in width.
+  auto src = io::ReadNpy("tests/testdata/vit/bicubic_aa_6x5x3.npy");
+  auto expected = io::ReadNpy("tests/testdata/vit/bicubic_aa_9x3x3.npy");
+  ASSERT_TRUE(src.ok()) << src.status();
+  ASSERT_TRUE(expected.ok()) << expected.status();
+  const RowMatrix grid = Eigen::Map<const RowMatrix>(src->values.data(), 30, 3);
+  RowMatrix out;
+  BicubicResizeAntialias(grid, 6, 5, 9, 3, &out);
+  ASSERT_EQ(out.rows(), 27);
+  for (int i = 0; i < 27 * 3; ++i) {
+    EXPECT_NEAR(out.data()[i], expected->values[i], 1e-6) << i;
+  }
+  // Without antialias (Keys A = -0.75, clamped taps) the values differ.
+  RowMatrix plain;
+  BicubicResizeScaleFactor(grid, 6, 5, 9, 3, 9.0 / 6, 3.0 / 5, &plain);
+  EXPECT_GT((plain - out).cwiseAbs().maxCoeff(), 1e-3);
+}
+
 TEST(BicubicResizeTest, IdentityAndConstant) {
   const RowMatrix grid = RowMatrix::Random(12, 2);
   RowMatrix out;
@@ -36,6 +56,12 @@ TEST(BicubicResizeTest, IdentityAndConstant) {
   BicubicResizeScaleFactor(RowMatrix::Constant(9, 1, 2.5f), 3, 3, 8, 5, 8.1 / 3,
                            5.1 / 3, &out);
   EXPECT_LT((out.array() - 2.5f).abs().maxCoeff(), 1e-5);
+  // The antialiased weights are normalised: the same holds down and up.
+  BicubicResizeAntialias(RowMatrix::Constant(37 * 37, 1, 2.5f), 37, 37, 9, 40,
+                         &out);
+  EXPECT_LT((out.array() - 2.5f).abs().maxCoeff(), 1e-5);
+  BicubicResizeAntialias(grid, 3, 4, 3, 4, &out);
+  EXPECT_LT((out - grid).cwiseAbs().maxCoeff(), 1e-7);
 }
 
 }  // namespace

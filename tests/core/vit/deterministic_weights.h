@@ -51,6 +51,20 @@ inline float Pow2Scale(int fan_in) {
       1.0f, -static_cast<int>(std::lround(std::log2(std::sqrt(fan_in)))));
 }
 
+// make_fixtures.py put(): w[name] = uniform(seed, name) * scale + offset.
+inline void PutUniform(uint32_t seed, const std::string& name,
+                       std::vector<int64_t> shape, float scale, float offset,
+                       io::TensorMap* w) {
+  io::Tensor t;
+  t.shape = std::move(shape);
+  t.values = Uniform(seed, name, t.NumElements());
+  for (float& v : t.values) {
+    v = v * scale;
+    if (offset != 0.0f) v = v + offset;
+  }
+  (*w)[name] = std::move(t);
+}
+
 // make_fixtures.py deterministic_weights(): DINO-named tensors.
 inline io::TensorMap DeterministicWeights(uint32_t seed, int dim, int depth,
                                           int patch, int grid) {
@@ -58,14 +72,7 @@ inline io::TensorMap DeterministicWeights(uint32_t seed, int dim, int depth,
   io::TensorMap w;
   auto put = [&](const std::string& name, std::vector<int64_t> shape,
                  float scale, float offset = 0.0f) {
-    io::Tensor t;
-    t.shape = std::move(shape);
-    t.values = Uniform(seed, name, t.NumElements());
-    for (float& v : t.values) {
-      v = v * scale;
-      if (offset != 0.0f) v = v + offset;
-    }
-    w[name] = std::move(t);
+    PutUniform(seed, name, std::move(shape), scale, offset, &w);
   };
   put("cls_token", {1, 1, dim}, 0.5f);
   put("pos_embed", {1, 1 + grid * grid, dim}, 0.5f);
@@ -89,6 +96,27 @@ inline io::TensorMap DeterministicWeights(uint32_t seed, int dim, int depth,
   }
   put("norm.weight", {dim}, 0.25f, 1.0f);
   put("norm.bias", {dim}, 0.125f);
+  return w;
+}
+
+// make_dinov2_fixtures.py dinov2_weights(): DINOv2 hub names, DINO's tensors
+// plus blocks.N.ls1/ls2.gamma, register_tokens (when registers > 0) and
+// mask_token.
+inline io::TensorMap DeterministicDinov2Weights(uint32_t seed, int dim,
+                                                int depth, int patch, int grid,
+                                                int registers) {
+  io::TensorMap w = DeterministicWeights(seed, dim, depth, patch, grid);
+  auto put = [&](const std::string& name, std::vector<int64_t> shape,
+                 float scale, float offset = 0.0f) {
+    PutUniform(seed, name, std::move(shape), scale, offset, &w);
+  };
+  for (int b = 0; b < depth; ++b) {
+    const std::string p = "blocks." + std::to_string(b) + ".";
+    put(p + "ls1.gamma", {dim}, 0.25f, 0.5f);
+    put(p + "ls2.gamma", {dim}, 0.25f, 0.5f);
+  }
+  if (registers > 0) put("register_tokens", {1, registers, dim}, 0.5f);
+  put("mask_token", {1, dim}, 0.5f);
   return w;
 }
 

@@ -3,8 +3,8 @@
 // Exactness against PyTorch: tests/testdata/vit/make_fixtures.py runs DINO's
 // vision transformer (written from dino.md) on the deterministic weights and
 // images of deterministic_weights.h and stores the outputs. The tolerance is
-// the 1e-4 max abs difference; float32-vs-float64 noise in torch is
-// ~5e-6 (printed by the script).
+// the 1e-4 max abs difference (golden.h); float32-vs-float64 noise in
+// torch is ~5e-6 (printed by the script).
 #include "core/vit/vit_model.h"
 
 #include <string>
@@ -15,13 +15,17 @@
 #include "core/io/safetensors.h"
 #include "gtest/gtest.h"
 #include "tests/core/vit/deterministic_weights.h"
+#include "tests/core/vit/golden.h"
 #include "tests/testing/sample_data.h"
 
 namespace transeg::vit {
 namespace {
 
-constexpr double kTolerance = 1e-4;
-const std::filesystem::path kFixtures = "tests/testdata/vit";
+using testing::ExpectMatchesGolden;
+using testing::Golden;
+using testing::kFixtures;
+using testing::kTolerance;
+using testing::MaxDiff;
 
 struct Arch {
   const char* name;
@@ -45,39 +49,6 @@ std::unique_ptr<VitModel> BuildModel(const Arch& a, uint32_t seed) {
       testing::DeterministicWeights(seed, a.dim, a.depth, a.patch, a.grid));
   EXPECT_TRUE(model.ok()) << model.status();
   return model.ok() ? *std::move(model) : nullptr;
-}
-
-io::Tensor Golden(const std::string& name) {
-  auto t = io::ReadNpy(kFixtures / name);
-  EXPECT_TRUE(t.ok()) << t.status();
-  return t.ok() ? *std::move(t) : io::Tensor{};
-}
-
-// Max |a - golden| over all elements; -1 when the sizes differ.
-double MaxDiff(const float* a, size_t n, const io::Tensor& golden) {
-  if (golden.values.size() != n) return -1;
-  double m = 0;
-  for (size_t i = 0; i < n; ++i) {
-    m = std::max(m, std::abs(static_cast<double>(a[i]) - golden.values[i]));
-  }
-  return m;
-}
-
-void ExpectMatchesGolden(const VitOutput& out, const std::string& prefix) {
-  const io::Tensor tokens = Golden(prefix + "_patch_tokens.npy");
-  ASSERT_EQ(tokens.shape.size(), 2u);
-  EXPECT_EQ(out.patch_tokens.rows(), tokens.shape[0]);
-  EXPECT_EQ(out.patch_tokens.cols(), tokens.shape[1]);
-  const double d_tokens =
-      MaxDiff(out.patch_tokens.data(), out.patch_tokens.size(), tokens);
-  EXPECT_GE(d_tokens, 0) << prefix << ": size mismatch";
-  EXPECT_LE(d_tokens, kTolerance) << prefix << " patch tokens";
-  const double d_cls = MaxDiff(out.cls_token.data(), out.cls_token.size(),
-                               Golden(prefix + "_cls_token.npy"));
-  EXPECT_GE(d_cls, 0) << prefix << ": size mismatch";
-  EXPECT_LE(d_cls, kTolerance) << prefix << " cls token";
-  ::testing::Test::RecordProperty(prefix + "_max_abs_diff",
-                                  std::to_string(std::max(d_tokens, d_cls)));
 }
 
 class OfficialArchTest
