@@ -41,7 +41,7 @@ absl::StatusOr<FeatureMap> VitFeatureExtractor::Extract(
   vit::ForwardOptions forward;
   forward.preprocess.resize = vit::ResizePolicy::kNone;
   forward.preprocess.mean = options_.mean;
-  forward.preprocess.std = options_.std;
+  forward.preprocess.std = options_.std.value_or(model_->config().VideoStd());
   forward.num_threads = options_.num_threads;
   TRANSEG_ASSIGN_OR_RETURN(vit::VitOutput out, model_->Forward(bgr, forward));
   FeatureMap map;

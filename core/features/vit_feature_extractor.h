@@ -1,14 +1,16 @@
 // File: core/features/vit_feature_extractor.h
 //
-// FeatureExtractor over the DINO ViT (core/vit): patches are the last
-// block's patch tokens after the final norm, global is the CLS token, as
-// DINO's eval_video_segmentation.py and eval_knn.py take them.
+// FeatureExtractor over the DINO / DINOv2 ViT (core/vit): patches are the
+// last block's patch tokens after the final norm (DINOv2's registers are not
+// patches and are left out), global is the CLS token, as DINO's
+// eval_video_segmentation.py and eval_knn.py take them.
 #ifndef TRANSEG_CORE_FEATURES_VIT_FEATURE_EXTRACTOR_H_
 #define TRANSEG_CORE_FEATURES_VIT_FEATURE_EXTRACTOR_H_
 
 #include <array>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "absl/status/statusor.h"
@@ -19,9 +21,10 @@
 namespace transeg::features {
 
 struct VitFeatureOptions {
-  // Normalisation std, RGB order. DINO's video segmentation uses 0.228 for
-  // red (dino.md §3), the default here, so that its DAVIS numbers reproduce.
-  std::array<float, 3> std = vit::kDavisStd;
+  // Normalisation std, RGB order. Unset: the model family's
+  // (VitConfig::VideoStd): DINO's video segmentation 0.228 for red (dino.md
+  // §3) so that its DAVIS numbers reproduce, ImageNet's 0.229 for DINOv2.
+  std::optional<std::array<float, 3>> std;
   // Normalisation mean, RGB order.
   std::array<float, 3> mean = vit::kImageNetMean;
   // Threads per Extract call.

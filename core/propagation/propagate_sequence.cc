@@ -64,8 +64,8 @@ struct PendingFrame {
 absl::StatusOr<features::FeatureMap> DavisFeatures(
     const features::FeatureExtractor& extractor, const cv::Mat& bgr,
     int short_side) {
-  const cv::Size target =
-      vit::DavisResizeTarget(bgr.rows, bgr.cols, short_side);
+  const cv::Size target = vit::DavisResizeTarget(bgr.rows, bgr.cols, short_side,
+                                                 extractor.patch_size());
   if (target.width < extractor.patch_size() ||
       target.height < extractor.patch_size()) {
     return absl::InvalidArgumentError(absl::StrCat(

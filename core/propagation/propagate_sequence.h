@@ -6,7 +6,10 @@
 // the same keyframes give the same label maps, bit for bit.
 //
 // Frames are resized for features as DINO's DAVIS evaluation (short side S,
-// long side floor(S * long / short / 64) * 64, bilinear on 8-bit pixels).
+// long side floor(S * long / short / 64) * 64, bilinear on 8-bit pixels),
+// each side rounded down to a multiple of the extractor's patch
+// (vit::DavisResizeTarget: a no-op for p = 8 and 16; 476 x 826 for DINOv2's
+// p = 14), so the patch grid covers the whole resized frame.
 // Keyframes split the sequence into batches; each batch propagates from its
 // own keyframe with a fresh FIFO (the paper's ADS variant), and a keyframe's
 // output is its annotation. Frames before the first keyframe are propagated

@@ -51,6 +51,12 @@ absl::Status WriteFeatures(const VitModel& model, const cv::Mat& bgr_image,
                    out.patch_tokens.data()));
   TRANSEG_RETURN_IF_ERROR(io::WriteNpy(
       out_dir / "cls_token.npy", {out.cls_token.size()}, out.cls_token.data()));
+  if (out.register_tokens.rows() > 0) {
+    TRANSEG_RETURN_IF_ERROR(
+        io::WriteNpy(out_dir / "register_tokens.npy",
+                     {out.register_tokens.rows(), out.register_tokens.cols()},
+                     out.register_tokens.data()));
+  }
   if (out.attention) {
     const AttentionMaps& a = *out.attention;
     TRANSEG_RETURN_IF_ERROR(io::WriteNpy(

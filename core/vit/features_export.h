@@ -34,8 +34,10 @@ absl::Status ParseResizeArgument(absl::string_view text,
 
 // Runs `model` on `bgr_image` (8-bit, 3 channels, BGR as io::DecodeImage
 // returns) with ImageNet normalisation and writes into `out_dir` (created if
-// missing): patch_tokens.npy float32 [h*w, D], cls_token.npy float32 [D], and
-// with options.attention attention.npy float32 [heads, 1+h*w, 1+h*w].
+// missing): patch_tokens.npy float32 [h*w, D], cls_token.npy float32 [D],
+// for a model with R registers register_tokens.npy float32 [R, D], and with
+// options.attention attention.npy float32 [heads, T, T] over the T = 1+R+h*w
+// tokens [CLS, registers, patches].
 // Errors: those of VitModel::Forward; INTERNAL when a file or the directory
 // cannot be written.
 absl::Status WriteFeatures(const VitModel& model, const cv::Mat& bgr_image,

@@ -1,6 +1,7 @@
 // File: core/vit/preprocess.cc
 #include "core/vit/preprocess.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "absl/status/status.h"
@@ -9,17 +10,17 @@
 
 namespace transeg::vit {
 
-cv::Size DavisResizeTarget(int h, int w, int short_side) {
+cv::Size DavisResizeTarget(int h, int w, int short_side, int patch) {
   // eval_video_segmentation.py read_frame: th = int(((S * h / w) // 64) * 64)
   // for portrait frames, tw likewise for landscape ones.
-  if (h > w) {
-    const int th = static_cast<int>(
-        std::floor(static_cast<double>(short_side) * h / w / 64.0) * 64);
-    return cv::Size(short_side, th);
-  }
-  const int tw = static_cast<int>(
-      std::floor(static_cast<double>(short_side) * w / h / 64.0) * 64);
-  return cv::Size(tw, short_side);
+  const int short_aligned = short_side - short_side % patch;
+  const int long_side =
+      static_cast<int>(std::floor(static_cast<double>(short_side) *
+                                  std::max(h, w) / std::min(h, w) / 64.0) *
+                       64);
+  const int long_aligned = long_side - long_side % patch;
+  if (h > w) return cv::Size(short_aligned, long_aligned);
+  return cv::Size(long_aligned, short_aligned);
 }
 
 absl::StatusOr<ImageTensor> PreprocessImage(const cv::Mat& image,
@@ -52,8 +53,8 @@ absl::StatusOr<ImageTensor> PreprocessImage(const cv::Mat& image,
           return absl::InvalidArgumentError(
               absl::StrCat("short side ", options.short_side));
         }
-        const cv::Size target =
-            DavisResizeTarget(image.rows, image.cols, options.short_side);
+        const cv::Size target = DavisResizeTarget(
+            image.rows, image.cols, options.short_side, patch_size);
         if (target.width <= 0 || target.height <= 0) {
           return absl::InvalidArgumentError(absl::StrCat(
               "DAVIS resize of ", image.rows, "x", image.cols,

@@ -28,7 +28,8 @@ enum class ResizePolicy {
   // cv::resize(INTER_LINEAR) on the 8-bit image to height x width.
   kBilinear,
   // DINO's DAVIS rule: the short side becomes short_side, the long side
-  // floor(short_side * long / short / 64) * 64; INTER_LINEAR on 8-bit pixels.
+  // floor(short_side * long / short / 64) * 64, each then rounded down to a
+  // multiple of the patch (DavisResizeTarget); INTER_LINEAR on 8-bit pixels.
   kDavisShortSide,
 };
 
@@ -57,8 +58,11 @@ struct ImageTensor {
   std::vector<float> values;
 };
 
-// (height, width) that the DAVIS policy gives an image of (h, w).
-cv::Size DavisResizeTarget(int h, int w, int short_side);
+// The size the DAVIS policy gives an image of (h, w), each side rounded down
+// to a multiple of `patch` so that the patch grid covers the whole resized
+// image (nothing is cropped): p = 8 and 16 leave DINO's 480 x 64k as it is,
+// DINOv2's p = 14 turns a 16:9 frame's 480 x 832 into 476 x 826.
+cv::Size DavisResizeTarget(int h, int w, int short_side, int patch = 1);
 
 // Resizes, converts and normalises `image` (CV_8UC3) and crops it to a
 // multiple of `patch_size`: v = (u8 / 255 - mean[c]) / std[c] in float32,

@@ -32,6 +32,36 @@ TEST(VitFeatureExtractorTest, PatchTokensAndClsOfTheModel) {
   EXPECT_EQ((map->global - out->cls_token).cwiseAbs().maxCoeff(), 0.0f);
 }
 
+TEST(VitFeatureExtractorTest, Dinov2UsesImageNetStdAndLeavesRegistersOut) {
+  auto make = [] {
+    return vit::VitModel::FromTensors(
+        vit::testing::DeterministicDinov2Weights(5, 64, 2, 14, 4, 4));
+  };
+  auto model = make();
+  ASSERT_TRUE(model.ok()) << model.status();
+  auto reference = make();
+  ASSERT_TRUE(reference.ok());
+  const cv::Mat image = vit::testing::DeterministicImageBgr(3, 60, 90);
+  auto extractor = VitFeatureExtractor::FromModel(std::move(*model));
+  ASSERT_TRUE(extractor.ok()) << extractor.status();
+  EXPECT_EQ((*extractor)->patch_size(), 14);
+  auto map = (*extractor)->Extract(image);
+  ASSERT_TRUE(map.ok()) << map.status();
+  EXPECT_EQ(map->grid_h, 4);  // 60x90 is cropped to 56x84
+  EXPECT_EQ(map->grid_w, 6);
+  vit::ForwardOptions forward;
+  forward.preprocess.std = vit::kImageNetStd;
+  auto out = (*reference)->Forward(image, forward);
+  ASSERT_TRUE(out.ok());
+  EXPECT_EQ(map->patches, out->patch_tokens);
+  EXPECT_EQ(map->global, out->cls_token);
+  // DINO's 0.228 would give other features: the choice is visible.
+  forward.preprocess.std = vit::kDavisStd;
+  auto davis = (*reference)->Forward(image, forward);
+  ASSERT_TRUE(davis.ok());
+  EXPECT_GT((davis->patch_tokens - map->patches).cwiseAbs().maxCoeff(), 1e-4);
+}
+
 TEST(VitFeatureExtractorTest, BorrowedModelGivesTheOwnedModelsFeatures) {
   auto model = vit::VitModel::FromTensors(
       vit::testing::DeterministicWeights(5, 64, 2, 8, 4));

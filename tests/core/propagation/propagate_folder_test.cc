@@ -10,6 +10,8 @@
 #include "core/data/synthetic.h"
 #include "core/eval/score.h"
 #include "core/features/builtin_feature_extractor.h"
+#include "core/features/feature_extractor.h"
+#include "core/propagation/propagate_sequence.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "opencv2/imgcodecs.hpp"
@@ -101,6 +103,33 @@ TEST_F(PropagateFolderTest, WritesEveryFrameAtOriginalSize) {
         EXPECT_GT(result->confidence[t], 0.0f);
       }
     }
+  }
+}
+
+TEST_F(PropagateFolderTest, Dinov2ModelFilesOfBothNamings) {
+  // `propagate --model` with DINOv2 files: the hub .pth without registers
+  // and Hugging Face safetensors with them (2-block D=64 test models).
+  options_.keyframes = {0};
+  for (const char* file : {"tests/testdata/vit/mini2_hub.pth",
+                           "tests/testdata/vit/mini2_reg_hf.safetensors"}) {
+    auto extractor = features::CreateFeatureExtractor(file);
+    ASSERT_TRUE(extractor.ok()) << extractor.status();
+    EXPECT_EQ((*extractor)->patch_size(), 14);
+    // The DAVIS resize follows the patch: 480x854 -> 476x826, a 34x59 grid
+    // covering it all.
+    auto map = DavisFeatures(**extractor, cv::Mat(480, 854, CV_8UC3), 480);
+    ASSERT_TRUE(map.ok()) << map.status();
+    EXPECT_EQ(map->grid_h * map->patch_size, 476);
+    EXPECT_EQ(map->grid_w * map->patch_size, 826);
+    auto result = PropagateFolder(frames_, masks_, out_, **extractor, options_);
+    ASSERT_TRUE(result.ok()) << file << ": " << result.status();
+    ASSERT_EQ(result->outputs.size(), 6u);
+    for (const fs::path& output : result->outputs) {
+      auto ids = data::ReadIndexedPng(output);
+      ASSERT_TRUE(ids.ok()) << ids.status();
+      EXPECT_EQ(ids->ids.size(), cv::Size(96, 64));
+    }
+    EXPECT_EQ(result->confidence[0], 1.0f);
   }
 }
 

@@ -58,7 +58,7 @@ TEST(SelectCommandTest, FeaturesFormWritesPicksAndScoresInPickOrder) {
   EXPECT_EQ(j["picks"][0].get<int>(), 3);
 }
 
-TEST(SelectCommandTest, FramesFormWithBuiltinAndDepthModels) {
+TEST(SelectCommandTest, FramesFormWithBuiltinDepthAndDinov2Models) {
   transeg::testing::ScopedTempDir tmp;
   auto seq = data::SyntheticSequence::Create(
       {.num_frames = 8, .width = 128, .height = 64, .seed = 3});
@@ -70,7 +70,9 @@ TEST(SelectCommandTest, FramesFormWithBuiltinAndDepthModels) {
   }
   for (const std::string& model :
        {std::string("builtin"),
-        std::string("tests/testdata/sde/tiny_monodepth.json")}) {
+        std::string("tests/testdata/sde/tiny_monodepth.json"),
+        std::string("tests/testdata/vit/mini2_hub.pth"),
+        std::string("tests/testdata/vit/mini2_reg_hf.safetensors")}) {
     SelectCommandOptions o;
     o.model = model;
     o.frames = tmp.path();

@@ -38,6 +38,33 @@ TEST(FeaturesExportTest, WritesTheCliContractFiles) {
   EXPECT_LE(m, 1e-4);
 }
 
+TEST(FeaturesExportTest, Dinov2WritesRegistersAndMatchesPyTorch) {
+  // A DINOv2 model with registers in Hugging Face names; 70x98 is 5x7
+  // patches of 14.
+  transeg::testing::ScopedTempDir dir;
+  const cv::Mat image = testing::DeterministicImageBgr(106, 70, 98);
+  ASSERT_TRUE(cv::imwrite((dir.path() / "frame.png").string(), image));
+  FeaturesOptions options;
+  options.attention = true;
+  absl::Status status =
+      RunFeaturesCommand("tests/testdata/vit/mini2_reg_hf.safetensors",
+                         dir.path() / "frame.png", dir.path(), options);
+  ASSERT_TRUE(status.ok()) << status;
+  for (const char* name :
+       {"patch_tokens", "cls_token", "register_tokens", "attention"}) {
+    auto written = io::ReadNpy(dir.path() / (std::string(name) + ".npy"));
+    auto golden = io::ReadNpy(
+        std::string("tests/testdata/vit/mini2_reg_70x98_") + name + ".npy");
+    ASSERT_TRUE(written.ok() && golden.ok()) << name;
+    ASSERT_EQ(written->shape, golden->shape) << name;
+    double m = 0;
+    for (size_t i = 0; i < golden->values.size(); ++i) {
+      m = std::max(m, std::abs(double{written->values[i]} - golden->values[i]));
+    }
+    EXPECT_LE(m, 1e-4) << name;
+  }
+}
+
 TEST(FeaturesExportTest, ResizeArgumentAndNoAttentionFile) {
   FeaturesOptions options;
   EXPECT_TRUE(ParseResizeArgument("48x40", &options).ok());
@@ -60,6 +87,7 @@ TEST(FeaturesExportTest, ResizeArgumentAndNoAttentionFile) {
   ASSERT_TRUE(tokens.ok());
   EXPECT_EQ(tokens->shape, (std::vector<int64_t>{6 * 5, 64}));
   EXPECT_FALSE(std::filesystem::exists(dir.path() / "attention.npy"));
+  EXPECT_FALSE(std::filesystem::exists(dir.path() / "register_tokens.npy"));
 }
 
 TEST(FeaturesExportTest, ErrorsNameTheFile) {

@@ -51,6 +51,12 @@ TEST(PreprocessTest, DavisPolicy) {
   EXPECT_EQ(DavisResizeTarget(854, 480, 480), cv::Size(480, 832));
   EXPECT_EQ(DavisResizeTarget(500, 500, 480),
             cv::Size(448, 480));  // 480//64*64
+  // Rounded to the patch: DINO's p = 8 and 16 change nothing, DINOv2's 14
+  // does (480 = 34 * 14 + 4, 832 = 59 * 14 + 6).
+  EXPECT_EQ(DavisResizeTarget(1080, 1920, 480, 8), cv::Size(832, 480));
+  EXPECT_EQ(DavisResizeTarget(1080, 1920, 480, 16), cv::Size(832, 480));
+  EXPECT_EQ(DavisResizeTarget(1080, 1920, 480, 14), cv::Size(826, 476));
+  EXPECT_EQ(DavisResizeTarget(854, 480, 480, 14), cv::Size(476, 826));
   PreprocessOptions options;
   options.resize = ResizePolicy::kDavisShortSide;
   auto t = PreprocessImage(cv::Mat(480, 854, CV_8UC3, cv::Scalar::all(9)), 8,
@@ -58,6 +64,11 @@ TEST(PreprocessTest, DavisPolicy) {
   ASSERT_TRUE(t.ok()) << t.status();
   EXPECT_EQ(t->height, 480);
   EXPECT_EQ(t->width, 832);
+  t = PreprocessImage(cv::Mat(480, 854, CV_8UC3, cv::Scalar::all(9)), 14,
+                      options);
+  ASSERT_TRUE(t.ok()) << t.status();
+  EXPECT_EQ(t->height, 476);
+  EXPECT_EQ(t->width, 826);
 }
 
 TEST(PreprocessTest, BadImagesAreErrors) {
