@@ -83,6 +83,24 @@ TEST_F(ModelCatalogTest, ServesTheHighestVersionOrTheActiveOne) {
             absl::StatusCode::kNotFound);
 }
 
+TEST_F(ModelCatalogTest, ServesDinov2FilesOfBothNamings) {
+  // A hub .pth without registers and Hugging Face safetensors with them.
+  fs::create_directories(dir_ / "reg" / "1");
+  fs::copy_file("tests/testdata/vit/mini2_reg_hf.safetensors",
+                dir_ / "reg" / "1" / "model.safetensors");
+  std::ofstream(dir_ / "reg" / "1" / "model.json") << R"({"patch": 14})";
+  fs::copy_file("tests/testdata/vit/mini2_hub.pth", dir_ / "hub.pth");
+  ModelCatalog catalog(dir_);
+  ASSERT_TRUE(catalog.Reload().ok());
+  for (const auto& [name, registers] :
+       {std::pair<std::string, int>{"reg", 4}, {"hub", 0}}) {
+    absl::StatusOr<const ServedVit*> vit = catalog.Current()->FindVit(name);
+    ASSERT_TRUE(vit.ok()) << name << ": " << vit.status();
+    EXPECT_EQ((*vit)->model->config().patch_size, 14) << name;
+    EXPECT_EQ((*vit)->model->config().num_register_tokens, registers) << name;
+  }
+}
+
 TEST_F(ModelCatalogTest, ASwapLeavesEarlierSnapshotsServing) {
   AddVersion("1");
   ModelCatalog catalog(dir_);
