@@ -1,7 +1,6 @@
 // File: core/vit/features_export.cc
 #include "core/vit/features_export.h"
 
-#include <system_error>
 #include <vector>
 
 #include "absl/strings/numbers.h"
@@ -27,9 +26,7 @@ absl::Status ParseResizeArgument(absl::string_view text,
   return absl::OkStatus();
 }
 
-absl::Status WriteFeatures(const VitModel& model, const cv::Mat& bgr_image,
-                           const FeaturesOptions& options,
-                           const std::filesystem::path& out_dir) {
+ForwardOptions FeaturesForwardOptions(const FeaturesOptions& options) {
   ForwardOptions forward;
   forward.attention = options.attention;
   forward.num_threads = options.num_threads;
@@ -38,13 +35,15 @@ absl::Status WriteFeatures(const VitModel& model, const cv::Mat& bgr_image,
     forward.preprocess.height = options.resize_height;
     forward.preprocess.width = options.resize_width;
   }
-  TRANSEG_ASSIGN_OR_RETURN(VitOutput out, model.Forward(bgr_image, forward));
-  std::error_code error;
-  std::filesystem::create_directories(out_dir, error);
-  if (error) {
-    return absl::InternalError(absl::StrCat("cannot create ", out_dir.string(),
-                                            ": ", error.message()));
-  }
+  return forward;
+}
+
+absl::Status WriteFeatures(const VitModel& model, const cv::Mat& bgr_image,
+                           const FeaturesOptions& options,
+                           const std::filesystem::path& out_dir) {
+  TRANSEG_ASSIGN_OR_RETURN(
+      VitOutput out, model.Forward(bgr_image, FeaturesForwardOptions(options)));
+  TRANSEG_RETURN_IF_ERROR(io::CreateDirectories(out_dir));
   TRANSEG_RETURN_IF_ERROR(
       io::WriteNpy(out_dir / "patch_tokens.npy",
                    {out.patch_tokens.rows(), out.patch_tokens.cols()},
@@ -66,19 +65,29 @@ absl::Status WriteFeatures(const VitModel& model, const cv::Mat& bgr_image,
   return absl::OkStatus();
 }
 
-absl::Status RunFeaturesCommand(const std::filesystem::path& model_path,
-                                const std::filesystem::path& image_path,
-                                const std::filesystem::path& out_dir,
-                                const FeaturesOptions& options) {
+absl::Status RunOnImageFile(
+    const std::filesystem::path& model_path,
+    const std::filesystem::path& image_path,
+    const std::function<absl::Status(const VitModel&, const cv::Mat&)>& write) {
   TRANSEG_ASSIGN_OR_RETURN(std::unique_ptr<VitModel> model,
                            VitModel::Load(model_path, VitLoadOptions()));
   TRANSEG_ASSIGN_OR_RETURN(cv::Mat image, io::ReadImageFile(image_path));
-  absl::Status status = WriteFeatures(*model, image, options, out_dir);
+  absl::Status status = write(*model, image);
   if (!status.ok()) {
     return absl::Status(status.code(), absl::StrCat(image_path.string(), ": ",
                                                     status.message()));
   }
   return absl::OkStatus();
+}
+
+absl::Status RunFeaturesCommand(const std::filesystem::path& model_path,
+                                const std::filesystem::path& image_path,
+                                const std::filesystem::path& out_dir,
+                                const FeaturesOptions& options) {
+  return RunOnImageFile(model_path, image_path,
+                        [&](const VitModel& model, const cv::Mat& image) {
+                          return WriteFeatures(model, image, options, out_dir);
+                        });
 }
 
 }  // namespace transeg::vit

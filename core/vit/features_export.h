@@ -7,6 +7,7 @@
 #define TRANSEG_CORE_VIT_FEATURES_EXPORT_H_
 
 #include <filesystem>
+#include <functional>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -32,6 +33,10 @@ struct FeaturesOptions {
 absl::Status ParseResizeArgument(absl::string_view text,
                                  FeaturesOptions* options);
 
+// The forward options of `transeg features`: ImageNet normalisation, the
+// optional bilinear resize, options.attention and options.num_threads.
+ForwardOptions FeaturesForwardOptions(const FeaturesOptions& options);
+
 // Runs `model` on `bgr_image` (8-bit, 3 channels, BGR as io::DecodeImage
 // returns) with ImageNet normalisation and writes into `out_dir` (created if
 // missing): patch_tokens.npy float32 [h*w, D], cls_token.npy float32 [D],
@@ -44,9 +49,15 @@ absl::Status WriteFeatures(const VitModel& model, const cv::Mat& bgr_image,
                            const FeaturesOptions& options,
                            const std::filesystem::path& out_dir);
 
-// The whole command: VitModel::Load(model_path), io::ReadImageFile(image_path),
-// WriteFeatures.
+// A command on one image file: VitModel::Load(model_path),
+// io::ReadImageFile(image_path), then `write`.
 // Errors: those of the three steps, each naming its file.
+absl::Status RunOnImageFile(
+    const std::filesystem::path& model_path,
+    const std::filesystem::path& image_path,
+    const std::function<absl::Status(const VitModel&, const cv::Mat&)>& write);
+
+// The whole command: RunOnImageFile with WriteFeatures.
 absl::Status RunFeaturesCommand(const std::filesystem::path& model_path,
                                 const std::filesystem::path& image_path,
                                 const std::filesystem::path& out_dir,

@@ -1,0 +1,77 @@
+// File: core/vit/attention_maps.h
+//
+// The paper's attention figures (DINO's visualize_attention.py): the last
+// block's attention of the CLS query over the patches, per head and averaged
+// over heads, as heatmaps over the image, and DINO's "keep 60% of the mass"
+// masks. The contract of `transeg attention IMG --model FILE --out DIR`.
+#ifndef TRANSEG_CORE_VIT_ATTENTION_MAPS_H_
+#define TRANSEG_CORE_VIT_ATTENTION_MAPS_H_
+
+#include <filesystem>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "core/vit/features_export.h"
+#include "core/vit/vit_model.h"
+#include "opencv2/core.hpp"
+
+namespace transeg::vit {
+
+// CLS -> patch attention of the last block.
+struct ClsAttention {
+  int grid_h = 0;
+  int grid_w = 0;
+  // num_heads maps of grid_h * grid_w, row y * grid_w + x, then their mean
+  // over heads as the last entry: out.attention's row 0 at the patch columns
+  // 1 + R + y * grid_w + x (registers and CLS itself left out).
+  std::vector<std::vector<float>> maps;
+};
+
+// Takes the CLS row of `out.attention`.
+// Errors: INVALID_ARGUMENT when `out` holds no attention or its token count
+// is not 1 + num_register_tokens + grid_h * grid_w.
+absl::StatusOr<ClsAttention> ClsAttentionOf(const VitOutput& out,
+                                            int num_register_tokens);
+
+// DINO's threshold (visualize_attention.py, --threshold keep): sorts the
+// values ascending, normalises them to sum 1 and keeps those whose cumulative
+// sum exceeds 1 - keep, i.e. the largest values that together hold `keep` of
+// the mass. 1 where kept, 0 elsewhere, in the order of `values`.
+std::vector<uint8_t> KeepMassMask(const std::vector<float>& values,
+                                  double keep);
+
+struct AttentionMapsOptions {
+  // Preprocessing and threads, as `transeg features` (its attention is
+  // forced on).
+  FeaturesOptions features;
+  // DINO's --threshold.
+  double keep_mass = 0.6;
+};
+
+// Runs `model` on `bgr_image` as WriteFeatures does and writes into
+// `out_dir` (created if missing), each PNG of the image's own size, also
+// with --resize (each patch a block, nearest as DINO upsamples; the strip the
+// patch crop dropped repeats the last patch):
+//   cls_attention.npy  float32 [heads + 1, grid_h, grid_w]: ClsAttention
+//                      (heads, then the mean);
+//   head<k>.png, mean.png: the map, min..max of the map onto viridis, blended
+//                      half and half over the image, with a colour bar at the
+//                      right edge (top: max, bottom: min, both printed);
+//   head<k>_mask.png, mean_mask.png: KeepMassMask(map, keep_mass) as 255/0.
+// Errors: those of Forward and ClsAttentionOf; INTERNAL when a file cannot
+// be written.
+absl::Status WriteAttentionMaps(const VitModel& model, const cv::Mat& bgr_image,
+                                const AttentionMapsOptions& options,
+                                const std::filesystem::path& out_dir);
+
+// The whole command: VitModel::Load, io::ReadImageFile, WriteAttentionMaps.
+// Errors: those of the steps, each naming its file.
+absl::Status RunAttentionCommand(const std::filesystem::path& model_path,
+                                 const std::filesystem::path& image_path,
+                                 const std::filesystem::path& out_dir,
+                                 const AttentionMapsOptions& options);
+
+}  // namespace transeg::vit
+
+#endif  // TRANSEG_CORE_VIT_ATTENTION_MAPS_H_
