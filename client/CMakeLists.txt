@@ -25,6 +25,6 @@ transeg_cc_library(NAME transeg_client_demo_report
        transeg_core_util absl::status absl::strings opencv_core opencv_imgproc)
 
 transeg_cc_binary(NAME transeg
-  SRCS main.cc demo_command.cc export_command.cc models_command.cc features_command.cc live_command.cc picks_command.cc propagate_command.cc push_masks_command.cc score_command.cc select_command.cc sequence_commands.cc
+  SRCS main.cc demo_command.cc export_command.cc models_command.cc features_command.cc attention_command.cc live_command.cc picks_command.cc propagate_command.cc push_masks_command.cc score_command.cc select_command.cc sequence_commands.cc
   DEPS transeg_client_lib transeg_client_demo_report transeg_core_data transeg_core_eval transeg_core_features transeg_core_propagation transeg_core_selection transeg_core_vit absl::strings
        nlohmann_json::nlohmann_json)

@@ -16,6 +16,7 @@ int RunSequences(const std::vector<std::string>& args);
 int RunDemo(const std::vector<std::string>& args);
 int RunScore(const std::vector<std::string>& args);
 int RunFeatures(const std::vector<std::string>& args);
+int RunAttention(const std::vector<std::string>& args);
 int RunSelect(const std::vector<std::string>& args);
 int RunPropagate(const std::vector<std::string>& args);
 int RunPicks(const std::vector<std::string>& args);

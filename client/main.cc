@@ -23,6 +23,8 @@ constexpr Command kCommands[] = {
     {"sequences", transeg::client::RunSequences, "list stored sequences"},
     {"features", transeg::client::RunFeatures,
      "DINO ViT features of an image as .npy"},
+    {"attention", transeg::client::RunAttention,
+     "a ViT's CLS attention over an image as heatmaps and masks"},
     {"propagate", transeg::client::RunPropagate,
      "propagate keyframe masks to every frame"},
     {"live", transeg::client::RunLive,

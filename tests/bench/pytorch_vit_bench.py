@@ -2,9 +2,10 @@
 """PyTorch reference timings for docs/benchmarks.md, interleaved with the C++.
 
 Runs the DINO ViT of tests/testdata/vit/make_fixtures.py (written from
-dino.md §1) with Debian's PyTorch on one frame, the same computation as
-VitModel::Forward: get_intermediate_layers(x, n=1), i.e. all blocks and the
-final norm. Weights are the fixtures' deterministic ones (values do not change
+dino.md §1), or with --arch dinov2_s14[_reg] the DINOv2 ViT-S/14 of
+make_dinov2_fixtures.py, with Debian's PyTorch on one frame, the same
+computation as VitModel::Forward: get_intermediate_layers(x, n=1)
+(forward_features for DINOv2), i.e. all blocks and the final norm. Weights are the fixtures' deterministic ones (values do not change
 the time). With --cxx, each PyTorch repetition is followed by one run of the
 C++ benchmark (vit_bench, BM_VitForward at the same size, 1 and 2 threads), so
 both see the same machine load, and the medians and ratios are printed.
@@ -30,12 +31,17 @@ import torch
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "testdata", "vit"))
 import make_fixtures  # noqa: E402
+import make_dinov2_fixtures  # noqa: E402
 
 
 def run_cxx(binary, arch, side, threads):
-    """One BM_VitForward run in a fresh process: (wall s, process CPU s, peak RSS MB)."""
-    dim, _, patch, _, _ = make_fixtures.ARCHS[arch]
-    name = f"BM_VitForward/dim:{dim}/patch:{patch}/side:{side}/threads:{threads}/process_time/real_time"
+    """One BM_VitForward (BM_Dinov2Forward) run in a fresh process: (wall s, process CPU s, peak RSS MB)."""
+    if arch in DINOV2:
+        registers = make_dinov2_fixtures.ARCHS[arch][4]
+        name = f"BM_Dinov2Forward/registers:{registers}/side:{side}/threads:{threads}/process_time/real_time"
+    else:
+        dim, _, patch, _, _ = make_fixtures.ARCHS[arch]
+        name = f"BM_VitForward/dim:{dim}/patch:{patch}/side:{side}/threads:{threads}/process_time/real_time"
     out = subprocess.run([binary, f"--benchmark_filter=^{name}$", "--benchmark_min_time=0.01",
                           "--benchmark_format=json"], check=True, capture_output=True, text=True).stdout
     run = json.loads(out)["benchmarks"][0]
@@ -75,9 +81,15 @@ def sgemm(binary, reps):
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "2")))
 
 
+# DINOv2 ViT-S/14 of make_dinov2_fixtures.py (official module semantics,
+# hub settings); timed through forward_features.
+DINOV2 = ("dinov2_s14", "dinov2_s14_reg")
+
+
 def main():
     parser = argparse.ArgumentParser()
-    parser.add_argument("--arch", default="vit_small8", choices=["vit_tiny8", "vit_small8", "vit_small16"])
+    parser.add_argument("--arch", default="vit_small8",
+                        choices=["vit_tiny8", "vit_small8", "vit_small16", *DINOV2])
     parser.add_argument("--sides", type=int, nargs="*", default=[224, 480])
     parser.add_argument("--reps", type=int, default=5)
     parser.add_argument("--cxx", help="path of vit_bench to interleave with (optional)")
@@ -90,15 +102,20 @@ def main():
           f"load {os.getloadavg()[0]:.1f}")
     if args.sgemm:
         sgemm(args.cxx, args.reps)
-    model, _ = make_fixtures.build(args.arch)
+    if args.arch in DINOV2:
+        model, _ = make_dinov2_fixtures.build(args.arch)
+        forward = model.forward_features
+    else:
+        model, _ = make_fixtures.build(args.arch)
+        forward = lambda x: model.get_intermediate_layers(x, n=1)  # noqa: E731
     for side in args.sides:
         x = torch.randn(1, 3, side, side)
         times, cpu, cxx = [], [], {1: [], 2: []}
         with torch.no_grad():
-            model.get_intermediate_layers(x, n=1)  # warm-up
+            forward(x)  # warm-up
             for _ in range(args.reps):
                 t0, c0 = time.perf_counter(), time.process_time()
-                model.get_intermediate_layers(x, n=1)
+                forward(x)
                 times.append(time.perf_counter() - t0)
                 cpu.append(time.process_time() - c0)
                 if args.cxx:

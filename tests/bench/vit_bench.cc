@@ -34,8 +34,9 @@ double PeakRssMb() {
 // FLOPs of one forward pass: patch GEMM, then per block qkv, proj, fc1, fc2
 // and the two attention products (Q K^T, P V) per head.
 double ForwardFlops(const VitConfig& c, int grid_h, int grid_w) {
-  const double n = static_cast<double>(grid_h) * grid_w, t = n + 1,
-               d = c.embed_dim, h = c.mlp_hidden, p = c.patch_size;
+  const double n = static_cast<double>(grid_h) * grid_w,
+               t = n + 1 + c.num_register_tokens, d = c.embed_dim,
+               h = c.mlp_hidden, p = c.patch_size;
   const double block = 2 * t * d * (3 * d + d + 2 * h) + 4 * t * t * d;
   return 2 * n * 3 * p * p * d + c.depth * block;
 }
@@ -66,30 +67,56 @@ std::unique_ptr<VitModel> Model(int dim, int patch) {
   return model.ok() ? *std::move(model) : nullptr;
 }
 
-// Args: dim, patch, side, threads. One square frame, Forward() end to end
-// (preprocessing included).
-void BM_VitForward(benchmark::State& state) {
-  const auto model =
-      Model(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
-  const int side = static_cast<int>(state.range(2));
+// One square frame of `side`, Forward() end to end (preprocessing included)
+// on `threads` threads.
+void RunForward(benchmark::State& state, const VitModel& model, int side,
+                int threads) {
   const cv::Mat image = testing::DeterministicImageBgr(9, side, side);
   ForwardOptions options;
-  options.num_threads = static_cast<int>(state.range(3));
+  options.num_threads = threads;
   for (auto _ : state) {
-    auto out = model->Forward(image, options);
+    auto out = model.Forward(image, options);
     if (!out.ok())
       state.SkipWithError(std::string(out.status().message()).c_str());
     benchmark::DoNotOptimize(out->patch_tokens.data());
   }
-  const int grid = side / model->config().patch_size;
+  const int grid = side / model.config().patch_size;
   state.counters["GFLOP/s"] = benchmark::Counter(
-      ForwardFlops(model->config(), grid, grid) * state.iterations() / 1e9,
+      ForwardFlops(model.config(), grid, grid) * state.iterations() / 1e9,
       benchmark::Counter::kIsRate);
   state.counters["peak_rss_MB"] = PeakRssMb();
+}
+
+// Args: dim, patch, side, threads: a DINO ViT at depth 12.
+void BM_VitForward(benchmark::State& state) {
+  const auto model =
+      Model(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
+  RunForward(state, *model, static_cast<int>(state.range(2)),
+             static_cast<int>(state.range(3)));
 }
 BENCHMARK(BM_VitForward)
     ->ArgsProduct({{384}, {8}, {224, 480}, {1, 2}})
     ->ArgNames({"dim", "patch", "side", "threads"})
+    ->MeasureProcessCPUTime()
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+
+// Args: registers, side, threads: DINOv2 ViT-S/14 (depth 12, the 37x37
+// grid of 518) with 0 or 4 registers; at 518 the position embedding is used
+// as it is.
+void BM_Dinov2Forward(benchmark::State& state) {
+  auto model = VitModel::FromTensors(testing::DeterministicDinov2Weights(
+      5, 384, 12, 14, 37, static_cast<int>(state.range(0))));
+  if (!model.ok()) {
+    state.SkipWithError(std::string(model.status().message()).c_str());
+    return;
+  }
+  RunForward(state, **model, static_cast<int>(state.range(1)),
+             static_cast<int>(state.range(2)));
+}
+BENCHMARK(BM_Dinov2Forward)
+    ->ArgsProduct({{0, 4}, {224, 518}, {1, 2}})
+    ->ArgNames({"registers", "side", "threads"})
     ->MeasureProcessCPUTime()
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);

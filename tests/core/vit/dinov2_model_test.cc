@@ -8,6 +8,7 @@
 // a 2-block D=64 model comes from files in the official hub layout (.pth) and
 // in Hugging Face names (safetensors), with and without registers.
 #include <fstream>
+#include <functional>
 #include <iterator>
 #include <string>
 #include <tuple>
@@ -190,63 +191,68 @@ TEST(Dinov2ModelTest, InterpolationRuleMatters) {
       1e-2);
 }
 
-absl::Status LoadError(io::TensorMap w) {
-  return VitModel::FromTensors(std::move(w)).status();
-}
-
 TEST(Dinov2ModelTest, BadWeightsAreErrorsNamingTheTensor) {
-  io::TensorMap w = Weights(kMini2Reg);
-  w["blocks.1.ls2.gamma"].shape = {32, 2};
-  absl::Status s = LoadError(std::move(w));
-  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(std::string(s.message()),
-              HasSubstr("blocks.1.ls2.gamma has shape [32,2], "
-                        "expected [64]"));
-
-  w = Weights(kMini2Reg);
-  w.erase("blocks.0.ls2.gamma");
-  s = LoadError(std::move(w));
-  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(std::string(s.message()),
-              HasSubstr("missing tensor blocks.0.ls2.gamma"));
-
-  w = Weights(kMini2Reg);
-  w["register_tokens"].shape = {1, 64, 4};
-  s = LoadError(std::move(w));
-  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(std::string(s.message()),
-              HasSubstr("register_tokens has shape [1,64,4]"));
-
-  w = Weights(kMini2);
-  w["mask_token"].shape = {1, 1, 64};
-  s = LoadError(std::move(w));
-  EXPECT_THAT(std::string(s.message()),
-              HasSubstr("mask_token has shape [1,1,64], "
-                        "expected [1,64]"));
-
-  w = Weights(kMini2);
-  w["blocks.0.ls3.gamma"] = w["blocks.0.ls1.gamma"];
-  s = LoadError(std::move(w));
-  EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(std::string(s.message()),
-              HasSubstr("unknown tensor blocks.0.ls3.gamma"));
-
-  // Hugging Face LayerScale names are only those of encoder.layer.N.
-  w = Weights(kMini2);
-  w["blocks.0.layer_scale1.lambda1"] = w.extract("blocks.0.ls1.gamma").mapped();
-  s = LoadError(std::move(w));
-  EXPECT_THAT(std::string(s.message()),
-              HasSubstr("unknown tensor blocks.0.layer_scale1"));
-
-  // ViT-g's SwiGLU feed-forward, in either naming.
-  for (const char* swiglu :
-       {"blocks.0.mlp.w12.weight", "encoder.layer.0.mlp.weights_in.weight"}) {
-    w = Weights(kMini2);
-    w[swiglu] = w["blocks.0.mlp.fc1.weight"];
-    s = LoadError(std::move(w));
-    EXPECT_EQ(s.code(), absl::StatusCode::kUnimplemented) << swiglu;
-    EXPECT_THAT(std::string(s.message()), HasSubstr(swiglu));
-    EXPECT_THAT(std::string(s.message()), HasSubstr("SwiGLU"));
+  struct Case {
+    const Arch* arch;
+    std::function<void(io::TensorMap*)> edit;
+    absl::StatusCode code;
+    const char* message;
+  };
+  const std::vector<Case> cases = {
+      {&kMini2Reg,
+       [](io::TensorMap* w) {
+         (*w)["blocks.1.ls2.gamma"].shape = {32, 2};
+       },
+       absl::StatusCode::kInvalidArgument,
+       "blocks.1.ls2.gamma has shape [32,2], expected [64]"},
+      {&kMini2Reg, [](io::TensorMap* w) { w->erase("blocks.0.ls2.gamma"); },
+       absl::StatusCode::kInvalidArgument, "missing tensor blocks.0.ls2.gamma"},
+      {&kMini2Reg,
+       [](io::TensorMap* w) {
+         (*w)["register_tokens"].shape = {1, 64, 4};
+       },
+       absl::StatusCode::kInvalidArgument,
+       "register_tokens has shape [1,64,4]"},
+      {&kMini2,
+       [](io::TensorMap* w) {
+         (*w)["mask_token"].shape = {1, 1, 64};
+       },
+       absl::StatusCode::kInvalidArgument,
+       "mask_token has shape [1,1,64], expected [1,64]"},
+      {&kMini2,
+       [](io::TensorMap* w) {
+         (*w)["blocks.0.ls3.gamma"] = (*w)["blocks.0.ls1.gamma"];
+       },
+       absl::StatusCode::kInvalidArgument, "unknown tensor blocks.0.ls3.gamma"},
+      // Hugging Face LayerScale names are only those of encoder.layer.N.
+      {&kMini2,
+       [](io::TensorMap* w) {
+         (*w)["blocks.0.layer_scale1.lambda1"] =
+             w->extract("blocks.0.ls1.gamma").mapped();
+       },
+       absl::StatusCode::kInvalidArgument,
+       "unknown tensor blocks.0.layer_scale1.lambda1"},
+      // ViT-g's SwiGLU feed-forward, in either naming.
+      {&kMini2,
+       [](io::TensorMap* w) {
+         (*w)["blocks.0.mlp.w12.weight"] = (*w)["blocks.0.mlp.fc1.weight"];
+       },
+       absl::StatusCode::kUnimplemented,
+       "tensor blocks.0.mlp.w12.weight belongs to a SwiGLU feed-forward"},
+      {&kMini2,
+       [](io::TensorMap* w) {
+         (*w)["encoder.layer.0.mlp.weights_in.weight"] =
+             (*w)["blocks.0.mlp.fc1.weight"];
+       },
+       absl::StatusCode::kUnimplemented,
+       "tensor encoder.layer.0.mlp.weights_in.weight belongs to a SwiGLU"},
+  };
+  for (const Case& c : cases) {
+    io::TensorMap w = Weights(*c.arch);
+    c.edit(&w);
+    const absl::Status s = VitModel::FromTensors(std::move(w)).status();
+    EXPECT_EQ(s.code(), c.code) << c.message << ": " << s;
+    EXPECT_THAT(std::string(s.message()), HasSubstr(c.message));
   }
 }
 

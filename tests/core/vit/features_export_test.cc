@@ -1,10 +1,12 @@
 // File: tests/core/vit/features_export_test.cc
 #include "core/vit/features_export.h"
 
+#include "absl/strings/str_cat.h"
 #include "core/io/npy.h"
 #include "gtest/gtest.h"
 #include "opencv2/imgcodecs.hpp"
 #include "tests/core/vit/deterministic_weights.h"
+#include "tests/core/vit/golden.h"
 #include "tests/testing/sample_data.h"
 
 namespace transeg::vit {
@@ -53,15 +55,12 @@ TEST(FeaturesExportTest, Dinov2WritesRegistersAndMatchesPyTorch) {
   for (const char* name :
        {"patch_tokens", "cls_token", "register_tokens", "attention"}) {
     auto written = io::ReadNpy(dir.path() / (std::string(name) + ".npy"));
-    auto golden = io::ReadNpy(
-        std::string("tests/testdata/vit/mini2_reg_70x98_") + name + ".npy");
-    ASSERT_TRUE(written.ok() && golden.ok()) << name;
-    ASSERT_EQ(written->shape, golden->shape) << name;
-    double m = 0;
-    for (size_t i = 0; i < golden->values.size(); ++i) {
-      m = std::max(m, std::abs(double{written->values[i]} - golden->values[i]));
-    }
-    EXPECT_LE(m, 1e-4) << name;
+    ASSERT_TRUE(written.ok()) << name;
+    EXPECT_EQ(
+        written->shape,
+        testing::Golden(absl::StrCat("mini2_reg_70x98_", name, ".npy")).shape);
+    testing::ExpectNearGolden(written->values.data(), written->values.size(),
+                              absl::StrCat("mini2_reg_70x98_", name, ".npy"));
   }
 }
 

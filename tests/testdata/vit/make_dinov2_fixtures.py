@@ -184,34 +184,10 @@ def build(arch, interpolate_offset=None, interpolate_antialias=None):
     return model, weights
 
 
-def hf_dinov2_names(weights):
-    """DINOv2 hub names -> Hugging Face Dinov2(WithRegisters)Model names."""
-    out = {}
-    dim = weights["cls_token"].shape[2]
-    for name, v in weights.items():
-        if name in ("cls_token", "mask_token", "register_tokens"):
-            out["embeddings." + name] = v
-        elif name == "pos_embed":
-            out["embeddings.position_embeddings"] = v
-        elif name.startswith("patch_embed.proj."):
-            out["embeddings.patch_embeddings.projection." + name.split(".")[-1]] = v
-        elif name.startswith("norm."):
-            out["layernorm." + name.split(".")[-1]] = v
-        else:
-            _, idx, rest = name.split(".", 2)
-            prefix = f"encoder.layer.{idx}."
-            if rest in ("ls1.gamma", "ls2.gamma"):
-                out[prefix + f"layer_scale{rest[2]}.lambda1"] = v
-                continue
-            layer, kind = rest.rsplit(".", 1)
-            if layer == "attn.qkv":
-                for i, part in enumerate(("query", "key", "value")):
-                    out[prefix + f"attention.attention.{part}.{kind}"] = v[i * dim:(i + 1) * dim]
-            elif layer == "attn.proj":
-                out[prefix + "attention.output.dense." + kind] = v
-            else:  # norm1, norm2, mlp.fc1, mlp.fc2 keep their names
-                out[prefix + rest] = v
-    return out
+# DINOv2 sub-layer (or parameter) -> Hugging Face Dinov2Layer's.
+DINOV2_LAYERS = {"norm1": "norm1", "attn.proj": "attention.output.dense", "norm2": "norm2",
+                 "mlp.fc1": "mlp.fc1", "mlp.fc2": "mlp.fc2",
+                 "ls1.gamma": "layer_scale1.lambda1", "ls2.gamma": "layer_scale2.lambda1"}
 
 
 def save_npy(name, array):
@@ -260,7 +236,7 @@ def main():
             torch.save({k: torch.from_numpy(v) for k, v in weights.items()},
                        os.path.join(OUT, f"{arch}_hub.pth"))
             mf.write_safetensors(os.path.join(OUT, f"{arch}_hf.safetensors"),
-                                 hf_dinov2_names(weights))
+                                 mf.hf_names(weights, DINOV2_LAYERS))
 
     # PyTorch's antialiased bicubic (size=) on a 6x5 grid -> 9x3: up in one
     # direction, down in the other.

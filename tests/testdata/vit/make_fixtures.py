@@ -275,16 +275,21 @@ def write_safetensors(path, tensors):
             f.write(b)
 
 
-def hf_names(weights):
-    """DINO names -> Hugging Face ViTModel names, qkv split (dino.md §2)."""
+# DINO sub-layer -> Hugging Face ViTLayer sub-layer.
+VIT_LAYERS = {"norm1": "layernorm_before", "attn.proj": "attention.output.dense",
+              "norm2": "layernorm_after", "mlp.fc1": "intermediate.dense",
+              "mlp.fc2": "output.dense"}
+
+
+def hf_names(weights, layer_map=VIT_LAYERS):
+    """DINO names -> Hugging Face names (ViTModel's by default), qkv split
+    (dino.md §2). A layer_map key may also be a whole parameter name
+    ("ls1.gamma" for make_dinov2_fixtures.py)."""
     out = {}
     dim = weights["cls_token"].shape[2]
-    layer_map = {"norm1": "layernorm_before", "attn.proj": "attention.output.dense",
-                 "norm2": "layernorm_after", "mlp.fc1": "intermediate.dense",
-                 "mlp.fc2": "output.dense"}
     for name, v in weights.items():
-        if name == "cls_token":
-            out["embeddings.cls_token"] = v
+        if name in ("cls_token", "mask_token", "register_tokens"):
+            out["embeddings." + name] = v
         elif name == "pos_embed":
             out["embeddings.position_embeddings"] = v
         elif name.startswith("patch_embed.proj."):
@@ -293,8 +298,11 @@ def hf_names(weights):
             out["layernorm." + name.split(".")[-1]] = v
         else:
             _, idx, rest = name.split(".", 2)
-            layer, kind = rest.rsplit(".", 1)
             prefix = f"encoder.layer.{idx}."
+            if rest in layer_map:
+                out[prefix + layer_map[rest]] = v
+                continue
+            layer, kind = rest.rsplit(".", 1)
             if layer == "attn.qkv":
                 for i, part in enumerate(("query", "key", "value")):
                     out[prefix + f"attention.attention.{part}.{kind}"] = v[i * dim:(i + 1) * dim]

@@ -1,0 +1,61 @@
+// `transeg attention IMG --model FILE --out DIR`: the last block's CLS
+// attention of a DINO or DINOv2 ViT over one image, per head and averaged,
+// as heatmaps and DINO's keep-60%-of-the-mass masks
+// (core/vit/attention_maps.h). Runs locally on a local weight file, as `transeg
+// features`.
+#include <algorithm>
+#include <thread>
+
+#include "client/command_support.h"
+#include "client/commands.h"
+#include "core/util/status_macros.h"
+#include "core/vit/attention_maps.h"
+
+namespace transeg::client {
+namespace {
+
+absl::Status Attention(const CommandLine& line) {
+  if (line.positional().size() != 1) {
+    return absl::InvalidArgumentError(
+        "attention takes one image: transeg attention IMG --model FILE "
+        "--out DIR");
+  }
+  TRANSEG_ASSIGN_OR_RETURN(const std::string model, line.Require("model"));
+  TRANSEG_ASSIGN_OR_RETURN(const std::string out, line.Require("out"));
+  vit::AttentionMapsOptions options;
+  if (line.Has("resize")) {
+    TRANSEG_RETURN_IF_ERROR(
+        vit::ParseResizeArgument(line.Get("resize"), &options.features));
+  }
+  TRANSEG_ASSIGN_OR_RETURN(
+      const int64_t threads,
+      line.GetInt("threads",
+                  std::max(1u, std::thread::hardware_concurrency())));
+  options.features.num_threads = static_cast<int>(threads);
+  return vit::RunAttentionCommand(model, line.positional().front(), out,
+                                  options);
+}
+
+}  // namespace
+
+int RunAttention(const std::vector<std::string>& args) {
+  const CommandSpec spec{
+      "attention",
+      "IMG --model FILE --out DIR [--resize HxW] [--threads N]",
+      {
+          {"model", "FILE",
+           "ViT weights (DINO or DINOv2; .safetensors or .pth, "
+           "docs/vit.md)"},
+          {"out", "DIR",
+           "writes head<k>.png, mean.png (heatmaps with a colour bar), "
+           "head<k>_mask.png, mean_mask.png (60% of the mass) and "
+           "cls_attention.npy"},
+          {"resize", "HxW",
+           "run the network on a bilinear H x W resize (maps stay at the "
+           "image's size)"},
+          {"threads", "N", "threads for the forward pass (default: all cores)"},
+      }};
+  return RunCommand(spec, args, Attention);
+}
+
+}  // namespace transeg::client
