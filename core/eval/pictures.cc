@@ -235,18 +235,6 @@ std::string IouBarChartSvg(const MiouReport& report) {
   return svg;
 }
 
-absl::Status WritePng(const std::filesystem::path& path, const cv::Mat& image) {
-  bool written = false;
-  try {
-    written = cv::imwrite(path.string(), image);
-  } catch (const cv::Exception& e) {
-    return absl::InternalError(absl::StrCat(path.string(), ": ", e.what()));
-  }
-  if (!written)
-    return absl::InternalError(absl::StrCat(path.string(), ": write failed"));
-  return absl::OkStatus();
-}
-
 absl::Status WriteIouBarChart(const MiouReport& report,
                               const std::filesystem::path& path) {
   const std::string ext = path.extension().string();

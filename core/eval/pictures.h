@@ -15,6 +15,7 @@
 #include "absl/status/statusor.h"
 #include "core/data/ontology.h"
 #include "core/eval/score.h"
+#include "core/io/image.h"
 #include "opencv2/core.hpp"
 
 namespace transeg::eval {
@@ -47,8 +48,8 @@ std::string IouBarChartSvg(const MiouReport& report);
 // and as a double-quoted attribute value.
 std::string XmlEscape(const std::string& s);
 
-// Writes a BGR image as PNG. Errors: INTERNAL when it cannot be written.
-absl::Status WritePng(const std::filesystem::path& path, const cv::Mat& image);
+// Writes a BGR image as PNG (core/io/image.h).
+using io::WritePng;
 
 // Writes the bar chart as PNG or SVG by the extension of `path`.
 // Errors: INVALID_ARGUMENT (another extension), INTERNAL (write failure).

@@ -203,8 +203,9 @@ absl::StatusOr<cv::Mat> DecodeImage(std::string_view bytes,
         absl::StrCat("image does not decode: ", e.what()));
   }
   if (decoded.empty()) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        ImageFormatName(format), " image does not decode (truncated or corrupt)"));
+    return absl::InvalidArgumentError(
+        absl::StrCat(ImageFormatName(format),
+                     " image does not decode (truncated or corrupt)"));
   }
   if (decoded.depth() != CV_8U) {
     // 16-bit PNG: keep the high byte, as 8-bit viewers do.
@@ -260,6 +261,18 @@ absl::StatusOr<cv::Mat> ReadImageFile(const std::filesystem::path& path) {
         absl::StrCat(path.string(), ": ", image.status().message()));
   }
   return image;
+}
+
+absl::Status WritePng(const std::filesystem::path& path, const cv::Mat& image) {
+  bool written = false;
+  try {
+    written = cv::imwrite(path.string(), image);
+  } catch (const cv::Exception& e) {
+    return absl::InternalError(absl::StrCat(path.string(), ": ", e.what()));
+  }
+  if (!written)
+    return absl::InternalError(absl::StrCat(path.string(), ": write failed"));
+  return absl::OkStatus();
 }
 
 }  // namespace transeg::io

@@ -70,6 +70,10 @@ absl::Status WriteFileBytes(const std::filesystem::path& path,
 // Errors: INTERNAL "cannot create <dir>: <reason>".
 absl::Status CreateDirectories(const std::filesystem::path& dir);
 
+// Writes an 8-bit image (BGR, or one channel) as PNG, replacing the file.
+// Errors: INTERNAL naming the file when it cannot be written.
+absl::Status WritePng(const std::filesystem::path& path, const cv::Mat& image);
+
 // ReadFileBytes + DecodeImage; error messages name the file.
 absl::StatusOr<cv::Mat> ReadImageFile(const std::filesystem::path& path);
 

@@ -8,7 +8,6 @@
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "core/eval/pictures.h"
 #include "core/io/image.h"
 #include "core/io/npy.h"
 #include "core/util/status_macros.h"
@@ -168,7 +167,7 @@ absl::Status WriteAttentionMaps(const VitModel& model, const cv::Mat& bgr_image,
     const cv::Mat values = UpsampleNearest(cls.maps[k], cls.grid_h, cls.grid_w,
                                            p, input, bgr_image.size());
     TRANSEG_RETURN_IF_ERROR(
-        eval::WritePng(out_dir / (stem + ".png"), Heatmap(values, bgr_image)));
+        io::WritePng(out_dir / (stem + ".png"), Heatmap(values, bgr_image)));
     std::vector<float> mask_values;
     for (uint8_t m : KeepMassMask(cls.maps[k], options.keep_mass)) {
       mask_values.push_back(m != 0 ? 255.0f : 0.0f);
@@ -177,8 +176,7 @@ absl::Status WriteAttentionMaps(const VitModel& model, const cv::Mat& bgr_image,
     UpsampleNearest(mask_values, cls.grid_h, cls.grid_w, p, input,
                     bgr_image.size())
         .convertTo(mask, CV_8UC1);
-    TRANSEG_RETURN_IF_ERROR(
-        eval::WritePng(out_dir / (stem + "_mask.png"), mask));
+    TRANSEG_RETURN_IF_ERROR(io::WritePng(out_dir / (stem + "_mask.png"), mask));
   }
   return absl::OkStatus();
 }

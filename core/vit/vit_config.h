@@ -42,11 +42,11 @@ struct VitConfig {
   // DINOv2's register tokens (register_tokens [1,R,D]): inserted after CLS,
   // after the position embedding was added (they get none).
   int num_register_tokens = 0;
-  // interpolate_pos_encoding's settings (dinov2/hub/backbones.py): the
-  // scale factor is (grid + offset) / pos_grid when offset != 0, otherwise
-  // the target size is given; antialias selects PyTorch's antialiased
-  // bicubic. DINO and DINOv2 without registers: 0.1, false; DINOv2 with
-  // registers: 0, true.
+  // interpolate_pos_encoding's settings (dinov2/hub/backbones.py). Without
+  // antialias the scale factor is (grid + offset) / pos_grid (DINO and
+  // DINOv2 without registers: offset 0.1); with antialias (DINOv2 with
+  // registers, whose offset is 0) the target size is given and PyTorch's
+  // antialiased bicubic used.
   double interpolate_offset = 0.1;
   bool interpolate_antialias = false;
 

@@ -108,19 +108,16 @@ nn::RowMatrix VitModel::PositionEmbedding(int grid_h, int grid_w) const {
   const nn::RowMatrix grid =
       weights_.pos_embed.bottomRows(weights_.pos_embed.rows() - 1);
   nn::RowMatrix resized;
-  if (c.interpolate_offset != 0.0) {
+  if (c.interpolate_antialias) {
+    // DINOv2 with registers: size=(H/p, W/p), antialias=True (offset 0).
+    nn::BicubicResizeAntialias(grid, g, g, grid_h, grid_w, &resized);
+  } else {
     // scale_factor = ((H/p + offset) / M, (W/p + offset) / M), the +0.1 of
-    // DINO issue #8; the kernel samples at (dst + 0.5) / scale - 0.5.
+    // DINO issue #8; the kernel samples at (dst + 0.5) / scale - 0.5. (An
+    // offset of 0 gives the size= form's in/out scale.)
     nn::BicubicResizeScaleFactor(grid, g, g, grid_h, grid_w,
                                  (grid_h + c.interpolate_offset) / g,
                                  (grid_w + c.interpolate_offset) / g, &resized);
-  } else if (c.interpolate_antialias) {
-    nn::BicubicResizeAntialias(grid, g, g, grid_h, grid_w, &resized);
-  } else {
-    // size=(H/p, W/p) without antialias: the scale PyTorch uses is g / out.
-    nn::BicubicResizeScaleFactor(grid, g, g, grid_h, grid_w,
-                                 static_cast<double>(grid_h) / g,
-                                 static_cast<double>(grid_w) / g, &resized);
   }
   nn::RowMatrix pos(1 + resized.rows(), d);
   pos.row(0) = weights_.pos_embed.row(0);

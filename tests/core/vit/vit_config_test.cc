@@ -1,6 +1,8 @@
 // File: tests/core/vit/vit_config_test.cc
 #include "core/vit/vit_config.h"
 
+#include "absl/strings/str_cat.h"
+#include "core/vit/preprocess.h"
 #include "gtest/gtest.h"
 #include "tests/core/vit/deterministic_weights.h"
 
@@ -31,6 +33,40 @@ TEST(VitConfigTest, InfersOfficialArchitectures) {
     EXPECT_FLOAT_EQ(config->layer_norm_eps, 1e-6f);
     EXPECT_EQ(config->Name(), c.name);
   }
+}
+
+TEST(VitConfigTest, InfersDinov2HubArchitectures) {
+  struct Case {
+    int dim, depth, registers;
+    const char* name;
+  };
+  for (const Case& c : {Case{384, 12, 0, "dinov2_vits14"},
+                        Case{768, 12, 4, "dinov2_vitb14_reg"},
+                        Case{1024, 24, 4, "dinov2_vitl14_reg"},
+                        Case{384, 2, 4,
+                             "dinov2(dim=384,depth=2,heads=6,"
+                             "registers=4)/14"}}) {
+    io::TensorMap w =
+        testing::DeterministicDinov2Weights(3, c.dim, 1, 14, 37, c.registers);
+    w[absl::StrCat("blocks.", c.depth - 1, ".norm1.weight")] =
+        w.at("blocks.0.norm1.weight");
+    auto config = InferVitConfig(w);
+    ASSERT_TRUE(config.ok()) << config.status();
+    EXPECT_TRUE(config->layer_scale);
+    EXPECT_EQ(config->num_heads, c.dim / 64);
+    EXPECT_EQ(config->pos_grid, 37);
+    EXPECT_EQ(config->num_register_tokens, c.registers);
+    // The hub's settings: offset 0.1 without registers, antialias with.
+    EXPECT_EQ(config->interpolate_antialias, c.registers > 0);
+    EXPECT_EQ(config->interpolate_offset, c.registers > 0 ? 0.0 : 0.1);
+    EXPECT_EQ(config->VideoStd(), kImageNetStd);
+    EXPECT_EQ(config->Name(), c.name);
+  }
+  // DINO keeps its video-segmentation std.
+  auto dino = InferVitConfig(testing::DeterministicWeights(1, 64, 2, 8, 8));
+  ASSERT_TRUE(dino.ok());
+  EXPECT_FALSE(dino->layer_scale);
+  EXPECT_EQ(dino->VideoStd(), kDavisStd);
 }
 
 TEST(VitConfigTest, ShallowModelIsNamedByItsShape) {
