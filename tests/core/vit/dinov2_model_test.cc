@@ -144,6 +144,29 @@ INSTANTIATE_TEST_SUITE_P(
                           std::get<1>(info.param).second);
     });
 
+TEST(Dinov2ModelTest, ClassificationWrapperPrefixesAreStripped) {
+  // Dinov2(WithRegisters)ForImageClassification: "dinov2." /
+  // "dinov2_with_registers." before the backbone, a "classifier." head.
+  for (const auto& [file, prefix] :
+       {std::pair<const char*, const char*>{"mini2_hf.safetensors", "dinov2."},
+        {"mini2_reg_hf.safetensors", "dinov2_with_registers."}}) {
+    auto tensors = io::ReadSafetensors(kFixtures / file);
+    ASSERT_TRUE(tensors.ok()) << tensors.status();
+    io::TensorMap wrapped;
+    for (auto& [name, t] : *tensors) wrapped[prefix + name] = std::move(t);
+    wrapped["classifier.weight"] =
+        wrapped[std::string(prefix) + "layernorm.weight"];
+    auto model = VitModel::FromTensors(std::move(wrapped));
+    ASSERT_TRUE(model.ok()) << file << ": " << model.status();
+    auto direct = VitModel::Load(kFixtures / file, {});
+    ASSERT_TRUE(direct.ok());
+    auto a = (*model)->Forward(Image(70, 98), {});
+    auto b = (*direct)->Forward(Image(70, 98), {});
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_EQ(a->patch_tokens, b->patch_tokens) << file;
+  }
+}
+
 TEST(Dinov2ModelTest, AttentionCoversClsRegistersAndPatches) {
   for (const Arch* arch : {&kMini2, &kMini2Reg}) {
     const auto model = Build(*arch);

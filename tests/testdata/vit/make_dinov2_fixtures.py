@@ -6,7 +6,9 @@ Run with Debian's PyTorch (apt-get install python3-torch), from the repo root:
 Deterministic: the same bytes every run.
 
 The model below is a small re-implementation of the official module semantics
-of facebookresearch/dinov2 at b8931f7bf91576930313be2c6d6af376033b35f0:
+(built on make_fixtures.py's DINO model, whose patch embedding, CLS, attention
+and MLP DINOv2 keeps) of facebookresearch/dinov2 at
+b8931f7bf91576930313be2c6d6af376033b35f0:
 dinov2/models/vision_transformer.py (DinoVisionTransformer: patch embedding,
 CLS, interpolate_pos_encoding with interpolate_offset / interpolate_antialias,
 the position embedding added before the registers are inserted after CLS,
@@ -101,20 +103,19 @@ class Block(nn.Module):
         return x + self.ls2(self.mlp(self.norm2(x)))
 
 
-class DinoVisionTransformer(nn.Module):
+class DinoVisionTransformer(mf.VisionTransformer):
+    """DINO's ViT (make_fixtures.py) with DINOv2's blocks, registers, mask
+    token and interpolate_pos_encoding."""
+
     def __init__(self, patch, dim, depth, heads, hidden, grid, registers,
                  interpolate_offset, interpolate_antialias):
-        super().__init__()
+        super().__init__(patch, dim, depth, heads, hidden, grid)
         self.patch_size = patch
         self.num_register_tokens = registers
         self.interpolate_offset = interpolate_offset
         self.interpolate_antialias = interpolate_antialias
-        self.patch_embed = mf.PatchEmbed(patch, dim)
-        self.cls_token = nn.Parameter(torch.zeros(1, 1, dim))
-        self.pos_embed = nn.Parameter(torch.zeros(1, 1 + grid * grid, dim))
         self.register_tokens = nn.Parameter(torch.zeros(1, registers, dim)) if registers else None
         self.blocks = nn.ModuleList([Block(dim, heads, hidden) for _ in range(depth)])
-        self.norm = nn.LayerNorm(dim, eps=1e-6)
         self.mask_token = nn.Parameter(torch.zeros(1, dim))
 
     def interpolate_pos_encoding(self, x, w, h):
@@ -146,11 +147,11 @@ class DinoVisionTransformer(nn.Module):
         return torch.cat((class_pos_embed.unsqueeze(0), patch_pos_embed), dim=1)
 
     def prepare_tokens(self, x):
-        B, nc, w, h = x.shape
-        x = self.patch_embed(x)
-        x = torch.cat((self.cls_token.expand(B, -1, -1), x), dim=1)
-        x = x + self.interpolate_pos_encoding(x, w, h)
+        # DINO's: patch embedding, CLS, + the position embedding (this
+        # class's interpolation); then the registers after CLS.
+        x = super().prepare_tokens(x)
         if self.register_tokens is not None:
+            B = x.shape[0]
             x = torch.cat((x[:, :1], self.register_tokens.expand(B, -1, -1), x[:, 1:]), dim=1)
         return x
 
@@ -162,12 +163,6 @@ class DinoVisionTransformer(nn.Module):
         r = self.num_register_tokens
         return {"x_norm_clstoken": x_norm[:, 0], "x_norm_regtokens": x_norm[:, 1:r + 1],
                 "x_norm_patchtokens": x_norm[:, r + 1:]}
-
-    def get_last_selfattention(self, x):
-        x = self.prepare_tokens(x)
-        for blk in self.blocks[:-1]:
-            x = blk(x)
-        return self.blocks[-1](x, return_attention=True)
 
 
 def build(arch, interpolate_offset=None, interpolate_antialias=None):
