@@ -11,14 +11,14 @@
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/health_check_service_interface.h"
-#include "server/auth.h"
-#include "server/call_limit.h"
-#include "server/labelling_service.h"
-#include "server/metrics_http_server.h"
-#include "server/model_catalog.h"
-#include "server/model_registry.h"
-#include "server/segmentation_service.h"
-#include "server/telemetry.h"
+#include "server/ops/auth.h"
+#include "server/ops/call_limit.h"
+#include "server/rpc/labelling_service.h"
+#include "server/ops/metrics_http_server.h"
+#include "server/models/model_catalog.h"
+#include "server/models/model_directory.h"
+#include "server/rpc/segmentation_service.h"
+#include "server/ops/telemetry.h"
 
 namespace transeg::server {
 
@@ -88,7 +88,8 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
   state->options = options;
   // Bad TLS files or tokens stop the start before anything is opened.
   TRANSEG_ASSIGN_OR_RETURN(std::shared_ptr<grpc::ServerCredentials> credentials,
-                           ServerCredentialsFor(options, &state->metrics));
+                           ServerCredentialsFor(options.security, options.listen_address,
+                                                &state->metrics));
   TRANSEG_ASSIGN_OR_RETURN(
       state->store,
       store::OpenSqliteStore({.data_dir = options.data_dir,
@@ -148,11 +149,17 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
   std::vector<
       std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>>
       interceptors;
-  // Health and reflection (v1alpha, the one gRPC 1.51 serves) are labelled
-  // by name too; any other path is "unknown".
-  std::vector<std::string> labelled = state->service_names;
-  labelled.push_back("grpc.health.v1.Health");
-  labelled.push_back("grpc.reflection.v1alpha.ServerReflection");
+  // The methods labelled by name; any other path is "unknown". gRPC serves
+  // health and reflection (v1alpha, the one 1.51 has) from its own code,
+  // which need not link their descriptors into this binary: named here.
+  std::vector<std::string> labelled = {
+      "/grpc.health.v1.Health/Check", "/grpc.health.v1.Health/Watch",
+      "/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo"};
+  for (const std::string& service : state->service_names) {
+    TRANSEG_ASSIGN_OR_RETURN(std::vector<std::string> paths,
+                             MethodPaths(service));
+    labelled.insert(labelled.end(), paths.begin(), paths.end());
+  }
   interceptors.push_back(state->metrics.NewRpcInterceptorFactory(labelled));
   builder.experimental().SetInterceptorCreators(std::move(interceptors));
 

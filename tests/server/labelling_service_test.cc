@@ -8,9 +8,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "client/client.h"
-#include "client/frame_source.h"
-#include "client/uploader.h"
+#include "client/rpc/client.h"
+#include "client/io/frame_source.h"
+#include "client/rpc/uploader.h"
 #include "core/data/ontology.h"
 #include "core/io/image.h"
 #include "core/store/sqlite_store.h"
@@ -246,7 +246,8 @@ TEST_F(LabellingServiceTest, BadInputsGetPreciseCodesAndKeepEarlierFrames) {
        MakeFrame("seq", 9, testing::CutJpeg(jpeg, jpeg.size() / 2)),
        grpc::StatusCode::INVALID_ARGUMENT,
        "frame seq/9: jpeg image does not decode: Premature end of JPEG file"},
-      {"jpeg headers only", MakeFrame("seq", 10, testing::JpegHeadersOnly(jpeg)),
+      {"jpeg headers only",
+       MakeFrame("seq", 10, testing::JpegHeadersOnly(jpeg)),
        grpc::StatusCode::INVALID_ARGUMENT,
        "frame seq/10: jpeg image does not decode: Premature end of JPEG file"},
       // Under 2^27 pixels, but far above what a camera sends: refused from
