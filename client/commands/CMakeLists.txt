@@ -7,6 +7,7 @@ transeg_cc_library(NAME transeg_client_commands
     connection.cc
     demo_command.cc
     export_command.cc
+    attention_command.cc
     features_command.cc
     live_command.cc
     models_command.cc

@@ -224,4 +224,16 @@ absl::StatusOr<cv::Mat> ReadImageFile(const std::filesystem::path& path) {
   return image;
 }
 
+absl::Status WritePng(const std::filesystem::path& path, const cv::Mat& image) {
+  bool written = false;
+  try {
+    written = cv::imwrite(path.string(), image);
+  } catch (const cv::Exception& e) {
+    return absl::InternalError(absl::StrCat(path.string(), ": ", e.what()));
+  }
+  if (!written)
+    return absl::InternalError(absl::StrCat(path.string(), ": write failed"));
+  return absl::OkStatus();
+}
+
 }  // namespace transeg::io

@@ -57,6 +57,10 @@ absl::StatusOr<cv::Size> DeclaredImageSize(std::string_view bytes);
 absl::StatusOr<cv::Mat> DecodeImage(std::string_view bytes,
                                     int64_t max_pixels = kMaxImagePixels);
 
+// Writes an 8-bit image (BGR, or one channel) as PNG, replacing the file.
+// Errors: INTERNAL naming the file when it cannot be written.
+absl::Status WritePng(const std::filesystem::path& path, const cv::Mat& image);
+
 // ReadFileBytes + DecodeImage; error messages name the file.
 absl::StatusOr<cv::Mat> ReadImageFile(const std::filesystem::path& path);
 

@@ -31,8 +31,10 @@ absl::Status AtFrame(const FrameSource& frames, int t,
 // The DAVIS resize of the file comment, for an extractor of `patch` pixels.
 absl::StatusOr<cv::Mat> DavisResize(const cv::Mat& bgr, int short_side,
                                     int patch) {
+  // Each side rounded down to the patch (DINOv2's 14 included), so the
+  // patch grid covers the whole resized frame.
   const cv::Size target =
-      vit::DavisResizeTarget(bgr.rows, bgr.cols, short_side);
+      vit::DavisResizeTarget(bgr.rows, bgr.cols, short_side, patch);
   if (target.width < patch || target.height < patch) {
     return absl::InvalidArgumentError(absl::StrCat(
         "resize to short side ", short_side, " leaves less than one patch"));

@@ -1,10 +1,12 @@
 // File: tests/core/vit/features_export_test.cc
 #include "core/vit/features_export.h"
 
+#include "absl/strings/str_cat.h"
 #include "core/io/npy.h"
 #include "gtest/gtest.h"
 #include "opencv2/imgcodecs.hpp"
 #include "tests/core/vit/deterministic_weights.h"
+#include "tests/core/vit/golden.h"
 #include "tests/testing/sample_data.h"
 
 namespace transeg::vit {
@@ -38,6 +40,30 @@ TEST(FeaturesExportTest, WritesTheCliContractFiles) {
   EXPECT_LE(m, 1e-4);
 }
 
+TEST(FeaturesExportTest, Dinov2WritesRegistersAndMatchesPyTorch) {
+  // A DINOv2 model with registers in Hugging Face names; 70x98 is 5x7
+  // patches of 14.
+  transeg::testing::ScopedTempDir dir;
+  const cv::Mat image = testing::DeterministicImageBgr(106, 70, 98);
+  ASSERT_TRUE(cv::imwrite((dir.path() / "frame.png").string(), image));
+  FeaturesOptions options;
+  options.attention = true;
+  absl::Status status =
+      RunFeaturesCommand("tests/testdata/vit/mini2_reg_hf.safetensors",
+                         dir.path() / "frame.png", dir.path(), options);
+  ASSERT_TRUE(status.ok()) << status;
+  for (const char* name :
+       {"patch_tokens", "cls_token", "register_tokens", "attention"}) {
+    auto written = io::ReadNpy(dir.path() / (std::string(name) + ".npy"));
+    ASSERT_TRUE(written.ok()) << name;
+    EXPECT_EQ(
+        written->shape,
+        testing::Golden(absl::StrCat("mini2_reg_70x98_", name, ".npy")).shape);
+    testing::ExpectNearGolden(written->values.data(), written->values.size(),
+                              absl::StrCat("mini2_reg_70x98_", name, ".npy"));
+  }
+}
+
 TEST(FeaturesExportTest, ResizeArgumentAndNoAttentionFile) {
   FeaturesOptions options;
   EXPECT_TRUE(ParseResizeArgument("48x40", &options).ok());
@@ -60,6 +86,7 @@ TEST(FeaturesExportTest, ResizeArgumentAndNoAttentionFile) {
   ASSERT_TRUE(tokens.ok());
   EXPECT_EQ(tokens->shape, (std::vector<int64_t>{6 * 5, 64}));
   EXPECT_FALSE(std::filesystem::exists(dir.path() / "attention.npy"));
+  EXPECT_FALSE(std::filesystem::exists(dir.path() / "register_tokens.npy"));
 }
 
 TEST(FeaturesExportTest, ErrorsNameTheFile) {
