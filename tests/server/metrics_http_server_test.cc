@@ -1,8 +1,5 @@
 #include "server/ops/metrics_http_server.h"
 
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
 #include <unistd.h>
 
 #include <string>
@@ -19,26 +16,6 @@ namespace {
 
 using ::testing::HasSubstr;
 using ::testing::StartsWith;
-
-// Sends `request` as it is and returns everything the server answers.
-std::string Exchange(int port, const std::string& request) {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<uint16_t>(port));
-  inet_pton(AF_INET, "127.0.0.1", &addr.sin_addr);
-  std::string response;
-  if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) == 0 &&
-      (request.empty() || write(fd, request.data(), request.size()) > 0)) {
-    char buffer[4096];
-    ssize_t n;
-    while ((n = read(fd, buffer, sizeof(buffer))) > 0) {
-      response.append(buffer, n);
-    }
-  }
-  close(fd);
-  return response;
-}
 
 class MetricsHttpServerTest : public ::testing::Test {
  protected:
@@ -79,29 +56,25 @@ TEST_F(MetricsHttpServerTest, ServesTheRegistryInTextFormat) {
 
 TEST_F(MetricsHttpServerTest, AnswersOtherRequestsWithTheirStatus) {
   const int port = server_->port();
-  const std::string head = Exchange(port, "HEAD /metrics HTTP/1.1\r\n\r\n");
+  const std::string head = HttpExchange(port, "HEAD /metrics HTTP/1.1\r\n\r\n");
   EXPECT_THAT(head, StartsWith("HTTP/1.1 200 OK"));
   EXPECT_THAT(head, ::testing::Not(HasSubstr("transeg_test_total")));
-  EXPECT_THAT(Exchange(port, "GET / HTTP/1.1\r\n\r\n"),
+  EXPECT_THAT(HttpExchange(port, "GET / HTTP/1.1\r\n\r\n"),
               StartsWith("HTTP/1.1 404 Not Found"));
-  EXPECT_THAT(Exchange(port, "POST /metrics HTTP/1.1\r\n\r\n"),
+  EXPECT_THAT(HttpExchange(port, "POST /metrics HTTP/1.1\r\n\r\n"),
               StartsWith("HTTP/1.1 405 Method Not Allowed"));
-  EXPECT_THAT(Exchange(port, "nonsense\r\n\r\n"),
+  EXPECT_THAT(HttpExchange(port, "nonsense\r\n\r\n"),
               StartsWith("HTTP/1.1 400 Bad Request"));
-  EXPECT_THAT(Exchange(port, "GET /metrics HTTP/1.1\r\nX: " +
-                                 std::string(20000, 'x') + "\r\n\r\n"),
+  EXPECT_THAT(HttpExchange(port, "GET /metrics HTTP/1.1\r\nX: " +
+                                     std::string(20000, 'x') + "\r\n\r\n"),
               StartsWith("HTTP/1.1 431"));
 }
 
 TEST_F(MetricsHttpServerTest, AStalledClientDelaysTheNextScrapeOnlyBriefly) {
   // Connects and sends nothing: the server gives up after io_timeout.
   const int port = server_->port();
-  const int idle = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_port = htons(static_cast<uint16_t>(port));
-  inet_pton(AF_INET, "127.0.0.1", &addr.sin_addr);
-  ASSERT_EQ(connect(idle, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
+  const int idle = ConnectLocal(port);
+  ASSERT_GE(idle, 0);
   EXPECT_THAT(HttpGet(port, "/metrics"), HasSubstr("transeg_test_total"));
   close(idle);
 }

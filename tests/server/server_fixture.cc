@@ -62,7 +62,7 @@ v1::Frame MakeFrame(const std::string& sequence, int64_t index,
   return frame;
 }
 
-std::string HttpGet(int port, const std::string& path) {
+int ConnectLocal(int port) {
   const int fd = socket(AF_INET, SOCK_STREAM, 0);
   sockaddr_in addr{};
   addr.sin_family = AF_INET;
@@ -70,9 +70,14 @@ std::string HttpGet(int port, const std::string& path) {
   inet_pton(AF_INET, "127.0.0.1", &addr.sin_addr);
   if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0) {
     close(fd);
-    return "";
+    return -1;
   }
-  const std::string request = absl::StrCat("GET ", path, " HTTP/1.0\r\n\r\n");
+  return fd;
+}
+
+std::string HttpExchange(int port, const std::string& request) {
+  const int fd = ConnectLocal(port);
+  if (fd < 0) return "";
   if (write(fd, request.data(), request.size()) < 0) {
     close(fd);
     return "";
@@ -83,6 +88,10 @@ std::string HttpGet(int port, const std::string& path) {
   while ((n = read(fd, buffer, sizeof(buffer))) > 0) response.append(buffer, n);
   close(fd);
   return response;
+}
+
+std::string HttpGet(int port, const std::string& path) {
+  return HttpExchange(port, absl::StrCat("GET ", path, " HTTP/1.0\r\n\r\n"));
 }
 
 StandaloneServer ServeAlone(grpc::Service* service) {

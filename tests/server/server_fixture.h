@@ -51,8 +51,16 @@ StandaloneServer ServeAlone(grpc::Service* service);
 v1::Frame MakeFrame(const std::string& sequence, int64_t index,
                     std::string image);
 
-// The body of a plain HTTP/1.0 GET of `path` on 127.0.0.1:`port`, headers
-// included; "" when nothing answers.
+// A TCP connection to 127.0.0.1:`port` (a file descriptor the caller
+// closes), or -1 when nothing listens.
+int ConnectLocal(int port);
+
+// Sends `request` as it is on a new connection to 127.0.0.1:`port` and
+// returns all the server answers until it closes; "" when nothing answers.
+std::string HttpExchange(int port, const std::string& request);
+
+// The answer to a plain HTTP/1.0 GET of `path` on 127.0.0.1:`port`,
+// headers included; "" when nothing answers.
 std::string HttpGet(int port, const std::string& path);
 
 class ServerFixture : public ::testing::Test {
