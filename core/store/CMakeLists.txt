@@ -1,6 +1,7 @@
 transeg_cc_library(NAME transeg_core_store
   SRCS
     blob_store.cc
+    file_blob_store.cc
     sqlite_schema.cc
     sqlite_statement.cc
     sqlite_store.cc

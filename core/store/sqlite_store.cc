@@ -14,10 +14,11 @@
 #include "absl/synchronization/mutex.h"
 #include "core/io/file.h"
 #include "core/io/image.h"
-#include "core/store/blob_store.h"
+#include "core/store/file_blob_store.h"
 #include "core/store/sqlite_schema.h"
 #include "core/store/sqlite_statement.h"
 #include "core/store/store.h"
+#include "core/util/sha256.h"
 #include "core/util/status_macros.h"
 
 namespace transeg::store {
@@ -124,7 +125,7 @@ SequenceInfo SequenceHeaderFromRow(const SqliteStatement& q,
 
 class SqliteStore final : public Store {
  public:
-  SqliteStore(sqlite3* db, std::unique_ptr<BlobStore> blobs,
+  SqliteStore(sqlite3* db, std::unique_ptr<FileBlobStore> blobs,
               int64_t max_frame_bytes, int64_t max_frame_pixels)
       : db_(db),
         blobs_(std::move(blobs)),
@@ -255,7 +256,7 @@ absl::StatusOr<PutOutcome> SqliteStore::PutFrame(const FrameUpload& frame) {
   record.width = image->cols;
   record.height = image->rows;
 
-  // The blob is durable before any row names it (see blob_store.h).
+  // The blob is durable before any row names it (see file_blob_store.h).
   TRANSEG_RETURN_IF_ERROR(blobs_->Put(frame.encoded).status());
   absl::MutexLock lock(&mu_);
   return InsertRow(frame, record);
@@ -519,7 +520,7 @@ absl::StatusOr<MaskOutcome> SqliteStore::PutMask(const MaskUpload& mask) {
                                 " but the frame is ", frame_size.width, "x",
                                 frame_size.height));
   }
-  // The blob is durable before the row names it (see blob_store.h).
+  // The blob is durable before the row names it (see file_blob_store.h).
   TRANSEG_RETURN_IF_ERROR(blobs_->Put(mask.png).status());
   absl::MutexLock lock(&mu_);
   return UpsertMaskRow(mask, digest);
@@ -668,8 +669,8 @@ absl::StatusOr<std::unique_ptr<Store>> OpenSqliteStore(
   if (options.data_dir.empty())
     return absl::InvalidArgumentError("data_dir is empty");
   TRANSEG_RETURN_IF_ERROR(io::CreateDirectories(options.data_dir));
-  TRANSEG_ASSIGN_OR_RETURN(std::unique_ptr<BlobStore> blobs,
-                           BlobStore::Open(options.data_dir / "blobs"));
+  TRANSEG_ASSIGN_OR_RETURN(std::unique_ptr<FileBlobStore> blobs,
+                           FileBlobStore::Open(options.data_dir / "blobs"));
   const std::filesystem::path db_path = options.data_dir / "transeg.db";
   sqlite3* db = nullptr;
   if (sqlite3_open_v2(

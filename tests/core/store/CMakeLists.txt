@@ -1,4 +1,4 @@
-transeg_cc_test(NAME blob_store_test SRCS blob_store_test.cc DEPS transeg_core_store)
+transeg_cc_test(NAME file_blob_store_test SRCS file_blob_store_test.cc DEPS transeg_core_store)
 transeg_cc_test(NAME sqlite_store_test SRCS sqlite_store_test.cc
   DEPS transeg_core_store opencv_core opencv_imgcodecs SQLite::SQLite3)
 transeg_cc_test(NAME sqlite_store_crash_test SRCS sqlite_store_crash_test.cc

@@ -10,7 +10,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "core/store/blob_store.h"
+#include "core/store/file_blob_store.h"
 #include "gtest/gtest.h"
 #include "opencv2/core.hpp"
 #include "opencv2/imgcodecs.hpp"
@@ -507,8 +507,8 @@ TEST(SqliteStoreMigrationTest, UpgradesSchema3WithoutIntrinsics) {
   testing::ScopedTempDir dir;
   const std::string png = MakePng(7);
   {
-    absl::StatusOr<std::unique_ptr<BlobStore>> blobs =
-        BlobStore::Open(dir.path() / "blobs");
+    absl::StatusOr<std::unique_ptr<FileBlobStore>> blobs =
+        FileBlobStore::Open(dir.path() / "blobs");
     ASSERT_TRUE(blobs.ok()) << blobs.status();
     ASSERT_TRUE((*blobs)->Put(png).ok());
   }

@@ -1,16 +1,17 @@
-#include "core/store/blob_store.h"
+#include "core/store/file_blob_store.h"
 
 #include <fstream>
 
+#include "core/util/sha256.h"
 #include "gtest/gtest.h"
 #include "tests/testing/sample_data.h"
 
 namespace transeg::store {
 namespace {
 
-TEST(BlobStoreTest, PutThenGetRoundTrips) {
+TEST(FileBlobStoreTest, PutThenGetRoundTrips) {
   testing::ScopedTempDir dir;
-  auto blobs = BlobStore::Open(dir.path());
+  auto blobs = FileBlobStore::Open(dir.path());
   ASSERT_TRUE(blobs.ok()) << blobs.status();
   absl::StatusOr<std::string> digest = (*blobs)->Put("hello frame");
   ASSERT_TRUE(digest.ok()) << digest.status();
@@ -22,9 +23,9 @@ TEST(BlobStoreTest, PutThenGetRoundTrips) {
   EXPECT_TRUE(std::filesystem::is_regular_file((*blobs)->PathFor(*digest)));
 }
 
-TEST(BlobStoreTest, MissingAndMalformedDigests) {
+TEST(FileBlobStoreTest, MissingAndMalformedDigests) {
   testing::ScopedTempDir dir;
-  auto blobs = BlobStore::Open(dir.path());
+  auto blobs = FileBlobStore::Open(dir.path());
   ASSERT_TRUE(blobs.ok());
   EXPECT_EQ((*blobs)->Get(Sha256Hex("absent")).status().code(),
             absl::StatusCode::kNotFound);
@@ -33,9 +34,9 @@ TEST(BlobStoreTest, MissingAndMalformedDigests) {
   EXPECT_FALSE((*blobs)->Contains("zz"));
 }
 
-TEST(BlobStoreTest, CorruptedBlobIsDataLoss) {
+TEST(FileBlobStoreTest, CorruptedBlobIsDataLoss) {
   testing::ScopedTempDir dir;
-  auto blobs = BlobStore::Open(dir.path());
+  auto blobs = FileBlobStore::Open(dir.path());
   ASSERT_TRUE(blobs.ok());
   const std::string digest = *(*blobs)->Put("original bytes");
   std::ofstream((*blobs)->PathFor(digest), std::ios::binary | std::ios::trunc)
@@ -43,11 +44,11 @@ TEST(BlobStoreTest, CorruptedBlobIsDataLoss) {
   EXPECT_EQ((*blobs)->Get(digest).status().code(), absl::StatusCode::kDataLoss);
 }
 
-TEST(BlobStoreTest, OpenRemovesInterruptedWrites) {
+TEST(FileBlobStoreTest, OpenRemovesInterruptedWrites) {
   testing::ScopedTempDir dir;
   std::filesystem::create_directories(dir.path() / "tmp");
   std::ofstream(dir.path() / "tmp" / "partial.123") << "half";
-  ASSERT_TRUE(BlobStore::Open(dir.path()).ok());
+  ASSERT_TRUE(FileBlobStore::Open(dir.path()).ok());
   EXPECT_TRUE(std::filesystem::is_empty(dir.path() / "tmp"));
 }
 
