@@ -2,9 +2,11 @@ transeg_cc_library(NAME transeg_core_store
   SRCS
     blob_store.cc
     file_blob_store.cc
+    job_board.cc
+    memory_job_board.cc
     sqlite_schema.cc
     sqlite_statement.cc
     sqlite_store.cc
     store.cc
-  DEPS transeg_core_util absl::status absl::statusor
+  DEPS transeg_core_util absl::status absl::statusor absl::time
   PRIVATE_DEPS transeg_core_io absl::strings absl::synchronization SQLite::SQLite3)

@@ -7,3 +7,4 @@ transeg_cc_test(NAME sqlite_statement_test SRCS sqlite_statement_test.cc
   DEPS transeg_core_store SQLite::SQLite3)
 transeg_cc_test(NAME sqlite_schema_test SRCS sqlite_schema_test.cc
   DEPS transeg_core_store SQLite::SQLite3)
+transeg_cc_test(NAME job_board_test SRCS job_board_test.cc DEPS transeg_core_store absl::time)
