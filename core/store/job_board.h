@@ -100,7 +100,9 @@ class JobBoard {
       const std::string& owner, const std::vector<std::string>& kinds,
       absl::Duration lease) = 0;
 
-  // Extends the lease of job `id` held by `owner` to now + `lease`.
+  // Extends the lease of job `id` held by `owner` to now + `lease`. A zero
+  // lease hands the job back: it is claimable at once (a replica shutting
+  // down leaves its jobs to the others that way).
   // Errors: NOT_FOUND for an unknown job; CANCELLED when Cancel was asked
   // (the runner should Finish it with CANCELLED); FAILED_PRECONDITION when
   // `owner` no longer holds the job (taken over, or finished).

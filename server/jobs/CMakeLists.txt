@@ -6,3 +6,9 @@ transeg_cc_library(NAME transeg_server_jobs
   DEPS transeg_proto transeg_server_models transeg_core_selection transeg_core_store
        transeg_core_features transeg_core_propagation transeg_core_data transeg_core_io transeg_core_util
        opencv_core absl::statusor absl::strings)
+
+# Runs the JobBoard's jobs on this replica and follows any job's events.
+transeg_cc_library(NAME transeg_server_job_runner
+  SRCS job_runner.cc
+  DEPS transeg_core_store absl::status absl::synchronization absl::time
+  PRIVATE_DEPS transeg_core_util absl::strings)

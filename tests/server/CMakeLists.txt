@@ -28,3 +28,4 @@ transeg_cc_test(NAME metrics_http_server_test SRCS metrics_http_server_test.cc
   DEPS transeg_server_test_fixture transeg_server prometheus-cpp::core)
 transeg_cc_test(NAME stored_propagation_test SRCS stored_propagation_test.cc
   DEPS transeg_server_jobs transeg_core_store)
+transeg_cc_test(NAME job_runner_test SRCS job_runner_test.cc DEPS transeg_server_job_runner absl::time)
