@@ -8,6 +8,7 @@ transeg_cc_library(NAME transeg_core_store
     sqlite_statement.cc
     sqlite_store.cc
     store.cc
+    store_copy.cc
     store_location.cc
   DEPS transeg_core_util absl::status absl::statusor absl::time
   PRIVATE_DEPS transeg_core_io absl::strings absl::synchronization SQLite::SQLite3)

@@ -9,3 +9,4 @@ transeg_cc_test(NAME sqlite_schema_test SRCS sqlite_schema_test.cc
   DEPS transeg_core_store SQLite::SQLite3)
 transeg_cc_test(NAME job_board_test SRCS job_board_test.cc DEPS transeg_core_store absl::time)
 transeg_cc_test(NAME store_location_test SRCS store_location_test.cc DEPS transeg_core_store)
+transeg_cc_test(NAME store_copy_test SRCS store_copy_test.cc DEPS transeg_core_store opencv_core)
