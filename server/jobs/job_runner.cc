@@ -152,7 +152,18 @@ void JobRunner::Run(store::JobRecord job) {
 void JobRunner::RenewLoop() {
   const absl::Duration period = options_.lease / 3;
   absl::Time next = absl::Now() + period;
+  absl::Time next_purge = absl::Now();
   while (true) {
+    if (absl::Now() >= next_purge) {
+      next_purge = absl::Now() + options_.retention / 24;
+      absl::StatusOr<int64_t> purged =
+          board_->PurgeFinished(absl::Now() - options_.retention);
+      if (!purged.ok()) {
+        Warn(absl::StrCat(
+            "job runner ", options_.replica_id,
+            ": purging finished jobs: ", purged.status().ToString()));
+      }
+    }
     std::vector<std::shared_ptr<JobContext>> running;
     {
       absl::MutexLock lock(&mu_);

@@ -37,6 +37,10 @@ struct JobRunnerOptions {
   // How often an idle worker looks for jobs submitted on other replicas
   // (jobs submitted on this one wake it at once).
   absl::Duration poll_interval = absl::Milliseconds(500);
+  // Finished jobs (and their events) stay on the board this long, so that
+  // a follower that reconnects late still gets the whole stream; then a
+  // runner purges them (every replica tries once per `retention / 24`).
+  absl::Duration retention = absl::Hours(24);
 };
 
 // What a running job's handler uses to publish results and learn that it

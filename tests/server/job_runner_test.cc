@@ -175,6 +175,24 @@ TEST(JobRunnerTest, StopHandsRunningJobsBack) {
   EXPECT_EQ(board->GetJob("s")->owner, "b");
 }
 
+TEST(JobRunnerTest, PurgesJobsFinishedLongerAgoThanTheRetention) {
+  std::unique_ptr<store::JobBoard> board = store::NewMemoryJobBoard();
+  ASSERT_TRUE(board->Submit("old", "count", "").ok());
+  ASSERT_TRUE(board->Cancel("old").ok());
+  JobRunnerOptions options = Options("a");
+  options.retention = absl::Milliseconds(100);
+  JobRunner runner(board.get(), options,
+                   {{"count", Counting(1, absl::Milliseconds(1))}});
+  runner.Start();
+  ASSERT_TRUE(board->Submit("fresh", "count", "").ok());
+  std::vector<std::string> events;
+  ASSERT_TRUE(Follow(*board, "fresh", &events).ok());
+  for (int i = 0; i < 200 && board->GetJob("old").ok(); ++i) {
+    absl::SleepFor(absl::Milliseconds(10));
+  }
+  EXPECT_EQ(board->GetJob("old").status().code(), absl::StatusCode::kNotFound);
+}
+
 TEST(JobRunnerTest, FollowerCancelledReturnsCancelled) {
   std::unique_ptr<store::JobBoard> board = store::NewMemoryJobBoard();
   ASSERT_TRUE(board->Submit("q", "count", "").ok());
