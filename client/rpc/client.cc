@@ -1,5 +1,7 @@
 #include "client/rpc/client.h"
 
+#include <type_traits>
+
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/create_channel.h"
 #include "grpcpp/grpcpp.h"
@@ -98,22 +100,58 @@ absl::Status Client::GetFrames(
   return FromGrpcStatus(reader->Finish());
 }
 
+template <typename Request, typename Result>
+absl::Status Client::FollowingJob(
+    const Request& request,
+    const std::function<std::unique_ptr<grpc::ClientReader<Result>>(
+        grpc::ClientContext*, const Request&)>& open,
+    const std::function<bool(Result&)>& on_result) {
+  Request current = request;
+  std::string job_id;
+  int64_t received = 0;
+  for (int reconnects = 0;; ++reconnects) {
+    grpc::ClientContext context;
+    context.set_deadline(
+        absl::ToChronoTime(absl::Now() + options_.stream_timeout));
+    std::unique_ptr<grpc::ClientReader<Result>> reader =
+        open(&context, current);
+    Result result;
+    bool stopped = false;
+    while (reader->Read(&result)) {
+      if (job_id.empty()) job_id = result.job_id();
+      ++received;
+      if (!on_result(result)) {
+        context.TryCancel();
+        stopped = true;
+        break;
+      }
+    }
+    const absl::Status status = FromGrpcStatus(reader->Finish());
+    // Only a replica that went away is worth another try; the job's own
+    // errors and cancellations are the answer.
+    if (stopped || status.code() != absl::StatusCode::kUnavailable ||
+        job_id.empty() || reconnects >= options_.job_reconnects) {
+      return status;
+    }
+    absl::SleepFor(absl::Seconds(1 << reconnects));
+    current = Request();
+    current.set_follow_job(job_id);
+    current.set_follow_from(received);
+    if constexpr (std::is_same_v<Request, v1::SelectRequest>) {
+      current.set_include_images(request.include_images());
+    }
+  }
+}
+
 absl::Status Client::SelectFrames(
     const v1::SelectRequest& request,
     const std::function<bool(v1::Pick&)>& on_pick) {
-  grpc::ClientContext context;
-  context.set_deadline(
-      absl::ToChronoTime(absl::Now() + options_.stream_timeout));
-  std::unique_ptr<grpc::ClientReader<v1::Pick>> reader =
-      labelling_->SelectFrames(&context, request);
-  v1::Pick pick;
-  while (reader->Read(&pick)) {
-    if (!on_pick(pick)) {
-      context.TryCancel();
-      break;
-    }
-  }
-  return FromGrpcStatus(reader->Finish());
+  return FollowingJob<v1::SelectRequest, v1::Pick>(
+      request,
+      [this](grpc::ClientContext* context, const v1::SelectRequest& r) {
+        return labelling_->SelectFrames(context, r);
+      },
+      on_pick);
 }
 
 absl::StatusOr<v1::AnnotationStatus> Client::GetAnnotationStatus(
@@ -171,12 +209,13 @@ absl::Status ReadSegmentations(
 absl::Status Client::Propagate(
     const v1::PropagateRequest& request,
     const std::function<bool(v1::FrameSegmentation&)>& on_result) {
-  grpc::ClientContext context;
-  context.set_deadline(
-      absl::ToChronoTime(absl::Now() + options_.stream_timeout));
   auto stub = v1::SegmentationService::NewStub(channel_);
-  auto reader = stub->Propagate(&context, request);
-  return ReadSegmentations(context, *reader, on_result);
+  return FollowingJob<v1::PropagateRequest, v1::FrameSegmentation>(
+      request,
+      [&stub](grpc::ClientContext* context, const v1::PropagateRequest& r) {
+        return stub->Propagate(context, r);
+      },
+      on_result);
 }
 
 absl::Status Client::GetSegmentation(

@@ -27,12 +27,18 @@ struct ClientOptions {
   // Largest message accepted from the server, bytes (one frame). Default 64
   // MiB.
   int max_receive_bytes = 64 << 20;
-  // Channel credentials (TLS, tokens: client/commands/connection.h builds them);
-  // null: plaintext.
+  // Channel credentials (TLS, tokens: client/commands/connection.h builds
+  // them); null: plaintext.
   std::shared_ptr<grpc::ChannelCredentials> credentials;
   // With TLS: the name the server certificate must carry, when it differs
   // from the target's host. Empty: the target's host.
   std::string tls_server_name;
+  // Propagate and SelectFrames are jobs (docs/jobs.md): when their stream
+  // breaks UNAVAILABLE after the first result (the replica went away), the
+  // call follows the same job again, from the next result, on whichever
+  // replica the channel reaches now, up to this many times (1 s, 2 s, 4 s,
+  // ... apart). 0: no reconnection.
+  int job_reconnects = 5;
 };
 
 class Client {
@@ -70,6 +76,8 @@ class Client {
 
   // Runs SelectFrames, calling `on_pick` for each pick in pick order; stops
   // early (the server stops the work, CANCELLED) when it returns false.
+  // A stream broken by a replica going away is resumed (job_reconnects):
+  // `on_pick` still sees each pick once, in order.
   // Errors: the server's (docs/api.md, SelectFrames).
   absl::Status SelectFrames(const v1::SelectRequest& request,
                             const std::function<bool(v1::Pick&)>& on_pick);
@@ -97,7 +105,8 @@ class Client {
 
   // Runs Propagate, calling `on_result` for each frame's result in index
   // order; stops early (the server stops the work, CANCELLED) when it
-  // returns false. Errors: the server's (docs/api.md, Propagate).
+  // returns false. Resumed as SelectFrames is. Errors: the server's
+  // (docs/api.md, Propagate).
   absl::Status Propagate(
       const v1::PropagateRequest& request,
       const std::function<bool(v1::FrameSegmentation&)>& on_result);
@@ -149,6 +158,16 @@ class Client {
  private:
   Client(std::shared_ptr<grpc::Channel> channel, const ClientOptions& options);
   std::unique_ptr<grpc::ClientContext> UnaryContext() const;
+
+  // Runs the job call `open` makes for `request` (Propagate, SelectFrames),
+  // delivering each result to `on_result`; resumes a broken stream with
+  // follow_job / follow_from (ClientOptions::job_reconnects).
+  template <typename Request, typename Result>
+  absl::Status FollowingJob(
+      const Request& request,
+      const std::function<std::unique_ptr<grpc::ClientReader<Result>>(
+          grpc::ClientContext*, const Request&)>& open,
+      const std::function<bool(Result&)>& on_result);
 
   const ClientOptions options_;
   std::shared_ptr<grpc::Channel> channel_;
