@@ -1,8 +1,9 @@
 #!/bin/bash
-# make-bucket ENDPOINT BUCKET [REGION]: creates BUCKET on the S3-compatible
-# service at ENDPOINT (scheme://host[:port]) with the credentials in
-# AWS_ACCESS_KEY_ID and AWS_SECRET_ACCESS_KEY, signed with AWS Signature V4
-# by curl itself (--aws-sigv4). REGION (default AWS_REGION, else us-east-1)
+# make-bucket ENDPOINT BUCKET [REGION]: creates BUCKET (a name, or
+# s3://BUCKET[/PREFIX] as transeg-server's --blobs takes it) on the
+# S3-compatible service at ENDPOINT (scheme://host[:port]) with the
+# credentials in AWS_ACCESS_KEY_ID and AWS_SECRET_ACCESS_KEY, signed with
+# AWS Signature V4 by curl itself (--aws-sigv4). REGION (default AWS_REGION, else us-east-1)
 # is the region the signature names. Waits up to MAKE_BUCKET_WAIT_SECONDS
 # (default 300) for the service to answer. Exit 0 when the bucket was made
 # or is ours already, so the Job of deploy/k8s/try-in-cluster can run again.
@@ -14,6 +15,8 @@ region=${3:-${AWS_REGION:-us-east-1}}
 : "${AWS_ACCESS_KEY_ID:?AWS_ACCESS_KEY_ID is not set}"
 : "${AWS_SECRET_ACCESS_KEY:?AWS_SECRET_ACCESS_KEY is not set}"
 endpoint=${endpoint%/}
+bucket=${bucket#s3://}
+bucket=${bucket%%/*}
 host=${endpoint#*://}
 host=${host%%/*}
 host=${host%:*}
