@@ -4,11 +4,14 @@
 # Prometheus: install it with the rule in deploy/prometheus/adapter-rules.yml,
 # or the HPA reports "unable to get metric transeg_active_streams".
 #
-# maxReplicas stays 1 while the store is embedded: each replica of the
-# StatefulSet would mount its own PVC, so a second replica would be a second,
-# disjoint store, and uploads routed to it would be invisible to the first.
-# Raise it once the Store is external (PostgreSQL + object storage,
-# docs/deploy.md); until then the HPA reports the load it would act on.
+# This HPA belongs to the embedded store (statefulset.yaml) and its
+# maxReplicas stays 1: each replica of the StatefulSet would mount its own
+# PVC, so a second replica would be a second, disjoint store, and uploads
+# routed to it would be invisible to the first. Here the HPA only reports
+# the load it would act on. To scale, run the replicas over PostgreSQL and
+# a bucket instead (replicas/, docs/deploy.md "Beyond one replica"): their
+# HPA, replicas/hpa.yaml, has the same name and replaces this one, with
+# minReplicas 2 and maxReplicas 8.
 apiVersion: autoscaling/v2
 kind: HorizontalPodAutoscaler
 metadata:

@@ -4,17 +4,40 @@
 kubectl --dry-run and kubeconform need a cluster or are not Debian packages,
 so this script does the checks that matter for these manifests itself:
 
-  Kubernetes (deploy/k8s/*.yaml): every object parses, has apiVersion, kind
-    and metadata.name and no namespace; every field is one the Kubernetes API
-    defines for it (a closed schema of the kinds used here, so a misspelt key
-    fails); the StatefulSet's selector matches its pod labels, its probes use
-    native gRPC on a declared container port and ask about services the
-    protos define, resources have requests <= limits, the pod runs as the
-    image's non-root uid with a read-only root, every flag in args is a
+  Kubernetes (deploy/k8s/*.yaml and its folders K8S_DIRS): every object
+    parses, has apiVersion, kind and metadata.name and no namespace; every
+    field is one the Kubernetes API defines for it (a closed schema of the
+    kinds used here, so a misspelt key fails); no Secret is in git; the
+    StatefulSet's selector matches its pod labels, its probes use native
+    gRPC on a declared container port and ask about services the protos
+    define, resources have requests <= limits, the pod runs as the image's
+    non-root uid with a read-only root, every flag in args is a
     transeg-server flag, the grace period outlasts the server's drain; each
-    Service selects those pods and targets declared ports; the HPA scales the
+    Service selects pods and targets declared ports; the HPA scales the
     StatefulSet on a metric the server exports (and stays at one replica
     while the store is embedded); the ServiceMonitor selects one Service.
+  Replicas (deploy/k8s/replicas/): the Deployment passes the StatefulSet's
+    pod checks, keeps no state (no volume but emptyDir /tmp, Secrets and
+    ConfigMaps), rolls with maxUnavailable 0, prefers other nodes for its
+    pods, selects none of the StatefulSet's pods, and runs with --store
+    postgres://, --blobs s3:// and credentials from Secrets only; its HPA
+    keeps minReplicas >= 2; its PodDisruptionBudget selects exactly its pods
+    and lets one go at minReplicas.
+  Store configuration (deploy/k8s/external/, deploy/k8s/try-in-cluster/):
+    each folder's ConfigMap transeg-store, with $(VAR) expanded as the
+    kubelet does, gives --store a libpq URI without a password and with
+    sslmode (encrypting for an external server), --blobs a valid bucket,
+    --s3_endpoint scheme://host[:port]; in the trial, the hosts and ports
+    are Services of that folder in front of the PostgreSQL StatefulSet
+    (postgres:15-bookworm, same user and database, PGDATA on its claim) and
+    the Swift StatefulSet (the deploy/swift image, its proxy's port and
+    s3api location, the same access key as the replicas), and the bucket
+    Job makes that bucket. Every secretKeyRef names a Secret and key that a
+    `kubectl create secret generic` of docs/deploy.md makes; credentials
+    never have literal values.
+  Store migration (deploy/k8s/migrate-store/): the Job runs
+    transeg-server --migrate_store=sqlite:DIR where DIR is the StatefulSet's
+    claim (data-transeg-0) mounted, into the replicas' own --store/--blobs.
   TLS variant (deploy/k8s/tls/): the patch merged into the StatefulSet
     passes the same checks, except that its probes are exec probes running
     transeg-health with that program's flags; every certificate, key and
@@ -34,6 +57,15 @@ so this script does the checks that matter for these manifests itself:
     Hub before building, which fails offline); the runtime
     packages exist in Debian, none is -dev, and (with --binary) they are
     exactly the packages of the libraries the binaries link.
+  Swift image (deploy/swift/): on debian:12-slim, Debian packages that
+    provide what its scripts run, non-root numeric USER, the proxy's port
+    exposed, every COPY source present (scripts executable), the
+    configuration where swift-aio.sh reads it, s3api before tempauth with a
+    cache, storage servers on loopback only.
+
+Flags: server/main.cc defines the transeg-server flags (ABSL_FLAG). The
+flags of issue 16 (PENDING_SERVER_FLAGS) are accepted while main.cc defines
+none of them; once it defines one, every flag must be defined there.
 
 Usage:
   validate_manifests.py --repo ROOT [--binary FILE ...]   exit 0 when valid
@@ -45,11 +77,15 @@ import argparse
 import functools
 import json
 import os
+import configparser
 import re
+import shlex
 import shutil
 import subprocess
 import sys
 import tempfile
+import types
+import urllib.parse
 
 import yaml
 
@@ -72,6 +108,35 @@ TLS_SECRET_KEYS = {"tls.crt", "tls.key", "ca.crt"}
 FILE_FLAGS = {"tls_cert", "tls_key", "tls_client_ca", "auth_config", "tls_ca"}
 # The uid the Dockerfile's USER line and the pod securityContext agree on.
 IMAGE_UID = 10001
+# The folders of deploy/k8s that hold manifests; another folder is an error
+# (it would go unchecked).
+K8S_DIRS = ["deploy/k8s", "deploy/k8s/tls", "deploy/k8s/replicas",
+            "deploy/k8s/external", "deploy/k8s/try-in-cluster",
+            "deploy/k8s/migrate-store"]
+# Folders with a ConfigMap transeg-store each, used one at a time: where
+# the replicas find PostgreSQL and the bucket.
+STORE_VARIANTS = ("deploy/k8s/external", "deploy/k8s/try-in-cluster")
+TRIAL = "deploy/k8s/try-in-cluster"
+# Flags of issue 16 (PostgreSQL + S3 store, replicas, jobs, migration) that
+# the manifests use before server/main.cc defines them: accepted only while
+# main.cc defines none of them, so a merge that defines some but names one
+# differently fails here.
+PENDING_SERVER_FLAGS = {"store", "blobs", "s3_endpoint", "s3_region",
+                        "s3_credentials_file", "replica_id", "job_workers",
+                        "job_lease_seconds", "migrate_store"}
+# Environment variables that hold credentials: only ever from a Secret.
+CREDENTIAL_ENVS = {"PGPASSWORD", "AWS_ACCESS_KEY_ID", "AWS_SECRET_ACCESS_KEY",
+                   "AWS_SESSION_TOKEN", "POSTGRES_PASSWORD",
+                   "S3_ACCESS_KEY_ID", "S3_SECRET_ACCESS_KEY"}
+# The trial PostgreSQL: the Docker library image and its postgres uid.
+POSTGRES_IMAGE = "postgres:15-bookworm"
+POSTGRES_UID = 999
+# The all-in-one Swift image of deploy/swift/Dockerfile.
+SWIFT_IMAGE = "transeg-swift"
+# Packages the Swift image needs for what swift-aio.sh and make-bucket.sh
+# run (swift-*-server, swift-ring-builder, memcached, curl).
+SWIFT_PACKAGES = {"swift", "swift-proxy", "swift-account", "swift-container",
+                  "swift-object", "python3-swift", "memcached", "curl"}
 
 
 # ---------------------------------------------------------------------------
@@ -103,7 +168,9 @@ RESOURCES = {"requests": {"cpu": QUANTITY, "memory": QUANTITY,
 CONTAINER = {
     "name": STR, "image": STR, "imagePullPolicy": STR,
     "command": [STR], "args": [STR], "workingDir": STR,
-    "env": [{"name": STR, "value": STR, "valueFrom": ANY_MAP}],
+    "env": [{"name": STR, "value": STR,
+             "valueFrom": {"secretKeyRef": {"name": STR, "key": STR},
+                           "configMapKeyRef": {"name": STR, "key": STR}}}],
     "ports": [{"name": STR, "containerPort": INT, "protocol": STR}],
     "startupProbe": PROBE, "readinessProbe": PROBE, "livenessProbe": PROBE,
     "lifecycle": {"preStop": {"exec": EXEC, "sleep": {"seconds": INT}},
@@ -140,7 +207,13 @@ POD_SPEC = {
         "fsGroup": INT, "fsGroupChangePolicy": STR,
         "seccompProfile": {"type": STR},
     },
-    "nodeSelector": ANY_MAP, "affinity": ANY_MAP, "tolerations": [ANY_MAP],
+    "nodeSelector": ANY_MAP, "tolerations": [ANY_MAP],
+    "affinity": {"podAntiAffinity": {
+        "preferredDuringSchedulingIgnoredDuringExecution": [{
+            "weight": INT,
+            "podAffinityTerm": {"topologyKey": STR,
+                                "labelSelector": LABEL_SELECTOR}}]}},
+    "restartPolicy": STR,
 }
 PVC_SPEC = {"accessModes": [STR], "storageClassName": STR,
             "resources": {"requests": {"storage": QUANTITY}}}
@@ -158,6 +231,23 @@ SCHEMAS = {
             "volumeClaimTemplates": [{"metadata": OBJECT_META,
                                       "spec": PVC_SPEC}],
         },
+    },
+    ("apps/v1", "Deployment"): {
+        "spec": {
+            "replicas": INT, "selector": LABEL_SELECTOR,
+            "strategy": {"type": STR,
+                         "rollingUpdate": {"maxUnavailable": INT_OR_STR,
+                                           "maxSurge": INT_OR_STR}},
+            "template": {"metadata": OBJECT_META, "spec": POD_SPEC},
+        },
+    },
+    ("policy/v1", "PodDisruptionBudget"): {
+        "spec": {"selector": LABEL_SELECTOR, "minAvailable": INT_OR_STR,
+                 "maxUnavailable": INT_OR_STR},
+    },
+    ("batch/v1", "Job"): {
+        "spec": {"backoffLimit": INT,
+                 "template": {"metadata": OBJECT_META, "spec": POD_SPEC}},
     },
     ("v1", "Service"): {
         "spec": {
@@ -261,6 +351,12 @@ class Code:
     main = read(os.path.join(repo, "server/main.cc"))
     self.flags = dict(re.findall(
         r"ABSL_FLAG\(\s*[\w:]+\s*,\s*(\w+)\s*,\s*([^,]+),", main))
+    # Issue 16's flags, until main.cc defines the first of them.
+    self.pending_flags = set()
+    if not PENDING_SERVER_FLAGS & set(self.flags):
+      self.pending_flags = set(PENDING_SERVER_FLAGS)
+      for flag in self.pending_flags:
+        self.flags[flag] = None
     probe = read(os.path.join(repo, "server/health_probe.cc"))
     self.probe_flags = dict(re.findall(
         r"ABSL_FLAG\(\s*[\w:]+\s*,\s*(\w+)\s*,\s*([^,]+),", probe))
@@ -281,6 +377,37 @@ class Code:
 def read(path):
   with open(path, encoding="utf-8") as f:
     return f.read()
+
+
+def documented_secrets(repo):
+  """(name, key) of every Secret that a `kubectl create secret generic`
+  command of docs/deploy.md makes (--from-literal=KEY=..., --from-file=
+  KEY=PATH or --from-file=PATH, whose key is the file's name)."""
+  text = re.sub(r"\\\n\s*", " ", read(os.path.join(repo, "docs/deploy.md")))
+  made = set()
+  for m in re.finditer(r"kubectl create secret generic\b([^\n]*)", text):
+    try:
+      words = shlex.split(m.group(1), comments=True)
+    except ValueError:
+      continue
+    name, keys, skip = None, [], False
+    for word in words:
+      if skip:
+        skip = False
+      elif word in ("|", "&&", ";", "||"):
+        break
+      elif word in ("-n", "--namespace"):
+        skip = True
+      elif word.startswith("--from-literal="):
+        keys.append(word[len("--from-literal="):].split("=", 1)[0])
+      elif word.startswith("--from-file="):
+        spec = word[len("--from-file="):]
+        keys.append(spec.split("=", 1)[0] if "=" in spec
+                    else os.path.basename(spec))
+      elif not word.startswith("-") and name is None:
+        name = word
+    made |= {(name, key) for key in keys}
+  return made
 
 
 def metric_names(expr):
@@ -305,14 +432,23 @@ def check_expr(expr, where, code, errors):
 
 
 def load_k8s(repo, errors):
-  """(objects, patches): the objects of deploy/k8s/*.yaml and
-  deploy/k8s/tls/*.yaml, and the strategic merge patches (*-patch.yaml)."""
+  """(objects, patches): the objects of the *.yaml files in the folders
+  K8S_DIRS, and the strategic merge patches (*-patch.yaml)."""
   objects = []
   patches = []
-  files = [f"deploy/k8s/{n}" for n in sorted(os.listdir(
-      os.path.join(repo, "deploy/k8s"))) if n.endswith(".yaml")]
-  files += [f"deploy/k8s/tls/{n}" for n in sorted(os.listdir(
-      os.path.join(repo, "deploy/k8s/tls"))) if n.endswith(".yaml")]
+  files = []
+  for folder in K8S_DIRS:
+    path = os.path.join(repo, folder)
+    if not os.path.isdir(path):
+      errors.append(f"{folder}: missing")
+      continue
+    for n in sorted(os.listdir(path)):
+      if n.endswith(".yaml"):
+        files.append(f"{folder}/{n}")
+      elif os.path.isdir(os.path.join(path, n)) and \
+          f"{folder}/{n}" not in K8S_DIRS:
+        errors.append(f"{folder}/{n}: a folder the validator does not check "
+                      "(add it to K8S_DIRS)")
   for name in files:
     try:
       docs = [d for d in yaml.safe_load_all(read(os.path.join(repo, name)))
@@ -338,6 +474,10 @@ def load_k8s(repo, errors):
         errors.append(f"{where}: metadata.namespace set; the manifests are "
                       "namespace-agnostic (kubectl apply -n)")
       key = (doc.get("apiVersion"), doc.get("kind"))
+      if key[1] == "Secret":
+        errors.append(f"{where}: a Secret in git; make it with kubectl create "
+                      "secret (docs/deploy.md) instead")
+        continue
       schema = SCHEMAS.get(key)
       if schema is None:
         errors.append(f"{where}: no schema for {key[0]} {key[1]}")
@@ -522,37 +662,151 @@ def check_exec_probe(cw, probe_name, probe, code, errors):
   return flags
 
 
-def check_statefulset(where, sts, services, code, docker, errors,
-                      config_maps=None, tls=False):
-  """Checks one StatefulSet; `tls`: the TLS variant, whose probes are exec
-  probes through transeg-health and whose server runs TLS."""
-  spec = sts.get("spec", {})
-  template = spec.get("template", {})
-  pod_labels = template.get("metadata", {}).get("labels", {})
-  selector = spec.get("selector", {}).get("matchLabels", {})
-  if not labels_match(selector, pod_labels):
-    errors.append(f"{where}: selector {selector} does not match the template "
-                  f"labels {pod_labels}")
-  governing = services.get(spec.get("serviceName"))
-  if governing is None:
-    errors.append(f"{where}: serviceName {spec.get('serviceName')!r} is not a "
-                  "Service of deploy/k8s")
-  elif governing.get("spec", {}).get("clusterIP") != "None":
-    errors.append(f"{where}: serviceName must name a headless Service")
-  claims = {c.get("metadata", {}).get("name")
-            for c in spec.get("volumeClaimTemplates", [])}
-  if claims and spec.get("replicas", 1) != 1:
-    errors.append(f"{where}: replicas must be 1 with the embedded store "
-                  "(each replica would get its own PVC)")
-  pod = template.get("spec", {})
+def folder_of(where):
+  """deploy/k8s/replicas for "deploy/k8s/replicas/hpa.yaml#0"."""
+  return where.split("#")[0].rsplit("/", 1)[0]
+
+
+def pod_template(obj):
+  return obj.get("spec", {}).get("template", {})
+
+
+def pod_labels(obj):
+  return pod_template(obj).get("metadata", {}).get("labels", {})
+
+
+def secret_ref(container, env_name):
+  """(Secret, key) that env `env_name` of `container` reads, or None."""
+  for e in container.get("env", []):
+    if e.get("name") == env_name:
+      ref = (e.get("valueFrom") or {}).get("secretKeyRef")
+      return (ref.get("name"), ref.get("key")) if ref else None
+  return None
+
+
+def env_entry(container, env_name):
+  return next((e for e in container.get("env", [])
+               if e.get("name") == env_name), None)
+
+
+def variants_for(folder):
+  """The store configurations a pod of `folder` runs with: its own
+  folder's, or each of STORE_VARIANTS."""
+  return [folder] if folder in STORE_VARIANTS else list(STORE_VARIANTS)
+
+
+def expand(text, container, config_maps, cw, errors):
+  """`text` with $(VAR) replaced as the kubelet does from the container's
+  env: literal values and keys of `config_maps` (one store configuration:
+  name -> ConfigMap). A missing ConfigMap or key expands to "" (check_env
+  reports it); a Secret on the command line is an error."""
+  env = {e.get("name"): e for e in container.get("env", [])}
+
+  def value(m):
+    entry = env.get(m.group(1))
+    if entry is None:
+      errors.append(f"{cw}: $({m.group(1)}) is no env var of the container "
+                    "(the kubelet would pass it as it is)")
+      return m.group(0)
+    if "value" in entry:
+      return str(entry["value"])
+    source = entry.get("valueFrom") or {}
+    if "secretKeyRef" in source:
+      errors.append(f"{cw}: $({m.group(1)}) puts a Secret on the command "
+                    "line (ps, logs); read it from the environment")
+      return ""
+    ref = source.get("configMapKeyRef") or {}
+    data = (config_maps.get(ref.get("name")) or {}).get("data") or {}
+    return str(data.get(ref.get("key"), ""))
+
+  return re.sub(r"\$\((\w+)\)", value, text)
+
+
+def check_resources(cw, c, errors):
+  resources = c.get("resources", {})
+  for kind in ("requests", "limits"):
+    for resource in ("cpu", "memory"):
+      if resource not in resources.get(kind, {}):
+        errors.append(f"{cw}: resources.{kind}.{resource} not set")
+  for resource in ("cpu", "memory"):
+    try:
+      request = parse_quantity(resources["requests"][resource])
+      limit = parse_quantity(resources["limits"][resource])
+    except (KeyError, ValueError):
+      continue
+    if request > limit:
+      errors.append(f"{cw}: {resource} request above its limit")
+
+
+def check_container_security(cw, c, errors):
+  security = c.get("securityContext", {})
+  if security.get("readOnlyRootFilesystem") is not True:
+    errors.append(f"{cw}: securityContext.readOnlyRootFilesystem must be "
+                  "true")
+  if security.get("allowPrivilegeEscalation") is not False:
+    errors.append(f"{cw}: securityContext.allowPrivilegeEscalation must be "
+                  "false")
+
+
+def check_pod_security(where, pod, uid, errors):
   pod_security = pod.get("securityContext", {})
   if pod_security.get("runAsNonRoot") is not True:
     errors.append(f"{where}: pod securityContext.runAsNonRoot must be true")
-  if pod_security.get("runAsUser") != docker.uid:
+  if pod_security.get("runAsUser") != uid:
     errors.append(f"{where}: pod runAsUser {pod_security.get('runAsUser')} is "
-                  f"not the image's USER {docker.uid}")
+                  f"not the image's USER {uid}")
+
+
+def check_mounts(cw, c, volumes, errors):
+  for m in c.get("volumeMounts", []):
+    if m.get("name") not in volumes:
+      errors.append(f"{cw}: volumeMount {m.get('mountPath')} uses unknown "
+                    f"volume {m.get('name')}")
+
+
+def on_empty_dir(path, c, pod):
+  """Whether `path` lies in an emptyDir mounted into container `c`."""
+  volumes = {v.get("name"): v for v in pod.get("volumes", [])}
+  for m in c.get("volumeMounts", []):
+    mount = m.get("mountPath", "").rstrip("/")
+    if path == mount or path.startswith(mount + "/"):
+      if "emptyDir" in volumes.get(m.get("name"), {}):
+        return True
+  return False
+
+
+def check_server_workload(where, obj, services, code, docker, errors,
+                          config_maps=None, tls=False):
+  """Checks the transeg-server pods of a StatefulSet (the embedded store)
+  or a Deployment (the replicas); `tls`: the TLS variant, whose probes are
+  exec probes through transeg-health and whose server runs TLS. Returns
+  (pod labels, container ports, {container name: its flags})."""
+  kind = obj.get("kind")
+  spec = obj.get("spec", {})
+  template = spec.get("template", {})
+  labels = template.get("metadata", {}).get("labels", {})
+  selector = spec.get("selector", {}).get("matchLabels", {})
+  if not labels_match(selector, labels):
+    errors.append(f"{where}: selector {selector} does not match the template "
+                  f"labels {labels}")
+  claims = set()
+  if kind == "StatefulSet":
+    governing = services.get(spec.get("serviceName"))
+    if governing is None:
+      errors.append(f"{where}: serviceName {spec.get('serviceName')!r} is not "
+                    "a Service of deploy/k8s")
+    elif governing.get("spec", {}).get("clusterIP") != "None":
+      errors.append(f"{where}: serviceName must name a headless Service")
+    claims = {c.get("metadata", {}).get("name")
+              for c in spec.get("volumeClaimTemplates", [])}
+    if claims and spec.get("replicas", 1) != 1:
+      errors.append(f"{where}: replicas must be 1 with the embedded store "
+                    "(each replica would get its own PVC)")
+  pod = template.get("spec", {})
+  check_pod_security(where, pod, docker.uid, errors)
   volumes = {v.get("name") for v in pod.get("volumes", [])} | claims
   ports = container_ports(pod)
+  all_flags = {}
   for c in pod.get("containers", []):
     cw = f"{where} container {c.get('name')}"
     mounts = {m.get("mountPath"): m.get("name")
@@ -583,34 +837,15 @@ def check_statefulset(where, sts, services, code, docker, errors,
       if grpc.get("service", "") not in code.grpc_services:
         errors.append(f"{cw}: {probe_name} service {grpc.get('service')!r} is "
                       f"not one of {sorted(code.grpc_services)}")
-    resources = c.get("resources", {})
-    for kind in ("requests", "limits"):
-      for resource in ("cpu", "memory"):
-        if resource not in resources.get(kind, {}):
-          errors.append(f"{cw}: resources.{kind}.{resource} not set")
-    for resource in ("cpu", "memory"):
-      try:
-        request = parse_quantity(resources["requests"][resource])
-        limit = parse_quantity(resources["limits"][resource])
-      except (KeyError, ValueError):
-        continue
-      if request > limit:
-        errors.append(f"{cw}: {resource} request above its limit")
-    security = c.get("securityContext", {})
-    if security.get("readOnlyRootFilesystem") is not True:
-      errors.append(f"{cw}: securityContext.readOnlyRootFilesystem must be "
-                    "true")
-    if security.get("allowPrivilegeEscalation") is not False:
-      errors.append(f"{cw}: securityContext.allowPrivilegeEscalation must be "
-                    "false")
-    for path, name in mounts.items():
-      if name not in volumes:
-        errors.append(f"{cw}: volumeMount {path} uses unknown volume {name}")
-    for path in docker.volumes:
-      if mounts.get(path) not in claims:
-        errors.append(f"{cw}: the image's data VOLUME {path} is not mounted "
-                      "from a volumeClaimTemplate")
-    flags = dict(docker.entrypoint_flags)
+    check_resources(cw, c, errors)
+    check_container_security(cw, c, errors)
+    check_mounts(cw, c, volumes, errors)
+    if kind == "StatefulSet":
+      for path in docker.volumes:
+        if mounts.get(path) not in claims:
+          errors.append(f"{cw}: the image's data VOLUME {path} is not "
+                        "mounted from a volumeClaimTemplate")
+    flags = {} if c.get("command") else dict(docker.entrypoint_flags)
     flags.update(flag_values(c.get("args", []), code, f"{cw} args", errors))
     if tls:
       if not flags.get("tls_cert") or not flags.get("tls_key"):
@@ -618,7 +853,7 @@ def check_statefulset(where, sts, services, code, docker, errors,
       check_mounted_files(f"{cw} args", flags, mounts, pod, config_maps,
                           errors)
     grace = float(flags.get("shutdown_grace_seconds") or
-                  code.flags.get("shutdown_grace_seconds", "0"))
+                  code.flags.get("shutdown_grace_seconds") or "0")
     pre_stop = c.get("lifecycle", {}).get("preStop", {}).get("exec", {})
     command = pre_stop.get("command", [])
     sleep = float(command[1]) if command[:1] == ["sleep"] else 0.0
@@ -627,25 +862,486 @@ def check_statefulset(where, sts, services, code, docker, errors,
       errors.append(f"{where}: terminationGracePeriodSeconds {period} does not "
                     f"outlast the preStop sleep ({sleep:g} s) plus "
                     f"--shutdown_grace_seconds ({grace:g} s)")
-  return pod_labels, ports
+    all_flags[c.get("name")] = flags
+  return labels, ports, all_flags
 
 
-def check_k8s(repo, code, docker, errors):
+def check_deployment(where, dep, flags_by_container, ctx, errors):
+  """What the replicas need beyond the server pod checks: no state of
+  their own, rollouts without a capacity dip, spread over nodes, one shared
+  store with credentials from Secrets."""
+  spec = dep.get("spec", {})
+  labels = pod_labels(dep)
+  selector = spec.get("selector", {}).get("matchLabels", {})
+  for _, sts in ctx.server_statefulsets:
+    if labels_match(selector, pod_labels(sts)):
+      errors.append(f"{where}: selector {selector} also selects the pods of "
+                    f"StatefulSet {sts['metadata']['name']}")
+  if spec.get("replicas", 1) < 2:
+    errors.append(f"{where}: replicas {spec.get('replicas', 1)}; at least 2, "
+                  "so that one serves while another restarts")
+  strategy = spec.get("strategy", {})
+  rolling = strategy.get("rollingUpdate", {})
+  if strategy.get("type", "RollingUpdate") != "RollingUpdate" or \
+      rolling.get("maxUnavailable") not in (0, "0", "0%"):
+    errors.append(f"{where}: strategy must be RollingUpdate with "
+                  "maxUnavailable 0 (a rollout would drop capacity)")
+  if rolling.get("maxSurge") in (0, "0", "0%"):
+    errors.append(f"{where}: maxSurge 0 with maxUnavailable 0 cannot roll out")
+  pod = pod_template(dep).get("spec", {})
+  terms = pod.get("affinity", {}).get("podAntiAffinity", {}).get(
+      "preferredDuringSchedulingIgnoredDuringExecution", [])
+  if not any(t.get("podAffinityTerm", {}).get("topologyKey") ==
+             "kubernetes.io/hostname" and
+             labels_match(t.get("podAffinityTerm", {}).get(
+                 "labelSelector", {}).get("matchLabels", {}), labels)
+             for t in terms):
+    errors.append(f"{where}: no podAntiAffinity term on kubernetes.io/hostname "
+                  "selects the Deployment's pods (replicas may share a node)")
+  for v in pod.get("volumes", []):
+    if not {"emptyDir", "secret", "configMap"} & set(v):
+      errors.append(f"{where}: volume {v.get('name')} is not an emptyDir, "
+                    "Secret or ConfigMap: a replica keeps no state of its own")
+  for c in pod.get("containers", []):
+    cw = f"{where} container {c.get('name')}"
+    flags = flags_by_container.get(c.get("name"), {})
+    if not on_empty_dir("/tmp", c, pod):
+      errors.append(f"{cw}: /tmp is not an emptyDir (the root filesystem is "
+                    "read-only)")
+    if env_entry(c, "HOSTNAME") is not None:
+      errors.append(f"{cw}: env HOSTNAME overrides the pod's name, which "
+                    "--replica_id defaults to")
+    if "replica_id" in flags:
+      errors.append(f"{cw}: --replica_id is the same in every pod of a "
+                    "Deployment; leave it to HOSTNAME (the pod's name)")
+    env_names = {e.get("name") for e in c.get("env", [])}
+    if not {"PGPASSWORD", "PGPASSFILE"} & env_names:
+      errors.append(f"{cw}: no PGPASSWORD (or PGPASSFILE) for --store")
+    if "s3_credentials_file" not in flags and \
+        not {"AWS_ACCESS_KEY_ID", "AWS_SECRET_ACCESS_KEY"} <= env_names:
+      errors.append(f"{cw}: no AWS_ACCESS_KEY_ID and AWS_SECRET_ACCESS_KEY "
+                    "(or --s3_credentials_file) for --blobs")
+    for flag, what in (("store", "postgres://..."), ("blobs", "s3://BUCKET")):
+      if not flags.get(flag):
+        errors.append(f"{cw}: needs --{flag} {what}: replicas share one "
+                      "store, and the default is each pod's own")
+    for variant in STORE_VARIANTS:
+      maps = ctx.config_maps_by_folder.get(variant, {})
+      values = {f: expand(flags[f], c, maps, cw, errors)
+                for f in ("store", "blobs", "s3_endpoint", "s3_region")
+                if flags.get(f)}
+      vw = f"{cw} with {variant}"
+      if "store" in values:
+        check_store_uri(vw, c, values["store"], variant, ctx, errors)
+      if "blobs" in values:
+        check_blobs(vw, values["blobs"], errors)
+      if "s3_endpoint" in values:
+        check_s3_endpoint(vw, c, values["s3_endpoint"],
+                          values.get("s3_region") or "us-east-1", variant,
+                          ctx, errors)
+
+
+def is_bucket_name(name):
+  """S3's bucket naming rules, as core/store/store_location.cc has them."""
+  return bool(re.fullmatch(r"[a-z0-9][a-z0-9.-]{1,61}[a-z0-9]", name))
+
+
+def bucket_of(blobs):
+  return (blobs or "").removeprefix("s3://").split("/", 1)[0]
+
+
+def trial_target(vw, flag, host, port, ctx, errors):
+  """The StatefulSet behind Service `host`:`port` of the trial folder."""
+  svc = ctx.services_by_folder.get(TRIAL, {}).get(host)
+  if svc is None:
+    errors.append(f"{vw}: {flag} host {host} names no Service of {TRIAL}")
+    return None
+  if port not in [p.get("port") for p in svc["spec"].get("ports", [])]:
+    errors.append(f"{vw}: {flag} port {port} is not a port of Service {host}")
+    return None
+  selected = [obj for w, obj in ctx.workloads if folder_of(w) == TRIAL and
+              labels_match(svc["spec"].get("selector"), pod_labels(obj))]
+  return selected[0] if selected else None
+
+
+def first_container(obj):
+  containers = pod_template(obj).get("spec", {}).get("containers", [])
+  return containers[0] if containers else {}
+
+
+def check_store_uri(vw, c, uri, variant, ctx, errors):
+  """--store: a libpq URI without a password, with sslmode; in the trial,
+  the PostgreSQL StatefulSet's Service, user, database and password."""
+  u = urllib.parse.urlsplit(uri)
+  if u.scheme not in ("postgres", "postgresql") or not u.hostname:
+    errors.append(f"{vw}: --store {uri!r} is not a postgres://USER@HOST:PORT/DB"
+                  " URI")
+    return
+  query = urllib.parse.parse_qs(u.query)
+  if u.password is not None or "password" in query:
+    errors.append(f"{vw}: --store has a password in the URI; PGPASSWORD from "
+                  "a Secret holds it")
+  database = u.path.lstrip("/")
+  if not u.username or not database:
+    errors.append(f"{vw}: --store {uri!r} names no user or no database")
+  sslmode = query.get("sslmode", [None])[0]
+  if sslmode is None:
+    errors.append(f"{vw}: --store sets no sslmode (libpq's default, prefer, "
+                  "falls back to plaintext silently)")
+  elif variant != TRIAL and sslmode not in ("require", "verify-ca",
+                                            "verify-full"):
+    errors.append(f"{vw}: --store sslmode={sslmode} leaves the traffic to an "
+                  "external PostgreSQL unencrypted; use require, verify-ca or "
+                  "verify-full")
+  if variant != TRIAL:
+    return
+  try:
+    port = u.port or 5432
+  except ValueError:
+    errors.append(f"{vw}: --store {uri!r} has a bad port")
+    return
+  target = trial_target(vw, "--store", u.hostname, port, ctx, errors)
+  if target is None:
+    return
+  pg = first_container(target)
+  if pg.get("image") != POSTGRES_IMAGE:
+    errors.append(f"{vw}: --store Service {u.hostname} is not in front of "
+                  "the PostgreSQL StatefulSet")
+    return
+  user = (env_entry(pg, "POSTGRES_USER") or {}).get("value", "postgres")
+  db = (env_entry(pg, "POSTGRES_DB") or {}).get("value", user)
+  if u.username != user:
+    errors.append(f"{vw}: --store user {u.username} is not POSTGRES_USER "
+                  f"{user} of {target['metadata']['name']}")
+  if database != db:
+    errors.append(f"{vw}: --store database {database} is not POSTGRES_DB {db} "
+                  f"of {target['metadata']['name']}")
+  if secret_ref(c, "PGPASSWORD") != secret_ref(pg, "POSTGRES_PASSWORD"):
+    errors.append(f"{vw}: PGPASSWORD {secret_ref(c, 'PGPASSWORD')} is not the "
+                  f"POSTGRES_PASSWORD {secret_ref(pg, 'POSTGRES_PASSWORD')} of "
+                  f"{target['metadata']['name']}")
+
+
+def check_blobs(vw, blobs, errors):
+  if blobs.startswith("file:"):
+    errors.append(f"{vw}: --blobs {blobs} is a directory per pod; replicas "
+                  "share one bucket (s3://)")
+  elif not re.fullmatch(r"s3://[^/]+(/.*)?", blobs) or \
+      not is_bucket_name(bucket_of(blobs)):
+    errors.append(f"{vw}: --blobs {blobs!r} is not s3://BUCKET[/PREFIX] with "
+                  "an S3 bucket name")
+
+
+def check_s3_endpoint(vw, c, endpoint, region, variant, ctx, errors):
+  """--s3_endpoint: scheme://host[:port]; in the trial, the Swift
+  StatefulSet's Service, its s3api location and its tempauth key."""
+  m = re.fullmatch(r"(https?)://([A-Za-z0-9.-]+)(?::(\d+))?/?", endpoint)
+  if m is None:
+    errors.append(f"{vw}: --s3_endpoint {endpoint!r} is not "
+                  "scheme://host[:port]")
+    return
+  if variant != TRIAL:
+    return
+  port = int(m.group(3) or (443 if m.group(1) == "https" else 80))
+  target = trial_target(vw, "--s3_endpoint", m.group(2), port, ctx, errors)
+  if target is None:
+    return
+  swift = first_container(target)
+  if swift.get("image", "").split(":")[0] != SWIFT_IMAGE:
+    errors.append(f"{vw}: --s3_endpoint Service {m.group(2)} is not in front "
+                  "of the Swift StatefulSet")
+    return
+  if region != ctx.swift.location:
+    errors.append(f"{vw}: --s3_region {region} is not the s3api location "
+                  f"{ctx.swift.location} of deploy/swift/proxy-server.conf "
+                  "(it refuses other signatures)")
+  for mine, theirs in (("AWS_ACCESS_KEY_ID", "S3_ACCESS_KEY_ID"),
+                       ("AWS_SECRET_ACCESS_KEY", "S3_SECRET_ACCESS_KEY")):
+    if secret_ref(c, mine) != secret_ref(swift, theirs):
+      errors.append(f"{vw}: {mine} {secret_ref(c, mine)} is not the key "
+                    f"{theirs} {secret_ref(swift, theirs)} that "
+                    f"{target['metadata']['name']} accepts")
+
+
+def check_env(cw, c, folder, ctx, errors):
+  """Credentials only from Secrets that docs/deploy.md makes; every
+  ConfigMap key in each store configuration the pod runs with."""
+  for e in c.get("env", []):
+    name = e.get("name")
+    source = e.get("valueFrom") or {}
+    if name in CREDENTIAL_ENVS and "secretKeyRef" not in source:
+      errors.append(f"{cw}: env {name} is a credential; it must come from a "
+                    "Secret (secretKeyRef), not a literal value")
+    ref = source.get("secretKeyRef")
+    if ref and (ref.get("name"), ref.get("key")) not in ctx.docs_secrets:
+      errors.append(f"{cw}: env {name} reads Secret {ref.get('name')} key "
+                    f"{ref.get('key')}, which no `kubectl create secret "
+                    "generic` of docs/deploy.md makes")
+    ref = source.get("configMapKeyRef")
+    if ref:
+      for variant in variants_for(folder):
+        config_map = ctx.config_maps_by_folder.get(variant, {}).get(
+            ref.get("name"))
+        if config_map is None:
+          errors.append(f"{cw}: env {name}: ConfigMap {ref.get('name')} is not "
+                        f"in {variant}")
+        elif ref.get("key") not in (config_map.get("data") or {}):
+          errors.append(f"{cw}: env {name}: key {ref.get('key')} is not in "
+                        f"ConfigMap {ref.get('name')} of {variant}")
+
+
+def check_secret_volumes(where, pod, ctx, errors):
+  made = {name for name, _ in ctx.docs_secrets}
+  for v in pod.get("volumes", []):
+    name = (v.get("secret") or {}).get("secretName")
+    if name is not None and name not in made:
+      errors.append(f"{where}: volume {v.get('name')} mounts Secret {name}, "
+                    "which no `kubectl create secret generic` of "
+                    "docs/deploy.md makes")
+
+
+def check_backing_statefulset(where, sts, ctx, errors):
+  """PostgreSQL or Swift of the trial: selector, Service, probes on its
+  ports, resources, non-root read-only pod, data on a claim, credentials."""
+  spec = sts.get("spec", {})
+  labels = pod_labels(sts)
+  selector = spec.get("selector", {}).get("matchLabels", {})
+  if not labels_match(selector, labels):
+    errors.append(f"{where}: selector {selector} does not match the template "
+                  f"labels {labels}")
+  svc = ctx.services_by_folder.get(folder_of(where), {}).get(
+      spec.get("serviceName"))
+  if svc is None or not labels_match(svc["spec"].get("selector"), labels):
+    errors.append(f"{where}: serviceName {spec.get('serviceName')!r} is not a "
+                  "Service of its folder selecting its pods")
+  claims = {c.get("metadata", {}).get("name")
+            for c in spec.get("volumeClaimTemplates", [])}
+  if not claims:
+    errors.append(f"{where}: no volumeClaimTemplate; the data would go with "
+                  "the pod")
+  pod = pod_template(sts).get("spec", {})
+  image = first_container(sts).get("image", "")
+  if image.split(":")[0] == SWIFT_IMAGE:
+    kind, uid = "swift", ctx.swift.uid
+  elif image.split(":")[0] == "postgres":
+    kind, uid = "postgres", POSTGRES_UID
+    if image != POSTGRES_IMAGE:
+      errors.append(f"{where}: image {image} is not {POSTGRES_IMAGE}")
+  else:
+    errors.append(f"{where}: image {image!r} is neither transeg, "
+                  f"{POSTGRES_IMAGE} nor {SWIFT_IMAGE} (deploy/swift)")
+    return
+  check_pod_security(where, pod, uid, errors)
+  volumes = {v.get("name") for v in pod.get("volumes", [])} | claims
+  ports = container_ports(pod)
+  for c in pod.get("containers", []):
+    cw = f"{where} container {c.get('name')}"
+    for probe_name in ("readinessProbe", "livenessProbe"):
+      probe = c.get(probe_name)
+      if probe is None:
+        errors.append(f"{cw}: no {probe_name}")
+        continue
+      port = (probe.get("httpGet") or probe.get("tcpSocket") or {}).get("port")
+      if port is not None and port not in ports:
+        errors.append(f"{cw}: {probe_name} port {port!r} is not a "
+                      "containerPort")
+    check_resources(cw, c, errors)
+    check_container_security(cw, c, errors)
+    check_mounts(cw, c, volumes, errors)
+    mounts = {m.get("mountPath", "").rstrip("/"): m.get("name")
+              for m in c.get("volumeMounts", [])}
+    if kind == "postgres":
+      pgdata = (env_entry(c, "PGDATA") or {}).get(
+          "value", "/var/lib/postgresql/data")
+      if not any(pgdata == path or pgdata.startswith(path + "/")
+                 for path, name in mounts.items() if name in claims):
+        errors.append(f"{cw}: PGDATA {pgdata} is not on the "
+                      "volumeClaimTemplate")
+      if secret_ref(c, "POSTGRES_PASSWORD") is None:
+        errors.append(f"{cw}: no POSTGRES_PASSWORD from a Secret (the image "
+                      "does not initialise without one)")
+    else:
+      if ctx.swift.port not in ports:
+        errors.append(f"{cw}: the proxy's bind_port {ctx.swift.port} "
+                      "(deploy/swift/proxy-server.conf) is not a containerPort")
+      if mounts.get(ctx.swift.data_dir) not in claims:
+        errors.append(f"{cw}: the image's data VOLUME {ctx.swift.data_dir} is "
+                      "not mounted from a volumeClaimTemplate")
+      if not on_empty_dir(ctx.swift.run_dir, c, pod):
+        errors.append(f"{cw}: SWIFT_RUN_DIR {ctx.swift.run_dir} is not on an "
+                      "emptyDir (the root filesystem is read-only)")
+      for name in ("S3_ACCESS_KEY_ID", "S3_SECRET_ACCESS_KEY"):
+        if secret_ref(c, name) is None:
+          errors.append(f"{cw}: no {name} from a Secret (tempauth's user)")
+
+
+def check_job(where, job, ctx, code, docker, errors):
+  """The store migration (the transeg image) or the trial's bucket Job (the
+  Swift image)."""
+  pod = pod_template(job).get("spec", {})
+  if pod.get("restartPolicy") not in ("Never", "OnFailure"):
+    errors.append(f"{where}: restartPolicy must be Never or OnFailure")
+  volumes = {v.get("name"): v for v in pod.get("volumes", [])}
+  image = first_container(job).get("image", "").split(":")[0]
+  if image == "transeg":
+    check_pod_security(where, pod, docker.uid, errors)
+  elif image == SWIFT_IMAGE:
+    check_pod_security(where, pod, ctx.swift.uid, errors)
+  else:
+    errors.append(f"{where}: image {image!r} is neither transeg nor "
+                  f"{SWIFT_IMAGE}")
+    return
+  for c in pod.get("containers", []):
+    cw = f"{where} container {c.get('name')}"
+    check_resources(cw, c, errors)
+    check_container_security(cw, c, errors)
+    check_mounts(cw, c, set(volumes), errors)
+    if image == "transeg":
+      check_migration(cw, c, volumes, ctx, code, docker, errors)
+    else:
+      check_bucket_job(cw, c, folder_of(where), ctx, errors)
+
+
+def check_migration(cw, c, volumes, ctx, code, docker, errors):
+  """transeg-server --migrate_store=sqlite:DIR, DIR the StatefulSet's
+  claim, into exactly the replicas' store."""
+  if c.get("command") not in (None, ["transeg-server"]):
+    errors.append(f"{cw}: command must be [transeg-server]")
+  flags = {} if c.get("command") else dict(docker.entrypoint_flags)
+  flags.update(flag_values(c.get("args", []), code, f"{cw} args", errors))
+  source = flags.get("migrate_store") or ""
+  if not source.startswith("sqlite:"):
+    errors.append(f"{cw}: needs --migrate_store=sqlite:DIR, the embedded store "
+                  "to copy")
+  else:
+    directory = source[len("sqlite:"):].rstrip("/")
+    mounts = {m.get("mountPath", "").rstrip("/"): m.get("name")
+              for m in c.get("volumeMounts", [])}
+    claim = (volumes.get(mounts.get(directory)) or {}).get(
+        "persistentVolumeClaim", {}).get("claimName")
+    if claim is None:
+      errors.append(f"{cw}: --migrate_store {source}: {directory} is not a "
+                    "mounted PersistentVolumeClaim")
+    elif claim not in ctx.server_claims:
+      errors.append(f"{cw}: --migrate_store reads claim {claim}, not the "
+                    f"StatefulSet's {sorted(ctx.server_claims)}")
+  replicas = ctx.replica_container
+  if replicas is None:
+    return
+  for flag in ("store", "blobs", "s3_endpoint", "s3_region"):
+    mine, theirs = flags.get(flag), ctx.replica_flags.get(flag)
+    if mine != theirs:
+      errors.append(f"{cw}: --{flag} {mine!r} is not the replicas' {theirs!r} "
+                    "(deploy/k8s/replicas): it would fill another store")
+      continue
+    for var in re.findall(r"\$\((\w+)\)", mine or ""):
+      if env_entry(c, var) != env_entry(replicas, var):
+        errors.append(f"{cw}: env {var} is not the replicas'")
+  for name in ("PGPASSWORD", "AWS_ACCESS_KEY_ID", "AWS_SECRET_ACCESS_KEY"):
+    if secret_ref(c, name) != secret_ref(replicas, name):
+      errors.append(f"{cw}: env {name} {secret_ref(c, name)} is not the "
+                    f"replicas' {secret_ref(replicas, name)}")
+
+
+def check_bucket_job(cw, c, folder, ctx, errors):
+  """make-bucket ENDPOINT BUCKET REGION of the store configuration, with
+  the replicas' access key."""
+  command = c.get("command") or []
+  if command[:1] != ["make-bucket"] or \
+      ctx.swift.copies.get("/usr/local/bin/make-bucket") != "make-bucket.sh":
+    errors.append(f"{cw}: command must run make-bucket (make-bucket.sh, which "
+                  "deploy/swift/Dockerfile copies to /usr/local/bin)")
+    return
+  for variant in variants_for(folder):
+    maps = ctx.config_maps_by_folder.get(variant, {})
+    args = [expand(a, c, maps, cw, errors) for a in command[1:]]
+    data = (maps.get("transeg-store") or {}).get("data") or {}
+    got = [args[0] if args else None, bucket_of(args[1] if len(args) > 1
+                                                else None),
+           args[2] if len(args) > 2 else "us-east-1"]
+    want = [data.get("s3_endpoint"), bucket_of(data.get("blobs")),
+            data.get("s3_region", "us-east-1")]
+    if got != want:
+      errors.append(f"{cw}: make-bucket {got} is not the endpoint, bucket and "
+                    f"region {want} of ConfigMap transeg-store in {variant}")
+  if ctx.replica_container is not None:
+    for name in ("AWS_ACCESS_KEY_ID", "AWS_SECRET_ACCESS_KEY"):
+      if secret_ref(c, name) != secret_ref(ctx.replica_container, name):
+        errors.append(f"{cw}: env {name} {secret_ref(c, name)} is not the "
+                      f"replicas' {secret_ref(ctx.replica_container, name)}")
+
+
+def check_pdb(where, pdb, ctx, errors):
+  """Selects exactly the replicas' pods and lets one go at minReplicas."""
+  spec = pdb.get("spec", {})
+  selector = spec.get("selector", {}).get("matchLabels", {})
+  targets = [d for _, d in ctx.deployments
+             if labels_match(selector, pod_labels(d))]
+  for _, sts in ctx.server_statefulsets:
+    if labels_match(selector, pod_labels(sts)):
+      errors.append(f"{where}: selector {selector} also selects the pod of "
+                    f"StatefulSet {sts['metadata']['name']}")
+  if not targets:
+    errors.append(f"{where}: selector {selector} selects no Deployment's pods")
+    return
+  name = targets[0]["metadata"]["name"]
+  floor = ctx.hpa_min.get(name, targets[0].get("spec", {}).get("replicas", 1))
+  budgets = {"minAvailable", "maxUnavailable"} & set(spec)
+  if len(budgets) != 1:
+    errors.append(f"{where}: set one of minAvailable and maxUnavailable")
+  value = spec.get("maxUnavailable")
+  if isinstance(value, int) and not 1 <= value < floor:
+    errors.append(f"{where}: maxUnavailable {value} at minReplicas {floor}: "
+                  "must let at least one pod go and keep one")
+  value = spec.get("minAvailable")
+  if isinstance(value, int) and not 1 <= value < floor:
+    errors.append(f"{where}: minAvailable {value} at minReplicas {floor}: "
+                  "it blocks every eviction (drains hang) or protects nothing")
+
+
+def check_k8s(repo, code, docker, swift, errors):
   objects, patches = load_k8s(repo, errors)
   by_kind = {}
   for where, doc in objects:
     by_kind.setdefault(doc["kind"], []).append((where, doc))
   services = {d["metadata"]["name"]: d for _, d in by_kind.get("Service", [])}
-  config_maps = {d["metadata"]["name"]: d
-                 for _, d in by_kind.get("ConfigMap", [])}
+  ctx = types.SimpleNamespace(
+      swift=swift, docs_secrets=documented_secrets(repo),
+      services_by_folder={}, config_maps_by_folder={},
+      workloads=by_kind.get("StatefulSet", []) + by_kind.get("Deployment", []),
+      deployments=by_kind.get("Deployment", []), server_statefulsets=[],
+      replica_container=None, replica_flags={}, server_claims=set(),
+      hpa_min={})
+  for where, svc in by_kind.get("Service", []):
+    ctx.services_by_folder.setdefault(folder_of(where), {})[
+        svc["metadata"]["name"]] = svc
+  config_maps = {}
   for where, config_map in by_kind.get("ConfigMap", []):
-    check_tokens(where, config_map, errors)
+    if folder_of(where) in STORE_VARIANTS:
+      ctx.config_maps_by_folder.setdefault(folder_of(where), {})[
+          config_map["metadata"]["name"]] = config_map
+    else:
+      config_maps[config_map["metadata"]["name"]] = config_map
+      check_tokens(where, config_map, errors)
+  for variant in STORE_VARIANTS:
+    if "transeg-store" not in ctx.config_maps_by_folder.get(variant, {}):
+      errors.append(f"{variant}: no ConfigMap transeg-store")
   statefulsets = {}
+  backing = []
   if not by_kind.get("StatefulSet"):
     errors.append("deploy/k8s: no StatefulSet")
   for where, sts in by_kind.get("StatefulSet", []):
+    if pod_labels(sts).get("app.kubernetes.io/component") != "server":
+      backing.append((where, sts))
+      continue
+    ctx.server_statefulsets.append((where, sts))
     statefulsets[sts["metadata"]["name"]] = (
-        sts, *check_statefulset(where, sts, services, code, docker, errors))
+        sts, *check_server_workload(where, sts, services, code, docker,
+                                    errors))
+    for claim in sts["spec"].get("volumeClaimTemplates", []):
+      for i in range(sts["spec"].get("replicas", 1)):
+        ctx.server_claims.add(f"{claim['metadata']['name']}-"
+                              f"{sts['metadata']['name']}-{i}")
   for where, patch in patches:
     base = statefulsets.get((patch.get("metadata") or {}).get("name"))
     if patch.get("kind") != "StatefulSet" or base is None:
@@ -663,38 +1359,78 @@ def check_k8s(repo, code, docker, errors):
       if merged_c.get("args", [])[:len(base_args)] != base_args:
         errors.append(f"{where}: container {merged_c.get('name')} args do not "
                       f"start with the base args {base_args}")
-    check_statefulset(f"{where} merged", merged, services, code, docker,
-                      errors, config_maps, tls=True)
+    check_server_workload(f"{where} merged", merged, services, code, docker,
+                          errors, config_maps, tls=True)
+    check_secret_volumes(f"{where} merged", pod_template(merged).get("spec", {}),
+                         ctx, errors)
+  for where, hpa in by_kind.get("HorizontalPodAutoscaler", []):
+    ref = hpa.get("spec", {}).get("scaleTargetRef", {})
+    if ref.get("kind") == "Deployment":
+      ctx.hpa_min[ref.get("name")] = hpa["spec"].get("minReplicas", 1)
+  deployment_flags = []
+  for where, dep in ctx.deployments:
+    _, _, flags = check_server_workload(where, dep, services, code, docker,
+                                        errors)
+    deployment_flags.append((where, dep, flags))
+    if ctx.replica_container is None:
+      ctx.replica_container = first_container(dep)
+      ctx.replica_flags = flags.get(ctx.replica_container.get("name"), {})
+  if not ctx.deployments:
+    errors.append("deploy/k8s/replicas: no Deployment")
+  for where, dep, flags in deployment_flags:
+    check_deployment(where, dep, flags, ctx, errors)
+  for where, sts in backing:
+    check_backing_statefulset(where, sts, ctx, errors)
+  for where, job in by_kind.get("Job", []):
+    check_job(where, job, ctx, code, docker, errors)
+  for where, obj in ctx.workloads + by_kind.get("Job", []):
+    pod = pod_template(obj).get("spec", {})
+    check_secret_volumes(where, pod, ctx, errors)
+    for c in pod.get("containers", []):
+      check_env(f"{where} container {c.get('name')}", c, folder_of(where), ctx,
+                errors)
   for where, svc in by_kind.get("Service", []):
     spec = svc.get("spec", {})
-    selected = [s for s in statefulsets.values()
-                if labels_match(spec.get("selector"), s[1])]
+    selected = [(w, obj) for w, obj in ctx.workloads
+                if labels_match(spec.get("selector"), pod_labels(obj))]
     if not selected:
       errors.append(f"{where}: selector {spec.get('selector')} selects no "
-                    "StatefulSet's pods")
+                    "StatefulSet's or Deployment's pods")
       continue
-    for port in spec.get("ports", []):
-      if port.get("targetPort", port.get("port")) not in selected[0][2]:
-        errors.append(f"{where}: port {port.get('name')} targetPort "
-                      f"{port.get('targetPort')!r} is not a containerPort")
+    for _, obj in selected:
+      ports = container_ports(pod_template(obj).get("spec", {}))
+      for port in spec.get("ports", []):
+        if port.get("targetPort", port.get("port")) not in ports:
+          errors.append(f"{where}: port {port.get('name')} targetPort "
+                        f"{port.get('targetPort')!r} is not a containerPort of "
+                        f"{obj['kind']} {obj['metadata']['name']}")
   for where, hpa in by_kind.get("HorizontalPodAutoscaler", []):
     spec = hpa.get("spec", {})
     ref = spec.get("scaleTargetRef", {})
-    target = statefulsets.get(ref.get("name"))
-    if ref.get("kind") != "StatefulSet" or target is None:
-      errors.append(f"{where}: scaleTargetRef {ref} is not the StatefulSet")
+    deployments = {d["metadata"]["name"]: d for _, d in ctx.deployments}
+    if ref.get("kind") == "Deployment" and ref.get("name") in deployments:
+      if spec.get("minReplicas", 1) < 2:
+        errors.append(f"{where}: minReplicas {spec.get('minReplicas', 1)} "
+                      "below 2: one replica down would stop the service")
+    else:
+      target = statefulsets.get(ref.get("name"))
+      if ref.get("kind") != "StatefulSet" or target is None:
+        errors.append(f"{where}: scaleTargetRef {ref} is not the StatefulSet "
+                      "or the Deployment of deploy/k8s")
+      if target is not None and \
+          target[0]["spec"].get("volumeClaimTemplates") and \
+          spec.get("maxReplicas") != 1:
+        errors.append(f"{where}: maxReplicas {spec.get('maxReplicas')} with "
+                      "the embedded store (volumeClaimTemplates); must be 1")
     if spec.get("minReplicas", 1) > spec.get("maxReplicas", 0):
       errors.append(f"{where}: minReplicas above maxReplicas")
-    if target is not None and \
-        target[0]["spec"].get("volumeClaimTemplates") and \
-        spec.get("maxReplicas") != 1:
-      errors.append(f"{where}: maxReplicas {spec.get('maxReplicas')} with the "
-                    "embedded store (volumeClaimTemplates); must be 1")
     for metric in spec.get("metrics", []):
       name = metric.get("pods", {}).get("metric", {}).get("name")
       if metric.get("type") == "Pods" and name not in code.families:
         errors.append(f"{where}: Pods metric {name} is not a family of "
                       "server/ops/telemetry.cc")
+  for where, pdb in by_kind.get("PodDisruptionBudget", []):
+    check_pdb(where, pdb, ctx, errors)
   for where, monitor in by_kind.get("ServiceMonitor", []):
     spec = monitor.get("spec", {})
     selector = spec.get("selector", {}).get("matchLabels", {})
@@ -914,18 +1650,9 @@ def check_dockerfile(repo, code, binaries, errors):
   path = os.path.join(repo, "deploy/Dockerfile")
   text = read(path)
   docker = Dockerfile(text)
-  # Parser directives are `# name=value` comments before anything else.
-  # `syntax` makes BuildKit fetch the named frontend image first (from
-  # Docker Hub for docker/dockerfile:1): the build then fails without a
-  # registry, and the built-in frontend of Docker >= 20.10 has the
-  # RUN --mount syntax anyway.
-  for line in text.splitlines():
-    m = re.match(r"#\s*(\w+)\s*=", line)
-    if not m:
-      break
-    if m.group(1).lower() == "syntax":
-      errors.append("Dockerfile: a `# syntax=` directive pulls the frontend "
-                    "image from a registry before the build")
+  if syntax_directive(text):
+    errors.append("Dockerfile: a `# syntax=` directive pulls the frontend "
+                  "image from a registry before the build")
   stages = [a.split() for a in docker.all("FROM")]
   if len(stages) < 2 or stages[0][0] != "debian:12" or \
       stages[-1][0] != "debian:12-slim":
@@ -1038,11 +1765,153 @@ def check_dockerfile(repo, code, binaries, errors):
   return docker
 
 
+def syntax_directive(text):
+  """Whether `text` (a Dockerfile) starts with a `# syntax=` parser
+  directive: BuildKit then fetches that frontend image (from Docker Hub for
+  docker/dockerfile:1) before anything else, which fails without a
+  registry, and the built-in frontend of Docker >= 20.10 has the
+  RUN --mount syntax anyway."""
+  for line in text.splitlines():
+    m = re.match(r"#\s*(\w+)\s*=", line)
+    if not m:
+      return False
+    if m.group(1).lower() == "syntax":
+      return True
+  return False
+
+
+def check_swift_image(repo, errors):
+  """deploy/swift: the all-in-one Swift image of the in-cluster trial.
+  Returns what the manifests must agree with: uid, the proxy's port and
+  s3api location, the data and run directories of swift-aio.sh, and the
+  files COPY puts in the image (destination -> source)."""
+  base = os.path.join(repo, "deploy/swift")
+  where = "deploy/swift/Dockerfile"
+  info = types.SimpleNamespace(uid=None, port=None, location="us-east-1",
+                               data_dir=None, run_dir=None, copies={})
+  text = read(os.path.join(base, "Dockerfile"))
+  if syntax_directive(text):
+    errors.append(f"{where}: a `# syntax=` directive pulls the frontend image "
+                  "from a registry before the build")
+  docker = Dockerfile(text)
+  if [a.split()[0] for a in docker.all("FROM")] != ["debian:12-slim"]:
+    errors.append(f"{where}: must be one stage FROM debian:12-slim")
+  for args in docker.all("COPY"):
+    words = [w for w in args.split() if not w.startswith("--")]
+    destination = words[-1] if words else ""
+    for source in words[:-1]:
+      path = os.path.join(base, source)
+      if not os.path.isfile(path):
+        errors.append(f"{where}: COPY source {source} does not exist in "
+                      "deploy/swift (the build context)")
+        continue
+      target = destination + os.path.basename(source) \
+          if destination.endswith("/") else destination
+      info.copies[target] = source
+      if source.endswith(".sh") and not os.access(path, os.X_OK):
+        errors.append(f"{where}: {source} is not executable (COPY keeps the "
+                      "file's mode)")
+  installs = [r for r in docker.all("RUN") if "apt-get install" in r]
+  packages = runtime_packages(installs[-1]) if installs else []
+  for package in packages:
+    if package.endswith("-dev"):
+      errors.append(f"{where}: package {package} is a -dev package")
+  for package in sorted(SWIFT_PACKAGES - set(packages)):
+    errors.append(f"{where}: lacks package {package} (swift-aio.sh and "
+                  "make-bucket.sh run what it provides)")
+  known = apt_candidates(tuple(packages))
+  if known is not None:
+    for package in packages:
+      if package not in known:
+        errors.append(f"{where}: package {package} is not a Debian package "
+                      "(apt-cache policy)")
+  users = docker.all("USER")
+  uid = users[-1].split(":")[0] if users else "0"
+  if not uid.isdigit() or int(uid) == 0:
+    errors.append(f"{where}: USER must be a numeric uid other than 0 (the "
+                  "kubelet checks runAsNonRoot on numbers)")
+  else:
+    info.uid = int(uid)
+  script = read(os.path.join(base, "swift-aio.sh"))
+
+  def default(variable):
+    m = re.search(r"\$\{" + variable + r":-([^}]+)\}", script)
+    return m.group(1) if m else None
+
+  conf_src = default("SWIFT_CONF_SRC")
+  info.data_dir = default("SWIFT_DATA_DIR")
+  info.run_dir = default("SWIFT_RUN_DIR")
+  if info.data_dir not in " ".join(docker.all("VOLUME")).split():
+    errors.append(f"{where}: VOLUME is not swift-aio.sh's SWIFT_DATA_DIR "
+                  f"{info.data_dir}")
+  if info.copies.get("/etc/swift/swift.conf") != "swift.conf":
+    errors.append(f"{where}: swift.conf must go to /etc/swift/swift.conf "
+                  "(Swift reads it from there only)")
+  for name in ("account", "container", "object", "proxy"):
+    if info.copies.get(f"{conf_src}/{name}-server.conf") != \
+        f"{name}-server.conf":
+      errors.append(f"{where}: {name}-server.conf is not copied to "
+                    f"{conf_src}/, where swift-aio.sh reads it")
+  entrypoints = docker.all("ENTRYPOINT")
+  try:
+    entrypoint = json.loads(entrypoints[-1]) if entrypoints else []
+  except json.JSONDecodeError:
+    entrypoint = []
+  if not entrypoint or \
+      info.copies.get(f"/usr/local/bin/{entrypoint[0]}") != "swift-aio.sh":
+    errors.append(f"{where}: ENTRYPOINT must run swift-aio.sh (exec form), "
+                  "copied to /usr/local/bin")
+  if info.copies.get("/usr/local/bin/make-bucket") != "make-bucket.sh":
+    errors.append(f"{where}: make-bucket.sh is not copied to "
+                  "/usr/local/bin/make-bucket (the bucket Job runs it)")
+
+  def load(name):
+    conf = configparser.ConfigParser(interpolation=None)
+    try:
+      conf.read_string(read(os.path.join(base, name)))
+    except (OSError, configparser.Error) as e:
+      errors.append(f"deploy/swift/{name}: does not parse: {e}")
+    return conf
+
+  proxy = load("proxy-server.conf")
+  try:
+    info.port = proxy.getint("DEFAULT", "bind_port")
+  except (configparser.Error, ValueError):
+    errors.append("deploy/swift/proxy-server.conf: no bind_port")
+  if str(info.port) not in " ".join(docker.all("EXPOSE")).split():
+    errors.append(f"{where}: EXPOSE {info.port} (the proxy's bind_port) "
+                  "missing")
+  pipeline = proxy.get("pipeline:main", "pipeline", fallback="").split()
+  needed = ["healthcheck", "cache", "s3api", "tempauth"]
+  for name in needed:
+    if name not in pipeline:
+      errors.append(f"deploy/swift/proxy-server.conf: the pipeline lacks "
+                    f"{name}")
+  if set(needed) <= set(pipeline) and not (
+      pipeline.index("cache") < pipeline.index("s3api") <
+      pipeline.index("tempauth")):
+    errors.append("deploy/swift/proxy-server.conf: the pipeline must run "
+                  "cache, then s3api, then tempauth")
+  sections = re.findall(r"^\[([^\]]+)\]",
+                        read(os.path.join(base, "proxy-server.conf")), re.M)
+  if sections[-1:] != ["filter:tempauth"]:
+    errors.append("deploy/swift/proxy-server.conf: [filter:tempauth] must be "
+                  "the last section (swift-aio.sh appends the user to it)")
+  info.location = proxy.get("filter:s3api", "location", fallback="us-east-1")
+  for name in ("account", "container", "object"):
+    conf = load(f"{name}-server.conf")
+    if conf.get("DEFAULT", "bind_ip", fallback=None) != "127.0.0.1":
+      errors.append(f"deploy/swift/{name}-server.conf: bind_ip must be "
+                    "127.0.0.1 (only the proxy is reachable)")
+  return info
+
+
 def validate(repo, binaries):
   errors = []
   code = Code(repo)
   docker = check_dockerfile(repo, code, binaries, errors)
-  hpa_metrics = check_k8s(repo, code, docker, errors)
+  swift = check_swift_image(repo, errors)
+  hpa_metrics = check_k8s(repo, code, docker, swift, errors)
   check_prometheus(repo, code, hpa_metrics, errors)
   check_grafana(repo, code, errors)
   return errors
@@ -1168,7 +2037,7 @@ BREAKS = [
 
 # What the validator reads besides deploy/, copied for the self-test.
 INPUTS = ["deploy", ".dockerignore", "CMakeLists.txt", "cmake", "proto",
-          "core", "server", "client"]
+          "core", "server", "client", "docs/deploy.md"]
 
 
 def self_test(repo, binaries):
@@ -1221,6 +2090,10 @@ def main():
     return self_test(options.repo, options.binary)
   errors = validate(options.repo, options.binary)
   kubectl_agrees(options.repo, errors)
+  pending = sorted(Code(options.repo).pending_flags)
+  if pending:
+    print("note: server/main.cc defines none of the flags of issue 16 yet; "
+          "accepted until it defines one: --" + ", --".join(pending))
   for error in errors:
     print("ERROR:", error)
   print(f"{len(errors)} errors")
