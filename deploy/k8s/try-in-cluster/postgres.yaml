@@ -48,7 +48,9 @@ spec:
       # busy database can take a while.
       terminationGracePeriodSeconds: 60
       # uid 999 is the image's postgres user; its entrypoint runs initdb as
-      # that user when started without root.
+      # that user when started without root. OnRootMismatch: once the
+      # volume's root is ours the kubelet leaves PGDATA's mode 0700 alone
+      # (Always would add group rights, which PostgreSQL refuses).
       securityContext:
         runAsNonRoot: true
         runAsUser: 999
