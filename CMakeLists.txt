@@ -39,6 +39,7 @@ find_package(absl CONFIG REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCVModules REQUIRED COMPONENTS core imgproc imgcodecs video videoio dnn)
 find_package(SQLite3 REQUIRED)
+find_package(CURL REQUIRED)  # S3 blob store (core/store/s3_blob_store.h)
 find_package(OpenSSL REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Protobuf REQUIRED)  # module mode: Debian's 3.21 has no config

@@ -8,3 +8,11 @@ transeg_cc_library(NAME transeg_core_store
     store.cc
   DEPS transeg_core_util absl::status absl::statusor
   PRIVATE_DEPS transeg_core_io absl::strings absl::synchronization SQLite::SQLite3)
+# The S3 blob store is its own target so that only the binaries that talk to
+# object storage link libcurl; the embedded store (transeg_core_store) stays
+# free of it.
+transeg_cc_library(NAME transeg_core_store_s3
+  SRCS s3_blob_store.cc
+  DEPS transeg_core_store absl::status absl::statusor
+  PRIVATE_DEPS transeg_core_util absl::base absl::strings absl::synchronization
+    CURL::libcurl)
