@@ -3,6 +3,11 @@ add_library(transeg_testing STATIC testing/sample_data.cc testing/test_images.cc
 target_include_directories(transeg_testing PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(transeg_testing PUBLIC transeg_core_util GTest::gtest
   PRIVATE opencv_core opencv_imgcodecs)
+# A real S3-compatible server (OpenStack Swift) for the object-store tests.
+transeg_cc_library(NAME transeg_testing_swift
+  SRCS testing/swift_server.cc
+  DEPS absl::status absl::statusor GTest::gtest
+  PRIVATE_DEPS absl::strings)
 
 add_subdirectory(core)
 
