@@ -19,6 +19,17 @@ packages=(
   # machines are in, so the suite runs in it; the reference BLAS stays for
   # shutdown_drain_test's second state (LD_LIBRARY_PATH).
   libopenblas0-pthread libblas3 liblapack3
+  # libcurl: the S3 blob store's HTTP client and SigV4 signer
+  # (core/store/s3_blob_store.cc).
+  libcurl4-openssl-dev
+  # The S3 server s3_blob_store_test starts (tests/testing/swift_server.h):
+  # OpenStack Swift's code with its s3api, and memcached for tempauth. Not
+  # swift-proxy, swift-object, ...: they add only the swift-*-server entry
+  # scripts, init scripts, systemd units and cron jobs, which would start
+  # system-wide daemons on install; the test runs Swift from python3-swift.
+  # (memcached's package does start one on 127.0.0.1:11211 under systemd;
+  # the test runs its own on a free port.)
+  python3-swift memcached
 )
 
 missing=()

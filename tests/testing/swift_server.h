@@ -58,9 +58,11 @@ class SwiftServer {
   static std::string MissingPrerequisite();
 
   // Writes the configuration, rings and an empty device under `dir` (which
-  // must exist and outlive the server), starts the five processes and
-  // waits until each answers (/healthcheck), at most 30 s. A port taken by
-  // someone else between choosing and binding it is retried with new ports.
+  // must exist and outlive the server; logs go to <dir>/log), starts the
+  // servers and waits until each answers (/healthcheck), at most 30 s
+  // (about 3 s on a 2-core machine busy with a parallel build). A port
+  // taken by someone else between choosing and binding it is retried with
+  // new ports.
   // Errors: FAILED_PRECONDITION when MissingPrerequisite() is not empty;
   // UNAVAILABLE when a server exits or does not answer in time, with the
   // tail of every log; INTERNAL when a file or process cannot be made.

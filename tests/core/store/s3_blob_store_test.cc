@@ -195,21 +195,26 @@ class S3BlobStoreTest : public ::testing::Test {
   static inline std::string start_error_;
 };
 
-TEST_F(S3BlobStoreTest, RoundTripsAFewHundredKilobytesUnderThePrefix) {
+TEST_F(S3BlobStoreTest, RoundTripsUnderThePrefix) {
   std::unique_ptr<S3BlobStore> store = OpenBucket("round-trip", "blobs/");
   ASSERT_NE(store, nullptr);
-  const std::string bytes = RandomBytes(300 * 1024, 1);
-  absl::StatusOr<std::string> digest = store->Put(bytes);
-  ASSERT_TRUE(digest.ok()) << digest.status();
-  EXPECT_EQ(*digest, Sha256Hex(bytes));
-  absl::StatusOr<std::string> read = store->Get(*digest);
-  ASSERT_TRUE(read.ok()) << read.status();
-  EXPECT_TRUE(*read == bytes);
-  // The object is <bucket>/<key_prefix><digest>, path-style.
-  const RawAnswer raw = RawRequest(
-      "GET", absl::StrCat(swift_->endpoint(), "/round-trip/blobs/", *digest));
-  EXPECT_EQ(raw.status, 200);
-  EXPECT_TRUE(raw.body == bytes);
+  // A few hundred KB (a frame), and 2 MiB: over 1 MiB curl sends the body
+  // only after the server's "100 Continue".
+  for (const size_t size : {size_t{300} << 10, size_t{2} << 20}) {
+    SCOPED_TRACE(size);
+    const std::string bytes = RandomBytes(size, 1);
+    absl::StatusOr<std::string> digest = store->Put(bytes);
+    ASSERT_TRUE(digest.ok()) << digest.status();
+    EXPECT_EQ(*digest, Sha256Hex(bytes));
+    absl::StatusOr<std::string> read = store->Get(*digest);
+    ASSERT_TRUE(read.ok()) << read.status();
+    EXPECT_TRUE(*read == bytes);
+    // The object is <bucket>/<key_prefix><digest>, path-style.
+    const RawAnswer raw = RawRequest(
+        "GET", absl::StrCat(swift_->endpoint(), "/round-trip/blobs/", *digest));
+    EXPECT_EQ(raw.status, 200);
+    EXPECT_TRUE(raw.body == bytes);
+  }
 }
 
 TEST_F(S3BlobStoreTest, SameBytesTwiceIsOneObjectWithOneDigest) {
