@@ -1,3 +1,9 @@
+# The worker-stream reactor every streaming RPC whose responses come from a
+# worker thread derives from (Propagate, SelectFrames, SegmentLive): the
+# bounded queue, back-pressure, cancellation, the end and OnDone. A header.
+transeg_cc_library(NAME transeg_server_worker_stream
+  DEPS transeg_grpc_status transeg_server_ops absl::status absl::synchronization
+       gRPC::grpc++)
 # The two services and one reactor per streaming RPC: they translate proto
 # <-> core types (proto_convert), call jobs and core, and stream.
 transeg_cc_library(NAME transeg_server_rpc
@@ -12,7 +18,7 @@ transeg_cc_library(NAME transeg_server_rpc
     select_frames_reactor.cc
     submit_masks_reactor.cc
     upload_sequence_reactor.cc
-  DEPS transeg_proto transeg_grpc_status transeg_server_jobs transeg_server_models
+  DEPS transeg_proto transeg_grpc_status transeg_server_worker_stream transeg_server_jobs transeg_server_models
        transeg_server_ops transeg_core_store transeg_core_data transeg_core_eval
        transeg_core_features transeg_core_vit transeg_core_propagation transeg_core_io
        transeg_core_util opencv_core opencv_imgproc

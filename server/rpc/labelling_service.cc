@@ -3,8 +3,8 @@
 #include <set>
 
 #include "core/util/status_macros.h"
-#include "server/rpc/get_frames_reactor.h"
 #include "proto/grpc_status.h"
+#include "server/rpc/get_frames_reactor.h"
 #include "server/rpc/proto_convert.h"
 #include "server/rpc/refused_call.h"
 #include "server/rpc/select_frames_reactor.h"
@@ -55,13 +55,14 @@ grpc::ServerWriteReactor<v1::Frame>* LabellingService::GetFrames(
 }
 
 grpc::ServerWriteReactor<v1::Pick>* LabellingService::SelectFrames(
-    grpc::CallbackServerContext* context, const v1::SelectRequest* request) {
+    grpc::CallbackServerContext* /*context*/,
+    const v1::SelectRequest* request) {
   absl::StatusOr<CallLimit::Slot> slot = batch_calls_->Acquire();
   if (!slot.ok()) {
     return new RefusedCall<grpc::ServerWriteReactor<v1::Pick>>(slot.status());
   }
   return new SelectFramesReactor(*std::move(slot), store_, models_->Current(),
-                                 metrics_, context, *request);
+                                 metrics_, *request);
 }
 
 grpc::ServerUnaryReactor* LabellingService::GetAnnotationStatus(

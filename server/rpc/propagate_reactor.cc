@@ -3,7 +3,6 @@
 
 #include <algorithm>
 #include <limits>
-#include <map>
 #include <utility>
 #include <vector>
 
@@ -15,7 +14,6 @@
 #include "core/store/store.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"
-#include "proto/grpc_status.h"
 #include "server/jobs/stored_propagation.h"
 
 namespace transeg::server {
@@ -69,7 +67,7 @@ absl::StatusOr<propagation::PropagateSequenceOptions> ToOptions(
 
 }  // namespace
 
-// Stores each result, then queues its message; waits for room before each
+// Stores each result, then sends its message; waits for room before each
 // frame so the worker never runs more than kQueueCapacity frames ahead.
 class PropagateReactor::Sink final : public propagation::SequenceSink {
  public:
@@ -113,21 +111,21 @@ class PropagateReactor::Sink final : public propagation::SequenceSink {
     }
     reactor_->metrics_->ObservePropagatedFrame(mode_, frame.seconds);
 
-    auto message = std::make_unique<v1::FrameSegmentation>();
-    message->set_sequence_id(record.sequence_id);
-    message->set_index(record.index);
-    v1::LabelMap* labels = message->mutable_labels();
+    v1::FrameSegmentation message;
+    message.set_sequence_id(record.sequence_id);
+    message.set_index(record.index);
+    v1::LabelMap* labels = message.mutable_labels();
     labels->set_width(frame.labels.cols);
     labels->set_height(frame.labels.rows);
     labels->set_png(std::move(upload.png));
-    message->set_confidence(upload.confidence);
-    message->set_frames_done(frame.position + 1);
-    message->set_frames_total(frames_.size());
-    message->set_model(model_);
-    message->set_seconds(frame.seconds);
-    message->set_keyframe(frame.keyframe);
-    message->set_ontology(ontology_);
-    return reactor_->Enqueue(std::move(message));
+    message.set_confidence(upload.confidence);
+    message.set_frames_done(frame.position + 1);
+    message.set_frames_total(frames_.size());
+    message.set_model(model_);
+    message.set_seconds(frame.seconds);
+    message.set_keyframe(frame.keyframe);
+    message.set_ontology(ontology_);
+    return reactor_->Send(std::move(message));
   }
 
  private:
@@ -142,18 +140,20 @@ PropagateReactor::PropagateReactor(CallLimit::Slot slot, store::Store* store,
                                    std::shared_ptr<const ServedModels> models,
                                    ServerMetrics* metrics,
                                    const v1::PropagateRequest& request)
-    : slot_(std::move(slot)),
+    : WorkerStreamReactor(std::move(slot), {.capacity = kQueueCapacity,
+                                            .on_depth =
+                                                [metrics](int delta) {
+                                                  metrics->AddQueueDepth(
+                                                      "propagate", delta);
+                                                }}),
       store_(store),
       models_(std::move(models)),
       metrics_(metrics),
       request_(request) {
-  // Work() takes mu_ first, so worker_ is assigned before anything the
-  // worker does can reach OnDone.
-  absl::MutexLock lock(&mu_);
-  worker_ = std::thread([this] { Work(); });
+  StartWorker();  // Last: the worker reads every member above.
 }
 
-absl::Status PropagateReactor::Run() {
+absl::Status PropagateReactor::Produce() {
   const std::string& id = request_.sequence_id();
   TRANSEG_ASSIGN_OR_RETURN(
       std::vector<store::FrameRecord> records,
@@ -191,104 +191,6 @@ absl::Status PropagateReactor::Run() {
                                         *keyframes.ontology, extractor, options,
                                         sink)
       .status();
-}
-
-void PropagateReactor::Work() {
-  { absl::MutexLock lock(&mu_); }
-  const absl::Status status = Run();
-  slot_.Reset();  // The work is over: the client may start the next call.
-  {
-    absl::MutexLock lock(&mu_);
-    worker_done_ = true;
-    result_ = status;
-  }
-  // Nothing of `this` may be touched after Pump: it can end the call.
-  Pump();
-}
-
-absl::Status PropagateReactor::WaitForRoom() {
-  absl::MutexLock lock(&mu_);
-  auto room = [this]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-    return cancelled_ || queue_.size() < kQueueCapacity;
-  };
-  mu_.Await(absl::Condition(&room));
-  if (cancelled_) {
-    return absl::CancelledError("the call was cancelled");
-  }
-  return absl::OkStatus();
-}
-
-absl::Status PropagateReactor::Enqueue(
-    std::unique_ptr<v1::FrameSegmentation> message) {
-  TRANSEG_RETURN_IF_ERROR(WaitForRoom());
-  {
-    absl::MutexLock lock(&mu_);
-    queue_.push_back(std::move(message));
-  }
-  metrics_->AddQueueDepth("propagate", 1);
-  Pump();
-  return absl::OkStatus();
-}
-
-void PropagateReactor::Pump() {
-  const v1::FrameSegmentation* next = nullptr;
-  bool finish = false;
-  grpc::Status status;
-  int dropped = 0;
-  {
-    absl::MutexLock lock(&mu_);
-    if (finished_ || writing_) return;
-    if (cancelled_) {
-      // Nobody will read them.
-      dropped = static_cast<int>(queue_.size());
-      queue_.clear();
-    }
-    if (!queue_.empty()) {
-      writing_ = true;
-      next = queue_.front().get();
-    } else if (worker_done_) {
-      finished_ = true;
-      finish = true;
-      status = cancelled_ ? grpc::Status::CANCELLED : ToGrpcStatus(result_);
-    }
-  }
-  if (dropped > 0) metrics_->AddQueueDepth("propagate", -dropped);
-  if (next != nullptr) {
-    StartWrite(next);
-  } else if (finish) {
-    Finish(status);
-  }
-}
-
-void PropagateReactor::OnWriteDone(bool ok) {
-  {
-    absl::MutexLock lock(&mu_);
-    queue_.pop_front();
-    writing_ = false;
-    if (!ok) cancelled_ = true;  // The client went away.
-  }
-  metrics_->AddQueueDepth("propagate", -1);
-  Pump();
-}
-
-void PropagateReactor::OnCancel() {
-  {
-    absl::MutexLock lock(&mu_);
-    cancelled_ = true;
-  }
-  Pump();
-}
-
-void PropagateReactor::OnDone() {
-  // The call ends only after the worker is done; it may still be returning
-  // from Finish (on its own thread, or on this one when gRPC ran OnDone
-  // inline).
-  if (worker_.get_id() == std::this_thread::get_id()) {
-    worker_.detach();
-  } else {
-    worker_.join();
-  }
-  delete this;
 }
 
 }  // namespace transeg::server

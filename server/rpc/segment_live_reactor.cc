@@ -1,6 +1,5 @@
 #include "server/rpc/segment_live_reactor.h"
 
-#include <thread>
 #include <utility>
 #include <vector>
 
@@ -14,7 +13,6 @@
 #include "core/util/elapsed.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"
-#include "proto/grpc_status.h"
 
 namespace transeg::server {
 namespace {
@@ -59,7 +57,10 @@ SegmentLiveReactor::SegmentLiveReactor(CallLimit::Slot slot,
                                        const ModelCatalog* models,
                                        ServerMetrics* metrics,
                                        const SegmentLiveOptions& options)
-    : slot_(std::move(slot)),
+    // queue_frames results wait to be sent besides the one being written.
+    : WorkerStreamReactor(
+          std::move(slot),
+          {.capacity = static_cast<size_t>(options.queue_frames) + 1}),
       store_(store),
       models_(models),
       metrics_(metrics),
@@ -69,18 +70,10 @@ SegmentLiveReactor::SegmentLiveReactor(CallLimit::Slot slot,
     read_in_flight_ = true;
   }
   StartRead(&incoming_);
-  // Detached: the worker holds a reference to the reactor, and whichever of
-  // it and OnDone drops the last one deletes the reactor (OnDone may run on
-  // the worker's own thread, inside its Finish, where a join would
-  // deadlock).
-  std::thread([this] { Work(); }).detach();
+  StartWorker();  // Last: the worker reads every member above.
 }
 
 SegmentLiveReactor::~SegmentLiveReactor() = default;
-
-void SegmentLiveReactor::Unref() {
-  if (refs_.fetch_sub(1, std::memory_order_acq_rel) == 1) delete this;
-}
 
 bool SegmentLiveReactor::ClaimReadLocked() {
   // The read about to start will hold one frame more: start it only while
@@ -98,16 +91,6 @@ void SegmentLiveReactor::StartClaimedRead() {
   StartRead(&incoming_);
   absl::MutexLock lock(&mu_);
   read_starting_ = false;
-}
-
-bool SegmentLiveReactor::ClaimWriteLocked() {
-  if (write_in_flight_ || broken_ || unsent_.empty()) return false;
-  outgoing_ = std::move(unsent_.front().reply);
-  // The latency a robot sees, less the network: read to send.
-  metrics_->ObserveLiveFrame(SecondsSince(unsent_.front().read_at));
-  unsent_.pop_front();
-  write_in_flight_ = true;
-  return true;
 }
 
 void SegmentLiveReactor::OnReadDone(bool ok) {
@@ -130,83 +113,66 @@ void SegmentLiveReactor::OnReadDone(bool ok) {
   if (read) StartClaimedRead();
 }
 
-void SegmentLiveReactor::OnWriteDone(bool ok) {
-  bool write = false;
-  {
-    absl::MutexLock lock(&mu_);
-    write_in_flight_ = false;
-    if (!ok) {
-      broken_ = true;  // The client went away.
-    } else {
-      write = ClaimWriteLocked();
-    }
-  }
-  if (write) StartWrite(&outgoing_);
-}
-
-void SegmentLiveReactor::OnCancel() {
+void SegmentLiveReactor::OnCancelled() {
   absl::MutexLock lock(&mu_);
   broken_ = true;
 }
 
-void SegmentLiveReactor::OnDone() { Unref(); }
+absl::Status SegmentLiveReactor::Produce() {
+  const absl::Status status = SegmentFrames();
+  EndReads();
+  // The results before the end go out first (WorkerStreamReactor), then
+  // the call ends with `status`.
+  return status;
+}
 
-void SegmentLiveReactor::Work() {
-  absl::Status status;
+absl::Status SegmentLiveReactor::SegmentFrames() {
   for (;;) {
+    // Room for the frame's result first: a slow reader stops the worker,
+    // which stops the reads. Only the worker sends, so the room stays.
+    TRANSEG_RETURN_IF_ERROR(WaitForRoom());
     Received frame;
     {
       absl::MutexLock lock(&mu_);
-      // A frame to take, and room for its result (a slow reader stops the
-      // worker, which stops the reads); or the end.
       auto ready = [this]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-        return broken_ || (received_.empty() && reads_over_) ||
-               (!received_.empty() &&
-                static_cast<int>(unsent_.size()) < options_.queue_frames);
+        return broken_ || !received_.empty() || reads_over_;
       };
       mu_.Await(absl::Condition(&ready));
-      if (broken_ || received_.empty()) break;
+      if (broken_) return absl::CancelledError("the client cancelled the call");
+      if (received_.empty()) return absl::OkStatus();  // Half-closed.
       frame = std::move(received_.front());
       received_.pop_front();
     }
     absl::StatusOr<v1::FrameSegmentation> reply = Segment(frame.message);
-    bool read = false, write = false;
+    bool read = false;
     {
       absl::MutexLock lock(&mu_);
       if (reply.ok()) reply->set_frames_queued(held_);
       --held_;
       metrics_->AddQueueDepth("live", -1);
-      if (!reply.ok()) {
-        status = reply.status();
-        break;
-      }
-      unsent_.push_back({*std::move(reply), frame.read_at});
+      if (!reply.ok()) return reply.status();
       read = ClaimReadLocked();
-      write = ClaimWriteLocked();
     }
     if (read) StartClaimedRead();
-    if (write) StartWrite(&outgoing_);
+    TRANSEG_RETURN_IF_ERROR(
+        Send(*std::move(reply), [this, read_at = frame.read_at] {
+          // The latency a robot sees, less the network: read to send.
+          metrics_->ObserveLiveFrame(SecondsSince(read_at));
+        }));
   }
-  {
-    absl::MutexLock lock(&mu_);
-    // Frames read after a failure are never segmented.
-    ending_ = true;
-    metrics_->AddQueueDepth("live", -held_);
-    held_ = 0;
-    received_.clear();
-    // The results before the end go out first (the writes continue from
-    // OnWriteDone); gRPC allows no Finish while a write is in flight.
-    auto sent = [this]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-      return !read_starting_ && !write_in_flight_ &&
-             (unsent_.empty() || broken_);
-    };
-    mu_.Await(absl::Condition(&sent));
-    if (broken_) status = absl::CancelledError("the client cancelled the call");
-  }
-  slot_.Reset();  // The work is over: the client may start the next call.
-  // A read may still be in flight: Finish ends it (OnReadDone(false)).
-  Finish(ToGrpcStatus(status));
-  Unref();  // The last touch of `this`.
+}
+
+void SegmentLiveReactor::EndReads() {
+  absl::MutexLock lock(&mu_);
+  // Frames read after a failure are never segmented.
+  ending_ = true;
+  metrics_->AddQueueDepth("live", -held_);
+  held_ = 0;
+  received_.clear();
+  // A read in flight is ended by Finish (OnReadDone(false)); one being
+  // started must have started before Finish.
+  mu_.Await(absl::Condition(
+      +[](bool* starting) { return !*starting; }, &read_starting_));
 }
 
 absl::Status SegmentLiveReactor::OpenSession(const v1::LiveFrame& first) {

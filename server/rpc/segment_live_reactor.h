@@ -7,16 +7,19 @@
 //
 // Threads. gRPC callbacks only move messages and flags; a worker thread per
 // call loads the reference set and segments the frames in arrival order, so
-// no callback thread ever runs features or propagation.
+// no callback thread ever runs features or propagation. The write side, the
+// worker and the call's end are server/rpc/worker_stream.h's; this class
+// owns the read side.
 //
 // Back-pressure. At most SegmentLiveOptions::queue_frames frames of the call
 // are held between reading and the end of their segmentation: a read is
 // started only while fewer are held, so when the worker falls behind the
 // reactor stops reading, gRPC stops granting HTTP/2 flow-control window and
 // the robot's writes block. Results wait for one StartWrite at a time; when
-// queue_frames results are waiting (a slow reader), the worker takes no new
-// frame, which in turn stops the reads. No frame is dropped and the memory
-// of a call is bounded whatever the two sides' speeds.
+// queue_frames results are waiting besides the one being written (a slow
+// reader), the worker takes no new frame, which in turn stops the reads. No
+// frame is dropped and the memory of a call is bounded whatever the two
+// sides' speeds.
 //
 // Protocol (docs/api.md "SegmentLive"):
 //   - The first message names the reference sequence and the model (empty:
@@ -41,7 +44,6 @@
 #ifndef TRANSEG_SERVER_RPC_SEGMENT_LIVE_REACTOR_H_
 #define TRANSEG_SERVER_RPC_SEGMENT_LIVE_REACTOR_H_
 
-#include <atomic>
 #include <chrono>
 #include <cstdint>
 #include <deque>
@@ -53,9 +55,10 @@
 #include "core/io/image.h"
 #include "core/propagation/label_propagation.h"
 #include "core/store/store.h"
-#include "server/ops/call_limit.h"
 #include "server/models/model_catalog.h"
+#include "server/ops/call_limit.h"
 #include "server/ops/telemetry.h"
+#include "server/rpc/worker_stream.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
 
 namespace transeg::server {
@@ -73,12 +76,13 @@ struct SegmentLiveOptions {
 };
 
 class SegmentLiveReactor final
-    : public grpc::ServerBidiReactor<v1::LiveFrame, v1::FrameSegmentation> {
+    : public WorkerStreamReactor<
+          grpc::ServerBidiReactor<v1::LiveFrame, v1::FrameSegmentation>> {
  public:
   // Starts the worker and the first read. Deletes itself once the call is
-  // done and the worker has returned, giving `slot` back then. `store`,
-  // `models` and `metrics` are
-  // not owned and must outlive the call (the server waits for its calls).
+  // done and the worker has returned, giving `slot` back when the work is
+  // over. `store`, `models` and `metrics` are not owned and must outlive
+  // the call (the server waits for its calls).
   // A stream follows the catalog: when its model's active version changes
   // mid-stream, the reference set is re-read with the new version and the
   // replies from then on name it (the propagation context restarts from
@@ -88,11 +92,11 @@ class SegmentLiveReactor final
                      const SegmentLiveOptions& options);
 
   void OnReadDone(bool ok) override;
-  void OnWriteDone(bool ok) override;
-  void OnCancel() override;
-  void OnDone() override;
 
  private:
+  // Deleted by OnDone only (Session is complete in the .cc).
+  ~SegmentLiveReactor() override;
+
   // The reference set, the propagator and the stream's fixed fields.
   struct Session;
   // A frame read and not yet taken by the worker.
@@ -100,17 +104,16 @@ class SegmentLiveReactor final
     v1::LiveFrame message;
     std::chrono::steady_clock::time_point read_at;
   };
-  // A result not yet handed to gRPC.
-  struct Unsent {
-    v1::FrameSegmentation reply;
-    std::chrono::steady_clock::time_point read_at;
-  };
 
-  ~SegmentLiveReactor() override;
-
-  // The worker thread's body: segments frames until the input ends, the
-  // call breaks or a frame fails, sends what is left, then finishes.
-  void Work();
+  // The worker's body: SegmentFrames, then the end of the reads.
+  absl::Status Produce() override;
+  // Segments frames until the input ends, the call breaks or a frame fails.
+  absl::Status SegmentFrames();
+  // Stops the reads and drops the frames read and not segmented; returns
+  // once no StartRead is being started (none may follow Finish).
+  void EndReads();
+  // Wakes the worker's wait for frames and stops the reads.
+  void OnCancelled() override;
   // Resolves the model and loads the reference set named by the first
   // message into session_.
   absl::Status OpenSession(const v1::LiveFrame& first);
@@ -126,15 +129,7 @@ class SegmentLiveReactor final
   bool ClaimReadLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   // StartRead for a claimed read, then clears read_starting_.
   void StartClaimedRead();
-  // Moves the next unsent result into the write buffer, if no write is in
-  // flight (and marks it started); false when there is nothing to write.
-  bool ClaimWriteLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
-  // Drops one reference (the call's or the worker's); the last deletes.
-  void Unref();
 
-  // The call's place under the server's live-stream cap; the worker
-  // gives it back before the call finishes.
-  CallLimit::Slot slot_;
   const store::Store* const store_;
   const ModelCatalog* const models_;
   ServerMetrics* const metrics_;
@@ -150,20 +145,15 @@ class SegmentLiveReactor final
   bool read_in_flight_ ABSL_GUARDED_BY(mu_) = false;
   // The client half-closed (or the call broke): no more reads.
   bool reads_over_ ABSL_GUARDED_BY(mu_) = false;
-  std::deque<Unsent> unsent_ ABSL_GUARDED_BY(mu_);
-  bool write_in_flight_ ABSL_GUARDED_BY(mu_) = false;
   // Cancelled, or a write failed: stop as soon as possible.
   bool broken_ ABSL_GUARDED_BY(mu_) = false;
-  // A read was claimed and its StartRead has not returned yet: Finish
+  // A read was claimed and its StartRead has not returned yet: the end
   // waits for it (no StartRead may follow Finish).
   bool read_starting_ ABSL_GUARDED_BY(mu_) = false;
   // The worker is ending the call: no read starts, frames read are dropped.
   bool ending_ ABSL_GUARDED_BY(mu_) = false;
-  // The read and write buffers, each used by one operation at a time.
+  // The read buffer, used by one read at a time.
   v1::LiveFrame incoming_;
-  v1::FrameSegmentation outgoing_;
-  // The call (until OnDone) and the worker (until it returns).
-  std::atomic<int> refs_{2};
 };
 
 }  // namespace transeg::server
