@@ -52,63 +52,50 @@ struct DescriptorSource {
   selection::DescriptorOptions options;
 };
 
-absl::Status CheckRequest(const v1::SelectRequest& request) {
-  if (request.sequence_ids().empty()) {
+absl::Status CheckRequest(const SelectionRequest& request) {
+  if (request.sequence_ids.empty()) {
     return absl::InvalidArgumentError(
         "sequence_ids is empty: name at least "
         "one sequence to select from");
   }
   std::set<std::string> seen;
-  for (const std::string& id : request.sequence_ids()) {
+  for (const std::string& id : request.sequence_ids) {
     if (!seen.insert(id).second) {
       return absl::InvalidArgumentError(
           absl::StrCat("sequence '", id, "' is named twice in sequence_ids"));
     }
   }
-  const int per = request.budget_per_sequence();
-  const int global = request.global_budget();
+  const int per = request.budget_per_sequence;
+  const int global = request.global_budget;
   if (per < 0 || global < 0 || (per > 0) == (global > 0)) {
     return absl::InvalidArgumentError(
         absl::StrCat("give exactly one budget > 0: budget_per_sequence is ",
                      per, " and global_budget is ", global));
   }
-  if (!std::isfinite(request.lambda()) || request.lambda() < 0) {
+  if (!std::isfinite(request.lambda) || request.lambda < 0) {
     return absl::InvalidArgumentError(
         absl::StrCat("lambda must be >= 0 (0: the default ",
-                     kDefaultSelectionLambda, "); got ", request.lambda()));
+                     kDefaultSelectionLambda, "); got ", request.lambda));
   }
-  if (request.round() < 0) {
+  if (request.round < 0) {
     return absl::InvalidArgumentError(
-        absl::StrCat("round must be >= 0; got ", request.round()));
+        absl::StrCat("round must be >= 0; got ", request.round));
   }
-  if (request.first_index() < 0) {
+  if (request.first_index < 0) {
     return absl::InvalidArgumentError(
-        absl::StrCat("first_index must be >= 0; got ", request.first_index()));
+        absl::StrCat("first_index must be >= 0; got ", request.first_index));
   }
-  switch (request.strategy()) {
-    case v1::SELECTION_STRATEGY_UNSPECIFIED:
-    case v1::SELECTION_STRATEGY_DIVERSITY:
-    case v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY:
-      break;
-    default:
-      return absl::InvalidArgumentError(
-          absl::StrCat("unknown strategy ", request.strategy()));
-  }
-  if (!v1::Student_IsValid(request.student())) {
+  if (request.student.has_value() &&
+      request.strategy != SelectionRequest::Strategy::kDiversityUncertainty) {
     return absl::InvalidArgumentError(
-        absl::StrCat("unknown student ", request.student()));
-  }
-  if (request.student() != v1::STUDENT_UNSPECIFIED &&
-      request.strategy() != v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("student ", v1::Student_Name(request.student()),
+        absl::StrCat("student ", WireName(*request.student),
                      " is only used by strategy "
                      "SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY"));
   }
-  if (!request.depth_model().empty() &&
-      request.student() != v1::STUDENT_DEPTH) {
+  if (!request.depth_model.empty() &&
+      request.student != SelectionRequest::Student::kDepth) {
     return absl::InvalidArgumentError(
-        absl::StrCat("depth_model '", request.depth_model(),
+        absl::StrCat("depth_model '", request.depth_model,
                      "' is only used by student STUDENT_DEPTH"));
   }
   return absl::OkStatus();
@@ -134,15 +121,15 @@ absl::Status StillLoading(const std::string& kind_name,
       " needs the server's models, which are still loading; retry later"));
 }
 
-absl::StatusOr<DescriptorSource> ResolveSource(const v1::SelectRequest& request,
+absl::StatusOr<DescriptorSource> ResolveSource(const SelectionRequest& request,
                                                const ServedModels& models) {
+  using Descriptors = SelectionRequest::Descriptors;
   DescriptorSource source;
-  const std::string& model = request.model();
-  const v1::DescriptorSource kind = request.descriptor_source();
-  const std::string kind_name = v1::DescriptorSource_Name(kind);
+  const std::string& model = request.model;
+  const Descriptors kind = request.descriptors;
+  const std::string kind_name = WireName(kind);
   switch (kind) {
-    case v1::DESCRIPTOR_SOURCE_UNSPECIFIED:
-    case v1::DESCRIPTOR_SOURCE_BUILTIN:
+    case Descriptors::kBuiltin:
       if (!ServedModels::IsBuiltin(model)) {
         return absl::InvalidArgumentError(absl::StrCat(
             "model '", model,
@@ -155,8 +142,8 @@ absl::StatusOr<DescriptorSource> ResolveSource(const v1::SelectRequest& request,
       source.extractor = &models.builtin();
       source.options = {selection::DescriptorKind::kPooledPatches, 4, 8};
       return source;
-    case v1::DESCRIPTOR_SOURCE_VIT_CLS:
-    case v1::DESCRIPTOR_SOURCE_VIT_PATCH_MEAN: {
+    case Descriptors::kVitCls:
+    case Descriptors::kVitPatchMean: {
       TRANSEG_RETURN_IF_ERROR(StillLoading(kind_name, models));
       if (ServedModels::IsBuiltin(model)) {
         return absl::InvalidArgumentError(absl::StrCat(
@@ -171,14 +158,14 @@ absl::StatusOr<DescriptorSource> ResolveSource(const v1::SelectRequest& request,
       source.extractor = source.vit.get();
       // The CLS token, or the patch tokens pooled to one cell (their mean).
       source.options =
-          kind == v1::DESCRIPTOR_SOURCE_VIT_CLS
+          kind == Descriptors::kVitCls
               ? selection::DescriptorOptions{selection::DescriptorKind::kGlobal,
                                              1, 1}
               : selection::DescriptorOptions{
                     selection::DescriptorKind::kPooledPatches, 1, 1};
       return source;
     }
-    case v1::DESCRIPTOR_SOURCE_DEPTH: {
+    case Descriptors::kDepth: {
       TRANSEG_RETURN_IF_ERROR(StillLoading(kind_name, models));
       if (ServedModels::IsBuiltin(model)) {
         const std::string why = absl::StrCat(
@@ -197,21 +184,19 @@ absl::StatusOr<DescriptorSource> ResolveSource(const v1::SelectRequest& request,
       source.options = {selection::DescriptorKind::kDepthFeatures, 4, 8};
       return source;
     }
-    default:
-      return absl::InvalidArgumentError(
-          absl::StrCat("unknown descriptor_source ", kind));
   }
+  return absl::InternalError("unreachable: every descriptor source is handled");
 }
 
 // The teacher of STUDENT_DEPTH: depth_model, else the DEPTH source's model;
 // null for the other students.
 absl::StatusOr<const sde::DepthNetwork*> ResolveTeacher(
-    const v1::SelectRequest& request, const ServedModels& models) {
-  if (request.student() != v1::STUDENT_DEPTH) return nullptr;
-  std::string name = request.depth_model();
+    const SelectionRequest& request, const ServedModels& models) {
+  if (request.student != SelectionRequest::Student::kDepth) return nullptr;
+  std::string name = request.depth_model;
   if (name.empty() &&
-      request.descriptor_source() == v1::DESCRIPTOR_SOURCE_DEPTH) {
-    name = request.model();
+      request.descriptors == SelectionRequest::Descriptors::kDepth) {
+    name = request.model;
   }
   if (name.empty()) {
     return absl::FailedPreconditionError(
@@ -376,23 +361,47 @@ bool IsSeed(const PoolSequence& seq, int row) {
 
 }  // namespace
 
+const char* WireName(SelectionRequest::Student student) {
+  switch (student) {
+    case SelectionRequest::Student::kLabelEntropy:
+      return "STUDENT_LABEL_ENTROPY";
+    case SelectionRequest::Student::kDepth:
+      return "STUDENT_DEPTH";
+  }
+  return "STUDENT_UNSPECIFIED";
+}
+
+const char* WireName(SelectionRequest::Descriptors descriptors) {
+  switch (descriptors) {
+    case SelectionRequest::Descriptors::kBuiltin:
+      return "DESCRIPTOR_SOURCE_BUILTIN";
+    case SelectionRequest::Descriptors::kDepth:
+      return "DESCRIPTOR_SOURCE_DEPTH";
+    case SelectionRequest::Descriptors::kVitCls:
+      return "DESCRIPTOR_SOURCE_VIT_CLS";
+    case SelectionRequest::Descriptors::kVitPatchMean:
+      return "DESCRIPTOR_SOURCE_VIT_PATCH_MEAN";
+  }
+  return "DESCRIPTOR_SOURCE_UNSPECIFIED";
+}
+
 absl::StatusOr<FrameSelection> SelectFramesFromStore(
     const store::Store& store, const ServedModels& models,
-    const v1::SelectRequest& request, const std::function<bool()>& cancelled) {
+    const SelectionRequest& request, const std::function<bool()>& cancelled) {
   TRANSEG_RETURN_IF_ERROR(CheckRequest(request));
   TRANSEG_ASSIGN_OR_RETURN(DescriptorSource source,
                            ResolveSource(request, models));
   TRANSEG_ASSIGN_OR_RETURN(const sde::DepthNetwork* teacher,
                            ResolveTeacher(request, models));
   const bool uncertainty =
-      request.strategy() == v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY;
+      request.strategy == SelectionRequest::Strategy::kDiversityUncertainty;
   // The label-entropy student needs masks; the depth student needs none.
   const bool label_entropy = uncertainty && teacher == nullptr;
-  const bool per_sequence = request.budget_per_sequence() > 0;
+  const bool per_sequence = request.budget_per_sequence > 0;
   std::vector<PoolSequence> pool;
-  for (const std::string& id : request.sequence_ids()) {
+  for (const std::string& id : request.sequence_ids) {
     TRANSEG_ASSIGN_OR_RETURN(PoolSequence seq,
-                             LoadSequence(store, id, request.round()));
+                             LoadSequence(store, id, request.round));
     pool.push_back(std::move(seq));
   }
 
@@ -406,10 +415,10 @@ absl::StatusOr<FrameSelection> SelectFramesFromStore(
   for (const PoolSequence& seq : pool) {
     const int64_t free =
         static_cast<int64_t>(seq.frames.size()) - seq.seeds.size();
-    if (per_sequence && request.budget_per_sequence() > free) {
+    if (per_sequence && request.budget_per_sequence > free) {
       return absl::InvalidArgumentError(absl::StrCat(
-          "budget_per_sequence ", request.budget_per_sequence(),
-          " exceeds the ", free, " frames of sequence '", seq.id,
+          "budget_per_sequence ", request.budget_per_sequence, " exceeds the ",
+          free, " frames of sequence '", seq.id,
           "' not yet picked or annotated (", seq.frames.size(), " stored)"));
     }
     if (label_entropy && seq.annotated.empty()) {
@@ -421,21 +430,21 @@ absl::StatusOr<FrameSelection> SelectFramesFromStore(
     free_total += free;
     seeded_total += seq.seeds.size();
     budgets.push_back(static_cast<int>(seq.seeds.size()) +
-                      request.budget_per_sequence());
+                      request.budget_per_sequence);
     if (!seq.seeds.empty()) {
       fps_seeds.push_back(seq.seeds);
       continue;
     }
     ++unseeded;
     int first = 0;  // first_index 0 (unset): the first stored frame.
-    if (request.first_index() > 0) {
+    if (request.first_index > 0) {
       auto it = std::find_if(seq.frames.begin(), seq.frames.end(),
                              [&](const store::FrameRecord& f) {
-                               return f.index == request.first_index();
+                               return f.index == request.first_index;
                              });
       if (it == seq.frames.end()) {
         return absl::OutOfRangeError(
-            absl::StrCat("first_index ", request.first_index(),
+            absl::StrCat("first_index ", request.first_index,
                          " is not a stored frame of sequence '", seq.id, "'"));
       }
       first = static_cast<int>(it - seq.frames.begin());
@@ -443,14 +452,14 @@ absl::StatusOr<FrameSelection> SelectFramesFromStore(
     fps_seeds.push_back({first});
   }
   if (!per_sequence) {
-    if (request.global_budget() > free_total) {
+    if (request.global_budget > free_total) {
       return absl::InvalidArgumentError(absl::StrCat(
-          "global_budget ", request.global_budget(), " exceeds the ",
-          free_total, " frames of the sequences not yet picked or annotated"));
+          "global_budget ", request.global_budget, " exceeds the ", free_total,
+          " frames of the sequences not yet picked or annotated"));
     }
-    if (request.global_budget() < unseeded) {
+    if (request.global_budget < unseeded) {
       return absl::InvalidArgumentError(
-          absl::StrCat("global_budget ", request.global_budget(),
+          absl::StrCat("global_budget ", request.global_budget,
                        " is below one pick for each of the ", unseeded,
                        " sequences without earlier picks or masks"));
     }
@@ -515,18 +524,17 @@ absl::StatusOr<FrameSelection> SelectFramesFromStore(
 
   selection::SequenceSelectionOptions options;
   options.seeds = fps_seeds;
-  options.lambda = !uncertainty           ? 0.0
-                   : request.lambda() > 0 ? request.lambda()
-                                          : kDefaultSelectionLambda;
+  options.lambda = !uncertainty         ? 0.0
+                   : request.lambda > 0 ? request.lambda
+                                        : kDefaultSelectionLambda;
   TRANSEG_ASSIGN_OR_RETURN(
       std::vector<selection::SequenceSelection> selected,
-      per_sequence
-          ? selection::SelectPerSequence(descriptors, e, lengths, budgets,
-                                         options)
-          : selection::SelectGlobal(
-                descriptors, e, lengths,
-                static_cast<int>(seeded_total + request.global_budget()),
-                options));
+      per_sequence ? selection::SelectPerSequence(descriptors, e, lengths,
+                                                  budgets, options)
+                   : selection::SelectGlobal(
+                         descriptors, e, lengths,
+                         static_cast<int>(seeded_total + request.global_budget),
+                         options));
 
   // The new picks in the pool's pick order.
   struct NewPick {
@@ -552,7 +560,7 @@ absl::StatusOr<FrameSelection> SelectFramesFromStore(
     store::PickRecord record;
     record.sequence_id = seq.id;
     record.index = seq.frames[n.pick.index].index;
-    record.round = request.round();
+    record.round = request.round;
     record.rank = static_cast<int>(out.picks.size());
     record.diversity = n.pick.diversity;
     record.uncertainty = n.pick.uncertainty;

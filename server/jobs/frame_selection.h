@@ -1,6 +1,7 @@
 // File: server/jobs/frame_selection.h
 //
-// What SelectFrames computes, apart from streaming: a SelectRequest checked
+// What SelectFrames computes, apart from streaming: a SelectionRequest (the
+// wire's SelectRequest in core types, server/rpc/proto_convert.h) checked
 // and resolved against the Store and the ServedModels, descriptors of
 // every stored frame, the student's uncertainty when asked for, and core's
 // selection (core/selection: SelectPerSequence or SelectGlobal, eq. 2 or
@@ -21,18 +22,50 @@
 #ifndef TRANSEG_SERVER_JOBS_FRAME_SELECTION_H_
 #define TRANSEG_SERVER_JOBS_FRAME_SELECTION_H_
 
+#include <cstdint>
 #include <functional>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "absl/status/statusor.h"
 #include "core/store/store.h"
 #include "server/models/model_directory.h"
-#include "transeg/v1/labelling.pb.h"
 
 namespace transeg::server {
 
-// lambda_E when SelectRequest.lambda is 0 (unset): Hoyer's value.
+// lambda_E when SelectionRequest::lambda is 0 (unset): Hoyer's value.
 inline constexpr double kDefaultSelectionLambda = 1000.0;
+
+// A SelectFrames request (labelling.proto's SelectRequest documents each
+// field), unchecked: SelectFramesFromStore checks it.
+struct SelectionRequest {
+  enum class Strategy { kDiversity, kDiversityUncertainty };
+  enum class Descriptors { kBuiltin, kDepth, kVitCls, kVitPatchMean };
+  enum class Student { kLabelEntropy, kDepth };
+
+  std::vector<std::string> sequence_ids;
+  // Exactly one of the two is > 0.
+  int budget_per_sequence = 0;
+  int global_budget = 0;
+  Strategy strategy = Strategy::kDiversity;
+  // lambda_E of eq. 3 with kDiversityUncertainty; 0: kDefaultSelectionLambda.
+  double lambda = 0;
+  Descriptors descriptors = Descriptors::kBuiltin;
+  // The ViT or sde model of the descriptors; "" or "builtin" for kBuiltin.
+  std::string model;
+  int round = 0;
+  // The first pick of a sequence without seeds; 0: its first stored frame.
+  int64_t first_index = 0;
+  // Unset: kLabelEntropy. Naming one needs kDiversityUncertainty.
+  std::optional<Student> student;
+  // The teacher of Student::kDepth; needs it.
+  std::string depth_model;
+};
+
+// The wire's names (labelling.proto), which messages quote.
+const char* WireName(SelectionRequest::Student student);
+const char* WireName(SelectionRequest::Descriptors descriptors);
 
 struct FrameSelection {
   // The round's new picks in pick order; rank is the position in it.
@@ -48,8 +81,8 @@ struct FrameSelection {
 //     exactly one > 0; a budget larger than the frames not yet picked or
 //     annotated, or a global budget below one pick for each sequence
 //     without seeds; negative or non-finite lambda; negative round or
-//     first_index; unknown strategy, student or descriptor source; a model
-//     with the BUILTIN source, or none with a VIT_* source; none with the
+//     first_index; a model with the BUILTIN source, or none with a VIT_*
+//     source; none with the
 //     DEPTH source while the server serves sde models; a model of the
 //     wrong kind for the source or as depth_model (model and kind named);
 //     a student with DIVERSITY, a depth_model without STUDENT_DEPTH;
@@ -65,7 +98,7 @@ struct FrameSelection {
 // Thread-safe: `store` and `models` are only read.
 absl::StatusOr<FrameSelection> SelectFramesFromStore(
     const store::Store& store, const ServedModels& models,
-    const v1::SelectRequest& request, const std::function<bool()>& cancelled);
+    const SelectionRequest& request, const std::function<bool()>& cancelled);
 
 }  // namespace transeg::server
 

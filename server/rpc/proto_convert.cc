@@ -131,4 +131,120 @@ absl::StatusOr<cv::Mat> ToLabelIds(const v1::LabelMap& labels,
   return absl::InvalidArgumentError("the map has no png or rle encoding");
 }
 
+absl::StatusOr<SelectionRequest> ToSelectionRequest(
+    const v1::SelectRequest& request) {
+  SelectionRequest out;
+  out.sequence_ids.assign(request.sequence_ids().begin(),
+                          request.sequence_ids().end());
+  out.budget_per_sequence = request.budget_per_sequence();
+  out.global_budget = request.global_budget();
+  switch (request.strategy()) {
+    case v1::SELECTION_STRATEGY_UNSPECIFIED:
+    case v1::SELECTION_STRATEGY_DIVERSITY:
+      out.strategy = SelectionRequest::Strategy::kDiversity;
+      break;
+    case v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY:
+      out.strategy = SelectionRequest::Strategy::kDiversityUncertainty;
+      break;
+    default:
+      return absl::InvalidArgumentError(
+          absl::StrCat("unknown strategy ", request.strategy()));
+  }
+  out.lambda = request.lambda();
+  switch (request.descriptor_source()) {
+    case v1::DESCRIPTOR_SOURCE_UNSPECIFIED:
+    case v1::DESCRIPTOR_SOURCE_BUILTIN:
+      out.descriptors = SelectionRequest::Descriptors::kBuiltin;
+      break;
+    case v1::DESCRIPTOR_SOURCE_DEPTH:
+      out.descriptors = SelectionRequest::Descriptors::kDepth;
+      break;
+    case v1::DESCRIPTOR_SOURCE_VIT_CLS:
+      out.descriptors = SelectionRequest::Descriptors::kVitCls;
+      break;
+    case v1::DESCRIPTOR_SOURCE_VIT_PATCH_MEAN:
+      out.descriptors = SelectionRequest::Descriptors::kVitPatchMean;
+      break;
+    default:
+      return absl::InvalidArgumentError(absl::StrCat(
+          "unknown descriptor_source ", request.descriptor_source()));
+  }
+  out.model = request.model();
+  out.round = request.round();
+  out.first_index = request.first_index();
+  switch (request.student()) {
+    case v1::STUDENT_UNSPECIFIED:
+      break;
+    case v1::STUDENT_LABEL_ENTROPY:
+      out.student = SelectionRequest::Student::kLabelEntropy;
+      break;
+    case v1::STUDENT_DEPTH:
+      out.student = SelectionRequest::Student::kDepth;
+      break;
+    default:
+      return absl::InvalidArgumentError(
+          absl::StrCat("unknown student ", request.student()));
+  }
+  out.depth_model = request.depth_model();
+  return out;
+}
+
+absl::StatusOr<ScoreOptions> ToScoreOptions(const v1::ScoreRequest& request) {
+  ScoreOptions options;
+  switch (request.metric()) {
+    case v1::METRIC_UNSPECIFIED:
+    case v1::METRIC_MIOU:
+      options.metric = ScoreMetric::kMiou;
+      break;
+    case v1::METRIC_JF:
+      options.metric = ScoreMetric::kJf;
+      break;
+    default:
+      return absl::InvalidArgumentError(
+          absl::StrCat("unknown metric ", request.metric()));
+  }
+  options.ontology = request.ontology();
+  return options;
+}
+
+absl::StatusOr<cv::Mat> WireLabelPairs::Decode(
+    int i, Side side, const data::Ontology& ontology) const {
+  const v1::LabelPair& pair = pairs_.pairs(i);
+  return ToLabelIds(
+      side == Side::kPrediction ? pair.prediction() : pair.ground_truth(),
+      ontology);
+}
+
+namespace {
+
+void ToProto(const eval::Statistics& stats, v1::MeasureStats* out) {
+  out->set_mean(stats.mean);
+  out->set_recall(stats.recall);
+  out->set_decay(stats.decay);
+}
+
+}  // namespace
+
+void ToProto(const ScoreResult& result, v1::ScoreReport* out) {
+  switch (result.metric) {
+    case ScoreMetric::kMiou:
+      out->set_miou(result.miou);
+      out->set_pixel_accuracy(result.pixel_accuracy);
+      for (const ScoreResult::ClassRow& row : result.per_class) {
+        v1::ClassScore* score = out->add_per_class();
+        score->set_class_id(row.id);
+        score->set_name(row.name);
+        score->set_iou(row.iou);
+        score->set_gt_pixels(row.gt_pixels);
+      }
+      break;
+    case ScoreMetric::kJf:
+      ToProto(result.davis.j, out->mutable_j());
+      ToProto(result.davis.f, out->mutable_f());
+      out->set_j_and_f(result.davis.j_and_f);
+      break;
+  }
+  out->set_frames(result.frames);
+}
+
 }  // namespace transeg::server

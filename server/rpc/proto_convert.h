@@ -5,11 +5,17 @@
 #ifndef TRANSEG_SERVER_RPC_PROTO_CONVERT_H_
 #define TRANSEG_SERVER_RPC_PROTO_CONVERT_H_
 
+#include <string>
+
 #include "absl/status/statusor.h"
 #include "core/data/ontology.h"
 #include "core/store/store.h"
 #include "opencv2/core.hpp"
+#include "server/jobs/frame_selection.h"
+#include "server/jobs/stored_scoring.h"
 #include "transeg/v1/common.pb.h"
+#include "transeg/v1/labelling.pb.h"
+#include "transeg/v1/segmentation.pb.h"
 
 namespace transeg::server {
 
@@ -35,6 +41,37 @@ inline constexpr int64_t kMaxLabelMapPixels = int64_t{1} << 27;
 // Errors: INVALID_ARGUMENT saying which check failed.
 absl::StatusOr<cv::Mat> ToLabelIds(const v1::LabelMap& labels,
                                    const data::Ontology& ontology);
+
+// The request in core types, its fields unchecked (SelectFramesFromStore
+// checks them); UNSPECIFIED enum values are the defaults they stand for.
+// Errors: INVALID_ARGUMENT for an enum value labelling.proto does not
+// define ("unknown strategy 7", "unknown student 9", "unknown
+// descriptor_source 5").
+absl::StatusOr<SelectionRequest> ToSelectionRequest(
+    const v1::SelectRequest& request);
+
+// The request's metric and ontology (METRIC_UNSPECIFIED is mIoU).
+// Errors: INVALID_ARGUMENT "unknown metric <n>".
+absl::StatusOr<ScoreOptions> ToScoreOptions(const v1::ScoreRequest& request);
+
+// The pairs of a pairs-form ScoreRequest, each side decoded by ToLabelIds
+// when it is scored. `pairs` must outlive this.
+class WireLabelPairs final : public LabelPairs {
+ public:
+  explicit WireLabelPairs(const v1::LabelPairs& pairs) : pairs_(pairs) {}
+
+  int size() const override { return pairs_.pairs_size(); }
+  std::string Name(int i) const override { return pairs_.pairs(i).name(); }
+  absl::StatusOr<cv::Mat> Decode(int i, Side side,
+                                 const data::Ontology& ontology) const override;
+
+ private:
+  const v1::LabelPairs& pairs_;
+};
+
+// Sets the fields of `result.metric` (miou, pixel_accuracy, per_class; or
+// j, f, j_and_f) and frames.
+void ToProto(const ScoreResult& result, v1::ScoreReport* out);
 
 }  // namespace transeg::server
 

@@ -2,7 +2,8 @@
 //
 // transeg.v1.SegmentationService: a thin translator between the wire API and
 // core. Implemented: Score over uploaded pairs (core/eval: one confusion
-// matrix for mIoU, the DAVIS semi-supervised protocol for J&F) and
+// matrix for mIoU, the DAVIS semi-supervised protocol for J&F,
+// server/jobs/stored_scoring.h) and
 // ExtractFeatures (core/vit, core/features, through the ServedModels);
 // SegmentLive (server/rpc/segment_live_reactor.h: a stored reference set as
 // context, bounded queues); Propagate (server/rpc/propagate_reactor.h: a worker
@@ -16,10 +17,10 @@
 
 #include "absl/status/status.h"
 #include "core/store/store.h"
-#include "server/ops/call_limit.h"
 #include "server/models/model_catalog.h"
-#include "server/rpc/segment_live_reactor.h"
+#include "server/ops/call_limit.h"
 #include "server/ops/telemetry.h"
+#include "server/rpc/segment_live_reactor.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
 
 namespace transeg::server {
@@ -73,7 +74,8 @@ class SegmentationService final
 
   // Propagates a stored sequence's annotations to all its frames on a
   // worker thread, storing and streaming each frame's result; the protocol
-  // and its errors are in server/rpc/propagate_reactor.h and segmentation.proto.
+  // and its errors are in server/rpc/propagate_reactor.h and
+  // segmentation.proto.
   grpc::ServerWriteReactor<v1::FrameSegmentation>* Propagate(
       grpc::CallbackServerContext* context,
       const v1::PropagateRequest* request) override;
@@ -99,10 +101,10 @@ class SegmentationService final
  private:
   absl::Status Features(const v1::ExtractFeaturesRequest& request,
                         v1::ExtractFeaturesResponse* out) const;
-  // Score of request.sequence_id(): its frames with both a prediction and
-  // ground truth become the pairs of a pairs-form request, scored as such.
-  absl::Status ScoreStoredSequence(const v1::ScoreRequest& request,
-                                   v1::ScoreReport* out) const;
+  // Score's translation: server/jobs/stored_scoring.h's ScorePairs over
+  // the request's pairs, or ScoreStoredSequence over request.sequence_id().
+  absl::Status ScoreImpl(const v1::ScoreRequest& request,
+                         v1::ScoreReport* out) const;
 
   store::Store* const store_;
   ModelCatalog* const models_;

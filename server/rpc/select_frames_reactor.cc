@@ -26,15 +26,15 @@ SelectFramesReactor::SelectFramesReactor(
 
 absl::Status SelectFramesReactor::Produce() {
   const auto start = std::chrono::steady_clock::now();
+  TRANSEG_ASSIGN_OR_RETURN(const SelectionRequest request,
+                           ToSelectionRequest(request_));
   TRANSEG_ASSIGN_OR_RETURN(
       const FrameSelection selection,
-      SelectFramesFromStore(*store_, *models_, request_,
+      SelectFramesFromStore(*store_, *models_, request,
                             [this] { return cancelled(); }));
   // Durable before the first pick is acknowledged to the client.
-  const std::vector<std::string> sequences(request_.sequence_ids().begin(),
-                                           request_.sequence_ids().end());
   TRANSEG_RETURN_IF_ERROR(
-      store_->PutPicks(request_.round(), sequences, selection.picks));
+      store_->PutPicks(request.round, request.sequence_ids, selection.picks));
   metrics_->ObserveSelection(SecondsSince(start),
                              static_cast<int64_t>(selection.picks.size()));
   for (size_t k = 0; k < selection.picks.size(); ++k) {

@@ -30,3 +30,5 @@ transeg_cc_test(NAME stored_propagation_test SRCS stored_propagation_test.cc
   DEPS transeg_server_jobs transeg_core_store)
 transeg_cc_test(NAME worker_stream_test SRCS worker_stream_test.cc
   DEPS transeg_server_worker_stream transeg_server_test_fixture transeg_proto absl::time)
+transeg_cc_test(NAME stored_scoring_test SRCS stored_scoring_test.cc
+  DEPS transeg_server_jobs transeg_core_store opencv_imgcodecs)
