@@ -6,5 +6,6 @@ transeg_cc_library(NAME transeg_core_store
     sqlite_statement.cc
     sqlite_store.cc
     store.cc
+    upload_checks.cc
   DEPS transeg_core_util absl::status absl::statusor
   PRIVATE_DEPS transeg_core_io absl::strings absl::synchronization SQLite::SQLite3)

@@ -2,7 +2,6 @@
 
 #include <sqlite3.h>
 
-#include <algorithm>
 #include <chrono>
 #include <optional>
 #include <string>
@@ -18,6 +17,7 @@
 #include "core/store/sqlite_schema.h"
 #include "core/store/sqlite_statement.h"
 #include "core/store/store.h"
+#include "core/store/upload_checks.h"
 #include "core/util/sha256.h"
 #include "core/util/status_macros.h"
 
@@ -201,36 +201,14 @@ absl::StatusOr<std::string> SqliteStore::StoredDigest(const std::string& id,
 }
 
 absl::StatusOr<PutOutcome> SqliteStore::PutFrame(const FrameUpload& frame) {
-  const std::string name = FrameName(frame.sequence_id, frame.index);
-  if (absl::Status s = ValidateSequenceId(frame.sequence_id); !s.ok()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("frame ", name, ": ", s.message()));
-  }
-  if (frame.index < 0) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("frame ", name, ": index is negative"));
-  }
-  if (frame.encoded.empty()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("frame ", name, ": image bytes are empty"));
-  }
-  if (frame.intrinsics) {
-    if (absl::Status s = ValidateIntrinsics(*frame.intrinsics); !s.ok()) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("frame ", name, ": ", s.message()));
-    }
-  }
-  if (static_cast<int64_t>(frame.encoded.size()) > max_frame_bytes_) {
-    return absl::ResourceExhaustedError(
-        absl::StrCat("frame ", name, ": ", frame.encoded.size(),
-                     " bytes exceed the limit of ", max_frame_bytes_));
-  }
+  TRANSEG_RETURN_IF_ERROR(CheckFrameUpload(frame, max_frame_bytes_));
   const std::string digest = Sha256Hex(frame.encoded);
   {
     // Cheap early answer for re-sent frames: no decode, no blob write.
     absl::MutexLock lock(&mu_);
     TRANSEG_ASSIGN_OR_RETURN(std::string stored,
                              StoredDigest(frame.sequence_id, frame.index));
+    TRANSEG_RETURN_IF_ERROR(CheckStoredDigest(frame, digest, stored));
     if (stored == digest) {
       if (!frame.intrinsics) return PutOutcome::kAlreadyPresent;
       // Stored already, so no decode: only the intrinsics rule is left, and
@@ -239,22 +217,9 @@ absl::StatusOr<PutOutcome> SqliteStore::PutFrame(const FrameUpload& frame) {
       known.sha256 = digest;
       return InsertRow(frame, known);
     }
-    if (!stored.empty()) {
-      return absl::AlreadyExistsError(absl::StrCat(
-          "frame ", name, " is already stored with different bytes"));
-    }
   }
-  absl::StatusOr<cv::Mat> image =
-      io::DecodeImage(frame.encoded, max_frame_pixels_);
-  if (!image.ok()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("frame ", name, ": ", image.status().message()));
-  }
-  FrameRecord record;
-  record.sha256 = digest;
-  record.format = io::ImageFormatName(io::SniffImageFormat(frame.encoded));
-  record.width = image->cols;
-  record.height = image->rows;
+  TRANSEG_ASSIGN_OR_RETURN(const FrameRecord record,
+                           DescribeFrame(frame, digest, max_frame_pixels_));
 
   // The blob is durable before any row names it (see file_blob_store.h).
   TRANSEG_RETURN_IF_ERROR(blobs_->Put(frame.encoded).status());
@@ -264,18 +229,12 @@ absl::StatusOr<PutOutcome> SqliteStore::PutFrame(const FrameUpload& frame) {
 
 absl::StatusOr<PutOutcome> SqliteStore::InsertRow(const FrameUpload& frame,
                                                   const FrameRecord& record) {
-  const std::string name = FrameName(frame.sequence_id, frame.index);
   // Everything below runs in the transaction; any early return rolls back.
   TRANSEG_ASSIGN_OR_RETURN(SqliteTransaction transaction,
                            SqliteTransaction::Begin(db_));
   // Re-check under the transaction: another upload may have won the race.
   TRANSEG_ASSIGN_OR_RETURN(const std::string stored,
                            StoredDigest(frame.sequence_id, frame.index));
-  const bool already_present = stored == record.sha256;
-  if (!already_present && !stored.empty()) {
-    return absl::AlreadyExistsError(absl::StrCat(
-        "frame ", name, " is already stored with different bytes"));
-  }
   TRANSEG_ASSIGN_OR_RETURN(
       SqliteStatement q,
       SqliteStatement::Prepare(db_,
@@ -283,25 +242,16 @@ absl::StatusOr<PutOutcome> SqliteStore::InsertRow(const FrameUpload& frame,
                                "sequences WHERE id = ?1"));
   q.Bind(1, frame.sequence_id);
   TRANSEG_ASSIGN_OR_RETURN(const bool row, q.Step());
-  if (!already_present && row &&
-      (q.Int(0) != record.width || q.Int(1) != record.height)) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("frame ", name, " is ", record.width, "x", record.height,
-                     " but sequence '", frame.sequence_id, "' holds ", q.Int(0),
-                     "x", q.Int(1), " frames"));
+  std::optional<StoredSequence> sequence;
+  if (row) {
+    sequence =
+        StoredSequence{static_cast<int>(q.Int(0)), static_cast<int>(q.Int(1)),
+                       IntrinsicsFromRow(q, 2)};
   }
-  // The first frame with intrinsics sets the sequence's; every later one
-  // must agree exactly (the same calibration sent again), because one
-  // sequence is one camera and a depth trainer reads one K per sequence.
-  const std::optional<CameraIntrinsics> known =
-      row ? IntrinsicsFromRow(q, 2) : std::nullopt;
-  if (frame.intrinsics && known && *known != *frame.intrinsics) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("frame ", name, " has intrinsics ",
-                     FormatIntrinsics(*frame.intrinsics), " but sequence '",
-                     frame.sequence_id, "' has ", FormatIntrinsics(*known)));
-  }
-  const bool set_intrinsics = frame.intrinsics.has_value() && !known;
+  TRANSEG_ASSIGN_OR_RETURN(const FrameWrite write,
+                           PlanFrameWrite(frame, record, stored, sequence));
+  const bool already_present = !write.insert_frame;
+  const bool set_intrinsics = write.set_intrinsics;
   if (already_present && !set_intrinsics) {
     TRANSEG_RETURN_IF_ERROR(transaction.Commit());
     return PutOutcome::kAlreadyPresent;
@@ -389,9 +339,7 @@ absl::StatusOr<SequenceInfo> SqliteStore::GetSequence(
                                             " FROM sequences WHERE id = ?1")));
   q.Bind(1, id);
   TRANSEG_ASSIGN_OR_RETURN(const bool row, q.Step());
-  if (!row)
-    return absl::NotFoundError(
-        absl::StrCat("sequence '", id, "' does not exist"));
+  if (!row) return SequenceNotFoundError(id);
   return LoadSequence(SequenceHeaderFromRow(q, id, 0));
 }
 
@@ -432,10 +380,7 @@ absl::StatusOr<std::string> SqliteStore::ReadFrame(const std::string& id,
     absl::MutexLock lock(&mu_);
     TRANSEG_ASSIGN_OR_RETURN(digest, StoredDigest(id, index));
   }
-  if (digest.empty()) {
-    return absl::NotFoundError(
-        absl::StrCat("frame ", FrameName(id, index), " is not stored"));
-  }
+  if (digest.empty()) return FrameNotStoredError(id, index);
   return blobs_->Get(digest);
 }
 
@@ -447,10 +392,7 @@ absl::StatusOr<cv::Size> SqliteStore::SequenceSize(
           db_, "SELECT width, height FROM sequences WHERE id = ?1"));
   q.Bind(1, id);
   TRANSEG_ASSIGN_OR_RETURN(const bool row, q.Step());
-  if (!row) {
-    return absl::NotFoundError(
-        absl::StrCat("sequence '", id, "' does not exist"));
-  }
+  if (!row) return SequenceNotFoundError(id);
   return cv::Size(static_cast<int>(q.Int(0)), static_cast<int>(q.Int(1)));
 }
 
@@ -471,55 +413,31 @@ absl::StatusOr<std::optional<MaskRecord>> SqliteStore::StoredMask(
 }
 
 absl::StatusOr<MaskOutcome> SqliteStore::PutMask(const MaskUpload& mask) {
-  const std::string name = FrameName(mask.sequence_id, mask.index);
-  auto invalid = [&name](absl::string_view why) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("mask of frame ", name, ": ", why));
-  };
-  if (mask.png.empty()) return invalid("PNG bytes are empty");
-  if (mask.ontology.empty()) return invalid("ontology is empty");
-  if (!(mask.confidence >= 0 && mask.confidence <= 1)) {
-    return invalid(
-        absl::StrCat("confidence ", mask.confidence, " is outside [0, 1]"));
-  }
-  if (static_cast<int64_t>(mask.png.size()) > max_frame_bytes_) {
-    return absl::ResourceExhaustedError(
-        absl::StrCat("mask of frame ", name, ": ", mask.png.size(),
-                     " bytes exceed the limit of ", max_frame_bytes_));
-  }
+  TRANSEG_RETURN_IF_ERROR(CheckMaskUpload(mask, max_frame_bytes_));
   const std::string digest = Sha256Hex(mask.png);
   cv::Size frame_size;
   {
     absl::MutexLock lock(&mu_);
     absl::StatusOr<cv::Size> size = SequenceSize(mask.sequence_id);
     if (!size.ok()) {
-      return absl::Status(
-          size.status().code(),
-          absl::StrCat("mask of frame ", name, ": ", size.status().message()));
+      return MaskError(size.status().code(), mask, size.status().message());
     }
     frame_size = *size;
     TRANSEG_ASSIGN_OR_RETURN(std::string frame_digest,
                              StoredDigest(mask.sequence_id, mask.index));
     if (frame_digest.empty()) {
-      return absl::OutOfRangeError(
-          absl::StrCat("mask of frame ", name, ": the frame is not stored"));
+      return MaskError(absl::StatusCode::kOutOfRange, mask,
+                       "the frame is not stored");
     }
     TRANSEG_ASSIGN_OR_RETURN(
         std::optional<MaskRecord> stored,
         StoredMask(mask.sequence_id, mask.index, mask.kind));
-    if (stored && stored->sha256 == digest &&
-        stored->ontology == mask.ontology && stored->author == mask.author &&
-        stored->confidence == mask.confidence) {
+    if (stored && SameMask(*stored, mask, digest)) {
       return MaskOutcome::kUnchanged;
     }
   }
-  absl::StatusOr<cv::Mat> image = io::DecodeImage(mask.png);
-  if (!image.ok()) return invalid(image.status().message());
-  if (image->size() != frame_size) {
-    return invalid(absl::StrCat("it is ", image->cols, "x", image->rows,
-                                " but the frame is ", frame_size.width, "x",
-                                frame_size.height));
-  }
+  TRANSEG_RETURN_IF_ERROR(
+      CheckMaskImage(mask, frame_size.width, frame_size.height));
   // The blob is durable before the row names it (see file_blob_store.h).
   TRANSEG_RETURN_IF_ERROR(blobs_->Put(mask.png).status());
   absl::MutexLock lock(&mu_);
@@ -582,20 +500,14 @@ absl::StatusOr<std::string> SqliteStore::ReadMask(const std::string& id,
     absl::MutexLock lock(&mu_);
     TRANSEG_ASSIGN_OR_RETURN(stored, StoredMask(id, index, kind));
   }
-  if (!stored) {
-    return absl::NotFoundError(absl::StrCat("frame ", FrameName(id, index),
-                                            " has no ", MaskKindName(kind)));
-  }
+  if (!stored) return MaskNotStoredError(id, index, kind);
   return blobs_->Get(stored->sha256);
 }
 
 absl::Status SqliteStore::PutPicks(int round,
                                    const std::vector<std::string>& sequences,
                                    const std::vector<PickRecord>& picks) {
-  if (round < 0) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("selection round ", round, " is negative"));
-  }
+  TRANSEG_RETURN_IF_ERROR(CheckPicksRound(round));
   absl::MutexLock lock(&mu_);
   TRANSEG_ASSIGN_OR_RETURN(SqliteTransaction transaction,
                            SqliteTransaction::Begin(db_));
@@ -611,19 +523,10 @@ absl::Status SqliteStore::PutPicks(int round,
   }
   const int64_t now = NowNs();
   for (const PickRecord& pick : picks) {
-    const std::string name = FrameName(pick.sequence_id, pick.index);
-    if (pick.round != round || std::find(sequences.begin(), sequences.end(),
-                                         pick.sequence_id) == sequences.end()) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "pick of frame ", name, " in round ", pick.round,
-          " is not part of round ", round, " over the given sequences"));
-    }
+    TRANSEG_RETURN_IF_ERROR(CheckPickInRound(pick, round, sequences));
     TRANSEG_ASSIGN_OR_RETURN(std::string digest,
                              StoredDigest(pick.sequence_id, pick.index));
-    if (digest.empty()) {
-      return absl::OutOfRangeError(
-          absl::StrCat("pick of frame ", name, ": the frame is not stored"));
-    }
+    if (digest.empty()) return PickFrameNotStoredError(pick);
     TRANSEG_ASSIGN_OR_RETURN(
         SqliteStatement insert,
         SqliteStatement::Prepare(
