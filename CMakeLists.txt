@@ -4,6 +4,7 @@
 #   client (commands -> rpc -> io) -> server (for the embedded mode), proto, core
 #   server (rpc -> jobs -> models -> ops) -> proto, core
 #   proto: generated code + grpc_status;  core -> Eigen, OpenCV, Abseil, SQLite
+#   (core/store's PostgreSQL back end alone -> libpq)
 # core/ never links gRPC or protobuf.
 cmake_minimum_required(VERSION 3.25)
 project(transeg VERSION 0.1.0 LANGUAGES CXX)
@@ -39,6 +40,7 @@ find_package(absl CONFIG REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCVModules REQUIRED COMPONENTS core imgproc imgcodecs video videoio dnn)
 find_package(SQLite3 REQUIRED)
+find_package(PostgreSQL REQUIRED)  # libpq only (libpq-dev); no server headers
 find_package(OpenSSL REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Protobuf REQUIRED)  # module mode: Debian's 3.21 has no config

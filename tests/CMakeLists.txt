@@ -3,6 +3,11 @@ add_library(transeg_testing STATIC testing/sample_data.cc testing/test_images.cc
 target_include_directories(transeg_testing PUBLIC "${PROJECT_SOURCE_DIR}")
 target_link_libraries(transeg_testing PUBLIC transeg_core_util GTest::gtest
   PRIVATE opencv_core opencv_imgcodecs)
+# A real PostgreSQL server per test binary (initdb + postgres in a temp dir).
+add_library(transeg_testing_postgres STATIC testing/postgres_server.cc)
+target_include_directories(transeg_testing_postgres PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(transeg_testing_postgres PUBLIC GTest::gtest absl::status
+  absl::statusor PRIVATE PostgreSQL::PostgreSQL absl::strings absl::str_format)
 
 add_subdirectory(core)
 

@@ -1,8 +1,9 @@
-// Crash safety of the SQLite store: a child process writes frames and reports
-// each acknowledged index over a pipe; the parent kills it with SIGKILL at
-// random moments (between and during writes), reopens the store and checks
-// that (a) every acknowledged frame is present with its exact bytes and (b)
-// every visible frame is complete (its blob hashes to its digest).
+// Crash safety of every Store back end (store_backends.h): a child process
+// writes frames and reports each acknowledged index over a pipe; the parent
+// kills it with SIGKILL at random moments (between and during writes),
+// reopens the store and checks that (a) every acknowledged frame is present
+// with its exact bytes and (b) every visible frame is complete (its blob
+// hashes to its digest): no row without its blob.
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -14,10 +15,11 @@
 #include <thread>
 #include <vector>
 
-#include "core/store/sqlite_store.h"
+#include "core/store/store.h"
 #include "gtest/gtest.h"
 #include "opencv2/core.hpp"
 #include "opencv2/imgcodecs.hpp"
+#include "tests/core/store/store_backends.h"
 #include "tests/testing/sample_data.h"
 #include "tests/testing/test_images.h"
 
@@ -30,9 +32,9 @@ std::string FrameBytes(int64_t index) {
   return testing::NoisePng(400, 160, static_cast<uint64_t>(index) + 1);
 }
 
-[[noreturn]] void RunWriter(const std::filesystem::path& dir,
+[[noreturn]] void RunWriter(testing::StoreLocation& location,
                             int64_t first_index, int ack_fd) {
-  auto store = OpenSqliteStore({.data_dir = dir});
+  auto store = location.Open();
   if (!store.ok()) _exit(2);
   for (int64_t index = first_index;; ++index) {
     FrameUpload frame;
@@ -45,8 +47,16 @@ std::string FrameBytes(int64_t index) {
   }
 }
 
-TEST(SqliteStoreCrashTest, KilledWriterLosesNothingAcknowledged) {
-  testing::ScopedTempDir dir;
+class StoreCrashTest : public ::testing::TestWithParam<testing::StoreBackend> {
+};
+
+TEST_P(StoreCrashTest, KilledWriterLosesNothingAcknowledged) {
+  absl::StatusOr<std::unique_ptr<testing::StoreLocation>> location =
+      GetParam().make_location();
+  if (absl::IsNotFound(location.status())) {
+    GTEST_SKIP() << location.status().message();
+  }
+  ASSERT_TRUE(location.ok()) << location.status();
   std::mt19937 rng(12345);
   std::set<int64_t> acknowledged;
   int64_t next_index = 0;
@@ -58,7 +68,7 @@ TEST(SqliteStoreCrashTest, KilledWriterLosesNothingAcknowledged) {
     ASSERT_GE(child, 0);
     if (child == 0) {
       close(fds[0]);
-      RunWriter(dir.path(), next_index, fds[1]);
+      RunWriter(**location, next_index, fds[1]);
     }
     close(fds[1]);
     // Wait for the writer's first acknowledged frame, so that every round
@@ -91,7 +101,7 @@ TEST(SqliteStoreCrashTest, KilledWriterLosesNothingAcknowledged) {
     // writer starts after it, so both outcomes are exercised.
     next_index += 1;
 
-    auto store = OpenSqliteStore({.data_dir = dir.path()});
+    auto store = (*location)->Open();
     ASSERT_TRUE(store.ok()) << store.status();
     for (int64_t acked : acknowledged) {
       absl::StatusOr<std::string> bytes = (*store)->ReadFrame("crash", acked);
@@ -115,6 +125,10 @@ TEST(SqliteStoreCrashTest, KilledWriterLosesNothingAcknowledged) {
   EXPECT_GT(acknowledged.size(), static_cast<size_t>(kKills))
       << "the writer never got past its first frame";
 }
+
+INSTANTIATE_TEST_SUITE_P(Backends, StoreCrashTest,
+                         ::testing::ValuesIn(testing::AllStoreBackends()),
+                         testing::BackendName);
 
 }  // namespace
 }  // namespace transeg::store
