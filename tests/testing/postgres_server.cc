@@ -410,6 +410,15 @@ absl::Status PostgresServer::Restart() {
   return Launch();
 }
 
+std::vector<pid_t> PostgresServer::Processes() const {
+  if (pid_ <= 0) return {};
+  std::vector<pid_t> processes = ChildrenOf(pid_);
+  processes.insert(processes.begin(), pid_);
+  return processes;
+}
+
+bool PostgresServer::IsAlive(pid_t pid) { return Alive(pid); }
+
 std::string PostgresServer::LogTail() const {
   std::ifstream log(dir_ / "server.log");
   std::vector<std::string> lines;

@@ -25,6 +25,7 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -63,6 +64,10 @@ class PostgresServer {
   pid_t pid() const { return pid_; }
   // The cluster directory.
   const std::filesystem::path& dir() const { return dir_; }
+  // The postmaster and every process it has started; empty while stopped.
+  std::vector<pid_t> Processes() const;
+  // True while process `pid` exists and is not a zombie.
+  static bool IsAlive(pid_t pid);
 
   // Creates a new, empty database and returns its Conninfo. Its default
   // collation is ICU "en-US" where the server has ICU (Debian's has), so

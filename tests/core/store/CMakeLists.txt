@@ -53,3 +53,12 @@ transeg_store_backend_test(NAME store_conformance_test SRCS store_conformance_te
   DEPS opencv_core opencv_imgcodecs)
 transeg_store_backend_test(NAME store_crash_test SRCS store_crash_test.cc
   DEPS opencv_core opencv_imgcodecs TIMEOUT 600)
+
+# The PostgreSQL store's own tests, each binary with one real server.
+transeg_cc_test(NAME postgres_connection_test SRCS postgres_connection_test.cc
+  DEPS transeg_core_store_postgres transeg_testing_postgres absl::strings
+  LABELS integration)
+transeg_cc_test(NAME postgres_store_test SRCS postgres_store_test.cc
+  DEPS transeg_core_store_postgres transeg_testing_postgres absl::strings
+       absl::str_format opencv_core opencv_imgcodecs
+  LABELS integration)

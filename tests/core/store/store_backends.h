@@ -21,6 +21,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <ostream>
 #include <string>
 #include <vector>
 
@@ -64,6 +65,11 @@ struct StoreBackend {
   std::function<absl::StatusOr<std::unique_ptr<StoreLocation>>()>
       make_location;
 };
+
+// Test names and failure messages show the back end by name.
+inline void PrintTo(const StoreBackend& backend, std::ostream* os) {
+  *os << backend.name;
+}
 
 // Where the blobs of one PostgreSQL store location live.
 struct BlobLocation {
