@@ -10,6 +10,10 @@ packages=(
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
   libopencv-video-dev libopencv-videoio-dev libopencv-dnn-dev
   libeigen3-dev libabsl-dev prometheus-cpp-dev libsqlite3-dev libssl-dev
+  # libpq: the PostgreSQL store (core/store/postgres_store.h); postgresql:
+  # the real server its tests start (tests/testing/postgres_server.h, which
+  # runs /usr/lib/postgresql/<version>/bin/initdb and postgres).
+  libpq-dev postgresql
   nlohmann-json3-dev libpng-dev zlib1g-dev
   libgtest-dev libgmock-dev libbenchmark-dev python3-yaml
   # libjpeg: the JPEG data check (core/io/image.cc).

@@ -37,8 +37,8 @@ std::string OptionValue(const PQconninfoOption* options, const char* name) {
 
 // libpq's message of `conn` as one trimmed line.
 std::string OneLine(absl::string_view message) {
-  std::string line = absl::StrReplaceAll(
-      absl::StripAsciiWhitespace(message), {{"\n\t", " "}, {"\n", "; "}});
+  std::string line = absl::StrReplaceAll(absl::StripAsciiWhitespace(message),
+                                         {{"\n\t", " "}, {"\n", "; "}});
   return line;
 }
 
@@ -136,7 +136,7 @@ int64_t PgResult::Int(int row, int col) const {
 
 double PgResult::Real(int row, int col) const {
   const absl::string_view text(PQgetvalue(result_.get(), row, col),
-                              PQgetlength(result_.get(), row, col));
+                               PQgetlength(result_.get(), row, col));
   // PostgreSQL's spellings of the values from_chars may not read.
   if (text == "Infinity") return std::numeric_limits<double>::infinity();
   if (text == "-Infinity") return -std::numeric_limits<double>::infinity();
@@ -243,9 +243,9 @@ bool PgConnection::Reusable() const {
 
 absl::Status PgConnection::Error(const PGresult* result,
                                  absl::string_view sql) const {
-  const char* field =
-      result != nullptr ? PQresultErrorField(result, PG_DIAG_SQLSTATE)
-                        : nullptr;
+  const char* field = result != nullptr
+                          ? PQresultErrorField(result, PG_DIAG_SQLSTATE)
+                          : nullptr;
   const absl::string_view code = field != nullptr ? field : "";
   const char* primary =
       result != nullptr ? PQresultErrorField(result, PG_DIAG_MESSAGE_PRIMARY)
@@ -261,8 +261,8 @@ absl::Status PgConnection::Error(const PGresult* result,
     return absl::UnavailableError(
         absl::StrCat("PostgreSQL at ", where, " is unavailable: ", message));
   }
-  const std::string state = code.empty() ? std::string("none")
-                                         : std::string(code);
+  const std::string state =
+      code.empty() ? std::string("none") : std::string(code);
   if (code == "53100") {
     // The same words as the SQLite store's full disk, naming what to grow.
     return absl::ResourceExhaustedError(
@@ -275,9 +275,11 @@ absl::Status PgConnection::Error(const PGresult* result,
                      state, ": ", message, ")"));
   }
   if (code == "40001" || code == "40P01") {
-    return absl::AbortedError(absl::StrCat(
-        "PostgreSQL at ", where, ": the transaction lost a conflict with "
-        "another writer (SQLSTATE ", state, ": ", message, ")"));
+    return absl::AbortedError(
+        absl::StrCat("PostgreSQL at ", where,
+                     ": the transaction lost a conflict with "
+                     "another writer (SQLSTATE ",
+                     state, ": ", message, ")"));
   }
   if (absl::StartsWith(code, "22")) {
     return absl::InvalidArgumentError(

@@ -67,13 +67,13 @@ class PgConninfo {
 // or NULL.
 class PgValue {
  public:
-  PgValue(std::nullopt_t);  // NOLINT: NULL
-  PgValue(int64_t value);   // NOLINT
+  PgValue(std::nullopt_t);                                      // NOLINT: NULL
+  PgValue(int64_t value);                                       // NOLINT
   PgValue(int value) : PgValue(static_cast<int64_t>(value)) {}  // NOLINT
   PgValue(double value);                                        // NOLINT
   PgValue(std::optional<double> value);                         // NOLINT
-  PgValue(absl::string_view value);                              // NOLINT
-  PgValue(const std::string& value)  // NOLINT
+  PgValue(absl::string_view value);                             // NOLINT
+  PgValue(const std::string& value)                             // NOLINT
       : PgValue(absl::string_view(value)) {}
   PgValue(const char* value) : PgValue(absl::string_view(value)) {}  // NOLINT
 

@@ -77,7 +77,8 @@ absl::StatusOr<int> StoredVersion(PgConnection& conn) {
 
 absl::StatusOr<bool> HasVersionTable(PgConnection& conn) {
   TRANSEG_ASSIGN_OR_RETURN(
-      PgResult r, conn.Exec("SELECT to_regclass('schema_version') IS NOT NULL"));
+      PgResult r,
+      conn.Exec("SELECT to_regclass('schema_version') IS NOT NULL"));
   return r.Text(0, 0) == "t";
 }
 

@@ -141,10 +141,10 @@ absl::StatusOr<std::string> PostgresStore::StoredDigest(const std::string& id,
                                                         int64_t index) const {
   std::string digest;
   TRANSEG_RETURN_IF_ERROR(pool_.Run([&](PgConnection& conn) -> absl::Status {
-    TRANSEG_ASSIGN_OR_RETURN(
-        PgResult r, conn.Exec("SELECT sha256 FROM frames "
-                              "WHERE sequence_id = $1 AND idx = $2",
-                              {id, index}));
+    TRANSEG_ASSIGN_OR_RETURN(PgResult r,
+                             conn.Exec("SELECT sha256 FROM frames "
+                                       "WHERE sequence_id = $1 AND idx = $2",
+                                       {id, index}));
     digest = r.rows() == 0 ? "" : r.Text(0, 0);
     return absl::OkStatus();
   }));
@@ -218,10 +218,10 @@ absl::StatusOr<PutOutcome> PostgresStore::CommitFrame(
                               IntrinsicsFromRow(s, 0, 2)};
   }
   // Re-check under the lock: another upload may have won the race.
-  TRANSEG_ASSIGN_OR_RETURN(
-      PgResult f, conn.Exec("SELECT sha256 FROM frames "
-                            "WHERE sequence_id = $1 AND idx = $2",
-                            {id, frame.index}));
+  TRANSEG_ASSIGN_OR_RETURN(PgResult f,
+                           conn.Exec("SELECT sha256 FROM frames "
+                                     "WHERE sequence_id = $1 AND idx = $2",
+                                     {id, frame.index}));
   const std::string stored = f.rows() == 0 ? "" : f.Text(0, 0);
   if (known_stored && stored != record.sha256) {
     // Frames are never deleted, so the frame seen before is still there.
@@ -246,13 +246,13 @@ absl::StatusOr<PutOutcome> PostgresStore::CommitFrame(
   // and its re-read gives the right answer.
   TRANSEG_ASSIGN_OR_RETURN(
       PgResult inserted,
-      conn.Exec("INSERT INTO frames (sequence_id, idx, sha256, format, "
-                "size_bytes, capture_time_ns, camera_id, robot_id, stored_ns) "
-                "VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9) "
-                "ON CONFLICT (sequence_id, idx) DO NOTHING",
-                {id, frame.index, record.sha256, record.format,
-                 record.size_bytes, frame.capture_time_ns, frame.camera_id,
-                 frame.robot_id, now}));
+      conn.Exec(
+          "INSERT INTO frames (sequence_id, idx, sha256, format, "
+          "size_bytes, capture_time_ns, camera_id, robot_id, stored_ns) "
+          "VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9) "
+          "ON CONFLICT (sequence_id, idx) DO NOTHING",
+          {id, frame.index, record.sha256, record.format, record.size_bytes,
+           frame.capture_time_ns, frame.camera_id, frame.robot_id, now}));
   if (inserted.affected_rows() == 0) {
     return absl::AbortedError(
         absl::StrCat("frame ", FrameName(id, frame.index),
@@ -289,10 +289,10 @@ absl::StatusOr<std::vector<SequenceInfo>> PostgresStore::ListSequences() const {
   std::vector<SequenceInfo> sequences;
   TRANSEG_RETURN_IF_ERROR(pool_.Run([&](PgConnection& conn) -> absl::Status {
     TRANSEG_ASSIGN_OR_RETURN(
-        PgResult r, conn.Exec(absl::StrCat(
-                        "SELECT ", kSequenceColumns,
-                        " FROM sequences s LEFT JOIN frames f ON "
-                        "f.sequence_id = s.id ORDER BY s.id, f.idx")));
+        PgResult r,
+        conn.Exec(absl::StrCat("SELECT ", kSequenceColumns,
+                               " FROM sequences s LEFT JOIN frames f ON "
+                               "f.sequence_id = s.id ORDER BY s.id, f.idx")));
     sequences = SequencesFromRows(r);
     return absl::OkStatus();
   }));
@@ -398,18 +398,17 @@ absl::StatusOr<MaskOutcome> PostgresStore::PutMask(const MaskUpload& mask) {
                   "idx = $2 AND kind = $3",
                   {mask.sequence_id, mask.index, kind}));
     TRANSEG_RETURN_IF_ERROR(
-        conn.Exec(
-                "INSERT INTO label_maps (sequence_id, idx, kind, sha256, "
-                "ontology, author, confidence, size_bytes, stored_ns) "
-                "VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9) "
-                "ON CONFLICT (sequence_id, kind, idx) DO UPDATE SET "
-                "sha256 = excluded.sha256, ontology = excluded.ontology, "
-                "author = excluded.author, confidence = excluded.confidence, "
-                "size_bytes = excluded.size_bytes, "
-                "stored_ns = excluded.stored_ns",
-                {mask.sequence_id, mask.index, kind, digest, mask.ontology,
-                 mask.author, mask.confidence,
-                 static_cast<int64_t>(mask.png.size()), NowNs()})
+        conn.Exec("INSERT INTO label_maps (sequence_id, idx, kind, sha256, "
+                  "ontology, author, confidence, size_bytes, stored_ns) "
+                  "VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9) "
+                  "ON CONFLICT (sequence_id, kind, idx) DO UPDATE SET "
+                  "sha256 = excluded.sha256, ontology = excluded.ontology, "
+                  "author = excluded.author, confidence = excluded.confidence, "
+                  "size_bytes = excluded.size_bytes, "
+                  "stored_ns = excluded.stored_ns",
+                  {mask.sequence_id, mask.index, kind, digest, mask.ontology,
+                   mask.author, mask.confidence,
+                   static_cast<int64_t>(mask.png.size()), NowNs()})
             .status());
     outcome = before.rows() > 0 ? MaskOutcome::kReplaced : MaskOutcome::kStored;
     return absl::OkStatus();

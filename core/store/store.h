@@ -2,16 +2,22 @@
 //
 // The Store holds uploaded frame sequences durably: metadata rows plus the
 // encoded frame bytes. It is the only place the services keep state. The
-// embedded default is the SQLite implementation (sqlite_store.h); the
-// interface is the seam for other back ends (PostgreSQL + object storage).
+// embedded default is the SQLite implementation (sqlite_store.h); replicas
+// share a PostgreSQL one (postgres_store.h) over a BlobStore.
 //
-// Contract shared by every implementation:
+// Contract shared by every implementation (tests/core/store/
+// store_conformance_test.cc checks it against each):
 //   - PutFrame returns OK only after the frame's bytes and its row are
 //     durable (survive a process crash or power loss), never before.
 //   - (sequence, index) is write-once: the same bytes again are a no-op,
 //     different bytes are ALREADY_EXISTS.
 //   - All frames of a sequence have the size of its first stored frame.
+//   - These hold for several Store instances on the same data at once
+//     (replicas, processes), not only for the threads of one.
 //   - Every method is thread-safe.
+// Back ends reached over a network add, to every method's errors below,
+// UNAVAILABLE (the service cannot be reached: retry later) and ABORTED (a
+// write kept losing conflicts with other writers); postgres_store.h.
 #ifndef TRANSEG_CORE_STORE_STORE_H_
 #define TRANSEG_CORE_STORE_STORE_H_
 

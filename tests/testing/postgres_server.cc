@@ -213,8 +213,9 @@ absl::StatusOr<std::filesystem::path> PostgresServer::FindBinaries() {
     return absl::NotFoundError(absl::StrCat(
         "PostgreSQL not installed: no /usr/lib/postgresql/<version>/bin/"
         "initdb (apt-get install ",
-        kPackage, ", or see deploy/install-deps.sh; TRANSEG_POSTGRES_BIN "
-                  "names another directory)"));
+        kPackage,
+        ", or see deploy/install-deps.sh; TRANSEG_POSTGRES_BIN "
+        "names another directory)"));
   }
   return best;
 }
@@ -258,14 +259,14 @@ absl::StatusOr<std::unique_ptr<PostgresServer>> PostgresServer::Start(
   if (server->drop_root_) ::chown(pwfile.c_str(), server->uid_, server->gid_);
 
   // --no-sync: initdb's own fsync of the new files, not the server's.
-  absl::Status initdb = RunToEnd(
-      {(server->bin_ / "initdb").string(), "-D",
-       (server->dir_ / "data").string(), "-U", kUser,
-       absl::StrCat("--pwfile=", pwfile.string()), "--auth-local=trust",
-       "--auth-host=scram-sha-256", "-E", "UTF8", "--locale=C", "--no-sync",
-       "--no-instructions"},
-      server->dir_ / "initdb.log", server->drop_root_, server->uid_,
-      server->gid_);
+  absl::Status initdb =
+      RunToEnd({(server->bin_ / "initdb").string(), "-D",
+                (server->dir_ / "data").string(), "-U", kUser,
+                absl::StrCat("--pwfile=", pwfile.string()),
+                "--auth-local=trust", "--auth-host=scram-sha-256", "-E", "UTF8",
+                "--locale=C", "--no-sync", "--no-instructions"},
+               server->dir_ / "initdb.log", server->drop_root_, server->uid_,
+               server->gid_);
   std::filesystem::remove(pwfile, ec);
   if (!initdb.ok()) {
     std::ifstream log(server->dir_ / "initdb.log");
@@ -306,9 +307,9 @@ absl::Status PostgresServer::Launch() {
     int status = 0;
     if (::waitpid(pid_, &status, WNOHANG) == pid_) {
       pid_ = -1;
-      return absl::InternalError(absl::StrCat(
-          "PostgreSQL exited with status ", status, " while starting:\n",
-          LogTail()));
+      return absl::InternalError(absl::StrCat("PostgreSQL exited with status ",
+                                              status, " while starting:\n",
+                                              LogTail()));
     }
     if (PQping(ping.c_str()) == PQPING_OK) return absl::OkStatus();
     if (Clock::now() - start > std::chrono::seconds(60)) {
@@ -334,8 +335,8 @@ PostgresServer::~PostgresServer() {
 }
 
 std::string PostgresServer::Conninfo(const std::string& database) const {
-  return absl::StrCat("postgresql://", kUser, ":", password_, "@127.0.0.1:",
-                      port_, "/", database);
+  return absl::StrCat("postgresql://", kUser, ":", password_,
+                      "@127.0.0.1:", port_, "/", database);
 }
 
 absl::StatusOr<std::string> PostgresServer::CreateDatabase() {
@@ -351,11 +352,10 @@ absl::StatusOr<std::string> PostgresServer::CreateDatabase() {
     PQclear(r);
     return status;
   };
-  absl::Status status =
-      PQstatus(conn) == CONNECTION_OK
-          ? absl::OkStatus()
-          : absl::InternalError(absl::StrCat("cannot connect: ",
-                                             PQerrorMessage(conn)));
+  absl::Status status = PQstatus(conn) == CONNECTION_OK
+                            ? absl::OkStatus()
+                            : absl::InternalError(absl::StrCat(
+                                  "cannot connect: ", PQerrorMessage(conn)));
   if (status.ok()) {
     // The name is ours (no user input), so it may be spliced into DDL.
     status = run(absl::StrCat("CREATE DATABASE ", name,

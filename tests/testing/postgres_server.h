@@ -120,12 +120,12 @@ absl::StatusOr<PostgresServer*> SharedPostgresServer();
 // Skips the current test, naming the missing package, when PostgreSQL is
 // not installed; fails it when PostgreSQL is installed but does not start
 // (a test that cannot fail would hide that).
-#define TRANSEG_REQUIRE_POSTGRES(var)                                     \
-  auto var##_or_ = ::transeg::testing::SharedPostgresServer();            \
-  if (absl::IsNotFound(var##_or_.status())) {                             \
-    GTEST_SKIP() << var##_or_.status().message();                         \
-  }                                                                       \
-  ASSERT_TRUE(var##_or_.ok()) << var##_or_.status();                      \
+#define TRANSEG_REQUIRE_POSTGRES(var)                          \
+  auto var##_or_ = ::transeg::testing::SharedPostgresServer(); \
+  if (absl::IsNotFound(var##_or_.status())) {                  \
+    GTEST_SKIP() << var##_or_.status().message();              \
+  }                                                            \
+  ASSERT_TRUE(var##_or_.ok()) << var##_or_.status();           \
   ::transeg::testing::PostgresServer* const var = *var##_or_
 
 #endif  // TRANSEG_TESTS_TESTING_POSTGRES_SERVER_H_

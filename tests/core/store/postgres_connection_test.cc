@@ -50,8 +50,7 @@ TEST(PgConninfoTest, UnparsableStringIsInvalidArgumentAndNotQuoted) {
   absl::StatusOr<PgConninfo> info =
       PgConninfo::Parse("postgresql://u:s3cret-pw@[::1/db");
   EXPECT_EQ(info.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_FALSE(Contains(info.status().message(), "s3cret-pw"))
-      << info.status();
+  EXPECT_FALSE(Contains(info.status().message(), "s3cret-pw")) << info.status();
   EXPECT_EQ(PgConninfo::Parse("nonsense without equals").status().code(),
             absl::StatusCode::kInvalidArgument);
 }
@@ -165,10 +164,10 @@ TEST_F(PgConnectionTest, LostConnectionIsUnavailable) {
   absl::StatusOr<std::unique_ptr<PgConnection>> admin =
       PgConnection::Open(*info_, 5);
   ASSERT_TRUE(admin.ok()) << admin.status();
-  ASSERT_TRUE((*admin)
-                  ->Exec("SELECT pg_terminate_backend($1::int)",
-                         {pid->Int(0, 0)})
-                  .ok());
+  ASSERT_TRUE(
+      (*admin)
+          ->Exec("SELECT pg_terminate_backend($1::int)", {pid->Int(0, 0)})
+          .ok());
   absl::StatusOr<PgResult> r = conn_->Exec("SELECT 1");
   EXPECT_EQ(r.status().code(), absl::StatusCode::kUnavailable) << r.status();
   EXPECT_TRUE(Contains(r.status().message(), info_->where())) << r.status();
@@ -181,7 +180,8 @@ TEST_F(PgConnectionTest, TransactRetriesConflictsAndRollsBackErrors) {
   int runs = 0;
   absl::Status s = pool.Transact([&](PgConnection& c) -> absl::Status {
     ++runs;
-    absl::Status inserted = c.Exec("INSERT INTO t VALUES ($1)", {runs}).status();
+    absl::Status inserted =
+        c.Exec("INSERT INTO t VALUES ($1)", {runs}).status();
     if (!inserted.ok()) return inserted;
     if (runs < 3) {
       return c.ExecScript(
@@ -271,9 +271,9 @@ TEST_F(PgConnectionTest, ConnectFailuresAreUnavailableWithoutThePassword) {
   absl::StatusOr<std::unique_ptr<PgConnection>> conn =
       PgConnection::Open(*wrong_password, 5);
   EXPECT_EQ(conn.status().code(), absl::StatusCode::kUnavailable);
-  EXPECT_TRUE(Contains(conn.status().message(),
-                       absl::StrCat("127.0.0.1:", server_->port(),
-                                    "/postgres")))
+  EXPECT_TRUE(
+      Contains(conn.status().message(),
+               absl::StrCat("127.0.0.1:", server_->port(), "/postgres")))
       << conn.status();
   EXPECT_TRUE(Contains(conn.status().message(), "password authentication"))
       << conn.status();

@@ -95,9 +95,12 @@ class PostgresStoreTest : public ::testing::Test {
 };
 
 TEST_F(PostgresStoreTest, OpenRejectsBadOptions) {
-  EXPECT_EQ(OpenPostgresStore({.conninfo = "", .blobs = blobs_}).status().code(),
-            absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(OpenPostgresStore({.conninfo = conninfo_, .blobs = nullptr}).status().code(),
+  EXPECT_EQ(
+      OpenPostgresStore({.conninfo = "", .blobs = blobs_}).status().code(),
+      absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(OpenPostgresStore({.conninfo = conninfo_, .blobs = nullptr})
+                .status()
+                .code(),
             absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(Open(/*pool_size=*/0).status().code(),
             absl::StatusCode::kInvalidArgument);
@@ -123,8 +126,8 @@ TEST_F(PostgresStoreTest, UpgradesAnOlderSchemaKeepingItsRows) {
   absl::StatusOr<std::unique_ptr<Store>> store = Open();
   ASSERT_TRUE(store.ok()) << store.status();
   ASSERT_TRUE((*store)->PutFrame(Frame("old", 0, MakePng(0))).ok());
-  ASSERT_TRUE((*store)->PutMask(Mask("old", 0, testing::GreyPng(32, 24, 1)))
-                  .ok());
+  ASSERT_TRUE(
+      (*store)->PutMask(Mask("old", 0, testing::GreyPng(32, 24, 1))).ok());
   std::unique_ptr<PgConnection> conn = Connect();
   ASSERT_NE(conn, nullptr);
   EXPECT_EQ(*PostgresSchemaVersion(*conn), 1);
@@ -241,7 +244,8 @@ TEST_F(PostgresStoreTest, PoolOfOneServesManyThreads) {
       for (int i = 1; i <= 3; ++i) {
         const int index = 10 * t + i;
         if (!(*store)->PutFrame(Frame("seq", index, MakePng(index))).ok() ||
-            !(*store)->PutMask(Mask("seq", index, testing::GreyPng(32, 24, t)))
+            !(*store)
+                 ->PutMask(Mask("seq", index, testing::GreyPng(32, 24, t)))
                  .ok() ||
             !(*store)->PutPicks(t, {"seq"}, {Pick("seq", index, t, 0)}).ok()) {
           ++failures;
@@ -316,8 +320,7 @@ TEST_F(PostgresStoreTest, KilledServerKeepsEveryAcknowledgedFrame) {
         << first_error;
     ExpectSafeMessage(first_error);
     ASSERT_TRUE(server_->Restart().ok());
-    acknowledged.insert(acknowledged.end(), acked_now.begin(),
-                        acked_now.end());
+    acknowledged.insert(acknowledged.end(), acked_now.begin(), acked_now.end());
     ASSERT_FALSE(acknowledged.empty());
     // The frame in flight may or may not have been stored; go on after it.
     next = acknowledged.back() + 2;
@@ -347,12 +350,11 @@ TEST_F(PostgresStoreTest, NoErrorMessageHoldsThePassword) {
   const std::string password = server_->password();
   const std::string elsewhere =
       absl::StrCat("postgresql://transeg:", password, "@127.0.0.1:1/db");
-  const std::string wrong_password = absl::StrCat(
-      "postgresql://transeg:x", password, "@127.0.0.1:", server_->port(),
-      "/postgres");
-  const std::string key_value =
-      absl::StrCat("host=127.0.0.1 port=1 dbname=db user=transeg password=",
-                   password);
+  const std::string wrong_password =
+      absl::StrCat("postgresql://transeg:x", password,
+                   "@127.0.0.1:", server_->port(), "/postgres");
+  const std::string key_value = absl::StrCat(
+      "host=127.0.0.1 port=1 dbname=db user=transeg password=", password);
   const std::string unparsable =
       absl::StrCat("postgresql://transeg:", password, "@[::1/db");
   for (const std::string& conninfo :

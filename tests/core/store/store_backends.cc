@@ -30,9 +30,10 @@ class SqliteLocation final : public StoreLocation {
  public:
   absl::StatusOr<std::unique_ptr<store::Store>> Open(
       const StoreLimits& limits) override {
-    return store::OpenSqliteStore({.data_dir = dir_.path(),
-                                   .max_frame_bytes = limits.max_frame_bytes,
-                                   .max_frame_pixels = limits.max_frame_pixels});
+    return store::OpenSqliteStore(
+        {.data_dir = dir_.path(),
+         .max_frame_bytes = limits.max_frame_bytes,
+         .max_frame_pixels = limits.max_frame_pixels});
   }
   absl::Status CorruptBlob(const std::string& digest,
                            const std::string& bytes) override {
@@ -83,8 +84,7 @@ StoreBackend PostgresBackend(
           [make_blobs]() -> absl::StatusOr<std::unique_ptr<StoreLocation>> {
             absl::StatusOr<PostgresServer*> server = SharedPostgresServer();
             if (!server.ok()) return server.status();
-            absl::StatusOr<std::string> conninfo =
-                (*server)->CreateDatabase();
+            absl::StatusOr<std::string> conninfo = (*server)->CreateDatabase();
             if (!conninfo.ok()) return conninfo.status();
             absl::StatusOr<BlobLocation> blobs = make_blobs();
             if (!blobs.ok()) return blobs.status();
@@ -97,7 +97,8 @@ absl::StatusOr<BlobLocation> FileBlobLocation() {
   auto dir = std::make_shared<ScopedTempDir>();
   const std::filesystem::path root = dir->path() / "blobs";
   BlobLocation location;
-  location.open = [root]() -> absl::StatusOr<std::shared_ptr<store::BlobStore>> {
+  location.open =
+      [root]() -> absl::StatusOr<std::shared_ptr<store::BlobStore>> {
     absl::StatusOr<std::unique_ptr<store::FileBlobStore>> blobs =
         store::FileBlobStore::Open(root);
     if (!blobs.ok()) return blobs.status();
@@ -113,8 +114,7 @@ absl::StatusOr<BlobLocation> FileBlobLocation() {
 
 std::vector<StoreBackend> AllStoreBackends() {
   return {
-      SqliteBackend(),
-      PostgresBackend("postgres_files", FileBlobLocation),
+      SqliteBackend(), PostgresBackend("postgres_files", FileBlobLocation),
       // postgres_s3 (PostgresStore over the S3 blob store, against
       // tests/testing/swift_server.h) goes here once s3_blob_store.h lands:
       //   PostgresBackend("postgres_s3", SwiftBlobLocation),

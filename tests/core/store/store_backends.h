@@ -62,8 +62,7 @@ struct StoreBackend {
   std::string name;
   // A fresh location. Errors: NOT_FOUND when the back end's service is not
   // installed (the test then skips, naming it); anything else fails the test.
-  std::function<absl::StatusOr<std::unique_ptr<StoreLocation>>()>
-      make_location;
+  std::function<absl::StatusOr<std::unique_ptr<StoreLocation>>()> make_location;
 };
 
 // Test names and failure messages show the back end by name.

@@ -87,7 +87,8 @@ TEST_P(StoreConformanceTest, StoresAndReadsFrames) {
   EXPECT_EQ((*records)[2].sha256, Sha256Hex(MakePng(5)));
 }
 
-TEST_P(StoreConformanceTest, ResendingSameBytesIsNoOpDifferentBytesIsAlreadyExists) {
+TEST_P(StoreConformanceTest,
+       ResendingSameBytesIsNoOpDifferentBytesIsAlreadyExists) {
   ASSERT_TRUE(store_->PutFrame(Frame("seq", 3, MakePng(3))).ok());
   absl::StatusOr<PutOutcome> again =
       store_->PutFrame(Frame("seq", 3, MakePng(3)));
@@ -330,7 +331,8 @@ TEST_P(StoreConformanceTest, RejectedPicksChangeNothing) {
   EXPECT_EQ((*a)[0].index, 0);
 }
 
-TEST_P(StoreConformanceTest, FirstFrameWithIntrinsicsSetsThemLaterOnesKeepThem) {
+TEST_P(StoreConformanceTest,
+       FirstFrameWithIntrinsicsSetsThemLaterOnesKeepThem) {
   ASSERT_TRUE(store_->PutFrame(Frame("seq", 0, MakePng(0))).ok());
   EXPECT_FALSE(store_->GetSequence("seq")->intrinsics.has_value());
   EXPECT_EQ(
@@ -436,8 +438,8 @@ TEST_P(StoreConformanceTest, ListsSequencesInByteOrder) {
   ASSERT_TRUE(all.ok()) << all.status();
   std::vector<std::string> listed;
   for (const SequenceInfo& info : *all) listed.push_back(info.id);
-  EXPECT_EQ(listed, (std::vector<std::string>{"A_1", "B", "a", "a-2", "a.1",
-                                              "b"}));
+  EXPECT_EQ(listed,
+            (std::vector<std::string>{"A_1", "B", "a", "a-2", "a.1", "b"}));
 }
 
 // Several threads of one server use one store at once.
@@ -531,8 +533,8 @@ TEST_P(StoreConformanceTest, TwoInstancesCreatingOneSequenceAgreeOnItsSize) {
     const std::string id = absl::StrCat("new", round);
     auto [a, b] = Race<absl::StatusOr<PutOutcome>>(
         *store_, *other, [&id](Store& s, int who) {
-          return s.PutFrame(Frame(id, who, who == 0 ? MakePng(who, 32, 24)
-                                                    : MakePng(who, 16, 16)));
+          return s.PutFrame(Frame(
+              id, who, who == 0 ? MakePng(who, 32, 24) : MakePng(who, 16, 16)));
         });
     ASSERT_TRUE(a.ok() != b.ok()) << a.status() << " / " << b.status();
     const absl::StatusOr<PutOutcome>& loser = a.ok() ? b : a;
@@ -628,8 +630,8 @@ TEST_P(StoreConformanceTest, InstancesOpeningAFreshLocationAtOnce) {
   }
   for (std::thread& t : threads) t.join();
   for (int i = 0; i < kInstances; ++i) {
-    ASSERT_TRUE(opened[i].ok()) << "instance " << i << ": "
-                                << opened[i].status();
+    ASSERT_TRUE(opened[i].ok())
+        << "instance " << i << ": " << opened[i].status();
   }
   ASSERT_TRUE((*opened[0])->PutFrame(Frame("seq", 0, MakePng(0))).ok());
   EXPECT_EQ(*(*opened[kInstances - 1])->ReadFrame("seq", 0), MakePng(0));

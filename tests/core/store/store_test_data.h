@@ -59,8 +59,7 @@ inline PickRecord Pick(const std::string& sequence, int64_t index, int round,
 }
 
 // KITTI's raw-data camera 2, in pixels.
-inline constexpr CameraIntrinsics kKitti{721.5377, 721.5377, 609.5593,
-                                         172.854};
+inline constexpr CameraIntrinsics kKitti{721.5377, 721.5377, 609.5593, 172.854};
 
 inline FrameUpload WithIntrinsics(FrameUpload frame,
                                   const CameraIntrinsics& k) {

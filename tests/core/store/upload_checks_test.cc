@@ -34,7 +34,13 @@ TEST(PlanFrameWriteTest, DecidesFromWhatTheTransactionRead) {
     bool set_intrinsics;
   };
   const Case cases[] = {
-      {"new sequence", {}, "", std::nullopt, 32, absl::StatusCode::kOk, true,
+      {"new sequence",
+       {},
+       "",
+       std::nullopt,
+       32,
+       absl::StatusCode::kOk,
+       true,
        false},
       {"new sequence with intrinsics", kKitti, "", std::nullopt, 32,
        absl::StatusCode::kOk, true, true},
@@ -46,14 +52,32 @@ TEST(PlanFrameWriteTest, DecidesFromWhatTheTransactionRead) {
        absl::StatusCode::kOk, false, false},
       {"same bytes, other intrinsics", kOther, "d", calibrated, 0,
        absl::StatusCode::kInvalidArgument, false, false},
-      {"other bytes", {}, "e", plain, 32, absl::StatusCode::kAlreadyExists,
-       false, false},
-      {"other size", {}, "", plain, 16, absl::StatusCode::kInvalidArgument,
-       false, false},
+      {"other bytes",
+       {},
+       "e",
+       plain,
+       32,
+       absl::StatusCode::kAlreadyExists,
+       false,
+       false},
+      {"other size",
+       {},
+       "",
+       plain,
+       16,
+       absl::StatusCode::kInvalidArgument,
+       false,
+       false},
       {"other intrinsics", kOther, "", calibrated, 32,
        absl::StatusCode::kInvalidArgument, false, false},
-      {"no intrinsics into a calibrated sequence", {}, "", calibrated, 32,
-       absl::StatusCode::kOk, true, false},
+      {"no intrinsics into a calibrated sequence",
+       {},
+       "",
+       calibrated,
+       32,
+       absl::StatusCode::kOk,
+       true,
+       false},
   };
   for (const Case& c : cases) {
     FrameUpload frame = Frame("seq", 3, "bytes");
@@ -103,7 +127,8 @@ TEST(CheckMaskUploadTest, NamesTheFrame) {
   m.confidence = -0.5;
   absl::Status s = CheckMaskUpload(m, 100);
   EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_EQ(s.message(), "mask of frame seq/2: confidence -0.5 is outside [0, 1]");
+  EXPECT_EQ(s.message(),
+            "mask of frame seq/2: confidence -0.5 is outside [0, 1]");
   EXPECT_EQ(CheckMaskUpload(Mask("seq", 2, std::string(101, 'x')), 100).code(),
             absl::StatusCode::kResourceExhausted);
 }
