@@ -8,6 +8,11 @@ transeg_cc_library(NAME transeg_testing_swift
   SRCS testing/swift_server.cc
   DEPS absl::status absl::statusor GTest::gtest
   PRIVATE_DEPS absl::strings)
+# A real PostgreSQL server per test binary (initdb + postgres in a temp dir).
+add_library(transeg_testing_postgres STATIC testing/postgres_server.cc)
+target_include_directories(transeg_testing_postgres PUBLIC "${PROJECT_SOURCE_DIR}")
+target_link_libraries(transeg_testing_postgres PUBLIC GTest::gtest absl::status
+  absl::statusor PRIVATE PostgreSQL::PostgreSQL absl::strings absl::str_format)
 
 add_subdirectory(core)
 
