@@ -27,8 +27,9 @@ transeg_cc_library(NAME transeg_core_store_s3
 transeg_cc_library(NAME transeg_core_store_postgres
   SRCS
     postgres_connection.cc
+    postgres_job_board.cc
     postgres_schema.cc
     postgres_store.cc
   DEPS transeg_core_store PostgreSQL::PostgreSQL absl::status absl::statusor
        absl::synchronization
-  PRIVATE_DEPS transeg_core_io transeg_core_util absl::strings)
+  PRIVATE_DEPS transeg_core_io transeg_core_util absl::strings absl::time)

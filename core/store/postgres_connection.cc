@@ -24,6 +24,7 @@ namespace {
 // numbers are fixed since PostgreSQL 7).
 constexpr Oid kInt8Oid = 20;
 constexpr Oid kTextOid = 25;
+constexpr Oid kByteaOid = 17;
 constexpr Oid kFloat8Oid = 701;
 
 // The value of option `name` in a libpq option array, "" when unset.
@@ -115,6 +116,13 @@ PgValue::PgValue(std::optional<double> value)
 
 PgValue::PgValue(absl::string_view value) : type_(kTextOid), bytes_(value) {}
 
+PgValue PgValue::Bytes(absl::string_view bytes) {
+  PgValue value;
+  value.type_ = kByteaOid;  // Binary format: the bytes as they are.
+  value.bytes_ = std::string(bytes);
+  return value;
+}
+
 int64_t PgResult::affected_rows() const {
   const char* n = PQcmdTuples(result_.get());
   int64_t value = 0;
@@ -125,6 +133,18 @@ int64_t PgResult::affected_rows() const {
 std::string PgResult::Text(int row, int col) const {
   return std::string(PQgetvalue(result_.get(), row, col),
                      PQgetlength(result_.get(), row, col));
+}
+
+std::string PgResult::Bytes(int row, int col) const {
+  size_t length = 0;
+  unsigned char* bytes =
+      PQunescapeBytea(reinterpret_cast<const unsigned char*>(
+                          PQgetvalue(result_.get(), row, col)),
+                      &length);
+  if (bytes == nullptr) return std::string();  // Out of memory.
+  std::string out(reinterpret_cast<const char*>(bytes), length);
+  PQfreemem(bytes);
+  return out;
 }
 
 int64_t PgResult::Int(int row, int col) const {

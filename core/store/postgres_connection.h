@@ -77,7 +77,13 @@ class PgValue {
       : PgValue(absl::string_view(value)) {}
   PgValue(const char* value) : PgValue(absl::string_view(value)) {}  // NOLINT
 
+  // A BYTEA: any bytes, NULs and invalid UTF-8 included (serialized
+  // requests and results of the job board).
+  static PgValue Bytes(absl::string_view bytes);
+
  private:
+  PgValue() = default;
+
   friend class PgConnection;
 
   unsigned int type_ = 0;  // the Oid libpq sends; 0 for NULL
@@ -99,6 +105,8 @@ class PgResult {
     return PQgetisnull(result_.get(), row, col) != 0;
   }
   std::string Text(int row, int col) const;
+  // A BYTEA column's bytes (decoded from PostgreSQL's hex text form).
+  std::string Bytes(int row, int col) const;
   int64_t Int(int row, int col) const;
   double Real(int row, int col) const;
   // NULL reads as std::nullopt.

@@ -63,8 +63,37 @@ CREATE TABLE picks (
 );
 )sql";
 
+// Version 2: the job board (core/store/postgres_job_board.h). A job's
+// request and events are opaque bytes; submit_order is the claim order.
+constexpr const char* kVersion2 = R"sql(
+CREATE TABLE jobs (
+  id               TEXT COLLATE "C" PRIMARY KEY,
+  kind             TEXT NOT NULL,
+  request          BYTEA NOT NULL,
+  state            TEXT NOT NULL,
+  owner            TEXT NOT NULL DEFAULT '',
+  attempts         INTEGER NOT NULL DEFAULT 0,
+  lease_expiry_ns  BIGINT NOT NULL DEFAULT 0,
+  event_count      BIGINT NOT NULL DEFAULT 0,
+  status_code      INTEGER NOT NULL DEFAULT 0,
+  status_message   TEXT NOT NULL DEFAULT '',
+  cancel_requested BOOLEAN NOT NULL DEFAULT FALSE,
+  submit_order     BIGSERIAL NOT NULL,
+  created_ns       BIGINT NOT NULL,
+  updated_ns       BIGINT NOT NULL
+);
+CREATE INDEX jobs_by_state ON jobs (state, submit_order);
+CREATE TABLE job_events (
+  job_id  TEXT COLLATE "C" NOT NULL REFERENCES jobs (id) ON DELETE CASCADE,
+  seq     BIGINT NOT NULL,
+  payload BYTEA NOT NULL,
+  PRIMARY KEY (job_id, seq)
+);
+)sql";
+
 constexpr PostgresMigration kMigrations[] = {
     {1, kVersion1},
+    {2, kVersion2},
 };
 static_assert(std::size(kMigrations) == kPostgresSchemaVersion);
 

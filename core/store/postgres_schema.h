@@ -5,6 +5,7 @@
 // row of table schema_version:
 //   1  sequences, frames, label_maps, picks: the tables of SQLite schema 4
 //      in PostgreSQL types (BIGINT, DOUBLE PRECISION, TEXT COLLATE "C").
+//   2  jobs, job_events: the job board (postgres_job_board.h).
 #ifndef TRANSEG_CORE_STORE_POSTGRES_SCHEMA_H_
 #define TRANSEG_CORE_STORE_POSTGRES_SCHEMA_H_
 
@@ -30,7 +31,7 @@ struct PostgresMigration {
 absl::Span<const PostgresMigration> PostgresMigrations();
 
 // The version this build writes and the newest it understands.
-inline constexpr int kPostgresSchemaVersion = 1;
+inline constexpr int kPostgresSchemaVersion = 2;
 
 // The key of the transaction-level advisory lock that migrations hold
 // (pg_advisory_xact_lock): the bytes of "transeg1".

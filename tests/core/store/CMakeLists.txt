@@ -10,7 +10,11 @@ transeg_cc_test(NAME sqlite_statement_test SRCS sqlite_statement_test.cc
   DEPS transeg_core_store SQLite::SQLite3)
 transeg_cc_test(NAME sqlite_schema_test SRCS sqlite_schema_test.cc
   DEPS transeg_core_store SQLite::SQLite3)
-transeg_cc_test(NAME job_board_test SRCS job_board_test.cc DEPS transeg_core_store absl::time)
+# The JobBoard contract over the memory and PostgreSQL boards.
+transeg_cc_test(NAME job_board_test SRCS job_board_test.cc
+  DEPS transeg_core_store transeg_core_store_postgres transeg_testing_postgres
+       absl::time
+  LABELS integration)
 transeg_cc_test(NAME store_location_test SRCS store_location_test.cc DEPS transeg_core_store)
 transeg_cc_test(NAME store_copy_test SRCS store_copy_test.cc DEPS transeg_core_store opencv_core)
 transeg_cc_test(NAME upload_checks_test SRCS upload_checks_test.cc

@@ -12,7 +12,11 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
+#include "core/store/postgres_connection.h"
+#include "core/store/postgres_job_board.h"
+#include "core/store/postgres_schema.h"
 #include "gtest/gtest.h"
+#include "tests/testing/postgres_server.h"
 
 namespace transeg::store {
 namespace {
@@ -24,8 +28,38 @@ struct JobBoardFactory {
   std::function<std::unique_ptr<JobBoard>(std::string* skip)> make;
 };
 
+// A board in a fresh database of the test binary's PostgreSQL server, its
+// schema made as the store makes it (the migration connection opens and
+// closes here).
+std::unique_ptr<JobBoard> PostgresBoard(std::string* skip) {
+  absl::StatusOr<testing::PostgresServer*> server =
+      testing::SharedPostgresServer();
+  if (absl::IsNotFound(server.status())) {
+    *skip = std::string(server.status().message());
+    return nullptr;
+  }
+  EXPECT_TRUE(server.ok()) << server.status();
+  if (!server.ok()) return nullptr;
+  absl::StatusOr<std::string> db = (*server)->CreateDatabase();
+  EXPECT_TRUE(db.ok()) << db.status();
+  if (!db.ok()) return nullptr;
+  absl::StatusOr<PgConninfo> info = PgConninfo::Parse(*db);
+  EXPECT_TRUE(info.ok()) << info.status();
+  absl::StatusOr<std::unique_ptr<PgConnection>> conn =
+      PgConnection::Open(*info, 10);
+  EXPECT_TRUE(conn.ok()) << conn.status();
+  if (!conn.ok()) return nullptr;
+  const absl::Status migrated = MigratePostgresSchema(**conn);
+  EXPECT_TRUE(migrated.ok()) << migrated;
+  absl::StatusOr<std::unique_ptr<JobBoard>> board =
+      OpenPostgresJobBoard({.conninfo = *db});
+  EXPECT_TRUE(board.ok()) << board.status();
+  return board.ok() ? *std::move(board) : nullptr;
+}
+
 std::vector<JobBoardFactory> JobBoardFactories() {
-  return {{"memory", [](std::string*) { return NewMemoryJobBoard(); }}};
+  return {{"memory", [](std::string*) { return NewMemoryJobBoard(); }},
+          {"postgres", PostgresBoard}};
 }
 
 class JobBoardTest : public ::testing::TestWithParam<JobBoardFactory> {
@@ -33,7 +67,8 @@ class JobBoardTest : public ::testing::TestWithParam<JobBoardFactory> {
   void SetUp() override {
     std::string skip;
     board_ = GetParam().make(&skip);
-    if (board_ == nullptr) GTEST_SKIP() << skip;
+    if (!skip.empty()) GTEST_SKIP() << skip;
+    ASSERT_NE(board_, nullptr);
   }
   std::unique_ptr<JobBoard> board_;
 };
@@ -90,6 +125,16 @@ TEST_P(JobBoardTest, SubmitClaimEmitFinish) {
             absl::StatusCode::kFailedPrecondition);
   EXPECT_EQ(board_->Finish("job-1", "replica-a", absl::OkStatus()).code(),
             absl::StatusCode::kFailedPrecondition);
+}
+
+// Requests and events are serialized protos: any bytes, NULs included.
+TEST_P(JobBoardTest, BinaryRequestsAndEventsRoundTrip) {
+  const std::string bytes("\0\x01\xff\xfe binary \0", 13);
+  ASSERT_TRUE(board_->Submit("bin", "propagate", bytes).ok());
+  ASSERT_TRUE(board_->ClaimNext("a", kPropagate, kLease)->has_value());
+  ASSERT_TRUE(board_->AppendEvent("bin", "a", 0, bytes).ok());
+  EXPECT_EQ(board_->GetJob("bin")->request, bytes);
+  EXPECT_EQ((*board_->ListEvents("bin", 0, 1))[0].payload, bytes);
 }
 
 TEST_P(JobBoardTest, FailureKeepsCodeAndMessage) {
