@@ -41,6 +41,7 @@ FROM debian:12-slim AS runtime
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \
       libabsl20220623 \
+      libcurl4 \
       libgrpc++1.51 \
       libgrpc29 \
       libjpeg62-turbo \
@@ -51,6 +52,7 @@ RUN apt-get update \
       libopencv-video406 \
       libopencv-videoio406 \
       libpng16-16 \
+      libpq5 \
       libprometheus-cpp-core1.0 \
       libprotobuf32 \
       libsqlite3-0 \

@@ -1,6 +1,7 @@
 # The gRPC edge, one target per room (docs/architecture.md), each linking
 # only the rooms below it:
-#   transeg-server -> transeg_server (assembly) -> rpc -> jobs -> models -> ops
+#   transeg-server -> transeg_server (assembly, store_config: which Store and
+#   JobBoard) -> rpc -> jobs (job_runner) -> models -> ops
 # rpc: the two services, one reactor per streaming RPC, proto <-> core;
 # jobs: store + core work with no streaming; models: the model directory and
 # the served catalog; ops: auth, call caps, telemetry, /metrics, signals.
@@ -11,9 +12,9 @@ add_subdirectory(jobs)
 add_subdirectory(rpc)
 
 transeg_cc_library(NAME transeg_server
-  SRCS server.cc
-  DEPS transeg_server_rpc transeg_server_models transeg_server_ops transeg_proto
-       transeg_core_store transeg_core_io transeg_core_util
+  SRCS server.cc store_config.cc
+  DEPS transeg_server_rpc transeg_server_job_runner transeg_server_models transeg_server_ops transeg_proto
+       transeg_core_store transeg_core_store_postgres transeg_core_store_s3 transeg_core_io transeg_core_util
        absl::statusor absl::time absl::synchronization absl::strings
        gRPC::grpc++ gRPC::grpc++_reflection)
 

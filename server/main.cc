@@ -13,8 +13,10 @@
 #include "absl/strings/str_split.h"
 #include "absl/time/time.h"
 #include "core/io/image.h"
-#include "server/server.h"
+#include "core/store/store_copy.h"
 #include "server/ops/signal_watcher.h"
+#include "server/server.h"
+#include "server/store_config.h"
 
 ABSL_FLAG(
     std::string, listen, "127.0.0.1:50051",
@@ -22,7 +24,38 @@ ABSL_FLAG(
 ABSL_FLAG(std::string, metrics_listen, "127.0.0.1:9464",
           "Prometheus metrics HTTP address host:port; empty disables metrics");
 ABSL_FLAG(std::string, data_dir, "",
-          "Store directory (default: $XDG_DATA_HOME/transeg)");
+          "Embedded store directory, used when --store is empty (default: "
+          "$XDG_DATA_HOME/transeg)");
+ABSL_FLAG(std::string, store, "",
+          "Where the state lives: sqlite:DIR (the embedded store; default "
+          "sqlite:<--data_dir>) or a PostgreSQL URI "
+          "postgres://USER@HOST:PORT/DB shared by replicas, with --blobs; "
+          "the password from PGPASSWORD or PGPASSFILE (docs/deploy.md)");
+ABSL_FLAG(std::string, blobs, "",
+          "With a PostgreSQL --store: where frame and mask bytes live, "
+          "s3://BUCKET[/PREFIX] or file:DIR");
+ABSL_FLAG(std::string, s3_endpoint, "",
+          "S3 endpoint URL (default: $AWS_ENDPOINT_URL_S3, $AWS_ENDPOINT_URL, "
+          "else https://s3.REGION.amazonaws.com)");
+ABSL_FLAG(std::string, s3_region, "",
+          "S3 region (default: $AWS_REGION, $AWS_DEFAULT_REGION, else "
+          "us-east-1)");
+ABSL_FLAG(std::string, s3_credentials_file, "",
+          "AWS shared-credentials file ([default] or [$AWS_PROFILE] section); "
+          "default: the keys in $AWS_ACCESS_KEY_ID, $AWS_SECRET_ACCESS_KEY "
+          "(and $AWS_SESSION_TOKEN)");
+ABSL_FLAG(std::string, replica_id, "",
+          "This server's name among replicas: job ownership, ListModels "
+          "(default: $HOSTNAME, the pod name)");
+ABSL_FLAG(int32_t, job_workers, 2,
+          "Propagate and SelectFrames jobs this replica runs at once (0: "
+          "none; it still serves and follows the jobs others run)");
+ABSL_FLAG(double, job_lease_seconds, 15,
+          "A replica that dies leaves its jobs to the others this long after "
+          "its last lease renewal");
+ABSL_FLAG(std::string, migrate_store, "",
+          "Copy everything of this store (sqlite:DIR) into --store/--blobs, "
+          "then exit; re-run to finish an interrupted copy");
 ABSL_FLAG(std::string, model_dir, "",
           "Directory of ViT weights: <name>.safetensors|.pth, or versioned "
           "<name>/<version>/ folders (docs/model-formats.md); loaded in the "
@@ -69,6 +102,60 @@ std::string DefaultDataDir() {
   return std::string(home != nullptr ? home : ".") + "/.local/share/transeg";
 }
 
+// --migrate_store=FROM: copies FROM into the store of `options`; the exit
+// status of main.
+int MigrateStore(const std::string& from,
+                 const transeg::server::ServerOptions& options) {
+  const transeg::server::UploadLimits limits{
+      .max_frame_bytes = options.max_frame_bytes,
+      .max_frame_pixels = options.max_frame_pixels};
+  transeg::server::StoreConfig source_config;
+  source_config.store = from;
+  absl::StatusOr<transeg::server::OpenedStore> source =
+      transeg::server::OpenConfiguredStore(source_config, "", limits,
+                                           std::getenv);
+  absl::StatusOr<transeg::server::OpenedStore> target =
+      source.ok() ? transeg::server::OpenConfiguredStore(
+                        options.store, options.data_dir, limits, std::getenv)
+                  : source.status();
+  if (!target.ok()) {
+    std::fprintf(stderr, "transeg-server: --migrate_store: %s\n",
+                 target.status().ToString().c_str());
+    return 1;
+  }
+  std::fprintf(stderr, "transeg-server: copying %s into %s\n",
+               source->description.c_str(), target->description.c_str());
+  absl::StatusOr<transeg::store::StoreCopyCounts> counts =
+      transeg::store::CopyStore(
+          *source->store, *target->store,
+          [](const std::string& sequence,
+             const transeg::store::StoreCopyCounts& c) {
+            std::fprintf(stderr,
+                         "transeg-server: %s copied (%lld sequences, %lld "
+                         "frames new, %lld there already)\n",
+                         sequence.c_str(), static_cast<long long>(c.sequences),
+                         static_cast<long long>(c.frames_copied),
+                         static_cast<long long>(c.frames_skipped));
+          });
+  if (!counts.ok()) {
+    std::fprintf(stderr, "transeg-server: --migrate_store: %s\n",
+                 counts.status().ToString().c_str());
+    return 1;
+  }
+  std::fprintf(stderr,
+               "transeg-server: copied %lld sequences: %lld frames and %lld "
+               "masks new (%lld bytes), %lld frames and %lld masks there "
+               "already, %lld picks\n",
+               static_cast<long long>(counts->sequences),
+               static_cast<long long>(counts->frames_copied),
+               static_cast<long long>(counts->masks_copied),
+               static_cast<long long>(counts->bytes_copied),
+               static_cast<long long>(counts->frames_skipped),
+               static_cast<long long>(counts->masks_skipped),
+               static_cast<long long>(counts->picks));
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -82,6 +169,19 @@ int main(int argc, char** argv) {
   options.data_dir = absl::GetFlag(FLAGS_data_dir).empty()
                          ? DefaultDataDir()
                          : absl::GetFlag(FLAGS_data_dir);
+  options.store.store = absl::GetFlag(FLAGS_store);
+  options.store.blobs = absl::GetFlag(FLAGS_blobs);
+  options.store.s3_endpoint = absl::GetFlag(FLAGS_s3_endpoint);
+  options.store.s3_region = absl::GetFlag(FLAGS_s3_region);
+  options.store.s3_credentials_file = absl::GetFlag(FLAGS_s3_credentials_file);
+  options.jobs.replica_id = absl::GetFlag(FLAGS_replica_id);
+  if (options.jobs.replica_id.empty()) {
+    const char* host = std::getenv("HOSTNAME");
+    options.jobs.replica_id =
+        host != nullptr && *host != '\0' ? host : "transeg-server";
+  }
+  options.jobs.workers = absl::GetFlag(FLAGS_job_workers);
+  options.jobs.lease = absl::Seconds(absl::GetFlag(FLAGS_job_lease_seconds));
   options.model_dir = absl::GetFlag(FLAGS_model_dir);
   options.max_frame_bytes = absl::GetFlag(FLAGS_max_frame_bytes);
   options.max_frame_pixels = absl::GetFlag(FLAGS_max_frame_pixels);
@@ -110,6 +210,10 @@ int main(int argc, char** argv) {
     }
   }
 
+  if (!absl::GetFlag(FLAGS_migrate_store).empty()) {
+    return MigrateStore(absl::GetFlag(FLAGS_migrate_store), options);
+  }
+
   absl::StatusOr<std::unique_ptr<transeg::server::Server>> server =
       transeg::server::Server::Start(options);
   if (!server.ok()) {
@@ -127,9 +231,10 @@ int main(int argc, char** argv) {
                          (*server)->port());
   std::fprintf(stderr,
                "transeg-server: listening on %s, serving on %s (metrics port "
-               "%d), data in %s\n",
+               "%d), replica %s, state in %s\n",
                bound.c_str(), (*server)->target().c_str(),
-               (*server)->metrics_port(), options.data_dir.c_str());
+               (*server)->metrics_port(), options.jobs.replica_id.c_str(),
+               (*server)->store_description().c_str());
   // SIGHUP reloads the model directory (hot reload); SIGTERM and SIGINT
   // drain and stop. Until the watcher is installed (the server has served
   // nothing yet), a signal keeps its default action.

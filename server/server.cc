@@ -1,30 +1,36 @@
 #include "server/server.h"
 
 #include <cstdio>
+#include <cstdlib>
+#include <map>
 #include <thread>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "absl/synchronization/mutex.h"
-#include "core/store/sqlite_store.h"
 #include "core/util/status_macros.h"
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/health_check_service_interface.h"
-#include "server/ops/auth.h"
-#include "server/ops/call_limit.h"
-#include "server/rpc/labelling_service.h"
-#include "server/ops/metrics_http_server.h"
 #include "server/models/model_catalog.h"
 #include "server/models/model_directory.h"
-#include "server/rpc/segmentation_service.h"
+#include "server/ops/auth.h"
+#include "server/ops/call_limit.h"
+#include "server/ops/metrics_http_server.h"
 #include "server/ops/telemetry.h"
+#include "server/rpc/labelling_service.h"
+#include "server/rpc/propagation_job.h"
+#include "server/rpc/segmentation_service.h"
+#include "server/rpc/selection_job.h"
 
 namespace transeg::server {
 
 struct Server::State {
   ServerOptions options;
-  std::unique_ptr<store::Store> store;
+  // The store and the job board (declared before the runner, which uses
+  // them until it is stopped).
+  OpenedStore opened;
+  store::Store* store = nullptr;
   ServerMetrics metrics;
   std::unique_ptr<ModelCatalog> models;
   // Declared before the services: their calls hold slots until the end.
@@ -32,6 +38,7 @@ struct Server::State {
   std::unique_ptr<CallLimit> live_streams;
   // The background load of load_models_in_background; joined at the end.
   std::thread model_loader;
+  std::unique_ptr<JobRunner> runner;
   std::unique_ptr<LabellingService> labelling;
   std::unique_ptr<SegmentationService> segmentation;
   std::unique_ptr<MetricsHttpServer> metrics_http;
@@ -87,14 +94,17 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
   auto state = std::make_unique<State>();
   state->options = options;
   // Bad TLS files or tokens stop the start before anything is opened.
-  TRANSEG_ASSIGN_OR_RETURN(std::shared_ptr<grpc::ServerCredentials> credentials,
-                           ServerCredentialsFor(options.security, options.listen_address,
-                                                &state->metrics));
   TRANSEG_ASSIGN_OR_RETURN(
-      state->store,
-      store::OpenSqliteStore({.data_dir = options.data_dir,
-                              .max_frame_bytes = options.max_frame_bytes,
-                              .max_frame_pixels = options.max_frame_pixels}));
+      std::shared_ptr<grpc::ServerCredentials> credentials,
+      ServerCredentialsFor(options.security, options.listen_address,
+                           &state->metrics));
+  TRANSEG_ASSIGN_OR_RETURN(
+      state->opened,
+      OpenConfiguredStore(options.store, options.data_dir,
+                          {.max_frame_bytes = options.max_frame_bytes,
+                           .max_frame_pixels = options.max_frame_pixels},
+                          std::getenv));
+  state->store = state->opened.store.get();
 
   if (!options.metrics_address.empty()) {
     TRANSEG_ASSIGN_OR_RETURN(
@@ -127,10 +137,25 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
                                   "--max_batch_calls", options.max_batch_calls);
   state->live_streams = std::make_unique<CallLimit>(
       "SegmentLive streams", "--max_live_streams", options.max_live_streams);
+  // The jobs this replica runs: each on the model snapshot current when it
+  // starts.
+  {
+    State* raw = state.get();
+    auto run_with = [raw](auto run) {
+      return [raw, run](JobContext& context) {
+        return run(*raw->store, *raw->models->Current(), raw->metrics, context);
+      };
+    };
+    state->runner = std::make_unique<JobRunner>(
+        state->opened.jobs.get(), options.jobs,
+        std::map<std::string, JobHandler>{
+            {kPropagateJobKind, run_with(RunPropagationJob)},
+            {kSelectJobKind, run_with(RunSelectionJob)}});
+  }
+  const JobService jobs{state->opened.jobs.get(), state->runner.get()};
   if (options.enable_labelling) {
     state->labelling = std::make_unique<LabellingService>(
-        state->store.get(), state->models.get(), &state->metrics,
-        state->batch_calls.get());
+        state->store, jobs, &state->metrics, state->batch_calls.get());
     builder.RegisterService(state->labelling.get());
     state->service_names.push_back(v1::LabellingService::service_full_name());
   }
@@ -139,7 +164,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
     live.queue_frames = options.live_queue_frames;
     live.max_frame_pixels = options.max_frame_pixels;
     state->segmentation = std::make_unique<SegmentationService>(
-        state->store.get(), state->models.get(), &state->metrics,
+        state->store, state->models.get(), jobs, &state->metrics,
         state->batch_calls.get(), state->live_streams.get(), max_message_bytes,
         live);
     builder.RegisterService(state->segmentation.get());
@@ -168,6 +193,7 @@ absl::StatusOr<std::unique_ptr<Server>> Server::Start(
     return absl::UnavailableError(absl::StrCat(
         "cannot listen on ", options.listen_address, " (address in use?)"));
   }
+  state->runner->Start();
   state->ReportHealth();
   if (!state->models->loaded()) {
     State* raw = state.get();
@@ -198,6 +224,10 @@ std::string Server::target() const {
 
 int Server::metrics_port() const { return state_->metrics_port; }
 
+const std::string& Server::store_description() const {
+  return state_->opened.description;
+}
+
 void Server::Shutdown(absl::Duration drain) {
   {
     absl::MutexLock lock(&state_->mu);
@@ -209,6 +239,9 @@ void Server::Shutdown(absl::Duration drain) {
       state_->grpc_server->GetHealthCheckService();
   health->SetServingStatus(false);
   state_->grpc_server->Shutdown(absl::ToChronoTime(absl::Now() + drain));
+  // No call is left to follow the jobs: stop running them here, leaving the
+  // unfinished ones to the other replicas.
+  state_->runner->Stop();
 }
 
 absl::Status Server::ReloadModels() { return state_->models->Reload(); }

@@ -16,7 +16,9 @@
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
 #include "core/io/image.h"
+#include "server/jobs/job_runner.h"
 #include "server/ops/auth.h"
+#include "server/store_config.h"
 
 namespace transeg::server {
 
@@ -27,8 +29,15 @@ struct ServerOptions {
   // Prometheus HTTP address "host:port" (port 0 picks a free one); empty
   // disables the /metrics endpoint.
   std::string metrics_address = "127.0.0.1:9464";
-  // Directory of the embedded store (database + blobs).
+  // Directory of the embedded store (database + blobs), used when
+  // store.store is empty.
   std::filesystem::path data_dir;
+  // Where the state lives otherwise: PostgreSQL + a bucket shared by
+  // replicas (server/store_config.h, docs/deploy.md).
+  StoreConfig store;
+  // This replica's name and its share of the jobs (Propagate, SelectFrames;
+  // docs/jobs.md).
+  JobRunnerOptions jobs;
   // Directory of ViT weight files: each <name>.safetensors or <name>.pth in
   // it is the model <name>, loaded at start. Empty: only the builtin
   // extractor.
@@ -92,9 +101,12 @@ class Server {
   std::string target() const;
   // The bound metrics port, 0 when metrics are disabled.
   int metrics_port() const;
+  // Where the state lives, for the start line (never a password).
+  const std::string& store_description() const;
 
   // Graceful shutdown: health NOT_SERVING, stop accepting calls, let calls in
-  // flight finish until `drain` has passed, then cancel the rest.
+  // flight finish until `drain` has passed, then cancel the rest; then stop
+  // the job runner, handing its unfinished jobs back to the board.
   // Idempotent; thread-safe.
   void Shutdown(absl::Duration drain);
 

@@ -133,7 +133,10 @@ absl::Status Client::FollowingJob(
         job_id.empty() || reconnects >= options_.job_reconnects) {
       return status;
     }
-    absl::SleepFor(absl::Seconds(1 << reconnects));
+    if (!channel_->WaitForConnected(
+            absl::ToChronoTime(absl::Now() + options_.job_reconnect_wait))) {
+      return status;
+    }
     current = Request();
     current.set_follow_job(job_id);
     current.set_follow_from(received);

@@ -36,9 +36,11 @@ struct ClientOptions {
   // Propagate and SelectFrames are jobs (docs/jobs.md): when their stream
   // breaks UNAVAILABLE after the first result (the replica went away), the
   // call follows the same job again, from the next result, on whichever
-  // replica the channel reaches now, up to this many times (1 s, 2 s, 4 s,
-  // ... apart). 0: no reconnection.
+  // replica the channel connects to within job_reconnect_wait, up to
+  // job_reconnects times. A server that stays away (one machine, no
+  // replicas) costs one wait. 0: no reconnection.
   int job_reconnects = 5;
+  absl::Duration job_reconnect_wait = absl::Seconds(2);
 };
 
 class Client {

@@ -28,7 +28,29 @@ absl::Status JobContext::Emit(const std::string& payload) {
   return status;
 }
 
-void JobContext::StopWith(const absl::Status& why) {
+bool JobContext::stopped() const {
+  if (stopped_.load()) return true;
+  {
+    absl::MutexLock lock(&mu_);
+    const absl::Time now = absl::Now();
+    if (now < next_check_) return false;
+    next_check_ = now + kCheckInterval;
+  }
+  absl::StatusOr<store::JobRecord> job = board_->GetJob(job_.id);
+  if (job.ok() && job->cancel_requested) {
+    StopWith(
+        absl::CancelledError(absl::StrCat("job ", job_.id, " was cancelled")));
+  } else if (job.ok() && (job->state != store::JobState::kRunning ||
+                          job->owner != owner_)) {
+    StopWith(absl::FailedPreconditionError(absl::StrCat(
+        "job ", job_.id, " was taken over by '", job->owner, "'")));
+  }
+  // A board that cannot be asked (PostgreSQL restarting) stops nothing:
+  // the lease renewal decides.
+  return stopped_.load();
+}
+
+void JobContext::StopWith(const absl::Status& why) const {
   absl::MutexLock lock(&mu_);
   if (stopped_.load()) return;
   stop_status_ = why;

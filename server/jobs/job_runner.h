@@ -59,14 +59,17 @@ class JobContext {
   // either way the handler must return at once (with that status).
   absl::Status Emit(const std::string& payload);
 
-  // True once the job was cancelled or taken over (learnt from the lease
-  // renewals); handlers check it between units of work.
-  bool stopped() const { return stopped_.load(); }
+  // True once the job was cancelled or taken over, or this replica shuts
+  // down; handlers check it between units of work. It asks the board at
+  // most every kCheckInterval, so a cancellation is seen within that much
+  // of the handler's next check, whatever the lease.
+  bool stopped() const;
+  static constexpr absl::Duration kCheckInterval = absl::Milliseconds(100);
 
   // Makes stopped() true with `why` (the first reason is kept). The
   // runner calls it when a renewal says the job was cancelled or taken
   // over, and with UNAVAILABLE when this replica shuts down.
-  void StopWith(const absl::Status& why);
+  void StopWith(const absl::Status& why) const;
 
   // The status that stopped the job (CANCELLED, FAILED_PRECONDITION or
   // UNAVAILABLE), OK while it runs.
@@ -77,9 +80,10 @@ class JobContext {
   const store::JobRecord job_;
   const std::string owner_;
   int64_t next_seq_ = 0;
-  std::atomic<bool> stopped_{false};
+  mutable std::atomic<bool> stopped_{false};
   mutable absl::Mutex mu_;
-  absl::Status stop_status_ ABSL_GUARDED_BY(mu_);
+  mutable absl::Status stop_status_ ABSL_GUARDED_BY(mu_);
+  mutable absl::Time next_check_ ABSL_GUARDED_BY(mu_) = absl::InfinitePast();
 };
 
 // Runs one job to its end: returns OK, or the error the job fails with.

@@ -5,9 +5,10 @@
 #include "core/util/status_macros.h"
 #include "proto/grpc_status.h"
 #include "server/rpc/get_frames_reactor.h"
+#include "server/rpc/job_stream_reactor.h"
 #include "server/rpc/proto_convert.h"
 #include "server/rpc/refused_call.h"
-#include "server/rpc/select_frames_reactor.h"
+#include "server/rpc/selection_job.h"
 #include "server/rpc/submit_masks_reactor.h"
 #include "server/rpc/upload_sequence_reactor.h"
 
@@ -61,8 +62,21 @@ grpc::ServerWriteReactor<v1::Pick>* LabellingService::SelectFrames(
   if (!slot.ok()) {
     return new RefusedCall<grpc::ServerWriteReactor<v1::Pick>>(slot.status());
   }
-  return new SelectFramesReactor(*std::move(slot), store_, models_->Current(),
-                                 metrics_, *request);
+  // Picks are built once the previous one is written (a queue of one): with
+  // include_images a frame's bytes are read just before its write.
+  const bool images = request->include_images();
+  store::Store* store = store_;
+  return new JobStreamReactor<v1::SelectRequest, v1::Pick>(
+      *std::move(slot), jobs_, kSelectJobKind, *request,
+      [images, store](v1::Pick& pick) -> absl::Status {
+        if (!images) return absl::OkStatus();
+        absl::StatusOr<std::string> bytes =
+            store->ReadFrame(pick.sequence_id(), pick.index());
+        if (!bytes.ok()) return bytes.status();
+        pick.mutable_frame()->set_image(*std::move(bytes));
+        return absl::OkStatus();
+      },
+      {.capacity = 1});
 }
 
 grpc::ServerUnaryReactor* LabellingService::GetAnnotationStatus(

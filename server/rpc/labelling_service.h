@@ -4,28 +4,29 @@
 // core/store. Every handler converts the request, calls core, converts the
 // answer back and maps the absl::Status with ToGrpcStatus.
 // Implemented: UploadSequence, ListSequences, GetSequence, GetFrames,
-// SubmitMasks, SelectFrames (server/rpc/select_frames_reactor.h),
+// SubmitMasks, SelectFrames (a job: server/rpc/selection_job.h, streamed by
+// server/rpc/job_stream_reactor.h),
 // GetAnnotationStatus.
 #ifndef TRANSEG_SERVER_RPC_LABELLING_SERVICE_H_
 #define TRANSEG_SERVER_RPC_LABELLING_SERVICE_H_
 
 #include "core/store/store.h"
 #include "server/ops/call_limit.h"
-#include "server/models/model_catalog.h"
 #include "server/ops/telemetry.h"
+#include "server/rpc/job_stream_reactor.h"
 #include "transeg/v1/labelling.grpc.pb.h"
 
 namespace transeg::server {
 
 class LabellingService final : public v1::LabellingService::CallbackService {
  public:
-  // `store`, `models` (descriptor sources of SelectFrames), `metrics` and
+  // `store`, `jobs` (where SelectFrames jobs run), `metrics` and
   // `batch_calls` (the cap SelectFrames shares with Propagate) are not
   // owned and must outlive the service.
-  LabellingService(store::Store* store, const ModelCatalog* models,
-                   ServerMetrics* metrics, CallLimit* batch_calls)
+  LabellingService(store::Store* store, JobService jobs, ServerMetrics* metrics,
+                   CallLimit* batch_calls)
       : store_(store),
-        models_(models),
+        jobs_(jobs),
         metrics_(metrics),
         batch_calls_(batch_calls) {}
 
@@ -58,7 +59,7 @@ class LabellingService final : public v1::LabellingService::CallbackService {
                                   v1::AnnotationStatus* out) const;
 
   store::Store* const store_;
-  const ModelCatalog* const models_;
+  const JobService jobs_;
   ServerMetrics* const metrics_;
   CallLimit* const batch_calls_;
 };

@@ -147,8 +147,8 @@ absl::Status RunPropagationJob(store::Store& store, const ServedModels& models,
                                ServerMetrics& metrics, JobContext& context) {
   v1::PropagateRequest request;
   if (!request.ParseFromString(context.job().request)) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "job ", context.job().id, ": the request does not parse"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("job ", context.job().id, ": the request does not parse"));
   }
   const std::string& id = request.sequence_id();
   TRANSEG_ASSIGN_OR_RETURN(
@@ -169,9 +169,8 @@ absl::Status RunPropagationJob(store::Store& store, const ServedModels& models,
         features::VitFeatureExtractor::FromBorrowedModel(found->model.get()));
   }
   const features::FeatureExtractor& extractor =
-      builtin
-          ? static_cast<const features::FeatureExtractor&>(models.builtin())
-          : *vit;
+      builtin ? static_cast<const features::FeatureExtractor&>(models.builtin())
+              : *vit;
   TRANSEG_ASSIGN_OR_RETURN(const propagation::PropagateSequenceOptions options,
                            ToOptions(request));
 

@@ -15,7 +15,8 @@
 #include "proto/grpc_status.h"
 #include "server/jobs/stored_scoring.h"
 #include "server/rpc/get_segmentation_reactor.h"
-#include "server/rpc/propagate_reactor.h"
+#include "server/rpc/job_stream_reactor.h"
+#include "server/rpc/propagation_job.h"
 #include "server/rpc/proto_convert.h"
 #include "server/rpc/refused_call.h"
 
@@ -165,6 +166,7 @@ grpc::ServerUnaryReactor* SegmentationService::ListModels(
     grpc::CallbackServerContext* context,
     const v1::ListModelsRequest* /*request*/, v1::ModelList* response) {
   DescribeModels(*models_, response);
+  response->set_replica(jobs_.runner->options().replica_id);
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   reactor->Finish(grpc::Status::OK);
   return reactor;
@@ -175,6 +177,7 @@ grpc::ServerUnaryReactor* SegmentationService::ReloadModels(
     const v1::ReloadModelsRequest* /*request*/, v1::ModelList* response) {
   const absl::Status reloaded = models_->Reload();
   DescribeModels(*models_, response);
+  response->set_replica(jobs_.runner->options().replica_id);
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   reactor->Finish(ToGrpcStatus(reloaded));
   return reactor;
@@ -220,8 +223,14 @@ grpc::ServerWriteReactor<v1::FrameSegmentation>* SegmentationService::Propagate(
     return new RefusedCall<grpc::ServerWriteReactor<v1::FrameSegmentation>>(
         slot.status());
   }
-  return new PropagateReactor(*std::move(slot), store_, models_->Current(),
-                              metrics_, *request);
+  // Results sent ahead of the client: at most two wait, the one being
+  // written included.
+  ServerMetrics* metrics = metrics_;
+  return new JobStreamReactor<v1::PropagateRequest, v1::FrameSegmentation>(
+      *std::move(slot), jobs_, kPropagateJobKind, *request, nullptr,
+      {.capacity = 2, .on_depth = [metrics](int delta) {
+         metrics->AddQueueDepth("propagate", delta);
+       }});
 }
 
 grpc::ServerWriteReactor<v1::FrameSegmentation>*

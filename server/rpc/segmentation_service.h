@@ -6,10 +6,11 @@
 // server/jobs/stored_scoring.h) and
 // ExtractFeatures (core/vit, core/features, through the ServedModels);
 // SegmentLive (server/rpc/segment_live_reactor.h: a stored reference set as
-// context, bounded queues); Propagate (server/rpc/propagate_reactor.h: a worker
-// thread, results stored then streamed through a bounded queue) and
-// GetSegmentation (server/rpc/get_segmentation_reactor.h); Score of a stored
-// sequence (its predictions against its ground truth, scored as pairs).
+// context, bounded queues); Propagate (a job: server/rpc/propagation_job.h,
+// streamed by server/rpc/job_stream_reactor.h: a worker thread, results stored
+// then streamed through a bounded queue) and GetSegmentation
+// (server/rpc/get_segmentation_reactor.h); Score of a stored sequence (its
+// predictions against its ground truth, scored as pairs).
 #ifndef TRANSEG_SERVER_RPC_SEGMENTATION_SERVICE_H_
 #define TRANSEG_SERVER_RPC_SEGMENTATION_SERVICE_H_
 
@@ -20,6 +21,7 @@
 #include "server/models/model_catalog.h"
 #include "server/ops/call_limit.h"
 #include "server/ops/telemetry.h"
+#include "server/rpc/job_stream_reactor.h"
 #include "server/rpc/segment_live_reactor.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
 
@@ -28,18 +30,21 @@ namespace transeg::server {
 class SegmentationService final
     : public v1::SegmentationService::CallbackService {
  public:
-  // `store`, `models`, `metrics` and the caps (`batch_calls`, shared with
-  // SelectFrames, for Propagate; `live_streams` for SegmentLive) are not
-  // owned and must outlive the service. `max_response_bytes` is the
-  // server's send limit: larger feature replies are refused with a message
-  // saying so. `live` configures every SegmentLive call; its
-  // max_frame_pixels bounds ExtractFeatures' images too.
+  // `store`, `models`, `jobs` (where Propagate jobs run; its runner names
+  // the replica in ListModels), `metrics` and the caps (`batch_calls`,
+  // shared with SelectFrames, for Propagate; `live_streams` for
+  // SegmentLive) are not owned and must outlive the service.
+  // `max_response_bytes` is the server's send limit: larger feature replies are
+  // refused with a message saying so. `live` configures every SegmentLive call;
+  // its max_frame_pixels bounds ExtractFeatures' images too.
   SegmentationService(store::Store* store, ModelCatalog* models,
-                      ServerMetrics* metrics, CallLimit* batch_calls,
-                      CallLimit* live_streams, int64_t max_response_bytes,
+                      JobService jobs, ServerMetrics* metrics,
+                      CallLimit* batch_calls, CallLimit* live_streams,
+                      int64_t max_response_bytes,
                       const SegmentLiveOptions& live = {})
       : store_(store),
         models_(models),
+        jobs_(jobs),
         metrics_(metrics),
         batch_calls_(batch_calls),
         live_streams_(live_streams),
@@ -74,7 +79,7 @@ class SegmentationService final
 
   // Propagates a stored sequence's annotations to all its frames on a
   // worker thread, storing and streaming each frame's result; the protocol
-  // and its errors are in server/rpc/propagate_reactor.h and
+  // and its errors are in server/rpc/propagation_job.h and
   // segmentation.proto.
   grpc::ServerWriteReactor<v1::FrameSegmentation>* Propagate(
       grpc::CallbackServerContext* context,
@@ -108,6 +113,7 @@ class SegmentationService final
 
   store::Store* const store_;
   ModelCatalog* const models_;
+  const JobService jobs_;
   ServerMetrics* const metrics_;
   CallLimit* const batch_calls_;
   CallLimit* const live_streams_;

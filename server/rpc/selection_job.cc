@@ -19,8 +19,8 @@ absl::Status RunSelectionJob(store::Store& store, const ServedModels& models,
                              ServerMetrics& metrics, JobContext& context) {
   v1::SelectRequest wire;
   if (!wire.ParseFromString(context.job().request)) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "job ", context.job().id, ": the request does not parse"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("job ", context.job().id, ": the request does not parse"));
   }
   const auto start = std::chrono::steady_clock::now();
   TRANSEG_ASSIGN_OR_RETURN(const SelectionRequest request,

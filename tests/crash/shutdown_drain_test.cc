@@ -333,7 +333,8 @@ TEST_P(ShutdownDrainTest, MetricsScrapesAreServed) {
       ServerProcess::Start(options);
   ASSERT_TRUE(started.ok()) << started.status() << Log();
   server_ = *std::move(started);
-  // The start line names the port: "... (metrics port P), data in ...".
+  // The start line names the port: "... (metrics port P), replica R, state
+  // in ...".
   const std::string log = Log();
   const size_t at = log.find("(metrics port ");
   ASSERT_NE(at, std::string::npos) << log;

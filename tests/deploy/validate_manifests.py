@@ -63,9 +63,8 @@ so this script does the checks that matter for these manifests itself:
     configuration where swift-aio.sh reads it, s3api before tempauth with a
     cache, storage servers on loopback only.
 
-Flags: server/main.cc defines the transeg-server flags (ABSL_FLAG). The
-flags of issue 16 (PENDING_SERVER_FLAGS) are accepted while main.cc defines
-none of them; once it defines one, every flag must be defined there.
+Flags: server/main.cc defines the transeg-server flags (ABSL_FLAG); every
+flag a manifest passes must be one of them.
 
 Usage:
   validate_manifests.py --repo ROOT [--binary FILE ...]   exit 0 when valid
@@ -117,13 +116,6 @@ K8S_DIRS = ["deploy/k8s", "deploy/k8s/tls", "deploy/k8s/replicas",
 # the replicas find PostgreSQL and the bucket.
 STORE_VARIANTS = ("deploy/k8s/external", "deploy/k8s/try-in-cluster")
 TRIAL = "deploy/k8s/try-in-cluster"
-# Flags of issue 16 (PostgreSQL + S3 store, replicas, jobs, migration) that
-# the manifests use before server/main.cc defines them: accepted only while
-# main.cc defines none of them, so a merge that defines some but names one
-# differently fails here.
-PENDING_SERVER_FLAGS = {"store", "blobs", "s3_endpoint", "s3_region",
-                        "s3_credentials_file", "replica_id", "job_workers",
-                        "job_lease_seconds", "migrate_store"}
 # Environment variables that hold credentials: only ever from a Secret.
 CREDENTIAL_ENVS = {"PGPASSWORD", "AWS_ACCESS_KEY_ID", "AWS_SECRET_ACCESS_KEY",
                    "AWS_SESSION_TOKEN", "POSTGRES_PASSWORD",
@@ -351,12 +343,6 @@ class Code:
     main = read(os.path.join(repo, "server/main.cc"))
     self.flags = dict(re.findall(
         r"ABSL_FLAG\(\s*[\w:]+\s*,\s*(\w+)\s*,\s*([^,]+),", main))
-    # Issue 16's flags, until main.cc defines the first of them.
-    self.pending_flags = set()
-    if not PENDING_SERVER_FLAGS & set(self.flags):
-      self.pending_flags = set(PENDING_SERVER_FLAGS)
-      for flag in self.pending_flags:
-        self.flags[flag] = None
     probe = read(os.path.join(repo, "server/health_probe.cc"))
     self.probe_flags = dict(re.findall(
         r"ABSL_FLAG\(\s*[\w:]+\s*,\s*(\w+)\s*,\s*([^,]+),", probe))
@@ -2192,9 +2178,8 @@ BREAKS = [
     ("docs/deploy.md", "kubectl create secret generic -n $NS transeg-tls",
      "kubectl create secret generic -n $NS transeg-tls-certs",
      "mounts Secret transeg-tls, which no"),
-    ("server/main.cc", "ABSL_FLAG(std::string, metrics_listen,",
-     "ABSL_FLAG(std::string, store, \"\", \"x\");\n"
-     "ABSL_FLAG(std::string, metrics_listen,",
+    ("server/main.cc", "ABSL_FLAG(std::string, blobs,",
+     "ABSL_FLAG(std::string, blobz,",
      "--blobs is not a transeg-server flag"),
 ]
 
@@ -2253,10 +2238,6 @@ def main():
     return self_test(options.repo, options.binary)
   errors = validate(options.repo, options.binary)
   kubectl_agrees(options.repo, errors)
-  pending = sorted(Code(options.repo).pending_flags)
-  if pending:
-    print("note: server/main.cc defines none of the flags of issue 16 yet; "
-          "accepted until it defines one: --" + ", --".join(pending))
   for error in errors:
     print("ERROR:", error)
   print(f"{len(errors)} errors")

@@ -38,4 +38,4 @@ transeg_fuzz_target(label_map DEPS transeg_core_data)
 # transeg_server, so the fuzz build need not build the whole server.
 transeg_fuzz_target(mask_request
   SRCS "${PROJECT_SOURCE_DIR}/server/rpc/proto_convert.cc"
-  DEPS transeg_proto transeg_core_data opencv_core)
+  DEPS transeg_proto transeg_server_jobs transeg_core_data opencv_core)

@@ -490,8 +490,9 @@ class LiveQueueTest : public ::testing::Test {
     SegmentLiveOptions live;
     live.queue_frames = kBound;
     service_ = std::make_unique<SegmentationService>(
-        store_.get(), models_.get(), &metrics_, &no_cap_, &no_cap_,
-        int64_t{64} << 20, live);
+        store_.get(), models_.get(),
+        JobService{.board = board_.get(), .runner = &runner_}, &metrics_,
+        &no_cap_, &no_cap_, int64_t{64} << 20, live);
     StandaloneServer alone = ServeAlone(service_.get());
     ASSERT_NE(alone.server, nullptr);
     server_ = std::move(alone.server);
@@ -538,6 +539,9 @@ class LiveQueueTest : public ::testing::Test {
   testing::ScopedTempDir dir_;
   ServerMetrics metrics_;
   CallLimit no_cap_{"calls", "no flag", 0};  // Batch calls and streams.
+  // SegmentLive runs no job: the runner only names the replica.
+  std::unique_ptr<store::JobBoard> board_ = store::NewMemoryJobBoard();
+  JobRunner runner_{board_.get(), {.replica_id = "standalone"}, {}};
   std::unique_ptr<store::Store> store_;
   std::unique_ptr<ModelCatalog> models_;
   std::unique_ptr<SegmentationService> service_;

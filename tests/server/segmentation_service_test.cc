@@ -515,8 +515,9 @@ class StandaloneServiceTest : public ::testing::Test {
     models_ = std::make_unique<ModelCatalog>(model_dir);
     ASSERT_TRUE(models_->Reload().ok());
     service_ = std::make_unique<SegmentationService>(
-        /*store=*/nullptr, models_.get(), &metrics_, &no_cap_, &no_cap_,
-        max_response_bytes);
+        /*store=*/nullptr, models_.get(),
+        JobService{.board = board_.get(), .runner = &runner_}, &metrics_,
+        &no_cap_, &no_cap_, max_response_bytes);
     StandaloneServer alone = ServeAlone(service_.get());
     ASSERT_NE(alone.server, nullptr);
     server_ = std::move(alone.server);
@@ -535,6 +536,9 @@ class StandaloneServiceTest : public ::testing::Test {
 
   ServerMetrics metrics_;
   CallLimit no_cap_{"calls", "no flag", 0};  // Batch calls and streams.
+  // No job runs here (no store): the runner only names the replica.
+  std::unique_ptr<store::JobBoard> board_ = store::NewMemoryJobBoard();
+  JobRunner runner_{board_.get(), {.replica_id = "standalone"}, {}};
   std::unique_ptr<ModelCatalog> models_;
   std::unique_ptr<SegmentationService> service_;
   std::unique_ptr<grpc::Server> server_;

@@ -106,8 +106,8 @@ TEST_F(PostgresStoreTest, OpenRejectsBadOptions) {
             absl::StatusCode::kInvalidArgument);
 }
 
-// This build's migrations plus a version 2, as the next release will add
-// one: a column and a table (an index for blob garbage collection, say).
+// This build's migrations plus the next version, as the next release will
+// add one: a column and a table (an index for blob garbage collection, say).
 std::vector<PostgresMigration> WithVersion2(const char* sql) {
   std::vector<PostgresMigration> migrations(PostgresMigrations().begin(),
                                             PostgresMigrations().end());
@@ -119,9 +119,10 @@ constexpr const char* kVersion2 =
     "ALTER TABLE frames ADD COLUMN note TEXT; "
     "CREATE INDEX frames_by_digest ON frames (sha256);";
 
-// A database of version 1, in use, is upgraded to 2 by a newer binary: its
-// rows stay, and the version-1 store keeps working against it (migrations
-// only add), as replicas of the older release do during a rolling upgrade.
+// A database of this build's version, in use, is upgraded to the next by a
+// newer binary: its rows stay, and this build's store keeps working against
+// it (migrations only add), as replicas of the older release do during a
+// rolling upgrade.
 TEST_F(PostgresStoreTest, UpgradesAnOlderSchemaKeepingItsRows) {
   absl::StatusOr<std::unique_ptr<Store>> store = Open();
   ASSERT_TRUE(store.ok()) << store.status();
@@ -130,12 +131,12 @@ TEST_F(PostgresStoreTest, UpgradesAnOlderSchemaKeepingItsRows) {
       (*store)->PutMask(Mask("old", 0, testing::GreyPng(32, 24, 1))).ok());
   std::unique_ptr<PgConnection> conn = Connect();
   ASSERT_NE(conn, nullptr);
-  EXPECT_EQ(*PostgresSchemaVersion(*conn), 1);
+  EXPECT_EQ(*PostgresSchemaVersion(*conn), kPostgresSchemaVersion);
 
   const std::vector<PostgresMigration> next = WithVersion2(kVersion2);
   ASSERT_TRUE(MigratePostgresSchema(*conn, next).ok());
-  EXPECT_EQ(*PostgresSchemaVersion(*conn), 2);
-  // Applied once: a second run finds version 2 and changes nothing.
+  EXPECT_EQ(*PostgresSchemaVersion(*conn), kPostgresSchemaVersion + 1);
+  // Applied once: a second run finds the new version and changes nothing.
   ASSERT_TRUE(MigratePostgresSchema(*conn, next).ok());
 
   EXPECT_EQ(*(*store)->ReadFrame("old", 0), MakePng(0));
@@ -162,7 +163,7 @@ TEST_F(PostgresStoreTest, FailedMigrationChangesNothing) {
   EXPECT_EQ(failed.code(), absl::StatusCode::kInternal) << failed;
   EXPECT_TRUE(Contains(failed.message(), "SQLSTATE 42P01")) << failed;
   ExpectSafeMessage(failed);
-  EXPECT_EQ(*PostgresSchemaVersion(*conn), 1);
+  EXPECT_EQ(*PostgresSchemaVersion(*conn), kPostgresSchemaVersion);
   absl::StatusOr<PgResult> extra =
       conn->Exec("SELECT to_regclass('extra') IS NULL");
   ASSERT_TRUE(extra.ok()) << extra.status();
@@ -177,8 +178,10 @@ TEST_F(PostgresStoreTest, NewerSchemaIsFailedPrecondition) {
   ASSERT_TRUE(MigratePostgresSchema(*conn, WithVersion2(kVersion2)).ok());
   absl::StatusOr<std::unique_ptr<Store>> store = Open();
   EXPECT_EQ(store.status().code(), absl::StatusCode::kFailedPrecondition);
-  EXPECT_TRUE(Contains(store.status().message(),
-                       "has schema version 2; this build understands up to 1"))
+  EXPECT_TRUE(Contains(
+      store.status().message(),
+      absl::StrCat("has schema version ", kPostgresSchemaVersion + 1,
+                   "; this build understands up to ", kPostgresSchemaVersion)))
       << store.status();
   ExpectSafeMessage(store.status());
 }
@@ -213,7 +216,7 @@ TEST_F(PostgresStoreTest, ConcurrentOpensApplyEachMigrationOnce) {
       conns[0]->Exec("SELECT count(*), max(version) FROM schema_version");
   ASSERT_TRUE(versions.ok()) << versions.status();
   EXPECT_EQ(versions->Int(0, 0), 1);
-  EXPECT_EQ(versions->Int(0, 1), 2);
+  EXPECT_EQ(versions->Int(0, 1), kPostgresSchemaVersion + 1);
 }
 
 // The blob is durable before the row: when BlobStore::Put fails, nothing
