@@ -29,3 +29,16 @@ target_compile_definitions(shutdown_drain_test PRIVATE
   TRANSEG_SERVER_BINARY="$<TARGET_FILE:transeg-server>"
   TRANSEG_OPENBLAS_LIKE_LIBRARY="$<TARGET_FILE:openblas_like>")
 add_dependencies(shutdown_drain_test transeg-server openblas_like)
+
+# Replicas over one real PostgreSQL and one real S3-compatible bucket
+# (Swift): shared state, resumed uploads, job takeover, following a job on
+# another replica, PostgreSQL and object store faults, --migrate_store.
+transeg_cc_test(NAME replicas_test SRCS replicas_test.cc child_process.cc
+  DEPS transeg_client_commands transeg_server_test_fixture transeg_proto
+       transeg_core_store_postgres transeg_core_store_s3 transeg_testing_postgres
+       transeg_testing_swift transeg_core_io transeg_core_util
+       absl::strings absl::str_format absl::time gRPC::grpc++
+  LABELS integration TIMEOUT 300)
+target_compile_definitions(replicas_test PRIVATE
+  TRANSEG_SERVER_BINARY="$<TARGET_FILE:transeg-server>")
+add_dependencies(replicas_test transeg-server)
