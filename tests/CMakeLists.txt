@@ -7,7 +7,7 @@ target_link_libraries(transeg_testing PUBLIC transeg_core_util GTest::gtest
 transeg_cc_library(NAME transeg_testing_swift
   SRCS testing/swift_server.cc
   DEPS absl::status absl::statusor GTest::gtest
-  PRIVATE_DEPS absl::strings)
+  PRIVATE_DEPS transeg_core_util absl::strings CURL::libcurl)
 # A real PostgreSQL server per test binary (initdb + postgres in a temp dir).
 add_library(transeg_testing_postgres STATIC testing/postgres_server.cc)
 target_include_directories(transeg_testing_postgres PUBLIC "${PROJECT_SOURCE_DIR}")

@@ -1,6 +1,7 @@
 #include "tests/testing/swift_server.h"
 
 #include <arpa/inet.h>
+#include <curl/curl.h>
 #include <fcntl.h>
 #include <netinet/in.h>
 #include <pwd.h>
@@ -25,6 +26,7 @@
 #include "absl/strings/str_replace.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/string_view.h"
+#include "core/util/sha256.h"
 
 namespace transeg::testing {
 namespace {
@@ -557,6 +559,48 @@ std::string SwiftServer::LogTails(int lines) const {
                     " lines):\n", Tail(log, lines));
   }
   return tails;
+}
+
+namespace {
+
+size_t AppendTo(char* data, size_t size, size_t count, void* out) {
+  static_cast<std::string*>(out)->append(data, size * count);
+  return size * count;
+}
+
+}  // namespace
+
+SwiftServer::Answer SwiftServer::SignedRequest(const std::string& method,
+                                               const std::string& url,
+                                               const std::string& body) {
+  curl_global_init(CURL_GLOBAL_DEFAULT);
+  CURL* curl = curl_easy_init();
+  curl_slist* headers = curl_slist_append(
+      nullptr, absl::StrCat("x-amz-content-sha256: ", Sha256Hex(body)).c_str());
+  headers =
+      curl_slist_append(headers, "Content-Type: application/octet-stream");
+  Answer answer;
+  curl_easy_setopt(curl, CURLOPT_URL, url.c_str());
+  curl_easy_setopt(
+      curl, CURLOPT_AWS_SIGV4,
+      absl::StrCat("aws:amz:", SwiftServer::kRegion, ":s3").c_str());
+  curl_easy_setopt(curl, CURLOPT_USERNAME, SwiftServer::kAccessKeyId);
+  curl_easy_setopt(curl, CURLOPT_PASSWORD, SwiftServer::kSecretAccessKey);
+  curl_easy_setopt(curl, CURLOPT_HTTPHEADER, headers);
+  curl_easy_setopt(curl, CURLOPT_WRITEFUNCTION, &AppendTo);
+  curl_easy_setopt(curl, CURLOPT_WRITEDATA, &answer.body);
+  if (method == "PUT") {
+    curl_easy_setopt(curl, CURLOPT_CUSTOMREQUEST, "PUT");
+    curl_easy_setopt(curl, CURLOPT_POSTFIELDS, body.c_str());
+    curl_easy_setopt(curl, CURLOPT_POSTFIELDSIZE_LARGE,
+                     static_cast<curl_off_t>(body.size()));
+  }
+  if (curl_easy_perform(curl) == CURLE_OK) {
+    curl_easy_getinfo(curl, CURLINFO_RESPONSE_CODE, &answer.status);
+  }
+  curl_slist_free_all(headers);
+  curl_easy_cleanup(curl);
+  return answer;
 }
 
 }  // namespace transeg::testing

@@ -91,6 +91,19 @@ class SwiftServer {
   // The last `lines` lines of each process's log, for failure messages.
   std::string LogTails(int lines = 15) const;
 
+  // The answer to a SignedRequest: HTTP status (0 when no answer came) and
+  // body.
+  struct Answer {
+    long status = 0;  // NOLINT(runtime/int): curl's type
+    std::string body;
+  };
+  // One request signed with this server's key (SigV4, as S3BlobStore signs
+  // its own), for what the store under test would never send: overwriting
+  // an object with other bytes (a corrupt blob), listing a bucket. `url` is
+  // absolute; `method` is "GET" or "PUT" (with `body`).
+  static Answer SignedRequest(const std::string& method, const std::string& url,
+                              const std::string& body = "");
+
  private:
   // A process the fixture starts and reaps.
   struct Process {

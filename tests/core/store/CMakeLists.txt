@@ -26,14 +26,16 @@ transeg_cc_test(NAME upload_checks_test SRCS upload_checks_test.cc
 # */<name>); the PostgreSQL ones are integration tests (each binary starts
 # one PostgreSQL server). A new back end adds its entry here and in
 # AllStoreBackends(); StoreBackendsTest checks that both lists agree.
-set(TRANSEG_STORE_BACKENDS sqlite:unit postgres_files:integration)
+set(TRANSEG_STORE_BACKENDS sqlite:unit postgres_files:integration
+  postgres_s3:integration)
 
 # transeg_store_backend_test(NAME name SRCS a_test.cc ... [DEPS ...] [TIMEOUT s])
 function(transeg_store_backend_test)
   cmake_parse_arguments(ARG "" "NAME;TIMEOUT" "SRCS;DEPS" ${ARGN})
   transeg_cc_binary(NAME ${ARG_NAME} SRCS ${ARG_SRCS} store_backends.cc
     DEPS ${ARG_DEPS} transeg_core_store transeg_core_store_postgres
-         transeg_testing transeg_testing_postgres absl::strings
+         transeg_core_store_s3 transeg_testing transeg_testing_postgres
+         transeg_testing_swift absl::strings
          GTest::gmock GTest::gtest_main)
   set(names "")
   foreach(backend ${TRANSEG_STORE_BACKENDS})

@@ -3,7 +3,6 @@
 // is not installed.
 #include "core/store/s3_blob_store.h"
 
-#include <curl/curl.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -57,50 +56,6 @@ S3Options SwiftOptions(const std::string& endpoint, const std::string& bucket,
   options.key_prefix = key_prefix;
   options.timeout_ms = 10000;
   return options;
-}
-
-size_t AppendTo(char* data, size_t size, size_t count, void* out) {
-  static_cast<std::string*>(out)->append(data, size * count);
-  return size * count;
-}
-
-struct RawAnswer {
-  long status = 0;  // NOLINT(runtime/int): curl's type
-  std::string body;
-};
-
-// One signed request that S3BlobStore would never send (overwriting an
-// object with other bytes, listing a bucket), signed the same way.
-RawAnswer RawRequest(const std::string& method, const std::string& url,
-                     const std::string& body = "") {
-  curl_global_init(CURL_GLOBAL_DEFAULT);
-  CURL* curl = curl_easy_init();
-  curl_slist* headers = curl_slist_append(
-      nullptr, absl::StrCat("x-amz-content-sha256: ", Sha256Hex(body)).c_str());
-  headers =
-      curl_slist_append(headers, "Content-Type: application/octet-stream");
-  RawAnswer answer;
-  curl_easy_setopt(curl, CURLOPT_URL, url.c_str());
-  curl_easy_setopt(
-      curl, CURLOPT_AWS_SIGV4,
-      absl::StrCat("aws:amz:", SwiftServer::kRegion, ":s3").c_str());
-  curl_easy_setopt(curl, CURLOPT_USERNAME, SwiftServer::kAccessKeyId);
-  curl_easy_setopt(curl, CURLOPT_PASSWORD, SwiftServer::kSecretAccessKey);
-  curl_easy_setopt(curl, CURLOPT_HTTPHEADER, headers);
-  curl_easy_setopt(curl, CURLOPT_WRITEFUNCTION, &AppendTo);
-  curl_easy_setopt(curl, CURLOPT_WRITEDATA, &answer.body);
-  if (method == "PUT") {
-    curl_easy_setopt(curl, CURLOPT_CUSTOMREQUEST, "PUT");
-    curl_easy_setopt(curl, CURLOPT_POSTFIELDS, body.c_str());
-    curl_easy_setopt(curl, CURLOPT_POSTFIELDSIZE_LARGE,
-                     static_cast<curl_off_t>(body.size()));
-  }
-  if (curl_easy_perform(curl) == CURLE_OK) {
-    curl_easy_getinfo(curl, CURLINFO_RESPONSE_CODE, &answer.status);
-  }
-  curl_slist_free_all(headers);
-  curl_easy_cleanup(curl);
-  return answer;
 }
 
 size_t Count(const std::string& text, const std::string& needle) {
@@ -210,7 +165,7 @@ TEST_F(S3BlobStoreTest, RoundTripsUnderThePrefix) {
     ASSERT_TRUE(read.ok()) << read.status();
     EXPECT_TRUE(*read == bytes);
     // The object is <bucket>/<key_prefix><digest>, path-style.
-    const RawAnswer raw = RawRequest(
+    const SwiftServer::Answer raw = SwiftServer::SignedRequest(
         "GET", absl::StrCat(swift_->endpoint(), "/round-trip/blobs/", *digest));
     EXPECT_EQ(raw.status, 200);
     EXPECT_TRUE(raw.body == bytes);
@@ -226,8 +181,8 @@ TEST_F(S3BlobStoreTest, SameBytesTwiceIsOneObjectWithOneDigest) {
   ASSERT_TRUE(first.ok()) << first.status();
   ASSERT_TRUE(second.ok()) << second.status();
   EXPECT_EQ(*first, *second);
-  const RawAnswer listing =
-      RawRequest("GET", absl::StrCat(swift_->endpoint(), "/same-twice"));
+  const SwiftServer::Answer listing = SwiftServer::SignedRequest(
+      "GET", absl::StrCat(swift_->endpoint(), "/same-twice"));
   EXPECT_EQ(listing.status, 200);
   EXPECT_EQ(Count(listing.body, "<Key>"), 1u) << listing.body;
 }
@@ -259,7 +214,7 @@ TEST_F(S3BlobStoreTest, TamperedObjectIsDataLoss) {
   ASSERT_NE(store, nullptr);
   absl::StatusOr<std::string> digest = store->Put(RandomBytes(4096, 3));
   ASSERT_TRUE(digest.ok()) << digest.status();
-  const RawAnswer overwrite = RawRequest(
+  const SwiftServer::Answer overwrite = SwiftServer::SignedRequest(
       "PUT", absl::StrCat(swift_->endpoint(), "/tampered/blobs/", *digest),
       "other bytes under the same name");
   ASSERT_EQ(overwrite.status, 200) << overwrite.body;

@@ -6,9 +6,11 @@
 #include "absl/strings/str_cat.h"
 #include "core/store/file_blob_store.h"
 #include "core/store/postgres_store.h"
+#include "core/store/s3_blob_store.h"
 #include "core/store/sqlite_store.h"
 #include "tests/testing/postgres_server.h"
 #include "tests/testing/sample_data.h"
+#include "tests/testing/swift_server.h"
 
 namespace transeg::testing {
 namespace {
@@ -112,13 +114,76 @@ absl::StatusOr<BlobLocation> FileBlobLocation() {
   return location;
 }
 
-std::vector<StoreBackend> AllStoreBackends() {
-  return {
-      SqliteBackend(), PostgresBackend("postgres_files", FileBlobLocation),
-      // postgres_s3 (PostgresStore over the S3 blob store, against
-      // tests/testing/swift_server.h) goes here once s3_blob_store.h lands:
-      //   PostgresBackend("postgres_s3", SwiftBlobLocation),
+// The test binary's one Swift server and its bucket, started on first use
+// (from the thread that runs the tests: the servers die with the thread
+// that started them) and stopped at exit.
+absl::StatusOr<SwiftServer*> SharedSwiftServer() {
+  static absl::StatusOr<SwiftServer*>* shared = [] {
+    if (std::string missing = SwiftServer::MissingPrerequisite();
+        !missing.empty()) {
+      return new absl::StatusOr<SwiftServer*>(absl::NotFoundError(missing));
+    }
+    // Destroyed at exit after `keep` (constructed before it): the servers
+    // stop before their directory goes.
+    static ScopedTempDir dir;
+    absl::StatusOr<std::unique_ptr<SwiftServer>> server =
+        SwiftServer::Start(dir.path());
+    if (!server.ok()) return new absl::StatusOr<SwiftServer*>(server.status());
+    static std::unique_ptr<SwiftServer> keep = *std::move(server);
+    return new absl::StatusOr<SwiftServer*>(keep.get());
+  }();
+  return *shared;
+}
+
+store::S3Options SwiftOptions(const SwiftServer& swift,
+                              const std::string& prefix) {
+  store::S3Options options;
+  options.endpoint = swift.endpoint();
+  options.bucket = "conformance";
+  options.region = SwiftServer::kRegion;
+  options.access_key_id = SwiftServer::kAccessKeyId;
+  options.secret_access_key = SwiftServer::kSecretAccessKey;
+  options.key_prefix = prefix;
+  return options;
+}
+
+absl::StatusOr<BlobLocation> SwiftBlobLocation() {
+  absl::StatusOr<SwiftServer*> swift = SharedSwiftServer();
+  if (!swift.ok()) return swift.status();
+  // Each location its own key prefix in one bucket.
+  static int locations = 0;
+  const store::S3Options options =
+      SwiftOptions(**swift, absl::StrCat("location-", locations++, "/"));
+  if (absl::Status created = store::S3BlobStore::CreateBucket(options);
+      !created.ok()) {
+    return created;
+  }
+  BlobLocation location;
+  location.open =
+      [options]() -> absl::StatusOr<std::shared_ptr<store::BlobStore>> {
+    absl::StatusOr<std::unique_ptr<store::S3BlobStore>> blobs =
+        store::S3BlobStore::Open(options);
+    if (!blobs.ok()) return blobs.status();
+    return std::shared_ptr<store::BlobStore>(*std::move(blobs));
   };
+  location.corrupt = [options](const std::string& digest,
+                               const std::string& bytes) {
+    const SwiftServer::Answer answer = SwiftServer::SignedRequest(
+        "PUT",
+        absl::StrCat(options.endpoint, "/", options.bucket, "/",
+                     options.key_prefix, digest),
+        bytes);
+    return answer.status == 200
+               ? absl::OkStatus()
+               : absl::InternalError(absl::StrCat("overwriting ", digest,
+                                                  ": HTTP ", answer.status));
+  };
+  return location;
+}
+
+std::vector<StoreBackend> AllStoreBackends() {
+  return {SqliteBackend(), PostgresBackend("postgres_files", FileBlobLocation),
+          PostgresBackend("postgres_s3", SwiftBlobLocation)};
 }
 
 std::string BackendName(const ::testing::TestParamInfo<StoreBackend>& info) {

@@ -5,7 +5,9 @@
 //   sqlite          OpenSqliteStore in a temporary directory;
 //   postgres_files  OpenPostgresStore on a fresh database of the test
 //                   binary's PostgreSQL server (postgres_server.h), its
-//                   blobs in a FileBlobStore in a temporary directory.
+//                   blobs in a FileBlobStore in a temporary directory;
+//   postgres_s3     the same over an S3BlobStore: its own key prefix in a
+//                   bucket of the test binary's Swift (swift_server.h).
 // A back end makes fresh, empty store locations; a test takes one and opens
 // it as often as it likes: again after closing (a server restart), or twice
 // at once (two replicas).
@@ -14,7 +16,7 @@
 // entry in AllStoreBackends(), and its name in TRANSEG_STORE_BACKENDS
 // (tests/core/store/CMakeLists.txt), which gives it its ctest entries. A
 // PostgreSQL store over other blobs is PostgresBackend(name, blobs) with a
-// BlobLocation factory, e.g. "postgres_s3" over the S3 blob store.
+// BlobLocation factory, as "postgres_s3" is over the S3 blob store.
 #ifndef TRANSEG_TESTS_CORE_STORE_STORE_BACKENDS_H_
 #define TRANSEG_TESTS_CORE_STORE_STORE_BACKENDS_H_
 
