@@ -1,15 +1,15 @@
 // `transeg attention IMG --model FILE --out DIR`: the last block's CLS
 // attention of a DINO or DINOv2 ViT over one image, per head and averaged,
 // as heatmaps and DINO's keep-60%-of-the-mass masks
-// (core/vit/attention_maps.h). Runs locally on a local weight file, as `transeg
-// features`.
+// (core/vit/attention_maps.h). Runs locally (local_vit.h) on a local weight
+// file, as `transeg features`.
 #include <algorithm>
 #include <thread>
 
 #include "client/commands/command_support.h"
 #include "client/commands/commands.h"
+#include "client/commands/local_vit.h"
 #include "core/util/status_macros.h"
-#include "core/vit/attention_maps.h"
 
 namespace transeg::client {
 namespace {
@@ -25,15 +25,14 @@ absl::Status Attention(const CommandLine& line) {
   vit::AttentionMapsOptions options;
   if (line.Has("resize")) {
     TRANSEG_RETURN_IF_ERROR(
-        vit::ParseResizeArgument(line.Get("resize"), &options.features));
+        ParseResizeArgument(line.Get("resize"), &options.features));
   }
   TRANSEG_ASSIGN_OR_RETURN(
       const int64_t threads,
       line.GetInt("threads",
                   std::max(1u, std::thread::hardware_concurrency())));
   options.features.num_threads = static_cast<int>(threads);
-  return vit::RunAttentionCommand(model, line.positional().front(), out,
-                                  options);
+  return RunAttentionCommand(model, line.positional().front(), out, options);
 }
 
 }  // namespace

@@ -1,5 +1,5 @@
 // `transeg features`: DINO ViT features of one image as .npy files
-// (docs/cli-contract.md). Runs locally through core/vit on a local weight
+// (docs/cli-contract.md). Runs locally (local_vit.h) on a local weight
 // file; --server is not needed (the ExtractFeatures RPC serves the models of
 // a server's --model_dir instead).
 #include <algorithm>
@@ -7,8 +7,8 @@
 
 #include "client/commands/command_support.h"
 #include "client/commands/commands.h"
+#include "client/commands/local_vit.h"
 #include "core/util/status_macros.h"
-#include "core/vit/features_export.h"
 
 namespace transeg::client {
 namespace {
@@ -20,15 +20,14 @@ absl::Status Features(const CommandLine& line) {
   vit::FeaturesOptions options;
   options.attention = line.Has("attention");
   if (line.Has("resize")) {
-    TRANSEG_RETURN_IF_ERROR(
-        vit::ParseResizeArgument(line.Get("resize"), &options));
+    TRANSEG_RETURN_IF_ERROR(ParseResizeArgument(line.Get("resize"), &options));
   }
   TRANSEG_ASSIGN_OR_RETURN(
       const int64_t threads,
       line.GetInt("threads",
                   std::max(1u, std::thread::hardware_concurrency())));
   options.num_threads = static_cast<int>(threads);
-  return vit::RunFeaturesCommand(model, image, out, options);
+  return RunFeaturesCommand(model, image, out, options);
 }
 
 }  // namespace

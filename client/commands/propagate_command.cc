@@ -22,13 +22,13 @@
 #include "client/commands/command_support.h"
 #include "client/commands/commands.h"
 #include "client/commands/connection.h"
+#include "client/commands/local_propagation.h"
 #include "client/io/progress_bar.h"
 #include "core/data/ontology.h"
 #include "core/eval/pictures.h"
 #include "core/features/feature_extractor.h"
 #include "core/io/file.h"
 #include "core/io/image.h"
-#include "core/propagation/propagate_folder.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"
 #include "opencv2/videoio.hpp"
@@ -248,7 +248,7 @@ absl::Status Propagate(const CommandLine& line) {
   TRANSEG_ASSIGN_OR_RETURN(const std::string frames, line.Require("frames"));
   TRANSEG_ASSIGN_OR_RETURN(const std::string masks, line.Require("masks"));
   TRANSEG_ASSIGN_OR_RETURN(const std::string out, line.Require("out"));
-  propagation::PropagateFolderOptions options;
+  PropagateFolderOptions options;
   if (line.Has("keyframes")) {
     TRANSEG_ASSIGN_OR_RETURN(
         options.keyframes, propagation::ParseKeyframes(line.Get("keyframes")));
@@ -285,8 +285,8 @@ absl::Status Propagate(const CommandLine& line) {
       const std::unique_ptr<features::FeatureExtractor> extractor,
       features::CreateFeatureExtractor(line.Get("model", "builtin")));
   TRANSEG_ASSIGN_OR_RETURN(
-      const propagation::PropagateFolderResult result,
-      propagation::PropagateFolder(frames, masks, out, *extractor, options));
+      const PropagateFolderResult result,
+      PropagateFolder(frames, masks, out, *extractor, options));
   double confidence = 0;
   for (float c : result.confidence) confidence += c;
   std::printf(

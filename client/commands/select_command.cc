@@ -1,16 +1,15 @@
 // `transeg select`: automatic data selection (farthest point sampling with
 // optional uncertainty, eq. 2 / eq. 3 of the design) over descriptors in a
 // .npy file or computed from a folder of frames (docs/cli-contract.md).
-// Runs locally through core/selection; SelectFrames over stored sequences is
+// Runs locally (local_selection.h); SelectFrames over stored sequences is
 // the LabellingService's job, and --server is not needed here.
-#include "core/selection/select_command.h"
-
 #include <algorithm>
 #include <cstdio>
 #include <thread>
 
 #include "client/commands/command_support.h"
 #include "client/commands/commands.h"
+#include "client/commands/local_selection.h"
 #include "core/util/status_macros.h"
 
 namespace transeg::client {
@@ -20,7 +19,7 @@ absl::Status Select(const CommandLine& line) {
   if (!line.Has("budget")) {
     return absl::InvalidArgumentError("--budget is required");
   }
-  selection::SelectCommandOptions options;
+  SelectCommandOptions options;
   options.features = line.Get("features");
   options.uncertainty = line.Get("uncertainty");
   options.model = line.Get("model");
@@ -38,7 +37,7 @@ absl::Status Select(const CommandLine& line) {
   options.json_out = json;
   options.num_threads = static_cast<int>(threads);
   TRANSEG_ASSIGN_OR_RETURN(const std::vector<selection::Pick> picks,
-                           selection::RunSelectCommand(options));
+                           RunSelectCommand(options));
   std::printf("%zu picks written to %s\n", picks.size(), json.c_str());
   return absl::OkStatus();
 }

@@ -5,7 +5,7 @@
 #include <utility>
 
 #include "absl/strings/str_cat.h"
-#include "core/propagation/label_propagation.h"
+#include "core/propagation/propagation_kernel.h"
 #include "opencv2/imgproc.hpp"
 #include "opencv2/video/tracking.hpp"
 

@@ -1,7 +1,7 @@
 // File: core/propagation/flow_guided_pass.h
 //
 // The weight-free "flow" propagation method (issue 19): DINO's affinity vote
-// (label_propagation.h, unchanged) fused with the previous frame's labels
+// (propagation_kernel.h, unchanged) fused with the previous frame's labels
 // warped by dense optical flow, and refined to the image's edges, on a fine
 // grid of `stride` pixels of the feature image (4 px: 2x the patch grid of
 // ViT-S/8 and the builtin extractor, 4x that of /16).

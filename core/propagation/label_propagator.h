@@ -5,8 +5,8 @@
 // confidence. The context of every pushed frame is the keyframe plus a FIFO
 // of the last n pushed frames with their soft labels (dino.md §3): memory is
 // the keyframe plus n frames whatever the sequence length. The live RPC and
-// the folder runner (propagate_folder.h) both use this class. In live mode a
-// stored reference set (SetReferences) takes the keyframe's place.
+// the sequence runner (sequence_propagation.h) both use this class. In live
+// mode a stored reference set (SetReferences) takes the keyframe's place.
 //
 // Example:
 //   TRANSEG_ASSIGN_OR_RETURN(auto prop, LabelPropagator::Create({}, {0, 1}));
@@ -24,7 +24,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/features/feature_extractor.h"
-#include "core/propagation/label_propagation.h"
+#include "core/propagation/propagation_kernel.h"
 #include "opencv2/core.hpp"
 
 namespace transeg::propagation {

@@ -2,11 +2,9 @@ transeg_cc_library(NAME transeg_core_selection
   SRCS
     descriptors.cc
     fps.cc
-    keyframe_propagation.cc
+    student_soft_labels.cc
     propagation_keyframes.cc
-    select_command.cc
     sequence_selection.cc
     students.cc
   DEPS transeg_core_sde transeg_core_features transeg_core_propagation transeg_core_io transeg_core_nn transeg_core_util opencv_core opencv_imgproc
-       absl::status absl::statusor absl::strings absl::span Threads::Threads
-  PRIVATE_DEPS nlohmann_json::nlohmann_json)
+       absl::status absl::statusor absl::strings absl::span Threads::Threads)

@@ -182,14 +182,4 @@ absl::Status WriteAttentionMaps(const VitModel& model, const cv::Mat& bgr_image,
   return absl::OkStatus();
 }
 
-absl::Status RunAttentionCommand(const std::filesystem::path& model_path,
-                                 const std::filesystem::path& image_path,
-                                 const std::filesystem::path& out_dir,
-                                 const AttentionMapsOptions& options) {
-  return RunOnImageFile(
-      model_path, image_path, [&](const VitModel& model, const cv::Mat& image) {
-        return WriteAttentionMaps(model, image, options, out_dir);
-      });
-}
-
 }  // namespace transeg::vit

@@ -3,7 +3,8 @@
 // The paper's attention figures (DINO's visualize_attention.py): the last
 // block's attention of the CLS query over the patches, per head and averaged
 // over heads, as heatmaps over the image, and DINO's "keep 60% of the mass"
-// masks. The contract of `transeg attention IMG --model FILE --out DIR`.
+// masks: what `transeg attention IMG --model FILE --out DIR` writes (the
+// command itself is client/commands/local_vit.h).
 #ifndef TRANSEG_CORE_VIT_ATTENTION_MAPS_H_
 #define TRANSEG_CORE_VIT_ATTENTION_MAPS_H_
 
@@ -64,13 +65,6 @@ struct AttentionMapsOptions {
 absl::Status WriteAttentionMaps(const VitModel& model, const cv::Mat& bgr_image,
                                 const AttentionMapsOptions& options,
                                 const std::filesystem::path& out_dir);
-
-// The whole command: VitModel::Load, io::ReadImageFile, WriteAttentionMaps.
-// Errors: those of the steps, each naming its file.
-absl::Status RunAttentionCommand(const std::filesystem::path& model_path,
-                                 const std::filesystem::path& image_path,
-                                 const std::filesystem::path& out_dir,
-                                 const AttentionMapsOptions& options);
 
 }  // namespace transeg::vit
 

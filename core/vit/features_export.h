@@ -1,13 +1,13 @@
 // File: core/vit/features_export.h
 //
-// The contract of `transeg features` (../shared/docs/cli-contract.md): run
-// the ViT on one image and write its features as .npy files, so the CLI (and
-// the ExtractFeatures RPC's tests) are a thin call into core.
+// A ViT's features of one image as .npy files, the layout `transeg
+// features` writes (../shared/docs/cli-contract.md; the command itself is
+// client/commands/local_vit.h), and the forward options it runs with, which
+// the ExtractFeatures RPC and the attention maps share.
 #ifndef TRANSEG_CORE_VIT_FEATURES_EXPORT_H_
 #define TRANSEG_CORE_VIT_FEATURES_EXPORT_H_
 
 #include <filesystem>
-#include <functional>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -17,21 +17,16 @@
 namespace transeg::vit {
 
 struct FeaturesOptions {
-  // --attention: also write attention.npy.
+  // Also write attention.npy (--attention).
   bool attention = false;
-  // --resize HxW (bilinear); 0 x 0 uses the image at its own size, cropped
-  // to a multiple of the patch.
+  // Resize bilinearly to resize_height x resize_width first (--resize HxW);
+  // 0 x 0 uses the image at its own size, cropped to a multiple of the
+  // patch.
   int resize_height = 0;
-  // Width for --resize.
   int resize_width = 0;
   // Threads for the forward pass.
   int num_threads = 1;
 };
-
-// Parses the --resize argument "HxW" (e.g. "480x832") into options.
-// Errors: INVALID_ARGUMENT unless it is two positive integers joined by 'x'.
-absl::Status ParseResizeArgument(absl::string_view text,
-                                 FeaturesOptions* options);
 
 // The forward options of `transeg features`: ImageNet normalisation, the
 // optional bilinear resize, options.attention and options.num_threads.
@@ -48,20 +43,6 @@ ForwardOptions FeaturesForwardOptions(const FeaturesOptions& options);
 absl::Status WriteFeatures(const VitModel& model, const cv::Mat& bgr_image,
                            const FeaturesOptions& options,
                            const std::filesystem::path& out_dir);
-
-// A command on one image file: VitModel::Load(model_path),
-// io::ReadImageFile(image_path), then `write`.
-// Errors: those of the three steps, each naming its file.
-absl::Status RunOnImageFile(
-    const std::filesystem::path& model_path,
-    const std::filesystem::path& image_path,
-    const std::function<absl::Status(const VitModel&, const cv::Mat&)>& write);
-
-// The whole command: RunOnImageFile with WriteFeatures.
-absl::Status RunFeaturesCommand(const std::filesystem::path& model_path,
-                                const std::filesystem::path& image_path,
-                                const std::filesystem::path& out_dir,
-                                const FeaturesOptions& options);
 
 }  // namespace transeg::vit
 

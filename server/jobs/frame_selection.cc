@@ -18,10 +18,11 @@
 #include "core/io/image.h"
 #include "core/selection/descriptors.h"
 #include "core/selection/fps.h"
-#include "core/selection/keyframe_propagation.h"
 #include "core/selection/sequence_selection.h"
+#include "core/selection/student_soft_labels.h"
 #include "core/selection/students.h"
 #include "core/util/status_macros.h"
+#include "server/models/model_directory.h"
 
 namespace transeg::server {
 namespace {
@@ -266,7 +267,7 @@ absl::StatusOr<cv::Mat> ReadDecoded(const store::Store& store,
 }
 
 // E(i) of every frame of `seq`: the label-entropy student propagating the
-// annotated masks (core/selection/keyframe_propagation.h).
+// annotated masks (core/selection/student_soft_labels.h).
 absl::StatusOr<std::vector<float>> LabelEntropy(
     const store::Store& store, const PoolSequence& seq,
     const features::FeatureExtractor& extractor,

@@ -30,9 +30,10 @@
 
 #include "absl/status/statusor.h"
 #include "core/store/store.h"
-#include "server/models/model_directory.h"
 
 namespace transeg::server {
+
+class ServedModels;  // server/models/model_directory.h
 
 // lambda_E when SelectionRequest::lambda is 0 (unset): Hoyer's value.
 inline constexpr double kDefaultSelectionLambda = 1000.0;

@@ -13,7 +13,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/data/ontology.h"
-#include "core/propagation/propagate_sequence.h"
+#include "core/propagation/sequence_propagation.h"
 #include "core/store/store.h"
 #include "opencv2/core.hpp"
 

@@ -10,7 +10,7 @@
 #include "core/data/ontology.h"
 #include "core/features/vit_feature_extractor.h"
 #include "core/io/image.h"
-#include "core/propagation/propagate_sequence.h"
+#include "core/propagation/sequence_propagation.h"
 #include "core/store/store.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"

@@ -9,7 +9,7 @@
 #include "core/features/vit_feature_extractor.h"
 #include "core/io/image.h"
 #include "core/propagation/label_propagator.h"
-#include "core/propagation/propagate_sequence.h"
+#include "core/propagation/sequence_propagation.h"
 #include "core/util/elapsed.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"

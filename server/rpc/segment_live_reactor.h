@@ -53,7 +53,7 @@
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
 #include "core/io/image.h"
-#include "core/propagation/label_propagation.h"
+#include "core/propagation/propagation_kernel.h"
 #include "core/store/store.h"
 #include "server/models/model_catalog.h"
 #include "server/ops/call_limit.h"

@@ -11,6 +11,7 @@
 #include "core/io/image.h"
 #include "core/util/elapsed.h"
 #include "core/util/status_macros.h"
+#include "core/vit/features_export.h"
 #include "opencv2/imgproc.hpp"
 #include "proto/grpc_status.h"
 #include "server/jobs/stored_scoring.h"
@@ -82,14 +83,13 @@ absl::Status SegmentationService::Features(
     SetTensor({map.global.size()}, map.global.data(), out->mutable_cls_token());
   } else {
     // As `transeg features` (vit::WriteFeatures): ImageNet normalisation.
-    vit::ForwardOptions forward;
-    forward.attention = request.attention();
-    if (resize) {
-      forward.preprocess.resize = vit::ResizePolicy::kBilinear;
-      forward.preprocess.height = height;
-      forward.preprocess.width = width;
-    }
-    TRANSEG_ASSIGN_OR_RETURN(vit::VitOutput result, vit->Forward(bgr, forward));
+    vit::FeaturesOptions features;
+    features.attention = request.attention();
+    features.resize_height = height;  // 0 x 0 without a resize
+    features.resize_width = width;
+    TRANSEG_ASSIGN_OR_RETURN(
+        vit::VitOutput result,
+        vit->Forward(bgr, vit::FeaturesForwardOptions(features)));
     metrics_->ObserveInference(name, SecondsSince(start));
     out->set_grid_height(result.grid_h);
     out->set_grid_width(result.grid_w);

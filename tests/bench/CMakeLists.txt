@@ -6,7 +6,8 @@ transeg_cc_binary(NAME weights_read_bench SRCS weights_read_bench.cc
 transeg_cc_binary(NAME eval_bench SRCS eval_bench.cc
   DEPS transeg_core_eval transeg_core_data benchmark::benchmark)
 transeg_cc_binary(NAME propagation_bench SRCS propagation_bench.cc
-  DEPS transeg_core_propagation transeg_core_eval benchmark::benchmark)
+  DEPS transeg_client_commands transeg_core_propagation transeg_core_eval
+       benchmark::benchmark)
 transeg_cc_binary(NAME selection_bench SRCS selection_bench.cc
   DEPS transeg_core_selection transeg_core_features transeg_core_propagation
        transeg_core_eval transeg_core_data benchmark::benchmark)

@@ -28,7 +28,7 @@
 #include "core/features/builtin_feature_extractor.h"
 #include "core/io/image.h"
 #include "core/propagation/label_propagator.h"
-#include "core/propagation/propagate_sequence.h"
+#include "core/propagation/sequence_propagation.h"
 #include "core/util/temp_dir.h"
 #include "grpcpp/grpcpp.h"
 #include "opencv2/imgcodecs.hpp"

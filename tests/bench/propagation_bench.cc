@@ -34,11 +34,11 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "client/commands/local_propagation.h"
 #include "core/eval/score.h"
 #include "core/features/builtin_feature_extractor.h"
-#include "core/propagation/label_propagation.h"
 #include "core/propagation/label_propagator.h"
-#include "core/propagation/propagate_folder.h"
+#include "core/propagation/propagation_kernel.h"
 #include "core/util/temp_dir.h"
 #include "tests/core/propagation/dense_reference.h"
 
@@ -236,7 +236,7 @@ int RunJfTable(const std::string& root, int threads, int short_side,
       for (const auto& e : std::filesystem::directory_iterator(frames_dir)) {
         count += e.path().extension() == ".jpg";
       }
-      propagation::PropagateFolderOptions options;
+      client::PropagateFolderOptions options;
       options.keyframes = EvenKeyframes(count, config.keyframes);
       options.mode = config.mode;
       options.fusion = config.fusion;
@@ -245,8 +245,8 @@ int RunJfTable(const std::string& root, int threads, int short_side,
       options.short_side = short_side;
       options.propagation.num_threads = threads;
       const auto start = std::chrono::steady_clock::now();
-      auto result = propagation::PropagateFolder(frames_dir, gt_dir, out_dir,
-                                                 **extractor, options);
+      auto result = client::PropagateFolder(frames_dir, gt_dir, out_dir,
+                                            **extractor, options);
       seconds += std::chrono::duration<double>(
                      std::chrono::steady_clock::now() - start)
                      .count();

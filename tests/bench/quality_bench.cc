@@ -53,7 +53,7 @@
 #include "core/eval/confusion_matrix.h"
 #include "core/eval/davis.h"
 #include "core/features/builtin_feature_extractor.h"
-#include "core/propagation/propagate_sequence.h"
+#include "core/propagation/sequence_propagation.h"
 #include "core/selection/descriptors.h"
 #include "core/selection/fps.h"
 #include "core/selection/propagation_keyframes.h"

@@ -24,3 +24,12 @@ add_test(NAME trainer_commands_test
           --repo ${PROJECT_SOURCE_DIR}
   WORKING_DIRECTORY "${PROJECT_SOURCE_DIR}")
 set_tests_properties(trainer_commands_test PROPERTIES LABELS unit TIMEOUT 60)
+# The bodies of the commands that run on local files (client/commands/local_*).
+transeg_cc_test(NAME local_selection_test SRCS local_selection_test.cc
+  DEPS transeg_client_commands transeg_core_selection transeg_core_data transeg_core_io
+       nlohmann_json::nlohmann_json opencv_imgcodecs)
+transeg_cc_test(NAME local_propagation_test SRCS local_propagation_test.cc
+  DEPS transeg_client_commands transeg_core_propagation transeg_core_features
+       transeg_core_data transeg_core_eval absl::str_format opencv_imgcodecs)
+transeg_cc_test(NAME local_vit_test SRCS local_vit_test.cc
+  DEPS transeg_client_commands transeg_core_vit transeg_core_io opencv_imgcodecs)

@@ -12,9 +12,9 @@ transeg_cc_test(NAME live_service_test SRCS live_service_test.cc
        transeg_core_vit opencv_imgcodecs opencv_imgproc
   LABELS integration)
 transeg_cc_test(NAME selection_service_test SRCS selection_service_test.cc
-  DEPS transeg_server_test_fixture transeg_server transeg_core_selection transeg_core_features transeg_core_sde transeg_core_store transeg_core_io
+  DEPS transeg_server_test_fixture transeg_server transeg_client_commands transeg_core_selection transeg_core_features transeg_core_sde transeg_core_store transeg_core_io
   LABELS integration TIMEOUT 300)
-transeg_cc_test(NAME propagation_service_test SRCS propagation_service_test.cc DEPS transeg_server_test_fixture transeg_server transeg_core_propagation transeg_core_io LABELS integration TIMEOUT 600)
+transeg_cc_test(NAME propagation_service_test SRCS propagation_service_test.cc DEPS transeg_server_test_fixture transeg_server transeg_client_commands transeg_core_propagation transeg_core_io LABELS integration TIMEOUT 600)
 transeg_cc_test(NAME model_catalog_test SRCS model_catalog_test.cc
   DEPS transeg_server opencv_core nlohmann_json::nlohmann_json)
 transeg_cc_test(NAME model_reload_test SRCS model_reload_test.cc

@@ -2,7 +2,8 @@
 // sequence: the real server on 127.0.0.1:0 holding DAVIS blackswan (50
 // frames), its masks of frames 0 and 49 submitted as annotations and all 50
 // as ground truth; results compared bit for bit with core's
-// PropagateFolder over the same frames and masks.
+// PropagateFolder (`transeg propagate --frames`) over the same frames and
+// masks.
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -13,11 +14,11 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "client/commands/local_propagation.h"
 #include "core/data/ontology.h"
 #include "core/features/builtin_feature_extractor.h"
 #include "core/features/feature_extractor.h"
 #include "core/io/file.h"
-#include "core/propagation/propagate_folder.h"
 #include "gmock/gmock.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
@@ -124,7 +125,7 @@ TEST_F(PropagationServiceTest, StreamsEveryFrameInOrderAsCorePropagates) {
     ASSERT_TRUE(status.ok()) << status.error_message();
     ASSERT_EQ(results.size(), static_cast<size_t>(kFrames));
 
-    propagation::PropagateFolderOptions options;
+    client::PropagateFolderOptions options;
     options.keyframes = {0, kFrames - 1};
     options.short_side = 240;
     options.mode = mode == v1::PROPAGATION_MODE_FORWARD
@@ -132,7 +133,7 @@ TEST_F(PropagationServiceTest, StreamsEveryFrameInOrderAsCorePropagates) {
                        : propagation::PropagationMode::kBidirectional;
     const fs::path out = dir_.path() / v1::PropagationMode_Name(mode);
     auto core =
-        propagation::PropagateFolder(frames, masks, out, **extractor, options);
+        client::PropagateFolder(frames, masks, out, **extractor, options);
     ASSERT_TRUE(core.ok()) << core.status();
 
     for (int i = 0; i < kFrames; ++i) {
@@ -203,10 +204,10 @@ TEST_F(PropagationServiceTest, ViTModelOfTheModelDirectory) {
                 masks / BlackswanMaskPath(data, 0).filename());
   auto extractor = features::CreateFeatureExtractor(weights.string());
   ASSERT_TRUE(extractor.ok()) << extractor.status();
-  propagation::PropagateFolderOptions options;
+  client::PropagateFolderOptions options;
   options.short_side = 64;
-  auto core = propagation::PropagateFolder(frames, masks, dir_.path() / "out",
-                                           **extractor, options);
+  auto core = client::PropagateFolder(frames, masks, dir_.path() / "out",
+                                      **extractor, options);
   ASSERT_TRUE(core.ok()) << core.status();
   for (int i = 0; i < kCount; ++i) {
     EXPECT_EQ(results[i].model(), "mini");

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "absl/strings/str_format.h"
+#include "client/commands/local_selection.h"
 #include "core/data/ontology.h"
 #include "core/features/builtin_feature_extractor.h"
 #include "core/features/vit_feature_extractor.h"
@@ -21,9 +22,8 @@
 #include "core/io/npy.h"
 #include "core/sde/depth_network.h"
 #include "core/selection/descriptors.h"
-#include "core/selection/keyframe_propagation.h"
-#include "core/selection/select_command.h"
 #include "core/selection/sequence_selection.h"
+#include "core/selection/student_soft_labels.h"
 #include "core/selection/students.h"
 #include "core/store/sqlite_store.h"
 #include "core/util/sha256.h"
@@ -728,13 +728,13 @@ class DepthSelectionTest : public SelectionServiceTest {
     EXPECT_TRUE(
         io::WriteNpy(dir / "e.npy", {static_cast<int64_t>(e.size())}, e.data())
             .ok());
-    selection::SelectCommandOptions options;
+    client::SelectCommandOptions options;
     options.features = dir / "phi.npy";
     options.uncertainty = dir / "e.npy";
     options.lambda = kDefaultSelectionLambda;
     options.budget = budget;
     options.json_out = dir / "picks.json";
-    auto picks = selection::RunSelectCommand(options);
+    auto picks = client::RunSelectCommand(options);
     EXPECT_TRUE(picks.ok()) << picks.status();
     return picks.ok() ? *picks : std::vector<selection::Pick>{};
   }
@@ -772,12 +772,12 @@ TEST_F(DepthSelectionTest, DepthDescriptorsEqualCoreSelectCommand) {
   ASSERT_TRUE(status.ok()) << status.error_message();
 
   // `transeg select --model sde.json --frames DIR --budget 6` on the files.
-  selection::SelectCommandOptions options;
+  client::SelectCommandOptions options;
   options.model = sde_json_.string();
   options.frames = frames_dir_;
   options.budget = 6;
   options.json_out = dir_.path() / "core.json";
-  auto core = selection::RunSelectCommand(options);
+  auto core = client::RunSelectCommand(options);
   ASSERT_TRUE(core.ok()) << core.status();
   ExpectPicksEqualCore(picks, *core, "blackswan");
   // Not the builtin descriptor's picks under another name.

@@ -18,7 +18,7 @@
 #include <vector>
 
 #include "core/nn/matrix.h"
-#include "core/propagation/label_propagation.h"
+#include "core/propagation/propagation_kernel.h"
 
 namespace transeg::propagation::testing {
 

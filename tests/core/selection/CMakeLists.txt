@@ -5,9 +5,7 @@ transeg_cc_test(NAME selection_descriptors_test SRCS descriptors_test.cc
   DEPS transeg_core_selection transeg_core_data)
 transeg_cc_test(NAME selection_students_test SRCS students_test.cc
   DEPS transeg_core_selection)
-transeg_cc_test(NAME selection_select_command_test SRCS select_command_test.cc
-  DEPS transeg_core_selection transeg_core_data nlohmann_json::nlohmann_json)
-transeg_cc_test(NAME selection_keyframe_propagation_test
-  SRCS keyframe_propagation_test.cc DEPS transeg_core_selection)
+transeg_cc_test(NAME selection_student_soft_labels_test
+  SRCS student_soft_labels_test.cc DEPS transeg_core_selection)
 transeg_cc_test(NAME selection_propagation_keyframes_test
   SRCS propagation_keyframes_test.cc DEPS transeg_core_selection)

@@ -1,9 +1,9 @@
 // File: tests/core/vit/attention_maps_test.cc
 //
-// `transeg attention` on a real frame (RELLIS-3D, 1920x1200) with a DINO and
-// a DINOv2-with-registers test model: the files exist at the frame's size and
-// hold the CLS row of the attention that `transeg features --attention`
-// writes.
+// The maps `transeg attention` writes, on a real frame (RELLIS-3D,
+// 1920x1200) with a DINO and a DINOv2-with-registers test model: the files
+// exist at the frame's size and hold the CLS row of the attention that
+// `transeg features --attention` writes.
 #include "core/vit/attention_maps.h"
 
 #include <numeric>
@@ -55,12 +55,18 @@ TEST_P(AttentionCommandTest, RealFrameMapsEqualTheFeaturesAttention) {
   options.features.resize_height = 224;
   options.features.resize_width = 392;
   options.features.num_threads = 2;
+  // As `transeg attention` and `transeg features --attention` run them
+  // (client/commands/local_vit.h).
+  auto vit = VitModel::Load(model, VitLoadOptions());
+  ASSERT_TRUE(vit.ok()) << vit.status();
+  auto image = io::ReadImageFile(frame);
+  ASSERT_TRUE(image.ok()) << image.status();
   ASSERT_TRUE(
-      RunAttentionCommand(model, frame, dir.path() / "maps", options).ok());
+      WriteAttentionMaps(**vit, *image, options, dir.path() / "maps").ok());
   FeaturesOptions features = options.features;
   features.attention = true;
   ASSERT_TRUE(
-      RunFeaturesCommand(model, frame, dir.path() / "features", features).ok());
+      WriteFeatures(**vit, *image, features, dir.path() / "features").ok());
 
   auto attention = io::ReadNpy(dir.path() / "features" / "attention.npy");
   auto tokens = io::ReadNpy(dir.path() / "features" / "patch_tokens.npy");

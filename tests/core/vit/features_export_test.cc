@@ -2,6 +2,7 @@
 #include "core/vit/features_export.h"
 
 #include "absl/strings/str_cat.h"
+#include "core/io/image.h"
 #include "core/io/npy.h"
 #include "gtest/gtest.h"
 #include "opencv2/imgcodecs.hpp"
@@ -12,6 +13,20 @@
 namespace transeg::vit {
 namespace {
 
+// Loads the model and the image, then WriteFeatures: `transeg features`
+// (client/commands/local_vit.h) without the command.
+absl::Status LoadAndWrite(const std::filesystem::path& model_path,
+                          const std::filesystem::path& image_path,
+                          const std::filesystem::path& out_dir,
+                          const FeaturesOptions& options) {
+  absl::StatusOr<std::unique_ptr<VitModel>> model =
+      VitModel::Load(model_path, VitLoadOptions());
+  if (!model.ok()) return model.status();
+  absl::StatusOr<cv::Mat> image = io::ReadImageFile(image_path);
+  if (!image.ok()) return image.status();
+  return WriteFeatures(**model, *image, options, out_dir);
+}
+
 TEST(FeaturesExportTest, WritesTheCliContractFiles) {
   transeg::testing::ScopedTempDir dir;
   const cv::Mat image = testing::DeterministicImageBgr(104, 64, 80);
@@ -19,9 +34,8 @@ TEST(FeaturesExportTest, WritesTheCliContractFiles) {
   FeaturesOptions options;
   options.attention = true;
   const std::filesystem::path out = dir.path() / "out" / "nested";
-  absl::Status status =
-      RunFeaturesCommand("tests/testdata/vit/mini_state_dict.pth",
-                         dir.path() / "frame.png", out, options);
+  absl::Status status = LoadAndWrite("tests/testdata/vit/mini_state_dict.pth",
+                                     dir.path() / "frame.png", out, options);
   ASSERT_TRUE(status.ok()) << status;
   auto tokens = io::ReadNpy(out / "patch_tokens.npy");
   auto cls = io::ReadNpy(out / "cls_token.npy");
@@ -49,8 +63,8 @@ TEST(FeaturesExportTest, Dinov2WritesRegistersAndMatchesPyTorch) {
   FeaturesOptions options;
   options.attention = true;
   absl::Status status =
-      RunFeaturesCommand("tests/testdata/vit/mini2_reg_hf.safetensors",
-                         dir.path() / "frame.png", dir.path(), options);
+      LoadAndWrite("tests/testdata/vit/mini2_reg_hf.safetensors",
+                   dir.path() / "frame.png", dir.path(), options);
   ASSERT_TRUE(status.ok()) << status;
   for (const char* name :
        {"patch_tokens", "cls_token", "register_tokens", "attention"}) {
@@ -64,17 +78,10 @@ TEST(FeaturesExportTest, Dinov2WritesRegistersAndMatchesPyTorch) {
   }
 }
 
-TEST(FeaturesExportTest, ResizeArgumentAndNoAttentionFile) {
+TEST(FeaturesExportTest, ResizeAndNoAttentionFile) {
   FeaturesOptions options;
-  EXPECT_TRUE(ParseResizeArgument("48x40", &options).ok());
-  EXPECT_EQ(options.resize_height, 48);
-  EXPECT_EQ(options.resize_width, 40);
-  for (const char* bad : {"", "48", "48x", "x40", "-8x8", "8x8x8", "axb"}) {
-    FeaturesOptions o;
-    EXPECT_EQ(ParseResizeArgument(bad, &o).code(),
-              absl::StatusCode::kInvalidArgument)
-        << bad;
-  }
+  options.resize_height = 48;
+  options.resize_width = 40;
   auto model =
       VitModel::FromTensors(testing::DeterministicWeights(1, 64, 2, 8, 8));
   ASSERT_TRUE(model.ok());
@@ -87,19 +94,6 @@ TEST(FeaturesExportTest, ResizeArgumentAndNoAttentionFile) {
   EXPECT_EQ(tokens->shape, (std::vector<int64_t>{6 * 5, 64}));
   EXPECT_FALSE(std::filesystem::exists(dir.path() / "attention.npy"));
   EXPECT_FALSE(std::filesystem::exists(dir.path() / "register_tokens.npy"));
-}
-
-TEST(FeaturesExportTest, ErrorsNameTheFile) {
-  transeg::testing::ScopedTempDir dir;
-  absl::Status status =
-      RunFeaturesCommand("tests/testdata/vit/mini_state_dict.pth",
-                         dir.path() / "missing.png", dir.path(), {});
-  EXPECT_FALSE(status.ok());
-  EXPECT_NE(std::string(status.message()).find("missing.png"),
-            std::string::npos);
-  status = RunFeaturesCommand(dir.path() / "nope.pth",
-                              dir.path() / "missing.png", dir.path(), {});
-  EXPECT_EQ(status.code(), absl::StatusCode::kNotFound);
 }
 
 }  // namespace

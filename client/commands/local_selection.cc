@@ -1,5 +1,5 @@
-// File: core/selection/select_command.cc
-#include "core/selection/select_command.h"
+// File: client/commands/local_selection.cc
+#include "client/commands/local_selection.h"
 
 #include <algorithm>
 #include <fstream>
@@ -15,8 +15,18 @@
 #include "core/util/status_macros.h"
 #include "nlohmann/json.hpp"
 
-namespace transeg::selection {
+namespace transeg::client {
 namespace {
+
+using selection::CreateFrameDescriber;
+using selection::DescribeFrames;
+using selection::DescriptorKind;
+using selection::DescriptorOptions;
+using selection::FarthestPointSampling;
+using selection::FpsOptions;
+using selection::FrameDescriber;
+using selection::Pick;
+using selection::StandardisePerChannel;
 
 absl::StatusOr<std::vector<std::filesystem::path>> ListFrames(
     const std::filesystem::path& dir) {
@@ -148,4 +158,4 @@ absl::StatusOr<std::vector<Pick>> RunSelectCommand(
   return picks;
 }
 
-}  // namespace transeg::selection
+}  // namespace transeg::client

@@ -1,5 +1,8 @@
-// File: tests/core/propagation/propagate_folder_test.cc
-#include "core/propagation/propagate_folder.h"
+// File: tests/client/local_propagation_test.cc
+//
+// `transeg propagate --frames`'s body (client/commands/local_propagation.h)
+// on synthetic and DAVIS folders.
+#include "client/commands/local_propagation.h"
 
 #include <algorithm>
 #include <filesystem>
@@ -11,16 +14,21 @@
 #include "core/eval/score.h"
 #include "core/features/builtin_feature_extractor.h"
 #include "core/features/feature_extractor.h"
-#include "core/propagation/propagate_sequence.h"
+#include "core/propagation/sequence_propagation.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "opencv2/imgcodecs.hpp"
 #include "tests/testing/sample_data.h"
 
-namespace transeg::propagation {
+namespace transeg::client {
 namespace {
 
 namespace fs = std::filesystem;
+using propagation::DavisFeatures;
+using propagation::DefaultPropagationMethod;
+using propagation::PropagationMethod;
+using propagation::PropagationMethodName;
+using propagation::PropagationMode;
 using ::testing::AllOf;
 using ::testing::HasSubstr;
 
@@ -188,37 +196,6 @@ TEST_F(PropagateFolderTest, MissingFoldersAndBadOptions) {
   EXPECT_EQ(Run().status().code(), absl::StatusCode::kInvalidArgument);
 }
 
-TEST(FuseSoftLabelsTest, TemporalDistanceAndConfidence) {
-  nn::RowMatrix f(2, 2), b(2, 2);
-  f << 0.9f, 0.1f, 0.0f, 0.0f;
-  b << 0.4f, 0.6f, 0.0f, 0.0f;
-  const nn::RowMatrix d =
-      FuseSoftLabels(f, b, FusionRule::kTemporalDistance, 0.25f);
-  EXPECT_NEAR(d(0, 0), 0.25f * 0.9f + 0.75f * 0.4f, 1e-6f);
-  EXPECT_NEAR(d(0, 1), 0.25f * 0.1f + 0.75f * 0.6f, 1e-6f);
-  // Confidence: weights 0.9 and 0.6 (each map's max), whatever the time.
-  const nn::RowMatrix c = FuseSoftLabels(f, b, FusionRule::kConfidence, 0.25f);
-  EXPECT_NEAR(c(0, 0), (0.9f * 0.9f + 0.6f * 0.4f) / 1.5f, 1e-6f);
-  EXPECT_NEAR(c(0, 1), (0.9f * 0.1f + 0.6f * 0.6f) / 1.5f, 1e-6f);
-  EXPECT_EQ(c.row(1).sum(), 0.0f);
-}
-
-TEST(ParseTest, ModesFusionKeyframes) {
-  EXPECT_EQ(*ParsePropagationMode("forward"), PropagationMode::kForward);
-  EXPECT_EQ(*ParsePropagationMode("bidirectional"),
-            PropagationMode::kBidirectional);
-  EXPECT_FALSE(ParsePropagationMode("both").ok());
-  EXPECT_EQ(*ParseFusionRule("distance"), FusionRule::kTemporalDistance);
-  EXPECT_FALSE(ParseFusionRule("x").ok());
-  EXPECT_EQ(*ParsePropagationMethod("dino"), PropagationMethod::kDino);
-  EXPECT_EQ(*ParsePropagationMethod("flow"), PropagationMethod::kFlowGuided);
-  EXPECT_FALSE(ParsePropagationMethod("optical").ok());
-  EXPECT_STREQ(PropagationMethodName(PropagationMethod::kFlowGuided), "flow");
-  EXPECT_EQ(*ParseKeyframes("0,12,40"), (std::vector<int>{0, 12, 40}));
-  EXPECT_FALSE(ParseKeyframes("0,-1").ok());
-  EXPECT_FALSE(ParseKeyframes("a").ok());
-}
-
 // Real video: the first 12 frames of DAVIS blackswan at short side 240 with
 // the builtin extractor, scored with core/eval (the full-resolution table is
 // in docs/benchmarks.md, from tests/bench/propagation_bench --jf_table).
@@ -284,4 +261,4 @@ TEST(PropagateFolderDavisTest, FlowGuidedBeatsDinoOnCarShadow) {
 }
 
 }  // namespace
-}  // namespace transeg::propagation
+}  // namespace transeg::client

@@ -1,5 +1,5 @@
-// File: core/propagation/propagate_sequence.cc
-#include "core/propagation/propagate_sequence.h"
+// File: core/propagation/sequence_propagation.cc
+#include "core/propagation/sequence_propagation.h"
 
 #include <algorithm>
 #include <chrono>

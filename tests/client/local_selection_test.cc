@@ -1,7 +1,8 @@
-// File: tests/core/selection/select_command_test.cc
+// File: tests/client/local_selection_test.cc
 //
-// `transeg select` both forms (../shared/docs/cli-contract.md).
-#include "core/selection/select_command.h"
+// `transeg select`'s body (client/commands/local_selection.h), both forms
+// (../shared/docs/cli-contract.md).
+#include "client/commands/local_selection.h"
 
 #include <fstream>
 #include <random>
@@ -14,8 +15,11 @@
 #include "opencv2/imgcodecs.hpp"
 #include "tests/testing/sample_data.h"
 
-namespace transeg::selection {
+namespace transeg::client {
 namespace {
+
+using selection::FarthestPointSampling;
+using selection::FpsOptions;
 
 using ::testing::HasSubstr;
 
@@ -117,4 +121,4 @@ TEST(SelectCommandTest, BadInvocations) {
 }
 
 }  // namespace
-}  // namespace transeg::selection
+}  // namespace transeg::client

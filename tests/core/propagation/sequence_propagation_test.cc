@@ -1,5 +1,5 @@
-// File: tests/core/propagation/propagate_sequence_test.cc
-#include "core/propagation/propagate_sequence.h"
+// File: tests/core/propagation/sequence_propagation_test.cc
+#include "core/propagation/sequence_propagation.h"
 
 #include <memory>
 #include <vector>
@@ -191,6 +191,37 @@ TEST_F(PropagateSequenceTest, BadKeyframes) {
   EXPECT_THAT(Run(empty, sink).status().message(),
               HasSubstr("no non-void class"));
   EXPECT_TRUE(sink.frames.empty());
+}
+
+TEST(FuseSoftLabelsTest, TemporalDistanceAndConfidence) {
+  nn::RowMatrix f(2, 2), b(2, 2);
+  f << 0.9f, 0.1f, 0.0f, 0.0f;
+  b << 0.4f, 0.6f, 0.0f, 0.0f;
+  const nn::RowMatrix d =
+      FuseSoftLabels(f, b, FusionRule::kTemporalDistance, 0.25f);
+  EXPECT_NEAR(d(0, 0), 0.25f * 0.9f + 0.75f * 0.4f, 1e-6f);
+  EXPECT_NEAR(d(0, 1), 0.25f * 0.1f + 0.75f * 0.6f, 1e-6f);
+  // Confidence: weights 0.9 and 0.6 (each map's max), whatever the time.
+  const nn::RowMatrix c = FuseSoftLabels(f, b, FusionRule::kConfidence, 0.25f);
+  EXPECT_NEAR(c(0, 0), (0.9f * 0.9f + 0.6f * 0.4f) / 1.5f, 1e-6f);
+  EXPECT_NEAR(c(0, 1), (0.9f * 0.1f + 0.6f * 0.6f) / 1.5f, 1e-6f);
+  EXPECT_EQ(c.row(1).sum(), 0.0f);
+}
+
+TEST(ParseTest, ModesFusionKeyframes) {
+  EXPECT_EQ(*ParsePropagationMode("forward"), PropagationMode::kForward);
+  EXPECT_EQ(*ParsePropagationMode("bidirectional"),
+            PropagationMode::kBidirectional);
+  EXPECT_FALSE(ParsePropagationMode("both").ok());
+  EXPECT_EQ(*ParseFusionRule("distance"), FusionRule::kTemporalDistance);
+  EXPECT_FALSE(ParseFusionRule("x").ok());
+  EXPECT_EQ(*ParsePropagationMethod("dino"), PropagationMethod::kDino);
+  EXPECT_EQ(*ParsePropagationMethod("flow"), PropagationMethod::kFlowGuided);
+  EXPECT_FALSE(ParsePropagationMethod("optical").ok());
+  EXPECT_STREQ(PropagationMethodName(PropagationMethod::kFlowGuided), "flow");
+  EXPECT_EQ(*ParseKeyframes("0,12,40"), (std::vector<int>{0, 12, 40}));
+  EXPECT_FALSE(ParseKeyframes("0,-1").ok());
+  EXPECT_FALSE(ParseKeyframes("a").ok());
 }
 
 }  // namespace

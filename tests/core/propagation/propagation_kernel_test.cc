@@ -1,5 +1,5 @@
-// File: tests/core/propagation/label_propagation_test.cc
-#include "core/propagation/label_propagation.h"
+// File: tests/core/propagation/propagation_kernel_test.cc
+#include "core/propagation/propagation_kernel.h"
 
 #include <cmath>
 #include <random>

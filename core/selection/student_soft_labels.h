@@ -1,19 +1,20 @@
-// File: core/selection/keyframe_propagation.h
+// File: core/selection/student_soft_labels.h
 //
-// The propagation behind LabelEntropyStudent (students.h) when annotators
+// The soft labels LabelEntropyStudent (students.h) scores when annotators
 // have labelled some frames of a sequence: the sorted keyframes split the
 // sequence into batches (SplitIntoBatches), and each batch is propagated
 // from its own keyframe with a fresh context (DINO's streaming loop,
 // core/propagation/label_propagator.h): forward to the next keyframe, and,
-// for the first batch, backward to frame 0, as PropagateFolder's forward
-// mode does. Only the soft labels are kept (no decoding to pixels), so
-// E(i) = LabelUncertainty of frame i's map.
+// for the first batch, backward to frame 0, as PropagateSequence's kForward
+// mode does (core/propagation/sequence_propagation.h). Only the soft labels
+// are kept (no decoding to pixels), so E(i) = LabelUncertainty of frame i's
+// map.
 //
 // Frames and labels come through callbacks so that a caller streams them
 // from storage: features are asked for once per frame, in batch order, and
 // only one batch's keyframe and context are held at a time.
-#ifndef TRANSEG_CORE_SELECTION_KEYFRAME_PROPAGATION_H_
-#define TRANSEG_CORE_SELECTION_KEYFRAME_PROPAGATION_H_
+#ifndef TRANSEG_CORE_SELECTION_STUDENT_SOFT_LABELS_H_
+#define TRANSEG_CORE_SELECTION_STUDENT_SOFT_LABELS_H_
 
 #include <functional>
 #include <vector>
@@ -22,7 +23,7 @@
 #include "absl/types/span.h"
 #include "core/features/feature_extractor.h"
 #include "core/nn/matrix.h"
-#include "core/propagation/label_propagation.h"
+#include "core/propagation/propagation_kernel.h"
 #include "opencv2/core.hpp"
 
 namespace transeg::selection {
@@ -50,4 +51,4 @@ absl::StatusOr<std::vector<nn::RowMatrix>> PropagateFromKeyframes(
 
 }  // namespace transeg::selection
 
-#endif  // TRANSEG_CORE_SELECTION_KEYFRAME_PROPAGATION_H_
+#endif  // TRANSEG_CORE_SELECTION_STUDENT_SOFT_LABELS_H_

@@ -1,4 +1,4 @@
-// File: core/propagation/label_propagation.h
+// File: core/propagation/propagation_kernel.h
 //
 // The numerical steps of DINO's label propagation (eval_video_segmentation.py,
 // ../shared/docs/research/dino.md §3; design.md §1.3), on patch grids:
@@ -17,8 +17,8 @@
 //      upsampled map, argmax, PIL-nearest resize to the output size.
 //
 // All functions are pure and thread-safe.
-#ifndef TRANSEG_CORE_PROPAGATION_LABEL_PROPAGATION_H_
-#define TRANSEG_CORE_PROPAGATION_LABEL_PROPAGATION_H_
+#ifndef TRANSEG_CORE_PROPAGATION_PROPAGATION_KERNEL_H_
+#define TRANSEG_CORE_PROPAGATION_PROPAGATION_KERNEL_H_
 
 #include <vector>
 
@@ -92,4 +92,4 @@ float MeanMaxProbability(const nn::RowMatrix& soft);
 
 }  // namespace transeg::propagation
 
-#endif  // TRANSEG_CORE_PROPAGATION_LABEL_PROPAGATION_H_
+#endif  // TRANSEG_CORE_PROPAGATION_PROPAGATION_KERNEL_H_

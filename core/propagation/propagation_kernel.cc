@@ -1,5 +1,5 @@
-// File: core/propagation/label_propagation.cc
-#include "core/propagation/label_propagation.h"
+// File: core/propagation/propagation_kernel.cc
+#include "core/propagation/propagation_kernel.h"
 
 #include <algorithm>
 #include <array>

@@ -1,14 +1,15 @@
-// File: core/selection/select_command.h
+// File: client/commands/local_selection.h
 //
-// `transeg select` (../shared/docs/cli-contract.md), both forms, as one core
-// call so the CLI only parses flags:
+// The body of `transeg select` (../shared/docs/cli-contract.md;
+// select_command.cc reads its flags), both forms, as one call on local
+// files over core/selection:
 //   transeg select --features FILE.npy --budget K [--uncertainty FILE.npy
 //                  --lambda L] [--first I] --json OUT
 //   transeg select --model FILE|builtin --frames DIR --budget K --json OUT
 // OUT is {"picks": [i0, i1, ...], "scores": [...]} in pick order; a score is
 // the maximised eq. 3 value (0 for the first pick).
-#ifndef TRANSEG_CORE_SELECTION_SELECT_COMMAND_H_
-#define TRANSEG_CORE_SELECTION_SELECT_COMMAND_H_
+#ifndef TRANSEG_CLIENT_COMMANDS_LOCAL_SELECTION_H_
+#define TRANSEG_CLIENT_COMMANDS_LOCAL_SELECTION_H_
 
 #include <filesystem>
 #include <string>
@@ -17,7 +18,7 @@
 #include "absl/status/statusor.h"
 #include "core/selection/fps.h"
 
-namespace transeg::selection {
+namespace transeg::client {
 
 struct SelectCommandOptions {
   // Form 1: float32 [N, d] descriptors (.npy). Exclusive with `model`.
@@ -45,12 +46,12 @@ struct SelectCommandOptions {
 // Runs the selection and writes json_out; returns the picks.
 // Errors: INVALID_ARGUMENT for both or neither form, a descriptor file that
 // is not 2-D, an uncertainty file that is not [N], lambda > 0 without
-// uncertainty, and those of FarthestPointSampling; NOT_FOUND for missing
-// files or folders; those of the model loaders; INTERNAL when OUT cannot be
-// written.
-absl::StatusOr<std::vector<Pick>> RunSelectCommand(
+// uncertainty, and those of selection::FarthestPointSampling; NOT_FOUND for
+// missing files or folders; those of the model loaders; INTERNAL when OUT
+// cannot be written.
+absl::StatusOr<std::vector<selection::Pick>> RunSelectCommand(
     const SelectCommandOptions& options);
 
-}  // namespace transeg::selection
+}  // namespace transeg::client
 
-#endif  // TRANSEG_CORE_SELECTION_SELECT_COMMAND_H_
+#endif  // TRANSEG_CLIENT_COMMANDS_LOCAL_SELECTION_H_

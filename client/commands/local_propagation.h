@@ -1,17 +1,19 @@
-// File: core/propagation/propagate_folder.h
+// File: client/commands/local_propagation.h
 //
-// `transeg propagate` (../shared/docs/cli-contract.md) as one call: a folder
+// The body of `transeg propagate --frames` (../shared/docs/cli-contract.md;
+// propagate_command.cc reads its flags) as one call on local files: a folder
 // of frames, label PNGs for the keyframes, a folder of label PNGs out, one
 // per frame, named like the frames (stem + ".png"), at the frames' original
 // resolution, palette PNGs whose indices are the ids (the DAVIS palette for
 // the "davis" ontology).
 //
-// The propagation itself is PropagateSequence (propagate_sequence.h, the
-// file comment says what it computes), the code path the Propagate RPC
-// shares; this file adds the folder layout: frames sorted by name, masks
-// named like their frames, one PNG out per frame.
-#ifndef TRANSEG_CORE_PROPAGATION_PROPAGATE_FOLDER_H_
-#define TRANSEG_CORE_PROPAGATION_PROPAGATE_FOLDER_H_
+// The propagation itself is core's PropagateSequence
+// (core/propagation/sequence_propagation.h, the file comment says what it
+// computes), the code path the Propagate RPC shares; this file adds the
+// folder layout: frames sorted by name, masks named like their frames, one
+// PNG out per frame.
+#ifndef TRANSEG_CLIENT_COMMANDS_LOCAL_PROPAGATION_H_
+#define TRANSEG_CLIENT_COMMANDS_LOCAL_PROPAGATION_H_
 
 #include <filesystem>
 #include <string>
@@ -20,10 +22,10 @@
 #include "absl/status/statusor.h"
 #include "core/data/ontology.h"
 #include "core/features/feature_extractor.h"
-#include "core/propagation/label_propagation.h"
-#include "core/propagation/propagate_sequence.h"
+#include "core/propagation/propagation_kernel.h"
+#include "core/propagation/sequence_propagation.h"
 
-namespace transeg::propagation {
+namespace transeg::client {
 
 struct PropagateFolderOptions {
   // Keyframe indices into the frames sorted by name; empty means {0}.
@@ -32,16 +34,16 @@ struct PropagateFolderOptions {
   // Short side S of the DAVIS resize for features.
   int short_side = 480;
   // DINO's parameters and the thread count.
-  PropagationOptions propagation;
+  propagation::PropagationOptions propagation;
   // Forward batches or bidirectional fusion.
-  PropagationMode mode = PropagationMode::kForward;
+  propagation::PropagationMode mode = propagation::PropagationMode::kForward;
   // Fusion of the two directions in kBidirectional; temporal distance
   // measured marginally better on DAVIS (docs/benchmarks.md).
-  FusionRule fusion = FusionRule::kTemporalDistance;
+  propagation::FusionRule fusion = propagation::FusionRule::kTemporalDistance;
   // DINO's method or the flow-guided one, and the latter's parameters
   // (PropagateSequenceOptions).
-  PropagationMethod method = PropagationMethod::kDino;
-  FlowGuidedOptions flow;
+  propagation::PropagationMethod method = propagation::PropagationMethod::kDino;
+  propagation::FlowGuidedOptions flow;
   // Ontology the masks are read in ("davis", "rellis", "rugd", ... or a JSON
   // file, as Ontology::FromNameOrFile): ids outside it are an error, its
   // void ids carry no label, its palette colours the output PNGs.
@@ -76,6 +78,6 @@ absl::StatusOr<PropagateFolderResult> PropagateFolder(
     const features::FeatureExtractor& extractor,
     const PropagateFolderOptions& options);
 
-}  // namespace transeg::propagation
+}  // namespace transeg::client
 
-#endif  // TRANSEG_CORE_PROPAGATION_PROPAGATE_FOLDER_H_
+#endif  // TRANSEG_CLIENT_COMMANDS_LOCAL_PROPAGATION_H_

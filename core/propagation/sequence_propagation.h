@@ -1,7 +1,8 @@
-// File: core/propagation/propagate_sequence.h
+// File: core/propagation/sequence_propagation.h
 //
 // Keyframe propagation over one whole sequence, the code path shared by
-// `transeg propagate --frames` (propagate_folder.h, frames in a folder) and
+// `transeg propagate --frames` (client/commands/local_propagation.h, frames
+// in a folder) and
 // the Propagate RPC (frames in the store): wherever the frames come from,
 // the same keyframes give the same label maps, bit for bit.
 //
@@ -27,8 +28,8 @@
 // pass of one batch are kept until their frames are emitted; features are
 // never kept beyond the keyframes', so memory does not grow with the
 // sequence beyond those small maps.
-#ifndef TRANSEG_CORE_PROPAGATION_PROPAGATE_SEQUENCE_H_
-#define TRANSEG_CORE_PROPAGATION_PROPAGATE_SEQUENCE_H_
+#ifndef TRANSEG_CORE_PROPAGATION_SEQUENCE_PROPAGATION_H_
+#define TRANSEG_CORE_PROPAGATION_SEQUENCE_PROPAGATION_H_
 
 #include <string>
 #include <vector>
@@ -39,7 +40,7 @@
 #include "core/features/feature_extractor.h"
 #include "core/nn/matrix.h"
 #include "core/propagation/flow_guided_pass.h"
-#include "core/propagation/label_propagation.h"
+#include "core/propagation/propagation_kernel.h"
 #include "opencv2/core.hpp"
 
 namespace transeg::propagation {
@@ -53,7 +54,7 @@ enum class PropagationMode {
 
 // How each frame's soft labels are computed from its context.
 enum class PropagationMethod {
-  // DINO's eval_video_segmentation.py exactly (label_propagation.h): the
+  // DINO's eval_video_segmentation.py exactly (propagation_kernel.h): the
   // affinity vote on the patch grid, decoded as DINO decodes.
   kDino,
   // The vote fused with the previous frame's labels warped by optical flow
@@ -210,4 +211,4 @@ absl::StatusOr<std::vector<int>> ParseKeyframes(const std::string& text);
 
 }  // namespace transeg::propagation
 
-#endif  // TRANSEG_CORE_PROPAGATION_PROPAGATE_SEQUENCE_H_
+#endif  // TRANSEG_CORE_PROPAGATION_SEQUENCE_PROPAGATION_H_

@@ -1,5 +1,5 @@
-// File: core/propagation/propagate_folder.cc
-#include "core/propagation/propagate_folder.h"
+// File: client/commands/local_propagation.cc
+#include "client/commands/local_propagation.h"
 
 #include <algorithm>
 #include <utility>
@@ -12,10 +12,16 @@
 #include "core/io/image.h"
 #include "core/util/status_macros.h"
 
-namespace transeg::propagation {
+namespace transeg::client {
 namespace {
 
 namespace fs = std::filesystem;
+using propagation::FrameSource;
+using propagation::KeyframeLabels;
+using propagation::PropagateSequenceOptions;
+using propagation::PropagateSequenceSummary;
+using propagation::SequenceFrame;
+using propagation::SequenceSink;
 
 // The frames of a folder, sorted by name.
 class FolderFrames final : public FrameSource {
@@ -69,7 +75,8 @@ absl::StatusOr<PropagateFolderResult> PropagateFolder(
     const fs::path& frames_dir, const fs::path& masks_dir,
     const fs::path& out_dir, const features::FeatureExtractor& extractor,
     const PropagateFolderOptions& options) {
-  TRANSEG_RETURN_IF_ERROR(ValidatePropagationOptions(options.propagation));
+  TRANSEG_RETURN_IF_ERROR(
+      propagation::ValidatePropagationOptions(options.propagation));
   if (options.short_side < 1) {
     return absl::InvalidArgumentError(
         absl::StrCat("--short-side ", options.short_side, " must be >= 1"));
@@ -123,11 +130,11 @@ absl::StatusOr<PropagateFolderResult> PropagateFolder(
   sequence_options.flow = options.flow;
   TRANSEG_ASSIGN_OR_RETURN(
       PropagateSequenceSummary summary,
-      PropagateSequence(frames, std::move(keyframes), ontology, extractor,
-                        sequence_options, writer));
+      propagation::PropagateSequence(frames, std::move(keyframes), ontology,
+                                     extractor, sequence_options, writer));
   result.keyframes = std::move(summary.keyframes);
   result.class_ids = std::move(summary.class_ids);
   return result;
 }
 
-}  // namespace transeg::propagation
+}  // namespace transeg::client

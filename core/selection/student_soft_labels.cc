@@ -1,5 +1,5 @@
-// File: core/selection/keyframe_propagation.cc
-#include "core/selection/keyframe_propagation.h"
+// File: core/selection/student_soft_labels.cc
+#include "core/selection/student_soft_labels.h"
 
 #include <memory>
 #include <utility>

@@ -1,5 +1,5 @@
-// File: tests/core/selection/keyframe_propagation_test.cc
-#include "core/selection/keyframe_propagation.h"
+// File: tests/core/selection/student_soft_labels_test.cc
+#include "core/selection/student_soft_labels.h"
 
 #include <map>
 #include <memory>
