@@ -3,9 +3,6 @@
 // as heatmaps and DINO's keep-60%-of-the-mass masks
 // (core/vit/attention_maps.h). Runs locally (local_vit.h) on a local weight
 // file, as `transeg features`.
-#include <algorithm>
-#include <thread>
-
 #include "client/commands/command_support.h"
 #include "client/commands/commands.h"
 #include "client/commands/local_vit.h"
@@ -27,11 +24,7 @@ absl::Status Attention(const CommandLine& line) {
     TRANSEG_RETURN_IF_ERROR(
         ParseResizeArgument(line.Get("resize"), &options.features));
   }
-  TRANSEG_ASSIGN_OR_RETURN(
-      const int64_t threads,
-      line.GetInt("threads",
-                  std::max(1u, std::thread::hardware_concurrency())));
-  options.features.num_threads = static_cast<int>(threads);
+  TRANSEG_ASSIGN_OR_RETURN(options.features.num_threads, ThreadsFlag(line));
   return RunAttentionCommand(model, line.positional().front(), out, options);
 }
 
@@ -52,7 +45,7 @@ int RunAttention(const std::vector<std::string>& args) {
           {"resize", "HxW",
            "run the network on a bilinear H x W resize (maps stay at the "
            "image's size)"},
-          {"threads", "N", "threads for the forward pass (default: all cores)"},
+          ThreadsFlagSpec("threads for the forward pass"),
       }};
   return RunCommand(spec, args, Attention);
 }

@@ -1,6 +1,8 @@
 #include "client/commands/command_support.h"
 
+#include <algorithm>
 #include <cstdio>
+#include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "client/commands/connection.h"
@@ -41,6 +43,18 @@ absl::StatusOr<int> Int32Flag(const CommandLine& line, const std::string& name,
         absl::StrCat("--", name, " must be between 0 and 2^30, got ", value));
   }
   return static_cast<int>(value);
+}
+
+FlagSpec ThreadsFlagSpec(const std::string& what) {
+  return {"threads", "N", what + " (default: all cores)"};
+}
+
+absl::StatusOr<int> ThreadsFlag(const CommandLine& line) {
+  TRANSEG_ASSIGN_OR_RETURN(
+      const int64_t threads,
+      line.GetInt("threads",
+                  std::max(1u, std::thread::hardware_concurrency())));
+  return static_cast<int>(threads);
 }
 
 }  // namespace transeg::client

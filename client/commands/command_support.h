@@ -38,6 +38,15 @@ int RunCommand(const CommandSpec& spec, const std::vector<std::string>& args,
 absl::StatusOr<int> Int32Flag(const CommandLine& line, const std::string& name,
                               int fallback);
 
+// The --threads N flag of the commands that compute locally; `what` starts
+// its help line ("worker threads" gives "worker threads (default: all
+// cores)").
+FlagSpec ThreadsFlagSpec(const std::string& what);
+
+// The value of --threads, by default all cores (at least 1).
+// Errors: GetInt's.
+absl::StatusOr<int> ThreadsFlag(const CommandLine& line);
+
 }  // namespace transeg::client
 
 #endif  // TRANSEG_CLIENT_COMMANDS_COMMAND_SUPPORT_H_

@@ -2,9 +2,6 @@
 // (docs/cli-contract.md). Runs locally (local_vit.h) on a local weight
 // file; --server is not needed (the ExtractFeatures RPC serves the models of
 // a server's --model_dir instead).
-#include <algorithm>
-#include <thread>
-
 #include "client/commands/command_support.h"
 #include "client/commands/commands.h"
 #include "client/commands/local_vit.h"
@@ -22,11 +19,7 @@ absl::Status Features(const CommandLine& line) {
   if (line.Has("resize")) {
     TRANSEG_RETURN_IF_ERROR(ParseResizeArgument(line.Get("resize"), &options));
   }
-  TRANSEG_ASSIGN_OR_RETURN(
-      const int64_t threads,
-      line.GetInt("threads",
-                  std::max(1u, std::thread::hardware_concurrency())));
-  options.num_threads = static_cast<int>(threads);
+  TRANSEG_ASSIGN_OR_RETURN(options.num_threads, ThreadsFlag(line));
   return RunFeaturesCommand(model, image, out, options);
 }
 
@@ -47,7 +40,7 @@ int RunFeatures(const std::vector<std::string>& args) {
           {"attention", "",
            "also write the last block's attention [heads, 1+N, 1+N]"},
           {"resize", "HxW", "resize bilinearly to H x W first"},
-          {"threads", "N", "threads for the forward pass (default: all cores)"},
+          ThreadsFlagSpec("threads for the forward pass"),
       }};
   return RunCommand(spec, args, Features);
 }

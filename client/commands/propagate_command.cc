@@ -10,12 +10,10 @@
 // colours over the frame) and with --video FILE the overlays as a video.
 // Every output is a function of the server's answers only, so remote and
 // embedded runs write identical files.
-#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -270,16 +268,12 @@ absl::Status Propagate(const CommandLine& line) {
                            line.GetInt("neighborhood", p.neighborhood));
   TRANSEG_ASSIGN_OR_RETURN(const double temperature,
                            line.GetDouble("temperature", p.temperature));
-  TRANSEG_ASSIGN_OR_RETURN(
-      const int64_t threads,
-      line.GetInt("threads",
-                  std::max(1u, std::thread::hardware_concurrency())));
   options.short_side = static_cast<int>(short_side);
   p.topk = static_cast<int>(topk);
   p.n_last_frames = static_cast<int>(n_last);
   p.neighborhood = static_cast<int>(neighborhood);
   p.temperature = static_cast<float>(temperature);
-  p.num_threads = static_cast<int>(threads);
+  TRANSEG_ASSIGN_OR_RETURN(p.num_threads, ThreadsFlag(line));
 
   TRANSEG_ASSIGN_OR_RETURN(
       const std::unique_ptr<features::FeatureExtractor> extractor,
@@ -330,7 +324,7 @@ int RunPropagate(const std::vector<std::string>& args) {
           {"n-last-frames", "N", "previous frames in the context (default 7)"},
           {"neighborhood", "R", "window radius in patches (default 12)"},
           {"temperature", "T", "affinity temperature (default 0.1)"},
-          {"threads", "N", "worker threads (default: all cores)"},
+          ThreadsFlagSpec("worker threads"),
           {"sequence", "NAME",
            "propagate a stored sequence on the server instead of a folder"},
           {"download-only", "",

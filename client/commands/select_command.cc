@@ -3,9 +3,7 @@
 // .npy file or computed from a folder of frames (docs/cli-contract.md).
 // Runs locally (local_selection.h); SelectFrames over stored sequences is
 // the LabellingService's job, and --server is not needed here.
-#include <algorithm>
 #include <cstdio>
-#include <thread>
 
 #include "client/commands/command_support.h"
 #include "client/commands/commands.h"
@@ -28,14 +26,10 @@ absl::Status Select(const CommandLine& line) {
   TRANSEG_ASSIGN_OR_RETURN(const int64_t first, line.GetInt("first", 0));
   TRANSEG_ASSIGN_OR_RETURN(const int64_t budget, line.GetInt("budget", 0));
   TRANSEG_ASSIGN_OR_RETURN(const std::string json, line.Require("json"));
-  TRANSEG_ASSIGN_OR_RETURN(
-      const int64_t threads,
-      line.GetInt("threads",
-                  std::max(1u, std::thread::hardware_concurrency())));
   options.first = static_cast<int>(first);
   options.budget = static_cast<int>(budget);
   options.json_out = json;
-  options.num_threads = static_cast<int>(threads);
+  TRANSEG_ASSIGN_OR_RETURN(options.num_threads, ThreadsFlag(line));
   TRANSEG_ASSIGN_OR_RETURN(const std::vector<selection::Pick> picks,
                            RunSelectCommand(options));
   std::printf("%zu picks written to %s\n", picks.size(), json.c_str());
@@ -59,7 +53,7 @@ int RunSelect(const std::vector<std::string>& args) {
           {"frames", "DIR", "folder of frames (*.jpg, *.png, sorted by name)"},
           {"budget", "K", "frames to pick"},
           {"json", "OUT", "writes {\"picks\": [...], \"scores\": [...]}"},
-          {"threads", "N", "worker threads (default: all cores)"},
+          ThreadsFlagSpec("worker threads"),
       }};
   return RunCommand(spec, args, Select);
 }

@@ -1,3 +1,4 @@
+// File: server/rpc/get_frames_reactor.cc
 #include "server/rpc/get_frames_reactor.h"
 
 #include <algorithm>
@@ -6,7 +7,6 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/util/status_macros.h"
-#include "proto/grpc_status.h"
 #include "server/rpc/proto_convert.h"
 
 namespace transeg::server {
@@ -14,16 +14,10 @@ namespace transeg::server {
 GetFramesReactor::GetFramesReactor(store::Store* store,
                                    grpc::CallbackServerContext* context,
                                    const v1::GetFramesRequest& request)
-    : store_(store),
-      context_(context),
+    : StoredStreamReactor(context),
+      store_(store),
       metadata_only_(request.metadata_only()) {
-  absl::StatusOr<std::vector<store::FrameRecord>> records = Resolve(request);
-  if (!records.ok()) {
-    Finish(ToGrpcStatus(records.status()));
-    return;
-  }
-  records_ = std::move(*records);
-  WriteNext();
+  Start(Resolve(request));
 }
 
 absl::StatusOr<std::vector<store::FrameRecord>> GetFramesReactor::Resolve(
@@ -60,36 +54,16 @@ absl::StatusOr<std::vector<store::FrameRecord>> GetFramesReactor::Resolve(
   return selected;
 }
 
-void GetFramesReactor::WriteNext() {
-  if (context_->IsCancelled()) {
-    Finish(grpc::Status::CANCELLED);
-    return;
-  }
-  if (next_ == records_.size()) {
-    Finish(grpc::Status::OK);
-    return;
-  }
-  const store::FrameRecord& record = records_[next_++];
-  frame_.Clear();
-  ToProto(record, &frame_);
+absl::Status GetFramesReactor::Fill(const store::FrameRecord& record,
+                                    size_t /*position*/, size_t /*total*/,
+                                    v1::Frame* out) {
+  ToProto(record, out);
   if (!metadata_only_) {
-    absl::StatusOr<std::string> bytes =
-        store_->ReadFrame(record.sequence_id, record.index);
-    if (!bytes.ok()) {
-      Finish(ToGrpcStatus(bytes.status()));
-      return;
-    }
-    frame_.set_image(std::move(*bytes));
+    TRANSEG_ASSIGN_OR_RETURN(
+        std::string bytes, store_->ReadFrame(record.sequence_id, record.index));
+    out->set_image(std::move(bytes));
   }
-  StartWrite(&frame_);
-}
-
-void GetFramesReactor::OnWriteDone(bool ok) {
-  if (!ok) {  // The client went away.
-    Finish(grpc::Status::CANCELLED);
-    return;
-  }
-  WriteNext();
+  return absl::OkStatus();
 }
 
 }  // namespace transeg::server

@@ -3,19 +3,23 @@
 // The reactor of one GetSegmentation call: streams a sequence's stored
 // predictions (the latest Propagate results) in index order, reading each
 // mask's bytes only when the previous write is done (one mask in memory at a
-// time, flow-controlled by the client). Stops when the client cancels.
+// time, flow-controlled by the client; server/rpc/stored_stream.h). Stops
+// when the client cancels.
 #ifndef TRANSEG_SERVER_RPC_GET_SEGMENTATION_REACTOR_H_
 #define TRANSEG_SERVER_RPC_GET_SEGMENTATION_REACTOR_H_
 
+#include <cstddef>
 #include <vector>
 
+#include "absl/status/statusor.h"
 #include "core/store/store.h"
+#include "server/rpc/stored_stream.h"
 #include "transeg/v1/segmentation.grpc.pb.h"
 
 namespace transeg::server {
 
 class GetSegmentationReactor final
-    : public grpc::ServerWriteReactor<v1::FrameSegmentation> {
+    : public StoredStreamReactor<v1::FrameSegmentation, store::MaskRecord> {
  public:
   // Lists the predictions and starts writing; `store` is not owned and
   // must outlive the call. Ends NOT_FOUND for an unknown sequence,
@@ -25,22 +29,17 @@ class GetSegmentationReactor final
                          grpc::CallbackServerContext* context,
                          const v1::GetSegmentationRequest& request);
 
-  void OnWriteDone(bool ok) override;
-  void OnDone() override { delete this; }
-
  private:
-  absl::Status Resolve(const v1::GetSegmentationRequest& request);
-  // Writes records_[next_] or finishes the call.
-  void WriteNext();
+  // The predictions, in index order; sets the frame size.
+  absl::StatusOr<std::vector<store::MaskRecord>> Resolve(
+      const v1::GetSegmentationRequest& request);
+  absl::Status Fill(const store::MaskRecord& record, size_t position,
+                    size_t total, v1::FrameSegmentation* out) override;
 
   const store::Store* const store_;
-  grpc::CallbackServerContext* const context_;
   // The frame size (every mask has it).
   int width_ = 0;
   int height_ = 0;
-  std::vector<store::MaskRecord> records_;
-  size_t next_ = 0;
-  v1::FrameSegmentation message_;
 };
 
 }  // namespace transeg::server

@@ -1,3 +1,4 @@
+// File: server/rpc/submit_masks_reactor.cc
 #include "server/rpc/submit_masks_reactor.h"
 
 #include <vector>
@@ -6,7 +7,6 @@
 #include "core/data/ontology.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"
-#include "proto/grpc_status.h"
 #include "server/rpc/proto_convert.h"
 
 namespace transeg::server {
@@ -15,55 +15,34 @@ SubmitMasksReactor::SubmitMasksReactor(store::Store* store,
                                        ServerMetrics* metrics,
                                        v1::MaskReceipt* receipt)
     : store_(store), metrics_(metrics), receipt_(receipt) {
-  StartRead(&mask_);
+  StartReading();
 }
 
-void SubmitMasksReactor::OnReadDone(bool ok) {
-  if (!ok) {  // The client closed its side: every mask read is durable.
-    Finish(grpc::Status::OK);
-    return;
-  }
-  store::MaskKind kind = store::MaskKind::kAnnotation;
-  absl::StatusOr<store::MaskOutcome> outcome = Ingest(&kind);
-  if (!outcome.ok()) {
-    Finish(ToGrpcStatus(absl::Status(
-        outcome.status().code(),
-        absl::StrCat(outcome.status().message(), " (",
-                     receipt_->masks_stored() + receipt_->masks_unchanged(),
-                     " masks received earlier in this stream are kept)"))));
-    return;
-  }
-  if (*outcome == store::MaskOutcome::kUnchanged) {
-    receipt_->set_masks_unchanged(receipt_->masks_unchanged() + 1);
-  } else {
-    receipt_->set_masks_stored(receipt_->masks_stored() + 1);
-    metrics_->AddStoredMask(store::MaskKindName(kind));
-  }
-  mask_.Clear();
-  StartRead(&mask_);
+std::string SubmitMasksReactor::Kept() const {
+  return absl::StrCat(receipt_->masks_stored() + receipt_->masks_unchanged(),
+                      " masks received earlier in this stream");
 }
 
-absl::StatusOr<store::MaskOutcome> SubmitMasksReactor::Ingest(
-    store::MaskKind* kind) {
+absl::Status SubmitMasksReactor::Ingest(v1::Mask* mask) {
   const std::string name =
-      absl::StrCat("mask of frame ", mask_.sequence_id(), "/", mask_.index());
+      absl::StrCat("mask of frame ", mask->sequence_id(), "/", mask->index());
   // Clients name ontologies; they never make the server open a file.
   const data::Ontology* ontology =
-      data::Ontology::FindBuiltin(mask_.ontology());
+      data::Ontology::FindBuiltin(mask->ontology());
   if (ontology == nullptr) {
     return absl::InvalidArgumentError(
-        absl::StrCat(name, ": unknown ontology '", mask_.ontology(),
+        absl::StrCat(name, ": unknown ontology '", mask->ontology(),
                      "' (known: rellis, rellis-train, rugd, davis)"));
   }
-  absl::StatusOr<cv::Mat> ids = ToLabelIds(mask_.labels(), *ontology);
+  absl::StatusOr<cv::Mat> ids = ToLabelIds(mask->labels(), *ontology);
   if (!ids.ok()) {
     return absl::InvalidArgumentError(
         absl::StrCat(name, ": ", ids.status().message()));
   }
   store::MaskUpload upload;
-  upload.sequence_id = mask_.sequence_id();
-  upload.index = mask_.index();
-  switch (mask_.kind()) {
+  upload.sequence_id = mask->sequence_id();
+  upload.index = mask->index();
+  switch (mask->kind()) {
     case v1::MASK_KIND_UNSPECIFIED:
     case v1::MASK_KIND_ANNOTATION:
       upload.kind = store::MaskKind::kAnnotation;
@@ -73,11 +52,11 @@ absl::StatusOr<store::MaskOutcome> SubmitMasksReactor::Ingest(
       break;
     default:
       return absl::InvalidArgumentError(
-          absl::StrCat(name, ": unknown mask kind ", mask_.kind()));
+          absl::StrCat(name, ": unknown mask kind ", mask->kind()));
   }
   // PNG masks are kept byte for byte; RLE ones are stored as grey id PNGs.
-  if (mask_.labels().has_png()) {
-    upload.png = mask_.labels().png();
+  if (mask->labels().has_png()) {
+    upload.png = mask->labels().png();
   } else {
     std::vector<uchar> encoded;
     if (!cv::imencode(".png", *ids, encoded)) {
@@ -85,10 +64,17 @@ absl::StatusOr<store::MaskOutcome> SubmitMasksReactor::Ingest(
     }
     upload.png.assign(encoded.begin(), encoded.end());
   }
-  upload.ontology = mask_.ontology();
-  upload.author = mask_.annotator();
-  *kind = upload.kind;
-  return store_->PutMask(upload);
+  upload.ontology = mask->ontology();
+  upload.author = mask->annotator();
+  TRANSEG_ASSIGN_OR_RETURN(const store::MaskOutcome outcome,
+                           store_->PutMask(upload));
+  if (outcome == store::MaskOutcome::kUnchanged) {
+    receipt_->set_masks_unchanged(receipt_->masks_unchanged() + 1);
+  } else {
+    receipt_->set_masks_stored(receipt_->masks_stored() + 1);
+    metrics_->AddStoredMask(store::MaskKindName(upload.kind));
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace transeg::server

@@ -2,8 +2,10 @@
 // generated stubs and the typed client, uploading the real DAVIS blackswan
 // sequence (50 frames) and a catalogue of bad inputs.
 
+#include <chrono>
 #include <fstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
@@ -451,18 +453,28 @@ TEST_F(LabellingServiceTest, ExportsPrometheusMetrics) {
                      &summary)
                   .ok());
   ASSERT_FALSE(client_->GetSequence("absent").ok());
-  const std::string page = HttpGet(server_->metrics_port(), "/metrics");
+  const std::string upload =
+      "transeg_rpc_duration_seconds_count{code=\"OK\",method="
+      "\"UploadSequence\",service=\"transeg.v1.LabellingService\"} 1";
+  const std::string get =
+      "transeg_rpc_duration_seconds_count{code=\"NOT_FOUND\",method="
+      "\"GetSequence\",service=\"transeg.v1.LabellingService\"} 1";
+  // A call is timed at the later of its status and gRPC's close
+  // (POST_RECV_CLOSE), which may trail the client's receipt of the status
+  // on a loaded machine: wait for both calls to be recorded.
+  std::string page;
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    page = HttpGet(server_->metrics_port(), "/metrics");
+    if (page.find(upload) != std::string::npos &&
+        page.find(get) != std::string::npos) {
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
   EXPECT_THAT(page, HasSubstr("transeg_frames_ingested_total 2"));
   EXPECT_THAT(page, HasSubstr("transeg_ingested_bytes_total"));
-  EXPECT_THAT(
-      page,
-      HasSubstr(
-          "transeg_rpc_duration_seconds_count{code=\"OK\",method="
-          "\"UploadSequence\",service=\"transeg.v1.LabellingService\"} 1"));
-  EXPECT_THAT(
-      page,
-      HasSubstr("transeg_rpc_duration_seconds_count{code=\"NOT_FOUND\",method="
-                "\"GetSequence\",service=\"transeg.v1.LabellingService\"} 1"));
+  EXPECT_THAT(page, HasSubstr(upload));
+  EXPECT_THAT(page, HasSubstr(get));
 }
 
 }  // namespace

@@ -6,10 +6,9 @@
 #include <string>
 #include <vector>
 
-#include "core/store/sqlite_store.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
-#include "tests/testing/sample_data.h"
+#include "tests/server/small_store.h"
 #include "tests/testing/test_images.h"
 
 namespace transeg::server {
@@ -18,22 +17,8 @@ namespace {
 using ::testing::ElementsAre;
 using ::testing::HasSubstr;
 
-class StoredPropagationTest : public ::testing::Test {
+class StoredPropagationTest : public SmallStoreTest {
  protected:
-  void SetUp() override {
-    absl::StatusOr<std::unique_ptr<store::Store>> opened =
-        store::OpenSqliteStore({.data_dir = dir_.path()});
-    ASSERT_TRUE(opened.ok()) << opened.status();
-    store_ = *std::move(opened);
-    for (int i = 0; i < 5; ++i) {
-      store::FrameUpload frame;
-      frame.sequence_id = "s";
-      frame.index = i;
-      frame.encoded = testing::NoisePng(8, 6, i);
-      ASSERT_TRUE(store_->PutFrame(frame).ok());
-    }
-  }
-
   void Annotate(int64_t index, const std::string& ontology, int id = 1) {
     store::MaskUpload mask;
     mask.sequence_id = "s";
@@ -50,9 +35,6 @@ class StoredPropagationTest : public ::testing::Test {
     EXPECT_TRUE(records.ok()) << records.status();
     return ResolveKeyframes(*store_, "s", *records, std::move(requested));
   }
-
-  testing::ScopedTempDir dir_;
-  std::unique_ptr<store::Store> store_;
 };
 
 TEST_F(StoredPropagationTest, KeyframesAreTheAnnotatedFramesOrTheRequested) {

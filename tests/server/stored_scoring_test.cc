@@ -7,12 +7,10 @@
 #include <utility>
 #include <vector>
 
-#include "core/store/sqlite_store.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "opencv2/imgcodecs.hpp"
-#include "tests/testing/sample_data.h"
-#include "tests/testing/test_images.h"
+#include "tests/server/small_store.h"
 
 namespace transeg::server {
 namespace {
@@ -124,22 +122,8 @@ TEST(StoredScoringTest, RefusalsNameThePairAndTheSide) {
   }
 }
 
-class StoredSequenceScoringTest : public ::testing::Test {
+class StoredSequenceScoringTest : public SmallStoreTest {
  protected:
-  void SetUp() override {
-    absl::StatusOr<std::unique_ptr<store::Store>> opened =
-        store::OpenSqliteStore({.data_dir = dir_.path()});
-    ASSERT_TRUE(opened.ok()) << opened.status();
-    store_ = *std::move(opened);
-    for (int i = 0; i < 5; ++i) {
-      store::FrameUpload frame;
-      frame.sequence_id = "s";
-      frame.index = i;
-      frame.encoded = testing::NoisePng(8, 6, i);
-      ASSERT_TRUE(store_->PutFrame(frame).ok());
-    }
-  }
-
   void PutMask(int64_t index, store::MaskKind kind, const cv::Mat& ids,
                const std::string& ontology = "rellis") {
     std::vector<uint8_t> png;
@@ -153,9 +137,6 @@ class StoredSequenceScoringTest : public ::testing::Test {
     mask.author = "test";
     ASSERT_TRUE(store_->PutMask(mask).ok());
   }
-
-  testing::ScopedTempDir dir_;
-  std::unique_ptr<store::Store> store_;
 };
 
 TEST_F(StoredSequenceScoringTest, FramesWithBothAreScoredAsPairs) {
