@@ -1,10 +1,21 @@
 # transeg: labelling-selection and segmentation services for off-road robot
 # video (OffRoadTranSeg). The link graph is the architecture
-# (docs/architecture.md):
-#   client (commands -> rpc -> io) -> server (for the embedded mode), proto, core
-#   server (rpc -> jobs -> models -> ops) -> proto, core
-#   proto: generated code + grpc_status;  core -> Eigen, OpenCV, Abseil, SQLite
-# core/ never links gRPC or protobuf.
+# (docs/architecture.md); each arrow is a target_link_libraries edge, and a
+# target links only what stands below it:
+#   transeg (client/main.cc) -> client_commands -> client_rpc -> client_io
+#     client_commands: also core (the local commands' bodies call it)
+#     client_rpc: also transeg_server (the embedded mode) and server_ops
+#     client_io: wire messages (transeg_proto) for the demo report, no RPCs
+#   transeg-server (server/main.cc) -> transeg_server (assembly) -> server_rpc
+#     server_rpc -> server_worker_stream -> server_ops
+#     server_rpc -> server_jobs -> server_models   (jobs: no protobuf)
+#     server_rpc -> server_ops                     (auth, caps, telemetry)
+#   proto: transeg_proto (generated) and transeg_grpc_status, for both ends
+#   core, one target per folder: io -> util; nn (Eigen); vit -> nn, io;
+#     features -> vit; data -> io; eval -> data; propagation -> features,
+#     data; sde -> util (OpenCV DNN); selection -> sde, propagation;
+#     store -> util (SQLite)
+# core/ never links gRPC or protobuf, nor do server_jobs and server_models.
 cmake_minimum_required(VERSION 3.25)
 project(transeg VERSION 0.1.0 LANGUAGES CXX)
 

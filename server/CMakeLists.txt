@@ -1,10 +1,13 @@
 # The gRPC edge, one target per room (docs/architecture.md), each linking
 # only the rooms below it:
-#   transeg-server -> transeg_server (assembly) -> rpc -> jobs -> models -> ops
-# rpc: the two services, one reactor per streaming RPC, proto <-> core;
-# jobs: store + core work with no streaming; models: the model directory and
-# the served catalog; ops: auth, call caps, telemetry, /metrics, signals.
-# absl::Status <-> grpc::Status is proto/grpc_status, shared with client/.
+#   transeg-server -> transeg_server (assembly) -> rpc
+#   rpc -> worker_stream -> ops;  rpc -> jobs -> models;  rpc -> ops
+# rpc: the two services, one reactor per streaming RPC, proto <-> core, the
+# stream templates (worker_stream, stored_stream, ingest_stream); jobs: store
+# + core work with no streaming and no protobuf; models: the model
+# directory and the served catalog; ops: auth, call caps, telemetry,
+# /metrics, signals. absl::Status <-> grpc::Status is proto/grpc_status,
+# shared with client/.
 add_subdirectory(ops)
 add_subdirectory(models)
 add_subdirectory(jobs)
