@@ -105,7 +105,7 @@ class WorkerStreamReactor : public Reactor {
   void OnWriteDone(bool ok) final {
     bool broke = false;
     {
-      absl::MutexLock lock(&mu_);
+      absl::MutexLock lock(&queue_mu_);
       queue_.pop_front();
       writing_ = false;
       Depth(-1);
@@ -118,7 +118,7 @@ class WorkerStreamReactor : public Reactor {
   void OnCancel() final {
     bool first = false;
     {
-      absl::MutexLock lock(&mu_);
+      absl::MutexLock lock(&queue_mu_);
       first = MarkCancelledLocked();
     }
     if (first) OnCancelled();
@@ -154,9 +154,9 @@ class WorkerStreamReactor : public Reactor {
   // in the derived class's constructor: the worker may use every member, and
   // the call may end (OnDone, deleting the reactor) any time after.
   void StartWorker() {
-    // Work() takes mu_ first, so worker_ is assigned before anything the
+    // Work() takes queue_mu_ first, so worker_ is assigned before anything the
     // worker does can reach OnDone.
-    absl::MutexLock lock(&mu_);
+    absl::MutexLock lock(&queue_mu_);
     worker_ = std::thread([this] { Work(); });
   }
 
@@ -169,7 +169,7 @@ class WorkerStreamReactor : public Reactor {
   // then returns OK; CANCELLED once the call is cancelled. Only the worker
   // queues, so the room stays until its next Send.
   absl::Status WaitForRoom() {
-    absl::MutexLock lock(&mu_);
+    absl::MutexLock lock(&queue_mu_);
     return AwaitRoomLocked();
   }
 
@@ -180,7 +180,7 @@ class WorkerStreamReactor : public Reactor {
   // Returns CANCELLED, dropping the response, once the call is cancelled.
   absl::Status Send(Response response, std::function<void()> on_write = {}) {
     {
-      absl::MutexLock lock(&mu_);
+      absl::MutexLock lock(&queue_mu_);
       absl::Status room = AwaitRoomLocked();
       if (!room.ok()) return room;
       queue_.push_back({std::move(response), std::move(on_write)});
@@ -192,7 +192,7 @@ class WorkerStreamReactor : public Reactor {
 
   // Whether the call was cancelled or a write failed. Any thread.
   bool cancelled() const {
-    absl::MutexLock lock(&mu_);
+    absl::MutexLock lock(&queue_mu_);
     return cancelled_;
   }
 
@@ -208,31 +208,31 @@ class WorkerStreamReactor : public Reactor {
   };
 
   // Whether this made the call cancelled (false when it already was).
-  bool MarkCancelledLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+  bool MarkCancelledLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(queue_mu_) {
     if (cancelled_) return false;
     cancelled_ = true;
     return true;
   }
 
-  absl::Status AwaitRoomLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
-    auto room = [this]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+  absl::Status AwaitRoomLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(queue_mu_) {
+    auto room = [this]() ABSL_EXCLUSIVE_LOCKS_REQUIRED(queue_mu_) {
       return cancelled_ || queue_.size() < options_.capacity;
     };
-    mu_.Await(absl::Condition(&room));
+    queue_mu_.Await(absl::Condition(&room));
     if (cancelled_) return absl::CancelledError("the call was cancelled");
     return absl::OkStatus();
   }
 
-  void Depth(int delta) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+  void Depth(int delta) ABSL_EXCLUSIVE_LOCKS_REQUIRED(queue_mu_) {
     if (options_.on_depth) options_.on_depth(delta);
   }
 
   void Work() {
-    { absl::MutexLock lock(&mu_); }  // StartWorker has assigned worker_.
+    { absl::MutexLock lock(&queue_mu_); }  // StartWorker has assigned worker_.
     absl::Status status = Produce();
     slot_.Reset();  // The work is over: the client may start the next call.
     {
-      absl::MutexLock lock(&mu_);
+      absl::MutexLock lock(&queue_mu_);
       worker_done_ = true;
       result_ = std::move(status);
     }
@@ -242,14 +242,14 @@ class WorkerStreamReactor : public Reactor {
 
   // Starts the next write, or finishes the call once the worker is done and
   // nothing is left to send (dropping what is queued once cancelled). Any
-  // thread; never with mu_ held. Touches nothing of `this` after Finish.
+  // thread; never with queue_mu_ held. Touches nothing of `this` after Finish.
   void Pump() {
     const Response* next = nullptr;
     std::function<void()> on_write;
     bool finish = false;
     grpc::Status status;
     {
-      absl::MutexLock lock(&mu_);
+      absl::MutexLock lock(&queue_mu_);
       if (finished_ || writing_) return;
       if (cancelled_ && !queue_.empty()) {  // Nobody will read them.
         Depth(-static_cast<int>(queue_.size()));
@@ -280,15 +280,15 @@ class WorkerStreamReactor : public Reactor {
   CallLimit::Slot slot_;
   const Options options_;
 
-  mutable absl::Mutex mu_;
+  mutable absl::Mutex queue_mu_;
   // Responses waiting to be sent; the front one is being written when
   // writing_ is set.
-  std::deque<Entry> queue_ ABSL_GUARDED_BY(mu_);
-  bool writing_ ABSL_GUARDED_BY(mu_) = false;
-  bool cancelled_ ABSL_GUARDED_BY(mu_) = false;
-  bool worker_done_ ABSL_GUARDED_BY(mu_) = false;
-  bool finished_ ABSL_GUARDED_BY(mu_) = false;
-  absl::Status result_ ABSL_GUARDED_BY(mu_);
+  std::deque<Entry> queue_ ABSL_GUARDED_BY(queue_mu_);
+  bool writing_ ABSL_GUARDED_BY(queue_mu_) = false;
+  bool cancelled_ ABSL_GUARDED_BY(queue_mu_) = false;
+  bool worker_done_ ABSL_GUARDED_BY(queue_mu_) = false;
+  bool finished_ ABSL_GUARDED_BY(queue_mu_) = false;
+  absl::Status result_ ABSL_GUARDED_BY(queue_mu_);
 
   std::thread worker_;
 };
