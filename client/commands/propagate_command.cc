@@ -10,25 +10,23 @@
 // colours over the frame) and with --video FILE the overlays as a video.
 // Every output is a function of the server's answers only, so remote and
 // embedded runs write identical files.
-#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "client/commands/command_support.h"
 #include "client/commands/commands.h"
 #include "client/commands/connection.h"
+#include "client/commands/local_propagation.h"
 #include "client/io/progress_bar.h"
 #include "core/data/ontology.h"
 #include "core/eval/pictures.h"
 #include "core/features/feature_extractor.h"
 #include "core/io/file.h"
 #include "core/io/image.h"
-#include "core/propagation/propagate_folder.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"
 #include "opencv2/videoio.hpp"
@@ -248,7 +246,7 @@ absl::Status Propagate(const CommandLine& line) {
   TRANSEG_ASSIGN_OR_RETURN(const std::string frames, line.Require("frames"));
   TRANSEG_ASSIGN_OR_RETURN(const std::string masks, line.Require("masks"));
   TRANSEG_ASSIGN_OR_RETURN(const std::string out, line.Require("out"));
-  propagation::PropagateFolderOptions options;
+  PropagateFolderOptions options;
   if (line.Has("keyframes")) {
     TRANSEG_ASSIGN_OR_RETURN(
         options.keyframes, propagation::ParseKeyframes(line.Get("keyframes")));
@@ -270,23 +268,19 @@ absl::Status Propagate(const CommandLine& line) {
                            line.GetInt("neighborhood", p.neighborhood));
   TRANSEG_ASSIGN_OR_RETURN(const double temperature,
                            line.GetDouble("temperature", p.temperature));
-  TRANSEG_ASSIGN_OR_RETURN(
-      const int64_t threads,
-      line.GetInt("threads",
-                  std::max(1u, std::thread::hardware_concurrency())));
   options.short_side = static_cast<int>(short_side);
   p.topk = static_cast<int>(topk);
   p.n_last_frames = static_cast<int>(n_last);
   p.neighborhood = static_cast<int>(neighborhood);
   p.temperature = static_cast<float>(temperature);
-  p.num_threads = static_cast<int>(threads);
+  TRANSEG_ASSIGN_OR_RETURN(p.num_threads, ThreadsFlag(line));
 
   TRANSEG_ASSIGN_OR_RETURN(
       const std::unique_ptr<features::FeatureExtractor> extractor,
       features::CreateFeatureExtractor(line.Get("model", "builtin")));
   TRANSEG_ASSIGN_OR_RETURN(
-      const propagation::PropagateFolderResult result,
-      propagation::PropagateFolder(frames, masks, out, *extractor, options));
+      const PropagateFolderResult result,
+      PropagateFolder(frames, masks, out, *extractor, options));
   double confidence = 0;
   for (float c : result.confidence) confidence += c;
   std::printf(
@@ -330,7 +324,7 @@ int RunPropagate(const std::vector<std::string>& args) {
           {"n-last-frames", "N", "previous frames in the context (default 7)"},
           {"neighborhood", "R", "window radius in patches (default 12)"},
           {"temperature", "T", "affinity temperature (default 0.1)"},
-          {"threads", "N", "worker threads (default: all cores)"},
+          ThreadsFlagSpec("worker threads"),
           {"sequence", "NAME",
            "propagate a stored sequence on the server instead of a folder"},
           {"download-only", "",

@@ -1,9 +1,9 @@
 // File: server/jobs/stored_propagation.h
 //
-// What a Propagate call over a stored sequence runs on: the stored frames
+// What a Propagate job over a stored sequence runs on: the stored frames
 // as a propagation::FrameSource, and the keyframes' labels resolved from
-// the stored annotations. Plain functions over the Store; the reactor
-// (server/rpc/propagate_reactor.h) only translates and streams.
+// the stored annotations. Plain functions over the Store; the job
+// (server/rpc/propagation_job.h) only translates and emits.
 #ifndef TRANSEG_SERVER_JOBS_STORED_PROPAGATION_H_
 #define TRANSEG_SERVER_JOBS_STORED_PROPAGATION_H_
 
@@ -13,7 +13,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/data/ontology.h"
-#include "core/propagation/propagate_sequence.h"
+#include "core/propagation/sequence_propagation.h"
 #include "core/store/store.h"
 #include "opencv2/core.hpp"
 
