@@ -183,7 +183,7 @@ std::string Distinct(const std::string& jpeg) {
   return absl::StrCat(jpeg, "#", NextUnique());
 }
 
-// Small frames: 64x48 noise JPEGs (the replicas test's frames), ~6 KB.
+// Small frames: 64x48 noise JPEGs (the replicas test's frames), ~3.4 KB.
 const std::vector<std::string>& SmallFrames() {
   static const std::vector<std::string> frames = [] {
     std::vector<std::string> f;
@@ -195,7 +195,7 @@ const std::vector<std::string>& SmallFrames() {
   return frames;
 }
 
-// DAVIS blackswan frame 0, 854x480, ~70 KB (exits 1 when missing).
+// DAVIS blackswan frame 0, 854x480, 72 KB (exits 1 when missing).
 const std::string& DavisFrame() {
   static const std::string frame =
       bench::ReadBytesOrExit(bench::BlackswanFramePath(0));
