@@ -1,6 +1,7 @@
 // transeg-server: the LabellingService and SegmentationService over the
 // embedded store. Flags are read here only and become ServerOptions.
 #include <signal.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <cstdlib>
@@ -46,7 +47,8 @@ ABSL_FLAG(std::string, s3_credentials_file, "",
           "(and $AWS_SESSION_TOKEN)");
 ABSL_FLAG(std::string, replica_id, "",
           "This server's name among replicas: job ownership, ListModels "
-          "(default: $HOSTNAME, the pod name)");
+          "(default: $HOSTNAME, the pod name, else HOST:PID); must be unique "
+          "among the replicas");
 ABSL_FLAG(int32_t, job_workers, 2,
           "Propagate and SelectFrames jobs this replica runs at once (0: "
           "none; it still serves and follows the jobs others run)");
@@ -176,9 +178,19 @@ int main(int argc, char** argv) {
   options.store.s3_credentials_file = absl::GetFlag(FLAGS_s3_credentials_file);
   options.jobs.replica_id = absl::GetFlag(FLAGS_replica_id);
   if (options.jobs.replica_id.empty()) {
-    const char* host = std::getenv("HOSTNAME");
-    options.jobs.replica_id =
-        host != nullptr && *host != '\0' ? host : "transeg-server";
+    // Kubernetes sets HOSTNAME to the pod name, unique among the replicas;
+    // elsewhere the host name and the process id keep two servers on one
+    // host apart.
+    const char* pod = std::getenv("HOSTNAME");
+    char host[256] = {};
+    if (pod != nullptr && *pod != '\0') {
+      options.jobs.replica_id = pod;
+    } else {
+      if (::gethostname(host, sizeof(host) - 1) != 0 || host[0] == '\0') {
+        std::snprintf(host, sizeof(host), "transeg-server");
+      }
+      options.jobs.replica_id = absl::StrCat(host, ":", ::getpid());
+    }
   }
   options.jobs.workers = absl::GetFlag(FLAGS_job_workers);
   options.jobs.lease = absl::Seconds(absl::GetFlag(FLAGS_job_lease_seconds));
