@@ -120,6 +120,12 @@ absl::Status PropagateStored(const CommandLine& line) {
   request.set_mode(mode == propagation::PropagationMode::kForward
                        ? v1::PROPAGATION_MODE_FORWARD
                        : v1::PROPAGATION_MODE_BIDIRECTIONAL);
+  TRANSEG_ASSIGN_OR_RETURN(
+      const propagation::PropagationMethod method,
+      propagation::ParsePropagationMethod(line.Get("method", "dino")));
+  request.set_method(method == propagation::PropagationMethod::kFlowGuided
+                         ? v1::PROPAGATION_METHOD_FLOW_GUIDED
+                         : v1::PROPAGATION_METHOD_DINO);
   if (line.Has("keyframes")) {
     TRANSEG_ASSIGN_OR_RETURN(
         const std::vector<int> keyframes,
@@ -253,6 +259,8 @@ absl::Status Propagate(const CommandLine& line) {
   }
   TRANSEG_ASSIGN_OR_RETURN(options.mode, propagation::ParsePropagationMode(
                                              line.Get("mode", "forward")));
+  TRANSEG_ASSIGN_OR_RETURN(options.method, propagation::ParsePropagationMethod(
+                                               line.Get("method", "dino")));
   if (line.Has("fusion")) {
     TRANSEG_ASSIGN_OR_RETURN(options.fusion,
                              propagation::ParseFusionRule(line.Get("fusion")));
@@ -298,9 +306,10 @@ int RunPropagate(const std::vector<std::string>& args) {
   const CommandSpec spec{
       "propagate",
       "--model FILE|builtin --frames DIR --masks DIR --out DIR [--keyframes "
-      "0,12,40] [--mode forward|bidirectional] [...]\n"
+      "0,12,40] [--mode forward|bidirectional] [--method dino|flow] [...]\n"
       "       transeg propagate --sequence NAME --out DIR [--model NAME] "
-      "[--mode forward|bidirectional] [--keyframes LIST] [--overlays] "
+      "[--mode forward|bidirectional] [--method dino|flow] [--keyframes LIST] "
+      "[--overlays] "
       "[--video OUT.mp4] [--download-only] [...]",
       {
           {"model", "FILE|NAME|builtin",
@@ -313,6 +322,9 @@ int RunPropagate(const std::vector<std::string>& args) {
           {"keyframes", "LIST",
            "keyframe indices, e.g. 0,12,40 (folder default 0; --sequence "
            "default: every annotated frame)"},
+          {"method", "dino|flow",
+           "DINO's label propagation (default) or the flow-guided one "
+           "(docs/propagation.md)"},
           {"mode", "forward|bidirectional",
            "propagation direction (default forward)"},
           {"fusion", "distance|confidence",

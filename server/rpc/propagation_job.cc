@@ -46,6 +46,18 @@ absl::StatusOr<propagation::PropagateSequenceOptions> ToOptions(
       return absl::InvalidArgumentError(
           absl::StrCat("unknown propagation mode ", request.mode()));
   }
+  switch (request.method()) {
+    case v1::PROPAGATION_METHOD_UNSPECIFIED:
+    case v1::PROPAGATION_METHOD_DINO:
+      options.method = propagation::PropagationMethod::kDino;
+      break;
+    case v1::PROPAGATION_METHOD_FLOW_GUIDED:
+      options.method = propagation::PropagationMethod::kFlowGuided;
+      break;
+    default:
+      return absl::InvalidArgumentError(
+          absl::StrCat("unknown propagation method ", request.method()));
+  }
   propagation::PropagationOptions& p = options.propagation;
   TRANSEG_ASSIGN_OR_RETURN(
       options.short_side,

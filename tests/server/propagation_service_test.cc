@@ -117,11 +117,17 @@ TEST_F(PropagationServiceTest, StreamsEveryFrameInOrderAsCorePropagates) {
   auto extractor = features::BuiltinFeatureExtractor::Create();
   ASSERT_TRUE(extractor.ok());
 
-  for (v1::PropagationMode mode :
-       {v1::PROPAGATION_MODE_FORWARD, v1::PROPAGATION_MODE_BIDIRECTIONAL}) {
-    SCOPED_TRACE(v1::PropagationMode_Name(mode));
+  const std::pair<v1::PropagationMode, v1::PropagationMethod> runs[] = {
+      {v1::PROPAGATION_MODE_FORWARD, v1::PROPAGATION_METHOD_UNSPECIFIED},
+      {v1::PROPAGATION_MODE_BIDIRECTIONAL, v1::PROPAGATION_METHOD_DINO},
+      {v1::PROPAGATION_MODE_FORWARD, v1::PROPAGATION_METHOD_FLOW_GUIDED}};
+  for (const auto& [mode, method] : runs) {
+    SCOPED_TRACE(absl::StrCat(v1::PropagationMode_Name(mode), " ",
+                              v1::PropagationMethod_Name(method)));
     std::vector<v1::FrameSegmentation> results;
-    const grpc::Status status = Propagate(Request(mode, 240), &results);
+    v1::PropagateRequest request = Request(mode, 240);
+    request.set_method(method);
+    const grpc::Status status = Propagate(request, &results);
     ASSERT_TRUE(status.ok()) << status.error_message();
     ASSERT_EQ(results.size(), static_cast<size_t>(kFrames));
 
@@ -131,7 +137,12 @@ TEST_F(PropagationServiceTest, StreamsEveryFrameInOrderAsCorePropagates) {
     options.mode = mode == v1::PROPAGATION_MODE_FORWARD
                        ? propagation::PropagationMode::kForward
                        : propagation::PropagationMode::kBidirectional;
-    const fs::path out = dir_.path() / v1::PropagationMode_Name(mode);
+    options.method = method == v1::PROPAGATION_METHOD_FLOW_GUIDED
+                         ? propagation::PropagationMethod::kFlowGuided
+                         : propagation::PropagationMethod::kDino;
+    const fs::path out =
+        dir_.path() / absl::StrCat(v1::PropagationMode_Name(mode), "-",
+                                   v1::PropagationMethod_Name(method));
     auto core =
         client::PropagateFolder(frames, masks, out, **extractor, options);
     ASSERT_TRUE(core.ok()) << core.status();
@@ -369,6 +380,10 @@ TEST_F(PropagationServiceTest, BadInputsGetTheirCodes) {
              "vit_huge"};
   model.request.set_model("vit_huge");
   cases.push_back(model);
+  Case method{"unknown method", request(kSequence),
+              grpc::StatusCode::INVALID_ARGUMENT, "unknown propagation method"};
+  method.request.set_method(static_cast<v1::PropagationMethod>(9));
+  cases.push_back(method);
   cases.push_back({"no masks", request("bare"),
                    grpc::StatusCode::FAILED_PRECONDITION,
                    "no annotation masks"});
