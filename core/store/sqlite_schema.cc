@@ -1,6 +1,10 @@
 #include "core/store/sqlite_schema.h"
 
+#include <sqlite3.h>
+
+#include <chrono>
 #include <string>
+#include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "core/store/sqlite_statement.h"
@@ -107,10 +111,8 @@ absl::StatusOr<int> UserVersion(sqlite3* db) {
   return row ? static_cast<int>(q.Int(0)) : 0;
 }
 
-}  // namespace
-
-absl::Status InitSqliteSchema(sqlite3* db,
-                              const std::filesystem::path& db_path) {
+absl::Status InitSqliteSchemaOnce(sqlite3* db,
+                                  const std::filesystem::path& db_path) {
   // The schema version guards against an older binary misreading newer data.
   TRANSEG_ASSIGN_OR_RETURN(const int version, UserVersion(db));
   if (version > kSqliteSchemaVersion) {
@@ -129,6 +131,30 @@ absl::Status InitSqliteSchema(sqlite3* db,
                   "; COMMIT;");
   return SqliteExec(db, script.c_str(),
                     absl::StrCat("cannot initialise ", db_path.string()));
+}
+
+}  // namespace
+
+absl::Status InitSqliteSchema(sqlite3* db,
+                              const std::filesystem::path& db_path) {
+  // Several processes opening one fresh directory at once (the CLI's
+  // embedded server beside a server) can meet SQLITE_BUSY here without the
+  // busy handler being called: SQLite's deadlock avoidance, when one
+  // connection's read must become a write while another's is pending. The
+  // other connection is initialising the same schema, so wait a little and
+  // run it again (every statement is idempotent).
+  constexpr int kAttempts = 20;
+  for (int attempt = 1;; ++attempt) {
+    absl::Status status = InitSqliteSchemaOnce(db, db_path);
+    if (status.ok() || sqlite3_errcode(db) != SQLITE_BUSY ||
+        attempt == kAttempts) {
+      return status;
+    }
+    if (!sqlite3_get_autocommit(db)) {
+      sqlite3_exec(db, "ROLLBACK", nullptr, nullptr, nullptr);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5 * attempt));
+  }
 }
 
 }  // namespace transeg::store
