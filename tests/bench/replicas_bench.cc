@@ -46,6 +46,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <latch>
 #include <map>
 #include <memory>
@@ -309,6 +310,40 @@ void ReportCpu(benchmark::State& state, const std::vector<RunCost>& runs) {
   state.counters["load_avg"] = LoadAverage1();
 }
 
+// Runs `robot` for robots 0..kRobots-1 on threads of their own, released
+// together and timed as one run. Returns the run, or the first robot's
+// error.
+absl::StatusOr<RunCost> RunRobots(
+    const std::function<absl::Status(int robot)>& robot) {
+  std::latch start(kRobots + 1);
+  std::vector<absl::Status> results(kRobots);
+  std::vector<std::thread> robots;
+  for (int r = 0; r < kRobots; ++r) {
+    robots.emplace_back([&, r] {
+      start.arrive_and_wait();
+      results[r] = robot(r);
+    });
+  }
+  const RunMeter meter;
+  start.arrive_and_wait();
+  for (std::thread& t : robots) t.join();
+  const RunCost run = meter.Stop();
+  for (const absl::Status& result : results) {
+    if (!result.ok()) return result;
+  }
+  return run;
+}
+
+// Frames per second over `runs` of the 16 robots, and where the CPU went.
+void ReportRobotRuns(benchmark::State& state,
+                     const std::vector<RunCost>& runs) {
+  double wall = 0;
+  for (const RunCost& run : runs) wall += run.wall_s;
+  state.counters["frames_per_s"] =
+      static_cast<double>(runs.size()) * kRobots * kRobotFrames / wall;
+  ReportCpu(state, runs);
+}
+
 // 16 robots upload at once, robot r through replica r % size.
 void BM_Upload16(benchmark::State& state, StoreKind kind, int replicas) {
   std::vector<RunCost> runs;
@@ -326,47 +361,31 @@ void BM_Upload16(benchmark::State& state, StoreKind kind, int replicas) {
       // Connected before the clock starts.
       (void)clients.back()->GetSequence("no-such-sequence");
     }
-    std::latch start(kRobots + 1);
-    std::vector<absl::Status> results(kRobots);
-    std::vector<std::thread> robots;
-    for (int r = 0; r < kRobots; ++r) {
-      robots.emplace_back([&, r] {
-        start.arrive_and_wait();
-        const std::string sequence = absl::StrCat("robot-", r);
-        std::unique_ptr<client::Client::UploadStream> upload =
-            clients[r]->StartUpload();
-        for (int i = 0; i < kRobotFrames; ++i) {
-          if (!upload->Write(MakeFrame(sequence, i, RobotFrames()[r][i]))) {
-            break;
-          }
+    absl::StatusOr<RunCost> run = RunRobots([&](int r) -> absl::Status {
+      const std::string sequence = absl::StrCat("robot-", r);
+      std::unique_ptr<client::Client::UploadStream> upload =
+          clients[r]->StartUpload();
+      for (int i = 0; i < kRobotFrames; ++i) {
+        if (!upload->Write(MakeFrame(sequence, i, RobotFrames()[r][i]))) {
+          break;
         }
-        absl::StatusOr<v1::UploadSummary> summary = upload->Finish();
-        results[r] = !summary.ok() ? summary.status()
-                     : summary->frames_stored() != kRobotFrames
-                         ? absl::InternalError(absl::StrCat(
-                               "robot ", r, " stored ",
-                               summary->frames_stored(), " frames"))
-                         : absl::OkStatus();
-      });
-    }
-    const RunMeter meter;
-    start.arrive_and_wait();
-    for (std::thread& robot : robots) robot.join();
-    const RunCost run = meter.Stop();
-    state.SetIterationTime(run.wall_s);
-    runs.push_back(run);
-    for (const absl::Status& result : results) {
-      if (!result.ok()) {
-        state.SkipWithError(result.ToString().c_str());
-        return;
       }
+      absl::StatusOr<v1::UploadSummary> summary = upload->Finish();
+      return !summary.ok() ? summary.status()
+             : summary->frames_stored() != kRobotFrames
+                 ? absl::InternalError(absl::StrCat("robot ", r, " stored ",
+                                                    summary->frames_stored(),
+                                                    " frames"))
+                 : absl::OkStatus();
+    });
+    if (!run.ok()) {
+      state.SkipWithError(run.status().ToString().c_str());
+      return;
     }
+    state.SetIterationTime(run->wall_s);
+    runs.push_back(*run);
   }
-  double wall = 0;
-  for (const RunCost& run : runs) wall += run.wall_s;
-  state.counters["frames_per_s"] =
-      static_cast<double>(runs.size()) * kRobots * kRobotFrames / wall;
-  ReportCpu(state, runs);
+  ReportRobotRuns(state, runs);
 }
 
 // The same frames written straight into one Store by 16 threads.
@@ -406,43 +425,25 @@ void BM_StoreUpload16(benchmark::State& state, StoreKind kind) {
       return;
     }
     store::Store& target = **opened;
-    std::latch start(kRobots + 1);
-    std::vector<absl::Status> results(kRobots);
-    std::vector<std::thread> robots;
-    for (int r = 0; r < kRobots; ++r) {
-      robots.emplace_back([&, r] {
-        start.arrive_and_wait();
-        store::FrameUpload frame;
-        frame.sequence_id = absl::StrCat("robot-", r);
-        for (int i = 0; i < kRobotFrames; ++i) {
-          frame.index = i;
-          frame.encoded = RobotFrames()[r][i];
-          absl::StatusOr<store::PutOutcome> put = target.PutFrame(frame);
-          if (!put.ok()) {
-            results[r] = put.status();
-            return;
-          }
-        }
-      });
-    }
-    const RunMeter meter;
-    start.arrive_and_wait();
-    for (std::thread& robot : robots) robot.join();
-    const RunCost run = meter.Stop();
-    state.SetIterationTime(run.wall_s);
-    runs.push_back(run);
-    for (const absl::Status& result : results) {
-      if (!result.ok()) {
-        state.SkipWithError(result.ToString().c_str());
-        return;
+    absl::StatusOr<RunCost> run = RunRobots([&](int r) -> absl::Status {
+      store::FrameUpload frame;
+      frame.sequence_id = absl::StrCat("robot-", r);
+      for (int i = 0; i < kRobotFrames; ++i) {
+        frame.index = i;
+        frame.encoded = RobotFrames()[r][i];
+        absl::StatusOr<store::PutOutcome> put = target.PutFrame(frame);
+        if (!put.ok()) return put.status();
       }
+      return absl::OkStatus();
+    });
+    if (!run.ok()) {
+      state.SkipWithError(run.status().ToString().c_str());
+      return;
     }
+    state.SetIterationTime(run->wall_s);
+    runs.push_back(*run);
   }
-  double wall = 0;
-  for (const RunCost& run : runs) wall += run.wall_s;
-  state.counters["frames_per_s"] =
-      static_cast<double>(runs.size()) * kRobots * kRobotFrames / wall;
-  ReportCpu(state, runs);
+  ReportRobotRuns(state, runs);
 }
 
 // Uploads blackswan frames 0..kJobFrames-1 as `sequence`, with the
