@@ -1,6 +1,6 @@
 #include "core/store/job_board.h"
 
-#include "absl/strings/str_cat.h"
+#include "core/store/store.h"
 
 namespace transeg::store {
 
@@ -26,22 +26,7 @@ bool IsFinished(JobState state) {
 }
 
 absl::Status ValidateJobId(const std::string& id) {
-  constexpr size_t kMaxLength = 64;
-  if (id.empty()) return absl::InvalidArgumentError("job id is empty");
-  if (id.size() > kMaxLength) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("job id is ", id.size(), " characters long, the limit is ",
-                     kMaxLength));
-  }
-  for (char c : id) {
-    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') ||
-                    (c >= '0' && c <= '9') || c == '_' || c == '-';
-    if (!ok) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "job id '", id, "' has a character outside [A-Za-z0-9_-]"));
-    }
-  }
-  return absl::OkStatus();
+  return ValidateName("job id", id, 64, "_-");
 }
 
 }  // namespace transeg::store

@@ -20,23 +20,30 @@ std::string ShortestDouble(double value) {
 
 }  // namespace
 
-absl::Status ValidateSequenceId(const std::string& id) {
-  constexpr size_t kMaxLength = 128;
-  if (id.empty()) return absl::InvalidArgumentError("sequence id is empty");
-  if (id.size() > kMaxLength) {
+absl::Status ValidateName(absl::string_view what, const std::string& id,
+                          size_t max_length, absl::string_view punctuation) {
+  if (id.empty())
+    return absl::InvalidArgumentError(absl::StrCat(what, " is empty"));
+  if (id.size() > max_length) {
     return absl::InvalidArgumentError(
-        absl::StrCat("sequence id is ", id.size(),
-                     " characters long, the limit is ", kMaxLength));
+        absl::StrCat(what, " is ", id.size(), " characters long, the limit is ",
+                     max_length));
   }
   for (char c : id) {
     const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') ||
-                    (c >= '0' && c <= '9') || c == '.' || c == '_' || c == '-';
+                    (c >= '0' && c <= '9') ||
+                    punctuation.find(c) != absl::string_view::npos;
     if (!ok) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "sequence id '", id, "' has a character outside [A-Za-z0-9._-]"));
+      return absl::InvalidArgumentError(
+          absl::StrCat(what, " '", id, "' has a character outside [A-Za-z0-9",
+                       punctuation, "]"));
     }
   }
   return absl::OkStatus();
+}
+
+absl::Status ValidateSequenceId(const std::string& id) {
+  return ValidateName("sequence id", id, 128, "._-");
 }
 
 absl::Status ValidateIntrinsics(const CameraIntrinsics& intrinsics) {

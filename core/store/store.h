@@ -28,6 +28,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
 
 namespace transeg::store {
 
@@ -265,6 +266,12 @@ class Store {
 
 // Returns OK when `id` is a valid sequence id, INVALID_ARGUMENT saying why not.
 absl::Status ValidateSequenceId(const std::string& id);
+
+// The rule every name the store keeps follows (sequence ids, job ids): 1 to
+// `max_length` characters of [A-Za-z0-9] and `punctuation`. Returns OK, or
+// INVALID_ARGUMENT naming `what` ("sequence id") and what is wrong.
+absl::Status ValidateName(absl::string_view what, const std::string& id,
+                          size_t max_length, absl::string_view punctuation);
 
 // Returns OK when all four values are finite and fx, fy > 0,
 // INVALID_ARGUMENT saying which value is wrong otherwise.
