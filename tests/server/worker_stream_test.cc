@@ -372,13 +372,24 @@ TEST_F(WorkerStreamTest, CancelMidStreamUnblocksTheWorker) {
 
 TEST_F(WorkerStreamTest, ADeadlineCancelsABlockedWorker) {
   grpc::ClientContext context;
+  // Long enough for a loaded machine to start the call before it expires
+  // (a call that expires before its reactor exists tests nothing).
   context.set_deadline(std::chrono::system_clock::now() +
-                       std::chrono::milliseconds(500));
+                       std::chrono::seconds(3));
   auto reader = stub_->Propagate(&context, Script(1000, 1, 1 << 20));
-  // Reads nothing.
-  EXPECT_TRUE(probe_.AllDone());
+  // Reads nothing. The reactor must exist before AllDone means anything:
+  // 0 started equals 0 destroyed.
+  const absl::Time end = absl::Now() + absl::Seconds(3);
+  while (probe_.started.load() == 0 && absl::Now() < end) {
+    absl::SleepFor(absl::Milliseconds(5));
+  }
+  ASSERT_EQ(probe_.started.load(), 1) << "the call never reached the server";
+  // The client's Finish sees its own deadline, maybe before the server's
+  // worker has seen the cancellation: wait for the reactor's end after it.
   EXPECT_EQ(reader->Finish().error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);
+  EXPECT_TRUE(probe_.AllDone());
   EXPECT_EQ(probe_.send_cancelled.load(), 1);
+  EXPECT_LT(probe_.sent.load(), 1000);
 }
 
 TEST_F(WorkerStreamTest, ShutdownCancelsBlockedWorkers) {
