@@ -173,14 +173,15 @@ TEST_F(RpcMetricsTest, UnknownMethodsShareOneSeriesAndLeaveNoStreamCounted) {
 
 TEST_F(RpcMetricsTest, BrokenOffCallsAreRecordedWithTheCodeTheyEndedWith) {
   const std::string frame = testing::NoiseJpeg(64, 48, 1);
-  {  // The deadline passes mid-stream.
+  {  // The deadline passes mid-stream (2 s: long enough for a loaded
+     // machine to start the call's handler first).
     grpc::ClientContext context;
     context.set_deadline(std::chrono::system_clock::now() +
-                         std::chrono::milliseconds(500));
+                         std::chrono::seconds(2));
     v1::UploadSummary summary;
     auto writer = labelling_->UploadSequence(&context, &summary);
     ASSERT_TRUE(writer->Write(MakeFrame("broken", 0, frame)));
-    std::this_thread::sleep_for(std::chrono::milliseconds(900));
+    std::this_thread::sleep_for(std::chrono::milliseconds(2400));
     EXPECT_EQ(writer->Finish().error_code(),
               grpc::StatusCode::DEADLINE_EXCEEDED);
     AwaitSample(UploadSeries("DEADLINE_EXCEEDED"), 1);

@@ -185,13 +185,14 @@ TEST_P(JobBoardTest, ClaimsTheOldestOfTheAskedKinds) {
 // first recorded; the old owner is told to stop.
 TEST_P(JobBoardTest, ExpiredLeaseIsTakenOverAndEventsStayOnce) {
   ASSERT_TRUE(board_->Submit("job-t", "propagate", "").ok());
-  ASSERT_TRUE(board_->ClaimNext("dead", kPropagate, absl::Milliseconds(200))
-                  ->has_value());
+  // 1 s: the appends and the claim below fit in it on a loaded machine.
+  ASSERT_TRUE(
+      board_->ClaimNext("dead", kPropagate, absl::Seconds(1))->has_value());
   ASSERT_TRUE(board_->AppendEvent("job-t", "dead", 0, "first-0").ok());
   ASSERT_TRUE(board_->AppendEvent("job-t", "dead", 1, "first-1").ok());
   // Not expired yet: not claimable.
   EXPECT_FALSE(board_->ClaimNext("b", kPropagate, kLease)->has_value());
-  absl::SleepFor(absl::Milliseconds(300));
+  absl::SleepFor(absl::Milliseconds(1100));
   // Expired but unclaimed: still its owner's.
   EXPECT_TRUE(board_->Renew("job-t", "dead", absl::Milliseconds(1)).ok());
   absl::SleepFor(absl::Milliseconds(50));
