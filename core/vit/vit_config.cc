@@ -168,4 +168,19 @@ absl::StatusOr<VitConfig> InferVitConfig(const io::TensorMap& dino_named) {
   return config;
 }
 
+absl::Status CheckInterpolationSettings(const VitConfig& config) {
+  const double offset = config.interpolate_offset;
+  if (!(offset >= 0.0 && offset < 1.0)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("interpolate_offset ", offset, " is outside [0, 1)"));
+  }
+  if (config.interpolate_antialias && offset != 0.0) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "interpolate_antialias with interpolate_offset ", offset,
+        " is not supported: with antialias the offset must be 0 (as every "
+        "DINOv2 hub model with antialias has it)"));
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace transeg::vit

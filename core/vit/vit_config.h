@@ -12,6 +12,7 @@
 #include <array>
 #include <string>
 
+#include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "core/io/tensor.h"
 
@@ -73,6 +74,15 @@ struct VitConfig {
 // has a shape that fits no ViT (D not a multiple of 64, a non-square kernel,
 // a non-square position grid, no blocks).
 absl::StatusOr<VitConfig> InferVitConfig(const io::TensorMap& dino_named);
+
+// Checks the interpolation settings of `config` are ones this engine
+// computes as the official interpolate_pos_encoding does.
+// Errors: INVALID_ARGUMENT naming the setting when interpolate_offset is not
+// in [0, 1), or when interpolate_antialias is combined with a nonzero
+// offset (the official code would then resize by scale factor with
+// antialias, which is not implemented; every hub model with antialias has
+// offset 0).
+absl::Status CheckInterpolationSettings(const VitConfig& config);
 
 }  // namespace transeg::vit
 

@@ -82,7 +82,17 @@ absl::StatusOr<std::unique_ptr<VitModel>> VitModel::Load(
     const std::filesystem::path& path, const VitLoadOptions& options) {
   auto tensors = ReadWeightFile(path, options);
   if (!tensors.ok()) return tensors.status();
-  auto model = FromTensors(*std::move(tensors));
+  auto model = [&]() -> absl::StatusOr<std::unique_ptr<VitModel>> {
+    TRANSEG_ASSIGN_OR_RETURN(VitWeights weights,
+                             VitWeightsFromTensors(*std::move(tensors)));
+    if (options.interpolate_offset) {
+      weights.config.interpolate_offset = *options.interpolate_offset;
+    }
+    if (options.interpolate_antialias) {
+      weights.config.interpolate_antialias = *options.interpolate_antialias;
+    }
+    return FromWeights(std::move(weights));
+  }();
   if (!model.ok()) {
     return absl::Status(
         model.status().code(),
@@ -95,6 +105,12 @@ absl::StatusOr<std::unique_ptr<VitModel>> VitModel::FromTensors(
     io::TensorMap tensors) {
   TRANSEG_ASSIGN_OR_RETURN(VitWeights weights,
                            VitWeightsFromTensors(std::move(tensors)));
+  return FromWeights(std::move(weights));
+}
+
+absl::StatusOr<std::unique_ptr<VitModel>> VitModel::FromWeights(
+    VitWeights weights) {
+  TRANSEG_RETURN_IF_ERROR(CheckInterpolationSettings(weights.config));
   return std::unique_ptr<VitModel>(new VitModel(std::move(weights)));
 }
 

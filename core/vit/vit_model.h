@@ -77,9 +77,11 @@ struct VitOutput {
 class VitModel {
  public:
   // Reads a weight file (ReadWeightFile: .safetensors with DINO or Hugging
-  // Face names, torch .pth state_dict or full checkpoint) and builds the model.
-  // Errors: those of ReadWeightFile and VitWeightsFromTensors, each message
-  // prefixed with the path.
+  // Face names, torch .pth state_dict or full checkpoint) and builds the
+  // model, with the interpolation overrides of `options` applied to the
+  // inferred config.
+  // Errors: those of ReadWeightFile, VitWeightsFromTensors and FromWeights,
+  // each message prefixed with the path.
   static absl::StatusOr<std::unique_ptr<VitModel>> Load(
       const std::filesystem::path& path, const VitLoadOptions& options);
 
@@ -87,6 +89,12 @@ class VitModel {
   // Errors: those of VitWeightsFromTensors.
   static absl::StatusOr<std::unique_ptr<VitModel>> FromTensors(
       io::TensorMap tensors);
+
+  // Builds the model from weights whose config may have been edited (e.g.
+  // its interpolation settings).
+  // Errors: those of CheckInterpolationSettings.
+  static absl::StatusOr<std::unique_ptr<VitModel>> FromWeights(
+      VitWeights weights);
 
   // Preprocesses `image` (8-bit, 3 channels, BGR unless
   // options.preprocess.input_is_bgr is false) and runs the network.

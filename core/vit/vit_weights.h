@@ -27,6 +27,7 @@
 #define TRANSEG_CORE_VIT_VIT_WEIGHTS_H_
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -98,6 +99,12 @@ struct VitLoadOptions {
   // dict of a bare state_dict, else "teacher" (DINO's default for evaluation).
   // Ignored for safetensors.
   std::string checkpoint_key;
+  // Overrides of the interpolate_pos_encoding settings InferVitConfig infers
+  // (a model directory's model.json may state them); unset keeps the
+  // inferred value. VitModel::Load checks the result
+  // (CheckInterpolationSettings).
+  std::optional<double> interpolate_offset;
+  std::optional<bool> interpolate_antialias;
 };
 
 // Reads a weight file, choosing the reader by its first bytes: a zip archive

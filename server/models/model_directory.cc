@@ -53,6 +53,45 @@ std::string ReadSmallFile(const fs::path& path) {
   return text.str();
 }
 
+// model.json's optional "interpolate_offset" and "interpolate_antialias"
+// into source.load (ViTs only).
+absl::Status ReadInterpolationSettings(const nlohmann::json& json,
+                                       const fs::path& config,
+                                       ModelSource& source) {
+  for (const char* key : {"interpolate_offset", "interpolate_antialias"}) {
+    if (json.contains(key) && source.kind != ModelKind::kVit) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(config.string(), ": \"", key,
+                       "\" applies to ViT models only, not kind \"",
+                       ModelKindName(source.kind), "\""));
+    }
+  }
+  if (json.contains("interpolate_offset")) {
+    const nlohmann::json& offset = json["interpolate_offset"];
+    if (!offset.is_number() ||
+        !(offset.get<double>() >= 0.0 && offset.get<double>() < 1.0)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(config.string(),
+                       ": \"interpolate_offset\" must be a "
+                       "number in [0, 1), not ",
+                       offset.dump()));
+    }
+    source.load.interpolate_offset = offset.get<double>();
+  }
+  if (json.contains("interpolate_antialias")) {
+    const nlohmann::json& antialias = json["interpolate_antialias"];
+    if (!antialias.is_boolean()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(config.string(),
+                       ": \"interpolate_antialias\" must "
+                       "be true or false, not ",
+                       antialias.dump()));
+    }
+    source.load.interpolate_antialias = antialias.get<bool>();
+  }
+  return absl::OkStatus();
+}
+
 // The active version folder of <dir>/<name>/ as a source.
 absl::StatusOr<ModelSource> VersionedSource(const fs::path& folder) {
   const std::string name = folder.filename().string();
@@ -81,6 +120,7 @@ absl::StatusOr<ModelSource> VersionedSource(const fs::path& folder) {
                      .version = active,
                      .file = fs::path(),
                      .declared_patch = 0,
+                     .load = {},
                      .kind = ModelKind::kVit};
   if (const fs::path config = version_dir / "model.json"; fs::exists(config)) {
     const nlohmann::json json =
@@ -104,6 +144,7 @@ absl::StatusOr<ModelSource> VersionedSource(const fs::path& folder) {
       }
       source.declared_patch = json["patch"].get<int>();
     }
+    TRANSEG_RETURN_IF_ERROR(ReadInterpolationSettings(json, config, source));
   }
   if (source.kind == ModelKind::kSde) {
     source.file = version_dir / "sde.json";
@@ -181,6 +222,7 @@ absl::StatusOr<std::vector<ModelSource>> ScanModelDirectory(
                 .version = "",
                 .file = entry.path(),
                 .declared_patch = 0,
+                .load = {},
                 .kind = ModelKind::kVit};
     } else {
       continue;
@@ -204,7 +246,7 @@ absl::StatusOr<std::vector<ModelSource>> ScanModelDirectory(
 absl::StatusOr<std::shared_ptr<const vit::VitModel>> LoadAndCheck(
     const ModelSource& source) {
   TRANSEG_ASSIGN_OR_RETURN(std::unique_ptr<vit::VitModel> model,
-                           vit::VitModel::Load(source.file, {}));
+                           vit::VitModel::Load(source.file, source.load));
   const vit::VitConfig& config = model->config();
   auto refused = [&source](const std::string& why) {
     return SelfCheckRefusal(source, why);

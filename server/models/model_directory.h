@@ -13,7 +13,12 @@
 //   <dir>/<name>/<version>/<weights>.safetensors|.pth  version <version>
 //   <dir>/<name>/<version>/model.json   optional for a ViT: {"kind": "vit",
 //                                       "patch": 8}; checked against the
-//                                       weights
+//                                       weights; "interpolate_offset" (a
+//                                       number in [0, 1)) and
+//                                       "interpolate_antialias" (a bool)
+//                                       override what the weights imply
+//                                       for the position-embedding
+//                                       interpolation (docs/vit.md)
 //   <dir>/<name>/<version>/model.json   {"kind": "sde"}: the version is a
 //   <dir>/<name>/<version>/sde.json     depth network, sde.json its
 //                                       DepthNetworkConfig (naming the ONNX
@@ -78,6 +83,9 @@ struct ModelSource {
   std::filesystem::path file;
   // The patch size model.json declares; 0 when absent.
   int declared_patch = 0;
+  // How a ViT's weights load: model.json's interpolate_offset and
+  // interpolate_antialias, when stated.
+  vit::VitLoadOptions load;
   ModelKind kind = ModelKind::kVit;
 };
 
@@ -87,14 +95,17 @@ struct ModelSource {
 // (the path named) for a model called "builtin", two files giving one
 // name, a ViT version folder without exactly one weights file, an sde
 // version folder without sde.json, an ACTIVE file naming a missing
-// version, or a model.json that does not parse or has a kind other than
-// "vit" and "sde".
+// version, or a model.json that does not parse, has a kind other than
+// "vit" and "sde", an interpolate_offset that is no number in [0, 1), an
+// interpolate_antialias that is no bool, or either on an sde model.
 absl::StatusOr<std::vector<ModelSource>> ScanModelDirectory(
     const std::filesystem::path& model_dir);
 
-// Loads the weights of `source` and checks them on a self-check image: the
+// Loads the weights of `source` with its load options (model.json's
+// interpolation settings) and checks them on a self-check image: the
 // forward pass must succeed, give the declared patch size and only finite
-// values. Errors: those of VitModel::Load (the file named), and
+// values. Errors: those of VitModel::Load (the file named; INVALID_ARGUMENT
+// for interpolation settings CheckInterpolationSettings refuses), and
 // FAILED_PRECONDITION naming the file for a failed self-check.
 absl::StatusOr<std::shared_ptr<const vit::VitModel>> LoadAndCheck(
     const ModelSource& source);
@@ -159,10 +170,9 @@ class ServedModels {
   const std::map<std::string, ServedSde>& sdes() const { return sdes_; }
 
  private:
-  ServedModels(
-      std::shared_ptr<const features::BuiltinFeatureExtractor> builtin,
-      std::map<std::string, ServedVit> vits,
-      std::map<std::string, ServedSde> sdes, bool loading)
+  ServedModels(std::shared_ptr<const features::BuiltinFeatureExtractor> builtin,
+               std::map<std::string, ServedVit> vits,
+               std::map<std::string, ServedSde> sdes, bool loading)
       : builtin_(std::move(builtin)),
         vits_(std::move(vits)),
         sdes_(std::move(sdes)),

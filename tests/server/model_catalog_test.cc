@@ -4,9 +4,12 @@
 #include <functional>
 #include <string>
 
+#include "core/vit/vit_model.h"
+#include "core/vit/vit_weights.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "nlohmann/json.hpp"
+#include "opencv2/core.hpp"
 #include "tests/testing/sample_data.h"
 
 namespace transeg::server {
@@ -162,6 +165,80 @@ TEST_F(ModelCatalogTest, ABadVersionIsRefusedAndThePreviousKeepsServing) {
   EXPECT_EQ(catalog.States()[0].refused_version, "");
 }
 
+TEST_F(ModelCatalogTest, ModelJsonInterpolationSettingsOverrideTheInferred) {
+  // The DINOv2-with-registers test model infers offset 0 with antialias;
+  // its model.json states the settings of the models without registers.
+  const fs::path weights = "tests/testdata/vit/mini2_reg_hf.safetensors";
+  fs::create_directories(dir_ / "reg" / "1");
+  fs::copy_file(weights, dir_ / "reg" / "1" / "model.safetensors");
+  std::ofstream(dir_ / "reg" / "1" / "model.json")
+      << R"({"interpolate_offset": 0.1, "interpolate_antialias": false})";
+  ModelCatalog catalog(dir_);
+  ASSERT_TRUE(catalog.Reload().ok());
+  absl::StatusOr<const ServedVit*> served = catalog.Current()->FindVit("reg");
+  ASSERT_TRUE(served.ok()) << served.status();
+  const vit::VitModel& model = *(*served)->model;
+  EXPECT_EQ(model.config().interpolate_offset, 0.1);
+  EXPECT_FALSE(model.config().interpolate_antialias);
+
+  // The same weights with the settings set on their config directly, and
+  // as inferred.
+  absl::StatusOr<io::TensorMap> tensors = vit::ReadWeightFile(weights, {});
+  ASSERT_TRUE(tensors.ok()) << tensors.status();
+  absl::StatusOr<vit::VitWeights> direct_weights =
+      vit::VitWeightsFromTensors(*std::move(tensors));
+  ASSERT_TRUE(direct_weights.ok()) << direct_weights.status();
+  direct_weights->config.interpolate_offset = 0.1;
+  direct_weights->config.interpolate_antialias = false;
+  absl::StatusOr<std::unique_ptr<vit::VitModel>> direct =
+      vit::VitModel::FromWeights(*std::move(direct_weights));
+  ASSERT_TRUE(direct.ok()) << direct.status();
+  absl::StatusOr<std::unique_ptr<vit::VitModel>> inferred =
+      vit::VitModel::Load(weights, {});
+  ASSERT_TRUE(inferred.ok()) << inferred.status();
+  EXPECT_TRUE((*inferred)->config().interpolate_antialias);
+
+  // 5 x 7 patches of 14: the position embedding is interpolated.
+  cv::Mat image(70, 98, CV_8UC3);
+  cv::RNG(17).fill(image, cv::RNG::UNIFORM, 0, 256);
+  absl::StatusOr<vit::VitOutput> out = model.Forward(image, {});
+  absl::StatusOr<vit::VitOutput> expected = (*direct)->Forward(image, {});
+  absl::StatusOr<vit::VitOutput> as_inferred = (*inferred)->Forward(image, {});
+  ASSERT_TRUE(out.ok() && expected.ok() && as_inferred.ok());
+  ASSERT_EQ(out->grid_h * out->grid_w, 35);
+  EXPECT_EQ(out->patch_tokens, expected->patch_tokens);
+  EXPECT_EQ(out->cls_token, expected->cls_token);
+  EXPECT_EQ(out->register_tokens, expected->register_tokens);
+  EXPECT_GT(
+      (out->patch_tokens - as_inferred->patch_tokens).cwiseAbs().maxCoeff(),
+      1e-3f);
+}
+
+TEST_F(ModelCatalogTest, AnUnsupportedInterpolationIsRefused) {
+  AddVersion("1");
+  ModelCatalog catalog(dir_);
+  ASSERT_TRUE(catalog.Reload().ok());
+  // DINO infers offset 0.1; antialias needs offset 0.
+  AddVersion("2");
+  std::ofstream(dir_ / "mini" / "2" / "model.json")
+      << R"({"interpolate_antialias": true})";
+  absl::Status reloaded = catalog.Reload();
+  EXPECT_EQ(reloaded.code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string(reloaded.message()),
+              HasSubstr("interpolate_antialias with interpolate_offset 0.1 is "
+                        "not supported"));
+  EXPECT_EQ(Served(catalog), "mini@1");
+  // Stating both serves it.
+  AddVersion("3");
+  std::ofstream(dir_ / "mini" / "3" / "model.json")
+      << R"({"interpolate_offset": 0, "interpolate_antialias": true})";
+  EXPECT_TRUE(catalog.Reload().ok());
+  EXPECT_EQ(Served(catalog), "mini@3");
+  EXPECT_TRUE((*catalog.Current()->FindVit("mini"))
+                  ->model->config()
+                  .interpolate_antialias);
+}
+
 TEST_F(ModelCatalogTest, LayoutErrorsChangeNothing) {
   AddVersion("1");
   ModelCatalog catalog(dir_);
@@ -181,6 +258,31 @@ TEST_F(ModelCatalogTest, LayoutErrorsChangeNothing) {
        [&] { fs::remove(v1 / "model.json"); }, "kind \"onnx\""},
       {[&] { std::ofstream(v1 / "model.json") << R"({"kind": "sde"})"; },
        [&] { fs::remove(v1 / "model.json"); }, "without sde.json"},
+      {[&] {
+         std::ofstream(v1 / "model.json") << R"({"interpolate_offset": 1})";
+       },
+       [&] { fs::remove(v1 / "model.json"); },
+       "\"interpolate_offset\" must be a number in [0, 1), not 1"},
+      {[&] {
+         std::ofstream(v1 / "model.json") << R"({"interpolate_offset": -0.1})";
+       },
+       [&] { fs::remove(v1 / "model.json"); }, "not -0.1"},
+      {[&] {
+         std::ofstream(v1 / "model.json") << R"({"interpolate_offset": "0.1"})";
+       },
+       [&] { fs::remove(v1 / "model.json"); }, "not \"0.1\""},
+      {[&] {
+         std::ofstream(v1 / "model.json")
+             << R"({"interpolate_antialias": "yes"})";
+       },
+       [&] { fs::remove(v1 / "model.json"); },
+       "\"interpolate_antialias\" must be true or false"},
+      {[&] {
+         std::ofstream(v1 / "model.json")
+             << R"({"kind": "sde", "interpolate_antialias": true})";
+       },
+       [&] { fs::remove(v1 / "model.json"); },
+       "\"interpolate_antialias\" applies to ViT models only"},
       {[&] { fs::copy_file(kMiniVit, dir_ / "mini.safetensors"); },
        [&] { fs::remove(dir_ / "mini.safetensors"); },
        "both give the model name"},

@@ -1,6 +1,8 @@
 // File: tests/core/vit/vit_config_test.cc
 #include "core/vit/vit_config.h"
 
+#include <cmath>
+
 #include "absl/strings/str_cat.h"
 #include "core/vit/preprocess.h"
 #include "gtest/gtest.h"
@@ -79,6 +81,26 @@ TEST(VitConfigTest, RejectsHugeBlockIndex) {
   io::TensorMap w = testing::DeterministicWeights(1, 64, 1, 8, 8);
   w["blocks.99999999999.norm1.weight"] = w.at("blocks.0.norm1.weight");
   EXPECT_EQ(InferVitConfig(w).status().code(),
+            absl::StatusCode::kInvalidArgument);
+}
+
+TEST(VitConfigTest, InterpolationSettingsAreChecked) {
+  VitConfig config;  // DINO's offset 0.1 without antialias
+  EXPECT_TRUE(CheckInterpolationSettings(config).ok());
+  config.interpolate_offset = 0.0;
+  config.interpolate_antialias = true;  // DINOv2 with registers
+  EXPECT_TRUE(CheckInterpolationSettings(config).ok());
+  for (double offset : {-0.1, 1.0, std::nan("")}) {
+    config.interpolate_offset = offset;
+    config.interpolate_antialias = false;
+    const absl::Status status = CheckInterpolationSettings(config);
+    EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument) << offset;
+    EXPECT_NE(status.message().find("outside [0, 1)"), absl::string_view::npos)
+        << status;
+  }
+  config.interpolate_offset = 0.1;
+  config.interpolate_antialias = true;
+  EXPECT_EQ(CheckInterpolationSettings(config).code(),
             absl::StatusCode::kInvalidArgument);
 }
 
