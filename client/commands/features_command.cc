@@ -36,9 +36,11 @@ int RunFeatures(const std::vector<std::string>& args) {
           {"image", "IMG",
            "JPEG/PNG image, used at its size cropped to the patch grid"},
           {"out", "DIR",
-           "writes patch_tokens.npy, cls_token.npy (and attention.npy)"},
+           "writes patch_tokens.npy, cls_token.npy, register_tokens.npy "
+           "(DINOv2 with registers) and with --attention attention.npy"},
           {"attention", "",
-           "also write the last block's attention [heads, 1+N, 1+N]"},
+           "also write the last block's attention [heads, T, T], T = 1+R+N "
+           "tokens [CLS, registers, patches]"},
           {"resize", "HxW", "resize bilinearly to H x W first"},
           ThreadsFlagSpec("threads for the forward pass"),
       }};

@@ -224,6 +224,18 @@ absl::StatusOr<cv::Mat> ReadImageFile(const std::filesystem::path& path) {
   return image;
 }
 
+absl::StatusOr<std::string> EncodePng(const cv::Mat& image) {
+  std::vector<uchar> bytes;
+  bool encoded = false;
+  try {
+    encoded = !image.empty() && cv::imencode(".png", image, bytes);
+  } catch (const cv::Exception& e) {
+    return absl::InternalError(absl::StrCat("PNG encoding failed: ", e.what()));
+  }
+  if (!encoded) return absl::InternalError("PNG encoding failed");
+  return std::string(bytes.begin(), bytes.end());
+}
+
 absl::Status WritePng(const std::filesystem::path& path, const cv::Mat& image) {
   bool written = false;
   try {

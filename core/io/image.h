@@ -57,6 +57,11 @@ absl::StatusOr<cv::Size> DeclaredImageSize(std::string_view bytes);
 absl::StatusOr<cv::Mat> DecodeImage(std::string_view bytes,
                                     int64_t max_pixels = kMaxImagePixels);
 
+// An 8-bit image (BGR, or one channel) encoded as PNG (OpenCV's default
+// compression), the bytes WritePng writes.
+// Errors: INTERNAL when OpenCV cannot encode it (e.g. an empty image).
+absl::StatusOr<std::string> EncodePng(const cv::Mat& image);
+
 // Writes an 8-bit image (BGR, or one channel) as PNG, replacing the file.
 // Errors: INTERNAL naming the file when it cannot be written.
 absl::Status WritePng(const std::filesystem::path& path, const cv::Mat& image);

@@ -133,6 +133,42 @@ std::vector<uint8_t> KeepMassMask(const std::vector<float>& values,
   return mask;
 }
 
+absl::StatusOr<AttentionFigures> RenderAttentionFigures(
+    const VitOutput& out, const VitConfig& config, const cv::Mat& bgr_image,
+    const AttentionMapsOptions& options) {
+  AttentionFigures result;
+  TRANSEG_ASSIGN_OR_RETURN(result.cls,
+                           ClsAttentionOf(out, config.num_register_tokens));
+  const ClsAttention& cls = result.cls;
+  // The maps are drawn over the frame at its own size; the network saw it
+  // resized when asked.
+  const FeaturesOptions& features = options.features;
+  const cv::Size input =
+      features.resize_height > 0 || features.resize_width > 0
+          ? cv::Size(features.resize_width, features.resize_height)
+          : bgr_image.size();
+  const int p = config.patch_size;
+  for (size_t k = 0; k < cls.maps.size(); ++k) {
+    AttentionFigure figure;
+    figure.name = k + 1 == cls.maps.size() ? "mean" : absl::StrCat("head", k);
+    const cv::Mat values = UpsampleNearest(cls.maps[k], cls.grid_h, cls.grid_w,
+                                           p, input, bgr_image.size());
+    TRANSEG_ASSIGN_OR_RETURN(figure.heatmap_png,
+                             io::EncodePng(Heatmap(values, bgr_image)));
+    std::vector<float> mask_values;
+    for (uint8_t m : KeepMassMask(cls.maps[k], options.keep_mass)) {
+      mask_values.push_back(m != 0 ? 255.0f : 0.0f);
+    }
+    cv::Mat mask;
+    UpsampleNearest(mask_values, cls.grid_h, cls.grid_w, p, input,
+                    bgr_image.size())
+        .convertTo(mask, CV_8UC1);
+    TRANSEG_ASSIGN_OR_RETURN(figure.mask_png, io::EncodePng(mask));
+    result.figures.push_back(std::move(figure));
+  }
+  return result;
+}
+
 absl::Status WriteAttentionMaps(const VitModel& model, const cv::Mat& bgr_image,
                                 const AttentionMapsOptions& options,
                                 const std::filesystem::path& out_dir) {
@@ -142,9 +178,10 @@ absl::Status WriteAttentionMaps(const VitModel& model, const cv::Mat& bgr_image,
       VitOutput out,
       model.Forward(bgr_image, FeaturesForwardOptions(features)));
   TRANSEG_ASSIGN_OR_RETURN(
-      ClsAttention cls,
-      ClsAttentionOf(out, model.config().num_register_tokens));
+      const AttentionFigures rendered,
+      RenderAttentionFigures(out, model.config(), bgr_image, options));
   TRANSEG_RETURN_IF_ERROR(io::CreateDirectories(out_dir));
+  const ClsAttention& cls = rendered.cls;
   const int n = cls.grid_h * cls.grid_w;
   std::vector<float> all;
   all.reserve(cls.maps.size() * n);
@@ -155,29 +192,11 @@ absl::Status WriteAttentionMaps(const VitModel& model, const cv::Mat& bgr_image,
       out_dir / "cls_attention.npy",
       {static_cast<int64_t>(cls.maps.size()), cls.grid_h, cls.grid_w},
       all.data()));
-  // The maps are drawn over the frame at its own size; the network saw it
-  // resized when asked.
-  const cv::Size input =
-      features.resize_height > 0 || features.resize_width > 0
-          ? cv::Size(features.resize_width, features.resize_height)
-          : bgr_image.size();
-  const int p = model.config().patch_size;
-  for (size_t k = 0; k < cls.maps.size(); ++k) {
-    const std::string stem =
-        k + 1 == cls.maps.size() ? "mean" : absl::StrCat("head", k);
-    const cv::Mat values = UpsampleNearest(cls.maps[k], cls.grid_h, cls.grid_w,
-                                           p, input, bgr_image.size());
-    TRANSEG_RETURN_IF_ERROR(
-        io::WritePng(out_dir / (stem + ".png"), Heatmap(values, bgr_image)));
-    std::vector<float> mask_values;
-    for (uint8_t m : KeepMassMask(cls.maps[k], options.keep_mass)) {
-      mask_values.push_back(m != 0 ? 255.0f : 0.0f);
-    }
-    cv::Mat mask;
-    UpsampleNearest(mask_values, cls.grid_h, cls.grid_w, p, input,
-                    bgr_image.size())
-        .convertTo(mask, CV_8UC1);
-    TRANSEG_RETURN_IF_ERROR(io::WritePng(out_dir / (stem + "_mask.png"), mask));
+  for (const AttentionFigure& figure : rendered.figures) {
+    TRANSEG_RETURN_IF_ERROR(io::WriteFileBytes(out_dir / (figure.name + ".png"),
+                                               figure.heatmap_png));
+    TRANSEG_RETURN_IF_ERROR(io::WriteFileBytes(
+        out_dir / (figure.name + "_mask.png"), figure.mask_png));
   }
   return absl::OkStatus();
 }

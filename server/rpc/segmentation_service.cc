@@ -11,6 +11,7 @@
 #include "core/io/image.h"
 #include "core/util/elapsed.h"
 #include "core/util/status_macros.h"
+#include "core/vit/attention_maps.h"
 #include "core/vit/features_export.h"
 #include "opencv2/imgproc.hpp"
 #include "proto/grpc_status.h"
@@ -60,9 +61,10 @@ absl::Status SegmentationService::Features(
                              models->FindVit(request.model()));
     vit = served->model.get();
     name = served->label;
-  } else if (request.attention()) {
+  } else if (request.attention() || request.attention_maps()) {
     return absl::InvalidArgumentError(
-        "attention needs a ViT model; the builtin extractor has none");
+        absl::StrCat(request.attention() ? "attention" : "attention_maps",
+                     " needs a ViT model; the builtin extractor has none"));
   }
   TRANSEG_ASSIGN_OR_RETURN(
       cv::Mat bgr, io::DecodeImage(request.image(), live_.max_frame_pixels));
@@ -84,8 +86,10 @@ absl::Status SegmentationService::Features(
     SetTensor({map.global.size()}, map.global.data(), out->mutable_cls_token());
   } else {
     // As `transeg features` (vit::WriteFeatures): ImageNet normalisation.
-    vit::FeaturesOptions features;
-    features.attention = request.attention();
+    // The figures come from the same forward pass as the tensors.
+    vit::AttentionMapsOptions maps;
+    vit::FeaturesOptions& features = maps.features;
+    features.attention = request.attention() || request.attention_maps();
     features.resize_height = height;  // 0 x 0 without a resize
     features.resize_width = width;
     TRANSEG_ASSIGN_OR_RETURN(
@@ -98,10 +102,28 @@ absl::Status SegmentationService::Features(
               result.patch_tokens.data(), out->mutable_patch_tokens());
     SetTensor({result.cls_token.size()}, result.cls_token.data(),
               out->mutable_cls_token());
-    if (result.attention) {
+    if (result.register_tokens.rows() > 0) {
+      SetTensor({result.register_tokens.rows(), result.register_tokens.cols()},
+                result.register_tokens.data(), out->mutable_register_tokens());
+    }
+    if (request.attention()) {
       const vit::AttentionMaps& a = *result.attention;
       SetTensor({a.num_heads, a.num_tokens, a.num_tokens}, a.values.data(),
                 out->mutable_attention());
+    }
+    if (request.attention_maps()) {
+      TRANSEG_ASSIGN_OR_RETURN(
+          const vit::AttentionFigures rendered,
+          vit::RenderAttentionFigures(result, vit->config(), bgr, maps));
+      for (size_t k = 0; k < rendered.figures.size(); ++k) {
+        const vit::AttentionFigure& figure = rendered.figures[k];
+        v1::AttentionMap* map = out->add_attention_maps();
+        map->set_name(figure.name);
+        map->set_head(k + 1 == rendered.figures.size() ? -1
+                                                       : static_cast<int>(k));
+        map->set_heatmap_png(figure.heatmap_png);
+        map->set_mask_png(figure.mask_png);
+      }
     }
   }
   // gRPC would refuse the send with a bare RESOURCE_EXHAUSTED; say why.
@@ -111,7 +133,8 @@ absl::Status SegmentationService::Features(
     return absl::ResourceExhaustedError(absl::StrCat(
         "the features are ", bytes, " bytes, over the server's ",
         max_response_bytes_,
-        "-byte message limit; ask for a smaller resize or no attention"));
+        "-byte message limit; ask for a smaller resize, or no attention or "
+        "attention maps"));
   }
   return absl::OkStatus();
 }

@@ -19,6 +19,8 @@
 #include "core/features/builtin_feature_extractor.h"
 #include "core/io/file.h"
 #include "core/io/image.h"
+#include "core/vit/attention_maps.h"
+#include "core/vit/features_export.h"
 #include "core/vit/vit_model.h"
 #include "gmock/gmock.h"
 #include "grpcpp/grpcpp.h"
@@ -121,14 +123,16 @@ class SegmentationServiceTest : public ::testing::Test {
         server_->target(), grpc::InsecureChannelCredentials()));
   }
 
-  // Copies the mini ViT into a model directory as "mini" and restarts.
-  fs::path StartServerWithMiniVit() {
+  // Copies `weights` into a model directory as "<name>.safetensors" and
+  // restarts; returns the copy.
+  fs::path StartServerWithVit(const fs::path& weights = kMiniVit,
+                              const std::string& name = "mini") {
     const fs::path dir = data_dir_.path() / "models";
     fs::create_directories(dir);
-    fs::copy_file(kMiniVit, dir / "mini.safetensors",
-                  fs::copy_options::overwrite_existing);
+    const fs::path copy = dir / (name + ".safetensors");
+    fs::copy_file(weights, copy, fs::copy_options::overwrite_existing);
     StartServer(dir);
-    return dir / "mini.safetensors";
+    return copy;
   }
 
   grpc::Status Score(const v1::ScoreRequest& request, v1::ScoreReport* report) {
@@ -361,7 +365,7 @@ TEST_F(SegmentationServiceTest, BuiltinFeaturesOfARealFrame) {
 
 TEST_F(SegmentationServiceTest, VitFeaturesEqualVitModelForward) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
-  const fs::path weights = StartServerWithMiniVit();
+  const fs::path weights = StartServerWithVit();
   absl::StatusOr<std::string> jpeg =
       io::ReadFileBytes(data / "davis2016/JPEGImages/480p/blackswan/00010.jpg");
   ASSERT_TRUE(jpeg.ok()) << jpeg.status();
@@ -406,10 +410,116 @@ TEST_F(SegmentationServiceTest, VitFeaturesEqualVitModelForward) {
             Bytes(expected->cls_token.data(), expected->cls_token.size()));
   EXPECT_EQ(response.attention().data(),
             Bytes(a.values.data(), a.values.size()));
+  // DINO has no registers; no figures were asked for.
+  EXPECT_TRUE(response.register_tokens().shape().empty());
+  EXPECT_TRUE(response.register_tokens().data().empty());
+  EXPECT_EQ(response.attention_maps_size(), 0);
+}
+
+// The DINOv2-with-registers test model on a DAVIS frame: the registers equal
+// core's forward pass, the attention covers [CLS, registers, patches], and
+// the figures are byte for byte the files `transeg attention` writes
+// (vit::WriteAttentionMaps) for the same image, model and resize.
+TEST_F(SegmentationServiceTest, VitRegistersAndAttentionMapsEqualCore) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const fs::path weights =
+      StartServerWithVit("tests/testdata/vit/mini2_reg_hf.safetensors", "reg");
+  absl::StatusOr<std::string> jpeg =
+      io::ReadFileBytes(data / "davis2016/JPEGImages/480p/blackswan/00010.jpg");
+  ASSERT_TRUE(jpeg.ok()) << jpeg.status();
+  absl::StatusOr<std::unique_ptr<vit::VitModel>> model =
+      vit::VitModel::Load(weights, {});
+  ASSERT_TRUE(model.ok()) << model.status();
+  const int registers = (*model)->config().num_register_tokens;
+  ASSERT_EQ(registers, 4);
+  absl::StatusOr<cv::Mat> bgr = io::DecodeImage(*jpeg);
+  ASSERT_TRUE(bgr.ok());
+  vit::AttentionMapsOptions maps;
+  maps.features.resize_height = 98;  // 7 x 12 patches of 14
+  maps.features.resize_width = 168;
+  vit::FeaturesOptions features = maps.features;
+  features.attention = true;
+  absl::StatusOr<vit::VitOutput> expected =
+      (*model)->Forward(*bgr, vit::FeaturesForwardOptions(features));
+  ASSERT_TRUE(expected.ok()) << expected.status();
+  testing::ScopedTempDir files;
+  ASSERT_TRUE(vit::WriteAttentionMaps(**model, *bgr, maps, files.path()).ok());
+
+  v1::ExtractFeaturesRequest request;
+  request.set_image(*jpeg);
+  request.set_model("reg");
+  request.set_attention(true);
+  request.set_attention_maps(true);
+  request.set_resize_height(98);
+  request.set_resize_width(168);
+  v1::ExtractFeaturesResponse response;
+  const grpc::Status status = Extract(request, &response);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  const int64_t dim = (*model)->config().embed_dim;
+  const int64_t n = 7 * 12;
+  EXPECT_EQ(response.grid_height(), 7);
+  EXPECT_EQ(response.grid_width(), 12);
+  EXPECT_THAT(Shape(response.register_tokens()), ElementsAre(registers, dim));
+  EXPECT_EQ(response.register_tokens().data(),
+            Bytes(expected->register_tokens.data(),
+                  expected->register_tokens.size()));
+  EXPECT_EQ(
+      response.patch_tokens().data(),
+      Bytes(expected->patch_tokens.data(), expected->patch_tokens.size()));
+  const int heads = (*model)->config().num_heads;
+  EXPECT_THAT(Shape(response.attention()),
+              ElementsAre(heads, 1 + registers + n, 1 + registers + n));
+
+  ASSERT_EQ(response.attention_maps_size(), heads + 1);
+  for (int k = 0; k <= heads; ++k) {
+    const v1::AttentionMap& map = response.attention_maps(k);
+    const std::string name = k == heads ? "mean" : absl::StrFormat("head%d", k);
+    EXPECT_EQ(map.name(), name);
+    EXPECT_EQ(map.head(), k == heads ? -1 : k);
+    absl::StatusOr<std::string> heatmap =
+        io::ReadFileBytes(files.path() / (name + ".png"));
+    absl::StatusOr<std::string> mask =
+        io::ReadFileBytes(files.path() / (name + "_mask.png"));
+    ASSERT_TRUE(heatmap.ok() && mask.ok()) << name;
+    EXPECT_TRUE(map.heatmap_png() == *heatmap) << name;
+    EXPECT_TRUE(map.mask_png() == *mask) << name;
+    // At the frame's size, not the network's.
+    absl::StatusOr<cv::Mat> shown = io::DecodeImage(map.heatmap_png());
+    ASSERT_TRUE(shown.ok()) << name;
+    EXPECT_EQ(shown->size(), bgr->size()) << name;
+  }
+}
+
+TEST_F(SegmentationServiceTest, AttentionMapsNeedAViTAndAPatch) {
+  StartServerWithVit();
+  const std::string png =
+      GreyPng(Ids(64, 48, std::vector<uint8_t>(64 * 48, 7)));
+  v1::ExtractFeaturesRequest request;
+  request.set_model("builtin");
+  request.set_image(png);
+  request.set_attention_maps(true);
+  v1::ExtractFeaturesResponse response;
+  grpc::Status status = Extract(request, &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_THAT(status.error_message(),
+              HasSubstr("attention_maps needs a ViT model"));
+  // Smaller than the mini ViT's patch of 8.
+  request.set_model("mini");
+  request.set_image(GreyPng(Ids(4, 4, std::vector<uint8_t>(16, 7))));
+  status = Extract(request, &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT)
+      << status.error_message();
+  EXPECT_EQ(response.attention_maps_size(), 0);
+  // Without attention the figures still come, and no attention tensor.
+  request.set_image(png);
+  status = Extract(request, &response);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  EXPECT_TRUE(response.attention().shape().empty());
+  EXPECT_EQ(response.attention_maps_size(), 2);  // one head, the mean
 }
 
 TEST_F(SegmentationServiceTest, BadFeatureRequestsGetTheirCodes) {
-  StartServerWithMiniVit();
+  StartServerWithVit();
   const std::string png = GreyPng(Ids(4, 4, std::vector<uint8_t>(16, 7)));
   const std::string jpeg = testing::NoiseJpeg(64, 48, 3);
   struct Case {
