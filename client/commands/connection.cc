@@ -84,6 +84,9 @@ std::vector<FlagSpec> ConnectionFlags() {
        "server to talk to (default: an embedded server)"},
       {"data-dir", "DIR",
        "embedded server's store (default: $XDG_DATA_HOME/transeg)"},
+      {"model-dir", "DIR",
+       "embedded server's model directory, as transeg-server --model_dir "
+       "(default: none, builtin only)"},
       {"tls-ca", "FILE",
        "PEM CA of the server certificate; turns TLS on (with --server)"},
       {"tls-cert", "FILE", "PEM client certificate for mTLS (with --tls-key)"},
@@ -103,8 +106,9 @@ absl::StatusOr<Connection> OpenConnection(const CommandLine& line) {
     const std::filesystem::path data_dir =
         line.Has("data-dir") ? std::filesystem::path(line.Get("data-dir"))
                              : DefaultDataDir();
-    TRANSEG_ASSIGN_OR_RETURN(connection.embedded,
-                             EmbeddedServer::Start(data_dir));
+    TRANSEG_ASSIGN_OR_RETURN(
+        connection.embedded,
+        EmbeddedServer::Start(data_dir, line.Get("model-dir")));
     target = connection.embedded->target();
   } else {
     TRANSEG_ASSIGN_OR_RETURN(options.credentials,

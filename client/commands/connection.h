@@ -2,7 +2,8 @@
 //
 // How a CLI command reaches a server: --server HOST:PORT dials a remote one;
 // without it an EmbeddedServer is started over --data-dir (default
-// DefaultDataDir()). With --server, --tls-ca turns TLS on (--tls-cert and
+// DefaultDataDir()) serving the models of --model-dir (default none). With
+// --server, --tls-ca turns TLS on (--tls-cert and
 // --tls-key add a client certificate for mTLS, --tls-server-name overrides
 // the name checked in the server certificate) and --token (or $TRANSEG_TOKEN)
 // sends "authorization: Bearer <token>" on every call: over TLS, or over
@@ -15,8 +16,8 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "client/rpc/client.h"
 #include "client/commands/command_line.h"
+#include "client/rpc/client.h"
 #include "client/rpc/embedded_server.h"
 
 namespace transeg::client {

@@ -9,8 +9,11 @@
 //      scoring (SubmitMasks, kind GROUND_TRUTH, what CI does),
 //   4. propagates the masks to every frame (Propagate),
 //   5. scores the stored results against the ground truth (Score),
-// then downloads the stored results (GetSegmentation) and writes an HTML
-// report (client/io/demo_report.h), printing where it is.
+// then downloads the stored results (GetSegmentation) and, when --model
+// names a ViT of the server's model directory (--model-dir for the
+// embedded server), fetches the attention figures of the first keyframe
+// (ExtractFeatures, attention_maps), and writes an HTML report
+// (client/io/demo_report.h), printing where it is.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -28,6 +31,7 @@
 #include "client/rpc/uploader.h"
 #include "core/data/ontology.h"
 #include "core/data/synthetic.h"
+#include "core/io/file.h"
 #include "core/io/image.h"
 #include "core/util/elapsed.h"
 #include "core/util/status_macros.h"
@@ -124,9 +128,53 @@ absl::Status SubmitLabels(Client& client, const DemoInput& input,
   return absl::OkStatus();
 }
 
+// Whether the server serves `model` as a ViT (ListModels' kind "vit").
+// Errors: those of ListModels; NOT_FOUND when the server has no model of
+// that name (the message lists the ones it has).
+absl::StatusOr<bool> ServesVit(Client& client, const std::string& model) {
+  TRANSEG_ASSIGN_OR_RETURN(const v1::ModelList list, client.ListModels());
+  std::string names;
+  for (const v1::ModelInfo& info : list.models()) {
+    if (info.name() == model) return info.kind() == "vit";
+    absl::StrAppend(&names, names.empty() ? "" : ", ", info.name());
+  }
+  return absl::NotFoundError(
+      absl::StrCat("the server has no model \"", model, "\"; it has: ", names));
+}
+
+// The mean attention figures of frame `index` of `input` from `model`
+// (ExtractFeatures with attention_maps, the frame at its own size).
+absl::StatusOr<DemoAttentionFigures> FetchAttention(Client& client,
+                                                    const DemoInput& input,
+                                                    int64_t index,
+                                                    const std::string& model) {
+  v1::ExtractFeaturesRequest request;
+  TRANSEG_ASSIGN_OR_RETURN(*request.mutable_image(),
+                           io::ReadFileBytes(input.frames[index]));
+  request.set_model(model);
+  request.set_attention_maps(true);
+  TRANSEG_ASSIGN_OR_RETURN(v1::ExtractFeaturesResponse response,
+                           client.ExtractFeatures(request));
+  for (v1::AttentionMap& map : *response.mutable_attention_maps()) {
+    if (map.name() != "mean") continue;
+    return DemoAttentionFigures{
+        .frame = index,
+        .model = response.model(),
+        .heatmap_png = std::move(*map.mutable_heatmap_png()),
+        .mask_png = std::move(*map.mutable_mask_png())};
+  }
+  return absl::DataLossError(
+      absl::StrCat("ExtractFeatures of ", input.sequence_id, "/", index,
+                   " returned no \"mean\" attention map"));
+}
+
 // Runs the whole loop on one sequence and gathers what the report shows.
+// `model` propagates; when `model_is_vit` the report also shows its
+// attention figures of the first keyframe.
 absl::StatusOr<DemoSequenceResult> RunLoop(Client& client,
                                            const DemoInput& input, int budget,
+                                           const std::string& model,
+                                           bool model_is_vit,
                                            bool show_progress,
                                            std::vector<StageTiming>& timings) {
   const std::string& id = input.sequence_id;
@@ -199,6 +247,7 @@ absl::StatusOr<DemoSequenceResult> RunLoop(Client& client,
   TRANSEG_RETURN_IF_ERROR(Timed(absl::StrCat(id, ": propagate"), timings, [&] {
     v1::PropagateRequest request;
     request.set_sequence_id(id);
+    request.set_model(model);
     request.set_mode(v1::PROPAGATION_MODE_BIDIRECTIONAL);
     ProgressBar progress(absl::StrCat("propagate ", id), n);
     TRANSEG_RETURN_IF_ERROR(
@@ -256,6 +305,17 @@ absl::StatusOr<DemoSequenceResult> RunLoop(Client& client,
           absl::StrCat("the server stored no result for frame ", id, "/", i));
     }
     result.frames.push_back(std::move(frame));
+  }
+  if (model_is_vit) {
+    const int64_t shown = result.keyframes.empty() ? 0 : result.keyframes[0];
+    std::printf("[%s] attention maps of frame %lld (%s)\n", id.c_str(),
+                static_cast<long long>(shown), model.c_str());
+    TRANSEG_RETURN_IF_ERROR(
+        Timed(absl::StrCat(id, ": attention maps"), timings, [&] {
+          TRANSEG_ASSIGN_OR_RETURN(result.attention,
+                                   FetchAttention(client, input, shown, model));
+          return absl::OkStatus();
+        }));
   }
   return result;
 }
@@ -332,13 +392,19 @@ absl::Status Demo(const CommandLine& line) {
   std::printf("server: %s\n", connection.embedded
                                   ? "embedded (this process, real gRPC)"
                                   : line.Get("server").c_str());
+  const std::string model = line.Get("model", "builtin");
+  bool model_is_vit = false;
+  if (model != "builtin") {
+    TRANSEG_ASSIGN_OR_RETURN(model_is_vit,
+                             ServesVit(*connection.client, model));
+  }
   std::vector<StageTiming> timings;
   std::vector<DemoSequenceResult> results;
   for (const DemoInput& input : inputs) {
     TRANSEG_ASSIGN_OR_RETURN(
         DemoSequenceResult result,
-        RunLoop(*connection.client, input, static_cast<int>(budget),
-                show_progress, timings));
+        RunLoop(*connection.client, input, static_cast<int>(budget), model,
+                model_is_vit, show_progress, timings));
     results.push_back(std::move(result));
   }
   const std::filesystem::path report = out / "report";
@@ -354,7 +420,7 @@ int RunDemo(const std::vector<std::string>& args) {
   const CommandSpec spec{
       "demo",
       "[--out DIR] [--frames N] [--budget K] [--width W] [--height H] "
-      "[--difficulty D] [--seed S] [--davis DIR | --no-davis]",
+      "[--difficulty D] [--seed S] [--davis DIR | --no-davis] [--model NAME]",
       {
           {"out", "DIR",
            "rendered frames and the report go here (default ./transeg-demo)"},
@@ -370,6 +436,10 @@ int RunDemo(const std::vector<std::string>& args) {
            "DAVIS 2016 folder (default: $TRANSEG_SAMPLE_DATA/davis2016 or "
            "../shared/data/davis2016 when present)"},
           {"no-davis", "", "synthetic sequence only"},
+          {"model", "NAME",
+           "server model that propagates (default builtin); a ViT also "
+           "shows its attention maps of the first keyframe in the report "
+           "(with the embedded server, serve it with --model-dir)"},
           {"no-progress", "", "do not draw progress bars"},
       }};
   return RunCommand(spec, args, Demo);

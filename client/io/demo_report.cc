@@ -160,6 +160,27 @@ std::string SequenceSection(const DemoSequenceResult& r,
   return html;
 }
 
+// The attention figures of `r`, when it has them: writes the two PNGs into
+// `dir` and returns the page's section for them (empty without).
+absl::StatusOr<std::string> AttentionSection(const DemoSequenceResult& r,
+                                             const std::filesystem::path& dir) {
+  if (!r.attention) return std::string();
+  const DemoAttentionFigures& a = *r.attention;
+  const std::string heatmap = absl::StrCat(r.sequence_id, "_attention.png");
+  const std::string mask = absl::StrCat(r.sequence_id, "_attention_mask.png");
+  TRANSEG_RETURN_IF_ERROR(io::WriteFileBytes(dir / heatmap, a.heatmap_png));
+  TRANSEG_RETURN_IF_ERROR(io::WriteFileBytes(dir / mask, a.mask_png));
+  return absl::StrFormat(
+      "<h3>Attention of %s, frame %d</h3>\n<p>The last block's attention "
+      "of the CLS token over the patches, averaged over the heads "
+      "(ExtractFeatures, attention_maps), over the frame with its colour "
+      "scale; and DINO's mask of the patches holding 60%% of it.</p>\n"
+      "<p><img src=\"%s\" alt=\"mean CLS attention\"> <img src=\"%s\" "
+      "alt=\"60%% attention mask\"></p>\n",
+      eval::XmlEscape(a.model), a.frame, eval::XmlEscape(heatmap),
+      eval::XmlEscape(mask));
+}
+
 }  // namespace
 
 absl::Status WriteDemoReport(const std::vector<DemoSequenceResult>& results,
@@ -201,6 +222,9 @@ absl::Status WriteDemoReport(const std::vector<DemoSequenceResult>& results,
           dir / absl::StrCat(r.sequence_id, "_iou.png")));
     }
     absl::StrAppend(&html, SequenceSection(r, shown));
+    TRANSEG_ASSIGN_OR_RETURN(const std::string attention,
+                             AttentionSection(r, dir));
+    absl::StrAppend(&html, attention);
   }
   absl::StrAppend(&html,
                   "<h2>Timings</h2>\n<table><tr><th>stage</th><th>seconds</th>"

@@ -4,14 +4,16 @@
 // plus the PNGs it shows — per sequence a contact sheet (frame | ground
 // truth | prediction for a spread of frames, keyframes marked), the
 // per-class IoU table and chart (or J and F for DAVIS objects), the
-// keyframes ADS picked; and the time of every stage. Everything in it comes
-// from what the server answered (picks, stored predictions, the Score
+// keyframes ADS picked; when the demo served a ViT, the mean CLS attention
+// of one frame and its mask; and the time of every stage. Everything in it
+// comes from what the server answered (picks, stored predictions, the Score
 // reply), so the page shows what the services did, not a local rerun.
 #ifndef TRANSEG_CLIENT_IO_DEMO_REPORT_H_
 #define TRANSEG_CLIENT_IO_DEMO_REPORT_H_
 
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -21,6 +23,18 @@
 #include "transeg/v1/segmentation.pb.h"
 
 namespace transeg::client {
+
+// The paper's attention figures of one frame (the mean over heads), as
+// ExtractFeatures' attention_maps returned them.
+struct DemoAttentionFigures {
+  // The frame's index in the sequence.
+  int64_t frame = 0;
+  // The model that computed them (ExtractFeaturesResponse.model).
+  std::string model;
+  // The "mean" AttentionMap's heatmap_png and mask_png, as received.
+  std::string heatmap_png;
+  std::string mask_png;
+};
 
 struct DemoSequenceResult {
   std::string sequence_id;
@@ -42,6 +56,8 @@ struct DemoSequenceResult {
   v1::ScoreReport score;
   // True when `score` holds J&F (DAVIS objects), false for mIoU.
   bool score_is_jf = false;
+  // Set when the demo served a ViT (demo --model).
+  std::optional<DemoAttentionFigures> attention;
 };
 
 struct StageTiming {
@@ -57,8 +73,10 @@ struct DemoReportOptions {
   int max_contact_width = 1400;
 };
 
-// Writes `dir`/index.html, `dir`/<sequence>_contact.png and, for mIoU
-// results, `dir`/<sequence>_iou.png. Creates `dir`.
+// Writes `dir`/index.html, `dir`/<sequence>_contact.png, for mIoU
+// results `dir`/<sequence>_iou.png, and for results with attention figures
+// `dir`/<sequence>_attention.png and <sequence>_attention_mask.png (the
+// received bytes). Creates `dir`.
 // Errors: INVALID_ARGUMENT when a result's frames, ground truth and
 // predictions differ in count or size, or it has no ontology; INTERNAL when
 // a file cannot be written.

@@ -241,6 +241,17 @@ absl::StatusOr<v1::ScoreReport> Client::Score(const v1::ScoreRequest& request) {
   return report;
 }
 
+absl::StatusOr<v1::ExtractFeaturesResponse> Client::ExtractFeatures(
+    const v1::ExtractFeaturesRequest& request) {
+  v1::ExtractFeaturesResponse response;
+  auto context = UnaryContext();
+  auto stub = v1::SegmentationService::NewStub(channel_);
+  grpc::Status status =
+      stub->ExtractFeatures(context.get(), request, &response);
+  if (!status.ok()) return FromGrpcStatus(status);
+  return response;
+}
+
 absl::StatusOr<v1::ModelList> Client::ListModels() {
   v1::ModelList list;
   auto context = UnaryContext();

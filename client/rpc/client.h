@@ -119,6 +119,10 @@ class Client {
   // Score (pairs or a stored sequence). Errors: the server's.
   absl::StatusOr<v1::ScoreReport> Score(const v1::ScoreRequest& request);
 
+  // ExtractFeatures of one image. Errors: the server's.
+  absl::StatusOr<v1::ExtractFeaturesResponse> ExtractFeatures(
+      const v1::ExtractFeaturesRequest& request);
+
   // The server's models and versions (ListModels), or after a hot reload
   // (ReloadModels, admin). Errors: the server's; a reload that refused a
   // version is FAILED_PRECONDITION naming it.

@@ -34,7 +34,8 @@ std::filesystem::path DefaultDataDir() {
 }
 
 absl::StatusOr<std::unique_ptr<EmbeddedServer>> EmbeddedServer::Start(
-    const std::filesystem::path& data_dir) {
+    const std::filesystem::path& data_dir,
+    const std::filesystem::path& model_dir) {
   TRANSEG_ASSIGN_OR_RETURN(std::unique_ptr<TempDir> socket_dir,
                            TempDir::Create("transeg-"));
   server::ServerOptions options;
@@ -42,6 +43,7 @@ absl::StatusOr<std::unique_ptr<EmbeddedServer>> EmbeddedServer::Start(
       absl::StrCat("unix:", (socket_dir->path() / "grpc.sock").string());
   options.metrics_address = "";  // a CLI run has no one scraping it
   options.data_dir = data_dir;
+  options.model_dir = model_dir;
   TRANSEG_ASSIGN_OR_RETURN(std::unique_ptr<server::Server> server,
                            server::Server::Start(options));
   std::unique_ptr<EmbeddedServer> embedded(

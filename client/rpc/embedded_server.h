@@ -16,8 +16,8 @@
 
 #include "absl/status/statusor.h"
 #include "core/util/temp_dir.h"
-#include "server/server.h"
 #include "server/ops/signal_watcher.h"
+#include "server/server.h"
 
 namespace transeg::client {
 
@@ -30,10 +30,13 @@ int StopSignal();
 
 class EmbeddedServer {
  public:
+  // Serves the store in `data_dir` and the models of `model_dir` (none when
+  // empty; docs/model-formats.md, "Model directory").
   // Errors: those of server::Server::Start, INTERNAL when the socket
   // directory cannot be made.
   static absl::StatusOr<std::unique_ptr<EmbeddedServer>> Start(
-      const std::filesystem::path& data_dir);
+      const std::filesystem::path& data_dir,
+      const std::filesystem::path& model_dir = {});
   // Drains the server, then removes the socket directory.
   ~EmbeddedServer() = default;
   EmbeddedServer(const EmbeddedServer&) = delete;

@@ -5,6 +5,9 @@ transeg_cc_test(NAME frame_source_test SRCS frame_source_test.cc
   DEPS transeg_client_io opencv_core opencv_imgcodecs opencv_videoio)
 transeg_cc_test(NAME demo_report_test SRCS demo_report_test.cc
   DEPS transeg_client_io opencv_core opencv_imgcodecs)
+transeg_cc_test(NAME demo_command_test SRCS demo_command_test.cc
+  DEPS transeg_client_commands transeg_core_vit transeg_core_io
+  LABELS integration)
 transeg_cc_test(NAME connection_test SRCS connection_test.cc DEPS transeg_client_commands transeg_server LABELS integration)
 # The library and the `transeg export` command.
 transeg_cc_test(NAME training_export_test

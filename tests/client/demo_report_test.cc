@@ -92,6 +92,29 @@ TEST(DemoReportTest, JfResultsShowJAndFWithoutChart) {
   EXPECT_FALSE(std::filesystem::exists(dir.path() / "demo-<seq>_iou.png"));
 }
 
+TEST(DemoReportTest, AttentionFiguresGetTheirSection) {
+  testing::ScopedTempDir dir;
+  DemoSequenceResult r = SmallResult();
+  ASSERT_TRUE(WriteDemoReport({r}, {}, dir.path()).ok());
+  EXPECT_EQ(ReadText(dir.path() / "index.html").find("Attention of"),
+            std::string::npos)
+      << "no section without figures";
+  r.attention = DemoAttentionFigures{
+      .frame = 7, .model = "dino<s8>", .heatmap_png = "H", .mask_png = "M"};
+  ASSERT_TRUE(WriteDemoReport({r}, {}, dir.path()).ok());
+  const std::string html = ReadText(dir.path() / "index.html");
+  EXPECT_NE(html.find("<h3>Attention of dino&lt;s8&gt;, frame 7</h3>"),
+            std::string::npos)
+      << html;
+  EXPECT_NE(html.find("<img src=\"demo-&lt;seq&gt;_attention.png\""),
+            std::string::npos);
+  EXPECT_NE(html.find("<img src=\"demo-&lt;seq&gt;_attention_mask.png\""),
+            std::string::npos);
+  // The received bytes, as they came.
+  EXPECT_EQ(ReadText(dir.path() / "demo-<seq>_attention.png"), "H");
+  EXPECT_EQ(ReadText(dir.path() / "demo-<seq>_attention_mask.png"), "M");
+}
+
 TEST(DemoReportTest, RejectsMismatchedLabels) {
   testing::ScopedTempDir dir;
   DemoSequenceResult r = SmallResult();
