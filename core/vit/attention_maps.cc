@@ -150,7 +150,9 @@ absl::StatusOr<AttentionFigures> RenderAttentionFigures(
   const int p = config.patch_size;
   for (size_t k = 0; k < cls.maps.size(); ++k) {
     AttentionFigure figure;
-    figure.name = k + 1 == cls.maps.size() ? "mean" : absl::StrCat("head", k);
+    const bool mean = k + 1 == cls.maps.size();
+    figure.name = mean ? "mean" : absl::StrCat("head", k);
+    figure.head = mean ? -1 : static_cast<int>(k);
     const cv::Mat values = UpsampleNearest(cls.maps[k], cls.grid_h, cls.grid_w,
                                            p, input, bgr_image.size());
     TRANSEG_ASSIGN_OR_RETURN(figure.heatmap_png,

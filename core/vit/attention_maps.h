@@ -60,6 +60,8 @@ struct AttentionFigure {
   // "head<k>" for head k (0-based), or "mean" for the mean over heads: the
   // file stem WriteAttentionMaps uses.
   std::string name;
+  // k for head k, -1 for the mean.
+  int head = -1;
   // The map, min..max of the map onto viridis, blended half and half over
   // the image, with a colour bar at the right edge (top: max, bottom: min,
   // both printed).

@@ -113,16 +113,14 @@ absl::Status SegmentationService::Features(
     }
     if (request.attention_maps()) {
       TRANSEG_ASSIGN_OR_RETURN(
-          const vit::AttentionFigures rendered,
+          vit::AttentionFigures rendered,
           vit::RenderAttentionFigures(result, vit->config(), bgr, maps));
-      for (size_t k = 0; k < rendered.figures.size(); ++k) {
-        const vit::AttentionFigure& figure = rendered.figures[k];
+      for (vit::AttentionFigure& figure : rendered.figures) {
         v1::AttentionMap* map = out->add_attention_maps();
-        map->set_name(figure.name);
-        map->set_head(k + 1 == rendered.figures.size() ? -1
-                                                       : static_cast<int>(k));
-        map->set_heatmap_png(figure.heatmap_png);
-        map->set_mask_png(figure.mask_png);
+        map->set_name(std::move(figure.name));
+        map->set_head(figure.head);
+        map->set_heatmap_png(std::move(figure.heatmap_png));
+        map->set_mask_png(std::move(figure.mask_png));
       }
     }
   }
