@@ -127,12 +127,20 @@ absl::Status SegmentationService::Features(
   // gRPC would refuse the send with a bare RESOURCE_EXHAUSTED; say why.
   if (static_cast<int64_t>(out->ByteSizeLong()) > max_response_bytes_) {
     const int64_t bytes = static_cast<int64_t>(out->ByteSizeLong());
+    int64_t figure_bytes = 0;
+    for (const v1::AttentionMap& map : out->attention_maps()) {
+      figure_bytes += static_cast<int64_t>(map.ByteSizeLong());
+    }
     out->Clear();
     return absl::ResourceExhaustedError(absl::StrCat(
         "the features are ", bytes, " bytes, over the server's ",
         max_response_bytes_,
-        "-byte message limit; ask for a smaller resize, or no attention or "
-        "attention maps"));
+        "-byte message limit; ask for a smaller resize or no attention",
+        figure_bytes == 0
+            ? ""
+            : absl::StrCat("; the attention maps (", figure_bytes,
+                           " bytes) are drawn at the image's own size: send "
+                           "a smaller image or ask for none")));
   }
   return absl::OkStatus();
 }

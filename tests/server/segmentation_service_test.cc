@@ -703,6 +703,16 @@ TEST_F(StandaloneServiceTest, RepliesOverTheMessageLimitAreRefused) {
   const grpc::Status small = Extract(request, &response);
   EXPECT_TRUE(small.ok()) << small.error_message();
   EXPECT_THAT(Shape(response.patch_tokens()), ElementsAre(4, 64));
+
+  // The figures stay at the image's size whatever the resize: 128x128 of
+  // noise makes a heatmap PNG of more than 16 KiB.
+  request.set_image(testing::NoiseJpeg(128, 128, 5));
+  request.set_attention_maps(true);
+  const grpc::Status figures = Extract(request, &response);
+  EXPECT_EQ(figures.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_THAT(figures.error_message(),
+              HasSubstr("are drawn at the image's own size: send a smaller "
+                        "image or ask for none"));
 }
 
 }  // namespace
