@@ -132,15 +132,16 @@ absl::Status SegmentationService::Features(
       figure_bytes += static_cast<int64_t>(map.ByteSizeLong());
     }
     out->Clear();
+    // The figures are drawn at the image's size, which a resize leaves.
+    const bool figures_exceed = bytes - figure_bytes <= max_response_bytes_;
     return absl::ResourceExhaustedError(absl::StrCat(
         "the features are ", bytes, " bytes, over the server's ",
-        max_response_bytes_,
-        "-byte message limit; ask for a smaller resize or no attention",
-        figure_bytes == 0
-            ? ""
-            : absl::StrCat("; the attention maps (", figure_bytes,
-                           " bytes) are drawn at the image's own size: send "
-                           "a smaller image or ask for none")));
+        max_response_bytes_, "-byte message limit; ",
+        figures_exceed
+            ? absl::StrCat("the attention maps (", figure_bytes,
+                           " bytes of them) are drawn at the image's own "
+                           "size: send a smaller image or ask for none")
+            : "ask for a smaller resize or no attention"));
   }
   return absl::OkStatus();
 }

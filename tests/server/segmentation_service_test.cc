@@ -713,6 +713,13 @@ TEST_F(StandaloneServiceTest, RepliesOverTheMessageLimitAreRefused) {
   EXPECT_THAT(figures.error_message(),
               HasSubstr("are drawn at the image's own size: send a smaller "
                         "image or ask for none"));
+  // Over the limit without them too: the resize is the advice.
+  request.set_resize_height(64);
+  request.set_resize_width(80);
+  const grpc::Status both = Extract(request, &response);
+  EXPECT_EQ(both.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_THAT(both.error_message(),
+              HasSubstr("ask for a smaller resize or no attention"));
 }
 
 }  // namespace
