@@ -11,6 +11,7 @@
 #include "core/io/image.h"
 #include "core/util/elapsed.h"
 #include "core/util/status_macros.h"
+#include "core/vit/attention_maps.h"
 #include "core/vit/features_export.h"
 #include "opencv2/imgproc.hpp"
 #include "proto/grpc_status.h"
@@ -60,9 +61,10 @@ absl::Status SegmentationService::Features(
                              models->FindVit(request.model()));
     vit = served->model.get();
     name = served->label;
-  } else if (request.attention()) {
+  } else if (request.attention() || request.attention_maps()) {
     return absl::InvalidArgumentError(
-        "attention needs a ViT model; the builtin extractor has none");
+        absl::StrCat(request.attention() ? "attention" : "attention_maps",
+                     " needs a ViT model; the builtin extractor has none"));
   }
   TRANSEG_ASSIGN_OR_RETURN(
       cv::Mat bgr, io::DecodeImage(request.image(), live_.max_frame_pixels));
@@ -84,8 +86,10 @@ absl::Status SegmentationService::Features(
     SetTensor({map.global.size()}, map.global.data(), out->mutable_cls_token());
   } else {
     // As `transeg features` (vit::WriteFeatures): ImageNet normalisation.
-    vit::FeaturesOptions features;
-    features.attention = request.attention();
+    // The figures come from the same forward pass as the tensors.
+    vit::AttentionMapsOptions maps;
+    vit::FeaturesOptions& features = maps.features;
+    features.attention = request.attention() || request.attention_maps();
     features.resize_height = height;  // 0 x 0 without a resize
     features.resize_width = width;
     TRANSEG_ASSIGN_OR_RETURN(
@@ -98,20 +102,46 @@ absl::Status SegmentationService::Features(
               result.patch_tokens.data(), out->mutable_patch_tokens());
     SetTensor({result.cls_token.size()}, result.cls_token.data(),
               out->mutable_cls_token());
-    if (result.attention) {
+    if (result.register_tokens.rows() > 0) {
+      SetTensor({result.register_tokens.rows(), result.register_tokens.cols()},
+                result.register_tokens.data(), out->mutable_register_tokens());
+    }
+    if (request.attention()) {
       const vit::AttentionMaps& a = *result.attention;
       SetTensor({a.num_heads, a.num_tokens, a.num_tokens}, a.values.data(),
                 out->mutable_attention());
+    }
+    if (request.attention_maps()) {
+      TRANSEG_ASSIGN_OR_RETURN(
+          vit::AttentionFigures rendered,
+          vit::RenderAttentionFigures(result, vit->config(), bgr, maps));
+      for (vit::AttentionFigure& figure : rendered.figures) {
+        v1::AttentionMap* map = out->add_attention_maps();
+        map->set_name(std::move(figure.name));
+        map->set_head(figure.head);
+        map->set_heatmap_png(std::move(figure.heatmap_png));
+        map->set_mask_png(std::move(figure.mask_png));
+      }
     }
   }
   // gRPC would refuse the send with a bare RESOURCE_EXHAUSTED; say why.
   if (static_cast<int64_t>(out->ByteSizeLong()) > max_response_bytes_) {
     const int64_t bytes = static_cast<int64_t>(out->ByteSizeLong());
+    int64_t figure_bytes = 0;
+    for (const v1::AttentionMap& map : out->attention_maps()) {
+      figure_bytes += static_cast<int64_t>(map.ByteSizeLong());
+    }
     out->Clear();
+    // The figures are drawn at the image's size, which a resize leaves.
+    const bool figures_exceed = bytes - figure_bytes <= max_response_bytes_;
     return absl::ResourceExhaustedError(absl::StrCat(
         "the features are ", bytes, " bytes, over the server's ",
-        max_response_bytes_,
-        "-byte message limit; ask for a smaller resize or no attention"));
+        max_response_bytes_, "-byte message limit; ",
+        figures_exceed
+            ? absl::StrCat("the attention maps (", figure_bytes,
+                           " bytes of them) are drawn at the image's own "
+                           "size: send a smaller image or ask for none")
+            : "ask for a smaller resize or no attention"));
   }
   return absl::OkStatus();
 }
