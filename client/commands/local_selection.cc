@@ -12,6 +12,7 @@
 #include "core/io/npy.h"
 #include "core/sde/depth_network.h"
 #include "core/selection/descriptors.h"
+#include "core/selection/propagation_keyframes.h"
 #include "core/util/status_macros.h"
 #include "nlohmann/json.hpp"
 
@@ -95,7 +96,43 @@ absl::StatusOr<nn::RowMatrix> ReadDescriptors(const std::filesystem::path& p) {
       Eigen::Map<const nn::RowMatrix>(t.values.data(), t.shape[0], t.shape[1]));
 }
 
+// The K keyframes of least predicted propagation error, ascending, each
+// scored with the predicted error of the set.
+absl::StatusOr<std::vector<Pick>> PropagationPicks(
+    const nn::RowMatrix& phi, const SelectCommandOptions& options) {
+  if (options.budget > phi.rows()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("select: budget ", options.budget, " exceeds the ",
+                     phi.rows(), " frames"));
+  }
+  selection::PropagationKeyframeOptions dp;
+  dp.first_new = options.first.value_or(-1);
+  TRANSEG_ASSIGN_OR_RETURN(
+      const selection::PropagationKeyframes keys,
+      selection::SelectPropagationKeyframes(phi, options.budget, dp));
+  std::vector<Pick> picks;
+  for (int k : keys.added) {
+    picks.push_back({.index = k,
+                     .diversity = 0.0,
+                     .uncertainty = 0.0,
+                     .score = keys.predicted_error.back()});
+  }
+  return picks;
+}
+
 }  // namespace
+
+absl::StatusOr<SelectStrategy> ParseSelectStrategy(const std::string& text) {
+  if (text == "propagation") return SelectStrategy::kPropagation;
+  if (text == "diversity") return SelectStrategy::kDiversity;
+  if (text == "diversity_uncertainty") {
+    return SelectStrategy::kDiversityUncertainty;
+  }
+  return absl::InvalidArgumentError(
+      absl::StrCat("select: --strategy must be propagation, diversity or "
+                   "diversity_uncertainty, got '",
+                   text, "'"));
+}
 
 absl::StatusOr<std::vector<Pick>> RunSelectCommand(
     const SelectCommandOptions& options) {
@@ -136,12 +173,30 @@ absl::StatusOr<std::vector<Pick>> RunSelectCommand(
     return absl::InvalidArgumentError(
         "select: --lambda needs --uncertainty FILE.npy");
   }
-  FpsOptions fps;
-  fps.first = options.first;
-  fps.lambda = options.lambda;
-  fps.num_threads = options.num_threads;
-  TRANSEG_ASSIGN_OR_RETURN(std::vector<Pick> picks,
-                           FarthestPointSampling(phi, e, options.budget, fps));
+  const SelectStrategy strategy = options.strategy.value_or(
+      e.empty() ? SelectStrategy::kPropagation
+                : SelectStrategy::kDiversityUncertainty);
+  if (strategy == SelectStrategy::kDiversityUncertainty && e.empty()) {
+    return absl::InvalidArgumentError(
+        "select: --strategy diversity_uncertainty needs --uncertainty "
+        "FILE.npy");
+  }
+  if (strategy != SelectStrategy::kDiversityUncertainty && !e.empty()) {
+    return absl::InvalidArgumentError(
+        "select: --uncertainty and --lambda are eq. 3's: they go with "
+        "--strategy diversity_uncertainty");
+  }
+  std::vector<Pick> picks;
+  if (strategy == SelectStrategy::kPropagation) {
+    TRANSEG_ASSIGN_OR_RETURN(picks, PropagationPicks(phi, options));
+  } else {
+    FpsOptions fps;
+    fps.first = options.first.value_or(0);
+    fps.lambda = options.lambda;
+    fps.num_threads = options.num_threads;
+    TRANSEG_ASSIGN_OR_RETURN(
+        picks, FarthestPointSampling(phi, e, options.budget, fps));
+  }
   nlohmann::json out;
   out["picks"] = nlohmann::json::array();
   out["scores"] = nlohmann::json::array();

@@ -35,13 +35,30 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// --strategy: propagation (the default), diversity, diversity_uncertainty
+// (or its older name uncertainty).
 absl::StatusOr<v1::SelectionStrategy> ParseStrategy(const std::string& text) {
-  if (text.empty() || text == "diversity")
-    return v1::SELECTION_STRATEGY_DIVERSITY;
-  if (text == "uncertainty")
+  if (text.empty() || text == "propagation")
+    return v1::SELECTION_STRATEGY_PROPAGATION;
+  if (text == "diversity") return v1::SELECTION_STRATEGY_DIVERSITY;
+  if (text == "diversity_uncertainty" || text == "uncertainty")
     return v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY;
-  return absl::InvalidArgumentError(absl::StrCat(
-      "--strategy must be diversity or uncertainty, got '", text, "'"));
+  return absl::InvalidArgumentError(
+      absl::StrCat("--strategy must be propagation, diversity or "
+                   "diversity_uncertainty, got '",
+                   text, "'"));
+}
+
+// The manifest's name of a strategy (the store's PickRecord::strategy).
+const char* StrategyName(v1::SelectionStrategy strategy) {
+  switch (strategy) {
+    case v1::SELECTION_STRATEGY_DIVERSITY:
+      return "diversity";
+    case v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY:
+      return "diversity+uncertainty";
+    default:
+      return "propagation";
+  }
 }
 
 absl::StatusOr<v1::DescriptorSource> ParseDescriptor(const std::string& text) {
@@ -189,10 +206,7 @@ absl::Status Picks(const CommandLine& line) {
   if (show_progress) progress.Finish();
   TRANSEG_RETURN_IF_ERROR(write_status);
   TRANSEG_RETURN_IF_ERROR(status);
-  const std::string strategy_name =
-      strategy == v1::SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY
-          ? "diversity+uncertainty"
-          : "diversity";
+  const std::string strategy_name = StrategyName(strategy);
   nlohmann::json manifest = {
       {"round", round}, {"strategy", strategy_name}, {"picks", picks}};
   if (format == MaskFormat::kCvatMask) {
@@ -227,7 +241,8 @@ int RunPicks(const std::vector<std::string>& args) {
   const CommandSpec spec{
       "picks",
       "--sequence S [--sequence T ...] (--budget K | --global-budget K) "
-      "[--strategy diversity|uncertainty] [--lambda L] [--round R] "
+      "[--strategy propagation|diversity|diversity_uncertainty] [--lambda L] "
+      "[--round R] "
       "[--descriptor builtin|vit-cls|vit-patch-mean|depth] [--model NAME] "
       "[--student label-entropy|depth] [--depth-model NAME] "
       "[--format ids|cvat-mask|colour --ontology davis|rellis|rellis-train|"
@@ -238,13 +253,18 @@ int RunPicks(const std::vector<std::string>& args) {
           {"budget", "K", "new frames to pick in each sequence"},
           {"global-budget", "K", "new frames to pick over all sequences"},
           {"strategy", "NAME",
-           "diversity (eq. 2, default) or uncertainty (eq. 3; the "
+           "propagation (default: least predicted propagation error, "
+           "earlier keyframes kept), diversity (eq. 2) or "
+           "diversity_uncertainty (eq. 3, also 'uncertainty'; the "
            "label-entropy student needs masks from an earlier round)"},
-          {"lambda", "L", "weight of the uncertainty (default 1000)"},
+          {"lambda", "L",
+           "weight of the uncertainty (default 1000; diversity_uncertainty "
+           "only)"},
           {"round", "R", "selection round, 0-based (default 0)"},
           {"first-index", "I",
            "first pick of a sequence without earlier picks (default: its "
-           "first frame)"},
+           "first frame; propagation: a pick the others are chosen around, "
+           "default none)"},
           {"descriptor", "NAME",
            "builtin (default), vit-cls, vit-patch-mean or depth"},
           {"model", "NAME",

@@ -1,4 +1,5 @@
-// `transeg select`: automatic data selection (farthest point sampling with
+// `transeg select`: automatic data selection (by default the keyframes of
+// least predicted propagation error; or farthest point sampling with
 // optional uncertainty, eq. 2 / eq. 3 of the design) over descriptors in a
 // .npy file or computed from a folder of frames (docs/cli-contract.md).
 // Runs locally (local_selection.h); SelectFrames over stored sequences is
@@ -23,10 +24,16 @@ absl::Status Select(const CommandLine& line) {
   options.model = line.Get("model");
   options.frames = line.Get("frames");
   TRANSEG_ASSIGN_OR_RETURN(options.lambda, line.GetDouble("lambda", 0.0));
-  TRANSEG_ASSIGN_OR_RETURN(const int64_t first, line.GetInt("first", 0));
+  if (line.Has("strategy")) {
+    TRANSEG_ASSIGN_OR_RETURN(options.strategy,
+                             ParseSelectStrategy(line.Get("strategy")));
+  }
   TRANSEG_ASSIGN_OR_RETURN(const int64_t budget, line.GetInt("budget", 0));
   TRANSEG_ASSIGN_OR_RETURN(const std::string json, line.Require("json"));
-  options.first = static_cast<int>(first);
+  if (line.Has("first")) {
+    TRANSEG_ASSIGN_OR_RETURN(const int64_t first, line.GetInt("first", 0));
+    options.first = static_cast<int>(first);
+  }
   options.budget = static_cast<int>(budget);
   options.json_out = json;
   TRANSEG_ASSIGN_OR_RETURN(options.num_threads, ThreadsFlag(line));
@@ -41,14 +48,21 @@ absl::Status Select(const CommandLine& line) {
 int RunSelect(const std::vector<std::string>& args) {
   const CommandSpec spec{
       "select",
-      "(--features FILE.npy [--uncertainty FILE.npy --lambda L] [--first I] | "
-      "--model FILE|builtin --frames DIR) --budget K --json OUT",
+      "(--features FILE.npy [--uncertainty FILE.npy --lambda L] | "
+      "--model FILE|builtin --frames DIR) --budget K [--first I] "
+      "[--strategy propagation|diversity|diversity_uncertainty] --json OUT",
       {
+          {"strategy", "NAME",
+           "propagation (least predicted propagation error; the default "
+           "without --uncertainty), diversity (eq. 2) or "
+           "diversity_uncertainty (eq. 3; the default with --uncertainty)"},
           {"features", "FILE.npy",
            "float32 [N, d] descriptors, one row per frame"},
           {"uncertainty", "FILE.npy", "float32 [N] per-frame uncertainty E"},
           {"lambda", "L", "weight of the uncertainty (eq. 3)"},
-          {"first", "I", "index of the first pick (default 0)"},
+          {"first", "I",
+           "index of the first pick (diversity default 0; propagation: a "
+           "pick the others are chosen around, default none)"},
           {"model", "FILE|builtin", "descriptors from a model over --frames"},
           {"frames", "DIR", "folder of frames (*.jpg, *.png, sorted by name)"},
           {"budget", "K", "frames to pick"},

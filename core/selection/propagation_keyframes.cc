@@ -2,6 +2,7 @@
 #include "core/selection/propagation_keyframes.h"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 
 #include "absl/strings/str_cat.h"
@@ -82,80 +83,177 @@ absl::StatusOr<std::vector<double>> PropagationPath(
 absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
     const nn::RowMatrix& descriptors, int budget,
     const PropagationKeyframeOptions& options) {
-  if (budget < 1) {
+  if (options.first_new >= 0) {
+    // first_new as a fixed keyframe, and budget - 1 around it; then counted
+    // as new: j new keyframes are first_new and j - 1 chosen.
+    if (budget < 1) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "keyframes: budget ", budget, " must be >= 1 with a first pick"));
+    }
+    if (std::count(options.fixed_keyframes.begin(),
+                   options.fixed_keyframes.end(), options.first_new) > 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("keyframes: first pick ", options.first_new,
+                       " is a fixed keyframe already"));
+    }
+    PropagationKeyframeOptions around = options;
+    around.first_new = -1;
+    around.fixed_keyframes.push_back(options.first_new);
+    absl::StatusOr<PropagationKeyframes> out =
+        SelectPropagationKeyframes(descriptors, budget - 1, around);
+    if (!out.ok()) return out.status();
+    out->added.insert(std::upper_bound(out->added.begin(), out->added.end(),
+                                       options.first_new),
+                      options.first_new);
+    out->predicted_error.insert(out->predicted_error.begin(), out->fixed_error);
+    out->fixed_error = std::numeric_limits<double>::infinity();
+    if (!options.fixed_keyframes.empty()) {
+      PropagationKeyframeOptions fixed_only = options;
+      fixed_only.first_new = -1;
+      absl::StatusOr<PropagationKeyframes> base =
+          SelectPropagationKeyframes(descriptors, 0, fixed_only);
+      if (!base.ok()) return base.status();
+      out->fixed_error = base->fixed_error;
+    }
+    return out;
+  }
+  std::vector<int> fixed = options.fixed_keyframes;
+  if (budget < 0 || (budget == 0 && fixed.empty())) {
     return absl::InvalidArgumentError(
-        absl::StrCat("keyframes: budget ", budget, " must be >= 1"));
+        absl::StrCat("keyframes: budget ", budget, " must be >= 1",
+                     fixed.empty() ? "" : " (>= 0 with fixed keyframes)"));
   }
   absl::StatusOr<std::vector<double>> path =
       PropagationPath(descriptors, options.feature_weight);
   if (!path.ok()) return path.status();
   const PathCosts costs(std::move(*path));
   const int n = costs.size();
-  const int k_max = std::min(budget, n);
+  std::sort(fixed.begin(), fixed.end());
+  std::vector<char> is_fixed(n, 0);
+  for (size_t i = 0; i < fixed.size(); ++i) {
+    if (fixed[i] < 0 || fixed[i] >= n) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "keyframes: fixed keyframe ", fixed[i], " is outside 0..", n - 1));
+    }
+    if (i > 0 && fixed[i] == fixed[i - 1]) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "keyframes: fixed keyframe ", fixed[i], " is given twice"));
+    }
+    is_fixed[fixed[i]] = 1;
+  }
+  // fixed_before[k]: the last fixed keyframe before k, -1 when none. A step
+  // from keyframe p to keyframe k may not pass a fixed one, so p >= it.
+  std::vector<int> fixed_before(n, -1);
+  for (int k = 1; k < n; ++k) {
+    fixed_before[k] = is_fixed[k - 1] ? k - 1 : fixed_before[k - 1];
+  }
+  const int last_fixed = fixed.empty() ? -1 : fixed.back();
+  const int k_max = std::min(budget, n - static_cast<int>(fixed.size()));
   constexpr double kInf = std::numeric_limits<double>::infinity();
-  // best[j][k]: least error of frames 0..k with j + 1 keyframes, the last
-  // at k; from[j][k]: the keyframe before it.
-  std::vector<std::vector<double>> best(k_max, std::vector<double>(n, kInf));
-  std::vector<std::vector<int>> from(k_max, std::vector<int>(n, -1));
-  for (int k = 0; k < n; ++k) best[0][k] = costs.Before(k, 0, k);
-  for (int j = 1; j < k_max; ++j) {
-    for (int k = j; k < n; ++k) {
-      for (int p = j - 1; p < k; ++p) {
-        if (best[j - 1][p] == kInf) continue;
-        const double c =
-            best[j - 1][p] + costs.Between(p, k, options.assignment);
-        if (c < best[j][k]) {
-          best[j][k] = c;
-          from[j][k] = p;
+  // best[j][k]: least error of frames 0..k with keyframes up to k, the last
+  // at k, j of them new (every fixed one up to k among them); from[j][k]:
+  // the keyframe before k.
+  std::vector<std::vector<double>> best(k_max + 1,
+                                        std::vector<double>(n, kInf));
+  std::vector<std::vector<int>> from(k_max + 1, std::vector<int>(n, -1));
+  for (int j = 0; j <= k_max; ++j) {
+    for (int k = 0; k < n; ++k) {
+      const int cost = is_fixed[k] ? 0 : 1;  // Of the budget.
+      if (j < cost) continue;
+      double least = kInf;
+      int previous = -1;
+      // k as the first keyframe: the frames before it come backward.
+      if (fixed_before[k] < 0 && j == cost) least = costs.Before(k, 0, k);
+      for (int p = std::max(fixed_before[k], 0); p < k; ++p) {
+        const double before = best[j - cost][p];
+        if (before == kInf) continue;
+        const double c = before + costs.Between(p, k, options.assignment);
+        if (c < least) {
+          least = c;
+          previous = p;
         }
       }
+      best[j][k] = least;
+      from[j][k] = previous;
     }
   }
   PropagationKeyframes out;
-  int last = 0;
-  for (int j = 0; j < k_max; ++j) {
+  out.fixed_error = kInf;
+  int last = -1;
+  for (int j = fixed.empty() ? 1 : 0; j <= k_max; ++j) {
     double total = kInf;
-    for (int k = j; k < n; ++k) {
+    // The last keyframe: no fixed one after it.
+    for (int k = std::max(last_fixed, 0); k < n; ++k) {
       const double c = best[j][k] + costs.After(k, k + 1, n);
       if (c < total) {
         total = c;
-        if (j == k_max - 1) last = k;
+        if (j == k_max) last = k;
       }
     }
-    out.predicted_error.push_back(total);
+    if (j == 0) {
+      out.fixed_error = total;
+    } else {
+      out.predicted_error.push_back(total);
+    }
   }
-  for (int j = k_max - 1, k = last; j >= 0; k = from[j][k], --j) {
+  for (int j = k_max, k = last; k >= 0;) {
     out.keyframes.push_back(k);
+    const int previous = from[j][k];
+    if (!is_fixed[k]) --j;
+    k = previous;
   }
   std::reverse(out.keyframes.begin(), out.keyframes.end());
+  for (int k : out.keyframes) {
+    if (!is_fixed[k]) out.added.push_back(k);
+  }
   return out;
 }
 
 absl::StatusOr<std::vector<int>> AllocateBudget(
     const std::vector<std::vector<double>>& error_by_budget, int budget) {
+  return AllocateBudget(
+      std::vector<double>(error_by_budget.size(),
+                          std::numeric_limits<double>::infinity()),
+      error_by_budget, budget);
+}
+
+absl::StatusOr<std::vector<int>> AllocateBudget(
+    const std::vector<double>& base_error,
+    const std::vector<std::vector<double>>& error_by_budget, int budget) {
   const int s = static_cast<int>(error_by_budget.size());
   if (s == 0) return absl::InvalidArgumentError("budget: no sequences");
-  int most = 0;
-  for (const std::vector<double>& errors : error_by_budget) {
-    if (errors.empty()) {
-      return absl::InvalidArgumentError(
-          "budget: a sequence without predicted errors");
-    }
-    most += static_cast<int>(errors.size());
-  }
-  if (budget < s || budget > most) {
+  if (base_error.size() != error_by_budget.size()) {
     return absl::InvalidArgumentError(absl::StrCat(
-        "budget ", budget, " must be between the number of sequences (", s,
+        "budget: ", base_error.size(), " base errors for ", s, " sequences"));
+  }
+  int needed = 0;
+  int most = 0;
+  std::vector<int> count(s, 0);
+  for (int i = 0; i < s; ++i) {
+    if (std::isinf(base_error[i])) {
+      if (error_by_budget[i].empty()) {
+        return absl::InvalidArgumentError(
+            "budget: a sequence without keyframes or predicted errors");
+      }
+      count[i] = 1;
+      ++needed;
+    }
+    most += static_cast<int>(error_by_budget[i].size());
+  }
+  if (budget < needed || budget > most) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "budget ", budget,
+        " must be between the number of sequences without keyframes (", needed,
         ") and the keyframes their errors allow (", most, ")"));
   }
-  std::vector<int> count(s, 1);
-  for (int spent = s; spent < budget; ++spent) {
+  for (int spent = needed; spent < budget; ++spent) {
     int pick = -1;
     double gain = -std::numeric_limits<double>::infinity();
     for (int i = 0; i < s; ++i) {
       const std::vector<double>& e = error_by_budget[i];
       if (count[i] >= static_cast<int>(e.size())) continue;
-      const double g = e[count[i] - 1] - e[count[i]];
+      const double before = count[i] == 0 ? base_error[i] : e[count[i] - 1];
+      const double g = before - e[count[i]];
       if (g > gain) {
         gain = g;
         pick = i;

@@ -34,6 +34,14 @@
 // prefix sums), O(K N) memory. For a fleet, the optimal cost
 // of every budget 1..K comes out of the same DP, and AllocateBudget spends a
 // global budget by marginal predicted gain.
+//
+// Later rounds: frames that are keyframes already (picked in earlier rounds,
+// or annotated) are `fixed_keyframes`. They stay keyframes, cost nothing
+// from the budget, and the DP chooses the new ones optimally around them:
+// the same recursion over keyframes in frame order, where a fixed frame is
+// a state every path must pass through (no step jumps over one), so the
+// result is the least predicted error of fixed + new over every choice of
+// the new frames.
 #ifndef TRANSEG_CORE_SELECTION_PROPAGATION_KEYFRAMES_H_
 #define TRANSEG_CORE_SELECTION_PROPAGATION_KEYFRAMES_H_
 
@@ -57,14 +65,29 @@ struct PropagationKeyframeOptions {
   // (the rest is time), in [0, 1].
   double feature_weight = 0.5;
   BatchAssignment assignment = BatchAssignment::kBidirectional;
+  // Frames that are keyframes already (any order, no repeats, each in
+  // [0, N)): kept, not counted in the budget, never chosen again.
+  std::vector<int> fixed_keyframes = {};
+  // When >= 0: a frame (not fixed) that must be one of the new keyframes,
+  // counted in the budget (a caller's chosen first pick); the others are
+  // chosen optimally around it.
+  int first_new = -1;
 };
 
 struct PropagationKeyframes {
-  // The chosen keyframes, ascending.
+  // Every keyframe, the fixed ones and the chosen ones, ascending.
   std::vector<int> keyframes;
+  // The new keyframes alone (first_new among them), ascending; `keyframes`
+  // without the fixed ones.
+  std::vector<int> added;
   // predicted_error[j - 1]: the least predicted error (sum over frames, in
-  // path units) with j keyframes, j = 1..budget; the last is `keyframes`'.
+  // path units) with the fixed keyframes and j new ones (first_new one of
+  // them), j = 1..budget (the budget clipped to the frames that are not
+  // fixed); the last is `keyframes`'.
   std::vector<double> predicted_error;
+  // The predicted error of the fixed keyframes alone; infinity when there
+  // are none.
+  double fixed_error = 0.0;
 };
 
 // P(t) of the file comment for descriptors [N, d] (one row per frame, in
@@ -72,9 +95,14 @@ struct PropagationKeyframes {
 absl::StatusOr<std::vector<double>> PropagationPath(
     const nn::RowMatrix& descriptors, double feature_weight);
 
-// The `budget` keyframes of least predicted error (ties: the earliest
-// frames), budget clipped to N. Errors: INVALID_ARGUMENT for budget < 1 and
-// those of PropagationPath.
+// The `budget` new keyframes of least predicted error together with
+// options.fixed_keyframes (ties: the earliest frames), budget clipped to the
+// frames that are not fixed. Budget 0 is allowed with fixed keyframes (the
+// result is theirs alone).
+// Errors: INVALID_ARGUMENT for a negative budget, budget 0 without fixed
+// keyframes or with first_new, a fixed keyframe or first_new outside
+// [0, N), a repeated fixed keyframe, first_new among them, and those of
+// PropagationPath.
 absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
     const nn::RowMatrix& descriptors, int budget,
     const PropagationKeyframeOptions& options);
@@ -89,6 +117,21 @@ absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
 // Errors: INVALID_ARGUMENT for an empty list or one, a budget below the
 // number of sequences, or above the keyframes the lists allow.
 absl::StatusOr<std::vector<int>> AllocateBudget(
+    const std::vector<std::vector<double>>& error_by_budget, int budget);
+
+// The same for sequences that may have keyframes already: `base_error[s]`
+// is sequence s's predicted error with no new keyframe
+// (PropagationKeyframes::fixed_error; infinity when it has no keyframe) and
+// `error_by_budget[s][j - 1]` with j new ones. A sequence with a finite
+// base error may get no new keyframe, one with an infinite base error gets
+// at least one; each keyframe beyond that goes by marginal gain as above.
+// Returns the new keyframes per sequence.
+// Errors: INVALID_ARGUMENT when the two lists differ in length, for no
+// sequences, an empty error list with an infinite base error, a budget
+// below the number of sequences with an infinite base error, or above the
+// keyframes the lists allow.
+absl::StatusOr<std::vector<int>> AllocateBudget(
+    const std::vector<double>& base_error,
     const std::vector<std::vector<double>>& error_by_budget, int budget);
 
 }  // namespace transeg::selection

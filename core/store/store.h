@@ -168,11 +168,12 @@ struct PickRecord {
   // Position in the round's pick order, 0-based, over all its sequences.
   int rank = 0;
   // The terms of eq. 3: min descriptor distance to the earlier picks, the
-  // student's uncertainty, and score = diversity + lambda * uncertainty.
+  // student's uncertainty, and score = diversity + lambda * uncertainty;
+  // for "propagation" 0, 0 and the sequence's predicted propagation error.
   double diversity = 0;
   double uncertainty = 0;
   double score = 0;
-  // "diversity" or "diversity+uncertainty".
+  // "propagation", "diversity" or "diversity+uncertainty".
   std::string strategy;
   // The frames this pick is the keyframe for (propagation batch).
   IndexRange batch;

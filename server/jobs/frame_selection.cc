@@ -18,6 +18,7 @@
 #include "core/io/image.h"
 #include "core/selection/descriptors.h"
 #include "core/selection/fps.h"
+#include "core/selection/propagation_keyframes.h"
 #include "core/selection/sequence_selection.h"
 #include "core/selection/student_soft_labels.h"
 #include "core/selection/students.h"
@@ -77,6 +78,13 @@ absl::Status CheckRequest(const SelectionRequest& request) {
     return absl::InvalidArgumentError(
         absl::StrCat("lambda must be >= 0 (0: the default ",
                      kDefaultSelectionLambda, "); got ", request.lambda));
+  }
+  if (request.lambda != 0 &&
+      request.strategy == SelectionRequest::Strategy::kPropagation) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "lambda ", request.lambda,
+        " is only used by strategy SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY; "
+        "SELECTION_STRATEGY_PROPAGATION takes none"));
   }
   if (request.round < 0) {
     return absl::InvalidArgumentError(
@@ -360,6 +368,113 @@ bool IsSeed(const PoolSequence& seq, int row) {
   return std::find(seq.seeds.begin(), seq.seeds.end(), row) != seq.seeds.end();
 }
 
+// Appends the new pick of row `row` of `seq`, whose batch is the one of
+// `batches` it is the keyframe of, to `out`; rank is its position there.
+void AddPick(const PoolSequence& seq, int row,
+             const std::vector<selection::Batch>& batches, int round,
+             const char* strategy, double diversity, double uncertainty,
+             double score, FrameSelection& out) {
+  store::PickRecord record;
+  record.sequence_id = seq.id;
+  record.index = seq.frames[row].index;
+  record.round = round;
+  record.rank = static_cast<int>(out.picks.size());
+  record.diversity = diversity;
+  record.uncertainty = uncertainty;
+  record.score = score;
+  record.strategy = strategy;
+  for (const selection::Batch& b : batches) {
+    if (b.keyframe != row) continue;
+    // Rows to stored indices; the last batch runs past the last frame.
+    record.batch.begin = seq.frames[b.begin].index;
+    record.batch.end = b.end == static_cast<int>(seq.frames.size())
+                           ? seq.frames.back().index + 1
+                           : seq.frames[b.end].index;
+  }
+  out.picks.push_back(std::move(record));
+  out.frames.push_back(seq.frames[row]);
+}
+
+// One sequence's predicted-error keyframes: `budget` new ones around its
+// seeds, which stay keyframes; with `forced` >= 0 (first_index of a
+// sequence without seeds) that row is one of the new ones.
+absl::StatusOr<selection::PropagationKeyframes> PropagationKeyframesOf(
+    const PoolSequence& seq, const nn::RowMatrix& phi, int forced, int budget) {
+  selection::PropagationKeyframeOptions options;
+  options.fixed_keyframes = seq.seeds;
+  options.first_new = forced;
+  absl::StatusOr<selection::PropagationKeyframes> keys =
+      selection::SelectPropagationKeyframes(phi, budget, options);
+  if (!keys.ok()) {
+    return absl::Status(
+        keys.status().code(),
+        absl::StrCat("sequence '", seq.id, "': ", keys.status().message()));
+  }
+  return keys;
+}
+
+// SELECTION_STRATEGY_PROPAGATION over the pool: `descriptors` holds each
+// sequence's rows (standardised on their own) one after another, `forced`
+// each sequence's forced first row or -1. A per-sequence budget runs the
+// DP on each sequence; a global one first asks each sequence's DP for its
+// predicted error with every share it could get and splits the budget by
+// AllocateBudget, then takes each sequence's keyframes for its share. Picks
+// come sequence after sequence, rows ascending.
+absl::StatusOr<FrameSelection> SelectByPropagation(
+    const std::vector<PoolSequence>& pool, const nn::RowMatrix& descriptors,
+    const std::vector<int>& forced, const SelectionRequest& request) {
+  std::vector<nn::RowMatrix> blocks;
+  int offset = 0;
+  for (const PoolSequence& seq : pool) {
+    const int length = static_cast<int>(seq.frames.size());
+    blocks.push_back(descriptors.middleRows(offset, length));
+    offset += length;
+  }
+  std::vector<int> shares(pool.size(), request.budget_per_sequence);
+  if (request.budget_per_sequence == 0) {
+    std::vector<double> base_error;
+    std::vector<std::vector<double>> error_by_budget;
+    for (size_t t = 0; t < pool.size(); ++t) {
+      const int free =
+          static_cast<int>(pool[t].frames.size() - pool[t].seeds.size());
+      const int most = std::min(request.global_budget, free);
+      if (most == 0) {  // Every frame is a keyframe already.
+        base_error.push_back(0.0);
+        error_by_budget.push_back({});
+        continue;
+      }
+      TRANSEG_ASSIGN_OR_RETURN(
+          selection::PropagationKeyframes keys,
+          PropagationKeyframesOf(pool[t], blocks[t], forced[t], most));
+      base_error.push_back(keys.fixed_error);
+      error_by_budget.push_back(std::move(keys.predicted_error));
+    }
+    TRANSEG_ASSIGN_OR_RETURN(
+        shares, selection::AllocateBudget(base_error, error_by_budget,
+                                          request.global_budget));
+  }
+  FrameSelection out;
+  for (size_t t = 0; t < pool.size(); ++t) {
+    if (shares[t] == 0) continue;
+    const PoolSequence& seq = pool[t];
+    TRANSEG_ASSIGN_OR_RETURN(
+        const selection::PropagationKeyframes keys,
+        PropagationKeyframesOf(seq, blocks[t], forced[t], shares[t]));
+    TRANSEG_ASSIGN_OR_RETURN(
+        const std::vector<selection::Batch> batches,
+        selection::SplitIntoBatches(static_cast<int>(seq.frames.size()),
+                                    keys.keyframes));
+    const double error = keys.predicted_error.empty()
+                             ? keys.fixed_error
+                             : keys.predicted_error.back();
+    for (int row : keys.added) {
+      AddPick(seq, row, batches, request.round, "propagation", 0.0, 0.0, error,
+              out);
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 const char* WireName(SelectionRequest::Student student) {
@@ -394,6 +509,8 @@ absl::StatusOr<FrameSelection> SelectFramesFromStore(
                            ResolveSource(request, models));
   TRANSEG_ASSIGN_OR_RETURN(const sde::DepthNetwork* teacher,
                            ResolveTeacher(request, models));
+  const bool propagation =
+      request.strategy == SelectionRequest::Strategy::kPropagation;
   const bool uncertainty =
       request.strategy == SelectionRequest::Strategy::kDiversityUncertainty;
   // The label-entropy student needs masks; the depth student needs none.
@@ -409,6 +526,8 @@ absl::StatusOr<FrameSelection> SelectFramesFromStore(
   // Budgets count new picks; core's count R_A, seeds included. A sequence
   // without seeds is seeded with its first pick, which is new.
   std::vector<std::vector<int>> fps_seeds;
+  // PROPAGATION: the row first_index forces into a sequence's picks, or -1.
+  std::vector<int> forced;
   int64_t free_total = 0;
   int64_t seeded_total = 0;
   int unseeded = 0;
@@ -434,6 +553,7 @@ absl::StatusOr<FrameSelection> SelectFramesFromStore(
                       request.budget_per_sequence);
     if (!seq.seeds.empty()) {
       fps_seeds.push_back(seq.seeds);
+      forced.push_back(-1);
       continue;
     }
     ++unseeded;
@@ -451,6 +571,7 @@ absl::StatusOr<FrameSelection> SelectFramesFromStore(
       first = static_cast<int>(it - seq.frames.begin());
     }
     fps_seeds.push_back({first});
+    forced.push_back(request.first_index > 0 ? first : -1);
   }
   if (!per_sequence) {
     if (request.global_budget > free_total) {
@@ -492,9 +613,10 @@ absl::StatusOr<FrameSelection> SelectFramesFromStore(
   rows.clear();
   // Hoyer's standardisation over what one sampling compares: each sequence
   // on its own with per-sequence budgets (its picks then do not depend on
-  // the other sequences of the request), the union with a global budget.
+  // the other sequences of the request) and with PROPAGATION (each DP runs
+  // on one sequence), the union with a global FPS budget.
   const int cells = describer->cells_per_channel();
-  if (per_sequence) {
+  if (per_sequence || propagation) {
     int offset = 0;
     for (int length : lengths) {
       nn::RowMatrix block = descriptors.middleRows(offset, length);
@@ -505,6 +627,11 @@ absl::StatusOr<FrameSelection> SelectFramesFromStore(
   } else {
     TRANSEG_RETURN_IF_ERROR(
         selection::StandardisePerChannel(cells, &descriptors));
+  }
+
+  if (propagation) {
+    if (cancelled()) return Cancelled();
+    return SelectByPropagation(pool, descriptors, forced, request);
   }
 
   std::vector<float> e;
@@ -556,27 +683,9 @@ absl::StatusOr<FrameSelection> SelectFramesFromStore(
   });
   FrameSelection out;
   for (const NewPick& n : fresh) {
-    const PoolSequence& seq = pool[n.sequence];
-    const selection::SequenceSelection& s = selected[n.sequence];
-    store::PickRecord record;
-    record.sequence_id = seq.id;
-    record.index = seq.frames[n.pick.index].index;
-    record.round = request.round;
-    record.rank = static_cast<int>(out.picks.size());
-    record.diversity = n.pick.diversity;
-    record.uncertainty = n.pick.uncertainty;
-    record.score = n.pick.score;
-    record.strategy = uncertainty ? "diversity+uncertainty" : "diversity";
-    for (const selection::Batch& b : s.batches) {
-      if (b.keyframe != n.pick.index) continue;
-      // Rows to stored indices; the last batch runs past the last frame.
-      record.batch.begin = seq.frames[b.begin].index;
-      record.batch.end = b.end == static_cast<int>(seq.frames.size())
-                             ? seq.frames.back().index + 1
-                             : seq.frames[b.end].index;
-    }
-    out.picks.push_back(std::move(record));
-    out.frames.push_back(seq.frames[n.pick.index]);
+    AddPick(pool[n.sequence], n.pick.index, selected[n.sequence].batches,
+            request.round, uncertainty ? "diversity+uncertainty" : "diversity",
+            n.pick.diversity, n.pick.uncertainty, n.pick.score, out);
   }
   return out;
 }

@@ -4,11 +4,15 @@
 // wire's SelectRequest in core types, server/rpc/proto_convert.h) checked
 // and resolved against the Store and the ServedModels, descriptors of
 // every stored frame, the student's uncertainty when asked for, and core's
-// selection (core/selection: SelectPerSequence or SelectGlobal, eq. 2 or
-// eq. 3). Seeds of R_A: the sequence's picks of earlier rounds (in round
-// and rank order), then its annotated frames; a sequence with none starts
-// at first_index. Only new picks are returned. The caller stores them
-// (Store::PutPicks) before acknowledging any.
+// selection: the predicted-error keyframes (the default, kPropagation:
+// SelectPropagationKeyframes per sequence around its seeds, a global
+// budget split by AllocateBudget, core/selection/propagation_keyframes.h)
+// or SelectPerSequence / SelectGlobal (eq. 2 or eq. 3,
+// core/selection/sequence_selection.h). Seeds of R_A: the sequence's picks
+// of earlier rounds (in round and rank order), then its annotated frames;
+// a sequence with none starts at first_index (kPropagation: only when set,
+// as a pick of its own). Only new picks are returned. The caller stores
+// them (Store::PutPicks) before acknowledging any.
 //
 // Students (DIVERSITY_UNCERTAINTY): the label-entropy student propagates
 // the annotated masks of each sequence; the depth student (STUDENT_DEPTH)
@@ -41,7 +45,7 @@ inline constexpr double kDefaultSelectionLambda = 1000.0;
 // A SelectFrames request (labelling.proto's SelectRequest documents each
 // field), unchecked: SelectFramesFromStore checks it.
 struct SelectionRequest {
-  enum class Strategy { kDiversity, kDiversityUncertainty };
+  enum class Strategy { kPropagation, kDiversity, kDiversityUncertainty };
   enum class Descriptors { kBuiltin, kDepth, kVitCls, kVitPatchMean };
   enum class Student { kLabelEntropy, kDepth };
 
@@ -49,14 +53,16 @@ struct SelectionRequest {
   // Exactly one of the two is > 0.
   int budget_per_sequence = 0;
   int global_budget = 0;
-  Strategy strategy = Strategy::kDiversity;
+  Strategy strategy = Strategy::kPropagation;
   // lambda_E of eq. 3 with kDiversityUncertainty; 0: kDefaultSelectionLambda.
+  // Must be 0 with kPropagation.
   double lambda = 0;
   Descriptors descriptors = Descriptors::kBuiltin;
   // The ViT or sde model of the descriptors; "" or "builtin" for kBuiltin.
   std::string model;
   int round = 0;
-  // The first pick of a sequence without seeds; 0: its first stored frame.
+  // The first pick of a sequence without seeds; 0: its first stored frame
+  // (kPropagation: no such pick).
   int64_t first_index = 0;
   // Unset: kLabelEntropy. Naming one needs kDiversityUncertainty.
   std::optional<Student> student;
@@ -86,7 +92,8 @@ struct FrameSelection {
 //     source; none with the
 //     DEPTH source while the server serves sde models; a model of the
 //     wrong kind for the source or as depth_model (model and kind named);
-//     a student with DIVERSITY, a depth_model without STUDENT_DEPTH;
+//     a student with DIVERSITY or PROPAGATION, a nonzero lambda with
+//     PROPAGATION, a depth_model without STUDENT_DEPTH;
 //   NOT_FOUND: unknown sequence or model (the models of the kind listed);
 //   OUT_OF_RANGE: first_index is not a stored frame of a sequence that
 //     needs a first pick;

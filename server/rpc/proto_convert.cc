@@ -140,6 +140,9 @@ absl::StatusOr<SelectionRequest> ToSelectionRequest(
   out.global_budget = request.global_budget();
   switch (request.strategy()) {
     case v1::SELECTION_STRATEGY_UNSPECIFIED:
+    case v1::SELECTION_STRATEGY_PROPAGATION:
+      out.strategy = SelectionRequest::Strategy::kPropagation;
+      break;
     case v1::SELECTION_STRATEGY_DIVERSITY:
       out.strategy = SelectionRequest::Strategy::kDiversity;
       break;

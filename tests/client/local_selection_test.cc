@@ -9,6 +9,7 @@
 
 #include "core/data/synthetic.h"
 #include "core/io/npy.h"
+#include "core/selection/propagation_keyframes.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "nlohmann/json.hpp"
@@ -78,6 +79,7 @@ TEST(SelectCommandTest, FramesFormWithBuiltinDepthAndDinov2Models) {
         std::string("tests/testdata/vit/mini2_hub.pth"),
         std::string("tests/testdata/vit/mini2_reg_hf.safetensors")}) {
     SelectCommandOptions o;
+    o.strategy = SelectStrategy::kDiversity;
     o.model = model;
     o.frames = tmp.path();
     o.budget = 3;
@@ -88,7 +90,67 @@ TEST(SelectCommandTest, FramesFormWithBuiltinDepthAndDinov2Models) {
     EXPECT_EQ((*picks)[0].index, 0);
     EXPECT_GT((*picks)[1].score, 0.0);
     EXPECT_EQ(ReadJson(o.json_out)["picks"].size(), 3u);
+    // The default: the DP's keyframes, ascending, scored with their
+    // predicted error.
+    o.strategy.reset();
+    picks = RunSelectCommand(o);
+    ASSERT_TRUE(picks.ok()) << model << ": " << picks.status();
+    ASSERT_EQ(picks->size(), 3u);
+    EXPECT_LT((*picks)[0].index, (*picks)[1].index);
+    EXPECT_LT((*picks)[1].index, (*picks)[2].index);
+    EXPECT_GT((*picks)[0].score, 0.0);
+    EXPECT_EQ((*picks)[0].diversity, 0.0);
   }
+}
+
+TEST(SelectCommandTest, PropagationIsTheDefaultAndEqualsCore) {
+  transeg::testing::ScopedTempDir tmp;
+  std::mt19937 rng(9);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  nn::RowMatrix x(25, 4);
+  x.row(0).setZero();
+  for (int t = 1; t < 25; ++t) {
+    for (int c = 0; c < 4; ++c) x(t, c) = x(t - 1, c) + g(rng);
+  }
+  ASSERT_TRUE(io::WriteNpy(tmp.path() / "f.npy", {25, 4}, x.data()).ok());
+  SelectCommandOptions o;
+  o.features = tmp.path() / "f.npy";
+  o.budget = 4;
+  o.json_out = tmp.path() / "out.json";
+  for (std::optional<int> first : {std::optional<int>(), std::optional(11)}) {
+    o.first = first;
+    auto picks = RunSelectCommand(o);
+    ASSERT_TRUE(picks.ok()) << picks.status();
+    selection::PropagationKeyframeOptions dp;
+    dp.first_new = first.value_or(-1);
+    auto want = selection::SelectPropagationKeyframes(x, 4, dp);
+    ASSERT_TRUE(want.ok());
+    const nlohmann::json j = ReadJson(o.json_out);
+    ASSERT_EQ(j["picks"].size(), 4u);
+    for (int k = 0; k < 4; ++k) {
+      EXPECT_EQ(j["picks"][k].get<int>(), want->added[k]);
+      EXPECT_DOUBLE_EQ(j["scores"][k].get<double>(),
+                       want->predicted_error.back());
+    }
+    if (first.has_value()) {
+      EXPECT_EQ(std::count(want->added.begin(), want->added.end(), 11), 1);
+    }
+  }
+  // Named, it is the same; eq. 2 by name is FPS from --first.
+  o.first = 3;
+  o.strategy = SelectStrategy::kDiversity;
+  auto fps = RunSelectCommand(o);
+  ASSERT_TRUE(fps.ok()) << fps.status();
+  FpsOptions options;
+  options.first = 3;
+  auto want = FarthestPointSampling(x, {}, 4, options);
+  ASSERT_TRUE(want.ok());
+  for (int k = 0; k < 4; ++k) EXPECT_EQ((*fps)[k].index, (*want)[k].index);
+  EXPECT_EQ(*ParseSelectStrategy("propagation"), SelectStrategy::kPropagation);
+  EXPECT_EQ(*ParseSelectStrategy("diversity_uncertainty"),
+            SelectStrategy::kDiversityUncertainty);
+  EXPECT_THAT(ParseSelectStrategy("best").status().message(),
+              HasSubstr("'best'"));
 }
 
 TEST(SelectCommandTest, BadInvocations) {
@@ -112,6 +174,17 @@ TEST(SelectCommandTest, BadInvocations) {
   EXPECT_THAT(RunSelectCommand(o).status().message(),
               HasSubstr("--uncertainty"));
   o.lambda = 0;
+  // eq. 3's inputs with the other strategies, and eq. 3 without them.
+  ASSERT_TRUE(io::WriteNpy(tmp.path() / "e3.npy", {3}, v.data()).ok());
+  o.uncertainty = tmp.path() / "e3.npy";
+  o.strategy = SelectStrategy::kPropagation;
+  EXPECT_THAT(RunSelectCommand(o).status().message(),
+              HasSubstr("diversity_uncertainty"));
+  o.uncertainty.clear();
+  o.strategy = SelectStrategy::kDiversityUncertainty;
+  EXPECT_THAT(RunSelectCommand(o).status().message(),
+              HasSubstr("needs --uncertainty"));
+  o.strategy.reset();
   o.features = tmp.path() / "missing.npy";
   EXPECT_EQ(RunSelectCommand(o).status().code(), absl::StatusCode::kNotFound);
   SelectCommandOptions f = none;

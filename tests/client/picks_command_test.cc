@@ -101,7 +101,7 @@ TEST_F(PicksCommandTest, RemoteAndEmbeddedWriteTheSameFolder) {
 
   const nlohmann::json manifest = nlohmann::json::parse(a.at("manifest.json"));
   EXPECT_EQ(manifest["round"], 0);
-  EXPECT_EQ(manifest["strategy"], "diversity");
+  EXPECT_EQ(manifest["strategy"], "propagation");  // The default.
   ASSERT_EQ(manifest["picks"].size(), 4u);
   for (size_t k = 0; k < 4; ++k) {
     const nlohmann::json& p = manifest["picks"][k];
@@ -112,7 +112,13 @@ TEST_F(PicksCommandTest, RemoteAndEmbeddedWriteTheSameFolder) {
     EXPECT_EQ(a.at(p["file"]), frames_[index]);  // The stored bytes.
     EXPECT_EQ(p["batch"].size(), 2u);
   }
-  EXPECT_EQ(manifest["picks"][0]["index"], 0);  // First stored frame.
+  // The DP's keyframes come in frame order, each scored with the predicted
+  // error of the set.
+  for (size_t k = 1; k < 4; ++k) {
+    EXPECT_LT(manifest["picks"][k - 1]["index"], manifest["picks"][k]["index"]);
+    EXPECT_EQ(manifest["picks"][k]["score"], manifest["picks"][0]["score"]);
+  }
+  EXPECT_GT(manifest["picks"][0]["score"].get<double>(), 0.0);
 
   // The annotation tool saves masks beside the picks; push-masks finds
   // them through the manifest (two of the four are done).
@@ -146,8 +152,8 @@ TEST_F(PicksCommandTest, RemoteAndEmbeddedWriteTheSameFolder) {
   // Round 1 with the label-entropy student skips everything picked.
   const fs::path round1 = tmp_.path() / "round1";
   ASSERT_EQ(RunPicks({"--sequence", "blackswan", "--budget", "2", "--round",
-                      "1", "--strategy", "uncertainty", "--lambda", "30",
-                      "--out", round1.string(), "--data-dir",
+                      "1", "--strategy", "diversity_uncertainty", "--lambda",
+                      "30", "--out", round1.string(), "--data-dir",
                       store_dir().string(), "--no-progress"}),
             0);
   const nlohmann::json second =
@@ -159,6 +165,63 @@ TEST_F(PicksCommandTest, RemoteAndEmbeddedWriteTheSameFolder) {
     for (const nlohmann::json& q : manifest["picks"])
       EXPECT_NE(p["index"], q["index"]);
   }
+  // "uncertainty", the flag's older name, still means eq. 3.
+  const fs::path round2 = tmp_.path() / "round2";
+  ASSERT_EQ(
+      RunPicks({"--sequence", "blackswan", "--budget", "1", "--round", "2",
+                "--strategy", "uncertainty", "--out", round2.string(),
+                "--data-dir", store_dir().string(), "--no-progress"}),
+      0);
+  EXPECT_EQ(nlohmann::json::parse(
+                *io::ReadFileBytes(round2 / "manifest.json"))["strategy"],
+            "diversity+uncertainty");
+}
+
+// --strategy names each strategy in both forms: remote and embedded runs
+// write the same folder, and each strategy's picks are its own.
+TEST_F(PicksCommandTest, StrategyFlagInBothForms) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  StartAndUpload(data, 16);
+  std::map<std::string, nlohmann::json> manifests;
+  for (const std::string strategy : {"propagation", "diversity"}) {
+    const fs::path remote = tmp_.path() / ("remote-" + strategy);
+    const fs::path embedded = tmp_.path() / ("embedded-" + strategy);
+    ASSERT_NO_FATAL_FAILURE(StartServer());
+    ASSERT_EQ(RunPicks({"--sequence", "blackswan", "--budget", "4",
+                        "--strategy", strategy, "--out", remote.string(),
+                        "--server", server_->target(), "--no-progress"}),
+              0)
+        << strategy;
+    server_.reset();
+    ASSERT_EQ(RunPicks({"--sequence", "blackswan", "--budget", "4",
+                        "--strategy", strategy, "--out", embedded.string(),
+                        "--data-dir", store_dir().string(), "--no-progress"}),
+              0)
+        << strategy;
+    const auto a = Tree(remote);
+    EXPECT_EQ(a, Tree(embedded)) << strategy;
+    manifests[strategy] = nlohmann::json::parse(a.at("manifest.json"));
+    EXPECT_EQ(manifests[strategy]["strategy"], strategy);
+  }
+  // Eq. 2 starts at the first stored frame; its second pick is the
+  // farthest one, with a diversity of its own.
+  const nlohmann::json& fps = manifests["diversity"]["picks"];
+  ASSERT_EQ(fps.size(), 4u);
+  EXPECT_EQ(fps[0]["index"], 0);
+  EXPECT_GT(fps[1]["diversity"].get<double>(), 0.0);
+  const nlohmann::json& dp = manifests["propagation"]["picks"];
+  ASSERT_EQ(dp.size(), 4u);
+  EXPECT_EQ(dp[1]["diversity"].get<double>(), 0.0);
+  std::vector<int64_t> dp_indices, fps_indices;
+  for (const auto& p : dp) dp_indices.push_back(p["index"]);
+  for (const auto& p : fps) fps_indices.push_back(p["index"]);
+  std::sort(fps_indices.begin(), fps_indices.end());
+  EXPECT_NE(dp_indices, fps_indices);
+  // A lambda with the default strategy is refused by the server.
+  EXPECT_EQ(RunPicks({"--sequence", "blackswan", "--budget", "2", "--lambda",
+                      "30", "--out", (tmp_.path() / "lambda").string(),
+                      "--data-dir", store_dir().string(), "--no-progress"}),
+            1);
 }
 
 TEST_F(PicksCommandTest, PushMasksTakesAFolderNamedByIndex) {

@@ -1,6 +1,8 @@
 // Integration test of SelectFrames and GetAnnotationStatus: the real server
 // on 127.0.0.1:0, real DAVIS frames uploaded through it, picks compared with
-// core/selection run directly on the same bytes, rounds with submitted
+// core/selection run directly on the same bytes (the default PROPAGATION
+// strategy against SelectPropagationKeyframes / AllocateBudget, eq. 2 and
+// eq. 3 against SelectPerSequence / SelectGlobal), rounds with submitted
 // masks, durability, cancellation and every bad input.
 
 #include <chrono>
@@ -22,6 +24,7 @@
 #include "core/io/npy.h"
 #include "core/sde/depth_network.h"
 #include "core/selection/descriptors.h"
+#include "core/selection/propagation_keyframes.h"
 #include "core/selection/sequence_selection.h"
 #include "core/selection/student_soft_labels.h"
 #include "core/selection/students.h"
@@ -113,6 +116,15 @@ v1::SelectRequest Request(const std::vector<std::string>& ids, int per,
   return request;
 }
 
+// The same request for eq. 2 (farthest point sampling), named explicitly:
+// the default strategy is PROPAGATION.
+v1::SelectRequest DiversityRequest(const std::vector<std::string>& ids, int per,
+                                   int global) {
+  v1::SelectRequest request = Request(ids, per, global);
+  request.set_strategy(v1::SELECTION_STRATEGY_DIVERSITY);
+  return request;
+}
+
 // Core's descriptors of the uploaded bytes: a FrameDescriber over
 // `extractor`, one block per sequence.
 nn::RowMatrix CoreDescriptors(const std::vector<Uploaded>& pool,
@@ -196,11 +208,219 @@ void ExpectPicksEqual(const std::vector<v1::Pick>& picks,
   }
 }
 
+// Core's PROPAGATION picks of one sequence: SelectPropagationKeyframes on
+// its descriptors `phi` (standardised on their own) with `fixed` kept and
+// `budget` new keyframes, as the service must give them: new frames
+// ascending, score the predicted error with every keyframe, batches split
+// at every keyframe.
+struct DpPicks {
+  std::vector<int64_t> indices;
+  double error = 0;
+  std::vector<selection::Batch> batches;
+  selection::PropagationKeyframes keys;
+};
+
+DpPicks CoreDp(const nn::RowMatrix& phi, const std::vector<int>& fixed,
+               int budget, int first_new = -1) {
+  selection::PropagationKeyframeOptions options;
+  options.fixed_keyframes = fixed;
+  options.first_new = first_new;
+  auto keys = selection::SelectPropagationKeyframes(phi, budget, options);
+  EXPECT_TRUE(keys.ok()) << keys.status();
+  DpPicks out;
+  out.keys = *keys;
+  out.indices.assign(keys->added.begin(), keys->added.end());
+  out.error = keys->predicted_error.empty() ? keys->fixed_error
+                                            : keys->predicted_error.back();
+  out.batches = *selection::SplitIntoBatches(static_cast<int>(phi.rows()),
+                                             keys->keyframes);
+  return out;
+}
+
+// `picks` (from `offset` on, `want.indices.size()` of them) are `want`'s, of
+// `sequence`, with PROPAGATION's fields.
+void ExpectDpPicks(const std::vector<v1::Pick>& picks, size_t offset,
+                   const std::string& sequence, const DpPicks& want) {
+  ASSERT_GE(picks.size(), offset + want.indices.size());
+  for (size_t k = 0; k < want.indices.size(); ++k) {
+    const v1::Pick& p = picks[offset + k];
+    EXPECT_EQ(p.rank(), static_cast<int>(offset + k));
+    EXPECT_EQ(p.sequence_id(), sequence) << k;
+    EXPECT_EQ(p.index(), want.indices[k]) << sequence << " " << k;
+    EXPECT_EQ(p.diversity(), 0.0);
+    EXPECT_EQ(p.uncertainty(), 0.0);
+    EXPECT_NEAR(p.score(), want.error, 1e-9 * (1 + want.error)) << k;
+    const auto it = std::find_if(
+        want.batches.begin(), want.batches.end(),
+        [&](const selection::Batch& b) { return b.keyframe == p.index(); });
+    ASSERT_NE(it, want.batches.end());
+    EXPECT_EQ(p.batch().begin(), it->begin);
+    EXPECT_EQ(p.batch().end(), it->end);
+  }
+}
+
+// Rows [offset, offset + length) of `phi`.
+nn::RowMatrix Block(const nn::RowMatrix& phi, int offset, int length) {
+  return phi.middleRows(offset, length);
+}
+
+TEST_F(SelectionServiceTest, DefaultStrategyIsThePropagationDp) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const std::vector<Uploaded> pool = {UploadDavis(data, "blackswan", 30),
+                                      UploadDavis(data, "car-shadow", 20)};
+  std::vector<v1::Pick> picks;
+  grpc::Status status =
+      Select(Request({"blackswan", "car-shadow"}, 4, 0), &picks);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  auto builtin = features::BuiltinFeatureExtractor::Create();
+  ASSERT_TRUE(builtin.ok());
+  // The service's descriptors: builtin pooled 4 x 8, standardised per
+  // sequence.
+  const nn::RowMatrix phi = CoreDescriptors(
+      pool, **builtin, {selection::DescriptorKind::kPooledPatches, 4, 8},
+      /*standardise_each=*/true);
+  ASSERT_EQ(picks.size(), 8u);
+  ExpectDpPicks(picks, 0, "blackswan", CoreDp(Block(phi, 0, 30), {}, 4));
+  ExpectDpPicks(picks, 4, "car-shadow", CoreDp(Block(phi, 30, 20), {}, 4));
+  // Not eq. 2 under another name: FPS starts at frame 0, the DP does not.
+  std::vector<v1::Pick> fps;
+  ASSERT_TRUE(
+      Select(DiversityRequest({"blackswan", "car-shadow"}, 4, 0), &fps).ok());
+  std::set<int64_t> dp_blackswan, fps_blackswan;
+  for (const v1::Pick& p : picks)
+    if (p.sequence_id() == "blackswan") dp_blackswan.insert(p.index());
+  for (const v1::Pick& p : fps)
+    if (p.sequence_id() == "blackswan") fps_blackswan.insert(p.index());
+  EXPECT_NE(dp_blackswan, fps_blackswan);
+  // The named strategy is the default.
+  v1::SelectRequest named = Request({"blackswan", "car-shadow"}, 4, 0);
+  named.set_strategy(v1::SELECTION_STRATEGY_PROPAGATION);
+  std::vector<v1::Pick> again;
+  ASSERT_TRUE(Select(named, &again).ok());
+  ASSERT_EQ(again.size(), picks.size());
+  for (size_t k = 0; k < picks.size(); ++k) {
+    EXPECT_EQ(again[k].index(), picks[k].index());
+    EXPECT_EQ(again[k].score(), picks[k].score());
+  }
+}
+
+TEST_F(SelectionServiceTest, PropagationGlobalBudgetGoesByPredictedGain) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const std::vector<Uploaded> pool = {UploadDavis(data, "blackswan", 20),
+                                      UploadDavis(data, "car-shadow", 20),
+                                      UploadDavis(data, "cows", 20)};
+  std::vector<v1::Pick> picks;
+  grpc::Status status =
+      Select(Request({"blackswan", "car-shadow", "cows"}, 0, 8), &picks);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  auto builtin = features::BuiltinFeatureExtractor::Create();
+  const nn::RowMatrix phi = CoreDescriptors(
+      pool, **builtin, {selection::DescriptorKind::kPooledPatches, 4, 8},
+      /*standardise_each=*/true);
+  // AllocateBudget over each sequence's errors for 1..8 keyframes, then
+  // each sequence's DP for its share.
+  std::vector<std::vector<double>> errors;
+  for (int t = 0; t < 3; ++t) {
+    errors.push_back(
+        CoreDp(Block(phi, 20 * t, 20), {}, 8).keys.predicted_error);
+  }
+  auto shares = selection::AllocateBudget(errors, 8);
+  ASSERT_TRUE(shares.ok()) << shares.status();
+  size_t offset = 0;
+  for (int t = 0; t < 3; ++t) {
+    ASSERT_GE((*shares)[t], 1);
+    const DpPicks want = CoreDp(Block(phi, 20 * t, 20), {}, (*shares)[t]);
+    ExpectDpPicks(picks, offset, pool[t].id, want);
+    offset += want.indices.size();
+  }
+  EXPECT_EQ(offset, 8u);
+  EXPECT_EQ(picks.size(), 8u);
+}
+
+TEST_F(SelectionServiceTest, PropagationLaterRoundsKeepEarlierKeyframes) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const std::vector<Uploaded> pool = {UploadDavis(data, "blackswan", 24),
+                                      UploadDavis(data, "car-shadow", 16)};
+  std::vector<v1::Pick> round0;
+  ASSERT_TRUE(Select(Request({"blackswan"}, 3, 0), &round0).ok());
+  std::vector<int> seeds;
+  for (const v1::Pick& p : round0) seeds.push_back(static_cast<int>(p.index()));
+  // An annotated frame nobody picked is a keyframe too.
+  int other = 0;
+  while (std::count(seeds.begin(), seeds.end(), other) > 0) ++other;
+  Annotate(data, "blackswan", {other});
+  seeds.push_back(other);
+  auto builtin = features::BuiltinFeatureExtractor::Create();
+  const nn::RowMatrix phi = CoreDescriptors(
+      pool, **builtin, {selection::DescriptorKind::kPooledPatches, 4, 8},
+      /*standardise_each=*/true);
+
+  // Per sequence: the DP's best 2 new keyframes around the 4 kept ones.
+  v1::SelectRequest request = Request({"blackswan"}, 2, 0);
+  request.set_round(1);
+  std::vector<v1::Pick> round1;
+  grpc::Status status = Select(request, &round1);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  const DpPicks want = CoreDp(Block(phi, 0, 24), seeds, 2);
+  ASSERT_EQ(round1.size(), 2u);
+  ExpectDpPicks(round1, 0, "blackswan", want);
+  for (const v1::Pick& p : round1) {
+    EXPECT_EQ(std::count(seeds.begin(), seeds.end(), p.index()), 0);
+  }
+  // The kept keyframes count: with them the error is at most that of the
+  // best 2 keyframes alone.
+  EXPECT_LE(want.error, CoreDp(Block(phi, 0, 24), {}, 2).error);
+
+  // Global budget: blackswan has keyframes and may get none, car-shadow
+  // has none and gets at least one; shares by marginal gain.
+  v1::SelectRequest global = Request({"blackswan", "car-shadow"}, 0, 3);
+  global.set_round(1);
+  std::vector<v1::Pick> shared;
+  status = Select(global, &shared);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  const DpPicks blackswan = CoreDp(Block(phi, 0, 24), seeds, 3);
+  const DpPicks car = CoreDp(Block(phi, 24, 16), {}, 3);
+  auto shares = selection::AllocateBudget(
+      {blackswan.keys.fixed_error, car.keys.fixed_error},
+      {blackswan.keys.predicted_error, car.keys.predicted_error}, 3);
+  ASSERT_TRUE(shares.ok()) << shares.status();
+  EXPECT_GE((*shares)[1], 1);
+  size_t offset = 0;
+  if ((*shares)[0] > 0) {
+    const DpPicks b = CoreDp(Block(phi, 0, 24), seeds, (*shares)[0]);
+    ExpectDpPicks(shared, 0, "blackswan", b);
+    offset = b.indices.size();
+  }
+  ExpectDpPicks(shared, offset, "car-shadow",
+                CoreDp(Block(phi, 24, 16), {}, (*shares)[1]));
+  EXPECT_EQ(shared.size(), 3u);
+}
+
+TEST_F(SelectionServiceTest, PropagationFirstIndexIsOneOfThePicks) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const std::vector<Uploaded> pool = {UploadDavis(data, "blackswan", 20)};
+  v1::SelectRequest request = Request({"blackswan"}, 3, 0);
+  request.set_first_index(7);
+  std::vector<v1::Pick> picks;
+  grpc::Status status = Select(request, &picks);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  auto builtin = features::BuiltinFeatureExtractor::Create();
+  const nn::RowMatrix phi = CoreDescriptors(
+      pool, **builtin, {selection::DescriptorKind::kPooledPatches, 4, 8},
+      /*standardise_each=*/true);
+  // Frame 7 and two chosen around it.
+  const DpPicks want = CoreDp(phi, {}, 3, /*first_new=*/7);
+  EXPECT_EQ(std::count(want.indices.begin(), want.indices.end(), 7), 1);
+  ExpectDpPicks(picks, 0, "blackswan", want);
+  EXPECT_EQ(picks.size(), 3u);
+}
+
 TEST_F(SelectionServiceTest, PerSequencePicksEqualCoreAndCarryTheFrames) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
   const std::vector<Uploaded> pool = {UploadDavis(data, "blackswan", 30),
                                       UploadDavis(data, "car-shadow", 20)};
-  v1::SelectRequest request = Request({"blackswan", "car-shadow"}, 5, 0);
+  v1::SelectRequest request =
+      DiversityRequest({"blackswan", "car-shadow"}, 5, 0);
   request.set_include_images(true);
   std::vector<v1::Pick> picks;
   grpc::Status status = Select(request, &picks);
@@ -247,8 +467,8 @@ TEST_F(SelectionServiceTest, GlobalBudgetIsOneSamplingOverThePool) {
                                       UploadDavis(data, "car-shadow", 20),
                                       UploadDavis(data, "cows", 20)};
   std::vector<v1::Pick> picks;
-  grpc::Status status =
-      Select(Request({"blackswan", "car-shadow", "cows"}, 0, 9), &picks);
+  grpc::Status status = Select(
+      DiversityRequest({"blackswan", "car-shadow", "cows"}, 0, 9), &picks);
   ASSERT_TRUE(status.ok()) << status.error_message();
   auto builtin = features::BuiltinFeatureExtractor::Create();
   const nn::RowMatrix phi = CoreDescriptors(
@@ -295,9 +515,9 @@ TEST_F(SelectionServiceTest, PicksAreDurableBeforeTheFirstIsReceived) {
   ASSERT_TRUE(records.ok());
   ASSERT_EQ(records->size(), 6u);
   EXPECT_EQ((*records)[0].index, first.index());
-  EXPECT_EQ((*records)[0].strategy, "diversity");
+  EXPECT_EQ((*records)[0].strategy, "propagation");
   EXPECT_EQ((*records)[1].rank, 1);
-  EXPECT_GT((*records)[1].diversity, 0.0);
+  EXPECT_GT((*records)[1].score, 0.0);
 }
 
 TEST_F(SelectionServiceTest, AnnotationStatusAfterPicksAndMasks) {
@@ -441,7 +661,7 @@ TEST_F(SelectionServiceTest, LaterRoundUsesTheLabelEntropyStudent) {
   EXPECT_EQ(again[0].index(), round1[0].index());
   EXPECT_EQ(Status("blackswan").picked_size(), 6);
   // A diversity round 2 also skips everything picked or annotated.
-  v1::SelectRequest diversity = Request({"blackswan"}, 2, 0);
+  v1::SelectRequest diversity = DiversityRequest({"blackswan"}, 2, 0);
   diversity.set_round(2);
   std::vector<v1::Pick> round2;
   ASSERT_TRUE(Select(diversity, &round2).ok());
@@ -574,6 +794,17 @@ TEST_F(SelectionServiceTest, BadInputsGetPreciseCodes) {
                    grpc::StatusCode::FAILED_PRECONDITION,
                    "uncertainty needs annotated frames"});
   r = Request({"blackswan"}, 2, 0);
+  r.set_lambda(30);
+  cases.push_back({"lambda with PROPAGATION", r,
+                   grpc::StatusCode::INVALID_ARGUMENT,
+                   "lambda 30 is only used by strategy "
+                   "SELECTION_STRATEGY_DIVERSITY_UNCERTAINTY"});
+  r = Request({"blackswan"}, 2, 0);
+  r.set_student(v1::STUDENT_LABEL_ENTROPY);
+  cases.push_back({"student with PROPAGATION", r,
+                   grpc::StatusCode::INVALID_ARGUMENT,
+                   "student STUDENT_LABEL_ENTROPY is only used by strategy"});
+  r = Request({"blackswan"}, 2, 0);
   r.set_strategy(static_cast<v1::SelectionStrategy>(7));
   cases.push_back(
       {"unknown strategy", r, grpc::StatusCode::INVALID_ARGUMENT, "strategy"});
@@ -623,7 +854,7 @@ TEST_F(SelectionServiceTest, VitDescriptorsEqualCore) {
                    selection::DescriptorKind::kGlobal, 1},
         std::tuple{v1::DESCRIPTOR_SOURCE_VIT_PATCH_MEAN,
                    selection::DescriptorKind::kPooledPatches, 1}}) {
-    v1::SelectRequest request = Request({"noise"}, 4, 0);
+    v1::SelectRequest request = DiversityRequest({"noise"}, 4, 0);
     request.set_descriptor_source(source);
     request.set_model("mini");
     std::vector<v1::Pick> picks;
@@ -634,6 +865,13 @@ TEST_F(SelectionServiceTest, VitDescriptorsEqualCore) {
     auto expected = selection::SelectPerSequence(phi, {}, {12}, {4}, {});
     ASSERT_TRUE(expected.ok());
     ExpectPicksEqual(picks, Flatten({seq}, *expected));
+    // The default strategy: the DP on the same descriptors.
+    request.set_strategy(v1::SELECTION_STRATEGY_UNSPECIFIED);
+    std::vector<v1::Pick> dp;
+    status = Select(request, &dp);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+    ASSERT_EQ(dp.size(), 4u);
+    ExpectDpPicks(dp, 0, "noise", CoreDp(phi, {}, 4));
   }
 }
 
@@ -763,16 +1001,18 @@ class DepthSelectionTest : public SelectionServiceTest {
 
 TEST_F(DepthSelectionTest, DepthDescriptorsEqualCoreSelectCommand) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
-  UploadDavisAndCopy(data, "blackswan", 20);
-  v1::SelectRequest request = Request({"blackswan"}, 6, 0);
+  const Uploaded seq = UploadDavisAndCopy(data, "blackswan", 20);
+  v1::SelectRequest request = DiversityRequest({"blackswan"}, 6, 0);
   request.set_descriptor_source(v1::DESCRIPTOR_SOURCE_DEPTH);
   request.set_model("depth");
   std::vector<v1::Pick> picks;
   grpc::Status status = Select(request, &picks);
   ASSERT_TRUE(status.ok()) << status.error_message();
 
-  // `transeg select --model sde.json --frames DIR --budget 6` on the files.
+  // `transeg select --strategy diversity --model sde.json --frames DIR
+  // --budget 6` on the files.
   client::SelectCommandOptions options;
+  options.strategy = client::SelectStrategy::kDiversity;
   options.model = sde_json_.string();
   options.frames = frames_dir_;
   options.budget = 6;
@@ -782,11 +1022,18 @@ TEST_F(DepthSelectionTest, DepthDescriptorsEqualCoreSelectCommand) {
   ExpectPicksEqualCore(picks, *core, "blackswan");
   // Not the builtin descriptor's picks under another name.
   std::vector<v1::Pick> builtin;
-  ASSERT_TRUE(Select(Request({"blackswan"}, 6, 0), &builtin).ok());
+  ASSERT_TRUE(Select(DiversityRequest({"blackswan"}, 6, 0), &builtin).ok());
   std::vector<int64_t> depth_indices, builtin_indices;
   for (const v1::Pick& p : picks) depth_indices.push_back(p.index());
   for (const v1::Pick& p : builtin) builtin_indices.push_back(p.index());
   EXPECT_NE(depth_indices, builtin_indices);
+  // The default strategy: the DP on the same depth descriptors.
+  request.set_strategy(v1::SELECTION_STRATEGY_UNSPECIFIED);
+  std::vector<v1::Pick> dp;
+  status = Select(request, &dp);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  ASSERT_EQ(dp.size(), 6u);
+  ExpectDpPicks(dp, 0, "blackswan", CoreDp(CoreDepthDescriptors(seq), {}, 6));
 }
 
 TEST_F(DepthSelectionTest, DepthStudentRoundZeroEqualsCore) {
@@ -905,7 +1152,7 @@ TEST_F(DepthSelectionTest, ModelsOfTheWrongKindAreRefusedByName) {
                    r,
                    grpc::StatusCode::NOT_FOUND,
                    {"\"ghost\"", "available: depth"}});
-  r = Request({"noise"}, 2, 0);
+  r = DiversityRequest({"noise"}, 2, 0);
   r.set_student(v1::STUDENT_DEPTH);
   r.set_depth_model("depth");
   cases.push_back({"student with DIVERSITY",

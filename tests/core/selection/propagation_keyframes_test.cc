@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -35,13 +36,18 @@ double ErrorByDefinition(const std::vector<double>& path,
   return total;
 }
 
-// The least error over every K-subset of N frames.
+// The least error over every K-subset of N frames that holds every frame
+// of `fixed` besides its K new ones.
 double BruteForce(const std::vector<double>& path, int k,
-                  BatchAssignment assignment) {
+                  BatchAssignment assignment,
+                  const std::vector<int>& fixed = {}) {
   const int n = static_cast<int>(path.size());
+  unsigned required = 0;
+  for (int f : fixed) required |= 1u << f;
   double best = std::numeric_limits<double>::infinity();
   for (unsigned mask = 0; mask < (1u << n); ++mask) {
-    if (__builtin_popcount(mask) != k) continue;
+    if ((mask & required) != required) continue;
+    if (__builtin_popcount(mask & ~required) != k) continue;
     std::vector<int> keys;
     for (int t = 0; t < n; ++t) {
       if (mask & (1u << t)) keys.push_back(t);
@@ -101,6 +107,117 @@ TEST(PropagationKeyframesTest, DpEqualsExhaustiveSearch) {
   }
 }
 
+TEST(PropagationKeyframesTest, FixedKeyframesStayAndTheNewOnesAreOptimal) {
+  // Later rounds: the fixed keyframes (earlier picks, annotated frames)
+  // are kept, cost no budget, and the new ones minimise the error of the
+  // whole set, checked against every choice of the new frames.
+  const std::vector<std::vector<int>> fixed_sets = {
+      {0}, {12}, {5}, {3, 9}, {0, 6, 12}, {2, 3, 4}};
+  for (unsigned seed = 1; seed <= 3; ++seed) {
+    const nn::RowMatrix phi = RandomWalk(13, 3, seed);
+    for (const std::vector<int>& fixed : fixed_sets) {
+      for (BatchAssignment a :
+           {BatchAssignment::kBidirectional, BatchAssignment::kForward}) {
+        PropagationKeyframeOptions options;
+        options.assignment = a;
+        options.feature_weight = 0.7;
+        // Given in another order than ascending: the order does not count.
+        options.fixed_keyframes.assign(fixed.rbegin(), fixed.rend());
+        auto path = PropagationPath(phi, options.feature_weight);
+        auto picked = SelectPropagationKeyframes(phi, 3, options);
+        ASSERT_TRUE(picked.ok()) << picked.status();
+        SCOPED_TRACE(::testing::Message()
+                     << "seed " << seed << " fixed " << fixed.size() << " at "
+                     << fixed.front());
+        ASSERT_EQ(picked->predicted_error.size(), 3u);
+        EXPECT_NEAR(picked->fixed_error, BruteForce(*path, 0, a, fixed), 1e-9);
+        for (int k = 1; k <= 3; ++k) {
+          EXPECT_NEAR(picked->predicted_error[k - 1],
+                      BruteForce(*path, k, a, fixed), 1e-9)
+              << "k " << k;
+        }
+        ASSERT_EQ(picked->keyframes.size(), fixed.size() + 3);
+        ASSERT_EQ(picked->added.size(), 3u);
+        for (int f : fixed) {
+          EXPECT_EQ(
+              std::count(picked->keyframes.begin(), picked->keyframes.end(), f),
+              1);
+          EXPECT_EQ(std::count(picked->added.begin(), picked->added.end(), f),
+                    0);
+        }
+        EXPECT_TRUE(
+            std::is_sorted(picked->keyframes.begin(), picked->keyframes.end()));
+        EXPECT_NEAR(ErrorByDefinition(*path, picked->keyframes, a),
+                    picked->predicted_error.back(), 1e-9);
+      }
+    }
+  }
+}
+
+TEST(PropagationKeyframesTest,
+     FixedKeyframesAloneAndTheFreeFramesClipTheBudget) {
+  nn::RowMatrix phi = RandomWalk(6, 2, 7);
+  PropagationKeyframeOptions options;
+  options.fixed_keyframes = {1, 4};
+  auto only = SelectPropagationKeyframes(phi, 0, options);
+  ASSERT_TRUE(only.ok()) << only.status();
+  EXPECT_EQ(only->keyframes, (std::vector<int>{1, 4}));
+  EXPECT_TRUE(only->added.empty());
+  EXPECT_TRUE(only->predicted_error.empty());
+  auto path = PropagationPath(phi, options.feature_weight);
+  EXPECT_NEAR(only->fixed_error,
+              ErrorByDefinition(*path, {1, 4}, BatchAssignment::kBidirectional),
+              1e-9);
+  // 4 free frames: a budget of 9 gives them all, and no error is left.
+  auto all = SelectPropagationKeyframes(phi, 9, options);
+  ASSERT_TRUE(all.ok());
+  EXPECT_EQ(all->keyframes, (std::vector<int>{0, 1, 2, 3, 4, 5}));
+  EXPECT_EQ(all->added, (std::vector<int>{0, 2, 3, 5}));
+  ASSERT_EQ(all->predicted_error.size(), 4u);
+  EXPECT_DOUBLE_EQ(all->predicted_error.back(), 0.0);
+  // Without fixed keyframes, the base error is infinite.
+  auto none = SelectPropagationKeyframes(phi, 2, {});
+  ASSERT_TRUE(none.ok());
+  EXPECT_TRUE(std::isinf(none->fixed_error));
+  EXPECT_EQ(none->added, none->keyframes);
+}
+
+TEST(PropagationKeyframesTest, AFirstPickCountsAsNewAndTheRestAreOptimal) {
+  const nn::RowMatrix phi = RandomWalk(12, 3, 5);
+  for (const std::vector<int>& fixed :
+       {std::vector<int>{}, std::vector<int>{2, 9}}) {
+    PropagationKeyframeOptions options;
+    options.fixed_keyframes = fixed;
+    options.first_new = 6;
+    auto path = PropagationPath(phi, options.feature_weight);
+    auto picked = SelectPropagationKeyframes(phi, 3, options);
+    ASSERT_TRUE(picked.ok()) << picked.status();
+    std::vector<int> with_first = fixed;
+    with_first.push_back(6);
+    const BatchAssignment a = BatchAssignment::kBidirectional;
+    ASSERT_EQ(picked->predicted_error.size(), 3u);
+    for (int j = 1; j <= 3; ++j) {
+      EXPECT_NEAR(picked->predicted_error[j - 1],
+                  BruteForce(*path, j - 1, a, with_first), 1e-9);
+    }
+    if (fixed.empty()) {
+      EXPECT_TRUE(std::isinf(picked->fixed_error));
+    } else {
+      EXPECT_NEAR(picked->fixed_error, BruteForce(*path, 0, a, fixed), 1e-9);
+    }
+    ASSERT_EQ(picked->added.size(), 3u);
+    EXPECT_EQ(std::count(picked->added.begin(), picked->added.end(), 6), 1);
+    EXPECT_TRUE(std::is_sorted(picked->added.begin(), picked->added.end()));
+    EXPECT_EQ(picked->keyframes.size(), fixed.size() + 3);
+  }
+  PropagationKeyframeOptions bad;
+  bad.fixed_keyframes = {6};
+  bad.first_new = 6;
+  EXPECT_FALSE(SelectPropagationKeyframes(phi, 2, bad).ok());
+  bad.fixed_keyframes = {};
+  EXPECT_FALSE(SelectPropagationKeyframes(phi, 0, bad).ok());
+}
+
 TEST(PropagationKeyframesTest, TimeAloneKeepsKeyframesInsideTheBatches) {
   // 16 identical frames, 4 keyframes, bidirectional: the optimum (checked
   // by exhaustive search) keeps the first and last keyframes 1-2 frames in
@@ -156,6 +273,25 @@ TEST(PropagationKeyframesTest, AllocateBudgetByMarginalGain) {
   EXPECT_EQ(*AllocateBudget(errors, 6), (std::vector<int>{3, 3}));
 }
 
+TEST(PropagationKeyframesTest, AllocateBudgetAroundExistingKeyframes) {
+  // Sequence 0 has keyframes (error 8 without new ones), sequence 1 none.
+  const std::vector<double> base = {8, std::numeric_limits<double>::infinity()};
+  const std::vector<std::vector<double>> errors = {{2, 1}, {10, 9}};
+  // Sequence 1 must get one; the next goes where it gains most (6 > 1).
+  EXPECT_EQ(*AllocateBudget(base, errors, 1), (std::vector<int>{0, 1}));
+  EXPECT_EQ(*AllocateBudget(base, errors, 2), (std::vector<int>{1, 1}));
+  EXPECT_EQ(*AllocateBudget(base, errors, 3), (std::vector<int>{2, 1}));
+  EXPECT_EQ(*AllocateBudget(base, errors, 4), (std::vector<int>{2, 2}));
+  // Every sequence with keyframes: a budget may skip them all but one.
+  EXPECT_EQ(*AllocateBudget({5, 3}, {{4}, {1}}, 1), (std::vector<int>{0, 1}));
+  EXPECT_EQ(*AllocateBudget({5, 3}, {{}, {1}}, 1), (std::vector<int>{0, 1}));
+  EXPECT_FALSE(AllocateBudget(base, errors, 0).ok());  // Sequence 1 needs 1.
+  EXPECT_FALSE(AllocateBudget(base, errors, 5).ok());
+  EXPECT_FALSE(AllocateBudget({1.0}, errors, 2).ok());
+  EXPECT_FALSE(
+      AllocateBudget({std::numeric_limits<double>::infinity()}, {{}}, 1).ok());
+}
+
 TEST(PropagationKeyframesTest, Errors) {
   EXPECT_FALSE(SelectPropagationKeyframes(nn::RowMatrix(0, 2), 1, {}).ok());
   EXPECT_FALSE(
@@ -163,6 +299,16 @@ TEST(PropagationKeyframesTest, Errors) {
   EXPECT_FALSE(SelectPropagationKeyframes(nn::RowMatrix::Zero(4, 2), 1,
                                           {.feature_weight = 1.5})
                    .ok());
+  PropagationKeyframeOptions fixed;
+  fixed.fixed_keyframes = {4};
+  EXPECT_FALSE(
+      SelectPropagationKeyframes(nn::RowMatrix::Zero(4, 2), 1, fixed).ok());
+  fixed.fixed_keyframes = {1, 1};
+  EXPECT_FALSE(
+      SelectPropagationKeyframes(nn::RowMatrix::Zero(4, 2), 1, fixed).ok());
+  fixed.fixed_keyframes = {1};
+  EXPECT_FALSE(
+      SelectPropagationKeyframes(nn::RowMatrix::Zero(4, 2), -1, fixed).ok());
   EXPECT_FALSE(AllocateBudget({}, 1).ok());
   EXPECT_FALSE(AllocateBudget({{1.0}, {}}, 2).ok());
   EXPECT_FALSE(AllocateBudget({{1.0}, {2.0}}, 1).ok());
