@@ -31,8 +31,10 @@ absl::StatusOr<T> Parameter(const char* name, T value, T default_value) {
   return value == 0 ? default_value : value;
 }
 
+// The run's options; an unspecified method is `extractor`'s default.
 absl::StatusOr<propagation::PropagateSequenceOptions> ToOptions(
-    const v1::PropagateRequest& request) {
+    const v1::PropagateRequest& request,
+    const features::FeatureExtractor& extractor) {
   propagation::PropagateSequenceOptions options;
   switch (request.mode()) {
     case v1::PROPAGATION_MODE_UNSPECIFIED:
@@ -48,6 +50,8 @@ absl::StatusOr<propagation::PropagateSequenceOptions> ToOptions(
   }
   switch (request.method()) {
     case v1::PROPAGATION_METHOD_UNSPECIFIED:
+      options.method = propagation::DefaultPropagationMethod(extractor);
+      break;
     case v1::PROPAGATION_METHOD_DINO:
       options.method = propagation::PropagationMethod::kDino;
       break;
@@ -184,7 +188,7 @@ absl::Status RunPropagationJob(store::Store& store, const ServedModels& models,
       builtin ? static_cast<const features::FeatureExtractor&>(models.builtin())
               : *vit;
   TRANSEG_ASSIGN_OR_RETURN(const propagation::PropagateSequenceOptions options,
-                           ToOptions(request));
+                           ToOptions(request, extractor));
 
   TRANSEG_ASSIGN_OR_RETURN(
       StoredKeyframes keyframes,

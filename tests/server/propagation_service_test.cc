@@ -117,10 +117,15 @@ TEST_F(PropagationServiceTest, StreamsEveryFrameInOrderAsCorePropagates) {
   auto extractor = features::BuiltinFeatureExtractor::Create();
   ASSERT_TRUE(extractor.ok());
 
+  // DINO's method named (forward and bidirectional), the flow-guided one
+  // named, and the default: core's PropagateFolder without a method, which
+  // is the extractor's default (flow-guided for builtin).
   const std::pair<v1::PropagationMode, v1::PropagationMethod> runs[] = {
-      {v1::PROPAGATION_MODE_FORWARD, v1::PROPAGATION_METHOD_UNSPECIFIED},
+      {v1::PROPAGATION_MODE_FORWARD, v1::PROPAGATION_METHOD_DINO},
       {v1::PROPAGATION_MODE_BIDIRECTIONAL, v1::PROPAGATION_METHOD_DINO},
-      {v1::PROPAGATION_MODE_FORWARD, v1::PROPAGATION_METHOD_FLOW_GUIDED}};
+      {v1::PROPAGATION_MODE_FORWARD, v1::PROPAGATION_METHOD_FLOW_GUIDED},
+      {v1::PROPAGATION_MODE_FORWARD, v1::PROPAGATION_METHOD_UNSPECIFIED}};
+  std::map<v1::PropagationMethod, std::vector<std::string>> forward_pngs;
   for (const auto& [mode, method] : runs) {
     SCOPED_TRACE(absl::StrCat(v1::PropagationMode_Name(mode), " ",
                               v1::PropagationMethod_Name(method)));
@@ -137,9 +142,11 @@ TEST_F(PropagationServiceTest, StreamsEveryFrameInOrderAsCorePropagates) {
     options.mode = mode == v1::PROPAGATION_MODE_FORWARD
                        ? propagation::PropagationMode::kForward
                        : propagation::PropagationMode::kBidirectional;
-    options.method = method == v1::PROPAGATION_METHOD_FLOW_GUIDED
-                         ? propagation::PropagationMethod::kFlowGuided
-                         : propagation::PropagationMethod::kDino;
+    if (method == v1::PROPAGATION_METHOD_FLOW_GUIDED) {
+      options.method = propagation::PropagationMethod::kFlowGuided;
+    } else if (method == v1::PROPAGATION_METHOD_DINO) {
+      options.method = propagation::PropagationMethod::kDino;
+    }
     const fs::path out =
         dir_.path() / absl::StrCat(v1::PropagationMode_Name(mode), "-",
                                    v1::PropagationMethod_Name(method));
@@ -181,11 +188,23 @@ TEST_F(PropagationServiceTest, StreamsEveryFrameInOrderAsCorePropagates) {
       EXPECT_EQ(stored[i].frames_done(), i + 1);
       EXPECT_FLOAT_EQ(stored[i].confidence(), results[i].confidence());
     }
+    if (mode == v1::PROPAGATION_MODE_FORWARD) {
+      for (const v1::FrameSegmentation& r : results) {
+        forward_pngs[method].push_back(r.labels().png());
+      }
+    }
   }
+  // Unspecified is FLOW_GUIDED for the builtin extractor, byte for byte,
+  // and not DINO's maps.
+  EXPECT_EQ(forward_pngs[v1::PROPAGATION_METHOD_UNSPECIFIED],
+            forward_pngs[v1::PROPAGATION_METHOD_FLOW_GUIDED]);
+  EXPECT_NE(forward_pngs[v1::PROPAGATION_METHOD_UNSPECIFIED],
+            forward_pngs[v1::PROPAGATION_METHOD_DINO]);
 }
 
 // A ViT of the model directory: named in every result, and the same maps
-// as core's runner over the same weights.
+// as core's runner over the same weights; with no method named, DINO's
+// (the default for a ViT).
 TEST_F(PropagationServiceTest, ViTModelOfTheModelDirectory) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
   const fs::path weights = "tests/testdata/vit/mini_dino.safetensors";
@@ -217,6 +236,7 @@ TEST_F(PropagationServiceTest, ViTModelOfTheModelDirectory) {
   ASSERT_TRUE(extractor.ok()) << extractor.status();
   client::PropagateFolderOptions options;
   options.short_side = 64;
+  options.method = propagation::PropagationMethod::kDino;
   auto core = client::PropagateFolder(frames, masks, dir_.path() / "out",
                                       **extractor, options);
   ASSERT_TRUE(core.ok()) << core.status();
