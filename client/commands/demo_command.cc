@@ -1,14 +1,21 @@
 // `transeg demo`: the main job, end to end, through the real gRPC services
 // (embedded by default, or --server). For a synthetic off-road sequence
 // (seeded, core/data) and, when the sample data is present, the DAVIS
-// blackswan sequence, it:
+// blackswan sequence and the RUGD creek clip (24 annotated frames of an
+// off-road drive), it:
 //   1. uploads the frames (resumable: a re-run sends nothing),
-//   2. picks keyframes with automatic data selection (SelectFrames),
+//   2. picks keyframes with automatic data selection (SelectFrames, the
+//      service's default strategy: least predicted propagation error),
 //   3. annotates them from ground truth, as a simulated annotator would
 //      (SubmitMasks), and uploads the ground truth of every frame for
 //      scoring (SubmitMasks, kind GROUND_TRUTH, what CI does),
-//   4. propagates the masks to every frame (Propagate),
+//   4. propagates the masks to every frame (Propagate, bidirectional, the
+//      model's default method),
 //   5. scores the stored results against the ground truth (Score),
+//   6. for comparison, runs 3-5 from evenly spaced keyframes (frame
+//      i * n / K, the same K) on a copy of the sequence named
+//      "<sequence>-uniform" (its own annotations, so the picked sequence's
+//      next rounds are not seeded by them),
 // then downloads the stored results (GetSegmentation) and writes an HTML
 // report (client/io/demo_report.h), printing where it is.
 #include <algorithm>
@@ -26,6 +33,7 @@
 #include "client/io/demo_report.h"
 #include "client/io/progress_bar.h"
 #include "client/rpc/uploader.h"
+#include "core/data/datasets.h"
 #include "core/data/ontology.h"
 #include "core/data/synthetic.h"
 #include "core/io/image.h"
@@ -79,6 +87,43 @@ std::optional<std::filesystem::path> DavisRoot(const CommandLine& line) {
   return std::nullopt;
 }
 
+// The RUGD creek folder (RUGD layout, sequence creek) to use: --rugd, else
+// $TRANSEG_SAMPLE_DATA/rugd-creek, else ../shared/data/rugd-creek; nullopt
+// when absent or --no-rugd.
+std::optional<std::filesystem::path> RugdCreekRoot(const CommandLine& line) {
+  if (line.Has("no-rugd")) return std::nullopt;
+  std::vector<std::filesystem::path> candidates;
+  if (line.Has("rugd")) {
+    candidates.push_back(line.Get("rugd"));
+  } else {
+    if (const char* env = std::getenv("TRANSEG_SAMPLE_DATA")) {
+      candidates.push_back(std::filesystem::path(env) / "rugd-creek");
+    }
+    candidates.push_back("../shared/data/rugd-creek");
+  }
+  for (const auto& dir : candidates) {
+    if (std::filesystem::is_directory(dir /
+                                      "RUGD_frames-with-annotations/creek")) {
+      return dir;
+    }
+  }
+  return std::nullopt;
+}
+
+// Evenly spaced keyframes of `n` frames: i * n / k, i = 0..k-1 (the
+// quality benchmark's "uniform").
+std::vector<int64_t> UniformKeyframes(int64_t n, int k) {
+  std::vector<int64_t> keys;
+  for (int i = 0; i < k; ++i) keys.push_back(i * n / k);
+  return keys;
+}
+
+std::string JoinIndices(const std::vector<int64_t>& indices) {
+  std::string out;
+  for (int64_t k : indices) absl::StrAppend(&out, " ", k);
+  return out;
+}
+
 // Times `stage` into `timings`.
 absl::Status Timed(const std::string& stage, std::vector<StageTiming>& timings,
                    const std::function<absl::Status()>& body) {
@@ -124,6 +169,91 @@ absl::Status SubmitLabels(Client& client, const DemoInput& input,
   return absl::OkStatus();
 }
 
+// Uploads `input`'s frames under input.sequence_id (resumable).
+absl::Status UploadInput(Client& client, const DemoInput& input,
+                         bool show_progress) {
+  TRANSEG_ASSIGN_OR_RETURN(std::unique_ptr<FrameSource> source,
+                           OpenFrameSource(input.frames.front().parent_path()));
+  UploadOptions upload;
+  upload.sequence_id = input.sequence_id;
+  upload.camera_id = "demo";
+  upload.show_progress = show_progress;
+  TRANSEG_ASSIGN_OR_RETURN(const UploadReport report,
+                           UploadFrames(client, *source, upload));
+  std::printf("      sent %lld frames (%.1f MB), %lld already stored\n",
+              static_cast<long long>(report.frames_sent),
+              report.bytes_sent / 1e6,
+              static_cast<long long>(report.frames_skipped));
+  return absl::OkStatus();
+}
+
+// Annotates `keyframes` from `ground_truth` (the simulated annotator),
+// uploads the ground truth of every frame, propagates bidirectionally from
+// exactly those keyframes with the model's default method, and scores the
+// stored results. Returns the Score reply; `model` gets the model's name.
+absl::StatusOr<v1::ScoreReport> PropagateAndScore(
+    Client& client, const DemoInput& input,
+    const std::vector<cv::Mat>& ground_truth,
+    const std::vector<int64_t>& keyframes, bool show_progress,
+    const std::string& stage, std::vector<StageTiming>& timings,
+    std::string* model) {
+  const std::string& id = input.sequence_id;
+  const int64_t n = static_cast<int64_t>(input.frames.size());
+  std::vector<int64_t> all(n);
+  for (int64_t i = 0; i < n; ++i) all[i] = i;
+  TRANSEG_RETURN_IF_ERROR(Timed(
+      absl::StrCat(stage, ": annotate keyframes (simulated)"), timings, [&] {
+        return SubmitLabels(client, input, ground_truth, keyframes,
+                            v1::MASK_KIND_ANNOTATION, "demo-annotator",
+                            show_progress);
+      }));
+  TRANSEG_RETURN_IF_ERROR(
+      Timed(absl::StrCat(stage, ": upload ground truth"), timings, [&] {
+        return SubmitLabels(client, input, ground_truth, all,
+                            v1::MASK_KIND_GROUND_TRUTH, "demo-ci",
+                            show_progress);
+      }));
+  std::printf("[%s] propagate (bidirectional) from keyframes%s\n", id.c_str(),
+              JoinIndices(keyframes).c_str());
+  TRANSEG_RETURN_IF_ERROR(
+      Timed(absl::StrCat(stage, ": propagate"), timings, [&] {
+        v1::PropagateRequest request;
+        request.set_sequence_id(id);
+        request.set_mode(v1::PROPAGATION_MODE_BIDIRECTIONAL);
+        // Exactly these keyframes, whatever else an earlier run annotated.
+        for (int64_t k : keyframes) request.add_keyframes(k);
+        ProgressBar progress(absl::StrCat("propagate ", id), n);
+        TRANSEG_RETURN_IF_ERROR(
+            client.Propagate(request, [&](v1::FrameSegmentation& frame) {
+              *model = frame.model();
+              if (show_progress)
+                progress.Advance(1, frame.labels().png().size());
+              return true;
+            }));
+        if (show_progress) progress.Finish();
+        return absl::OkStatus();
+      }));
+  v1::ScoreReport score;
+  TRANSEG_RETURN_IF_ERROR(Timed(absl::StrCat(stage, ": score"), timings, [&] {
+    v1::ScoreRequest request;
+    request.set_sequence_id(id);
+    request.set_metric(input.score_jf ? v1::METRIC_JF : v1::METRIC_MIOU);
+    request.set_ontology(input.ontology->name());
+    TRANSEG_ASSIGN_OR_RETURN(score, client.Score(request));
+    return absl::OkStatus();
+  }));
+  if (input.score_jf) {
+    std::printf("[%s] J&F %.3f (J %.3f, F %.3f) over %lld frames\n", id.c_str(),
+                score.j_and_f(), score.j().mean(), score.f().mean(),
+                static_cast<long long>(score.frames()));
+  } else {
+    std::printf("[%s] mIoU %.3f, pixel accuracy %.3f over %lld frames\n",
+                id.c_str(), score.miou(), score.pixel_accuracy(),
+                static_cast<long long>(score.frames()));
+  }
+  return score;
+}
+
 // Runs the whole loop on one sequence and gathers what the report shows.
 absl::StatusOr<DemoSequenceResult> RunLoop(Client& client,
                                            const DemoInput& input, int budget,
@@ -147,20 +277,7 @@ absl::StatusOr<DemoSequenceResult> RunLoop(Client& client,
   std::printf("[%s] upload %lld frames\n", id.c_str(),
               static_cast<long long>(n));
   TRANSEG_RETURN_IF_ERROR(Timed(absl::StrCat(id, ": upload"), timings, [&] {
-    TRANSEG_ASSIGN_OR_RETURN(
-        std::unique_ptr<FrameSource> source,
-        OpenFrameSource(input.frames.front().parent_path()));
-    UploadOptions upload;
-    upload.sequence_id = id;
-    upload.camera_id = "demo";
-    upload.show_progress = show_progress;
-    TRANSEG_ASSIGN_OR_RETURN(const UploadReport report,
-                             UploadFrames(client, *source, upload));
-    std::printf("      sent %lld frames (%.1f MB), %lld already stored\n",
-                static_cast<long long>(report.frames_sent),
-                report.bytes_sent / 1e6,
-                static_cast<long long>(report.frames_skipped));
-    return absl::OkStatus();
+    return UploadInput(client, input, show_progress);
   }));
 
   TRANSEG_RETURN_IF_ERROR(
@@ -168,67 +285,36 @@ absl::StatusOr<DemoSequenceResult> RunLoop(Client& client,
         v1::SelectRequest request;
         request.add_sequence_ids(id);
         request.set_budget_per_sequence(budget);
-        request.set_strategy(v1::SELECTION_STRATEGY_DIVERSITY);
+        // The service's default strategy: least predicted propagation error.
         return client.SelectFrames(request, [&](v1::Pick& pick) {
           result.keyframes.push_back(pick.index());
           return true;
         });
       }));
-  std::string picked;
-  for (int64_t k : result.keyframes) absl::StrAppend(&picked, " ", k);
   std::printf("[%s] ADS picked %zu keyframes:%s\n", id.c_str(),
-              result.keyframes.size(), picked.c_str());
+              result.keyframes.size(), JoinIndices(result.keyframes).c_str());
+  TRANSEG_ASSIGN_OR_RETURN(
+      result.score,
+      PropagateAndScore(client, input, result.ground_truth, result.keyframes,
+                        show_progress, id, timings, &result.model));
 
-  std::vector<int64_t> all(n);
-  for (int64_t i = 0; i < n; ++i) all[i] = i;
+  // The same K evenly spaced, on a copy of the sequence.
+  DemoInput uniform = input;
+  uniform.sequence_id = absl::StrCat(id, "-uniform");
+  result.uniform_keyframes =
+      UniformKeyframes(n, static_cast<int>(result.keyframes.size()));
+  std::printf("[%s] baseline: evenly spaced keyframes%s\n",
+              uniform.sequence_id.c_str(),
+              JoinIndices(result.uniform_keyframes).c_str());
   TRANSEG_RETURN_IF_ERROR(
-      Timed(absl::StrCat(id, ": annotate keyframes (simulated)"), timings, [&] {
-        return SubmitLabels(client, input, result.ground_truth,
-                            result.keyframes, v1::MASK_KIND_ANNOTATION,
-                            "demo-annotator", show_progress);
-      }));
-  TRANSEG_RETURN_IF_ERROR(
-      Timed(absl::StrCat(id, ": upload ground truth"), timings, [&] {
-        return SubmitLabels(client, input, result.ground_truth, all,
-                            v1::MASK_KIND_GROUND_TRUTH, "demo-ci",
-                            show_progress);
-      }));
-
-  std::printf("[%s] propagate (bidirectional) from the keyframes\n",
-              id.c_str());
-  TRANSEG_RETURN_IF_ERROR(Timed(absl::StrCat(id, ": propagate"), timings, [&] {
-    v1::PropagateRequest request;
-    request.set_sequence_id(id);
-    request.set_mode(v1::PROPAGATION_MODE_BIDIRECTIONAL);
-    ProgressBar progress(absl::StrCat("propagate ", id), n);
-    TRANSEG_RETURN_IF_ERROR(
-        client.Propagate(request, [&](v1::FrameSegmentation& frame) {
-          result.model = frame.model();
-          if (show_progress) progress.Advance(1, frame.labels().png().size());
-          return true;
-        }));
-    if (show_progress) progress.Finish();
-    return absl::OkStatus();
-  }));
-
-  TRANSEG_RETURN_IF_ERROR(Timed(absl::StrCat(id, ": score"), timings, [&] {
-    v1::ScoreRequest request;
-    request.set_sequence_id(id);
-    request.set_metric(input.score_jf ? v1::METRIC_JF : v1::METRIC_MIOU);
-    request.set_ontology(input.ontology->name());
-    TRANSEG_ASSIGN_OR_RETURN(result.score, client.Score(request));
-    return absl::OkStatus();
-  }));
-  if (input.score_jf) {
-    std::printf("[%s] J&F %.3f (J %.3f, F %.3f) over %lld frames\n", id.c_str(),
-                result.score.j_and_f(), result.score.j().mean(),
-                result.score.f().mean(),
-                static_cast<long long>(result.score.frames()));
-  } else {
-    std::printf("[%s] mIoU %.3f, pixel accuracy %.3f over %lld frames\n",
-                id.c_str(), result.score.miou(), result.score.pixel_accuracy(),
-                static_cast<long long>(result.score.frames()));
-  }
+      Timed(absl::StrCat(uniform.sequence_id, ": upload"), timings,
+            [&] { return UploadInput(client, uniform, show_progress); }));
+  std::string uniform_model;
+  TRANSEG_ASSIGN_OR_RETURN(
+      result.uniform_score,
+      PropagateAndScore(client, uniform, result.ground_truth,
+                        result.uniform_keyframes, show_progress,
+                        uniform.sequence_id, timings, &uniform_model));
 
   // The report shows the stored results as the server returns them.
   result.predictions.assign(n, cv::Mat());
@@ -318,7 +404,27 @@ absl::Status Demo(const CommandLine& line) {
          .labels = SortedFiles(*davis / "Annotations/480p/blackswan", ".png"),
          .score_jf = true});
   } else {
-    std::printf("DAVIS sample data not found: synthetic sequence only\n");
+    std::printf("DAVIS sample data not found: no DAVIS sequence\n");
+  }
+  if (const std::optional<std::filesystem::path> rugd = RugdCreekRoot(line)) {
+    // RUGD's own layout, read by core's dataset lister.
+    TRANSEG_ASSIGN_OR_RETURN(const std::vector<data::Sample> samples,
+                             data::ListRugd(*rugd, {"creek"}));
+    DemoInput creek{.sequence_id = "demo-rugd-creek",
+                    .source = absl::StrCat(
+                        "RUGD creek, every 5th frame of an off-road drive (",
+                        rugd->string(), ")"),
+                    .ontology = &data::Ontology::Rugd(),
+                    .frames = {},
+                    .labels = {},
+                    .score_jf = false};
+    for (const data::Sample& sample : samples) {
+      creek.frames.push_back(sample.image);
+      creek.labels.push_back(sample.label);
+    }
+    inputs.push_back(std::move(creek));
+  } else {
+    std::printf("RUGD creek sample data not found: no RUGD sequence\n");
   }
   for (const DemoInput& input : inputs) {
     if (input.frames.empty() || input.frames.size() != input.labels.size()) {
@@ -354,12 +460,15 @@ int RunDemo(const std::vector<std::string>& args) {
   const CommandSpec spec{
       "demo",
       "[--out DIR] [--frames N] [--budget K] [--width W] [--height H] "
-      "[--difficulty D] [--seed S] [--davis DIR | --no-davis]",
+      "[--difficulty D] [--seed S] [--davis DIR | --no-davis] "
+      "[--rugd DIR | --no-rugd]",
       {
           {"out", "DIR",
            "rendered frames and the report go here (default ./transeg-demo)"},
           {"frames", "N", "synthetic frames to render (default 30)"},
-          {"budget", "K", "keyframes ADS picks per sequence (default 3)"},
+          {"budget", "K",
+           "keyframes ADS picks per sequence (default 3); the uniform "
+           "baseline gets as many"},
           {"width", "W", "frame width in pixels (default 480)"},
           {"height", "H", "frame height in pixels (default 320)"},
           {"difficulty", "D",
@@ -369,7 +478,12 @@ int RunDemo(const std::vector<std::string>& args) {
           {"davis", "DIR",
            "DAVIS 2016 folder (default: $TRANSEG_SAMPLE_DATA/davis2016 or "
            "../shared/data/davis2016 when present)"},
-          {"no-davis", "", "synthetic sequence only"},
+          {"no-davis", "", "no DAVIS sequence"},
+          {"rugd", "DIR",
+           "RUGD creek folder, RUGD's layout (default: "
+           "$TRANSEG_SAMPLE_DATA/rugd-creek or ../shared/data/rugd-creek "
+           "when present)"},
+          {"no-rugd", "", "no RUGD sequence"},
           {"no-progress", "", "do not draw progress bars"},
       }};
   return RunCommand(spec, args, Demo);

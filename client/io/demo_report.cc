@@ -105,13 +105,38 @@ eval::MiouReport ToMiouReport(const v1::ScoreReport& score,
   return report;
 }
 
-std::string ScoreSummary(const DemoSequenceResult& r) {
-  if (r.score_is_jf) {
-    return absl::StrFormat("J&amp;F %.3f (J %.3f, F %.3f)", r.score.j_and_f(),
-                           r.score.j().mean(), r.score.f().mean());
+std::string ScoreSummary(const v1::ScoreReport& score, bool jf) {
+  if (jf) {
+    return absl::StrFormat("J&amp;F %.3f (J %.3f, F %.3f)", score.j_and_f(),
+                           score.j().mean(), score.f().mean());
   }
-  return absl::StrFormat("mIoU %.3f, pixel accuracy %.3f", r.score.miou(),
-                         r.score.pixel_accuracy());
+  return absl::StrFormat("mIoU %.3f, pixel accuracy %.3f", score.miou(),
+                         score.pixel_accuracy());
+}
+
+std::string ScoreSummary(const DemoSequenceResult& r) {
+  return ScoreSummary(r.score, r.score_is_jf);
+}
+
+// The headline number: J&F or mIoU.
+double Headline(const v1::ScoreReport& score, bool jf) {
+  return jf ? score.j_and_f() : score.miou();
+}
+
+// "0, 10, 20".
+std::string IndexList(const std::vector<int64_t>& indices) {
+  std::string out;
+  for (int64_t k : indices) absl::StrAppend(&out, out.empty() ? "" : ", ", k);
+  return out;
+}
+
+// The uniform baseline's cell of the summary table; "&ndash;" without one.
+std::string UniformCell(const DemoSequenceResult& r) {
+  if (r.uniform_keyframes.empty()) return "&ndash;";
+  return absl::StrFormat("%s (picks %+.3f)",
+                         ScoreSummary(r.uniform_score, r.score_is_jf),
+                         Headline(r.score, r.score_is_jf) -
+                             Headline(r.uniform_score, r.score_is_jf));
 }
 
 std::string SequenceSection(const DemoSequenceResult& r,
@@ -121,12 +146,22 @@ std::string SequenceSection(const DemoSequenceResult& r,
       "&middot; %s</p>\n",
       eval::XmlEscape(r.sequence_id), eval::XmlEscape(r.source),
       r.frames.size(), eval::XmlEscape(r.model), ScoreSummary(r));
-  std::string picks;
-  for (int64_t k : r.keyframes)
-    absl::StrAppend(&picks, picks.empty() ? "" : ", ", k);
-  absl::StrAppend(&html, "<p>Keyframes picked by ADS (pick order): ", picks,
+  absl::StrAppend(&html, "<p>Keyframes picked by ADS (pick order): ",
+                  IndexList(r.keyframes),
                   "; the simulated annotator labelled these from ground truth "
                   "and every other frame was propagated.</p>\n");
+  if (!r.uniform_keyframes.empty()) {
+    absl::StrAppend(
+        &html,
+        absl::StrFormat(
+            "<p>Baseline, evenly spaced keyframes (frame i&middot;n/K): %s, "
+            "propagated the same way: %s. The picks score %+.3f against "
+            "it.</p>\n",
+            IndexList(r.uniform_keyframes),
+            ScoreSummary(r.uniform_score, r.score_is_jf),
+            Headline(r.score, r.score_is_jf) -
+                Headline(r.uniform_score, r.score_is_jf)));
+  }
   if (r.score_is_jf) {
     absl::StrAppend(
         &html,
@@ -179,14 +214,15 @@ absl::Status WriteDemoReport(const std::vector<DemoSequenceResult>& results,
       "data selection (SelectFrames), simulated annotation (SubmitMasks), "
       "label propagation (Propagate) and scoring (Score), all through the "
       "gRPC services.</p>\n<table><tr><th>sequence</th><th>frames</th>"
-      "<th>keyframes</th><th>score</th></tr>\n";
+      "<th>keyframes</th><th>score</th><th>evenly spaced keyframes</th>"
+      "</tr>\n";
   for (const DemoSequenceResult& r : results) {
     absl::StrAppend(
         &html,
         absl::StrFormat("<tr><td>%s</td><td>%d</td><td>%d</td><td>%s</td>"
-                        "</tr>\n",
+                        "<td>%s</td></tr>\n",
                         eval::XmlEscape(r.sequence_id), r.frames.size(),
-                        r.keyframes.size(), ScoreSummary(r)));
+                        r.keyframes.size(), ScoreSummary(r), UniformCell(r)));
   }
   absl::StrAppend(&html, "</table>\n");
   for (const DemoSequenceResult& r : results) {

@@ -4,7 +4,8 @@
 // plus the PNGs it shows — per sequence a contact sheet (frame | ground
 // truth | prediction for a spread of frames, keyframes marked), the
 // per-class IoU table and chart (or J and F for DAVIS objects), the
-// keyframes ADS picked; and the time of every stage. Everything in it comes
+// keyframes ADS picked and, beside their score, that of evenly spaced
+// keyframes; and the time of every stage. Everything in it comes
 // from what the server answered (picks, stored predictions, the Score
 // reply), so the page shows what the services did, not a local rerun.
 #ifndef TRANSEG_CLIENT_IO_DEMO_REPORT_H_
@@ -42,6 +43,11 @@ struct DemoSequenceResult {
   v1::ScoreReport score;
   // True when `score` holds J&F (DAVIS objects), false for mIoU.
   bool score_is_jf = false;
+  // The baseline: as many evenly spaced keyframes (i * n / K), propagated
+  // and scored the same way, and its Score reply (same metric). Empty: no
+  // baseline was run, and the report shows none.
+  std::vector<int64_t> uniform_keyframes;
+  v1::ScoreReport uniform_score;
 };
 
 struct StageTiming {

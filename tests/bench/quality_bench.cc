@@ -48,6 +48,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "core/data/datasets.h"
 #include "core/data/ontology.h"
 #include "core/data/synthetic.h"
 #include "core/eval/confusion_matrix.h"
@@ -96,18 +97,19 @@ absl::StatusOr<Clip> DavisClip(const std::string& name) {
   return clip;
 }
 
+// RUGD's layout, listed by core (data::ListRugd, as `transeg demo` does).
 absl::StatusOr<Clip> RugdCreek() {
-  const auto root = bench::SampleDataDir() / "rugd-creek";
   Clip clip{"RUGD creek", {}, {}, &data::Ontology::Rugd(), false};
-  for (int i = 1; i <= 116; i += 5) {
-    const std::string stem = absl::StrFormat("creek_%05d.png", i);
-    cv::Mat image = cv::imread(
-        (root / "RUGD_frames-with-annotations/creek" / stem).string(),
-        cv::IMREAD_COLOR);
-    absl::StatusOr<cv::Mat> labels = data::ReadLabelMap(
-        root / "RUGD_annotations/creek" / stem, *clip.ontology);
+  absl::StatusOr<std::vector<data::Sample>> samples =
+      data::ListRugd(bench::SampleDataDir() / "rugd-creek", {"creek"});
+  if (!samples.ok()) return samples.status();
+  for (const data::Sample& sample : *samples) {
+    cv::Mat image = cv::imread(sample.image.string(), cv::IMREAD_COLOR);
+    absl::StatusOr<cv::Mat> labels =
+        data::ReadLabelMap(sample.label, *clip.ontology);
     if (image.empty() || !labels.ok()) {
-      return absl::NotFoundError("unreadable RUGD creek frame " + stem);
+      return absl::NotFoundError("unreadable RUGD creek frame " +
+                                 sample.image.string());
     }
     clip.images.push_back(image);
     clip.labels.push_back(*labels);

@@ -16,6 +16,11 @@ transeg_cc_test(NAME picks_command_test
   DEPS transeg_client_commands transeg_server transeg_core_data transeg_core_store
        transeg_core_io nlohmann_json::nlohmann_json
   LABELS integration)
+# `transeg demo` end to end, embedded (RunDemo).
+transeg_cc_test(NAME demo_command_test
+  SRCS demo_command_test.cc
+  DEPS transeg_client_commands transeg_server transeg_core_store
+  LABELS integration)
 transeg_cc_test(NAME live_window_test SRCS live_window_test.cc DEPS transeg_client_rpc)
 # docs/training.md's trainer commands against monodepth2's argument list
 # (tests/testdata/monodepth2) and the export's constants; no torch needed.

@@ -79,6 +79,33 @@ TEST(DemoReportTest, WritesPageContactSheetAndChart) {
       cv::imread((dir.path() / "demo-<seq>_iou.png").string()).empty());
 }
 
+TEST(DemoReportTest, UniformBaselineBesideThePicks) {
+  testing::ScopedTempDir dir;
+  DemoSequenceResult r = SmallResult();
+  r.uniform_keyframes = {0, 5};
+  r.uniform_score.set_miou(0.7);
+  r.uniform_score.set_pixel_accuracy(0.9);
+  DemoSequenceResult none = SmallResult();
+  none.sequence_id = "no-baseline";
+  ASSERT_TRUE(WriteDemoReport({r, none}, {}, dir.path()).ok());
+  const std::string html = ReadText(dir.path() / "index.html");
+  // The summary table: a column for the baseline, with the difference.
+  EXPECT_NE(html.find("<th>evenly spaced keyframes</th>"), std::string::npos);
+  EXPECT_NE(html.find("<td>mIoU 0.750, pixel accuracy 0.950</td><td>mIoU "
+                      "0.700, pixel accuracy 0.900 (picks +0.050)</td>"),
+            std::string::npos)
+      << html;
+  // The section names the evenly spaced frames and both scores.
+  EXPECT_NE(html.find("evenly spaced keyframes (frame i&middot;n/K): 0, 5, "
+                      "propagated the same way: mIoU 0.700, pixel accuracy "
+                      "0.900. The picks score +0.050 against it."),
+            std::string::npos)
+      << html;
+  // A result without a baseline shows none.
+  EXPECT_NE(html.find("<td>&ndash;</td>"), std::string::npos);
+  EXPECT_EQ(html.find("Baseline"), html.rfind("Baseline"));
+}
+
 TEST(DemoReportTest, JfResultsShowJAndFWithoutChart) {
   testing::ScopedTempDir dir;
   DemoSequenceResult r = SmallResult();
@@ -86,9 +113,17 @@ TEST(DemoReportTest, JfResultsShowJAndFWithoutChart) {
   r.score.set_j_and_f(0.9);
   r.score.mutable_j()->set_mean(0.88);
   r.score.mutable_f()->set_mean(0.92);
+  r.uniform_keyframes = {0, 5};
+  r.uniform_score.set_j_and_f(0.93);
+  r.uniform_score.mutable_j()->set_mean(0.91);
+  r.uniform_score.mutable_f()->set_mean(0.95);
   ASSERT_TRUE(WriteDemoReport({r}, {}, dir.path()).ok());
   const std::string html = ReadText(dir.path() / "index.html");
   EXPECT_NE(html.find("J&amp;F 0.900 (J 0.880, F 0.920)"), std::string::npos);
+  // The baseline in the same metric; here the picks lose.
+  EXPECT_NE(html.find("J&amp;F 0.930 (J 0.910, F 0.950) (picks -0.030)"),
+            std::string::npos)
+      << html;
   EXPECT_FALSE(std::filesystem::exists(dir.path() / "demo-<seq>_iou.png"));
 }
 
