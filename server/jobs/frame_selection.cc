@@ -417,12 +417,17 @@ absl::StatusOr<selection::PropagationKeyframes> PropagationKeyframesOf(
 // sequence's rows (standardised on their own) one after another, `forced`
 // each sequence's forced first row or -1. A per-sequence budget runs the
 // DP on each sequence; a global one first asks each sequence's DP for its
-// predicted error with every share it could get and splits the budget by
-// AllocateBudget, then takes each sequence's keyframes for its share. Picks
-// come sequence after sequence, rows ascending.
+// predicted error with each share up to a cap and splits the budget by
+// AllocateBudget, then takes each sequence's keyframes for its share. The
+// caps start at twice the even share and double where a share reaches its
+// cap: a share below its cap never met it, so the split is the one
+// uncapped lists give, without a DP of the whole budget per sequence.
+// Picks come sequence after sequence, rows ascending. `cancelled` is
+// polled between sequences.
 absl::StatusOr<FrameSelection> SelectByPropagation(
     const std::vector<PoolSequence>& pool, const nn::RowMatrix& descriptors,
-    const std::vector<int>& forced, const SelectionRequest& request) {
+    const std::vector<int>& forced, const SelectionRequest& request,
+    const std::function<bool()>& cancelled) {
   std::vector<nn::RowMatrix> blocks;
   int offset = 0;
   for (const PoolSequence& seq : pool) {
@@ -430,32 +435,62 @@ absl::StatusOr<FrameSelection> SelectByPropagation(
     blocks.push_back(descriptors.middleRows(offset, length));
     offset += length;
   }
-  std::vector<int> shares(pool.size(), request.budget_per_sequence);
+  const size_t count = pool.size();
+  std::vector<int> shares(count, request.budget_per_sequence);
   if (request.budget_per_sequence == 0) {
-    std::vector<double> base_error;
-    std::vector<std::vector<double>> error_by_budget;
-    for (size_t t = 0; t < pool.size(); ++t) {
+    const int even = (request.global_budget + static_cast<int>(count) - 1) /
+                     static_cast<int>(count);
+    std::vector<int> most(count), cap(count);
+    // Every frame a keyframe already: base error 0, nothing to add.
+    std::vector<double> base_error(count, 0.0);
+    std::vector<std::vector<double>> error_by_budget(count);
+    for (size_t t = 0; t < count; ++t) {
       const int free =
           static_cast<int>(pool[t].frames.size() - pool[t].seeds.size());
-      const int most = std::min(request.global_budget, free);
-      if (most == 0) {  // Every frame is a keyframe already.
-        base_error.push_back(0.0);
-        error_by_budget.push_back({});
-        continue;
+      most[t] = std::min(request.global_budget, free);
+      cap[t] = std::min(most[t], 2 * even);
+    }
+    // The lists must allow the whole budget (the most do: it is checked
+    // against the free frames).
+    auto allowed = [&] {
+      int sum = 0;
+      for (int c : cap) sum += c;
+      return sum;
+    };
+    while (allowed() < request.global_budget) {
+      for (size_t t = 0; t < count; ++t) {
+        cap[t] = std::min(most[t], 2 * cap[t]);
+      }
+    }
+    for (bool grown = true; grown;) {
+      for (size_t t = 0; t < count; ++t) {
+        if (cap[t] == 0 ||
+            static_cast<int>(error_by_budget[t].size()) == cap[t]) {
+          continue;
+        }
+        if (cancelled()) return Cancelled();
+        TRANSEG_ASSIGN_OR_RETURN(
+            selection::PropagationKeyframes keys,
+            PropagationKeyframesOf(pool[t], blocks[t], forced[t], cap[t]));
+        base_error[t] = keys.fixed_error;
+        error_by_budget[t] = std::move(keys.predicted_error);
       }
       TRANSEG_ASSIGN_OR_RETURN(
-          selection::PropagationKeyframes keys,
-          PropagationKeyframesOf(pool[t], blocks[t], forced[t], most));
-      base_error.push_back(keys.fixed_error);
-      error_by_budget.push_back(std::move(keys.predicted_error));
+          shares, selection::AllocateBudget(base_error, error_by_budget,
+                                            request.global_budget));
+      grown = false;
+      for (size_t t = 0; t < count; ++t) {
+        if (shares[t] == cap[t] && cap[t] < most[t]) {
+          cap[t] = std::min(most[t], 2 * cap[t]);
+          grown = true;
+        }
+      }
     }
-    TRANSEG_ASSIGN_OR_RETURN(
-        shares, selection::AllocateBudget(base_error, error_by_budget,
-                                          request.global_budget));
   }
   FrameSelection out;
-  for (size_t t = 0; t < pool.size(); ++t) {
+  for (size_t t = 0; t < count; ++t) {
     if (shares[t] == 0) continue;
+    if (cancelled()) return Cancelled();
     const PoolSequence& seq = pool[t];
     TRANSEG_ASSIGN_OR_RETURN(
         const selection::PropagationKeyframes keys,
@@ -631,7 +666,7 @@ absl::StatusOr<FrameSelection> SelectFramesFromStore(
 
   if (propagation) {
     if (cancelled()) return Cancelled();
-    return SelectByPropagation(pool, descriptors, forced, request);
+    return SelectByPropagation(pool, descriptors, forced, request, cancelled);
   }
 
   std::vector<float> e;

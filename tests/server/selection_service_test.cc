@@ -337,6 +337,43 @@ TEST_F(SelectionServiceTest, PropagationGlobalBudgetGoesByPredictedGain) {
   EXPECT_EQ(picks.size(), 8u);
 }
 
+// A long sequence beside two of 2 frames: the long one's share goes past
+// twice the even share (the server's first cap on each DP), and the split
+// is still AllocateBudget's over every share it could get.
+TEST_F(SelectionServiceTest, PropagationGlobalBudgetBeyondTheEvenShare) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const std::vector<Uploaded> pool = {UploadDavis(data, "blackswan", 30),
+                                      UploadDavis(data, "car-shadow", 2),
+                                      UploadDavis(data, "cows", 2)};
+  std::vector<v1::Pick> picks;
+  grpc::Status status =
+      Select(Request({"blackswan", "car-shadow", "cows"}, 0, 14), &picks);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  auto builtin = features::BuiltinFeatureExtractor::Create();
+  const nn::RowMatrix phi = CoreDescriptors(
+      pool, **builtin, {selection::DescriptorKind::kPooledPatches, 4, 8},
+      /*standardise_each=*/true);
+  const int offsets[] = {0, 30, 32};
+  const int lengths[] = {30, 2, 2};
+  std::vector<std::vector<double>> errors;
+  for (int t = 0; t < 3; ++t) {
+    errors.push_back(
+        CoreDp(Block(phi, offsets[t], lengths[t]), {}, std::min(14, lengths[t]))
+            .keys.predicted_error);
+  }
+  auto shares = selection::AllocateBudget(errors, 14);
+  ASSERT_TRUE(shares.ok()) << shares.status();
+  EXPECT_GT((*shares)[0], 2 * 5);  // Beyond the first cap.
+  size_t offset = 0;
+  for (int t = 0; t < 3; ++t) {
+    const DpPicks want =
+        CoreDp(Block(phi, offsets[t], lengths[t]), {}, (*shares)[t]);
+    ExpectDpPicks(picks, offset, pool[t].id, want);
+    offset += want.indices.size();
+  }
+  EXPECT_EQ(picks.size(), 14u);
+}
+
 TEST_F(SelectionServiceTest, PropagationLaterRoundsKeepEarlierKeyframes) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
   const std::vector<Uploaded> pool = {UploadDavis(data, "blackswan", 24),
