@@ -90,6 +90,11 @@ absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
       return absl::InvalidArgumentError(absl::StrCat(
           "keyframes: budget ", budget, " must be >= 1 with a first pick"));
     }
+    if (options.first_new >= descriptors.rows()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("keyframes: first pick ", options.first_new,
+                       " is outside 0..", descriptors.rows() - 1));
+    }
     if (std::count(options.fixed_keyframes.begin(),
                    options.fixed_keyframes.end(), options.first_new) > 0) {
       return absl::InvalidArgumentError(

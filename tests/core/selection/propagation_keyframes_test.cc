@@ -216,6 +216,9 @@ TEST(PropagationKeyframesTest, AFirstPickCountsAsNewAndTheRestAreOptimal) {
   EXPECT_FALSE(SelectPropagationKeyframes(phi, 2, bad).ok());
   bad.fixed_keyframes = {};
   EXPECT_FALSE(SelectPropagationKeyframes(phi, 0, bad).ok());
+  bad.first_new = 12;
+  EXPECT_EQ(SelectPropagationKeyframes(phi, 2, bad).status().message(),
+            "keyframes: first pick 12 is outside 0..11");
 }
 
 TEST(PropagationKeyframesTest, TimeAloneKeepsKeyframesInsideTheBatches) {
