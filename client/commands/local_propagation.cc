@@ -126,8 +126,7 @@ absl::StatusOr<PropagateFolderResult> PropagateFolder(
   sequence_options.propagation = options.propagation;
   sequence_options.mode = options.mode;
   sequence_options.fusion = options.fusion;
-  sequence_options.method =
-      options.method.value_or(propagation::DefaultPropagationMethod(extractor));
+  sequence_options.method = options.method;
   sequence_options.flow = options.flow;
   TRANSEG_ASSIGN_OR_RETURN(
       PropagateSequenceSummary summary,

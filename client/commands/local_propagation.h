@@ -16,7 +16,6 @@
 #define TRANSEG_CLIENT_COMMANDS_LOCAL_PROPAGATION_H_
 
 #include <filesystem>
-#include <optional>
 #include <string>
 #include <vector>
 
@@ -42,9 +41,8 @@ struct PropagateFolderOptions {
   // measured marginally better on DAVIS (docs/benchmarks.md).
   propagation::FusionRule fusion = propagation::FusionRule::kTemporalDistance;
   // DINO's method or the flow-guided one, and the latter's parameters
-  // (PropagateSequenceOptions). Unset: the extractor's default
-  // (DefaultPropagationMethod: flow-guided for builtin, DINO for ViTs).
-  std::optional<propagation::PropagationMethod> method;
+  // (PropagateSequenceOptions).
+  propagation::PropagationMethod method = propagation::PropagationMethod::kDino;
   propagation::FlowGuidedOptions flow;
   // Ontology the masks are read in ("davis", "rellis", "rugd", ... or a JSON
   // file, as Ontology::FromNameOrFile): ids outside it are an error, its

@@ -173,8 +173,10 @@ absl::StatusOr<std::vector<Pick>> RunSelectCommand(
     return absl::InvalidArgumentError(
         "select: --lambda needs --uncertainty FILE.npy");
   }
+  // The defaults are the CLI contract's (../shared/docs/cli-contract.md):
+  // eq. 2, or eq. 3 with --uncertainty; the DP is asked for by name.
   const SelectStrategy strategy = options.strategy.value_or(
-      e.empty() ? SelectStrategy::kPropagation
+      e.empty() ? SelectStrategy::kDiversity
                 : SelectStrategy::kDiversityUncertainty);
   if (strategy == SelectStrategy::kDiversityUncertainty && e.empty()) {
     return absl::InvalidArgumentError(

@@ -7,10 +7,11 @@
 //                  --lambda L] [--first I] [--strategy S] --json OUT
 //   transeg select --model FILE|builtin --frames DIR --budget K
 //                  [--first I] [--strategy S] --json OUT
-// Strategies: propagation (the K keyframes of least predicted propagation
-// error, SelectPropagationKeyframes; the default without --uncertainty),
-// diversity (eq. 2, farthest point sampling) and diversity_uncertainty
-// (eq. 3, the default with --uncertainty).
+// Strategies: diversity (eq. 2, farthest point sampling; the default
+// without --uncertainty), diversity_uncertainty (eq. 3, the default with
+// --uncertainty) and propagation (the K keyframes of least predicted
+// propagation error, SelectPropagationKeyframes). The defaults are the CLI
+// contract's; the service's SelectFrames defaults to propagation.
 // OUT is {"picks": [i0, i1, ...], "scores": [...]} in pick order: for the
 // FPS strategies a score is the maximised eq. 3 value (0 for the first
 // pick); for propagation the picks are ascending and every score is the
@@ -36,7 +37,7 @@ absl::StatusOr<SelectStrategy> ParseSelectStrategy(const std::string& text);
 
 struct SelectCommandOptions {
   // Unset: kDiversityUncertainty when `uncertainty` is given, else
-  // kPropagation.
+  // kDiversity.
   std::optional<SelectStrategy> strategy;
   // Form 1: float32 [N, d] descriptors (.npy). Exclusive with `model`.
   std::filesystem::path features;

@@ -1,7 +1,6 @@
-// `transeg propagate`: label propagation of keyframe masks to every frame
-// (docs/cli-contract.md, docs/cli.md), by DINO's method or the flow-guided
-// one (--method; default the model's: flow for builtin, DINO for ViTs). Two
-// forms, one engine (core/propagation PropagateSequence):
+// `transeg propagate`: DINO label propagation of keyframe masks to every
+// frame (docs/cli-contract.md, docs/cli.md). Two forms, one engine
+// (core/propagation PropagateSequence):
 //   --frames DIR --masks DIR --out DIR   a local folder, in this process;
 //   --sequence S --out DIR               a stored sequence, on the server
 //     (--server, or the embedded one): the Propagate RPC, or with
@@ -121,15 +120,12 @@ absl::Status PropagateStored(const CommandLine& line) {
   request.set_mode(mode == propagation::PropagationMode::kForward
                        ? v1::PROPAGATION_MODE_FORWARD
                        : v1::PROPAGATION_MODE_BIDIRECTIONAL);
-  // Without --method: the server's default for the model.
-  if (line.Has("method")) {
-    TRANSEG_ASSIGN_OR_RETURN(
-        const propagation::PropagationMethod method,
-        propagation::ParsePropagationMethod(line.Get("method")));
-    request.set_method(method == propagation::PropagationMethod::kFlowGuided
-                           ? v1::PROPAGATION_METHOD_FLOW_GUIDED
-                           : v1::PROPAGATION_METHOD_DINO);
-  }
+  TRANSEG_ASSIGN_OR_RETURN(
+      const propagation::PropagationMethod method,
+      propagation::ParsePropagationMethod(line.Get("method", "dino")));
+  request.set_method(method == propagation::PropagationMethod::kFlowGuided
+                         ? v1::PROPAGATION_METHOD_FLOW_GUIDED
+                         : v1::PROPAGATION_METHOD_DINO);
   if (line.Has("keyframes")) {
     TRANSEG_ASSIGN_OR_RETURN(
         const std::vector<int> keyframes,
@@ -263,11 +259,8 @@ absl::Status Propagate(const CommandLine& line) {
   }
   TRANSEG_ASSIGN_OR_RETURN(options.mode, propagation::ParsePropagationMode(
                                              line.Get("mode", "forward")));
-  if (line.Has("method")) {  // Else the extractor's default.
-    TRANSEG_ASSIGN_OR_RETURN(
-        options.method,
-        propagation::ParsePropagationMethod(line.Get("method")));
-  }
+  TRANSEG_ASSIGN_OR_RETURN(options.method, propagation::ParsePropagationMethod(
+                                               line.Get("method", "dino")));
   if (line.Has("fusion")) {
     TRANSEG_ASSIGN_OR_RETURN(options.fusion,
                              propagation::ParseFusionRule(line.Get("fusion")));
@@ -330,9 +323,8 @@ int RunPropagate(const std::vector<std::string>& args) {
            "keyframe indices, e.g. 0,12,40 (folder default 0; --sequence "
            "default: every annotated frame)"},
           {"method", "dino|flow",
-           "DINO's label propagation or the flow-guided one "
-           "(docs/propagation.md); default: the model's, flow for builtin, "
-           "dino for a ViT"},
+           "DINO's label propagation (default) or the flow-guided one "
+           "(docs/propagation.md)"},
           {"mode", "forward|bidirectional",
            "propagation direction (default forward)"},
           {"fusion", "distance|confidence",

@@ -1,6 +1,7 @@
-// `transeg select`: automatic data selection (by default the keyframes of
-// least predicted propagation error; or farthest point sampling with
-// optional uncertainty, eq. 2 / eq. 3 of the design) over descriptors in a
+// `transeg select`: automatic data selection (farthest point sampling with
+// optional uncertainty, eq. 2 / eq. 3 of the design, by default as the CLI
+// contract says; or the keyframes of least predicted propagation error with
+// --strategy propagation) over descriptors in a
 // .npy file or computed from a folder of frames (docs/cli-contract.md).
 // Runs locally (local_selection.h); SelectFrames over stored sequences is
 // the LabellingService's job, and --server is not needed here.
@@ -53,9 +54,9 @@ int RunSelect(const std::vector<std::string>& args) {
       "[--strategy propagation|diversity|diversity_uncertainty] --json OUT",
       {
           {"strategy", "NAME",
-           "propagation (least predicted propagation error; the default "
-           "without --uncertainty), diversity (eq. 2) or "
-           "diversity_uncertainty (eq. 3; the default with --uncertainty)"},
+           "diversity (eq. 2; the default without --uncertainty), "
+           "diversity_uncertainty (eq. 3; the default with --uncertainty) "
+           "or propagation (least predicted propagation error)"},
           {"features", "FILE.npy",
            "float32 [N, d] descriptors, one row per frame"},
           {"uncertainty", "FILE.npy", "float32 [N] per-frame uncertainty E"},

@@ -90,9 +90,16 @@ TEST(SelectCommandTest, FramesFormWithBuiltinDepthAndDinov2Models) {
     EXPECT_EQ((*picks)[0].index, 0);
     EXPECT_GT((*picks)[1].score, 0.0);
     EXPECT_EQ(ReadJson(o.json_out)["picks"].size(), 3u);
-    // The default: the DP's keyframes, ascending, scored with their
-    // predicted error.
+    // The default is eq. 2 (the CLI contract), the same picks.
     o.strategy.reset();
+    auto defaults = RunSelectCommand(o);
+    ASSERT_TRUE(defaults.ok()) << model << ": " << defaults.status();
+    ASSERT_EQ(defaults->size(), 3u);
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_EQ((*defaults)[k].index, (*picks)[k].index) << model;
+    }
+    // The DP's keyframes, ascending, scored with their predicted error.
+    o.strategy = SelectStrategy::kPropagation;
     picks = RunSelectCommand(o);
     ASSERT_TRUE(picks.ok()) << model << ": " << picks.status();
     ASSERT_EQ(picks->size(), 3u);
@@ -103,7 +110,7 @@ TEST(SelectCommandTest, FramesFormWithBuiltinDepthAndDinov2Models) {
   }
 }
 
-TEST(SelectCommandTest, PropagationIsTheDefaultAndEqualsCore) {
+TEST(SelectCommandTest, PropagationEqualsCore) {
   transeg::testing::ScopedTempDir tmp;
   std::mt19937 rng(9);
   std::normal_distribution<float> g(0.0f, 1.0f);
@@ -114,6 +121,7 @@ TEST(SelectCommandTest, PropagationIsTheDefaultAndEqualsCore) {
   }
   ASSERT_TRUE(io::WriteNpy(tmp.path() / "f.npy", {25, 4}, x.data()).ok());
   SelectCommandOptions o;
+  o.strategy = SelectStrategy::kPropagation;
   o.features = tmp.path() / "f.npy";
   o.budget = 4;
   o.json_out = tmp.path() / "out.json";
@@ -136,7 +144,7 @@ TEST(SelectCommandTest, PropagationIsTheDefaultAndEqualsCore) {
       EXPECT_EQ(std::count(want->added.begin(), want->added.end(), 11), 1);
     }
   }
-  // Named, it is the same; eq. 2 by name is FPS from --first.
+  // Eq. 2 by name is FPS from --first.
   o.first = 3;
   o.strategy = SelectStrategy::kDiversity;
   auto fps = RunSelectCommand(o);

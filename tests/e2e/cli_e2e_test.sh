@@ -55,13 +55,14 @@ check "attention.npy is [heads, 81, 81]" \
 "$transeg" features --model "$frames/00000.jpg" --image "$frames/00000.jpg" --out "$work/f2" 2>"$work/err"
 check "a non-weight file is a one-line error" bash -c "[[ \$(wc -l <'$work/err') -eq 1 ]]"
 
-# Selection over the builtin descriptor of real frames: eq. 2's first pick is
-# frame 0; the default (propagation) gives 4 keyframes in frame order.
-"$transeg" select --model builtin --frames "$frames" --budget 4 --strategy diversity --json "$work/picks.json" >/dev/null
+# Selection over the builtin descriptor of real frames: the default (eq. 2,
+# the CLI contract) picks frame 0 first; --strategy propagation gives 4
+# keyframes in frame order.
+"$transeg" select --model builtin --frames "$frames" --budget 4 --json "$work/picks.json" >/dev/null
 check "select exits 0" test $? -eq 0
-check "select --strategy diversity writes 4 picks starting at frame 0" \
+check "select writes 4 picks starting at frame 0" \
   bash -c "tr -d ' \n' <'$work/picks.json' | grep -Eq '\"picks\":\[0,[0-9]+,[0-9]+,[0-9]+\]'"
-"$transeg" select --model builtin --frames "$frames" --budget 4 --json "$work/dp.json" >/dev/null
+"$transeg" select --model builtin --frames "$frames" --budget 4 --strategy propagation --json "$work/dp.json" >/dev/null
 check "select (propagation) writes 4 ascending picks" \
   /usr/bin/python3 -c "import json,sys; p=json.load(open(sys.argv[1]))['picks']; sys.exit(not (len(p) == 4 and p == sorted(set(p))))" "$work/dp.json"
 "$transeg" select --model builtin --frames "$frames" --budget 51 --json "$work/p2.json" 2>"$work/err"
