@@ -4,9 +4,10 @@
 // plus the PNGs it shows — per sequence a contact sheet (frame | ground
 // truth | prediction for a spread of frames, keyframes marked), the
 // per-class IoU table and chart (or J and F for DAVIS objects), the
-// keyframes ADS picked; when the demo served a ViT, the mean CLS attention
-// of one frame and its mask; and the time of every stage. Everything in it
-// comes from what the server answered (picks, stored predictions, the Score
+// keyframes ADS picked and, beside their score, that of evenly spaced
+// keyframes; when the demo served a ViT, the mean CLS attention of one
+// frame and its mask; and the time of every stage. Everything in it comes
+// from what the server answered (picks, stored predictions, the Score
 // reply), so the page shows what the services did, not a local rerun.
 #ifndef TRANSEG_CLIENT_IO_DEMO_REPORT_H_
 #define TRANSEG_CLIENT_IO_DEMO_REPORT_H_
@@ -58,6 +59,11 @@ struct DemoSequenceResult {
   bool score_is_jf = false;
   // Set when the demo served a ViT (demo --model).
   std::optional<DemoAttentionFigures> attention;
+  // The baseline: as many evenly spaced keyframes (i * n / K), propagated
+  // and scored the same way, and its Score reply (same metric). Empty: no
+  // baseline was run, and the report shows none.
+  std::vector<int64_t> uniform_keyframes;
+  v1::ScoreReport uniform_score;
 };
 
 struct StageTiming {

@@ -1,20 +1,29 @@
-// `transeg demo --model NAME` with the embedded server serving a small
-// random-weight ViT (--model-dir): the report shows the mean CLS attention
-// and its mask for the first keyframe, the bytes ExtractFeatures returned,
-// which are the files `transeg attention` (vit::WriteAttentionMaps) writes
-// for that frame and model.
+// `transeg demo` run as the CLI runs it (RunDemo with the words of a command
+// line), embedded:
+//   - on a small synthetic sequence and, with the sample data, RUGD creek:
+//     the picks are the service's default strategy (least predicted
+//     propagation error), the baseline sequence holds the evenly spaced
+//     keyframes, and the report shows both scores;
+//   - with --model NAME naming a small random-weight ViT served by the
+//     embedded server (--model-dir): the report shows the mean CLS attention
+//     and its mask for the first keyframe, the bytes ExtractFeatures
+//     returned, which are the files `transeg attention`
+//     (vit::WriteAttentionMaps) writes for that frame and model.
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <regex>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "client/commands/commands.h"
 #include "core/io/file.h"
 #include "core/io/image.h"
+#include "core/store/sqlite_store.h"
 #include "core/vit/attention_maps.h"
 #include "core/vit/vit_model.h"
+#include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "tests/testing/sample_data.h"
 
@@ -22,12 +31,72 @@ namespace transeg::client {
 namespace {
 
 namespace fs = std::filesystem;
+using ::testing::HasSubstr;
 
 std::string ReadText(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);
   std::stringstream text;
   text << in.rdbuf();
   return text.str();
+}
+
+std::vector<int64_t> Indices(const std::vector<store::MaskRecord>& masks) {
+  std::vector<int64_t> out;
+  for (const store::MaskRecord& m : masks) out.push_back(m.index);
+  return out;
+}
+
+TEST(DemoCommandTest, DefaultPicksUniformBaselineAndRugdCreek) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  testing::ScopedTempDir tmp;
+  const fs::path store_dir = tmp.path() / "store";
+  ASSERT_EQ(RunDemo({"--out", (tmp.path() / "demo").string(), "--data-dir",
+                     store_dir.string(), "--frames", "8", "--width", "160",
+                     "--height", "96", "--no-davis", "--rugd",
+                     (data / "rugd-creek").string(), "--no-progress"}),
+            0);
+  auto store = store::OpenSqliteStore({.data_dir = store_dir});
+  ASSERT_TRUE(store.ok()) << store.status();
+  const std::string synthetic = "demo-offroad-seed1-160x96-8f-d50";
+  for (const auto& [id, frames] :
+       {std::pair<std::string, int64_t>{synthetic, 8},
+        std::pair<std::string, int64_t>{"demo-rugd-creek", 24}}) {
+    SCOPED_TRACE(id);
+    // The picks: SelectFrames' default strategy, annotated as they are.
+    auto picks = (*store)->ListPicks(id);
+    ASSERT_TRUE(picks.ok()) << picks.status();
+    ASSERT_EQ(picks->size(), 3u);
+    std::vector<int64_t> picked;
+    for (const store::PickRecord& p : *picks) {
+      EXPECT_EQ(p.strategy, "propagation");
+      picked.push_back(p.index);
+    }
+    auto annotated = (*store)->ListMasks(id, store::MaskKind::kAnnotation);
+    ASSERT_TRUE(annotated.ok());
+    EXPECT_EQ(Indices(*annotated), picked);
+    // The baseline: frames i * n / 3 of a copy, no picks of its own.
+    const std::string uniform = id + "-uniform";
+    auto baseline = (*store)->ListMasks(uniform, store::MaskKind::kAnnotation);
+    ASSERT_TRUE(baseline.ok()) << baseline.status();
+    EXPECT_EQ(Indices(*baseline),
+              (std::vector<int64_t>{0, frames / 3, 2 * frames / 3}));
+    EXPECT_TRUE((*store)->ListPicks(uniform)->empty());
+    // Both propagated to every frame.
+    EXPECT_EQ((*store)->ListMasks(id, store::MaskKind::kPrediction)->size(),
+              static_cast<size_t>(frames));
+    EXPECT_EQ(
+        (*store)->ListMasks(uniform, store::MaskKind::kPrediction)->size(),
+        static_cast<size_t>(frames));
+  }
+  const std::string html = ReadText(tmp.path() / "demo/report/index.html");
+  EXPECT_THAT(html, HasSubstr("<th>evenly spaced keyframes</th>"));
+  EXPECT_THAT(html, HasSubstr("<h2>demo-rugd-creek</h2>"));
+  EXPECT_THAT(html, HasSubstr("RUGD creek"));
+  EXPECT_THAT(html, HasSubstr("Baseline, evenly spaced keyframes (frame "
+                              "i&middot;n/K): 0, 8, 16, propagated the same "
+                              "way: mIoU "));
+  EXPECT_THAT(html, HasSubstr("Baseline, evenly spaced keyframes (frame "
+                              "i&middot;n/K): 0, 2, 5, propagated"));
 }
 
 TEST(DemoCommandTest, AServedVitPutsItsAttentionMapsInTheReport) {
@@ -37,12 +106,12 @@ TEST(DemoCommandTest, AServedVitPutsItsAttentionMapsInTheReport) {
   const fs::path weights = models / "mini.safetensors";
   fs::copy_file("tests/testdata/vit/mini_dino.safetensors", weights);
   const fs::path out = dir.path() / "demo";
-  ASSERT_EQ(
-      RunDemo({"--out", out.string(), "--data-dir",
-               (dir.path() / "store").string(), "--model-dir", models.string(),
-               "--model", "mini", "--no-davis", "--frames", "4", "--width",
-               "64", "--height", "48", "--budget", "1", "--no-progress"}),
-      0);
+  ASSERT_EQ(RunDemo({"--out", out.string(), "--data-dir",
+                     (dir.path() / "store").string(), "--model-dir",
+                     models.string(), "--model", "mini", "--no-davis",
+                     "--no-rugd", "--frames", "4", "--width", "64", "--height",
+                     "48", "--budget", "1", "--no-progress"}),
+            0);
   const std::string html = ReadText(out / "report" / "index.html");
   std::smatch match;
   ASSERT_TRUE(std::regex_search(
@@ -90,8 +159,8 @@ TEST(DemoCommandTest, AnUnknownModelFailsBeforeUploading) {
   testing::ScopedTempDir dir;
   EXPECT_NE(RunDemo({"--out", (dir.path() / "demo").string(), "--data-dir",
                      (dir.path() / "store").string(), "--model", "ghost",
-                     "--no-davis", "--frames", "3", "--width", "64", "--height",
-                     "48", "--no-progress"}),
+                     "--no-davis", "--no-rugd", "--frames", "3", "--width",
+                     "64", "--height", "48", "--no-progress"}),
             0);
 }
 
