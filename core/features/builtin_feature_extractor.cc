@@ -15,6 +15,7 @@
 #include "core/features/builtin_feature_extractor.h"
 
 #include <cmath>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
@@ -33,6 +34,23 @@ cv::Mat BlockMean(const cv::Mat& image, int grid_h, int grid_w) {
   cv::resize(image, out, cv::Size(grid_w, grid_h), 0, 0, cv::INTER_AREA);
   return out;
 }
+
+// The full-resolution images of one Extract (about 36 MB at 854x480), kept
+// per thread and reused: a live session's worker, the CLI and the
+// benchmarks extract frame after frame on one thread, and fresh buffers
+// each frame made the kernel fault in and zero their pages again whenever
+// glibc had returned them between frames (a server worker's arena does; the
+// overhead of SegmentLive, docs/benchmarks.md "Live"). Same operations on
+// the same values: the features are unchanged.
+struct ExtractScratch {
+  cv::Mat bgr_f;
+  cv::Mat lab;
+  cv::Mat lab_sq;
+  std::vector<cv::Mat> lab_planes;
+  cv::Mat gx;
+  cv::Mat gy;
+  cv::Mat bins;
+};
 
 }  // namespace
 
@@ -70,16 +88,18 @@ absl::StatusOr<FeatureMap> BuiltinFeatureExtractor::Extract(
                      " is smaller than one ", p, "x", p, " patch"));
   }
   try {
+    thread_local ExtractScratch scratch;
     const cv::Mat cropped = bgr(cv::Rect(0, 0, grid_w * p, grid_h * p));
-    cv::Mat bgr_f;
+    cv::Mat& bgr_f = scratch.bgr_f;
     cropped.convertTo(bgr_f, CV_32FC3, 1.0 / 255.0);
-    cv::Mat lab;
+    cv::Mat& lab = scratch.lab;
     cv::cvtColor(bgr_f, lab, cv::COLOR_BGR2Lab);
     lab *= kLabScale;
 
     // Colour mean and spread: E[x] and sqrt(E[x^2] - E[x]^2) per block.
     const cv::Mat mean = BlockMean(lab, grid_h, grid_w);
-    const cv::Mat mean_sq = BlockMean(lab.mul(lab), grid_h, grid_w);
+    cv::multiply(lab, lab, scratch.lab_sq);
+    const cv::Mat mean_sq = BlockMean(scratch.lab_sq, grid_h, grid_w);
     cv::Mat context3, context7;
     cv::blur(mean, context3, cv::Size(3, 3), cv::Point(-1, -1),
              cv::BORDER_REFLECT);
@@ -87,12 +107,15 @@ absl::StatusOr<FeatureMap> BuiltinFeatureExtractor::Extract(
              cv::BORDER_REFLECT);
 
     // Gradient orientation histogram of L (Sobel), hard-binned.
-    std::vector<cv::Mat> lab_planes;
+    std::vector<cv::Mat>& lab_planes = scratch.lab_planes;
     cv::split(lab, lab_planes);
-    cv::Mat gx, gy;
+    cv::Mat& gx = scratch.gx;
+    cv::Mat& gy = scratch.gy;
     cv::Sobel(lab_planes[0], gx, CV_32F, 1, 0, 3, 1.0, 0.0, cv::BORDER_REFLECT);
     cv::Sobel(lab_planes[0], gy, CV_32F, 0, 1, 3, 1.0, 0.0, cv::BORDER_REFLECT);
-    cv::Mat bins(lab.size(), CV_32FC(kOrientationBins), cv::Scalar::all(0));
+    cv::Mat& bins = scratch.bins;
+    bins.create(lab.size(), CV_32FC(kOrientationBins));
+    bins = cv::Scalar::all(0);
     for (int y = 0; y < lab.rows; ++y) {
       const float* rx = gx.ptr<float>(y);
       const float* ry = gy.ptr<float>(y);

@@ -95,6 +95,31 @@ struct Candidate {
   int index;
 };
 
+// The buffers of one thread's tiles, kept per thread and reused across
+// calls: a frame's similarities are several MB (128 targets x 9 context
+// frames x 1280 sources, 5.9 MB at 480p), and a fresh allocation per frame
+// made the kernel fault its pages in again whenever glibc had returned them
+// between frames (a server worker's arena does; docs/benchmarks.md "Live").
+// The matrices are views of buffers that grow and never shrink: a tile's
+// size differs at the grid's edges, and an Eigen matrix reallocates on every
+// change of size.
+struct TileScratch {
+  std::vector<float> queries;
+  std::vector<float> keys;
+  std::vector<float> sims;
+  std::vector<Candidate> candidates;
+  std::vector<float> weights;
+  std::vector<const float*> sources;
+};
+
+// A rows x cols row-major view of `buffer`, which grows to hold it.
+Eigen::Map<nn::RowMatrix> View(std::vector<float>& buffer, Eigen::Index rows,
+                               Eigen::Index cols) {
+  const size_t size = static_cast<size_t>(rows * cols);
+  if (buffer.size() < size) buffer.resize(size);
+  return Eigen::Map<nn::RowMatrix>(buffer.data(), rows, cols);
+}
+
 }  // namespace
 
 absl::Status ValidatePropagationOptions(const PropagationOptions& options) {
@@ -200,12 +225,10 @@ absl::StatusOr<nn::RowMatrix> PropagateSoftLabels(
   nn::ParallelFor(
       static_cast<int64_t>(tiles_y) * tiles_x, options.num_threads, 1,
       [&](int64_t begin, int64_t end) {
-        nn::RowMatrix queries;
-        nn::RowMatrix keys;
-        nn::RowMatrix sims;
-        std::vector<Candidate> candidates;
-        std::vector<float> weights;
-        std::vector<const float*> sources;
+        thread_local TileScratch scratch;
+        std::vector<Candidate>& candidates = scratch.candidates;
+        std::vector<float>& weights = scratch.weights;
+        std::vector<const float*>& sources = scratch.sources;
         TopK topk(options.topk);
         for (int64_t tile = begin; tile < end; ++tile) {
           const int ty0 = static_cast<int>(tile / tiles_x) * kTileH;
@@ -221,7 +244,8 @@ absl::StatusOr<nn::RowMatrix> PropagateSoftLabels(
           const int uh = uy1 - uy0 + 1;
           const int uw = ux1 - ux0 + 1;
 
-          queries.resize(num_targets, dim);
+          Eigen::Map<nn::RowMatrix> queries =
+              View(scratch.queries, num_targets, dim);
           for (int t = 0; t < num_targets; ++t) {
             queries.row(t) =
                 target.row(static_cast<Eigen::Index>(ty0 + t / tw) * grid_w +
@@ -231,7 +255,9 @@ absl::StatusOr<nn::RowMatrix> PropagateSoftLabels(
           // frame m, gathered so that one GEMM (queries packed once) gives
           // sims(t, that row) = cosine of target t and that source.
           const int union_size = uh * uw;
-          keys.resize(static_cast<Eigen::Index>(num_context) * union_size, dim);
+          Eigen::Map<nn::RowMatrix> keys =
+              View(scratch.keys,
+                   static_cast<Eigen::Index>(num_context) * union_size, dim);
           for (int m = 0; m < num_context; ++m) {
             const nn::RowMatrix& f = context[m]->features;
             for (int uy = 0; uy < uh; ++uy) {
@@ -241,6 +267,8 @@ absl::StatusOr<nn::RowMatrix> PropagateSoftLabels(
                       static_cast<Eigen::Index>(uy0 + uy) * grid_w + ux0, uw);
             }
           }
+          Eigen::Map<nn::RowMatrix> sims =
+              View(scratch.sims, num_targets, keys.rows());
           sims.noalias() = queries * keys.transpose();
           for (int t = 0; t < num_targets; ++t) {
             const int y = ty0 + t / tw;

@@ -2,6 +2,7 @@
 #include "core/features/builtin_feature_extractor.h"
 
 #include <random>
+#include <thread>
 
 #include "core/features/feature_extractor.h"
 #include "gmock/gmock.h"
@@ -37,6 +38,24 @@ TEST(BuiltinFeatureExtractorTest, GridUnitRowsAndCrop) {
     EXPECT_NEAR(map->patches.row(r).norm(), 1.0f, 1e-5f);
   }
   EXPECT_NEAR(map->global.norm(), 1.0f, 1e-5f);
+}
+
+// Extract reuses its thread's buffers: a frame of another size in between,
+// or a fresh thread, gives the same features bit for bit.
+TEST(BuiltinFeatureExtractorTest, ReusedBuffersChangeNoFeature) {
+  auto extractor = BuiltinFeatureExtractor::Create();
+  ASSERT_TRUE(extractor.ok());
+  const cv::Mat image = RandomImage(96, 128, 3);
+  absl::StatusOr<FeatureMap> first = (*extractor)->Extract(image);
+  ASSERT_TRUE(first.ok()) << first.status();
+  ASSERT_TRUE((*extractor)->Extract(RandomImage(200, 72, 4)).ok());
+  absl::StatusOr<FeatureMap> again = (*extractor)->Extract(image);
+  absl::StatusOr<FeatureMap> fresh_thread;
+  std::thread([&] { fresh_thread = (*extractor)->Extract(image); }).join();
+  ASSERT_TRUE(again.ok() && fresh_thread.ok());
+  EXPECT_EQ((first->patches - again->patches).cwiseAbs().maxCoeff(), 0.0f);
+  EXPECT_EQ((first->patches - fresh_thread->patches).cwiseAbs().maxCoeff(),
+            0.0f);
 }
 
 TEST(BuiltinFeatureExtractorTest, DeterministicAndPositionFree) {

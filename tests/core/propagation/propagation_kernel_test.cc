@@ -87,6 +87,38 @@ INSTANTIATE_TEST_SUITE_P(
         // No window (neighborhood 0 = whole frame).
         Case{10, 12, 8, 3, 4, 7, 0, 2}));
 
+// The kernel reuses its thread's tile buffers: a larger call in between
+// leaves the next call's result unchanged bit for bit.
+TEST(PropagateSoftLabelsTest, ReusedBuffersChangeNoResult) {
+  std::mt19937 rng(77);
+  auto make_context = [&](int n, int dim, int contexts) {
+    std::vector<ContextFrame> frames(contexts);
+    for (ContextFrame& f : frames) {
+      f.features = RandomFeatures(rng, n, dim);
+      f.soft = RandomSoft(rng, n, 3);
+    }
+    return frames;
+  };
+  auto pointers = [](const std::vector<ContextFrame>& frames) {
+    std::vector<const ContextFrame*> context;
+    for (const ContextFrame& f : frames) context.push_back(&f);
+    return context;
+  };
+  const std::vector<ContextFrame> small = make_context(17 * 21, 8, 2);
+  const nn::RowMatrix small_target = RandomFeatures(rng, 17 * 21, 8);
+  const std::vector<ContextFrame> large = make_context(40 * 50, 16, 5);
+  const nn::RowMatrix large_target = RandomFeatures(rng, 40 * 50, 16);
+  const PropagationOptions options;
+  absl::StatusOr<nn::RowMatrix> first =
+      PropagateSoftLabels(small_target, 17, 21, pointers(small), options);
+  ASSERT_TRUE(
+      PropagateSoftLabels(large_target, 40, 50, pointers(large), options).ok());
+  absl::StatusOr<nn::RowMatrix> again =
+      PropagateSoftLabels(small_target, 17, 21, pointers(small), options);
+  ASSERT_TRUE(first.ok() && again.ok());
+  EXPECT_EQ((*first - *again).cwiseAbs().maxCoeff(), 0.0f);
+}
+
 TEST(PropagateSoftLabelsTest, TiesWithTheKthValueSurvive) {
   // All sources identical: every similarity ties, so DINO keeps all of them
   // (aff < kth is false for each) and the result is the plain mean.
