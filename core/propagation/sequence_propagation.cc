@@ -87,11 +87,43 @@ struct Keyframe {
   double seconds = 0.0;
 };
 
-// A frame's soft map waiting for its turn to be emitted.
+// A frame's soft map as computed, before it is emitted.
 struct PendingFrame {
   nn::RowMatrix soft;
   cv::Size size;
   double seconds = 0.0;
+};
+
+// A PendingFrame held until its turn, its map in the precision asked for.
+class HeldFrame {
+ public:
+  HeldFrame() = default;
+  HeldFrame(PendingFrame frame, HeldMapPrecision precision)
+      : size_(frame.size), seconds_(frame.seconds) {
+    if (precision == HeldMapPrecision::kHalf) {
+      half_ = frame.soft.cast<Eigen::half>();
+    } else {
+      float_ = std::move(frame.soft);
+    }
+  }
+
+  // The frame with its map back in float, leaving this one empty.
+  PendingFrame Release() {
+    PendingFrame out;
+    out.soft = half_.size() > 0 ? nn::RowMatrix(half_.cast<float>())
+                                : std::move(float_);
+    out.size = size_;
+    out.seconds = seconds_;
+    *this = HeldFrame();
+    return out;
+  }
+
+ private:
+  Eigen::Matrix<Eigen::half, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>
+      half_;
+  nn::RowMatrix float_;
+  cv::Size size_;
+  double seconds_ = 0.0;
 };
 
 }  // namespace
@@ -317,21 +349,21 @@ absl::StatusOr<PropagateSequenceSummary> PropagateSequence(
     return sink.Write(std::move(out));
   };
   // Backward maps waiting for their frames' turn, by position - offset.
-  std::vector<PendingFrame> pending;
-  auto keep = [&](int offset) {
-    return [&pending, offset](int t, PendingFrame frame) {
-      pending[t - offset] = std::move(frame);
+  std::vector<HeldFrame> pending;
+  auto keep = [&pending, &options](int offset) {
+    return [&pending, &options, offset](int t, PendingFrame frame) {
+      pending[t - offset] = HeldFrame(std::move(frame), options.held_maps);
       return absl::OkStatus();
     };
   };
 
   // Frames before the first keyframe: backward from it, emitted in order.
   const Keyframe& first = keyframes.front();
-  pending.assign(first.annotation.position, PendingFrame());
+  pending.assign(first.annotation.position, HeldFrame());
   TRANSEG_RETURN_IF_ERROR(
       run(first, first.annotation.position - 1, -1, -1, keep(0)));
   for (int t = 0; t < first.annotation.position; ++t) {
-    TRANSEG_RETURN_IF_ERROR(emit(t, std::move(pending[t])));
+    TRANSEG_RETURN_IF_ERROR(emit(t, pending[t].Release()));
   }
   for (size_t i = 0; i < keyframes.size(); ++i) {
     const Keyframe& k1 = keyframes[i];
@@ -348,18 +380,17 @@ absl::StatusOr<PropagateSequenceSummary> PropagateSequence(
     // own keyframe with an empty FIFO, so the order of the two passes does
     // not change the maps.
     const Keyframe& k2 = keyframes[i + 1];
-    pending.assign(end - a, PendingFrame());
+    pending.assign(end - a, HeldFrame());
     TRANSEG_RETURN_IF_ERROR(run(k2, end - 1, a, -1, keep(a)));
     const float span = static_cast<float>(end - a);
     TRANSEG_RETURN_IF_ERROR(
         run(k1, a + 1, end, 1, [&](int t, PendingFrame forward) {
           const auto start = Clock::now();
-          PendingFrame& backward = pending[t - a];
+          const PendingFrame backward = pending[t - a].Release();
           const float forward_weight = (end - t) / span;
           forward.soft = FuseSoftLabels(forward.soft, backward.soft,
                                         options.fusion, forward_weight);
           forward.seconds += backward.seconds + SecondsSince(start);
-          backward = PendingFrame();
           return emit(t, std::move(forward));
         }));
   }

@@ -72,6 +72,23 @@ enum class FusionRule {
   kConfidence,
 };
 
+// How PropagateSequence holds the maps of one pass until their frames are
+// emitted: the backward maps of a kBidirectional batch until the forward
+// pass fuses them, and the maps of the frames before the first keyframe
+// until they are all computed. Keyframes a < b hold the b - a - 1 maps
+// between them at once; in float one is 4 * C * h * w bytes on the
+// propagation grid (the flow-guided 120 x 208 grid, 11 classes: 1.1 MB, so
+// 1.1 GB for keyframes 0 and 999).
+enum class HeldMapPrecision {
+  // IEEE half precision (Eigen::half, 11-bit significand: each held value
+  // rounded once to nearest, relative error <= 2^-11, absolute <= 2^-25
+  // below 2^-14): half the memory. The labels this changes are counted on
+  // a DAVIS clip in sequence_propagation_test.
+  kHalf,
+  // As computed: the fused maps equal the two float passes' to the bit.
+  kFloat,
+};
+
 // The frames of one sequence by position 0..size()-1 (positions, not the
 // caller's frame indices: the fusion weights count positions).
 // Implementations must be safe to call from one thread at a time.
@@ -113,6 +130,8 @@ struct PropagateSequenceOptions {
   PropagationMethod method = PropagationMethod::kDino;
   // kFlowGuided's parameters.
   FlowGuidedOptions flow;
+  // The held maps (see HeldMapPrecision).
+  HeldMapPrecision held_maps = HeldMapPrecision::kHalf;
 };
 
 // The result of one frame.

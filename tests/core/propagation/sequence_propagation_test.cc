@@ -1,10 +1,13 @@
 // File: tests/core/propagation/sequence_propagation_test.cc
 #include "core/propagation/sequence_propagation.h"
 
+#include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "core/data/ontology.h"
 #include "core/data/synthetic.h"
 #include "core/features/builtin_feature_extractor.h"
@@ -12,7 +15,9 @@
 #include "core/vit/preprocess.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
+#include "opencv2/imgcodecs.hpp"
 #include "opencv2/imgproc.hpp"
+#include "tests/testing/sample_data.h"
 
 namespace transeg::propagation {
 namespace {
@@ -136,29 +141,100 @@ TEST_F(PropagateSequenceTest, EmitsEveryFrameInPositionOrder) {
 
 // Frame 3 between keyframes 2 and 5, built by hand from LabelPropagator:
 // forward from 2 (push 3), backward from 5 (push 4, then 3), fused with
-// weight (5 - 3) / 3. PropagateSequence runs the backward pass first; the
-// result must be the same to the bit.
+// weight (5 - 3) / 3. PropagateSequence runs the backward pass first and
+// holds its map (rounded to half precision under kHalf, as by hand here);
+// the result must be the same to the bit.
 TEST_F(PropagateSequenceTest, BidirectionalMatchesTheTwoPassesByHand) {
-  options_.mode = PropagationMode::kBidirectional;
-  RecordingSink sink;
-  auto summary = Run(Keyframes({2, 5}), sink);
-  ASSERT_TRUE(summary.ok()) << summary.status();
+  for (HeldMapPrecision held :
+       {HeldMapPrecision::kFloat, HeldMapPrecision::kHalf}) {
+    options_.mode = PropagationMode::kBidirectional;
+    options_.held_maps = held;
+    RecordingSink sink;
+    auto summary = Run(Keyframes({2, 5}), sink);
+    ASSERT_TRUE(summary.ok()) << summary.status();
 
-  auto propagator =
-      LabelPropagator::Create(options_.propagation, summary->class_ids);
-  ASSERT_TRUE(propagator.ok());
-  ASSERT_TRUE((*propagator)->SetKeyframe(Features(2), labels_[2]).ok());
-  auto forward = (*propagator)->PushSoft(Features(3));
-  ASSERT_TRUE(forward.ok());
-  ASSERT_TRUE((*propagator)->SetKeyframe(Features(5), labels_[5]).ok());
-  ASSERT_TRUE((*propagator)->PushSoft(Features(4)).ok());
-  auto backward = (*propagator)->PushSoft(Features(3));
-  ASSERT_TRUE(backward.ok());
-  const nn::RowMatrix fused = FuseSoftLabels(
-      *forward, *backward, FusionRule::kTemporalDistance, 2.0f / 3.0f);
-  const cv::Mat expected = (*propagator)->Decode(fused, labels_[3].size());
-  EXPECT_EQ(cv::countNonZero(sink.frames[3].labels != expected), 0);
-  EXPECT_EQ(sink.frames[3].confidence, MeanMaxProbability(fused));
+    auto propagator =
+        LabelPropagator::Create(options_.propagation, summary->class_ids);
+    ASSERT_TRUE(propagator.ok());
+    ASSERT_TRUE((*propagator)->SetKeyframe(Features(2), labels_[2]).ok());
+    auto forward = (*propagator)->PushSoft(Features(3));
+    ASSERT_TRUE(forward.ok());
+    ASSERT_TRUE((*propagator)->SetKeyframe(Features(5), labels_[5]).ok());
+    ASSERT_TRUE((*propagator)->PushSoft(Features(4)).ok());
+    auto backward = (*propagator)->PushSoft(Features(3));
+    ASSERT_TRUE(backward.ok());
+    const nn::RowMatrix held_backward =
+        held == HeldMapPrecision::kHalf
+            ? nn::RowMatrix(backward->cast<Eigen::half>().cast<float>())
+            : *backward;
+    const nn::RowMatrix fused = FuseSoftLabels(
+        *forward, held_backward, FusionRule::kTemporalDistance, 2.0f / 3.0f);
+    const cv::Mat expected = (*propagator)->Decode(fused, labels_[3].size());
+    EXPECT_EQ(cv::countNonZero(sink.frames[3].labels != expected), 0);
+    EXPECT_EQ(sink.frames[3].confidence, MeanMaxProbability(fused));
+  }
+}
+
+// What holding the maps in half precision changes on a real clip: DAVIS
+// blackswan frames 0-19 at 854 x 480, keyframes 0 and 19 (18 held maps),
+// bidirectional, for both methods. A label can only change where the two
+// largest fused scores lie within the rounding of the backward map
+// (relative 2^-11) of each other. Measured: DINO 5 and flow-guided 0 of the
+// 18 x 409,920 propagated pixels. The bound, 41 pixels a frame (1 in
+// 10,000), caps what the change may cost a J score: 41 pixels of the
+// object's union, under 0.001 for any object above 41,000 pixels.
+TEST(HeldMapPrecisionTest, HalfPrecisionChangesAlmostNoLabelOnDavis) {
+  TRANSEG_REQUIRE_SAMPLE_DATA(data);
+  const std::filesystem::path clip =
+      data / "davis2016" / "JPEGImages" / "480p" / "blackswan";
+  const std::filesystem::path masks =
+      data / "davis2016" / "Annotations" / "480p" / "blackswan";
+  constexpr int kFrames = 20;
+  std::vector<cv::Mat> images;
+  for (int t = 0; t < kFrames; ++t) {
+    images.push_back(cv::imread(
+        (clip / absl::StrFormat("%05d.jpg", t)).string(), cv::IMREAD_COLOR));
+    ASSERT_FALSE(images.back().empty()) << "frame " << t;
+  }
+  std::vector<KeyframeLabels> keyframes;
+  for (int k : {0, kFrames - 1}) {
+    absl::StatusOr<cv::Mat> labels = data::ReadLabelMap(
+        masks / absl::StrFormat("%05d.png", k), data::Ontology::Davis());
+    ASSERT_TRUE(labels.ok()) << labels.status();
+    keyframes.push_back({k, *labels, absl::StrCat("masks/", k)});
+  }
+  const MemoryFrames frames(std::move(images));
+  auto extractor = features::BuiltinFeatureExtractor::Create();
+  ASSERT_TRUE(extractor.ok());
+  for (PropagationMethod method :
+       {PropagationMethod::kDino, PropagationMethod::kFlowGuided}) {
+    std::vector<cv::Mat> labels[2];
+    for (HeldMapPrecision held :
+         {HeldMapPrecision::kFloat, HeldMapPrecision::kHalf}) {
+      PropagateSequenceOptions options;
+      options.mode = PropagationMode::kBidirectional;
+      options.method = method;
+      options.held_maps = held;
+      RecordingSink sink;
+      auto summary =
+          PropagateSequence(frames, keyframes, data::Ontology::Davis(),
+                            **extractor, options, sink);
+      ASSERT_TRUE(summary.ok()) << summary.status();
+      ASSERT_EQ(sink.frames.size(), static_cast<size_t>(kFrames));
+      for (SequenceFrame& f : sink.frames) {
+        labels[held == HeldMapPrecision::kHalf].push_back(f.labels);
+      }
+    }
+    int changed = 0;
+    for (int t = 0; t < kFrames; ++t) {
+      const int frame_changed = cv::countNonZero(labels[0][t] != labels[1][t]);
+      EXPECT_LE(frame_changed, 41) << "frame " << t;
+      changed += frame_changed;
+    }
+    std::printf("%s: %d of %d pixels changed by half-precision held maps\n",
+                PropagationMethodName(method), changed,
+                (kFrames - 2) * 854 * 480);
+  }
 }
 
 TEST_F(PropagateSequenceTest, SinkStopsTheRunBeforeTheNextFrame) {
