@@ -15,7 +15,16 @@
 // Reference set: DAVIS blackswan frames 0 and 25 with their masks; live
 // frames 1..kFrames. Run from the repository root (sample data at
 // ../shared/data or $TRANSEG_SAMPLE_DATA).
+//
+// --model=FILE: both benchmarks use that ViT weight file (.safetensors or
+// .pth, e.g. tests/testdata/vit/mini_dino.safetensors) instead of the
+// builtin extractor, 1 thread as the server's default; the server serves it
+// from a model directory.
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -26,6 +35,7 @@
 #include "benchmark/benchmark.h"
 #include "core/data/ontology.h"
 #include "core/features/builtin_feature_extractor.h"
+#include "core/features/vit_feature_extractor.h"
 #include "core/io/image.h"
 #include "core/propagation/label_propagator.h"
 #include "core/propagation/sequence_propagation.h"
@@ -50,13 +60,35 @@ using bench::BlackswanMaskPath;
 using bench::Quantile;
 using bench::ReadBytesOrExit;
 
+// --model's file; empty: the builtin extractor.
+std::filesystem::path g_model;
+
+// The model name a live frame asks for: the file's stem, as the server's
+// model directory names it, or the builtin.
+std::string ModelName() {
+  return g_model.empty() ? std::string("builtin") : g_model.stem().string();
+}
+
+std::unique_ptr<features::FeatureExtractor> ExtractorOrExit() {
+  if (g_model.empty()) return *features::BuiltinFeatureExtractor::Create();
+  absl::StatusOr<std::unique_ptr<features::VitFeatureExtractor>> vit =
+      features::VitFeatureExtractor::Load(g_model);
+  if (!vit.ok()) {
+    std::fprintf(stderr, "--model: %s\n",
+                 std::string(vit.status().message()).c_str());
+    std::exit(1);
+  }
+  return *std::move(vit);
+}
+
 features::FeatureMap Features(const features::FeatureExtractor& extractor,
                               const cv::Mat& bgr) {
   return *propagation::DavisFeatures(extractor, bgr, 480);
 }
 
 void BM_CoreLiveFrame(benchmark::State& state) {
-  auto extractor = *features::BuiltinFeatureExtractor::Create();
+  const std::unique_ptr<features::FeatureExtractor> extractor =
+      ExtractorOrExit();
   const data::Ontology* davis = data::Ontology::FindBuiltin("davis");
   std::vector<features::FeatureMap> ref_features;
   std::vector<cv::Mat> ref_labels;
@@ -90,6 +122,11 @@ void BM_SegmentLive(benchmark::State& state) {
   options.listen_address = "127.0.0.1:0";
   options.metrics_address = "";
   options.data_dir = dir->path() / "store";
+  if (!g_model.empty()) {
+    options.model_dir = dir->path() / "models";
+    std::filesystem::create_directories(options.model_dir);
+    std::filesystem::copy_file(g_model, options.model_dir / g_model.filename());
+  }
   std::unique_ptr<Server> server = *Server::Start(options);
   auto channel =
       grpc::CreateChannel(server->target(), grpc::InsecureChannelCredentials());
@@ -146,7 +183,10 @@ void BM_SegmentLive(benchmark::State& state) {
                           std::chrono::duration<double>(i / fps)));
         }
         v1::LiveFrame message;
-        if (i == 0) message.set_reference_sequence_id("reference");
+        if (i == 0) {
+          message.set_reference_sequence_id("reference");
+          message.set_model(ModelName());
+        }
         message.mutable_frame()->set_sequence_id("robot");
         message.mutable_frame()->set_index(i);
         message.mutable_frame()->set_image(frames[i]);
@@ -199,4 +239,20 @@ BENCHMARK(BM_SegmentLive)
 }  // namespace
 }  // namespace transeg::server
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  std::vector<char*> args;
+  for (int i = 0; i < argc; ++i) {
+    if (std::strncmp(argv[i], "--model=", 8) == 0) {
+      transeg::server::g_model = argv[i] + 8;
+    } else {
+      args.push_back(argv[i]);
+    }
+  }
+  int n = static_cast<int>(args.size());
+  benchmark::Initialize(&n, args.data());
+  if (benchmark::ReportUnrecognizedArguments(n, args.data())) return 1;
+  benchmark::AddCustomContext("extractor", transeg::server::ModelName());
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
