@@ -1,8 +1,16 @@
 // SegmentLive over loopback against its floor, the same work in-process.
 //
-// BM_CoreLiveFrame (baseline): one frame through what the server does per
-// live frame, called directly: JPEG decode, DAVIS resize, builtin features,
-// LabelPropagator::Push from the reference set, PNG encode.
+// BM_CoreLiveFrame (baseline): one SegmentLive call's work called directly
+// on the benchmark's thread: the reference set loaded as the server loads it
+// (JPEG and mask decode, features, LabelPropagator::SetReferences; not the
+// store's reads), then kFrames frames each through JPEG decode, DAVIS
+// resize, features, LabelPropagator::Push and PNG encode. One iteration is
+// one call, as in BM_SegmentLive, so both propagate the same frames with
+// the same FIFO of past frames (iterations of one frame each, as before,
+// ran frames 1-6 of each repetition at the default --benchmark_min_time on
+// the development machine, from contexts of 2 to 7 frames where a call's
+// average 7.6: cheaper frames than a call's). Both report time per call:
+// per frame is time / kFrames.
 // BM_SegmentLive/F: one SegmentLive call over 127.0.0.1 streaming kFrames
 // frames while a second thread reads; F = 0 sends as fast as flow control
 // allows (throughput; latency then includes the wait in the bounded queue),
@@ -90,30 +98,37 @@ void BM_CoreLiveFrame(benchmark::State& state) {
   const std::unique_ptr<features::FeatureExtractor> extractor =
       ExtractorOrExit();
   const data::Ontology* davis = data::Ontology::FindBuiltin("davis");
-  std::vector<features::FeatureMap> ref_features;
-  std::vector<cv::Mat> ref_labels;
+  std::vector<std::string> ref_frames, ref_masks, frames;
   for (int t : kReferences) {
-    ref_features.push_back(
-        Features(*extractor, *io::ReadImageFile(BlackswanFramePath(t))));
-    ref_labels.push_back(*data::ReadLabelMap(BlackswanMaskPath(t), *davis));
+    ref_frames.push_back(ReadBytesOrExit(BlackswanFramePath(t)));
+    ref_masks.push_back(ReadBytesOrExit(BlackswanMaskPath(t)));
   }
-  auto propagator = *propagation::LabelPropagator::Create({}, {0, 1});
-  if (!propagator->SetReferences(ref_features, ref_labels).ok()) {
-    state.SkipWithError("SetReferences failed");
-    return;
-  }
-  std::vector<std::string> frames;
   for (int t = 1; t <= kFrames; ++t)
     frames.push_back(ReadBytesOrExit(BlackswanFramePath(t)));
-  size_t i = 0;
   for (auto _ : state) {
-    const cv::Mat bgr = *io::DecodeImage(frames[i++ % frames.size()]);
-    auto result = propagator->Push(Features(*extractor, bgr), bgr.size());
-    std::vector<uchar> png;
-    cv::imencode(".png", result->labels, png);
-    benchmark::DoNotOptimize(png.data());
+    // The reference set, as OpenSession loads it less the store's reads.
+    std::vector<features::FeatureMap> ref_features;
+    std::vector<cv::Mat> ref_labels;
+    for (size_t r = 0; r < ref_frames.size(); ++r) {
+      ref_features.push_back(
+          Features(*extractor, *io::DecodeImage(ref_frames[r])));
+      ref_labels.push_back(*data::DecodeLabelMap(ref_masks[r], *davis));
+    }
+    auto propagator = *propagation::LabelPropagator::Create({}, {0, 1});
+    if (!propagator->SetReferences(ref_features, ref_labels).ok()) {
+      state.SkipWithError("SetReferences failed");
+      return;
+    }
+    for (const std::string& frame : frames) {
+      const cv::Mat bgr = *io::DecodeImage(frame);
+      auto result = propagator->Push(Features(*extractor, bgr), bgr.size());
+      std::vector<uchar> png;
+      cv::imencode(".png", result->labels, png);
+      benchmark::DoNotOptimize(png.data());
+    }
   }
-  state.SetItemsProcessed(state.iterations());
+  // Time per call as BM_SegmentLive's; frames/s from the items.
+  state.SetItemsProcessed(state.iterations() * kFrames);
 }
 
 void BM_SegmentLive(benchmark::State& state) {
@@ -227,7 +242,8 @@ void BM_SegmentLive(benchmark::State& state) {
 BENCHMARK(BM_CoreLiveFrame)
     ->Unit(benchmark::kMillisecond)
     ->MeasureProcessCPUTime()
-    ->UseRealTime();
+    ->UseRealTime()
+    ->Iterations(1);
 BENCHMARK(BM_SegmentLive)
     ->Arg(0)
     ->Arg(2)
