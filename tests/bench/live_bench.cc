@@ -1,8 +1,16 @@
 // SegmentLive over loopback against its floor, the same work in-process.
 //
-// BM_CoreLiveFrame (baseline): one frame through what the server does per
-// live frame, called directly: JPEG decode, DAVIS resize, builtin features,
-// LabelPropagator::Push from the reference set, PNG encode.
+// BM_CoreLiveFrame (baseline): one SegmentLive call's work called directly
+// on the benchmark's thread: the reference set loaded as the server loads it
+// (JPEG and mask decode, features, LabelPropagator::SetReferences; not the
+// store's reads), then kFrames frames each through JPEG decode, DAVIS
+// resize, features, LabelPropagator::Push and PNG encode. One iteration is
+// one call, as in BM_SegmentLive, so both propagate the same frames with
+// the same FIFO of past frames (iterations of one frame each, as before,
+// ran frames 1-6 of each repetition at the default --benchmark_min_time on
+// the development machine, from contexts of 2 to 7 frames where a call's
+// average 7.6: cheaper frames than a call's). Both report time per call:
+// per frame is time / kFrames.
 // BM_SegmentLive/F: one SegmentLive call over 127.0.0.1 streaming kFrames
 // frames while a second thread reads; F = 0 sends as fast as flow control
 // allows (throughput; latency then includes the wait in the bounded queue),
@@ -15,7 +23,16 @@
 // Reference set: DAVIS blackswan frames 0 and 25 with their masks; live
 // frames 1..kFrames. Run from the repository root (sample data at
 // ../shared/data or $TRANSEG_SAMPLE_DATA).
+//
+// --model=FILE: both benchmarks use that ViT weight file (.safetensors or
+// .pth, e.g. tests/testdata/vit/mini_dino.safetensors) instead of the
+// builtin extractor, 1 thread as the server's default; the server serves it
+// from a model directory.
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -26,6 +43,7 @@
 #include "benchmark/benchmark.h"
 #include "core/data/ontology.h"
 #include "core/features/builtin_feature_extractor.h"
+#include "core/features/vit_feature_extractor.h"
 #include "core/io/image.h"
 #include "core/propagation/label_propagator.h"
 #include "core/propagation/sequence_propagation.h"
@@ -50,38 +68,67 @@ using bench::BlackswanMaskPath;
 using bench::Quantile;
 using bench::ReadBytesOrExit;
 
+// --model's file; empty: the builtin extractor.
+std::filesystem::path g_model;
+
+// The model name a live frame asks for: the file's stem, as the server's
+// model directory names it, or the builtin.
+std::string ModelName() {
+  return g_model.empty() ? std::string("builtin") : g_model.stem().string();
+}
+
+std::unique_ptr<features::FeatureExtractor> ExtractorOrExit() {
+  if (g_model.empty()) return *features::BuiltinFeatureExtractor::Create();
+  absl::StatusOr<std::unique_ptr<features::VitFeatureExtractor>> vit =
+      features::VitFeatureExtractor::Load(g_model);
+  if (!vit.ok()) {
+    std::fprintf(stderr, "--model: %s\n",
+                 std::string(vit.status().message()).c_str());
+    std::exit(1);
+  }
+  return *std::move(vit);
+}
+
 features::FeatureMap Features(const features::FeatureExtractor& extractor,
                               const cv::Mat& bgr) {
   return *propagation::DavisFeatures(extractor, bgr, 480);
 }
 
 void BM_CoreLiveFrame(benchmark::State& state) {
-  auto extractor = *features::BuiltinFeatureExtractor::Create();
+  const std::unique_ptr<features::FeatureExtractor> extractor =
+      ExtractorOrExit();
   const data::Ontology* davis = data::Ontology::FindBuiltin("davis");
-  std::vector<features::FeatureMap> ref_features;
-  std::vector<cv::Mat> ref_labels;
+  std::vector<std::string> ref_frames, ref_masks, frames;
   for (int t : kReferences) {
-    ref_features.push_back(
-        Features(*extractor, *io::ReadImageFile(BlackswanFramePath(t))));
-    ref_labels.push_back(*data::ReadLabelMap(BlackswanMaskPath(t), *davis));
+    ref_frames.push_back(ReadBytesOrExit(BlackswanFramePath(t)));
+    ref_masks.push_back(ReadBytesOrExit(BlackswanMaskPath(t)));
   }
-  auto propagator = *propagation::LabelPropagator::Create({}, {0, 1});
-  if (!propagator->SetReferences(ref_features, ref_labels).ok()) {
-    state.SkipWithError("SetReferences failed");
-    return;
-  }
-  std::vector<std::string> frames;
   for (int t = 1; t <= kFrames; ++t)
     frames.push_back(ReadBytesOrExit(BlackswanFramePath(t)));
-  size_t i = 0;
   for (auto _ : state) {
-    const cv::Mat bgr = *io::DecodeImage(frames[i++ % frames.size()]);
-    auto result = propagator->Push(Features(*extractor, bgr), bgr.size());
-    std::vector<uchar> png;
-    cv::imencode(".png", result->labels, png);
-    benchmark::DoNotOptimize(png.data());
+    // The reference set, as OpenSession loads it less the store's reads.
+    std::vector<features::FeatureMap> ref_features;
+    std::vector<cv::Mat> ref_labels;
+    for (size_t r = 0; r < ref_frames.size(); ++r) {
+      ref_features.push_back(
+          Features(*extractor, *io::DecodeImage(ref_frames[r])));
+      ref_labels.push_back(*data::DecodeLabelMap(ref_masks[r], *davis));
+    }
+    auto propagator = *propagation::LabelPropagator::Create({}, {0, 1});
+    if (!propagator->SetReferences(ref_features, ref_labels).ok()) {
+      state.SkipWithError("SetReferences failed");
+      return;
+    }
+    for (const std::string& frame : frames) {
+      const cv::Mat bgr = *io::DecodeImage(frame);
+      auto result = propagator->Push(Features(*extractor, bgr), bgr.size());
+      std::vector<uchar> png;
+      cv::imencode(".png", result->labels, png);
+      benchmark::DoNotOptimize(png.data());
+    }
   }
-  state.SetItemsProcessed(state.iterations());
+  // Time per call as BM_SegmentLive's; frames/s from the items.
+  state.SetItemsProcessed(state.iterations() * kFrames);
 }
 
 void BM_SegmentLive(benchmark::State& state) {
@@ -90,6 +137,11 @@ void BM_SegmentLive(benchmark::State& state) {
   options.listen_address = "127.0.0.1:0";
   options.metrics_address = "";
   options.data_dir = dir->path() / "store";
+  if (!g_model.empty()) {
+    options.model_dir = dir->path() / "models";
+    std::filesystem::create_directories(options.model_dir);
+    std::filesystem::copy_file(g_model, options.model_dir / g_model.filename());
+  }
   std::unique_ptr<Server> server = *Server::Start(options);
   auto channel =
       grpc::CreateChannel(server->target(), grpc::InsecureChannelCredentials());
@@ -146,7 +198,10 @@ void BM_SegmentLive(benchmark::State& state) {
                           std::chrono::duration<double>(i / fps)));
         }
         v1::LiveFrame message;
-        if (i == 0) message.set_reference_sequence_id("reference");
+        if (i == 0) {
+          message.set_reference_sequence_id("reference");
+          message.set_model(ModelName());
+        }
         message.mutable_frame()->set_sequence_id("robot");
         message.mutable_frame()->set_index(i);
         message.mutable_frame()->set_image(frames[i]);
@@ -187,7 +242,8 @@ void BM_SegmentLive(benchmark::State& state) {
 BENCHMARK(BM_CoreLiveFrame)
     ->Unit(benchmark::kMillisecond)
     ->MeasureProcessCPUTime()
-    ->UseRealTime();
+    ->UseRealTime()
+    ->Iterations(1);
 BENCHMARK(BM_SegmentLive)
     ->Arg(0)
     ->Arg(2)
@@ -199,4 +255,20 @@ BENCHMARK(BM_SegmentLive)
 }  // namespace
 }  // namespace transeg::server
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  std::vector<char*> args;
+  for (int i = 0; i < argc; ++i) {
+    if (std::strncmp(argv[i], "--model=", 8) == 0) {
+      transeg::server::g_model = argv[i] + 8;
+    } else {
+      args.push_back(argv[i]);
+    }
+  }
+  int n = static_cast<int>(args.size());
+  benchmark::Initialize(&n, args.data());
+  if (benchmark::ReportUnrecognizedArguments(n, args.data())) return 1;
+  benchmark::AddCustomContext("extractor", transeg::server::ModelName());
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
