@@ -135,6 +135,31 @@ class SegmentationServiceTest : public ::testing::Test {
     return copy;
   }
 
+  // A ViT served as `name`, the DAVIS frame the ViT tests use, and the
+  // same weights loaded in-process (what the replies are compared with).
+  struct ServedVit {
+    std::string jpeg;
+    cv::Mat bgr;
+    std::unique_ptr<vit::VitModel> model;
+  };
+  // StartServerWithVit(weights, name), then fills `out`; a failure is fatal
+  // to the calling test (check HasFatalFailure()).
+  void ServeVitOnDavisFrame(const fs::path& data, const fs::path& weights,
+                            const std::string& name, ServedVit* out) {
+    const fs::path copy = StartServerWithVit(weights, name);
+    absl::StatusOr<std::string> jpeg = io::ReadFileBytes(
+        data / "davis2016/JPEGImages/480p/blackswan/00010.jpg");
+    ASSERT_TRUE(jpeg.ok()) << jpeg.status();
+    absl::StatusOr<cv::Mat> bgr = io::DecodeImage(*jpeg);
+    ASSERT_TRUE(bgr.ok()) << bgr.status();
+    absl::StatusOr<std::unique_ptr<vit::VitModel>> model =
+        vit::VitModel::Load(copy, {});
+    ASSERT_TRUE(model.ok()) << model.status();
+    *out = {.jpeg = *std::move(jpeg),
+            .bgr = *std::move(bgr),
+            .model = *std::move(model)};
+  }
+
   grpc::Status Score(const v1::ScoreRequest& request, v1::ScoreReport* report) {
     grpc::ClientContext context;
     return stub_->Score(&context, request, report);
@@ -365,26 +390,21 @@ TEST_F(SegmentationServiceTest, BuiltinFeaturesOfARealFrame) {
 
 TEST_F(SegmentationServiceTest, VitFeaturesEqualVitModelForward) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
-  const fs::path weights = StartServerWithVit();
-  absl::StatusOr<std::string> jpeg =
-      io::ReadFileBytes(data / "davis2016/JPEGImages/480p/blackswan/00010.jpg");
-  ASSERT_TRUE(jpeg.ok()) << jpeg.status();
-  absl::StatusOr<std::unique_ptr<vit::VitModel>> model =
-      vit::VitModel::Load(weights, {});
-  ASSERT_TRUE(model.ok()) << model.status();
-  absl::StatusOr<cv::Mat> bgr = io::DecodeImage(*jpeg);
-  ASSERT_TRUE(bgr.ok());
+  ServedVit served;
+  ServeVitOnDavisFrame(data, kMiniVit, "mini", &served);
+  if (HasFatalFailure()) return;
   vit::ForwardOptions forward;
   forward.attention = true;
   forward.preprocess.resize = vit::ResizePolicy::kBilinear;
   forward.preprocess.height = 64;
   forward.preprocess.width = 80;
-  absl::StatusOr<vit::VitOutput> expected = (*model)->Forward(*bgr, forward);
+  absl::StatusOr<vit::VitOutput> expected =
+      served.model->Forward(served.bgr, forward);
   ASSERT_TRUE(expected.ok()) << expected.status();
   ASSERT_TRUE(expected->attention.has_value());
 
   v1::ExtractFeaturesRequest request;
-  request.set_image(*jpeg);
+  request.set_image(served.jpeg);
   request.set_model("mini");
   request.set_attention(true);
   request.set_resize_height(64);
@@ -396,7 +416,7 @@ TEST_F(SegmentationServiceTest, VitFeaturesEqualVitModelForward) {
   EXPECT_EQ(response.grid_height(), expected->grid_h);
   EXPECT_EQ(response.grid_width(), expected->grid_w);
   const int64_t n = expected->grid_h * expected->grid_w;
-  const int64_t dim = (*model)->config().embed_dim;
+  const int64_t dim = served.model->config().embed_dim;
   EXPECT_THAT(Shape(response.patch_tokens()), ElementsAre(n, dim));
   EXPECT_THAT(Shape(response.cls_token()), ElementsAre(dim));
   const vit::AttentionMaps& a = *expected->attention;
@@ -422,31 +442,27 @@ TEST_F(SegmentationServiceTest, VitFeaturesEqualVitModelForward) {
 // (vit::WriteAttentionMaps) for the same image, model and resize.
 TEST_F(SegmentationServiceTest, VitRegistersAndAttentionMapsEqualCore) {
   TRANSEG_REQUIRE_SAMPLE_DATA(data);
-  const fs::path weights =
-      StartServerWithVit("tests/testdata/vit/mini2_reg_hf.safetensors", "reg");
-  absl::StatusOr<std::string> jpeg =
-      io::ReadFileBytes(data / "davis2016/JPEGImages/480p/blackswan/00010.jpg");
-  ASSERT_TRUE(jpeg.ok()) << jpeg.status();
-  absl::StatusOr<std::unique_ptr<vit::VitModel>> model =
-      vit::VitModel::Load(weights, {});
-  ASSERT_TRUE(model.ok()) << model.status();
-  const int registers = (*model)->config().num_register_tokens;
+  ServedVit served;
+  ServeVitOnDavisFrame(data, "tests/testdata/vit/mini2_reg_hf.safetensors",
+                       "reg", &served);
+  if (HasFatalFailure()) return;
+  const int registers = served.model->config().num_register_tokens;
   ASSERT_EQ(registers, 4);
-  absl::StatusOr<cv::Mat> bgr = io::DecodeImage(*jpeg);
-  ASSERT_TRUE(bgr.ok());
   vit::AttentionMapsOptions maps;
   maps.features.resize_height = 98;  // 7 x 12 patches of 14
   maps.features.resize_width = 168;
   vit::FeaturesOptions features = maps.features;
   features.attention = true;
   absl::StatusOr<vit::VitOutput> expected =
-      (*model)->Forward(*bgr, vit::FeaturesForwardOptions(features));
+      served.model->Forward(served.bgr, vit::FeaturesForwardOptions(features));
   ASSERT_TRUE(expected.ok()) << expected.status();
   testing::ScopedTempDir files;
-  ASSERT_TRUE(vit::WriteAttentionMaps(**model, *bgr, maps, files.path()).ok());
+  ASSERT_TRUE(
+      vit::WriteAttentionMaps(*served.model, served.bgr, maps, files.path())
+          .ok());
 
   v1::ExtractFeaturesRequest request;
-  request.set_image(*jpeg);
+  request.set_image(served.jpeg);
   request.set_model("reg");
   request.set_attention(true);
   request.set_attention_maps(true);
@@ -455,7 +471,7 @@ TEST_F(SegmentationServiceTest, VitRegistersAndAttentionMapsEqualCore) {
   v1::ExtractFeaturesResponse response;
   const grpc::Status status = Extract(request, &response);
   ASSERT_TRUE(status.ok()) << status.error_message();
-  const int64_t dim = (*model)->config().embed_dim;
+  const int64_t dim = served.model->config().embed_dim;
   const int64_t n = 7 * 12;
   EXPECT_EQ(response.grid_height(), 7);
   EXPECT_EQ(response.grid_width(), 12);
@@ -466,7 +482,7 @@ TEST_F(SegmentationServiceTest, VitRegistersAndAttentionMapsEqualCore) {
   EXPECT_EQ(
       response.patch_tokens().data(),
       Bytes(expected->patch_tokens.data(), expected->patch_tokens.size()));
-  const int heads = (*model)->config().num_heads;
+  const int heads = served.model->config().num_heads;
   EXPECT_THAT(Shape(response.attention()),
               ElementsAre(heads, 1 + registers + n, 1 + registers + n));
 
@@ -486,7 +502,7 @@ TEST_F(SegmentationServiceTest, VitRegistersAndAttentionMapsEqualCore) {
     // At the frame's size, not the network's.
     absl::StatusOr<cv::Mat> shown = io::DecodeImage(map.heatmap_png());
     ASSERT_TRUE(shown.ok()) << name;
-    EXPECT_EQ(shown->size(), bgr->size()) << name;
+    EXPECT_EQ(shown->size(), served.bgr.size()) << name;
   }
 }
 
