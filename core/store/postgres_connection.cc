@@ -171,14 +171,40 @@ std::optional<double> PgResult::OptionalReal(int row, int col) const {
   return Real(row, col);
 }
 
+std::string PgConnection::Option(const std::string& keyword) const {
+  std::string value;
+  PQconninfoOption* options = PQconninfo(conn_);
+  for (PQconninfoOption* o = options; o != nullptr && o->keyword != nullptr;
+       ++o) {
+    if (keyword == o->keyword && o->val != nullptr) value = o->val;
+  }
+  PQconninfoFree(options);
+  return value;
+}
+
 absl::StatusOr<std::unique_ptr<PgConnection>> PgConnection::Open(
     const PgConninfo& info, int connect_timeout_s) {
   // Ours come first so that the connection string's own settings win.
+  // Only connecting had a bound: over TCP, a server that vanishes without a
+  // FIN or RST (a partition, a dead node) would hold a statement until the
+  // kernel gave up on the socket, minutes later. Keepalives probe an idle
+  // connection after 10 s, every 5 s, 3 times; tcp_user_timeout drops one
+  // whose sent data stays unacknowledged for 30 s. Both end as a lost
+  // connection (UNAVAILABLE), which the pool replaces. Ignored on a Unix
+  // socket.
   const std::string timeout = absl::StrCat(connect_timeout_s);
-  const char* const keywords[] = {"connect_timeout", "application_name",
-                                  "dbname", nullptr};
-  const char* const values[] = {timeout.c_str(), "transeg",
-                                info.conninfo().c_str(), nullptr};
+  const char* const keywords[] = {"connect_timeout",
+                                  "application_name",
+                                  "keepalives",
+                                  "keepalives_idle",
+                                  "keepalives_interval",
+                                  "keepalives_count",
+                                  "tcp_user_timeout",
+                                  "dbname",
+                                  nullptr};
+  const char* const values[] = {
+      timeout.c_str(),         "transeg", "1", "10", "5", "3", "30000",
+      info.conninfo().c_str(), nullptr};
   PGconn* conn = PQconnectdbParams(keywords, values, /*expand_dbname=*/1);
   if (conn == nullptr) {
     return absl::UnavailableError(absl::StrCat(

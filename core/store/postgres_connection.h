@@ -124,16 +124,22 @@ class PgResult {
 class PgConnection {
  public:
   // Connects (waiting at most `connect_timeout_s` unless the connection
-  // string sets connect_timeout) and prepares the session: synchronous_commit
-  // is raised to "on" if the server's default is "off", so that COMMIT
-  // returns only after the WAL is flushed; floats print with every digit.
-  // Errors: UNAVAILABLE naming info.where() when no connection can be made
-  // (refused, unknown host, authentication failed, server starting up or
+  // string sets connect_timeout; TCP keepalives after 10 s idle and a 30 s
+  // tcp_user_timeout unless it sets those, so a vanished server ends a
+  // statement as a lost connection) and prepares the session:
+  // synchronous_commit is raised to "on" if the server's default is "off", so
+  // that COMMIT returns only after the WAL is flushed; floats print with every
+  // digit. Errors: UNAVAILABLE naming info.where() when no connection can be
+  // made (refused, unknown host, authentication failed, server starting up or
   // out of connection slots), or the errors of Exec for the session setup.
   static absl::StatusOr<std::unique_ptr<PgConnection>> Open(
       const PgConninfo& info, int connect_timeout_s);
 
   ~PgConnection() { PQfinish(conn_); }
+
+  // The value of libpq connection option `keyword` in use (PQconninfo), ""
+  // when unset or unknown.
+  std::string Option(const std::string& keyword) const;
   PgConnection(const PgConnection&) = delete;
   PgConnection& operator=(const PgConnection&) = delete;
 

@@ -85,6 +85,26 @@ class PgConnectionTest : public ::testing::Test {
   std::unique_ptr<PgConnection> conn_;
 };
 
+// A vanished server ends a statement within bounds: keepalives and
+// tcp_user_timeout are on by default, and the connection string still wins.
+TEST_F(PgConnectionTest, TcpTimeoutsAreSetUnlessTheStringSetsThem) {
+  EXPECT_EQ(conn_->Option("keepalives"), "1");
+  EXPECT_EQ(conn_->Option("keepalives_idle"), "10");
+  EXPECT_EQ(conn_->Option("tcp_user_timeout"), "30000");
+  EXPECT_EQ(conn_->Option("application_name"), "transeg");
+  absl::StatusOr<PgConninfo> own = PgConninfo::Parse(
+      absl::StrCat(info_->conninfo(),
+                   info_->conninfo().find('?') == std::string::npos ? "?" : "&",
+                   "keepalives_idle=42&tcp_user_timeout=1234"));
+  ASSERT_TRUE(own.ok()) << own.status();
+  absl::StatusOr<std::unique_ptr<PgConnection>> conn =
+      PgConnection::Open(*own, 5);
+  ASSERT_TRUE(conn.ok()) << conn.status();
+  EXPECT_EQ((*conn)->Option("keepalives_idle"), "42");
+  EXPECT_EQ((*conn)->Option("tcp_user_timeout"), "1234");
+  EXPECT_EQ((*conn)->Option("no_such_option"), "");
+}
+
 TEST_F(PgConnectionTest, ValuesRoundTripExactly) {
   const int64_t kMin = std::numeric_limits<int64_t>::min();
   const double kValues[] = {721.5377,
