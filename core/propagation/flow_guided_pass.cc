@@ -2,10 +2,12 @@
 #include "core/propagation/flow_guided_pass.h"
 
 #include <algorithm>
+#include <cmath>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
 #include "core/propagation/propagation_kernel.h"
+#include "core/util/status_macros.h"
 #include "opencv2/imgproc.hpp"
 #include "opencv2/video/tracking.hpp"
 
@@ -44,6 +46,19 @@ cv::Mat GuidedFilter(const cv::Mat& guide, const cv::Mat& mean_i,
   return a.mul(guide) + b;
 }
 
+// The sampling map x + u(x) of a flow (CV_32FC2, in cells).
+cv::Mat FlowMap(const cv::Mat& flow) {
+  cv::Mat map(flow.size(), CV_32FC2);
+  for (int y = 0; y < map.rows; ++y) {
+    const cv::Point2f* u = flow.ptr<cv::Point2f>(y);
+    cv::Point2f* m = map.ptr<cv::Point2f>(y);
+    for (int x = 0; x < map.cols; ++x) {
+      m[x] = cv::Point2f(x + u[x].x, y + u[x].y);
+    }
+  }
+  return map;
+}
+
 }  // namespace
 
 absl::Status ValidateFlowGuidedOptions(const FlowGuidedOptions& options) {
@@ -63,6 +78,10 @@ absl::Status ValidateFlowGuidedOptions(const FlowGuidedOptions& options) {
     return absl::InvalidArgumentError(
         absl::StrCat("guide eps ", options.guide_eps, " must be > 0"));
   }
+  if (!(options.consistency_sigma >= 0.0f)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "flow consistency sigma ", options.consistency_sigma, " must be >= 0"));
+  }
   return absl::OkStatus();
 }
 
@@ -77,6 +96,49 @@ cv::Mat FineGuide(const cv::Mat& resized_bgr, cv::Size fine) {
   cv::resize(grey, small, fine, 0, 0, cv::INTER_AREA);
   cv::Mat out;
   small.convertTo(out, CV_32F, 1.0 / 255.0);
+  return out;
+}
+
+cv::Mat FlowConsistencyWeight(const cv::Mat& flow, const cv::Mat& back, float a,
+                              float sigma) {
+  cv::Mat map = FlowMap(flow), back_at;
+  cv::remap(back, back_at, map, cv::noArray(), cv::INTER_LINEAR,
+            cv::BORDER_REPLICATE);
+  cv::Mat weight(flow.size(), CV_32F);
+  const float inv = -1.0f / (2.0f * sigma * sigma);
+  for (int y = 0; y < flow.rows; ++y) {
+    const cv::Point2f* u = flow.ptr<cv::Point2f>(y);
+    const cv::Point2f* v = back_at.ptr<cv::Point2f>(y);
+    float* w = weight.ptr<float>(y);
+    for (int x = 0; x < flow.cols; ++x) {
+      const cv::Point2f e = u[x] + v[x];
+      w[x] = a * std::exp(inv * e.dot(e));
+    }
+  }
+  return weight;
+}
+
+cv::Mat ConfidenceFusionWeight(const cv::Mat& weight,
+                               const std::vector<cv::Mat>& voted,
+                               const std::vector<cv::Mat>& warped) {
+  cv::Mat c_vote = voted[0].clone(), c_warp = warped[0].clone();
+  for (size_t c = 1; c < voted.size(); ++c) {
+    cv::max(c_vote, voted[c], c_vote);
+    cv::max(c_warp, warped[c], c_warp);
+  }
+  cv::Mat out(weight.size(), CV_32F);
+  for (int y = 0; y < out.rows; ++y) {
+    const float* w = weight.ptr<float>(y);
+    const float* vote_row = c_vote.ptr<float>(y);
+    const float* warp_row = c_warp.ptr<float>(y);
+    float* o = out.ptr<float>(y);
+    for (int x = 0; x < out.cols; ++x) {
+      const float flow_side = w[x] * std::max(warp_row[x], 0.0f);
+      const float total =
+          flow_side + (1.0f - w[x]) * std::max(vote_row[x], 0.0f);
+      o[x] = total > 0.0f ? flow_side / total : w[x];
+    }
+  }
   return out;
 }
 
@@ -113,7 +175,99 @@ absl::Status FlowGuidedPass::Start(const cv::Mat& guide, nn::RowMatrix onehot) {
   fine_size_ = guide.size();
   previous_guide_ = guide.clone();
   previous_ = std::move(onehot);
+  flow_guide_.release();
+  flow_field_.release();
+  grid_h_ = grid_w_ = patch_size_ = 0;
   return absl::OkStatus();
+}
+
+absl::Status FlowGuidedPass::StartTracking(const ContextFrame& keyframe,
+                                           int grid_h, int grid_w,
+                                           int patch_size) {
+  if (!options_.track_keyframe) return absl::OkStatus();
+  if (previous_guide_.empty()) {
+    return absl::FailedPreconditionError(
+        "flow pass: StartTracking before Start");
+  }
+  const Eigen::Index n = static_cast<Eigen::Index>(grid_h) * grid_w;
+  if (patch_size < 1 || keyframe.features.rows() != n ||
+      keyframe.soft.rows() != n || keyframe.soft.cols() != num_classes_ ||
+      FineGridSize(grid_h, grid_w, patch_size, options_.stride) != fine_size_) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "flow pass: keyframe context of ", keyframe.features.rows(),
+        " patches / ", keyframe.soft.cols(), " classes on a ", grid_w, "x",
+        grid_h, " grid of ", patch_size, " px does not give the ",
+        fine_size_.width, "x", fine_size_.height, " fine grid and ",
+        num_classes_, " classes"));
+  }
+  keyframe_ = keyframe;
+  grid_h_ = grid_h;
+  grid_w_ = grid_w;
+  patch_size_ = patch_size;
+  track_.create(fine_size_, CV_32FC2);
+  for (int y = 0; y < track_.rows; ++y) {
+    cv::Point2f* t = track_.ptr<cv::Point2f>(y);
+    for (int x = 0; x < track_.cols; ++x) t[x] = cv::Point2f(x, y);
+  }
+  return absl::OkStatus();
+}
+
+absl::Status FlowGuidedPass::ComputeFlow(const cv::Mat& guide) {
+  if (previous_guide_.empty()) {
+    return absl::FailedPreconditionError("flow pass: Step before Start");
+  }
+  if (guide.size() != fine_size_ || guide.type() != CV_32FC1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("flow pass: frame guide ", guide.cols, "x", guide.rows,
+                     " differs from the keyframe's ", fine_size_.width, "x",
+                     fine_size_.height));
+  }
+  guide.convertTo(current_u8_, CV_8U, 255.0);
+  previous_guide_.convertTo(previous_u8_, CV_8U, 255.0);
+  if (!options_.warm_start_flow) flow_field_.release();
+  flow_->calc(current_u8_, previous_u8_, flow_field_);
+  flow_guide_ = guide;
+  return absl::OkStatus();
+}
+
+absl::StatusOr<const ContextFrame*> FlowGuidedPass::Track(
+    const cv::Mat& guide) {
+  if (!options_.track_keyframe) return nullptr;
+  if (patch_size_ == 0) {
+    return absl::FailedPreconditionError(
+        "flow pass: Track before Start and StartTracking");
+  }
+  TRANSEG_RETURN_IF_ERROR(ComputeFlow(guide));
+  cv::remap(track_, track_, FlowMap(flow_field_), cv::noArray(),
+            cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  const Eigen::Index n = keyframe_.features.rows();
+  tracked_.features.resize(n, keyframe_.features.cols());
+  tracked_.soft.resize(n, keyframe_.soft.cols());
+  const float cells_per_patch =
+      static_cast<float>(patch_size_) / options_.stride;
+  auto fine_cell = [&](int p, int size) {
+    const int f =
+        static_cast<int>(std::lround((p + 0.5f) * cells_per_patch - 0.5f));
+    return std::clamp(f, 0, size - 1);
+  };
+  auto patch = [&](float f, int size) {
+    const int p = static_cast<int>(std::floor((f + 0.5f) / cells_per_patch));
+    return std::clamp(p, 0, size - 1);
+  };
+  for (int py = 0; py < grid_h_; ++py) {
+    const cv::Point2f* row =
+        track_.ptr<cv::Point2f>(fine_cell(py, track_.rows));
+    for (int px = 0; px < grid_w_; ++px) {
+      const cv::Point2f k = row[fine_cell(px, track_.cols)];
+      const Eigen::Index src =
+          static_cast<Eigen::Index>(patch(k.y, grid_h_)) * grid_w_ +
+          patch(k.x, grid_w_);
+      const Eigen::Index dst = static_cast<Eigen::Index>(py) * grid_w_ + px;
+      tracked_.features.row(dst) = keyframe_.features.row(src);
+      tracked_.soft.row(dst) = keyframe_.soft.row(src);
+    }
+  }
+  return &tracked_;
 }
 
 absl::StatusOr<nn::RowMatrix> FlowGuidedPass::Step(const cv::Mat& guide,
@@ -131,24 +285,29 @@ absl::StatusOr<nn::RowMatrix> FlowGuidedPass::Step(const cv::Mat& guide,
                      fine_size_.height, " / ", num_classes_, " classes"));
   }
   const float a = options_.flow_weight;
-  // 1-2: the previous labels warped along the flow from this frame to it.
-  cv::Mat current_u8, previous_u8, flow;
-  guide.convertTo(current_u8, CV_8U, 255.0);
-  previous_guide_.convertTo(previous_u8, CV_8U, 255.0);
-  flow_->calc(current_u8, previous_u8, flow);
-  cv::Mat map(fine_size_, CV_32FC2);
-  for (int y = 0; y < map.rows; ++y) {
-    const cv::Point2f* u = flow.ptr<cv::Point2f>(y);
-    cv::Point2f* m = map.ptr<cv::Point2f>(y);
-    for (int x = 0; x < map.cols; ++x) {
-      m[x] = cv::Point2f(x + u[x].x, y + u[x].y);
-    }
+  // 1-2: the previous labels warped along the flow from this frame to it
+  // (computed by Track for this guide, or now).
+  if (flow_guide_.data != guide.data) {
+    TRANSEG_RETURN_IF_ERROR(ComputeFlow(guide));
   }
+  flow_guide_.release();
+  const cv::Mat& flow = flow_field_;
+  const cv::Mat& current_u8 = current_u8_;
+  const cv::Mat& previous_u8 = previous_u8_;
+  const cv::Mat map = FlowMap(flow);
   std::vector<cv::Mat> warped;
   cv::split(AsImage(previous_, fine_size_), warped);
   for (cv::Mat& channel : warped) {
     cv::remap(channel, channel, map, cv::noArray(), cv::INTER_LINEAR,
               cv::BORDER_REPLICATE);
+  }
+  // 2b: the per-cell flow weight, lowered where the flow is inconsistent
+  // (empty: a everywhere).
+  cv::Mat weight;
+  if (options_.consistency_sigma > 0.0f) {
+    cv::Mat back;
+    flow_->calc(previous_u8, current_u8, back);
+    weight = FlowConsistencyWeight(flow, back, a, options_.consistency_sigma);
   }
   // 3: the vote upsampled (cv::resize's half-pixel centres are PyTorch's
   // align_corners = false).
@@ -166,11 +325,21 @@ absl::StatusOr<nn::RowMatrix> FlowGuidedPass::Step(const cv::Mat& guide,
                   cv::BORDER_REFLECT);
     var_i -= mean_i.mul(mean_i);
   }
-  std::vector<cv::Mat> fused(num_classes_), refined(num_classes_);
+  std::vector<cv::Mat> fused(num_classes_), refined(num_classes_),
+      up(num_classes_);
   for (int c = 0; c < num_classes_; ++c) {
-    cv::Mat up;
-    cv::resize(voted[c], up, fine_size_, 0, 0, cv::INTER_LINEAR);
-    fused[c] = (1.0f - a) * up + a * warped[c];
+    cv::resize(voted[c], up[c], fine_size_, 0, 0, cv::INTER_LINEAR);
+  }
+  if (options_.confidence_fusion) {
+    if (weight.empty()) weight = cv::Mat(fine_size_, CV_32F, cv::Scalar(a));
+    weight = ConfidenceFusionWeight(weight, up, warped);
+  }
+  for (int c = 0; c < num_classes_; ++c) {
+    if (weight.empty()) {
+      fused[c] = (1.0f - a) * up[c] + a * warped[c];
+    } else {
+      fused[c] = up[c] + weight.mul(warped[c] - up[c]);
+    }
     refined[c] = r > 0 ? GuidedFilter(guide, mean_i, var_i, fused[c], r,
                                       options_.guide_eps)
                        : fused[c];

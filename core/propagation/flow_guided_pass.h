@@ -48,6 +48,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "core/nn/matrix.h"
+#include "core/propagation/propagation_kernel.h"
 #include "opencv2/core.hpp"
 
 namespace cv {
@@ -67,10 +68,36 @@ struct FlowGuidedOptions {
   // [0, 1].
   int guide_radius = 0;
   float guide_eps = 1e-3f;
+  // Occlusion handling (step 2b): the flow weight at cell x becomes
+  // a * exp(-e(x)^2 / (2 s^2)), e(x) = |u(x) + u'(x + u(x))| the
+  // forward-backward inconsistency in fine cells of u = DIS(g_t -> g_{t-1})
+  // and u' = DIS(g_{t-1} -> g_t), s = consistency_sigma: where the flow
+  // cannot be followed back (occlusion, disocclusion, a failed match) the
+  // vote takes over. 0 = off (one flow per frame, a everywhere).
+  float consistency_sigma = 0.0f;
+  // Confidence-adaptive fusion (step 4b): the weight a(x) of step 2b becomes
+  // a cW / (a cW + (1 - a) cV), cW and cV the largest share of the warped
+  // and the voted row at x (a(x) where both are 0), so that the more decided
+  // of the two maps leads. false = a(x) as is.
+  bool confidence_fusion = false;
+  // Keyframe tracking (step 0): the flows are composed into a track from
+  // each frame's fine cells to the keyframe's, and the keyframe's entry of
+  // DINO's context is, for this frame's vote only, the keyframe warped
+  // along it: patch p gets the features and one-hot labels of the keyframe
+  // patch under the track at p's centre (nearest). DINO's window (r
+  // patches around the same position) then looks where the object went,
+  // however far it moved since the keyframe. false = the keyframe as is
+  // (DINO's context).
+  bool track_keyframe = false;
+  // DIS starts from the previous frame's flow of the same pass (OpenCV's
+  // DIS takes an output of the right size as its initial flow) instead of
+  // from zero. false = each frame's flow from zero.
+  bool warm_start_flow = false;
 };
 
 // Errors: INVALID_ARGUMENT naming the field for stride < 1, flow_weight
-// outside [0, 1], guide_radius < 0 or guide_eps <= 0.
+// outside [0, 1], guide_radius < 0, guide_eps <= 0 or consistency_sigma
+// < 0.
 absl::Status ValidateFlowGuidedOptions(const FlowGuidedOptions& options);
 
 // The fine grid of a feature image of grid_h x grid_w patches of
@@ -80,6 +107,21 @@ cv::Size FineGridSize(int grid_h, int grid_w, int patch_size, int stride);
 // The guide of a frame: its grey image (CV_32F in [0, 1]) area-resized to
 // `fine` from the feature image `resized_bgr` (8-bit BGR).
 cv::Mat FineGuide(const cv::Mat& resized_bgr, cv::Size fine);
+
+// Step 2b's per-cell flow weight: a * exp(-e^2 / (2 sigma^2)), e(x) =
+// |u(x) + u'(x + u(x))|, u = `flow` (frame t -> t-1) and u' = `back`
+// (t-1 -> t), both CV_32FC2 of one size in cells, u' sampled bilinearly
+// (borders replicated). Returns CV_32F. Preconditions: sigma > 0.
+cv::Mat FlowConsistencyWeight(const cv::Mat& flow, const cv::Mat& back, float a,
+                              float sigma);
+
+// Step 4b: per cell, w cW / (w cW + (1 - w) cV), w = `weight` (CV_32F), cW
+// and cV the largest of the `warped` and `voted` channels there (each
+// CV_32F of weight's size, negative values read as 0); w where cW = cV = 0.
+// Preconditions: voted.size() == warped.size() >= 1.
+cv::Mat ConfidenceFusionWeight(const cv::Mat& weight,
+                               const std::vector<cv::Mat>& voted,
+                               const std::vector<cv::Mat>& warped);
 
 class FlowGuidedPass {
  public:
@@ -94,6 +136,22 @@ class FlowGuidedPass {
   // PIL-nearest resized to the fine grid).
   // Errors: INVALID_ARGUMENT when the shapes disagree.
   absl::Status Start(const cv::Mat& guide, nn::RowMatrix onehot);
+
+  // With track_keyframe (no-op otherwise): the keyframe's context entry
+  // (LabelPropagator::keyframe_context(): its L2-normalised features and
+  // one-hot labels on the grid_h x grid_w patch grid of `patch_size` px)
+  // for Track. Call after Start. Errors: INVALID_ARGUMENT when the grid
+  // does not give Start's fine grid or the rows differ from grid_h * grid_w.
+  absl::Status StartTracking(const ContextFrame& keyframe, int grid_h,
+                             int grid_w, int patch_size);
+
+  // Step 0 for the next frame (its guide), before its vote: computes the
+  // flow to the previous frame (Step reuses it), extends the track, and
+  // returns the keyframe's context entry warped to this frame (valid until
+  // the next call), or nullptr without track_keyframe.
+  // Errors: FAILED_PRECONDITION before Start / StartTracking;
+  // INVALID_ARGUMENT for a guide of another size.
+  absl::StatusOr<const ContextFrame*> Track(const cv::Mat& guide);
 
   // Steps 1-5 of the file comment for the next frame of the pass: its guide
   // and DINO's vote [grid_h * grid_w, C]. Returns S_t [fine cells, C].
@@ -112,8 +170,20 @@ class FlowGuidedPass {
   int num_classes_;
   cv::Ptr<cv::DISOpticalFlow> flow_;
   cv::Size fine_size_;
+  // The flow of the frame Track saw (g_t -> g_{t-1}), for its Step.
+  absl::Status ComputeFlow(const cv::Mat& guide);
+
   cv::Mat previous_guide_;
   nn::RowMatrix previous_;
+  // ComputeFlow's result and the guide it was computed for.
+  cv::Mat flow_guide_, flow_field_, current_u8_, previous_u8_;
+  // track_keyframe: the keyframe's context entry, its patch grid, the
+  // track (CV_32FC2: keyframe fine coordinates of each fine cell of the
+  // last frame) and the warped entry Track returned.
+  ContextFrame keyframe_;
+  int grid_h_ = 0, grid_w_ = 0, patch_size_ = 0;
+  cv::Mat track_;
+  ContextFrame tracked_;
 };
 
 // Label map at `output_size` from a fine map [fine.area(), C]: argmax (the

@@ -94,7 +94,7 @@ absl::Status LabelPropagator::SetReferences(
 }
 
 absl::StatusOr<nn::RowMatrix> LabelPropagator::PushSoft(
-    const features::FeatureMap& features) {
+    const features::FeatureMap& features, const ContextFrame* keyframe) {
   if (references_.empty()) {
     return absl::FailedPreconditionError(
         "propagation: Push before SetKeyframe");
@@ -107,11 +107,24 @@ absl::StatusOr<nn::RowMatrix> LabelPropagator::PushSoft(
         "x", features.patches.cols(), " differ from the keyframe's ", grid_h_,
         "x", grid_w_, "x", references_[0].features.cols()));
   }
+  if (keyframe != nullptr &&
+      (keyframe->features.rows() != references_[0].features.rows() ||
+       keyframe->features.cols() != references_[0].features.cols() ||
+       keyframe->soft.rows() != references_[0].soft.rows() ||
+       keyframe->soft.cols() != references_[0].soft.cols())) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "propagation: replacement keyframe ", keyframe->features.rows(), "x",
+        keyframe->features.cols(), " / ", keyframe->soft.cols(),
+        " classes differs from the keyframe's ", references_[0].features.rows(),
+        "x", references_[0].features.cols(), " / ",
+        references_[0].soft.cols()));
+  }
   // Context order as DINO: keyframe (references) first, then the FIFO
   // oldest to newest.
   std::vector<const ContextFrame*> context;
   context.reserve(references_.size() + fifo_.size());
   for (const ContextFrame& f : references_) context.push_back(&f);
+  if (keyframe != nullptr) context[0] = keyframe;
   for (const ContextFrame& f : fifo_) context.push_back(&f);
   ContextFrame current;
   current.features = L2NormalizeRows(features.patches);

@@ -72,11 +72,19 @@ class LabelPropagator {
                              const std::vector<cv::Mat>& labels);
 
   // Soft labels of the next frame, and pushes it into the FIFO (the oldest
-  // entry leaves first when n_last_frames are held).
+  // entry leaves first when n_last_frames are held). `keyframe`, when given,
+  // takes the keyframe's (reference 0's) place in this frame's context only
+  // (the flow method's tracked keyframe, FlowGuidedPass::Track).
   // Errors: FAILED_PRECONDITION before SetKeyframe / SetReferences;
   // INVALID_ARGUMENT when the grid or feature width differs from the
-  // keyframe's.
-  absl::StatusOr<nn::RowMatrix> PushSoft(const features::FeatureMap& features);
+  // keyframe's, or `keyframe`'s shapes from reference 0's.
+  absl::StatusOr<nn::RowMatrix> PushSoft(
+      const features::FeatureMap& features,
+      const ContextFrame* keyframe = nullptr);
+
+  // Reference 0's context entry (L2-normalised features, one-hot labels on
+  // the grid). Precondition: a keyframe is set.
+  const ContextFrame& keyframe_context() const { return references_[0]; }
 
   // PushSoft, then decodes the label map at `output_size`.
   absl::StatusOr<PropagatedFrame> Push(const features::FeatureMap& features,

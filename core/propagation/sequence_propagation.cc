@@ -273,6 +273,9 @@ absl::StatusOr<PropagateSequenceSummary> PropagateSequence(
           key.guide,
           OneHot(ResizeLabelsNearest(key.annotation.labels, key.guide.size()),
                  summary.class_ids)));
+      TRANSEG_RETURN_IF_ERROR(flow_pass->StartTracking(
+          propagator->keyframe_context(), key.features.grid_h,
+          key.features.grid_w, key.features.patch_size));
     }
     for (int t = from; t != stop; t += step) {
       TRANSEG_RETURN_IF_ERROR(sink.BeforeFrame());
@@ -281,8 +284,11 @@ absl::StatusOr<PropagateSequenceSummary> PropagateSequence(
       TRANSEG_ASSIGN_OR_RETURN(LoadedFrame loaded,
                                LoadFrame(frames, extractor, options, t));
       frame.size = loaded.size;
+      absl::StatusOr<const ContextFrame*> tracked = nullptr;
+      if (flow_guided) tracked = flow_pass->Track(loaded.guide);
+      if (!tracked.ok()) return AtFrame(frames, t, tracked.status());
       absl::StatusOr<nn::RowMatrix> soft =
-          propagator->PushSoft(loaded.features);
+          propagator->PushSoft(loaded.features, *tracked);
       if (flow_guided && soft.ok()) {
         soft = flow_pass->Step(loaded.guide, *soft, loaded.features.grid_h,
                                loaded.features.grid_w);

@@ -24,6 +24,10 @@
 //
 //   build/tests/bench/quality_bench [--clips=davis,rugd,synthetic]
 //     [--method_k=1,3,5] [--strategy_k=3,5,10] (empty lists skip a table)
+//     [--flow=weight=0.5,stride=4,radius=0,eps=1e-3,sigma=0,confidence=0,track=0,
+//     warm=0]
+//     (the flow-guided options, FlowGuidedOptions, over their defaults)
+//     [--flow_only] (skip the copy, flow-alone and DINO columns: -1)
 //
 // Cost (--cost=N): a synthetic 854 x 480 sequence of N frames (difficulty
 // 0.5) propagated by the flow-guided method, bidirectionally from frames 0
@@ -44,6 +48,7 @@
 #include <string_view>
 #include <vector>
 
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
@@ -57,6 +62,7 @@
 #include "core/selection/descriptors.h"
 #include "core/selection/fps.h"
 #include "core/selection/propagation_keyframes.h"
+#include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"
 #include "tests/bench/bench_sample_data.h"
 
@@ -372,9 +378,48 @@ int RunCost(int n, propagation::PropagationMethod method) {
   return 0;
 }
 
+// Flow-guided options from "name=value,..." over the defaults (names:
+// stride, weight, radius, eps, sigma, confidence, track,
+// warm), for measuring
+// variants.
+absl::StatusOr<propagation::FlowGuidedOptions> ParseFlowOptions(
+    absl::string_view text) {
+  propagation::FlowGuidedOptions o;
+  for (absl::string_view part : absl::StrSplit(text, ',', absl::SkipEmpty())) {
+    const std::vector<std::string> kv = absl::StrSplit(part, '=');
+    double v = 0.0;
+    if (kv.size() != 2 || !absl::SimpleAtod(kv[1], &v)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("--flow: '", part, "' is not name=number"));
+    }
+    if (kv[0] == "stride") {
+      o.stride = static_cast<int>(v);
+    } else if (kv[0] == "weight") {
+      o.flow_weight = static_cast<float>(v);
+    } else if (kv[0] == "radius") {
+      o.guide_radius = static_cast<int>(v);
+    } else if (kv[0] == "eps") {
+      o.guide_eps = static_cast<float>(v);
+    } else if (kv[0] == "sigma") {
+      o.consistency_sigma = static_cast<float>(v);
+    } else if (kv[0] == "confidence") {
+      o.confidence_fusion = v != 0.0;
+    } else if (kv[0] == "track") {
+      o.track_keyframe = v != 0.0;
+    } else if (kv[0] == "warm") {
+      o.warm_start_flow = v != 0.0;
+    } else {
+      return absl::InvalidArgumentError(
+          absl::StrCat("--flow: unknown option '", kv[0], "'"));
+    }
+  }
+  TRANSEG_RETURN_IF_ERROR(propagation::ValidateFlowGuidedOptions(o));
+  return o;
+}
+
 int Run(const std::vector<std::string>& kinds,
-        const std::vector<int>& method_ks,
-        const std::vector<int>& strategy_ks) {
+        const std::vector<int>& method_ks, const std::vector<int>& strategy_ks,
+        const propagation::FlowGuidedOptions& flow, bool flow_only) {
   absl::StatusOr<std::unique_ptr<features::BuiltinFeatureExtractor>> builtin =
       features::BuiltinFeatureExtractor::Create({});
   if (!builtin.ok()) return 1;
@@ -408,15 +453,20 @@ int Run(const std::vector<std::string>& kinds,
     const int n = static_cast<int>(clip->images.size());
     propagation::FlowGuidedOptions flow_alone;
     flow_alone.flow_weight = 1.0f;
-    const propagation::FlowGuidedOptions flow;
     for (int k : method_ks) {
       const std::vector<int> keys = Uniform(n, k);
-      const Score copy = ScoreClip(*clip, CopyNearest(*clip, keys));
-      const Score alone =
-          runner.Propagate(keys, propagation::PropagationMethod::kFlowGuided,
-                           flow_alone, clip->short_side);
-      const Score dino = runner.Propagate(
-          keys, propagation::PropagationMethod::kDino, flow, clip->short_side);
+      // --flow_only leaves the baselines at -1 (printed as such).
+      Score copy, alone, dino;
+      if (flow_only) {
+        copy.value = alone.value = dino.value = -1.0;
+      } else {
+        copy = ScoreClip(*clip, CopyNearest(*clip, keys));
+        alone =
+            runner.Propagate(keys, propagation::PropagationMethod::kFlowGuided,
+                             flow_alone, clip->short_side);
+        dino = runner.Propagate(keys, propagation::PropagationMethod::kDino,
+                                flow, clip->short_side);
+      }
       const Score guided =
           runner.Propagate(keys, propagation::PropagationMethod::kFlowGuided,
                            flow, clip->short_side);
@@ -531,6 +581,8 @@ int main(int argc, char** argv) {
   };
   transeg::propagation::PropagationMethod method =
       transeg::propagation::PropagationMethod::kFlowGuided;
+  transeg::propagation::FlowGuidedOptions flow;
+  bool flow_only = false;
   for (int i = 1; i < argc; ++i) {
     const absl::string_view arg = argv[i];
     if (arg.rfind("--method_k=", 0) == 0) method_ks = ints(arg.substr(11));
@@ -544,6 +596,16 @@ int main(int argc, char** argv) {
       if (!parsed.ok()) return 2;
       method = *parsed;
     }
+    if (arg.rfind("--flow=", 0) == 0) {
+      auto parsed = transeg::ParseFlowOptions(arg.substr(7));
+      if (!parsed.ok()) {
+        std::fprintf(stderr, "%s\n",
+                     std::string(parsed.status().message()).c_str());
+        return 2;
+      }
+      flow = *parsed;
+    }
+    if (arg == "--flow_only") flow_only = true;
     if (arg.rfind("--clips=", 0) == 0) {
       kinds.clear();
       for (absl::string_view part : absl::StrSplit(
@@ -553,5 +615,5 @@ int main(int argc, char** argv) {
     }
   }
   if (cost_frames > 0) return transeg::RunCost(cost_frames, method);
-  return transeg::Run(kinds, method_ks, strategy_ks);
+  return transeg::Run(kinds, method_ks, strategy_ks, flow, flow_only);
 }

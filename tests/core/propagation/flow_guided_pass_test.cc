@@ -3,6 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <vector>
+
 #include "opencv2/imgproc.hpp"
 
 namespace transeg::propagation {
@@ -106,6 +109,158 @@ TEST(FlowGuidedPassTest, FlowCarriesTheLabelsWithTheImage) {
   EXPECT_NEAR(ClassOneColumns(*out, kH / 2), kW - 40, 1);
 }
 
+TEST(FlowGuidedPassTest, ConsistencyWeightFollowsTheFlowBack) {
+  // u = +2 cells in x everywhere; u' = -2 from column 7 on and 0 left of it.
+  // At column 5, x + u = 7: u' undoes u, the weight is a. At column 2,
+  // x + u = 4: u' = 0, e = 2, the weight is a exp(-4 / (2 sigma^2)).
+  const cv::Mat flow(8, 16, CV_32FC2, cv::Scalar(2.0f, 0.0f));
+  cv::Mat back(8, 16, CV_32FC2, cv::Scalar(0.0f, 0.0f));
+  back.colRange(7, 16).setTo(cv::Scalar(-2.0f, 0.0f));
+  const cv::Mat w = FlowConsistencyWeight(flow, back, 0.5f, 1.0f);
+  ASSERT_EQ(w.type(), CV_32FC1);
+  EXPECT_NEAR(w.at<float>(4, 5), 0.5f, 1e-6f);
+  EXPECT_NEAR(w.at<float>(4, 2), 0.5f * std::exp(-2.0f), 1e-6f);
+  EXPECT_NEAR(FlowConsistencyWeight(flow, back, 0.5f, 2.0f).at<float>(4, 2),
+              0.5f * std::exp(-0.5f), 1e-6f);
+}
+
+TEST(FlowGuidedPassTest, ConfidenceFusionFavoursTheMoreDecidedMap) {
+  // Three cells, w = 0.5: the warped map decided and the vote split (2/3 to
+  // the flow), the reverse (1/3), and both empty (w).
+  const cv::Mat weight(1, 3, CV_32F, cv::Scalar(0.5f));
+  std::vector<cv::Mat> voted = {(cv::Mat_<float>(1, 3) << 0.5f, 1.0f, 0.0f),
+                                (cv::Mat_<float>(1, 3) << 0.5f, 0.0f, 0.0f)};
+  std::vector<cv::Mat> warped = {(cv::Mat_<float>(1, 3) << 1.0f, 0.5f, 0.0f),
+                                 (cv::Mat_<float>(1, 3) << 0.0f, 0.5f, 0.0f)};
+  const cv::Mat out = ConfidenceFusionWeight(weight, voted, warped);
+  EXPECT_NEAR(out.at<float>(0, 0), 2.0f / 3.0f, 1e-6f);
+  EXPECT_NEAR(out.at<float>(0, 1), 1.0f / 3.0f, 1e-6f);
+  EXPECT_NEAR(out.at<float>(0, 2), 0.5f, 1e-6f);
+}
+
+// S_t of one Step over a still image (the guide repeated, so the flow is 0
+// both ways) from the keyframe EdgeLabels(36) with an undecided vote (0.5
+// for both classes everywhere).
+nn::RowMatrix StillStep(const FlowGuidedOptions& options) {
+  auto pass = FlowGuidedPass::Create(options, 2);
+  EXPECT_TRUE(pass.ok());
+  EXPECT_TRUE((*pass)->Start(EdgeGuide(36), EdgeLabels(36)).ok());
+  const nn::RowMatrix vote = nn::RowMatrix::Constant(8 * 16, 2, 0.5f);
+  auto out = (*pass)->Step(EdgeGuide(36), vote, 8, 16);
+  EXPECT_TRUE(out.ok()) << out.status();
+  return out.ok() ? *out : nn::RowMatrix();
+}
+
+TEST(FlowGuidedPassTest, ConsistentFlowKeepsTheFixedWeight) {
+  FlowGuidedOptions options;
+  options.stride = 2;
+  const nn::RowMatrix fixed = StillStep(options);
+  options.consistency_sigma = 1.0f;
+  const nn::RowMatrix checked = StillStep(options);
+  ASSERT_EQ(fixed.rows(), kH * kW);
+  ASSERT_EQ(checked.rows(), kH * kW);
+  // a = 0.5: the keyframe's class gets 0.5 * 1 + 0.5 * 0.5 = 0.75.
+  const int y = kH / 2;
+  EXPECT_NEAR(fixed(y * kW + 50, 1), 0.75f, 1e-3f);
+  EXPECT_LT((fixed - checked).cwiseAbs().maxCoeff(), 1e-3f);
+}
+
+TEST(FlowGuidedPassTest, ConfidenceFusionLeansOnTheDecidedPrior) {
+  // The warped keyframe is decided (cW = 1), the vote is not (cV = 0.5): the
+  // flow weight 0.5 becomes 2/3 and the keyframe's class gets
+  // 2/3 + 1/3 * 0.5 = 5/6 instead of 0.75, on both sides of the edge.
+  FlowGuidedOptions options;
+  options.stride = 2;
+  options.confidence_fusion = true;
+  const nn::RowMatrix out = StillStep(options);
+  ASSERT_EQ(out.rows(), kH * kW);
+  const int y = kH / 2;
+  EXPECT_NEAR(out(y * kW + 50, 1), 5.0f / 6.0f, 1e-3f);
+  EXPECT_NEAR(out(y * kW + 10, 0), 5.0f / 6.0f, 1e-3f);
+}
+
+// The keyframe's context entry on the 8 x 16 patch grid (patch 8, stride
+// 2): features (px, py) name each patch, labels class 1 from patch `edge`.
+ContextFrame NamedKeyframe(int edge) {
+  ContextFrame key;
+  key.features.resize(8 * 16, 2);
+  key.soft = nn::RowMatrix::Zero(8 * 16, 2);
+  for (int y = 0; y < 8; ++y) {
+    for (int x = 0; x < 16; ++x) {
+      key.features.row(y * 16 + x) << x, y;
+      key.soft(y * 16 + x, x >= edge ? 1 : 0) = 1.0f;
+    }
+  }
+  return key;
+}
+
+TEST(FlowGuidedPassTest, TrackedKeyframeFollowsTheImage) {
+  // The image moves one patch (4 fine cells) right: the tracked keyframe's
+  // class-1 patches start one patch later, and every tracked patch carries
+  // the features and labels of one same keyframe patch.
+  FlowGuidedOptions options;
+  options.stride = 2;
+  options.track_keyframe = true;
+  auto pass = FlowGuidedPass::Create(options, 2);
+  ASSERT_TRUE(pass.ok());
+  ASSERT_TRUE((*pass)->Start(EdgeGuide(36), EdgeLabels(36)).ok());
+  const ContextFrame key = NamedKeyframe(9);
+  ASSERT_TRUE((*pass)->StartTracking(key, 8, 16, 8).ok());
+  auto tracked = (*pass)->Track(EdgeGuide(40));
+  ASSERT_TRUE(tracked.ok()) << tracked.status();
+  ASSERT_NE(*tracked, nullptr);
+  const ContextFrame& t = **tracked;
+  int class_one = 0;
+  for (int x = 0; x < 16; ++x) class_one += t.soft(4 * 16 + x, 1) > 0.5f;
+  EXPECT_EQ(class_one, 16 - 10);
+  for (Eigen::Index i = 0; i < t.features.rows(); ++i) {
+    const int src = static_cast<int>(t.features(i, 1)) * 16 +
+                    static_cast<int>(t.features(i, 0));
+    ASSERT_EQ(t.soft.row(i), key.soft.row(src)) << i;
+  }
+}
+
+TEST(FlowGuidedPassTest, StepAfterTrackEqualsStepAlone) {
+  // Track computes the flow Step then reuses: the fused map is the same.
+  FlowGuidedOptions options;
+  options.stride = 2;
+  auto plain = FlowGuidedPass::Create(options, 2);
+  options.track_keyframe = true;
+  auto tracking = FlowGuidedPass::Create(options, 2);
+  ASSERT_TRUE(plain.ok() && tracking.ok());
+  ASSERT_TRUE((*plain)->Start(EdgeGuide(36), EdgeLabels(36)).ok());
+  ASSERT_TRUE((*tracking)->Start(EdgeGuide(36), EdgeLabels(36)).ok());
+  ASSERT_TRUE((*tracking)->StartTracking(NamedKeyframe(9), 8, 16, 8).ok());
+  auto none = (*plain)->Track(EdgeGuide(40));
+  ASSERT_TRUE(none.ok());
+  EXPECT_EQ(*none, nullptr);
+  const cv::Mat next = EdgeGuide(40);
+  ASSERT_TRUE((*tracking)->Track(next).ok());
+  auto a = (*tracking)->Step(next, BlurredVote(), 8, 16);
+  auto b = (*plain)->Step(next, BlurredVote(), 8, 16);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ((*a - *b).cwiseAbs().maxCoeff(), 0.0f);
+}
+
+TEST(FlowGuidedPassTest, TrackingErrors) {
+  FlowGuidedOptions options;
+  options.stride = 2;
+  options.track_keyframe = true;
+  auto pass = FlowGuidedPass::Create(options, 2);
+  ASSERT_TRUE(pass.ok());
+  EXPECT_EQ((*pass)->StartTracking(NamedKeyframe(9), 8, 16, 8).code(),
+            absl::StatusCode::kFailedPrecondition);
+  ASSERT_TRUE((*pass)->Start(EdgeGuide(36), EdgeLabels(36)).ok());
+  EXPECT_EQ((*pass)->Track(EdgeGuide(40)).status().code(),
+            absl::StatusCode::kFailedPrecondition);
+  // A 16 px patch grid does not give the 64 x 32 fine grid.
+  EXPECT_EQ((*pass)->StartTracking(NamedKeyframe(9), 8, 16, 16).code(),
+            absl::StatusCode::kInvalidArgument);
+  ASSERT_TRUE((*pass)->StartTracking(NamedKeyframe(9), 8, 16, 8).ok());
+  EXPECT_EQ((*pass)->Track(cv::Mat(8, 8, CV_32F, 0.5f)).status().code(),
+            absl::StatusCode::kInvalidArgument);
+}
+
 TEST(FlowGuidedPassTest, DecodeIsTheNormalisedArgmax) {
   // Channel 1 peaks at 0.4 and channel 0 never drops below 0.6: DINO's
   // per-channel min-max normalisation lets channel 1 win where it peaks.
@@ -122,6 +277,7 @@ TEST(FlowGuidedPassTest, Errors) {
   EXPECT_FALSE(FlowGuidedPass::Create({.flow_weight = 1.5f}, 2).ok());
   EXPECT_FALSE(FlowGuidedPass::Create({.guide_radius = -1}, 2).ok());
   EXPECT_FALSE(FlowGuidedPass::Create({.guide_eps = 0.0f}, 2).ok());
+  EXPECT_FALSE(FlowGuidedPass::Create({.consistency_sigma = -1.0f}, 2).ok());
   EXPECT_FALSE(FlowGuidedPass::Create({}, 0).ok());
   auto pass = FlowGuidedPass::Create({}, 2);
   ASSERT_TRUE(pass.ok());

@@ -144,6 +144,33 @@ TEST(LabelPropagatorTest, ReferenceSetIsAlwaysInTheContext) {
               HasSubstr("reference 1"));
 }
 
+TEST(LabelPropagatorTest, ReplacedKeyframeIsThisFramesContextOnly) {
+  // A keyframe entry with the labels swapped replaces the keyframe for one
+  // push: that frame's soft labels are the plain push's swapped (no FIFO
+  // yet: n_last_frames 0), and the next plain push is unchanged.
+  const std::vector<features::FeatureMap> seq = DriftingSequence(3, 6, 7, 4);
+  cv::Mat labels(6, 7, CV_8UC1, cv::Scalar(1));
+  labels.colRange(0, 3).setTo(2);
+  PropagationOptions options;
+  options.n_last_frames = 0;
+  auto prop = LabelPropagator::Create(options, {1, 2});
+  ASSERT_TRUE(prop.ok());
+  ASSERT_TRUE((*prop)->SetKeyframe(seq[0], labels).ok());
+  ContextFrame swapped = (*prop)->keyframe_context();
+  swapped.soft = swapped.soft.rowwise().reverse().eval();
+  auto plain = (*prop)->PushSoft(seq[1]);
+  auto replaced = (*prop)->PushSoft(seq[1], &swapped);
+  auto again = (*prop)->PushSoft(seq[1]);
+  ASSERT_TRUE(plain.ok() && replaced.ok() && again.ok());
+  EXPECT_LT((*replaced - plain->rowwise().reverse()).cwiseAbs().maxCoeff(),
+            1e-6f);
+  EXPECT_EQ((*again - *plain).cwiseAbs().maxCoeff(), 0.0f);
+  ContextFrame narrow = swapped;
+  narrow.soft = narrow.soft.leftCols(1).eval();
+  EXPECT_THAT((*prop)->PushSoft(seq[1], &narrow).status().message(),
+              HasSubstr("replacement keyframe"));
+}
+
 TEST(LabelPropagatorTest, Errors) {
   std::mt19937 rng(1);
   EXPECT_FALSE(LabelPropagator::Create({}, {}).ok());
