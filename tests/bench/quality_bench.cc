@@ -24,9 +24,9 @@
 //
 //   build/tests/bench/quality_bench [--clips=davis,rugd,synthetic]
 //     [--method_k=1,3,5] [--strategy_k=3,5,10] (empty lists skip a table)
-//     [--flow=weight=0.5,stride=4,radius=0,eps=1e-3,sigma=0,confidence=0,track=0,
-//     warm=0]
-//     (the flow-guided options, FlowGuidedOptions, over their defaults)
+//     [--flow=weight=0.5,stride=4,radius=0,eps=1e-3,sigma=0,confidence=0,
+//     track=0,warm=0] (the flow-guided options, FlowGuidedOptions, over
+//     their defaults)
 //     [--flow_only] (skip the copy, flow-alone and DINO columns: -1)
 //
 // Cost (--cost=N): a synthetic 854 x 480 sequence of N frames (difficulty
@@ -379,9 +379,8 @@ int RunCost(int n, propagation::PropagationMethod method) {
 }
 
 // Flow-guided options from "name=value,..." over the defaults (names:
-// stride, weight, radius, eps, sigma, confidence, track,
-// warm), for measuring
-// variants.
+// stride, weight, radius, eps, sigma, confidence, track, warm), for
+// measuring variants.
 absl::StatusOr<propagation::FlowGuidedOptions> ParseFlowOptions(
     absl::string_view text) {
   propagation::FlowGuidedOptions o;

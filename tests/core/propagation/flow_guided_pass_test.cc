@@ -261,6 +261,36 @@ TEST(FlowGuidedPassTest, TrackingErrors) {
             absl::StatusCode::kInvalidArgument);
 }
 
+// Two Steps (guides EdgeGuide(40), then EdgeGuide(44)) from EdgeLabels(36)
+// after `history` earlier passes over other frames on the same object.
+nn::RowMatrix SecondStepAfter(const FlowGuidedOptions& options, int history) {
+  auto pass = FlowGuidedPass::Create(options, 2);
+  EXPECT_TRUE(pass.ok());
+  for (int h = 0; h < history; ++h) {
+    EXPECT_TRUE((*pass)->Start(EdgeGuide(20), EdgeLabels(20)).ok());
+    EXPECT_TRUE((*pass)->Step(EdgeGuide(26), BlurredVote(), 8, 16).ok());
+  }
+  EXPECT_TRUE((*pass)->Start(EdgeGuide(36), EdgeLabels(36)).ok());
+  EXPECT_TRUE((*pass)->Step(EdgeGuide(40), BlurredVote(), 8, 16).ok());
+  auto out = (*pass)->Step(EdgeGuide(44), BlurredVote(), 8, 16);
+  EXPECT_TRUE(out.ok());
+  return out.ok() ? *out : nn::RowMatrix();
+}
+
+TEST(FlowGuidedPassTest, StartForgetsTheFlowWithOrWithoutWarmStart) {
+  // A pass's result does not depend on the passes before it: without warm
+  // start each flow starts from zero, with it Start drops the last flow.
+  FlowGuidedOptions options;
+  options.stride = 2;
+  for (bool warm : {false, true}) {
+    options.warm_start_flow = warm;
+    const nn::RowMatrix fresh = SecondStepAfter(options, 0);
+    const nn::RowMatrix used = SecondStepAfter(options, 2);
+    ASSERT_EQ(fresh.rows(), kH * kW);
+    EXPECT_EQ((fresh - used).cwiseAbs().maxCoeff(), 0.0f) << warm;
+  }
+}
+
 TEST(FlowGuidedPassTest, DecodeIsTheNormalisedArgmax) {
   // Channel 1 peaks at 0.4 and channel 0 never drops below 0.6: DINO's
   // per-channel min-max normalisation lets channel 1 win where it peaks.
