@@ -9,16 +9,25 @@
 // One pass = one keyframe propagated frame by frame in one direction. For
 // frame t with its fine grey image g_t and DINO's vote v_t on the patch grid:
 //
+//   0. track   (track_keyframe, off by default) the flows composed into a
+//              map from frame t's cells to the keyframe's; DINO's vote v_t
+//              is computed with the keyframe's context entry warped along
+//              it (Track), so that its window follows the motion;
 //   1. flow    u = DIS(g_t -> g_{t-1}) (OpenCV's DISOpticalFlow, Kroeger et
-//              al. ECCV 2016): g_t(x) ~ g_{t-1}(x + u(x));
+//              al. ECCV 2016): g_t(x) ~ g_{t-1}(x + u(x)); from zero, or
+//              from the last frame's flow (warm_start_flow, off);
 //   2. prior   W(x) = S_{t-1}(x + u(x)) (bilinear, borders replicated): the
 //              labels move with the pixels, as in classical flow propagation
 //              (OFL, Tsai et al. CVPR 2016, without its graph);
+//   2b.        (consistency_sigma > 0, off) the flow weight a(x) lowered
+//              where u and the backward flow disagree (occlusions);
 //   3. vote    V = v_t upsampled bilinearly (align_corners = false) to the
 //              fine grid;
 //   4. fuse    F = (1 - a) V + a W, a = flow_weight: the vote re-anchors to
 //              the keyframe and the FIFO (it fixes occlusions and flow drift),
 //              the prior keeps boundaries where the patches are too coarse;
+//   4b.        (confidence_fusion, off) a(x) shifted towards the more
+//              decided of V and W at x;
 //   5. refine  S_t = guided filter of each channel of F with g_t as guide
 //              (He, Sun and Tang, ECCV 2010 / TPAMI 2013): labels follow the
 //              image's edges at the fine resolution; clamped at 0 and rows
@@ -36,6 +45,19 @@
 // labels a little more every frame. Decoding is DINO's per-channel min-max
 // normalisation, then the argmax on the fine grid, then PIL-nearest to the
 // frame's size.
+//
+// Measured and left off (docs/benchmarks.md "Issue 19: propagation
+// variants"; DAVIS blackswan / car-shadow / cows mean J&F at 1 keyframe /
+// 5 uniform keyframes, defaults 0.851 / 0.934; RUGD creek mIoU 0.325 /
+// 0.666): no variant moved the DAVIS 1-keyframe mean by more than +0.002
+// (target 0.90). consistency_sigma 1-2 and confidence_fusion: DAVIS within
+// +0.002, RUGD down 0.001-0.010; track_keyframe: DAVIS level (so DINO's
+// window reach is not what holds car-shadow back), RUGD +0.007 / +0.001;
+// flow_weight 0.6 / 0.7: DAVIS 5-keyframe mean +0.006 / +0.010 (car-shadow
+// up, cows down) but synthetic seeds 1-3 down at 0.6 on all six rows and
+// RUGD at 5 keyframes down 0.004 at 0.7; the guided filter (radius 2-4)
+// costs cows 0.02-0.10; warm_start_flow: DAVIS level, RUGD at 5 keyframes
+// -0.016 (uniform) / +0.013 (DP keyframes).
 //
 // Memory: one fine map and one grey image per pass, whatever the sequence
 // length.
