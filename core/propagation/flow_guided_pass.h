@@ -53,9 +53,10 @@
 // (target 0.90). consistency_sigma 1-2 and confidence_fusion: DAVIS within
 // +0.002, RUGD down 0.001-0.010; track_keyframe: DAVIS level (so DINO's
 // window reach is not what holds car-shadow back), RUGD +0.007 / +0.001;
-// flow_weight 0.6 / 0.7: DAVIS 5-keyframe mean +0.006 / +0.010 (car-shadow
-// up, cows down) but synthetic seeds 1-3 down at 0.6 on all six rows and
-// RUGD at 5 keyframes down 0.004 at 0.7; the guided filter (radius 2-4)
+// flow_weight 0.6 / 0.7 / 0.8 (0.8 with consistency_sigma 0.5): DAVIS
+// 5-keyframe mean +0.006 / +0.010 / +0.013 (car-shadow up, cows down) but
+// synthetic seeds 1-3 down at 0.6 on all nine rows and RUGD at 5 keyframes
+// down 0.004 at 0.7; the guided filter (radius 2-4)
 // costs cows 0.02-0.10; warm_start_flow: DAVIS level, RUGD at 5 keyframes
 // -0.016 (uniform) / +0.013 (DP keyframes).
 //
