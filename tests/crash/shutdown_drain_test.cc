@@ -340,6 +340,16 @@ TEST_P(ShutdownDrainTest, MetricsScrapesAreServed) {
   ASSERT_NE(at, std::string::npos) << log;
   const int port = std::atoi(log.c_str() + at + std::strlen("(metrics port "));
   ASSERT_GT(port, 0) << log;
+  // The series of ServerProcess::Start's health Checks is recorded when
+  // the call is done on the server, which may come just after the client
+  // has its reply: wait for it once, then every scrape must carry it.
+  const absl::Time recorded_by = absl::Now() + absl::Seconds(10);
+  while (
+      server::HttpGet(port, "/metrics").find("transeg_rpc_duration_seconds") ==
+          std::string::npos &&
+      absl::Now() < recorded_by) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
   for (int scrape = 0; scrape < 20; ++scrape) {
     const std::string page = server::HttpGet(port, "/metrics");
     ASSERT_NE(page.find("HTTP/1.1 200 OK"), std::string::npos)
