@@ -30,6 +30,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "client/commands/command_support.h"
 #include "client/commands/commands.h"
 #include "client/commands/connection.h"
@@ -41,6 +42,7 @@
 #include "core/data/synthetic.h"
 #include "core/io/file.h"
 #include "core/io/image.h"
+#include "core/selection/propagation_keyframes.h"
 #include "core/util/elapsed.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"
@@ -70,62 +72,32 @@ std::vector<std::filesystem::path> SortedFiles(const std::filesystem::path& dir,
   return files;
 }
 
-// The DAVIS 2016 folder to use: --davis, else $TRANSEG_SAMPLE_DATA/davis2016,
-// else ../shared/data/davis2016; nullopt when absent or --no-davis.
-std::optional<std::filesystem::path> DavisRoot(const CommandLine& line) {
-  if (line.Has("no-davis")) return std::nullopt;
+// A sample-data folder to use: --`flag` DIR, else
+// $TRANSEG_SAMPLE_DATA/`name`, else ../shared/data/`name`, the first that
+// holds `marker`; nullopt when none does or --no-`flag` is given.
+std::optional<std::filesystem::path> SampleRoot(const CommandLine& line,
+                                                const std::string& flag,
+                                                const std::string& name,
+                                                const std::string& marker) {
+  if (line.Has("no-" + flag)) return std::nullopt;
   std::vector<std::filesystem::path> candidates;
-  if (line.Has("davis")) {
-    candidates.push_back(line.Get("davis"));
+  if (line.Has(flag)) {
+    candidates.push_back(line.Get(flag));
   } else {
     if (const char* env = std::getenv("TRANSEG_SAMPLE_DATA")) {
-      candidates.push_back(std::filesystem::path(env) / "davis2016");
+      candidates.push_back(std::filesystem::path(env) / name);
     }
-    candidates.push_back("../shared/data/davis2016");
+    candidates.push_back(std::filesystem::path("../shared/data") / name);
   }
   for (const auto& dir : candidates) {
-    if (std::filesystem::is_directory(dir / "JPEGImages/480p/blackswan")) {
-      return dir;
-    }
+    if (std::filesystem::is_directory(dir / marker)) return dir;
   }
   return std::nullopt;
 }
 
-// The RUGD creek folder (RUGD layout, sequence creek) to use: --rugd, else
-// $TRANSEG_SAMPLE_DATA/rugd-creek, else ../shared/data/rugd-creek; nullopt
-// when absent or --no-rugd.
-std::optional<std::filesystem::path> RugdCreekRoot(const CommandLine& line) {
-  if (line.Has("no-rugd")) return std::nullopt;
-  std::vector<std::filesystem::path> candidates;
-  if (line.Has("rugd")) {
-    candidates.push_back(line.Get("rugd"));
-  } else {
-    if (const char* env = std::getenv("TRANSEG_SAMPLE_DATA")) {
-      candidates.push_back(std::filesystem::path(env) / "rugd-creek");
-    }
-    candidates.push_back("../shared/data/rugd-creek");
-  }
-  for (const auto& dir : candidates) {
-    if (std::filesystem::is_directory(dir /
-                                      "RUGD_frames-with-annotations/creek")) {
-      return dir;
-    }
-  }
-  return std::nullopt;
-}
-
-// Evenly spaced keyframes of `n` frames: i * n / k, i = 0..k-1 (the
-// quality benchmark's "uniform").
-std::vector<int64_t> UniformKeyframes(int64_t n, int k) {
-  std::vector<int64_t> keys;
-  for (int i = 0; i < k; ++i) keys.push_back(i * n / k);
-  return keys;
-}
-
+// " 0 16 33", for the progress lines.
 std::string JoinIndices(const std::vector<int64_t>& indices) {
-  std::string out;
-  for (int64_t k : indices) absl::StrAppend(&out, " ", k);
-  return out;
+  return indices.empty() ? "" : absl::StrCat(" ", absl::StrJoin(indices, " "));
 }
 
 // Times `stage` into `timings`.
@@ -351,8 +323,10 @@ absl::StatusOr<DemoSequenceResult> RunLoop(Client& client,
   // The same K evenly spaced, on a copy of the sequence.
   DemoInput uniform = input;
   uniform.sequence_id = absl::StrCat(id, "-uniform");
-  result.uniform_keyframes =
-      UniformKeyframes(n, static_cast<int>(result.keyframes.size()));
+  for (int k : selection::UniformKeyframes(
+           static_cast<int>(n), static_cast<int>(result.keyframes.size()))) {
+    result.uniform_keyframes.push_back(k);
+  }
   std::printf("[%s] baseline: evenly spaced keyframes%s\n",
               uniform.sequence_id.c_str(),
               JoinIndices(result.uniform_keyframes).c_str());
@@ -457,7 +431,8 @@ absl::Status Demo(const CommandLine& line) {
        .frames = SortedFiles(rendered / "images", ".png"),
        .labels = SortedFiles(rendered / "labels", ".png"),
        .score_jf = false});
-  if (const std::optional<std::filesystem::path> davis = DavisRoot(line)) {
+  if (const std::optional<std::filesystem::path> davis =
+          SampleRoot(line, "davis", "davis2016", "JPEGImages/480p/blackswan")) {
     inputs.push_back(
         {.sequence_id = "demo-davis-blackswan",
          .source = absl::StrCat("DAVIS 2016 blackswan (", davis->string(), ")"),
@@ -468,7 +443,8 @@ absl::Status Demo(const CommandLine& line) {
   } else {
     std::printf("DAVIS sample data not found: no DAVIS sequence\n");
   }
-  if (const std::optional<std::filesystem::path> rugd = RugdCreekRoot(line)) {
+  if (const std::optional<std::filesystem::path> rugd = SampleRoot(
+          line, "rugd", "rugd-creek", "RUGD_frames-with-annotations/creek")) {
     // RUGD's own layout, read by core's dataset lister.
     TRANSEG_ASSIGN_OR_RETURN(const std::vector<data::Sample> samples,
                              data::ListRugd(*rugd, {"creek"}));

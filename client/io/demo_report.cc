@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "core/eval/pictures.h"
 #include "core/eval/score.h"
 #include "core/io/file.h"
@@ -123,11 +124,10 @@ double Headline(const v1::ScoreReport& score, bool jf) {
   return jf ? score.j_and_f() : score.miou();
 }
 
-// "0, 10, 20".
-std::string IndexList(const std::vector<int64_t>& indices) {
-  std::string out;
-  for (int64_t k : indices) absl::StrAppend(&out, out.empty() ? "" : ", ", k);
-  return out;
+// How far the picks' headline number is above the uniform baseline's.
+double PicksOverUniform(const DemoSequenceResult& r) {
+  return Headline(r.score, r.score_is_jf) -
+         Headline(r.uniform_score, r.score_is_jf);
 }
 
 // The uniform baseline's cell of the summary table; "&ndash;" without one.
@@ -135,8 +135,7 @@ std::string UniformCell(const DemoSequenceResult& r) {
   if (r.uniform_keyframes.empty()) return "&ndash;";
   return absl::StrFormat("%s (picks %+.3f)",
                          ScoreSummary(r.uniform_score, r.score_is_jf),
-                         Headline(r.score, r.score_is_jf) -
-                             Headline(r.uniform_score, r.score_is_jf));
+                         PicksOverUniform(r));
 }
 
 std::string SequenceSection(const DemoSequenceResult& r,
@@ -147,7 +146,7 @@ std::string SequenceSection(const DemoSequenceResult& r,
       eval::XmlEscape(r.sequence_id), eval::XmlEscape(r.source),
       r.frames.size(), eval::XmlEscape(r.model), ScoreSummary(r));
   absl::StrAppend(&html, "<p>Keyframes picked by ADS (pick order): ",
-                  IndexList(r.keyframes),
+                  absl::StrJoin(r.keyframes, ", "),
                   "; the simulated annotator labelled these from ground truth "
                   "and every other frame was propagated.</p>\n");
   if (!r.uniform_keyframes.empty()) {
@@ -157,10 +156,8 @@ std::string SequenceSection(const DemoSequenceResult& r,
             "<p>Baseline, evenly spaced keyframes (frame i&middot;n/K): %s, "
             "propagated the same way: %s. The picks score %+.3f against "
             "it.</p>\n",
-            IndexList(r.uniform_keyframes),
-            ScoreSummary(r.uniform_score, r.score_is_jf),
-            Headline(r.score, r.score_is_jf) -
-                Headline(r.uniform_score, r.score_is_jf)));
+            absl::StrJoin(r.uniform_keyframes, ", "),
+            ScoreSummary(r.uniform_score, r.score_is_jf), PicksOverUniform(r)));
   }
   if (r.score_is_jf) {
     absl::StrAppend(

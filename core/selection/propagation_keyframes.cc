@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 
 #include "absl/strings/str_cat.h"
@@ -212,6 +213,15 @@ absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
     if (!is_fixed[k]) out.added.push_back(k);
   }
   return out;
+}
+
+std::vector<int> UniformKeyframes(int n, int k) {
+  k = std::clamp(k, 0, std::max(n, 0));
+  std::vector<int> keys;
+  for (int i = 0; i < k; ++i) {
+    keys.push_back(static_cast<int>(static_cast<int64_t>(i) * n / k));
+  }
+  return keys;
 }
 
 absl::StatusOr<std::vector<int>> AllocateBudget(

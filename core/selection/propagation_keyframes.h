@@ -107,6 +107,11 @@ absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
     const nn::RowMatrix& descriptors, int budget,
     const PropagationKeyframeOptions& options);
 
+// The baseline every strategy is measured against: `k` evenly spaced
+// keyframes of `n` frames, i * n / k for i = 0..k-1 (frame 0 first),
+// ascending; k is clipped to [0, n].
+std::vector<int> UniformKeyframes(int n, int k);
+
 // A global budget over sequences: `error_by_budget[s][j - 1]` is sequence
 // s's least predicted error with j keyframes (PropagationKeyframes::
 // predicted_error, given up to as many keyframes as s may get). Every

@@ -281,12 +281,6 @@ struct Runner {
   }
 };
 
-std::vector<int> Uniform(int n, int k) {
-  std::vector<int> keys;
-  for (int i = 0; i < k; ++i) keys.push_back(i * n / k);
-  return keys;
-}
-
 std::string Keys(const std::vector<int>& keys) {
   std::vector<int> sorted = keys;
   std::sort(sorted.begin(), sorted.end());
@@ -455,7 +449,7 @@ int Run(const std::vector<std::string>& kinds,
     propagation::FlowGuidedOptions flow_alone;
     flow_alone.flow_weight = 1.0f;
     for (int k : method_ks) {
-      const std::vector<int> keys = Uniform(n, k);
+      const std::vector<int> keys = selection::UniformKeyframes(n, k);
       // --flow_only leaves the baselines at -1 (printed as such).
       Score copy, alone, dino;
       if (flow_only) {
@@ -507,7 +501,7 @@ int Run(const std::vector<std::string>& kinds,
       for (const selection::Pick& p : *fps) fps_keys.push_back(p.index);
       const Score s_fps = propagate(fps_keys);
       const Score s_dp = propagate(dp->keyframes);
-      const Score s_uni = propagate(Uniform(n, k));
+      const Score s_uni = propagate(selection::UniformKeyframes(n, k));
       std::vector<double> rnd;
       for (unsigned seed = 1; seed <= 5; ++seed) {
         std::mt19937 rng(seed);

@@ -43,6 +43,7 @@
 #include "core/propagation/label_propagator.h"
 #include "core/selection/descriptors.h"
 #include "core/selection/fps.h"
+#include "core/selection/propagation_keyframes.h"
 #include "core/selection/sequence_selection.h"
 #include "core/selection/students.h"
 #include "opencv2/imgcodecs.hpp"
@@ -300,8 +301,7 @@ void BM_KeyframesVsRandom(benchmark::State& state) {
     auto picks = FarthestPointSampling(*phi, {}, k, {});
     std::vector<int> selected;
     for (const Pick& p : *picks) selected.push_back(p.index);
-    std::vector<int> uniform;
-    for (int i = 0; i < k; ++i) uniform.push_back(i * n / k);
+    const std::vector<int> uniform = UniformKeyframes(n, k);
     const double s_sel = *PropagateAndScore(*clip, feats, selected);
     const double s_uni = *PropagateAndScore(*clip, feats, uniform);
     // Not in the paper: FPS on [Phi, c * t / n], time as one more dimension

@@ -266,6 +266,15 @@ TEST(PropagationKeyframesTest, BudgetClippedToTheFrames) {
   EXPECT_DOUBLE_EQ(picked->predicted_error.back(), 0.0);
 }
 
+TEST(PropagationKeyframesTest, UniformKeyframesAreEvenlySpacedFromZero) {
+  EXPECT_EQ(UniformKeyframes(30, 3), (std::vector<int>{0, 10, 20}));
+  EXPECT_EQ(UniformKeyframes(50, 3), (std::vector<int>{0, 16, 33}));
+  EXPECT_EQ(UniformKeyframes(24, 5), (std::vector<int>{0, 4, 9, 14, 19}));
+  EXPECT_EQ(UniformKeyframes(4, 9), (std::vector<int>{0, 1, 2, 3}));
+  EXPECT_TRUE(UniformKeyframes(10, 0).empty());
+  EXPECT_TRUE(UniformKeyframes(0, 3).empty());
+}
+
 TEST(PropagationKeyframesTest, AllocateBudgetByMarginalGain) {
   // Sequence 0 gains 10 then 1; sequence 1 gains 4 then 3.
   const std::vector<std::vector<double>> errors = {{20, 10, 9}, {10, 6, 3}};
