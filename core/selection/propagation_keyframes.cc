@@ -58,32 +58,55 @@ class PathCosts {
 
 }  // namespace
 
+std::vector<double> DescriptorSteps(const nn::RowMatrix& descriptors) {
+  std::vector<double> step(descriptors.rows(), 0.0);
+  for (Eigen::Index t = 1; t < descriptors.rows(); ++t) {
+    step[t] = (descriptors.row(t) - descriptors.row(t - 1)).norm();
+  }
+  return step;
+}
+
 absl::StatusOr<std::vector<double>> PropagationPath(
-    const nn::RowMatrix& descriptors, double feature_weight) {
-  const Eigen::Index n = descriptors.rows();
+    const std::vector<double>& steps, double feature_weight) {
+  const size_t n = steps.size();
   if (n < 1) return absl::InvalidArgumentError("keyframes: no frames");
   if (!(feature_weight >= 0.0 && feature_weight <= 1.0)) {
     return absl::InvalidArgumentError(absl::StrCat(
         "keyframes: feature weight ", feature_weight, " must be in [0, 1]"));
   }
-  std::vector<double> step(n, 0.0);
   double total = 0.0;
-  for (Eigen::Index t = 1; t < n; ++t) {
-    step[t] = (descriptors.row(t) - descriptors.row(t - 1)).norm();
-    total += step[t];
+  for (size_t t = 1; t < n; ++t) {
+    if (!(steps[t] >= 0.0 && std::isfinite(steps[t]))) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "keyframes: step ", t, " is ", steps[t], ", not finite and >= 0"));
+    }
+    total += steps[t];
   }
   const double mean = n > 1 ? total / (n - 1) : 0.0;
   std::vector<double> path(n, 0.0);
-  for (Eigen::Index t = 1; t < n; ++t) {
-    const double change = mean > 0.0 ? step[t] / mean : 1.0;
+  for (size_t t = 1; t < n; ++t) {
+    const double change = mean > 0.0 ? steps[t] / mean : 1.0;
     path[t] = path[t - 1] + (1.0 - feature_weight) + feature_weight * change;
   }
   return path;
 }
 
+absl::StatusOr<std::vector<double>> PropagationPath(
+    const nn::RowMatrix& descriptors, double feature_weight) {
+  return PropagationPath(DescriptorSteps(descriptors), feature_weight);
+}
+
 absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
     const nn::RowMatrix& descriptors, int budget,
     const PropagationKeyframeOptions& options) {
+  return SelectPropagationKeyframes(DescriptorSteps(descriptors), budget,
+                                    options);
+}
+
+absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
+    const std::vector<double>& steps, int budget,
+    const PropagationKeyframeOptions& options) {
+  const int frames = static_cast<int>(steps.size());
   if (options.first_new >= 0) {
     // first_new as a fixed keyframe, and budget - 1 around it; then counted
     // as new: j new keyframes are first_new and j - 1 chosen.
@@ -91,10 +114,10 @@ absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
       return absl::InvalidArgumentError(absl::StrCat(
           "keyframes: budget ", budget, " must be >= 1 with a first pick"));
     }
-    if (options.first_new >= descriptors.rows()) {
+    if (options.first_new >= frames) {
       return absl::InvalidArgumentError(
           absl::StrCat("keyframes: first pick ", options.first_new,
-                       " is outside 0..", descriptors.rows() - 1));
+                       " is outside 0..", frames - 1));
     }
     if (std::count(options.fixed_keyframes.begin(),
                    options.fixed_keyframes.end(), options.first_new) > 0) {
@@ -106,7 +129,7 @@ absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
     around.first_new = -1;
     around.fixed_keyframes.push_back(options.first_new);
     absl::StatusOr<PropagationKeyframes> out =
-        SelectPropagationKeyframes(descriptors, budget - 1, around);
+        SelectPropagationKeyframes(steps, budget - 1, around);
     if (!out.ok()) return out.status();
     out->added.insert(std::upper_bound(out->added.begin(), out->added.end(),
                                        options.first_new),
@@ -117,7 +140,7 @@ absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
       PropagationKeyframeOptions fixed_only = options;
       fixed_only.first_new = -1;
       absl::StatusOr<PropagationKeyframes> base =
-          SelectPropagationKeyframes(descriptors, 0, fixed_only);
+          SelectPropagationKeyframes(steps, 0, fixed_only);
       if (!base.ok()) return base.status();
       out->fixed_error = base->fixed_error;
     }
@@ -130,7 +153,7 @@ absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
                      fixed.empty() ? "" : " (>= 0 with fixed keyframes)"));
   }
   absl::StatusOr<std::vector<double>> path =
-      PropagationPath(descriptors, options.feature_weight);
+      PropagationPath(steps, options.feature_weight);
   if (!path.ok()) return path.status();
   const PathCosts costs(std::move(*path));
   const int n = costs.size();

@@ -90,8 +90,16 @@ struct PropagationKeyframes {
   double fixed_error = 0.0;
 };
 
-// P(t) of the file comment for descriptors [N, d] (one row per frame, in
-// order). Errors: INVALID_ARGUMENT for no frames or w outside [0, 1].
+// d(t) of the file comment for descriptors [N, d] (one row per frame, in
+// order): N steps, the first 0.
+std::vector<double> DescriptorSteps(const nn::RowMatrix& descriptors);
+
+// P(t) of the file comment from the steps d(t) (N of them, d(0) unused).
+// Errors: INVALID_ARGUMENT for no frames, w outside [0, 1] or a step that is
+// negative or not finite.
+absl::StatusOr<std::vector<double>> PropagationPath(
+    const std::vector<double>& steps, double feature_weight);
+// The same for descriptors: PropagationPath(DescriptorSteps(descriptors), w).
 absl::StatusOr<std::vector<double>> PropagationPath(
     const nn::RowMatrix& descriptors, double feature_weight);
 
@@ -105,6 +113,10 @@ absl::StatusOr<std::vector<double>> PropagationPath(
 // PropagationPath.
 absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
     const nn::RowMatrix& descriptors, int budget,
+    const PropagationKeyframeOptions& options);
+// The same on steps d(t) of another measure of change (PropagationPath).
+absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
+    const std::vector<double>& steps, int budget,
     const PropagationKeyframeOptions& options);
 
 // The baseline every strategy is measured against: `k` evenly spaced

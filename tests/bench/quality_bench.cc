@@ -28,6 +28,16 @@
 //     track=0,warm=0] (the flow-guided options, FlowGuidedOptions, over
 //     their defaults)
 //     [--flow_only] (skip the copy, flow-alone and DINO columns: -1)
+//     [--strategies=fps,dp,uniform,random] (the strategy columns to run;
+//     the others print as "–")
+//     [--dp_variants=NAME:weight=0.5;NAME:...] (DP options over the
+//     defaults, each run at every strategy K: its own table)
+//     [--keyframes=0;-1;0,60,-1] (keyframe sets propagated on every clip,
+//     negative from the end; one keyframe forward, more bidirectionally)
+//     [--profile] (each strategy propagation's per-frame error on stderr:
+//     1 - (J + F) / 2, or the fraction of valid pixels labelled wrong)
+// Each keyframe set is propagated once per clip. The default strategy's
+// K = 5 row at the methods' resolution runs when --method_k is not empty.
 //
 // Cost (--cost=N): a synthetic 854 x 480 sequence of N frames (difficulty
 // 0.5) propagated by the flow-guided method, bidirectionally from frames 0
@@ -65,6 +75,7 @@
 #include "core/selection/propagation_keyframes.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"
+#include "opencv2/imgproc.hpp"
 #include "tests/bench/bench_sample_data.h"
 
 namespace transeg {
@@ -200,17 +211,24 @@ class Collect : public propagation::SequenceSink {
 struct Score {
   double value = 0.0;  // J&F mean or mIoU.
   eval::SegmentationScores classes;
+  // Per frame: 1 - (J + F) / 2 (DAVIS; 0 for the dropped first and last
+  // frames) or the fraction of valid pixels labelled wrong (mIoU clips).
+  std::vector<double> frame_error;
 };
 
 Score ScoreClip(const Clip& clip, const std::vector<cv::Mat>& pred) {
   const int n = static_cast<int>(clip.images.size());
   Score out;
+  out.frame_error.assign(n, 0.0);
   if (clip.davis) {
     double sum = 0.0;
     for (int t = 1; t + 1 < n; ++t) {
       const cv::Mat gt = clip.labels[t] == 1;
       const cv::Mat p = pred[t] == 1;
-      sum += eval::RegionSimilarity(gt, p) + eval::BoundaryMeasure(gt, p);
+      const double jf =
+          eval::RegionSimilarity(gt, p) + eval::BoundaryMeasure(gt, p);
+      out.frame_error[t] = 1.0 - jf / 2.0;
+      sum += jf;
     }
     out.value = sum / (2.0 * (n - 2));
     return out;
@@ -225,6 +243,21 @@ Score ScoreClip(const Clip& clip, const std::vector<cv::Mat>& pred) {
       std::fprintf(stderr, "%s\n", std::string(s.message()).c_str());
       std::exit(1);
     }
+    cv::Mat p = pred[t];
+    if (p.size() != clip.labels[t].size()) {
+      cv::resize(pred[t], p, clip.labels[t].size(), 0, 0, cv::INTER_NEAREST);
+    }
+    int valid = 0, wrong = 0;
+    for (int y = 0; y < p.rows; ++y) {
+      const uint8_t* g = clip.labels[t].ptr<uint8_t>(y);
+      const uint8_t* q = p.ptr<uint8_t>(y);
+      for (int x = 0; x < p.cols; ++x) {
+        if (clip.ontology->IsIgnored(g[x])) continue;
+        ++valid;
+        wrong += q[x] != g[x];
+      }
+    }
+    out.frame_error[t] = valid > 0 ? static_cast<double>(wrong) / valid : 0.0;
   }
   out.classes = eval::ComputeScores(cm);
   out.value = out.classes.mean_iou;
@@ -412,9 +445,53 @@ absl::StatusOr<propagation::FlowGuidedOptions> ParseFlowOptions(
   return o;
 }
 
+// DP options from "name=value,..." over the defaults (names: weight =
+// feature_weight, forward = 1 for BatchAssignment::kForward, first =
+// first_new), for measuring variants of the default strategy.
+absl::StatusOr<selection::PropagationKeyframeOptions> ParseKeyframeOptions(
+    absl::string_view text) {
+  selection::PropagationKeyframeOptions o;
+  for (absl::string_view part : absl::StrSplit(text, ',', absl::SkipEmpty())) {
+    const std::vector<std::string> kv = absl::StrSplit(part, '=');
+    double v = 0.0;
+    if (kv.size() != 2 || !absl::SimpleAtod(kv[1], &v)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("--dp_variants: '", part, "' is not name=number"));
+    }
+    if (kv[0] == "weight") {
+      o.feature_weight = v;
+    } else if (kv[0] == "forward") {
+      o.assignment = v != 0.0 ? selection::BatchAssignment::kForward
+                              : selection::BatchAssignment::kBidirectional;
+    } else if (kv[0] == "first") {
+      o.first_new = static_cast<int>(v);
+    } else {
+      return absl::InvalidArgumentError(
+          absl::StrCat("--dp_variants: unknown option '", kv[0], "'"));
+    }
+  }
+  return o;
+}
+
+// What the strategy sweep runs.
+struct StrategyConfig {
+  // Of "fps", "dp", "uniform", "random"; the others print as "–".
+  std::vector<std::string> strategies = {"fps", "dp", "uniform", "random"};
+  // DP variants, each run at every K beside the strategies: a name and
+  // its options.
+  std::vector<std::pair<std::string, selection::PropagationKeyframeOptions>>
+      dp_variants;
+  // Keyframe sets propagated once per clip (negative: from the end, -1 the
+  // last frame); one keyframe runs forward, more bidirectionally.
+  std::vector<std::vector<int>> keyframes;
+  // Prints each propagation's per-frame error (Score::frame_error).
+  bool profile = false;
+};
+
 int Run(const std::vector<std::string>& kinds,
         const std::vector<int>& method_ks, const std::vector<int>& strategy_ks,
-        const propagation::FlowGuidedOptions& flow, bool flow_only) {
+        const propagation::FlowGuidedOptions& flow, bool flow_only,
+        const StrategyConfig& config) {
   absl::StatusOr<std::unique_ptr<features::BuiltinFeatureExtractor>> builtin =
       features::BuiltinFeatureExtractor::Create({});
   if (!builtin.ok()) return 1;
@@ -435,7 +512,8 @@ int Run(const std::vector<std::string>& kinds,
   std::printf(
       "## methods (evenly spaced keyframes)\n\n| clip | K | copy nearest | "
       "flow alone | DINO | flow-guided |\n|---|---|---|---|---|---|\n");
-  std::vector<std::string> strategy_rows, class_rows, dp_rows;
+  std::vector<std::string> strategy_rows, class_rows, dp_rows, variant_rows,
+      given_rows;
   for (const auto& load : loaders) {
     absl::StatusOr<Clip> clip = load();
     if (!clip.ok()) {
@@ -489,41 +567,110 @@ int Run(const std::vector<std::string>& kinds,
                           .ok()) {
       return 1;
     }
-    auto propagate = [&](const std::vector<int>& keys) {
-      return runner.Propagate(keys, propagation::PropagationMethod::kFlowGuided,
-                              flow, clip->strategy_short_side);
+    // Each keyframe set is propagated once per clip (strategies and
+    // variants often pick the same frames).
+    std::map<std::vector<int>, Score> propagated;
+    auto propagate = [&](std::vector<int> keys) -> const Score& {
+      std::sort(keys.begin(), keys.end());
+      auto it = propagated.find(keys);
+      if (it == propagated.end()) {
+        Score score =
+            runner.Propagate(keys, propagation::PropagationMethod::kFlowGuided,
+                             flow, clip->strategy_short_side);
+        if (config.profile) {
+          std::string errors;
+          for (double e : score.frame_error) {
+            absl::StrAppendFormat(&errors, " %.3f", e);
+          }
+          std::fprintf(stderr, "profile | %s | %s |%s\n", clip->name.c_str(),
+                       Keys(keys).c_str(), errors.c_str());
+        }
+        it = propagated.emplace(keys, std::move(score)).first;
+      }
+      return it->second;
     };
+    auto wanted = [&](const std::string& strategy) {
+      return std::count(config.strategies.begin(), config.strategies.end(),
+                        strategy) > 0;
+    };
+    // A column not run prints as "–".
+    auto cell = [](bool run, double value) {
+      return run ? absl::StrFormat("%.3f", value) : std::string("–");
+    };
+    auto signed_cell = [](bool run, double value) {
+      return run ? absl::StrFormat("%+.3f", value) : std::string("–");
+    };
+    for (const std::vector<int>& given : config.keyframes) {
+      std::vector<int> keys;
+      for (int k : given) keys.push_back(k < 0 ? n + k : k);
+      if (std::any_of(keys.begin(), keys.end(),
+                      [n](int k) { return k < 0 || k >= n; })) {
+        std::fprintf(stderr, "--keyframes: %s is outside %s's %d frames\n",
+                     Keys(given).c_str(), clip->name.c_str(), n);
+        return 2;
+      }
+      given_rows.push_back(absl::StrFormat("| %s | %s | %.3f |", clip->name,
+                                           Keys(keys), propagate(keys).value));
+      std::fprintf(stderr, "%s\n", given_rows.back().c_str());
+    }
     for (int k : strategy_ks) {
-      auto fps = selection::FarthestPointSampling(*phi, {}, k, {});
-      auto dp = selection::SelectPropagationKeyframes(*phi, k, {});
-      if (!fps.ok() || !dp.ok()) return 1;
-      std::vector<int> fps_keys;
-      for (const selection::Pick& p : *fps) fps_keys.push_back(p.index);
-      const Score s_fps = propagate(fps_keys);
-      const Score s_dp = propagate(dp->keyframes);
-      const Score s_uni = propagate(selection::UniformKeyframes(n, k));
+      Score s_fps, s_dp, s_uni;
+      std::string dp_keys = "–";
+      if (wanted("fps")) {
+        auto fps = selection::FarthestPointSampling(*phi, {}, k, {});
+        if (!fps.ok()) return 1;
+        std::vector<int> fps_keys;
+        for (const selection::Pick& p : *fps) fps_keys.push_back(p.index);
+        s_fps = propagate(fps_keys);
+      }
+      if (wanted("dp")) {
+        auto dp = selection::SelectPropagationKeyframes(*phi, k, {});
+        if (!dp.ok()) return 1;
+        s_dp = propagate(dp->keyframes);
+        dp_keys = Keys(dp->keyframes);
+      }
+      if (wanted("uniform"))
+        s_uni = propagate(selection::UniformKeyframes(n, k));
       std::vector<double> rnd;
-      for (unsigned seed = 1; seed <= 5; ++seed) {
-        std::mt19937 rng(seed);
-        std::vector<int> rest;
-        for (int i = 1; i < n; ++i) rest.push_back(i);
-        std::shuffle(rest.begin(), rest.end(), rng);
-        std::vector<int> keys = {0};
-        keys.insert(keys.end(), rest.begin(), rest.begin() + (k - 1));
-        rnd.push_back(propagate(keys).value);
+      if (wanted("random")) {
+        for (unsigned seed = 1; seed <= 5; ++seed) {
+          std::mt19937 rng(seed);
+          std::vector<int> rest;
+          for (int i = 1; i < n; ++i) rest.push_back(i);
+          std::shuffle(rest.begin(), rest.end(), rng);
+          std::vector<int> keys = {0};
+          keys.insert(keys.end(), rest.begin(), rest.begin() + (k - 1));
+          rnd.push_back(propagate(keys).value);
+        }
       }
       double mean = 0.0, var = 0.0;
       for (double r : rnd) mean += r / rnd.size();
       for (double r : rnd) var += (r - mean) * (r - mean) / (rnd.size() - 1);
+      const bool dp = wanted("dp"), uni = wanted("uniform"),
+                 random = !rnd.empty();
       strategy_rows.push_back(absl::StrFormat(
-          "| %s | %d | %.3f | %.3f (%s) | %.3f | %.3f ± %.3f | %+.3f | %+.3f "
-          "|",
-          clip->name, k, s_fps.value, s_dp.value, Keys(dp->keyframes),
-          s_uni.value, mean, std::sqrt(var), s_dp.value - s_uni.value,
-          s_dp.value - mean));
+          "| %s | %d | %s | %s (%s) | %s | %s | %s | %s |", clip->name, k,
+          cell(wanted("fps"), s_fps.value), cell(dp, s_dp.value), dp_keys,
+          cell(uni, s_uni.value),
+          random ? absl::StrFormat("%.3f ± %.3f", mean, std::sqrt(var))
+                 : std::string("–"),
+          signed_cell(dp && uni, s_dp.value - s_uni.value),
+          signed_cell(dp && random, s_dp.value - mean)));
       std::fprintf(stderr, "%s\n", strategy_rows.back().c_str());
+      for (const auto& [name, options] : config.dp_variants) {
+        auto picks = selection::SelectPropagationKeyframes(*phi, k, options);
+        if (!picks.ok()) {
+          std::fprintf(stderr, "%s: %s\n", name.c_str(),
+                       std::string(picks.status().message()).c_str());
+          return 2;
+        }
+        variant_rows.push_back(absl::StrFormat(
+            "| %s | %d | %s | %s | %.3f |", clip->name, k, name,
+            Keys(picks->keyframes), propagate(picks->keyframes).value));
+        std::fprintf(stderr, "%s\n", variant_rows.back().c_str());
+      }
     }
-    {
+    if (!method_ks.empty()) {
       // The default strategy's K = 5 picks at the methods' resolution.
       auto dp = selection::SelectPropagationKeyframes(*phi, 5, {});
       if (!dp.ok()) return 1;
@@ -552,6 +699,20 @@ int Run(const std::vector<std::string>& kinds,
       "DP (picks) | uniform | random mean ± sd | DP − uniform | DP − random "
       "|\n|---|---|---|---|---|---|---|---|\n");
   for (const std::string& row : strategy_rows) std::printf("%s\n", row.c_str());
+  if (!variant_rows.empty()) {
+    std::printf(
+        "\n## DP variants (flow-guided, bidirectional)\n\n| clip | K | variant "
+        "| picks | score |\n|---|---|---|---|---|\n");
+    for (const std::string& row : variant_rows) {
+      std::printf("%s\n", row.c_str());
+    }
+  }
+  if (!given_rows.empty()) {
+    std::printf(
+        "\n## given keyframes (flow-guided)\n\n| clip | keyframes | score "
+        "|\n|---|---|---|\n");
+    for (const std::string& row : given_rows) std::printf("%s\n", row.c_str());
+  }
   std::printf(
       "\n## per-class IoU (mIoU clips)\n\n| clip | configuration | mIoU | "
       "IoU per class present |\n|---|---|---|---|\n");
@@ -578,6 +739,7 @@ int main(int argc, char** argv) {
       transeg::propagation::PropagationMethod::kFlowGuided;
   transeg::propagation::FlowGuidedOptions flow;
   bool flow_only = false;
+  transeg::StrategyConfig config;
   for (int i = 1; i < argc; ++i) {
     const absl::string_view arg = argv[i];
     if (arg.rfind("--method_k=", 0) == 0) method_ks = ints(arg.substr(11));
@@ -601,6 +763,32 @@ int main(int argc, char** argv) {
       flow = *parsed;
     }
     if (arg == "--flow_only") flow_only = true;
+    if (arg == "--profile") config.profile = true;
+    if (arg.rfind("--strategies=", 0) == 0) {
+      config.strategies =
+          absl::StrSplit(arg.substr(13), ',', absl::SkipEmpty());
+    }
+    if (arg.rfind("--keyframes=", 0) == 0) {
+      for (absl::string_view set :
+           absl::StrSplit(arg.substr(12), ';', absl::SkipEmpty())) {
+        config.keyframes.push_back(ints(set));
+      }
+    }
+    if (arg.rfind("--dp_variants=", 0) == 0) {
+      // "name:options;name:options".
+      for (absl::string_view variant :
+           absl::StrSplit(arg.substr(14), ';', absl::SkipEmpty())) {
+        const std::pair<std::string, std::string> named =
+            absl::StrSplit(variant, absl::MaxSplits(':', 1));
+        auto parsed = transeg::ParseKeyframeOptions(named.second);
+        if (!parsed.ok()) {
+          std::fprintf(stderr, "%s\n",
+                       std::string(parsed.status().message()).c_str());
+          return 2;
+        }
+        config.dp_variants.emplace_back(named.first, *parsed);
+      }
+    }
     if (arg.rfind("--clips=", 0) == 0) {
       kinds.clear();
       for (absl::string_view part : absl::StrSplit(
@@ -610,5 +798,5 @@ int main(int argc, char** argv) {
     }
   }
   if (cost_frames > 0) return transeg::RunCost(cost_frames, method);
-  return transeg::Run(kinds, method_ks, strategy_ks, flow, flow_only);
+  return transeg::Run(kinds, method_ks, strategy_ks, flow, flow_only, config);
 }

@@ -83,6 +83,29 @@ TEST(PropagationKeyframesTest, PathIsTimeAndFeatureChange) {
   EXPECT_DOUBLE_EQ((*path)[2], 2.0);
 }
 
+TEST(PropagationKeyframesTest, StepsOfAnyMeasureGiveTheSamePathAndPicks) {
+  const nn::RowMatrix phi = RandomWalk(12, 3, 9);
+  const std::vector<double> steps = DescriptorSteps(phi);
+  ASSERT_EQ(steps.size(), 12u);
+  EXPECT_EQ(steps[0], 0.0);
+  EXPECT_NEAR(steps[5], (phi.row(5) - phi.row(4)).norm(), 1e-6);
+  EXPECT_EQ(*PropagationPath(steps, 0.7), *PropagationPath(phi, 0.7));
+  auto on_steps = SelectPropagationKeyframes(steps, 3, {});
+  auto on_phi = SelectPropagationKeyframes(phi, 3, {});
+  ASSERT_TRUE(on_steps.ok() && on_phi.ok());
+  EXPECT_EQ(on_steps->keyframes, on_phi->keyframes);
+  EXPECT_EQ(on_steps->predicted_error, on_phi->predicted_error);
+  // Steps from elsewhere (a flow residual, say) are checked.
+  EXPECT_EQ(PropagationPath(std::vector<double>{0.0, 1.0, -2.0}, 0.5)
+                .status()
+                .message(),
+            "keyframes: step 2 is -2, not finite and >= 0");
+  EXPECT_FALSE(SelectPropagationKeyframes(
+                   std::vector<double>{0.0, std::nan(""), 1.0}, 1, {})
+                   .ok());
+  EXPECT_FALSE(SelectPropagationKeyframes(std::vector<double>{}, 1, {}).ok());
+}
+
 TEST(PropagationKeyframesTest, DpEqualsExhaustiveSearch) {
   for (unsigned seed = 1; seed <= 4; ++seed) {
     const nn::RowMatrix phi = RandomWalk(13, 3, seed);
