@@ -30,8 +30,11 @@
 //     [--flow_only] (skip the copy, flow-alone and DINO columns: -1)
 //     [--strategies=fps,dp,uniform,random] (the strategy columns to run;
 //     the others print as "–")
-//     [--dp_variants=NAME:weight=0.5;NAME:...] (DP options over the
-//     defaults, each run at every strategy K: its own table)
+//     [--dp_variants=NAME:weight=0.5,forward=0,first=-1,steps=0;NAME:...]
+//     (DP options over the defaults, and the steps it runs on: 0 the
+//     descriptors', 1 the flow residual, 2 the flow missing fraction both
+//     ways, 3 the same directed (MeasureFlowSteps); each run
+//     at every strategy K: its own table; with --profile the steps print)
 //     [--keyframes=0;-1;0,60,-1] (keyframe sets propagated on every clip,
 //     negative from the end; one keyframe forward, more bidirectionally)
 //     [--profile] (each strategy propagation's per-frame error on stderr:
@@ -76,6 +79,7 @@
 #include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"
 #include "opencv2/imgproc.hpp"
+#include "opencv2/video/tracking.hpp"
 #include "tests/bench/bench_sample_data.h"
 
 namespace transeg {
@@ -445,12 +449,107 @@ absl::StatusOr<propagation::FlowGuidedOptions> ParseFlowOptions(
   return o;
 }
 
-// DP options from "name=value,..." over the defaults (names: weight =
+// Steps d(t) of the DP measured by optical flow between consecutive frames
+// (grey, short side 240; DIS PRESET_MEDIUM as the flow-guided pass), for
+// DP variants whose step is what makes propagation fail:
+//   residual  mean |I_t - I_{t-1} warped to t| / 255 along the flow from t
+//             to t-1 (what the warp does not explain), both ways;
+//   missing   directed: forward[t] the fraction of frame t's pixels with no
+//             source in t-1, backward[t] of frame t-1's pixels with none in
+//             t: the flow leaves the image, or the flow and the flow back
+//             disagree (Sundaram et al. 2010: |f + b|^2 > 0.01 (|f|^2 +
+//             |b|^2) + 0.5; occluded, disoccluded or mis-tracked).
+struct FlowSteps {
+  std::vector<double> residual;
+  selection::DirectedSteps missing;
+};
+
+// The fraction of `from`'s pixels whose flow to the other frame leaves it or
+// does not come back (`to_flow` from `from`, `back_flow` from the other).
+double MissingFraction(const cv::Mat& to_flow, const cv::Mat& back_flow) {
+  cv::Mat map(to_flow.size(), CV_32FC2), back_at;
+  for (int y = 0; y < map.rows; ++y) {
+    for (int x = 0; x < map.cols; ++x) {
+      const cv::Point2f f = to_flow.at<cv::Point2f>(y, x);
+      map.at<cv::Point2f>(y, x) = cv::Point2f(x + f.x, y + f.y);
+    }
+  }
+  cv::remap(back_flow, back_at, map, cv::noArray(), cv::INTER_LINEAR,
+            cv::BORDER_REPLICATE);
+  int missing = 0;
+  for (int y = 0; y < map.rows; ++y) {
+    for (int x = 0; x < map.cols; ++x) {
+      const cv::Point2f m = map.at<cv::Point2f>(y, x);
+      const cv::Point2f f = to_flow.at<cv::Point2f>(y, x);
+      const cv::Point2f b = back_at.at<cv::Point2f>(y, x);
+      const cv::Point2f e = f + b;
+      missing += m.x < 0 || m.y < 0 || m.x > map.cols - 1 ||
+                 m.y > map.rows - 1 ||
+                 e.dot(e) > 0.01f * (f.dot(f) + b.dot(b)) + 0.5f;
+    }
+  }
+  return static_cast<double>(missing) / map.total();
+}
+
+FlowSteps MeasureFlowSteps(const std::vector<cv::Mat>& images) {
+  const size_t n = images.size();
+  FlowSteps out{std::vector<double>(n, 0.0),
+                {std::vector<double>(n, 0.0), std::vector<double>(n, 0.0)}};
+  auto dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
+  auto grey = [](const cv::Mat& bgr) {
+    const double scale = 240.0 / std::min(bgr.cols, bgr.rows);
+    cv::Mat g, small;
+    cv::cvtColor(bgr, g, cv::COLOR_BGR2GRAY);
+    cv::resize(g, small, cv::Size(), scale, scale, cv::INTER_AREA);
+    return small;
+  };
+  cv::Mat previous = grey(images[0]);
+  for (size_t t = 1; t < n; ++t) {
+    const cv::Mat current = grey(images[t]);
+    // current(x) ~ previous(x + back(x)); previous(x) ~ current(x + fwd(x)).
+    cv::Mat back, forward;
+    dis->calc(current, previous, back);
+    dis->calc(previous, current, forward);
+    cv::Mat map(back.size(), CV_32FC2), warped, diff;
+    for (int y = 0; y < map.rows; ++y) {
+      for (int x = 0; x < map.cols; ++x) {
+        const cv::Point2f b = back.at<cv::Point2f>(y, x);
+        map.at<cv::Point2f>(y, x) = cv::Point2f(x + b.x, y + b.y);
+      }
+    }
+    cv::remap(previous, warped, map, cv::noArray(), cv::INTER_LINEAR,
+              cv::BORDER_REPLICATE);
+    cv::absdiff(current, warped, diff);
+    out.residual[t] = cv::mean(diff)[0] / 255.0;
+    out.missing.forward[t] = MissingFraction(back, forward);
+    out.missing.backward[t] = MissingFraction(forward, back);
+    previous = current;
+  }
+  return out;
+}
+
+// Which steps a DP variant runs on.
+enum class StepMeasure {
+  kDescriptor,
+  kFlowResidual,
+  kFlowMissingBothWays,  // (forward + backward) / 2 of FlowSteps::missing.
+  kFlowMissingDirected,
+};
+
+struct DpVariant {
+  std::string name;
+  selection::PropagationKeyframeOptions options;
+  StepMeasure steps = StepMeasure::kDescriptor;
+};
+
+// A DP variant from "name=value,..." over the defaults (names: weight =
 // feature_weight, forward = 1 for BatchAssignment::kForward, first =
-// first_new), for measuring variants of the default strategy.
-absl::StatusOr<selection::PropagationKeyframeOptions> ParseKeyframeOptions(
-    absl::string_view text) {
-  selection::PropagationKeyframeOptions o;
+// first_new, steps = 0 descriptor / 1 flow residual / 2 flow missing
+// fraction, the mean of both directions / 3 the same directed), for
+// measuring variants of the default strategy.
+absl::StatusOr<DpVariant> ParseDpVariant(absl::string_view text) {
+  DpVariant variant;
+  selection::PropagationKeyframeOptions& o = variant.options;
   for (absl::string_view part : absl::StrSplit(text, ',', absl::SkipEmpty())) {
     const std::vector<std::string> kv = absl::StrSplit(part, '=');
     double v = 0.0;
@@ -465,12 +564,15 @@ absl::StatusOr<selection::PropagationKeyframeOptions> ParseKeyframeOptions(
                               : selection::BatchAssignment::kBidirectional;
     } else if (kv[0] == "first") {
       o.first_new = static_cast<int>(v);
+    } else if (kv[0] == "steps" &&
+               (v == 0.0 || v == 1.0 || v == 2.0 || v == 3.0)) {
+      variant.steps = static_cast<StepMeasure>(static_cast<int>(v));
     } else {
       return absl::InvalidArgumentError(
-          absl::StrCat("--dp_variants: unknown option '", kv[0], "'"));
+          absl::StrCat("--dp_variants: unknown option '", part, "'"));
     }
   }
-  return o;
+  return variant;
 }
 
 // What the strategy sweep runs.
@@ -479,8 +581,7 @@ struct StrategyConfig {
   std::vector<std::string> strategies = {"fps", "dp", "uniform", "random"};
   // DP variants, each run at every K beside the strategies: a name and
   // its options.
-  std::vector<std::pair<std::string, selection::PropagationKeyframeOptions>>
-      dp_variants;
+  std::vector<DpVariant> dp_variants;
   // Keyframe sets propagated once per clip (negative: from the end, -1 the
   // last frame); one keyframe runs forward, more bidirectionally.
   std::vector<std::vector<int>> keyframes;
@@ -566,6 +667,25 @@ int Run(const std::vector<std::string>& kinds,
                           (*describer)->cells_per_channel(), &*phi)
                           .ok()) {
       return 1;
+    }
+    const std::vector<double> descriptor_steps =
+        selection::DescriptorSteps(*phi);
+    const bool flow_wanted = std::any_of(
+        config.dp_variants.begin(), config.dp_variants.end(),
+        [](const DpVariant& v) { return v.steps != StepMeasure::kDescriptor; });
+    const FlowSteps flow_steps =
+        flow_wanted ? MeasureFlowSteps(clip->images) : FlowSteps{};
+    if (flow_wanted && config.profile) {
+      std::fprintf(stderr,
+                   "steps | %s | descriptor / residual / missing forward / "
+                   "missing backward |",
+                   clip->name.c_str());
+      for (int t = 1; t < n; ++t) {
+        std::fprintf(stderr, " %.3f/%.3f/%.3f/%.3f", descriptor_steps[t],
+                     flow_steps.residual[t], flow_steps.missing.forward[t],
+                     flow_steps.missing.backward[t]);
+      }
+      std::fprintf(stderr, "\n");
     }
     // Each keyframe set is propagated once per clip (strategies and
     // variants often pick the same frames).
@@ -657,15 +777,30 @@ int Run(const std::vector<std::string>& kinds,
           signed_cell(dp && uni, s_dp.value - s_uni.value),
           signed_cell(dp && random, s_dp.value - mean)));
       std::fprintf(stderr, "%s\n", strategy_rows.back().c_str());
-      for (const auto& [name, options] : config.dp_variants) {
-        auto picks = selection::SelectPropagationKeyframes(*phi, k, options);
+      for (const DpVariant& variant : config.dp_variants) {
+        selection::DirectedSteps steps{descriptor_steps, descriptor_steps};
+        if (variant.steps == StepMeasure::kFlowResidual) {
+          steps = {flow_steps.residual, flow_steps.residual};
+        } else if (variant.steps == StepMeasure::kFlowMissingBothWays) {
+          std::vector<double> both(n, 0.0);
+          for (int t = 0; t < n; ++t) {
+            both[t] = (flow_steps.missing.forward[t] +
+                       flow_steps.missing.backward[t]) /
+                      2.0;
+          }
+          steps = {both, both};
+        } else if (variant.steps == StepMeasure::kFlowMissingDirected) {
+          steps = flow_steps.missing;
+        }
+        auto picks =
+            selection::SelectPropagationKeyframes(steps, k, variant.options);
         if (!picks.ok()) {
-          std::fprintf(stderr, "%s: %s\n", name.c_str(),
+          std::fprintf(stderr, "%s: %s\n", variant.name.c_str(),
                        std::string(picks.status().message()).c_str());
           return 2;
         }
         variant_rows.push_back(absl::StrFormat(
-            "| %s | %d | %s | %s | %.3f |", clip->name, k, name,
+            "| %s | %d | %s | %s | %.3f |", clip->name, k, variant.name,
             Keys(picks->keyframes), propagate(picks->keyframes).value));
         std::fprintf(stderr, "%s\n", variant_rows.back().c_str());
       }
@@ -780,13 +915,14 @@ int main(int argc, char** argv) {
            absl::StrSplit(arg.substr(14), ';', absl::SkipEmpty())) {
         const std::pair<std::string, std::string> named =
             absl::StrSplit(variant, absl::MaxSplits(':', 1));
-        auto parsed = transeg::ParseKeyframeOptions(named.second);
+        auto parsed = transeg::ParseDpVariant(named.second);
         if (!parsed.ok()) {
           std::fprintf(stderr, "%s\n",
                        std::string(parsed.status().message()).c_str());
           return 2;
         }
-        config.dp_variants.emplace_back(named.first, *parsed);
+        parsed->name = named.first;
+        config.dp_variants.push_back(*std::move(parsed));
       }
     }
     if (arg.rfind("--clips=", 0) == 0) {
