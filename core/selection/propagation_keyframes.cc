@@ -5,88 +5,55 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
-#include <utility>
 
 #include "absl/strings/str_cat.h"
 
 namespace transeg::selection {
 namespace {
 
-// Sums of a path's P(t) and P(t)^2 over frame ranges in O(1).
-class PrefixSums {
+// Sums of |P(t) - P(k)| over frame ranges in O(1) / O(log N).
+class PathCosts {
  public:
-  explicit PrefixSums(std::vector<double> path) : path_(std::move(path)) {
-    sum_.assign(path_.size() + 1, 0.0);
+  explicit PathCosts(std::vector<double> path) : path_(std::move(path)) {
+    prefix_.assign(path_.size() + 1, 0.0);
     squares_.assign(path_.size() + 1, 0.0);
     for (size_t t = 0; t < path_.size(); ++t) {
-      sum_[t + 1] = sum_[t] + path_[t];
+      prefix_[t + 1] = prefix_[t] + path_[t];
       squares_[t + 1] = squares_[t] + path_[t] * path_[t];
     }
   }
   int size() const { return static_cast<int>(path_.size()); }
-  double at(int t) const { return path_[t]; }
-  // Over frames [a, b).
-  double Sum(int a, int b) const { return sum_[b] - sum_[a]; }
-  double Squares(int a, int b) const { return squares_[b] - squares_[a]; }
 
- private:
-  std::vector<double> path_;
-  std::vector<double> sum_;
-  std::vector<double> squares_;
-};
-
-// Sums of predicted errors over frame ranges in O(1): frames labelled from
-// one side on that direction's path, frames between two keyframes on the
-// mean path.
-class PathCosts {
- public:
-  PathCosts(const std::vector<double>& forward,
-            const std::vector<double>& backward)
-      : forward_(forward),
-        backward_(backward),
-        mean_(Mean(forward, backward)) {}
-  int size() const { return forward_.size(); }
-
-  // Frames [a, b) labelled forward from a keyframe k <= a: sum P_f(t) -
-  // P_f(k).
+  // Frames [a, b) labelled from a keyframe k <= a: sum P(t) - P(k).
   double After(int k, int a, int b) const {
     if (a >= b) return 0.0;
-    return forward_.Sum(a, b) - (b - a) * forward_.at(k);
+    return (prefix_[b] - prefix_[a]) - (b - a) * path_[k];
   }
-  // Frames [a, b) labelled backward from a keyframe k >= b: sum P_b(k) -
-  // P_b(t).
+  // Frames [a, b) labelled from a keyframe k >= b: sum P(k) - P(t).
   double Before(int k, int a, int b) const {
     if (a >= b) return 0.0;
-    return (b - a) * backward_.at(k) - backward_.Sum(a, b);
+    return (b - a) * path_[k] - (prefix_[b] - prefix_[a]);
   }
   // Frames strictly between keyframes k1 < k2.
   double Between(int k1, int k2, BatchAssignment assignment) const {
     if (assignment == BatchAssignment::kForward) {
       return After(k1, k1 + 1, k2);
     }
-    // Sum of (x - a)(b - x) / (b - a) over the frames' x = P(t) of the mean
-    // path, from the sums of x and x^2.
-    const double a = mean_.at(k1);
-    const double b = mean_.at(k2);
+    // Sum of (x - a)(b - x) / (b - a) over the frames' x = P(t), from the
+    // sums of x and x^2.
+    const double a = path_[k1];
+    const double b = path_[k2];
     if (b <= a) return 0.0;
     const int n = k2 - k1 - 1;
-    const double s1 = mean_.Sum(k1 + 1, k2);
-    const double s2 = mean_.Squares(k1 + 1, k2);
+    const double s1 = prefix_[k2] - prefix_[k1 + 1];
+    const double s2 = squares_[k2] - squares_[k1 + 1];
     return (-s2 + (a + b) * s1 - n * a * b) / (b - a);
   }
 
  private:
-  static std::vector<double> Mean(std::vector<double> forward,
-                                  const std::vector<double>& backward) {
-    for (size_t t = 0; t < forward.size(); ++t) {
-      forward[t] = (forward[t] + backward[t]) / 2.0;
-    }
-    return forward;
-  }
-
-  PrefixSums forward_;
-  PrefixSums backward_;
-  PrefixSums mean_;
+  std::vector<double> path_;
+  std::vector<double> prefix_;
+  std::vector<double> squares_;
 };
 
 }  // namespace
@@ -99,51 +66,29 @@ std::vector<double> DescriptorSteps(const nn::RowMatrix& descriptors) {
   return step;
 }
 
-// P_f and P_b of the header for directed steps: each direction's steps
-// over the mean of both directions' steps (one scale for both paths).
-absl::StatusOr<std::pair<std::vector<double>, std::vector<double>>>
-DirectedPaths(const DirectedSteps& steps, double feature_weight) {
-  const size_t n = steps.forward.size();
+absl::StatusOr<std::vector<double>> PropagationPath(
+    const std::vector<double>& steps, double feature_weight) {
+  const size_t n = steps.size();
   if (n < 1) return absl::InvalidArgumentError("keyframes: no frames");
-  if (steps.backward.size() != n) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("keyframes: ", n, " forward steps but ",
-                     steps.backward.size(), " backward steps"));
-  }
   if (!(feature_weight >= 0.0 && feature_weight <= 1.0)) {
     return absl::InvalidArgumentError(absl::StrCat(
         "keyframes: feature weight ", feature_weight, " must be in [0, 1]"));
   }
   double total = 0.0;
-  for (const std::vector<double>* direction :
-       {&steps.forward, &steps.backward}) {
-    for (size_t t = 1; t < n; ++t) {
-      const double d = (*direction)[t];
-      if (!(d >= 0.0 && std::isfinite(d))) {
-        return absl::InvalidArgumentError(absl::StrCat(
-            "keyframes: step ", t, " is ", d, ", not finite and >= 0"));
-      }
-      total += d / 2.0;
+  for (size_t t = 1; t < n; ++t) {
+    if (!(steps[t] >= 0.0 && std::isfinite(steps[t]))) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "keyframes: step ", t, " is ", steps[t], ", not finite and >= 0"));
     }
+    total += steps[t];
   }
   const double mean = n > 1 ? total / (n - 1) : 0.0;
-  auto path = [&](const std::vector<double>& step) {
-    std::vector<double> p(n, 0.0);
-    for (size_t t = 1; t < n; ++t) {
-      const double change = mean > 0.0 ? step[t] / mean : 1.0;
-      p[t] = p[t - 1] + (1.0 - feature_weight) + feature_weight * change;
-    }
-    return p;
-  };
-  return std::make_pair(path(steps.forward), path(steps.backward));
-}
-
-absl::StatusOr<std::vector<double>> PropagationPath(
-    const std::vector<double>& steps, double feature_weight) {
-  absl::StatusOr<std::pair<std::vector<double>, std::vector<double>>> paths =
-      DirectedPaths({steps, steps}, feature_weight);
-  if (!paths.ok()) return paths.status();
-  return std::move(paths->first);
+  std::vector<double> path(n, 0.0);
+  for (size_t t = 1; t < n; ++t) {
+    const double change = mean > 0.0 ? steps[t] / mean : 1.0;
+    path[t] = path[t - 1] + (1.0 - feature_weight) + feature_weight * change;
+  }
+  return path;
 }
 
 absl::StatusOr<std::vector<double>> PropagationPath(
@@ -161,14 +106,7 @@ absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
 absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
     const std::vector<double>& steps, int budget,
     const PropagationKeyframeOptions& options) {
-  return SelectPropagationKeyframes(DirectedSteps{steps, steps}, budget,
-                                    options);
-}
-
-absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
-    const DirectedSteps& steps, int budget,
-    const PropagationKeyframeOptions& options) {
-  const int frames = static_cast<int>(steps.forward.size());
+  const int frames = static_cast<int>(steps.size());
   if (options.first_new >= 0) {
     // first_new as a fixed keyframe, and budget - 1 around it; then counted
     // as new: j new keyframes are first_new and j - 1 chosen.
@@ -214,10 +152,10 @@ absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
         absl::StrCat("keyframes: budget ", budget, " must be >= 1",
                      fixed.empty() ? "" : " (>= 0 with fixed keyframes)"));
   }
-  absl::StatusOr<std::pair<std::vector<double>, std::vector<double>>> paths =
-      DirectedPaths(steps, options.feature_weight);
-  if (!paths.ok()) return paths.status();
-  const PathCosts costs(paths->first, paths->second);
+  absl::StatusOr<std::vector<double>> path =
+      PropagationPath(steps, options.feature_weight);
+  if (!path.ok()) return path.status();
+  const PathCosts costs(std::move(*path));
   const int n = costs.size();
   std::sort(fixed.begin(), fixed.end());
   std::vector<char> is_fixed(n, 0);

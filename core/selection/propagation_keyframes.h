@@ -30,14 +30,6 @@
 //     end one-sided);
 //   - kForward (PropagateSequence's kForward): the keyframe at or before
 //     it, d; frames before the first keyframe from the first.
-// Directed steps (DirectedSteps): where propagating forward (t-1 to t) and
-// backward (t to t-1) meet different change (a camera driving forward sees
-// content leave the view that backward propagation must invent), each
-// direction has its path, P_f and P_b, both over the mean of the two
-// directions' steps. Frames after the last keyframe (forward from it) are
-// measured on P_f, frames before the first (backward) on P_b, frames
-// between two keyframes (both passes) on the mean path (P_f + P_b) / 2.
-// With the same steps both ways all three are P.
 // The DP is exact for this cost: O(K N^2) time (a segment's cost in O(1) from
 // prefix sums), O(K N) memory. For a fleet, the optimal cost
 // of every budget 1..K comes out of the same DP, and AllocateBudget spends a
@@ -122,23 +114,9 @@ absl::StatusOr<std::vector<double>> PropagationPath(
 absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
     const nn::RowMatrix& descriptors, int budget,
     const PropagationKeyframeOptions& options);
-// The same on steps d(t) of another measure of change (PropagationPath),
-// the same both ways.
+// The same on steps d(t) of another measure of change (PropagationPath).
 absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
     const std::vector<double>& steps, int budget,
-    const PropagationKeyframeOptions& options);
-
-// Steps measured per direction (the file comment's directed steps), N each,
-// [0] unused: forward[t] is the change that carrying labels from frame t-1
-// to t meets, backward[t] from t to t-1.
-struct DirectedSteps {
-  std::vector<double> forward;
-  std::vector<double> backward;
-};
-// The same on directed steps. Errors: also INVALID_ARGUMENT when the two
-// lists differ in length.
-absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
-    const DirectedSteps& steps, int budget,
     const PropagationKeyframeOptions& options);
 
 // The baseline every strategy is measured against: `k` evenly spaced

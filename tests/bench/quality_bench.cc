@@ -32,9 +32,9 @@
 //     the others print as "–")
 //     [--dp_variants=NAME:weight=0.5,forward=0,first=-1,steps=0;NAME:...]
 //     (DP options over the defaults, and the steps it runs on: 0 the
-//     descriptors', 1 the flow residual, 2 the flow missing fraction both
-//     ways, 3 the same directed (MeasureFlowSteps); each run
-//     at every strategy K: its own table; with --profile the steps print)
+//     descriptors', 1 the flow residual, 2 the flow missing fraction
+//     (MeasureFlowSteps); each run at every strategy K: its own table; with
+//     --profile the steps print)
 //     [--keyframes=0;-1;0,60,-1] (keyframe sets propagated on every clip,
 //     negative from the end; one keyframe forward, more bidirectionally)
 //     [--profile] (each strategy propagation's per-frame error on stderr:
@@ -454,14 +454,16 @@ absl::StatusOr<propagation::FlowGuidedOptions> ParseFlowOptions(
 // DP variants whose step is what makes propagation fail:
 //   residual  mean |I_t - I_{t-1} warped to t| / 255 along the flow from t
 //             to t-1 (what the warp does not explain), both ways;
-//   missing   directed: forward[t] the fraction of frame t's pixels with no
-//             source in t-1, backward[t] of frame t-1's pixels with none in
-//             t: the flow leaves the image, or the flow and the flow back
-//             disagree (Sundaram et al. 2010: |f + b|^2 > 0.01 (|f|^2 +
-//             |b|^2) + 0.5; occluded, disoccluded or mis-tracked).
+//   missing   the mean of the fraction of frame t's pixels with no source
+//             in t-1 and of frame t-1's pixels with none in t: the flow
+//             leaves the image, or the flow and the flow back disagree
+//             (Sundaram et al. 2010: |f + b|^2 > 0.01 (|f|^2 + |b|^2) + 0.5;
+//             occluded, disoccluded or mis-tracked).
+// (The two directions apart, forward frames from the first fraction and
+// backward frames from the second, were measured at 8080180: no gain.)
 struct FlowSteps {
   std::vector<double> residual;
-  selection::DirectedSteps missing;
+  std::vector<double> missing;
 };
 
 // The fraction of `from`'s pixels whose flow to the other frame leaves it or
@@ -493,8 +495,7 @@ double MissingFraction(const cv::Mat& to_flow, const cv::Mat& back_flow) {
 
 FlowSteps MeasureFlowSteps(const std::vector<cv::Mat>& images) {
   const size_t n = images.size();
-  FlowSteps out{std::vector<double>(n, 0.0),
-                {std::vector<double>(n, 0.0), std::vector<double>(n, 0.0)}};
+  FlowSteps out{std::vector<double>(n, 0.0), std::vector<double>(n, 0.0)};
   auto dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
   auto grey = [](const cv::Mat& bgr) {
     const double scale = 240.0 / std::min(bgr.cols, bgr.rows);
@@ -521,8 +522,8 @@ FlowSteps MeasureFlowSteps(const std::vector<cv::Mat>& images) {
               cv::BORDER_REPLICATE);
     cv::absdiff(current, warped, diff);
     out.residual[t] = cv::mean(diff)[0] / 255.0;
-    out.missing.forward[t] = MissingFraction(back, forward);
-    out.missing.backward[t] = MissingFraction(forward, back);
+    out.missing[t] =
+        (MissingFraction(back, forward) + MissingFraction(forward, back)) / 2.0;
     previous = current;
   }
   return out;
@@ -532,8 +533,7 @@ FlowSteps MeasureFlowSteps(const std::vector<cv::Mat>& images) {
 enum class StepMeasure {
   kDescriptor,
   kFlowResidual,
-  kFlowMissingBothWays,  // (forward + backward) / 2 of FlowSteps::missing.
-  kFlowMissingDirected,
+  kFlowMissing,
 };
 
 struct DpVariant {
@@ -545,8 +545,7 @@ struct DpVariant {
 // A DP variant from "name=value,..." over the defaults (names: weight =
 // feature_weight, forward = 1 for BatchAssignment::kForward, first =
 // first_new, steps = 0 descriptor / 1 flow residual / 2 flow missing
-// fraction, the mean of both directions / 3 the same directed), for
-// measuring variants of the default strategy.
+// fraction), for measuring variants of the default strategy.
 absl::StatusOr<DpVariant> ParseDpVariant(absl::string_view text) {
   DpVariant variant;
   selection::PropagationKeyframeOptions& o = variant.options;
@@ -564,8 +563,7 @@ absl::StatusOr<DpVariant> ParseDpVariant(absl::string_view text) {
                               : selection::BatchAssignment::kBidirectional;
     } else if (kv[0] == "first") {
       o.first_new = static_cast<int>(v);
-    } else if (kv[0] == "steps" &&
-               (v == 0.0 || v == 1.0 || v == 2.0 || v == 3.0)) {
+    } else if (kv[0] == "steps" && (v == 0.0 || v == 1.0 || v == 2.0)) {
       variant.steps = static_cast<StepMeasure>(static_cast<int>(v));
     } else {
       return absl::InvalidArgumentError(
@@ -676,14 +674,11 @@ int Run(const std::vector<std::string>& kinds,
     const FlowSteps flow_steps =
         flow_wanted ? MeasureFlowSteps(clip->images) : FlowSteps{};
     if (flow_wanted && config.profile) {
-      std::fprintf(stderr,
-                   "steps | %s | descriptor / residual / missing forward / "
-                   "missing backward |",
+      std::fprintf(stderr, "steps | %s | descriptor / residual / missing |",
                    clip->name.c_str());
       for (int t = 1; t < n; ++t) {
-        std::fprintf(stderr, " %.3f/%.3f/%.3f/%.3f", descriptor_steps[t],
-                     flow_steps.residual[t], flow_steps.missing.forward[t],
-                     flow_steps.missing.backward[t]);
+        std::fprintf(stderr, " %.3f/%.3f/%.3f", descriptor_steps[t],
+                     flow_steps.residual[t], flow_steps.missing[t]);
       }
       std::fprintf(stderr, "\n");
     }
@@ -778,20 +773,10 @@ int Run(const std::vector<std::string>& kinds,
           signed_cell(dp && random, s_dp.value - mean)));
       std::fprintf(stderr, "%s\n", strategy_rows.back().c_str());
       for (const DpVariant& variant : config.dp_variants) {
-        selection::DirectedSteps steps{descriptor_steps, descriptor_steps};
-        if (variant.steps == StepMeasure::kFlowResidual) {
-          steps = {flow_steps.residual, flow_steps.residual};
-        } else if (variant.steps == StepMeasure::kFlowMissingBothWays) {
-          std::vector<double> both(n, 0.0);
-          for (int t = 0; t < n; ++t) {
-            both[t] = (flow_steps.missing.forward[t] +
-                       flow_steps.missing.backward[t]) /
-                      2.0;
-          }
-          steps = {both, both};
-        } else if (variant.steps == StepMeasure::kFlowMissingDirected) {
-          steps = flow_steps.missing;
-        }
+        const std::vector<double>& steps =
+            variant.steps == StepMeasure::kFlowResidual  ? flow_steps.residual
+            : variant.steps == StepMeasure::kFlowMissing ? flow_steps.missing
+                                                         : descriptor_steps;
         auto picks =
             selection::SelectPropagationKeyframes(steps, k, variant.options);
         if (!picks.ok()) {

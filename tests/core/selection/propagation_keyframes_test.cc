@@ -12,50 +12,36 @@ namespace transeg::selection {
 namespace {
 
 // The predicted error of `keys` (ascending) by its definition, frame by
-// frame, on directed paths: no prefix sums, no DP. Frames after the last
-// keyframe on `forward`, before the first on `backward`, between two on
-// their mean (forward batches: on `forward`).
-double ErrorByDefinition(const std::vector<double>& forward,
-                         const std::vector<double>& backward,
+// frame: no prefix sums, no DP.
+double ErrorByDefinition(const std::vector<double>& path,
                          const std::vector<int>& keys,
                          BatchAssignment assignment) {
   double total = 0.0;
-  for (int t = 0; t < static_cast<int>(forward.size()); ++t) {
+  for (int t = 0; t < static_cast<int>(path.size()); ++t) {
     int before = -1, after = -1;
     for (int k : keys) {
       if (k <= t) before = k;
       if (k >= t && after < 0) after = k;
     }
-    if (before < 0) {  // frames before the first keyframe
-      total += backward[after] - backward[t];
-      continue;
-    }
+    if (before < 0) before = after;  // frames before the first keyframe
+    const double d1 = std::abs(path[t] - path[before]);
     if (assignment == BatchAssignment::kForward || after < 0 ||
         after == before) {
-      total += forward[t] - forward[before];
+      total += d1;
       continue;
     }
-    auto mean = [&](int u) { return (forward[u] + backward[u]) / 2.0; };
-    const double d1 = mean(t) - mean(before);
-    const double d2 = mean(after) - mean(t);
+    const double d2 = std::abs(path[after] - path[t]);
     total += d1 + d2 > 0 ? d1 * d2 / (d1 + d2) : 0.0;
   }
   return total;
 }
 
-double ErrorByDefinition(const std::vector<double>& path,
-                         const std::vector<int>& keys,
-                         BatchAssignment assignment) {
-  return ErrorByDefinition(path, path, keys, assignment);
-}
-
 // The least error over every K-subset of N frames that holds every frame
-// of `fixed` besides its K new ones, on directed paths.
-double BruteForce(const std::vector<double>& forward,
-                  const std::vector<double>& backward, int k,
+// of `fixed` besides its K new ones.
+double BruteForce(const std::vector<double>& path, int k,
                   BatchAssignment assignment,
                   const std::vector<int>& fixed = {}) {
-  const int n = static_cast<int>(forward.size());
+  const int n = static_cast<int>(path.size());
   unsigned required = 0;
   for (int f : fixed) required |= 1u << f;
   double best = std::numeric_limits<double>::infinity();
@@ -66,16 +52,9 @@ double BruteForce(const std::vector<double>& forward,
     for (int t = 0; t < n; ++t) {
       if (mask & (1u << t)) keys.push_back(t);
     }
-    best =
-        std::min(best, ErrorByDefinition(forward, backward, keys, assignment));
+    best = std::min(best, ErrorByDefinition(path, keys, assignment));
   }
   return best;
-}
-
-double BruteForce(const std::vector<double>& path, int k,
-                  BatchAssignment assignment,
-                  const std::vector<int>& fixed = {}) {
-  return BruteForce(path, path, k, assignment, fixed);
 }
 
 nn::RowMatrix RandomWalk(int n, int d, unsigned seed) {
@@ -149,63 +128,6 @@ TEST(PropagationKeyframesTest, DpEqualsExhaustiveSearch) {
                   picked->predicted_error.back(), 1e-9);
     }
   }
-}
-
-TEST(PropagationKeyframesTest, DirectedStepsDpEqualsExhaustiveSearch) {
-  // Backward steps larger than forward ones (content leaving the view of a
-  // camera driving forward) and uneven: the DP against every subset, with
-  // and without fixed keyframes.
-  for (unsigned seed = 1; seed <= 4; ++seed) {
-    std::mt19937 rng(seed);
-    std::exponential_distribution<double> jump(1.0);
-    DirectedSteps steps{std::vector<double>(13, 0.0),
-                        std::vector<double>(13, 0.0)};
-    for (int t = 1; t < 13; ++t) {
-      steps.forward[t] = jump(rng);
-      steps.backward[t] = 3.0 * jump(rng);
-    }
-    // The paths by the header: each direction over the mean of both.
-    double mean = 0.0;
-    for (int t = 1; t < 13; ++t) {
-      mean += (steps.forward[t] + steps.backward[t]) / 2.0 / 12.0;
-    }
-    const double w = 0.7;
-    std::vector<double> forward(13, 0.0), backward(13, 0.0);
-    for (int t = 1; t < 13; ++t) {
-      forward[t] = forward[t - 1] + (1 - w) + w * steps.forward[t] / mean;
-      backward[t] = backward[t - 1] + (1 - w) + w * steps.backward[t] / mean;
-    }
-    for (BatchAssignment a :
-         {BatchAssignment::kBidirectional, BatchAssignment::kForward}) {
-      for (const std::vector<int>& fixed :
-           {std::vector<int>{}, std::vector<int>{4, 9}}) {
-        PropagationKeyframeOptions options;
-        options.assignment = a;
-        options.feature_weight = w;
-        options.fixed_keyframes = fixed;
-        auto picked = SelectPropagationKeyframes(steps, 3, options);
-        ASSERT_TRUE(picked.ok()) << picked.status();
-        ASSERT_EQ(picked->predicted_error.size(), 3u);
-        for (int k = 1; k <= 3; ++k) {
-          EXPECT_NEAR(picked->predicted_error[k - 1],
-                      BruteForce(forward, backward, k, a, fixed), 1e-9)
-              << "seed " << seed << " k " << k << " fixed " << fixed.size();
-        }
-        EXPECT_NEAR(ErrorByDefinition(forward, backward, picked->keyframes, a),
-                    picked->predicted_error.back(), 1e-9);
-      }
-    }
-  }
-  // The same steps both ways are the undirected DP.
-  const std::vector<double> same = DescriptorSteps(RandomWalk(12, 3, 2));
-  EXPECT_EQ(SelectPropagationKeyframes(DirectedSteps{same, same}, 4, {})
-                ->predicted_error,
-            SelectPropagationKeyframes(same, 4, {})->predicted_error);
-  EXPECT_EQ(SelectPropagationKeyframes(
-                DirectedSteps{same, std::vector<double>(11, 0.0)}, 2, {})
-                .status()
-                .message(),
-            "keyframes: 12 forward steps but 11 backward steps");
 }
 
 TEST(PropagationKeyframesTest, FixedKeyframesStayAndTheNewOnesAreOptimal) {
