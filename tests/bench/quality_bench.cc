@@ -30,7 +30,7 @@
 //     [--flow_only] (skip the copy, flow-alone and DINO columns: -1)
 //     [--strategies=fps,dp,uniform,random] (the strategy columns to run;
 //     the others print as "–")
-//     [--dp_variants=NAME:weight=0.5,forward=0,first=-1,steps=0;NAME:...]
+//     [--dp_variants=NAME:weight=0.5,forward=0,first=-1,steps=0,shift=0;...]
 //     (DP options over the defaults, and the steps it runs on: 0 the
 //     descriptors', 1 the flow residual, 2 the flow missing fraction
 //     (MeasureFlowSteps); each run at every strategy K: its own table; with
@@ -540,12 +540,17 @@ struct DpVariant {
   std::string name;
   selection::PropagationKeyframeOptions options;
   StepMeasure steps = StepMeasure::kDescriptor;
+  // Every pick moved by this many frames (clipped to the sequence): how
+  // much the score moves with the picks alone, the resolution of a
+  // comparison of two strategies on one clip.
+  int shift = 0;
 };
 
 // A DP variant from "name=value,..." over the defaults (names: weight =
 // feature_weight, forward = 1 for BatchAssignment::kForward, first =
 // first_new, steps = 0 descriptor / 1 flow residual / 2 flow missing
-// fraction), for measuring variants of the default strategy.
+// fraction, shift = DpVariant::shift), for measuring variants of the
+// default strategy.
 absl::StatusOr<DpVariant> ParseDpVariant(absl::string_view text) {
   DpVariant variant;
   selection::PropagationKeyframeOptions& o = variant.options;
@@ -563,6 +568,8 @@ absl::StatusOr<DpVariant> ParseDpVariant(absl::string_view text) {
                               : selection::BatchAssignment::kBidirectional;
     } else if (kv[0] == "first") {
       o.first_new = static_cast<int>(v);
+    } else if (kv[0] == "shift") {
+      variant.shift = static_cast<int>(v);
     } else if (kv[0] == "steps" && (v == 0.0 || v == 1.0 || v == 2.0)) {
       variant.steps = static_cast<StepMeasure>(static_cast<int>(v));
     } else {
@@ -784,6 +791,12 @@ int Run(const std::vector<std::string>& kinds,
                        std::string(picks.status().message()).c_str());
           return 2;
         }
+        for (int& key : picks->keyframes) {
+          key = std::clamp(key + variant.shift, 0, n - 1);
+        }
+        picks->keyframes.erase(
+            std::unique(picks->keyframes.begin(), picks->keyframes.end()),
+            picks->keyframes.end());
         variant_rows.push_back(absl::StrFormat(
             "| %s | %d | %s | %s | %.3f |", clip->name, k, variant.name,
             Keys(picks->keyframes), propagate(picks->keyframes).value));
