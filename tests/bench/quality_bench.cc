@@ -28,6 +28,19 @@
 //     track=0,warm=0] (the flow-guided options, FlowGuidedOptions, over
 //     their defaults)
 //     [--flow_only] (skip the copy, flow-alone and DINO columns: -1)
+//     [--strategies=fps,dp,uniform,random] (the strategy columns to run;
+//     the others print as "–")
+//     [--dp_variants=NAME:weight=0.5,forward=0,first=-1,steps=0,shift=0;...]
+//     (DP options over the defaults, and the steps it runs on: 0 the
+//     descriptors', 1 the flow residual, 2 the flow missing fraction
+//     (MeasureFlowSteps); each run at every strategy K: its own table; with
+//     --profile the steps print)
+//     [--keyframes=0;-1;0,60,-1] (keyframe sets propagated on every clip,
+//     negative from the end; one keyframe forward, more bidirectionally)
+//     [--profile] (each strategy propagation's per-frame error on stderr:
+//     1 - (J + F) / 2, or the fraction of valid pixels labelled wrong)
+// Each keyframe set is propagated once per clip. The default strategy's
+// K = 5 row at the methods' resolution runs when --method_k is not empty.
 //
 // Cost (--cost=N): a synthetic 854 x 480 sequence of N frames (difficulty
 // 0.5) propagated by the flow-guided method, bidirectionally from frames 0
@@ -65,6 +78,8 @@
 #include "core/selection/propagation_keyframes.h"
 #include "core/util/status_macros.h"
 #include "opencv2/imgcodecs.hpp"
+#include "opencv2/imgproc.hpp"
+#include "opencv2/video/tracking.hpp"
 #include "tests/bench/bench_sample_data.h"
 
 namespace transeg {
@@ -200,17 +215,24 @@ class Collect : public propagation::SequenceSink {
 struct Score {
   double value = 0.0;  // J&F mean or mIoU.
   eval::SegmentationScores classes;
+  // Per frame: 1 - (J + F) / 2 (DAVIS; 0 for the dropped first and last
+  // frames) or the fraction of valid pixels labelled wrong (mIoU clips).
+  std::vector<double> frame_error;
 };
 
 Score ScoreClip(const Clip& clip, const std::vector<cv::Mat>& pred) {
   const int n = static_cast<int>(clip.images.size());
   Score out;
+  out.frame_error.assign(n, 0.0);
   if (clip.davis) {
     double sum = 0.0;
     for (int t = 1; t + 1 < n; ++t) {
       const cv::Mat gt = clip.labels[t] == 1;
       const cv::Mat p = pred[t] == 1;
-      sum += eval::RegionSimilarity(gt, p) + eval::BoundaryMeasure(gt, p);
+      const double jf =
+          eval::RegionSimilarity(gt, p) + eval::BoundaryMeasure(gt, p);
+      out.frame_error[t] = 1.0 - jf / 2.0;
+      sum += jf;
     }
     out.value = sum / (2.0 * (n - 2));
     return out;
@@ -225,6 +247,21 @@ Score ScoreClip(const Clip& clip, const std::vector<cv::Mat>& pred) {
       std::fprintf(stderr, "%s\n", std::string(s.message()).c_str());
       std::exit(1);
     }
+    cv::Mat p = pred[t];
+    if (p.size() != clip.labels[t].size()) {
+      cv::resize(pred[t], p, clip.labels[t].size(), 0, 0, cv::INTER_NEAREST);
+    }
+    int valid = 0, wrong = 0;
+    for (int y = 0; y < p.rows; ++y) {
+      const uint8_t* g = clip.labels[t].ptr<uint8_t>(y);
+      const uint8_t* q = p.ptr<uint8_t>(y);
+      for (int x = 0; x < p.cols; ++x) {
+        if (clip.ontology->IsIgnored(g[x])) continue;
+        ++valid;
+        wrong += q[x] != g[x];
+      }
+    }
+    out.frame_error[t] = valid > 0 ? static_cast<double>(wrong) / valid : 0.0;
   }
   out.classes = eval::ComputeScores(cm);
   out.value = out.classes.mean_iou;
@@ -412,9 +449,155 @@ absl::StatusOr<propagation::FlowGuidedOptions> ParseFlowOptions(
   return o;
 }
 
+// Steps d(t) of the DP measured by optical flow between consecutive frames
+// (grey, short side 240; DIS PRESET_MEDIUM as the flow-guided pass), for
+// DP variants whose step is what makes propagation fail:
+//   residual  mean |I_t - I_{t-1} warped to t| / 255 along the flow from t
+//             to t-1 (what the warp does not explain), both ways;
+//   missing   the mean of the fraction of frame t's pixels with no source
+//             in t-1 and of frame t-1's pixels with none in t: the flow
+//             leaves the image, or the flow and the flow back disagree
+//             (Sundaram et al. 2010: |f + b|^2 > 0.01 (|f|^2 + |b|^2) + 0.5;
+//             occluded, disoccluded or mis-tracked).
+// (The two directions apart, forward frames from the first fraction and
+// backward frames from the second, were measured at 8080180: no gain.)
+struct FlowSteps {
+  std::vector<double> residual;
+  std::vector<double> missing;
+};
+
+// The fraction of `from`'s pixels whose flow to the other frame leaves it or
+// does not come back (`to_flow` from `from`, `back_flow` from the other).
+double MissingFraction(const cv::Mat& to_flow, const cv::Mat& back_flow) {
+  cv::Mat map(to_flow.size(), CV_32FC2), back_at;
+  for (int y = 0; y < map.rows; ++y) {
+    for (int x = 0; x < map.cols; ++x) {
+      const cv::Point2f f = to_flow.at<cv::Point2f>(y, x);
+      map.at<cv::Point2f>(y, x) = cv::Point2f(x + f.x, y + f.y);
+    }
+  }
+  cv::remap(back_flow, back_at, map, cv::noArray(), cv::INTER_LINEAR,
+            cv::BORDER_REPLICATE);
+  int missing = 0;
+  for (int y = 0; y < map.rows; ++y) {
+    for (int x = 0; x < map.cols; ++x) {
+      const cv::Point2f m = map.at<cv::Point2f>(y, x);
+      const cv::Point2f f = to_flow.at<cv::Point2f>(y, x);
+      const cv::Point2f b = back_at.at<cv::Point2f>(y, x);
+      const cv::Point2f e = f + b;
+      missing += m.x < 0 || m.y < 0 || m.x > map.cols - 1 ||
+                 m.y > map.rows - 1 ||
+                 e.dot(e) > 0.01f * (f.dot(f) + b.dot(b)) + 0.5f;
+    }
+  }
+  return static_cast<double>(missing) / map.total();
+}
+
+FlowSteps MeasureFlowSteps(const std::vector<cv::Mat>& images) {
+  const size_t n = images.size();
+  FlowSteps out{std::vector<double>(n, 0.0), std::vector<double>(n, 0.0)};
+  auto dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
+  auto grey = [](const cv::Mat& bgr) {
+    const double scale = 240.0 / std::min(bgr.cols, bgr.rows);
+    cv::Mat g, small;
+    cv::cvtColor(bgr, g, cv::COLOR_BGR2GRAY);
+    cv::resize(g, small, cv::Size(), scale, scale, cv::INTER_AREA);
+    return small;
+  };
+  cv::Mat previous = grey(images[0]);
+  for (size_t t = 1; t < n; ++t) {
+    const cv::Mat current = grey(images[t]);
+    // current(x) ~ previous(x + back(x)); previous(x) ~ current(x + fwd(x)).
+    cv::Mat back, forward;
+    dis->calc(current, previous, back);
+    dis->calc(previous, current, forward);
+    cv::Mat map(back.size(), CV_32FC2), warped, diff;
+    for (int y = 0; y < map.rows; ++y) {
+      for (int x = 0; x < map.cols; ++x) {
+        const cv::Point2f b = back.at<cv::Point2f>(y, x);
+        map.at<cv::Point2f>(y, x) = cv::Point2f(x + b.x, y + b.y);
+      }
+    }
+    cv::remap(previous, warped, map, cv::noArray(), cv::INTER_LINEAR,
+              cv::BORDER_REPLICATE);
+    cv::absdiff(current, warped, diff);
+    out.residual[t] = cv::mean(diff)[0] / 255.0;
+    out.missing[t] =
+        (MissingFraction(back, forward) + MissingFraction(forward, back)) / 2.0;
+    previous = current;
+  }
+  return out;
+}
+
+// Which steps a DP variant runs on.
+enum class StepMeasure {
+  kDescriptor,
+  kFlowResidual,
+  kFlowMissing,
+};
+
+struct DpVariant {
+  std::string name;
+  selection::PropagationKeyframeOptions options;
+  StepMeasure steps = StepMeasure::kDescriptor;
+  // Every pick moved by this many frames (clipped to the sequence): how
+  // much the score moves with the picks alone, the resolution of a
+  // comparison of two strategies on one clip.
+  int shift = 0;
+};
+
+// A DP variant from "name=value,..." over the defaults (names: weight =
+// feature_weight, forward = 1 for BatchAssignment::kForward, first =
+// first_new, steps = 0 descriptor / 1 flow residual / 2 flow missing
+// fraction, shift = DpVariant::shift), for measuring variants of the
+// default strategy.
+absl::StatusOr<DpVariant> ParseDpVariant(absl::string_view text) {
+  DpVariant variant;
+  selection::PropagationKeyframeOptions& o = variant.options;
+  for (absl::string_view part : absl::StrSplit(text, ',', absl::SkipEmpty())) {
+    const std::vector<std::string> kv = absl::StrSplit(part, '=');
+    double v = 0.0;
+    if (kv.size() != 2 || !absl::SimpleAtod(kv[1], &v)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("--dp_variants: '", part, "' is not name=number"));
+    }
+    if (kv[0] == "weight") {
+      o.feature_weight = v;
+    } else if (kv[0] == "forward") {
+      o.assignment = v != 0.0 ? selection::BatchAssignment::kForward
+                              : selection::BatchAssignment::kBidirectional;
+    } else if (kv[0] == "first") {
+      o.first_new = static_cast<int>(v);
+    } else if (kv[0] == "shift") {
+      variant.shift = static_cast<int>(v);
+    } else if (kv[0] == "steps" && (v == 0.0 || v == 1.0 || v == 2.0)) {
+      variant.steps = static_cast<StepMeasure>(static_cast<int>(v));
+    } else {
+      return absl::InvalidArgumentError(
+          absl::StrCat("--dp_variants: unknown option '", part, "'"));
+    }
+  }
+  return variant;
+}
+
+// What the strategy sweep runs.
+struct StrategyConfig {
+  // Of "fps", "dp", "uniform", "random"; the others print as "–".
+  std::vector<std::string> strategies = {"fps", "dp", "uniform", "random"};
+  // DP variants, each run at every K beside the strategies: a name and
+  // its options.
+  std::vector<DpVariant> dp_variants;
+  // Keyframe sets propagated once per clip (negative: from the end, -1 the
+  // last frame); one keyframe runs forward, more bidirectionally.
+  std::vector<std::vector<int>> keyframes;
+  // Prints each propagation's per-frame error (Score::frame_error).
+  bool profile = false;
+};
+
 int Run(const std::vector<std::string>& kinds,
         const std::vector<int>& method_ks, const std::vector<int>& strategy_ks,
-        const propagation::FlowGuidedOptions& flow, bool flow_only) {
+        const propagation::FlowGuidedOptions& flow, bool flow_only,
+        const StrategyConfig& config) {
   absl::StatusOr<std::unique_ptr<features::BuiltinFeatureExtractor>> builtin =
       features::BuiltinFeatureExtractor::Create({});
   if (!builtin.ok()) return 1;
@@ -435,7 +618,8 @@ int Run(const std::vector<std::string>& kinds,
   std::printf(
       "## methods (evenly spaced keyframes)\n\n| clip | K | copy nearest | "
       "flow alone | DINO | flow-guided |\n|---|---|---|---|---|---|\n");
-  std::vector<std::string> strategy_rows, class_rows, dp_rows;
+  std::vector<std::string> strategy_rows, class_rows, dp_rows, variant_rows,
+      given_rows;
   for (const auto& load : loaders) {
     absl::StatusOr<Clip> clip = load();
     if (!clip.ok()) {
@@ -489,41 +673,137 @@ int Run(const std::vector<std::string>& kinds,
                           .ok()) {
       return 1;
     }
-    auto propagate = [&](const std::vector<int>& keys) {
-      return runner.Propagate(keys, propagation::PropagationMethod::kFlowGuided,
-                              flow, clip->strategy_short_side);
+    const std::vector<double> descriptor_steps =
+        selection::DescriptorSteps(*phi);
+    const bool flow_wanted = std::any_of(
+        config.dp_variants.begin(), config.dp_variants.end(),
+        [](const DpVariant& v) { return v.steps != StepMeasure::kDescriptor; });
+    const FlowSteps flow_steps =
+        flow_wanted ? MeasureFlowSteps(clip->images) : FlowSteps{};
+    if (flow_wanted && config.profile) {
+      std::fprintf(stderr, "steps | %s | descriptor / residual / missing |",
+                   clip->name.c_str());
+      for (int t = 1; t < n; ++t) {
+        std::fprintf(stderr, " %.3f/%.3f/%.3f", descriptor_steps[t],
+                     flow_steps.residual[t], flow_steps.missing[t]);
+      }
+      std::fprintf(stderr, "\n");
+    }
+    // Each keyframe set is propagated once per clip (strategies and
+    // variants often pick the same frames).
+    std::map<std::vector<int>, Score> propagated;
+    auto propagate = [&](std::vector<int> keys) -> const Score& {
+      std::sort(keys.begin(), keys.end());
+      auto it = propagated.find(keys);
+      if (it == propagated.end()) {
+        Score score =
+            runner.Propagate(keys, propagation::PropagationMethod::kFlowGuided,
+                             flow, clip->strategy_short_side);
+        if (config.profile) {
+          std::string errors;
+          for (double e : score.frame_error) {
+            absl::StrAppendFormat(&errors, " %.3f", e);
+          }
+          std::fprintf(stderr, "profile | %s | %s |%s\n", clip->name.c_str(),
+                       Keys(keys).c_str(), errors.c_str());
+        }
+        it = propagated.emplace(keys, std::move(score)).first;
+      }
+      return it->second;
     };
+    auto wanted = [&](const std::string& strategy) {
+      return std::count(config.strategies.begin(), config.strategies.end(),
+                        strategy) > 0;
+    };
+    // A column not run prints as "–".
+    auto cell = [](bool run, double value) {
+      return run ? absl::StrFormat("%.3f", value) : std::string("–");
+    };
+    auto signed_cell = [](bool run, double value) {
+      return run ? absl::StrFormat("%+.3f", value) : std::string("–");
+    };
+    for (const std::vector<int>& given : config.keyframes) {
+      std::vector<int> keys;
+      for (int k : given) keys.push_back(k < 0 ? n + k : k);
+      if (std::any_of(keys.begin(), keys.end(),
+                      [n](int k) { return k < 0 || k >= n; })) {
+        std::fprintf(stderr, "--keyframes: %s is outside %s's %d frames\n",
+                     Keys(given).c_str(), clip->name.c_str(), n);
+        return 2;
+      }
+      given_rows.push_back(absl::StrFormat("| %s | %s | %.3f |", clip->name,
+                                           Keys(keys), propagate(keys).value));
+      std::fprintf(stderr, "%s\n", given_rows.back().c_str());
+    }
     for (int k : strategy_ks) {
-      auto fps = selection::FarthestPointSampling(*phi, {}, k, {});
-      auto dp = selection::SelectPropagationKeyframes(*phi, k, {});
-      if (!fps.ok() || !dp.ok()) return 1;
-      std::vector<int> fps_keys;
-      for (const selection::Pick& p : *fps) fps_keys.push_back(p.index);
-      const Score s_fps = propagate(fps_keys);
-      const Score s_dp = propagate(dp->keyframes);
-      const Score s_uni = propagate(selection::UniformKeyframes(n, k));
+      Score s_fps, s_dp, s_uni;
+      std::string dp_keys = "–";
+      if (wanted("fps")) {
+        auto fps = selection::FarthestPointSampling(*phi, {}, k, {});
+        if (!fps.ok()) return 1;
+        std::vector<int> fps_keys;
+        for (const selection::Pick& p : *fps) fps_keys.push_back(p.index);
+        s_fps = propagate(fps_keys);
+      }
+      if (wanted("dp")) {
+        auto dp = selection::SelectPropagationKeyframes(*phi, k, {});
+        if (!dp.ok()) return 1;
+        s_dp = propagate(dp->keyframes);
+        dp_keys = Keys(dp->keyframes);
+      }
+      if (wanted("uniform"))
+        s_uni = propagate(selection::UniformKeyframes(n, k));
       std::vector<double> rnd;
-      for (unsigned seed = 1; seed <= 5; ++seed) {
-        std::mt19937 rng(seed);
-        std::vector<int> rest;
-        for (int i = 1; i < n; ++i) rest.push_back(i);
-        std::shuffle(rest.begin(), rest.end(), rng);
-        std::vector<int> keys = {0};
-        keys.insert(keys.end(), rest.begin(), rest.begin() + (k - 1));
-        rnd.push_back(propagate(keys).value);
+      if (wanted("random")) {
+        for (unsigned seed = 1; seed <= 5; ++seed) {
+          std::mt19937 rng(seed);
+          std::vector<int> rest;
+          for (int i = 1; i < n; ++i) rest.push_back(i);
+          std::shuffle(rest.begin(), rest.end(), rng);
+          std::vector<int> keys = {0};
+          keys.insert(keys.end(), rest.begin(), rest.begin() + (k - 1));
+          rnd.push_back(propagate(keys).value);
+        }
       }
       double mean = 0.0, var = 0.0;
       for (double r : rnd) mean += r / rnd.size();
       for (double r : rnd) var += (r - mean) * (r - mean) / (rnd.size() - 1);
+      const bool dp = wanted("dp"), uni = wanted("uniform"),
+                 random = !rnd.empty();
       strategy_rows.push_back(absl::StrFormat(
-          "| %s | %d | %.3f | %.3f (%s) | %.3f | %.3f ± %.3f | %+.3f | %+.3f "
-          "|",
-          clip->name, k, s_fps.value, s_dp.value, Keys(dp->keyframes),
-          s_uni.value, mean, std::sqrt(var), s_dp.value - s_uni.value,
-          s_dp.value - mean));
+          "| %s | %d | %s | %s (%s) | %s | %s | %s | %s |", clip->name, k,
+          cell(wanted("fps"), s_fps.value), cell(dp, s_dp.value), dp_keys,
+          cell(uni, s_uni.value),
+          random ? absl::StrFormat("%.3f ± %.3f", mean, std::sqrt(var))
+                 : std::string("–"),
+          signed_cell(dp && uni, s_dp.value - s_uni.value),
+          signed_cell(dp && random, s_dp.value - mean)));
       std::fprintf(stderr, "%s\n", strategy_rows.back().c_str());
+      for (const DpVariant& variant : config.dp_variants) {
+        const std::vector<double>& steps =
+            variant.steps == StepMeasure::kFlowResidual  ? flow_steps.residual
+            : variant.steps == StepMeasure::kFlowMissing ? flow_steps.missing
+                                                         : descriptor_steps;
+        auto picks =
+            selection::SelectPropagationKeyframes(steps, k, variant.options);
+        if (!picks.ok()) {
+          std::fprintf(stderr, "%s: %s\n", variant.name.c_str(),
+                       std::string(picks.status().message()).c_str());
+          return 2;
+        }
+        for (int& key : picks->keyframes) {
+          key = std::clamp(key + variant.shift, 0, n - 1);
+        }
+        picks->keyframes.erase(
+            std::unique(picks->keyframes.begin(), picks->keyframes.end()),
+            picks->keyframes.end());
+        variant_rows.push_back(absl::StrFormat(
+            "| %s | %d | %s | %s | %.3f |", clip->name, k, variant.name,
+            Keys(picks->keyframes), propagate(picks->keyframes).value));
+        std::fprintf(stderr, "%s\n", variant_rows.back().c_str());
+      }
     }
-    {
+    if (!method_ks.empty()) {
       // The default strategy's K = 5 picks at the methods' resolution.
       auto dp = selection::SelectPropagationKeyframes(*phi, 5, {});
       if (!dp.ok()) return 1;
@@ -552,6 +832,20 @@ int Run(const std::vector<std::string>& kinds,
       "DP (picks) | uniform | random mean ± sd | DP − uniform | DP − random "
       "|\n|---|---|---|---|---|---|---|---|\n");
   for (const std::string& row : strategy_rows) std::printf("%s\n", row.c_str());
+  if (!variant_rows.empty()) {
+    std::printf(
+        "\n## DP variants (flow-guided, bidirectional)\n\n| clip | K | variant "
+        "| picks | score |\n|---|---|---|---|---|\n");
+    for (const std::string& row : variant_rows) {
+      std::printf("%s\n", row.c_str());
+    }
+  }
+  if (!given_rows.empty()) {
+    std::printf(
+        "\n## given keyframes (flow-guided)\n\n| clip | keyframes | score "
+        "|\n|---|---|---|\n");
+    for (const std::string& row : given_rows) std::printf("%s\n", row.c_str());
+  }
   std::printf(
       "\n## per-class IoU (mIoU clips)\n\n| clip | configuration | mIoU | "
       "IoU per class present |\n|---|---|---|---|\n");
@@ -578,6 +872,7 @@ int main(int argc, char** argv) {
       transeg::propagation::PropagationMethod::kFlowGuided;
   transeg::propagation::FlowGuidedOptions flow;
   bool flow_only = false;
+  transeg::StrategyConfig config;
   for (int i = 1; i < argc; ++i) {
     const absl::string_view arg = argv[i];
     if (arg.rfind("--method_k=", 0) == 0) method_ks = ints(arg.substr(11));
@@ -601,6 +896,33 @@ int main(int argc, char** argv) {
       flow = *parsed;
     }
     if (arg == "--flow_only") flow_only = true;
+    if (arg == "--profile") config.profile = true;
+    if (arg.rfind("--strategies=", 0) == 0) {
+      config.strategies =
+          absl::StrSplit(arg.substr(13), ',', absl::SkipEmpty());
+    }
+    if (arg.rfind("--keyframes=", 0) == 0) {
+      for (absl::string_view set :
+           absl::StrSplit(arg.substr(12), ';', absl::SkipEmpty())) {
+        config.keyframes.push_back(ints(set));
+      }
+    }
+    if (arg.rfind("--dp_variants=", 0) == 0) {
+      // "name:options;name:options".
+      for (absl::string_view variant :
+           absl::StrSplit(arg.substr(14), ';', absl::SkipEmpty())) {
+        const std::pair<std::string, std::string> named =
+            absl::StrSplit(variant, absl::MaxSplits(':', 1));
+        auto parsed = transeg::ParseDpVariant(named.second);
+        if (!parsed.ok()) {
+          std::fprintf(stderr, "%s\n",
+                       std::string(parsed.status().message()).c_str());
+          return 2;
+        }
+        parsed->name = named.first;
+        config.dp_variants.push_back(*std::move(parsed));
+      }
+    }
     if (arg.rfind("--clips=", 0) == 0) {
       kinds.clear();
       for (absl::string_view part : absl::StrSplit(
@@ -610,5 +932,5 @@ int main(int argc, char** argv) {
     }
   }
   if (cost_frames > 0) return transeg::RunCost(cost_frames, method);
-  return transeg::Run(kinds, method_ks, strategy_ks, flow, flow_only);
+  return transeg::Run(kinds, method_ks, strategy_ks, flow, flow_only, config);
 }
