@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "benchmark/benchmark.h"
+#include "core/nn/attention.h"
 #include "core/nn/linear.h"
 #include "core/vit/vit_model.h"
 #include "tests/core/vit/deterministic_weights.h"
@@ -58,6 +59,32 @@ void BM_Sgemm(benchmark::State& state) {
 }
 BENCHMARK(BM_Sgemm)
     ->ArgsProduct({{785, 3601}, {1, 2}})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+
+// Args: query_tile, key_tile. One block's nn::SelfAttention of ViT-S/8 at
+// 480x480 (3601 tokens, 6 heads of 64) on 1 thread, no probabilities: the
+// tile-size sweep of docs/benchmarks.md. FLOPs: Q K^T and P V per head.
+void BM_SelfAttention(benchmark::State& state) {
+  const int tokens = 3601, heads = 6, d = 64;
+  const nn::RowMatrix qkv = nn::RowMatrix::Random(tokens, 3 * heads * d);
+  nn::AttentionOptions options;
+  options.num_heads = heads;
+  options.head_dim = d;
+  options.query_tile = static_cast<int>(state.range(0));
+  options.key_tile = static_cast<int>(state.range(1));
+  nn::RowMatrix out(tokens, heads * d);
+  for (auto _ : state) {
+    nn::SelfAttention(qkv, options, 0, tokens, out, nullptr);
+    benchmark::DoNotOptimize(out.data());
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(
+      4.0 * tokens * tokens * d * heads * state.iterations() / 1e9,
+      benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_SelfAttention)
+    ->ArgsProduct({{64, 128, 256}, {256, 512}})
+    ->ArgNames({"query_tile", "key_tile"})
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 
