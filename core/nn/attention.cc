@@ -31,40 +31,46 @@ ConstStridedBlock HeadSlice(const RowMatrix& qkv, int part, int head, int d,
 // The tiled path's GEMMs run on Eigen's own packing routines and
 // block-panel kernel (the ones `noalias() = a * b` uses), called directly so
 // that each head's K and V are packed once per call instead of once per
-// query tile, and so that the scaled Q is packed without a copy. In Eigen's
-// column-major terms the two products are
-//   S^T [keys, queries] = K_j [keys, d] * Q_i^T [d, queries],
-//   O^T [d, queries] += V_j^T [d, keys] * P^T [keys, queries],
-// i.e. row-major S = Q_i K_j^T and O += P V_j. The kernel accumulates
-// (C += A B), so S is zeroed before each product.
+// query tile, the scaled Q is packed without a copy, and the softmax writes
+// P straight into the kernel's packed layout. Queries are the rows of both
+// products, in Eigen's column-major terms
+//   S [queries, keys] = Q_i [queries, d] * K_j^T [d, keys],
+//   O [queries, d] += P [queries, keys] * V_j [keys, d].
+// P and O run over the tile's queries padded to whole row panels of the
+// kernel (kPanel = GemmTraits::mr: 12 floats with SSE, 24 with AVX, 48 with
+// AVX-512), whose packed lhs layout is then panel by panel, key by key,
+// kPanel contiguous queries (gemm_pack_lhs, column-major, "pack 3
+// packets"). Padding rows compute finite values nobody reads. The kernel
+// accumulates (C += A B), so S must be zero before each product: the softmax
+// zeroes it as it reads it.
 namespace gemm = Eigen::internal;
 using GemmTraits = gemm::gebp_traits<float, float>;
+constexpr int kPanel = GemmTraits::mr;
+static_assert(kPanel == 3 * GemmTraits::LhsProgress,
+              "the packed P layout assumes Eigen's 3-packet lhs panels");
 using RowMajorMapper =
     gemm::const_blas_data_mapper<float, Eigen::Index, Eigen::RowMajor>;
 using ColMajorMapper =
     gemm::const_blas_data_mapper<float, Eigen::Index, Eigen::ColMajor>;
 using ResultMapper =
     gemm::blas_data_mapper<float, Eigen::Index, Eigen::ColMajor>;
-using PackKeys =
-    gemm::gemm_pack_lhs<float, Eigen::Index, RowMajorMapper, GemmTraits::mr,
+using PackQueries =
+    gemm::gemm_pack_lhs<float, Eigen::Index, RowMajorMapper, kPanel,
                         GemmTraits::LhsProgress, GemmTraits::LhsPacket4Packing,
                         Eigen::RowMajor>;
-using PackValues =
-    gemm::gemm_pack_lhs<float, Eigen::Index, ColMajorMapper, GemmTraits::mr,
-                        GemmTraits::LhsProgress, GemmTraits::LhsPacket4Packing,
-                        Eigen::ColMajor>;
-using PackRhs = gemm::gemm_pack_rhs<float, Eigen::Index, ColMajorMapper,
-                                    GemmTraits::nr, Eigen::ColMajor>;
+template <typename Mapper, int StorageOrder>
+using PackRhs = gemm::gemm_pack_rhs<float, Eigen::Index, Mapper, GemmTraits::nr,
+                                    StorageOrder>;
 using Kernel = gemm::gebp_kernel<float, float, Eigen::Index, ResultMapper,
-                                 GemmTraits::mr, GemmTraits::nr>;
+                                 kPanel, GemmTraits::nr>;
 // Packed blocks start on a 64-byte boundary (the kernel loads them aligned).
 constexpr Eigen::Index kPackAlign = 16;
 
-Eigen::Index AlignedFloats(Eigen::Index n) {
-  return (n + kPackAlign - 1) / kPackAlign * kPackAlign;
+Eigen::Index RoundUp(Eigen::Index n, Eigen::Index multiple) {
+  return (n + multiple - 1) / multiple * multiple;
 }
 
-// K_j and V_j^T of one head for every key tile, in the kernel's packed lhs
+// K_j^T and V_j of one head for every key tile, in the kernel's packed rhs
 // layout; tile j starts at j * stride() floats of keys() and values().
 class PackedKeyTiles {
  public:
@@ -72,7 +78,7 @@ class PackedKeyTiles {
       : tokens_(tokens),
         key_tile_(options.key_tile),
         d_(options.head_dim),
-        stride_(AlignedFloats(Eigen::Index{options.key_tile} * d_)),
+        stride_(RoundUp(Eigen::Index{options.key_tile} * d_, kPackAlign)),
         num_tiles_((tokens + key_tile_ - 1) / key_tile_),
         keys_(num_tiles_ * stride_),
         values_(num_tiles_ * stride_) {}
@@ -88,14 +94,17 @@ class PackedKeyTiles {
     for (int64_t tile = begin; tile < end; ++tile) {
       const Eigen::Index k0 = tile * key_tile_;
       const Eigen::Index rows = std::min(key_tile_, tokens_ - k0);
-      PackKeys()(keys_.data() + tile * stride_,
-                 RowMajorMapper(HeadSlice(qkv, 1, head, d_, k0, rows).data(),
-                                qkv.cols()),
-                 d_, rows);
-      PackValues()(values_.data() + tile * stride_,
-                   ColMajorMapper(HeadSlice(qkv, 2, head, d_, k0, rows).data(),
-                                  qkv.cols()),
-                   rows, d_);
+      // K_j^T [d, keys] is K_j read column-major; V_j [keys, d] row-major.
+      PackRhs<ColMajorMapper, Eigen::ColMajor>()(
+          keys_.data() + tile * stride_,
+          ColMajorMapper(HeadSlice(qkv, 1, head, d_, k0, rows).data(),
+                         qkv.cols()),
+          d_, rows);
+      PackRhs<RowMajorMapper, Eigen::RowMajor>()(
+          values_.data() + tile * stride_,
+          RowMajorMapper(HeadSlice(qkv, 2, head, d_, k0, rows).data(),
+                         qkv.cols()),
+          rows, d_);
     }
   }
 
@@ -105,121 +114,139 @@ class PackedKeyTiles {
   Eigen::VectorXf keys_, values_;
 };
 
-// Overwrites values[0 .. n) with exp(values[i] - shift) and returns their
-// sum; every value must be <= shift (shift is their maximum). Computed as
-// 2^t, t = (x - shift) log2(e) clamped to >= -125, split into an integer n
-// (applied through the exponent bits) and f in [-1/2, 1/2] (a degree-6
-// minimax polynomial, relative error 2e-9). The result is within
-// (|t| + 2) * 2^-24 relative of exp(x - shift); below exp(-86.6) it is
-// 2^-125 instead of the exact value (absolute error < 3e-38 against a row
-// sum >= 1). Plain C++ that the compiler vectorises (the clamp is an integer
-// min on the bit pattern, which also orders negative floats, because a
-// float compare does not vectorise under -ftrapping-math); the sum is kept
-// in kLanes partial sums for the same reason.
-float ExpShiftedInPlace(float* values, Eigen::Index n, float shift) {
-  constexpr int kLanes = 16;
+using PanelArray = Eigen::Array<float, kPanel, 1>;
+
+// exp(x) for x <= 0, as 2^t with t = x log2(e) clamped to >= -125, split
+// into an integer n (applied through the exponent bits) and f in [-1/2, 1/2]
+// (a degree-6 minimax polynomial, relative error 2e-9). The result is within
+// (|t| + 2) * 2^-24 relative of exp(x); below exp(-86.6) it is 2^-125
+// instead (absolute error < 3e-38 against a row sum >= 1). Plain C++ that
+// the compiler vectorises over a panel: the clamp is an integer min on the
+// bit pattern, which orders negative floats as their values, since a float
+// compare does not vectorise under -ftrapping-math.
+inline float ExpNonPositive(float x) {
   constexpr float kLog2e = 1.44269504088896341f;
   // Adding 1.5 * 2^23 rounds to an integer, held in the low mantissa bits.
   constexpr float kRound = 12582912.0f;
   const uint32_t lowest = std::bit_cast<uint32_t>(-125.0f);
-  auto exp2 = [lowest](float t) {
-    t = std::bit_cast<float>(std::min(std::bit_cast<uint32_t>(t), lowest));
-    const float rounded = t + kRound;
-    const float f = t - (rounded - kRound);
-    float p = 1.5353362e-4f;
-    p = p * f + 1.3398875e-3f;
-    p = p * f + 9.6184369e-3f;
-    p = p * f + 5.5503324e-2f;
-    p = p * f + 2.4022648e-1f;
-    p = p * f + 6.9314718e-1f;
-    p = p * f + 1.0f;
-    const uint32_t two_to_n = (std::bit_cast<uint32_t>(rounded) + 127u) << 23;
-    return p * std::bit_cast<float>(two_to_n);
-  };
-  float partial[kLanes] = {};
-  Eigen::Index i = 0;
-  for (; i + kLanes <= n; i += kLanes) {
-    for (int lane = 0; lane < kLanes; ++lane) {
-      const float e = exp2((values[i + lane] - shift) * kLog2e);
-      values[i + lane] = e;
-      partial[lane] += e;
-    }
-  }
-  float sum = 0;
-  for (; i < n; ++i) {
-    const float e = exp2((values[i] - shift) * kLog2e);
-    values[i] = e;
-    sum += e;
-  }
-  for (float lane_sum : partial) sum += lane_sum;
-  return sum;
+  const float t = std::bit_cast<float>(
+      std::min(std::bit_cast<uint32_t>(x * kLog2e), lowest));
+  const float rounded = t + kRound;
+  const float f = t - (rounded - kRound);
+  float p = 1.5353362e-4f;
+  p = p * f + 1.3398875e-3f;
+  p = p * f + 9.6184369e-3f;
+  p = p * f + 5.5503324e-2f;
+  p = p * f + 2.4022648e-1f;
+  p = p * f + 6.9314718e-1f;
+  p = p * f + 1.0f;
+  const uint32_t two_to_n = (std::bit_cast<uint32_t>(rounded) + 127u) << 23;
+  return p * std::bit_cast<float>(two_to_n);
 }
 
-// The working buffers of one thread's query tiles, sized for the largest.
+// The softmax step of one key tile for one panel of kPanel queries: `scores`
+// holds their k_rows columns (stride ld). Raises `max` to the tile's row
+// maxima, writes P = exp(S - max) to `packed` (the panel's block of the
+// packed lhs), returns the row sums of P in `sum` and zeroes the scores.
+void PanelSoftmax(float* scores, Eigen::Index ld, Eigen::Index k_rows,
+                  float* packed, PanelArray& max, PanelArray& sum) {
+  for (Eigen::Index k = 0; k < k_rows; ++k) {
+    max = max.max(Eigen::Map<const PanelArray>(scores + k * ld));
+  }
+  // Sums over blocks of kSumBlock keys, then over blocks: the rounding error
+  // grows with kSumBlock + k_rows / kSumBlock, not with k_rows.
+  constexpr Eigen::Index kSumBlock = 16;
+  float shift[kPanel], total[kPanel] = {};
+  for (int lane = 0; lane < kPanel; ++lane) shift[lane] = max[lane];
+  for (Eigen::Index k0 = 0; k0 < k_rows; k0 += kSumBlock) {
+    float block[kPanel] = {};
+    for (Eigen::Index k = k0; k < std::min(k0 + kSumBlock, k_rows); ++k) {
+      float* column = scores + k * ld;
+      for (int lane = 0; lane < kPanel; ++lane) {
+        const float e = ExpNonPositive(column[lane] - shift[lane]);
+        column[lane] = 0.0f;
+        packed[k * kPanel + lane] = e;
+        block[lane] += e;
+      }
+    }
+    for (int lane = 0; lane < kPanel; ++lane) total[lane] += block[lane];
+  }
+  for (int lane = 0; lane < kPanel; ++lane) sum[lane] = total[lane];
+}
+
+using ColMatrix = Eigen::MatrixXf;
+
+// The working buffers of one thread's query tiles, sized for the largest
+// (padded to whole panels). `scores` stays zero between uses.
 struct TileScratch {
   explicit TileScratch(const AttentionOptions& options)
-      : scores(options.query_tile, options.key_tile),
-        packed_queries(Eigen::Index{options.query_tile} * options.head_dim),
-        packed_probabilities(Eigen::Index{options.query_tile} *
-                             options.key_tile),
-        acc(options.query_tile, options.head_dim),
-        row_max(options.query_tile),
-        row_sum(options.query_tile) {}
+      : padded_tile(RoundUp(options.query_tile, kPanel)),
+        scores(ColMatrix::Zero(padded_tile, options.key_tile)),
+        packed_queries(padded_tile * options.head_dim),
+        packed_probabilities(padded_tile * options.key_tile),
+        acc(padded_tile, options.head_dim),
+        row_max(padded_tile),
+        row_sum(padded_tile),
+        tile_max(padded_tile),
+        tile_sum(padded_tile) {}
 
-  RowMatrix scores;
+  Eigen::Index padded_tile;
+  ColMatrix scores;
   Eigen::VectorXf packed_queries, packed_probabilities;
-  RowMatrix acc;
-  ArrayRows row_max, row_sum;
+  ColMatrix acc;
+  ArrayRows row_max, row_sum, tile_max, tile_sum;
 };
 
 // One (head, query tile) of the tiled path: the online softmax of the file
-// comment over the key tiles of `keys`, one query row at a time (row max,
-// then exp and sum in place while the row is in L1), then P V_j.
+// comment over the key tiles of `keys`, elementwise over the tile's queries.
 // Writes rows q0 .. q0 + q_rows of head `head` into `out_head` [q_rows, d].
 void TiledTile(const RowMatrix& qkv, const AttentionOptions& options, int head,
                const PackedKeyTiles& keys, Eigen::Index q0, Eigen::Index q_rows,
                TileScratch& scratch, Eigen::Ref<RowMatrix> out_head) {
   const int d = options.head_dim;
   const Eigen::Index tokens = qkv.rows();
-  const Eigen::Index ld = scratch.scores.cols();
+  const Eigen::Index ld = scratch.padded_tile;
+  const Eigen::Index padded = RoundUp(q_rows, kPanel);
   // The scale is folded into the packed Q: (Q s) K^T equals (Q K^T) s up to
   // rounding, and exactly so for DINO's power-of-two scale 0.125.
   float* packed_queries = scratch.packed_queries.data();
-  PackRhs()(
+  PackQueries()(
       packed_queries,
-      ColMajorMapper(HeadSlice(qkv, 0, head, d, q0, q_rows).data(), qkv.cols()),
+      RowMajorMapper(HeadSlice(qkv, 0, head, d, q0, q_rows).data(), qkv.cols()),
       d, q_rows);
   scratch.packed_queries.head(q_rows * d) *= options.scale;
-  auto acc = scratch.acc.topRows(q_rows);
+  auto acc = scratch.acc.topRows(padded);
   acc.setZero();
-  scratch.row_max.head(q_rows).setConstant(
-      -std::numeric_limits<float>::infinity());
-  scratch.row_sum.head(q_rows).setZero();
+  auto row_max = scratch.row_max.head(padded);
+  auto row_sum = scratch.row_sum.head(padded);
+  auto tile_max = scratch.tile_max.head(padded);
+  auto tile_sum = scratch.tile_sum.head(padded);
+  row_max.setConstant(-std::numeric_limits<float>::infinity());
+  row_sum.setZero();
+  float* scores = scratch.scores.data();
+  float* packed_probabilities = scratch.packed_probabilities.data();
   for (int64_t tile = 0; tile < keys.num_tiles(); ++tile) {
-    const Eigen::Index k0 = tile * options.key_tile;
-    const Eigen::Index k_rows =
-        std::min<Eigen::Index>(options.key_tile, tokens - k0);
-    float* scores = scratch.scores.data();
-    scratch.scores.topRows(q_rows).setZero();
-    Kernel()(ResultMapper(scores, ld), keys.keys() + tile * keys.stride(),
-             packed_queries, k_rows, d, q_rows, 1.0f);
-    for (Eigen::Index r = 0; r < q_rows; ++r) {
-      float* row = scores + r * ld;
-      const float old_max = scratch.row_max[r];
-      const float new_max = std::max(
-          old_max, Eigen::Map<const Eigen::ArrayXf>(row, k_rows).maxCoeff());
-      const float correction = std::exp(old_max - new_max);
-      scratch.row_sum[r] = scratch.row_sum[r] * correction +
-                           ExpShiftedInPlace(row, k_rows, new_max);
-      if (correction != 1.0f) acc.row(r) *= correction;
-      scratch.row_max[r] = new_max;
+    const Eigen::Index k_rows = std::min<Eigen::Index>(
+        options.key_tile, tokens - tile * options.key_tile);
+    Kernel()(ResultMapper(scores, ld), packed_queries,
+             keys.keys() + tile * keys.stride(), q_rows, d, k_rows, 1.0f);
+    for (Eigen::Index panel = 0; panel < padded; panel += kPanel) {
+      PanelArray max = row_max.segment<kPanel>(panel);
+      PanelArray sum;
+      PanelSoftmax(scores + panel, ld, k_rows,
+                   packed_probabilities + panel * k_rows, max, sum);
+      tile_max.segment<kPanel>(panel) = max;
+      tile_sum.segment<kPanel>(panel) = sum;
     }
-    PackRhs()(scratch.packed_probabilities.data(), ColMajorMapper(scores, ld),
-              k_rows, q_rows);
-    Kernel()(ResultMapper(acc.data(), d), keys.values() + tile * keys.stride(),
-             scratch.packed_probabilities.data(), d, k_rows, q_rows, 1.0f);
+    // Where the maximum grew, rescale what the earlier tiles summed.
+    const ArrayRows correction = (row_max - tile_max).exp();
+    row_sum = row_sum * correction + tile_sum;
+    acc.array().colwise() *= correction;
+    row_max = tile_max;
+    Kernel()(ResultMapper(acc.data(), ld), packed_probabilities,
+             keys.values() + tile * keys.stride(), padded, k_rows, d, 1.0f);
   }
-  out_head = acc.array().colwise() / scratch.row_sum.head(q_rows);
+  out_head = acc.topRows(q_rows).array().colwise() / row_sum.head(q_rows);
 }
 
 // One (head, query tile) with the full score rows kept: softmax over all

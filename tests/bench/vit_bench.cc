@@ -83,7 +83,7 @@ void BM_SelfAttention(benchmark::State& state) {
       benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_SelfAttention)
-    ->ArgsProduct({{64, 128, 256}, {256, 512}})
+    ->ArgsProduct({{96, 128, 192, 256}, {128, 256, 512}})
     ->ArgNames({"query_tile", "key_tile"})
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);

@@ -97,5 +97,62 @@ INSTANTIATE_TEST_SUITE_P(
                       Case{65, 1, 16, 128, 256,
                            3}));  // more threads than tiles
 
+// The tiled path (packed GEMMs, panel-padded query tiles, the vectorised
+// exp) against the full softmax of the attention-probabilities path, for
+// token counts that are no multiple of any tile and tiles below, at and
+// above the GEMM kernel's row panel (12, 24 or 48 queries). In head 0 key 1
+// scores 1000 * scale >= 125 for every query (q[0] = 1, k_1 = (1000, 0,
+// ...)) and every other key under ~2, so all other exponentials underflow
+// and the output is V_1. In head 1 keys 1 and T - 2 score up to ~+-50, the
+// others under ~2: rows with a flat softmax whose sums over a key tile must
+// not lose precision with the tile's length. Tolerance 4e-6 on outputs up to
+// ~1; 2e-5 for key tiles under 48, where each query row's sum and output are
+// rescaled once per key tile (as before the packed path).
+TEST(AttentionTilesTest, TiledEqualsFullSoftmaxForEveryTileShape) {
+  struct Shape {
+    int tokens, heads, d;
+  };
+  struct Tiles {
+    int query_tile, key_tile;
+  };
+  for (const Shape shape :
+       {Shape{7, 2, 8}, Shape{97, 2, 16}, Shape{613, 2, 64}}) {
+    RowMatrix qkv = RowMatrix::Random(shape.tokens, 3 * shape.heads * shape.d);
+    const int channels = shape.heads * shape.d;
+    qkv.col(0).setOnes();
+    qkv.block(1, channels, 1, shape.d).setZero();
+    qkv(1, channels) = 1000.0f;
+    qkv.block(1, channels + shape.d, 1, channels - shape.d) *= 40.0f;
+    qkv.block(shape.tokens - 2, channels + shape.d, 1, channels - shape.d) *=
+        40.0f;
+    AttentionOptions options;
+    options.num_heads = shape.heads;
+    options.head_dim = shape.d;
+    options.scale = 1.0f / std::sqrt(static_cast<float>(shape.d));
+    RowMatrix full(shape.tokens, channels);
+    std::vector<float> probs(static_cast<size_t>(shape.heads) * shape.tokens *
+                             shape.tokens);
+    SelfAttention(qkv, options, 0, shape.tokens, full, probs.data());
+    for (const Tiles tiles :
+         {Tiles{1, 1}, Tiles{5, 3}, Tiles{24, 7}, Tiles{13, 64}, Tiles{48, 100},
+          Tiles{100, 48}, Tiles{192, 256}, Tiles{256, 512}}) {
+      options.query_tile = tiles.query_tile;
+      options.key_tile = tiles.key_tile;
+      RowMatrix tiled(shape.tokens, channels);
+      SelfAttention(qkv, options, 0, shape.tokens, tiled, nullptr);
+      const double tolerance = tiles.key_tile >= 48 ? 4e-6 : 2e-5;
+      EXPECT_LT((tiled - full).cwiseAbs().maxCoeff(), tolerance)
+          << "tokens " << shape.tokens << " query_tile " << tiles.query_tile
+          << " key_tile " << tiles.key_tile;
+      const RowMatrix v1 = qkv.block(1, 2 * channels, 1, shape.d);
+      EXPECT_LT(
+          (tiled.leftCols(shape.d).rowwise() - v1.row(0)).cwiseAbs().maxCoeff(),
+          1e-6)
+          << "tokens " << shape.tokens << " query_tile " << tiles.query_tile
+          << " key_tile " << tiles.key_tile;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace transeg::nn
