@@ -37,17 +37,18 @@ ConstStridedBlock HeadSlice(const RowMatrix& qkv, int part, int head, int d,
 //   S [queries, keys] = Q_i [queries, d] * K_j^T [d, keys],
 //   O [queries, d] += P [queries, keys] * V_j [keys, d].
 // P and O run over the tile's queries padded to whole row panels of the
-// kernel (kPanel = GemmTraits::mr: 12 floats with SSE, 24 with AVX, 48 with
-// AVX-512), whose packed lhs layout is then panel by panel, key by key,
-// kPanel contiguous queries (gemm_pack_lhs, column-major, "pack 3
-// packets"). Padding rows compute finite values nobody reads. The kernel
-// accumulates (C += A B), so S must be zero before each product: the softmax
-// zeroes it as it reads it.
+// kernel (kPanel = GemmTraits::mr: 8 floats with SSE, 16 with AVX, 24 with
+// AVX2 and FMA, 48 with AVX-512), whose packed lhs layout is then panel by
+// panel, key by key, kPanel contiguous queries (gemm_pack_lhs, column-major,
+// "pack 3 packets" or "pack 2 packets"). Padding rows compute finite values
+// nobody reads. The kernel accumulates (C += A B), so S must be zero before
+// each product: the softmax zeroes it as it reads it.
 namespace gemm = Eigen::internal;
 using GemmTraits = gemm::gebp_traits<float, float>;
 constexpr int kPanel = GemmTraits::mr;
-static_assert(kPanel == 3 * GemmTraits::LhsProgress,
-              "the packed P layout assumes Eigen's 3-packet lhs panels");
+static_assert(kPanel == 3 * GemmTraits::LhsProgress ||
+                  kPanel == 2 * GemmTraits::LhsProgress,
+              "the packed P layout assumes Eigen's 2- or 3-packet lhs panels");
 using RowMajorMapper =
     gemm::const_blas_data_mapper<float, Eigen::Index, Eigen::RowMajor>;
 using ColMajorMapper =

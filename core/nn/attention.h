@@ -11,7 +11,8 @@
 //   l' = l * exp(m - m') + rowsum P,  O' = O * exp(m - m') + P V_j,
 // and at the end O / l = softmax(Q K^T * scale) V. Working memory is
 // O(T * d + tile^2) per thread; no [T, T] matrix exists. Only when the caller
-// asks for the attention probabilities is the full [heads, T, T] tensor built.
+// asks for the attention probabilities is the full [heads, T, T] tensor built
+// (that path keeps its rounding: Eigen products, softmax over whole rows).
 #ifndef TRANSEG_CORE_NN_ATTENTION_H_
 #define TRANSEG_CORE_NN_ATTENTION_H_
 
@@ -26,10 +27,14 @@ struct AttentionOptions {
   int head_dim = 64;
   // Multiplier of Q K^T (DINO: head_dim^-0.5 = 0.125).
   float scale = 0.125f;
-  // Queries per tile.
-  int query_tile = 256;
-  // Keys per tile (scores tile: query_tile x key_tile floats, 512 KB).
-  int key_tile = 512;
+  // Queries per tile. A multiple of 48 fills every row panel of the GEMM
+  // kernel (8, 16, 24 or 48 rows with SSE, AVX, AVX2 + FMA or AVX-512);
+  // other sizes are padded up to whole panels.
+  int query_tile = 96;
+  // Keys per tile. Per thread the tiled path holds the scores and the packed
+  // probabilities of one tile (2 x query_tile x key_tile floats, 192 KB) and
+  // one head's packed K and V (2 x T x head_dim floats).
+  int key_tile = 256;
   // Threads over (head, query tile) work items.
   int num_threads = 1;
 };

@@ -100,7 +100,7 @@ INSTANTIATE_TEST_SUITE_P(
 // The tiled path (packed GEMMs, panel-padded query tiles, the vectorised
 // exp) against the full softmax of the attention-probabilities path, for
 // token counts that are no multiple of any tile and tiles below, at and
-// above the GEMM kernel's row panel (12, 24 or 48 queries). In head 0 key 1
+// above the GEMM kernel's row panel (8 to 48 queries). In head 0 key 1
 // scores 1000 * scale >= 125 for every query (q[0] = 1, k_1 = (1000, 0,
 // ...)) and every other key under ~2, so all other exponentials underflow
 // and the output is V_1. In head 1 keys 1 and T - 2 score up to ~+-50, the
