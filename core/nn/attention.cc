@@ -2,12 +2,12 @@
 #include "core/nn/attention.h"
 
 #include <algorithm>
-#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <limits>
 #include <utility>
 
+#include "core/nn/exp_non_positive.h"
 #include "core/nn/parallel.h"
 
 namespace transeg::nn {
@@ -117,38 +117,11 @@ class PackedKeyTiles {
 
 using PanelArray = Eigen::Array<float, kPanel, 1>;
 
-// exp(x) for x <= 0, as 2^t with t = x log2(e) clamped to >= -125, split
-// into an integer n (applied through the exponent bits) and f in [-1/2, 1/2]
-// (a degree-6 minimax polynomial, relative error 2e-9). The result is within
-// (|t| + 2) * 2^-24 relative of exp(x); below exp(-86.6) it is 2^-125
-// instead (absolute error < 3e-38 against a row sum >= 1). Plain C++ that
-// the compiler vectorises over a panel: the clamp is an integer min on the
-// bit pattern, which orders negative floats as their values, since a float
-// compare does not vectorise under -ftrapping-math.
-inline float ExpNonPositive(float x) {
-  constexpr float kLog2e = 1.44269504088896341f;
-  // Adding 1.5 * 2^23 rounds to an integer, held in the low mantissa bits.
-  constexpr float kRound = 12582912.0f;
-  const uint32_t lowest = std::bit_cast<uint32_t>(-125.0f);
-  const float t = std::bit_cast<float>(
-      std::min(std::bit_cast<uint32_t>(x * kLog2e), lowest));
-  const float rounded = t + kRound;
-  const float f = t - (rounded - kRound);
-  float p = 1.5353362e-4f;
-  p = p * f + 1.3398875e-3f;
-  p = p * f + 9.6184369e-3f;
-  p = p * f + 5.5503324e-2f;
-  p = p * f + 2.4022648e-1f;
-  p = p * f + 6.9314718e-1f;
-  p = p * f + 1.0f;
-  const uint32_t two_to_n = (std::bit_cast<uint32_t>(rounded) + 127u) << 23;
-  return p * std::bit_cast<float>(two_to_n);
-}
-
 // The softmax step of one key tile for one panel of kPanel queries: `scores`
 // holds their k_rows columns (stride ld). Raises `max` to the tile's row
 // maxima, writes P = exp(S - max) to `packed` (the panel's block of the
 // packed lhs), returns the row sums of P in `sum` and zeroes the scores.
+// The loops over a panel's lanes are what the compiler vectorises.
 void PanelSoftmax(float* scores, Eigen::Index ld, Eigen::Index k_rows,
                   float* packed, PanelArray& max, PanelArray& sum) {
   for (Eigen::Index k = 0; k < k_rows; ++k) {

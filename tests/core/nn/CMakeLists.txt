@@ -3,3 +3,4 @@ transeg_cc_test(NAME nn_layer_norm_test SRCS layer_norm_test.cc DEPS transeg_cor
 transeg_cc_test(NAME nn_gelu_test SRCS gelu_test.cc DEPS transeg_core_nn)
 transeg_cc_test(NAME nn_attention_test SRCS attention_test.cc DEPS transeg_core_nn)
 transeg_cc_test(NAME nn_resize_test SRCS resize_test.cc DEPS transeg_core_nn transeg_core_io)
+transeg_cc_test(NAME nn_exp_non_positive_test SRCS exp_non_positive_test.cc DEPS transeg_core_nn)
