@@ -35,7 +35,9 @@ struct AttentionOptions {
   // probabilities of one tile (2 x query_tile x key_tile floats, 192 KB) and
   // one head's packed K and V (2 x T x head_dim floats).
   int key_tile = 256;
-  // Threads over (head, query tile) work items.
+  // Threads: the tiled path splits each head's key-tile packing and then its
+  // query tiles over them, the probabilities path its (head, query tile)
+  // pairs.
   int num_threads = 1;
 };
 
