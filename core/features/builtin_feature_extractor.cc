@@ -1,7 +1,8 @@
 // File: core/features/builtin_feature_extractor.cc
 //
 // Per patch of p x p pixels (CIE Lab from OpenCV's float conversion, L in
-// [0,100], a and b in about [-100,100], scaled by 1/50 to about [-2, 2]):
+// [0,100], a and b in about [-100,100], scaled by 1/50 to about [-2, 2],
+// then L by lightness_weight):
 //   mean Lab of the patch                       (3)
 //   mean Lab of the 3x3 and 7x7 patch neighbourhoods (3 + 3; borders
 //     reflected, so no position enters)
@@ -62,8 +63,8 @@ BuiltinFeatureExtractor::Create(const BuiltinFeatureOptions& options) {
                      " must be at least 2"));
   }
   for (float w :
-       {options.colour_weight, options.context_weight, options.spread_weight,
-        options.orientation_weight, options.bias}) {
+       {options.colour_weight, options.lightness_weight, options.context_weight,
+        options.spread_weight, options.orientation_weight, options.bias}) {
     if (!(w >= 0.0f)) {
       return absl::InvalidArgumentError(
           "builtin features: weights must be non-negative");
@@ -94,7 +95,10 @@ absl::StatusOr<FeatureMap> BuiltinFeatureExtractor::Extract(
     cropped.convertTo(bgr_f, CV_32FC3, 1.0 / 255.0);
     cv::Mat& lab = scratch.lab;
     cv::cvtColor(bgr_f, lab, cv::COLOR_BGR2Lab);
-    lab *= kLabScale;
+    cv::multiply(
+        lab,
+        cv::Scalar(kLabScale * options_.lightness_weight, kLabScale, kLabScale),
+        lab);
 
     // Colour mean and spread: E[x] and sqrt(E[x^2] - E[x]^2) per block.
     const cv::Mat mean = BlockMean(lab, grid_h, grid_w);

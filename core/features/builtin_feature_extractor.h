@@ -21,6 +21,16 @@ struct BuiltinFeatureOptions {
   int patch_size = 8;
   // Weight of the patch's own mean Lab colour.
   float colour_weight = 1.0f;
+  // Scale of the L channel against a and b before every group is computed
+  // (1 = Lab as is). Shading and shadows change lightness far more than
+  // chromaticity: a car that drives into a shadow keeps most of its hue
+  // and loses half its L. At 0.5, DAVIS J&F (1 keyframe) rose on car-shadow
+  // (+0.027) and cows (+0.008), RUGD creek mIoU on every row (+0.004 to
+  // +0.009), with DINO's propagation and the flow-guided one alike; the
+  // synthetic world, whose classes differ in lightness under flat light,
+  // lost 0.001-0.022 (docs/benchmarks.md "Issue 19: lightness and the
+  // fused context").
+  float lightness_weight = 0.5f;
   // Weight of the mean Lab colour of the 3x3 and 7x7 patch neighbourhoods
   // (context, as a ViT's receptive field; each of the two gets this weight).
   float context_weight = 0.6f;

@@ -82,7 +82,63 @@ absl::Status ValidateFlowGuidedOptions(const FlowGuidedOptions& options) {
     return absl::InvalidArgumentError(absl::StrCat(
         "flow consistency sigma ", options.consistency_sigma, " must be >= 0"));
   }
+  if (!(options.fused_context_share >= 0.0f &&
+        options.fused_context_share <= 1.0f)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("fused context share ", options.fused_context_share,
+                     " must be in [0, 1] (0 = off)"));
+  }
   return absl::OkStatus();
+}
+
+absl::StatusOr<nn::RowMatrix> FusedContextLabels(const nn::RowMatrix& fine_soft,
+                                                 cv::Size fine,
+                                                 const nn::RowMatrix& dino_soft,
+                                                 int grid_h, int grid_w,
+                                                 int patch_size, int stride,
+                                                 float share) {
+  const Eigen::Index patches = static_cast<Eigen::Index>(grid_h) * grid_w;
+  if (grid_h < 1 || grid_w < 1 || patch_size < 1 || stride < 1 ||
+      fine_soft.rows() != static_cast<Eigen::Index>(fine.area()) ||
+      dino_soft.rows() != patches || fine_soft.cols() != dino_soft.cols()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "fused context: fine map [", fine_soft.rows(), ", ", fine_soft.cols(),
+        "] on ", fine.width, "x", fine.height, " cells and DINO's [",
+        dino_soft.rows(), ", ", dino_soft.cols(), "] on ", grid_w, "x", grid_h,
+        " patches disagree"));
+  }
+  if (!(share > 0.0f && share <= 1.0f)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("fused context: share ", share, " must be in (0, 1]"));
+  }
+  auto patch_of = [&](int cell, int size) {
+    const int p = static_cast<int>(
+        std::floor((cell + 0.5) * stride / static_cast<double>(patch_size)));
+    return std::clamp(p, 0, size - 1);
+  };
+  nn::RowMatrix mean = nn::RowMatrix::Zero(patches, fine_soft.cols());
+  Eigen::VectorXf cells = Eigen::VectorXf::Zero(patches);
+  for (int y = 0; y < fine.height; ++y) {
+    const Eigen::Index row =
+        static_cast<Eigen::Index>(patch_of(y, grid_h)) * grid_w;
+    for (int x = 0; x < fine.width; ++x) {
+      const Eigen::Index p = row + patch_of(x, grid_w);
+      mean.row(p) +=
+          fine_soft.row(static_cast<Eigen::Index>(y) * fine.width + x);
+      cells[p] += 1.0f;
+    }
+  }
+  nn::RowMatrix out = dino_soft;
+  for (Eigen::Index p = 0; p < patches; ++p) {
+    if (cells[p] == 0.0f) continue;
+    Eigen::Index best = 0;
+    const float top = mean.row(p).maxCoeff(&best) / cells[p];
+    if (top >= share) {
+      out.row(p).setZero();
+      out(p, best) = 1.0f;
+    }
+  }
+  return out;
 }
 
 cv::Size FineGridSize(int grid_h, int grid_w, int patch_size, int stride) {

@@ -116,11 +116,22 @@ struct FlowGuidedOptions {
   // DIS takes an output of the right size as its initial flow) instead of
   // from zero. false = each frame's flow from zero.
   bool warm_start_flow = false;
+  // Step 6 (the fused context): the frame's entry in DINO's FIFO, which
+  // the next frames vote from, takes the fused labels where they are
+  // decided: each patch whose mean of S_t over its fine cells has a largest
+  // share >= fused_context_share gets that class one-hot; the others keep
+  // DINO's own soft labels. Without it the FIFO holds DINO's labels alone,
+  // and what the flow kept (a car's side as it drives into a shadow and
+  // stops looking like the sunlit car) is voted away again by the frames
+  // that lost it. One-hot, not S_t itself: feeding the soft fused map back
+  // blurred the labels a little more every frame. 0 = off (DINO's FIFO as
+  // is); otherwise in (0, 1].
+  float fused_context_share = 0.75f;
 };
 
 // Errors: INVALID_ARGUMENT naming the field for stride < 1, flow_weight
-// outside [0, 1], guide_radius < 0, guide_eps <= 0 or consistency_sigma
-// < 0.
+// outside [0, 1], guide_radius < 0, guide_eps <= 0, consistency_sigma
+// < 0 or fused_context_share outside [0, 1].
 absl::Status ValidateFlowGuidedOptions(const FlowGuidedOptions& options);
 
 // The fine grid of a feature image of grid_h x grid_w patches of
@@ -145,6 +156,22 @@ cv::Mat FlowConsistencyWeight(const cv::Mat& flow, const cv::Mat& back, float a,
 cv::Mat ConfidenceFusionWeight(const cv::Mat& weight,
                                const std::vector<cv::Mat>& voted,
                                const std::vector<cv::Mat>& warped);
+
+// Step 6: the FIFO entry of a frame on the grid_h x grid_w patch grid of
+// `patch_size` px, from its fine map `fine_soft` [fine.area(), C] (Step's
+// S_t, on a fine grid of `stride` px) and DINO's soft labels `dino_soft`
+// [grid_h * grid_w, C]: fine cell (x, y) belongs to patch
+// (floor((x + 0.5) stride / patch_size), likewise y), clamped to the grid;
+// a patch whose cells' mean has a largest share >= `share` gets that class
+// one-hot (the first maximum), the others their row of dino_soft.
+// Errors: INVALID_ARGUMENT when the shapes disagree or share is outside
+// (0, 1].
+absl::StatusOr<nn::RowMatrix> FusedContextLabels(const nn::RowMatrix& fine_soft,
+                                                 cv::Size fine,
+                                                 const nn::RowMatrix& dino_soft,
+                                                 int grid_h, int grid_w,
+                                                 int patch_size, int stride,
+                                                 float share);
 
 class FlowGuidedPass {
  public:

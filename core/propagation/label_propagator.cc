@@ -141,6 +141,26 @@ absl::StatusOr<nn::RowMatrix> LabelPropagator::PushSoft(
   return soft;
 }
 
+const nn::RowMatrix* LabelPropagator::newest_context_labels() const {
+  return fifo_.empty() ? nullptr : &fifo_.back().soft;
+}
+
+absl::Status LabelPropagator::SetNewestContextLabels(nn::RowMatrix soft) {
+  if (fifo_.empty()) {
+    return absl::FailedPreconditionError(
+        "propagation: no FIFO entry to relabel (nothing pushed, or "
+        "n_last_frames 0)");
+  }
+  nn::RowMatrix& entry = fifo_.back().soft;
+  if (soft.rows() != entry.rows() || soft.cols() != entry.cols()) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "propagation: context labels [", soft.rows(), ", ", soft.cols(),
+        "] differ from the entry's [", entry.rows(), ", ", entry.cols(), "]"));
+  }
+  entry = std::move(soft);
+  return absl::OkStatus();
+}
+
 absl::StatusOr<PropagatedFrame> LabelPropagator::Push(
     const features::FeatureMap& features, cv::Size output_size) {
   PropagatedFrame frame;

@@ -82,6 +82,17 @@ class LabelPropagator {
       const features::FeatureMap& features,
       const ContextFrame* keyframe = nullptr);
 
+  // The soft labels of the FIFO's newest entry (the last pushed frame's, on
+  // the grid), or nullptr when the FIFO is empty (n_last_frames 0, or no
+  // frame pushed since the keyframe).
+  const nn::RowMatrix* newest_context_labels() const;
+
+  // Replaces them: the frames pushed next vote from `soft` [grid cells, C]
+  // for that entry (the flow method's fused context, FusedContextLabels).
+  // Errors: FAILED_PRECONDITION when the FIFO is empty; INVALID_ARGUMENT
+  // when the shape differs from the entry's.
+  absl::Status SetNewestContextLabels(nn::RowMatrix soft);
+
   // Reference 0's context entry (L2-normalised features, one-hot labels on
   // the grid). Precondition: a keyframe is set.
   const ContextFrame& keyframe_context() const { return references_[0]; }

@@ -324,6 +324,17 @@ absl::StatusOr<PropagateSequenceSummary> PropagateSequence(
       if (flow_guided && soft.ok()) {
         soft = flow_pass->Step(loaded.guide, *soft, loaded.features.grid_h,
                                loaded.features.grid_w);
+        const nn::RowMatrix* context = propagator->newest_context_labels();
+        if (soft.ok() && options.flow.fused_context_share > 0.0f &&
+            context != nullptr) {
+          absl::StatusOr<nn::RowMatrix> fused = FusedContextLabels(
+              *soft, flow_pass->fine_size(), *context, loaded.features.grid_h,
+              loaded.features.grid_w, loaded.features.patch_size,
+              options.flow.stride, options.flow.fused_context_share);
+          if (!fused.ok()) return AtFrame(frames, t, fused.status());
+          TRANSEG_RETURN_IF_ERROR(
+              propagator->SetNewestContextLabels(std::move(*fused)));
+        }
       }
       if (!soft.ok()) return AtFrame(frames, t, soft.status());
       frame.soft = std::move(*soft);

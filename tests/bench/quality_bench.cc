@@ -25,8 +25,9 @@
 //   build/tests/bench/quality_bench [--clips=davis,rugd,synthetic]
 //     [--method_k=1,3,5] [--strategy_k=3,5,10] (empty lists skip a table)
 //     [--flow=weight=0.5,stride=4,radius=0,eps=1e-3,sigma=0,confidence=0,
-//     track=0,warm=0] (the flow-guided options, FlowGuidedOptions, over
-//     their defaults)
+//     track=0,warm=0,context=0.75] (the flow-guided options,
+//     FlowGuidedOptions, over their defaults)
+//     [--lightness=0.5] (BuiltinFeatureOptions::lightness_weight)
 //     [--flow_only] (skip the copy, flow-alone and DINO columns: -1)
 //
 // Cost (--cost=N): a synthetic 854 x 480 sequence of N frames (difficulty
@@ -375,7 +376,7 @@ int RunCost(int n, propagation::PropagationMethod method) {
 }
 
 // Flow-guided options from "name=value,..." over the defaults (names:
-// stride, weight, radius, eps, sigma, confidence, track, warm), for
+// stride, weight, radius, eps, sigma, confidence, track, warm, context), for
 // measuring variants.
 absl::StatusOr<propagation::FlowGuidedOptions> ParseFlowOptions(
     absl::string_view text) {
@@ -399,6 +400,8 @@ absl::StatusOr<propagation::FlowGuidedOptions> ParseFlowOptions(
       o.consistency_sigma = static_cast<float>(v);
     } else if (kv[0] == "confidence") {
       o.confidence_fusion = v != 0.0;
+    } else if (kv[0] == "context") {
+      o.fused_context_share = static_cast<float>(v);
     } else if (kv[0] == "track") {
       o.track_keyframe = v != 0.0;
     } else if (kv[0] == "warm") {
@@ -414,9 +417,10 @@ absl::StatusOr<propagation::FlowGuidedOptions> ParseFlowOptions(
 
 int Run(const std::vector<std::string>& kinds,
         const std::vector<int>& method_ks, const std::vector<int>& strategy_ks,
-        const propagation::FlowGuidedOptions& flow, bool flow_only) {
+        const propagation::FlowGuidedOptions& flow, bool flow_only,
+        const features::BuiltinFeatureOptions& builtin_options) {
   absl::StatusOr<std::unique_ptr<features::BuiltinFeatureExtractor>> builtin =
-      features::BuiltinFeatureExtractor::Create({});
+      features::BuiltinFeatureExtractor::Create(builtin_options);
   if (!builtin.ok()) return 1;
   std::vector<std::function<absl::StatusOr<Clip>()>> loaders;
   for (const std::string& kind : kinds) {
@@ -578,6 +582,7 @@ int main(int argc, char** argv) {
       transeg::propagation::PropagationMethod::kFlowGuided;
   transeg::propagation::FlowGuidedOptions flow;
   bool flow_only = false;
+  transeg::features::BuiltinFeatureOptions builtin_options;
   for (int i = 1; i < argc; ++i) {
     const absl::string_view arg = argv[i];
     if (arg.rfind("--method_k=", 0) == 0) method_ks = ints(arg.substr(11));
@@ -601,6 +606,10 @@ int main(int argc, char** argv) {
       flow = *parsed;
     }
     if (arg == "--flow_only") flow_only = true;
+    if (arg.rfind("--lightness=", 0) == 0) {
+      builtin_options.lightness_weight =
+          static_cast<float>(std::atof(argv[i] + 12));
+    }
     if (arg.rfind("--clips=", 0) == 0) {
       kinds.clear();
       for (absl::string_view part : absl::StrSplit(
@@ -610,5 +619,6 @@ int main(int argc, char** argv) {
     }
   }
   if (cost_frames > 0) return transeg::RunCost(cost_frames, method);
-  return transeg::Run(kinds, method_ks, strategy_ks, flow, flow_only);
+  return transeg::Run(kinds, method_ks, strategy_ks, flow, flow_only,
+                      builtin_options);
 }

@@ -106,6 +106,12 @@ class DenseDinoLoop {
     return queue_.back();
   }
 
+  // Replaces the newest queued frame's soft labels (LabelPropagator::
+  // SetNewestContextLabels). Precondition: a frame was stepped.
+  void RelabelNewest(nn::RowMatrix soft) {
+    queue_.back().soft = std::move(soft);
+  }
+
  private:
   const std::vector<const ContextFrame*> references_;
   const int grid_h_;

@@ -302,12 +302,71 @@ TEST(FlowGuidedPassTest, DecodeIsTheNormalisedArgmax) {
   for (int x = 0; x < 8; ++x) EXPECT_EQ(labels.at<uint8_t>(0, x), expected[x]);
 }
 
+TEST(FlowGuidedPassTest, FusedContextIsOneHotWhereDecided) {
+  // 2 x 3 patches of 8 px on a 4 px fine grid (2 x 2 cells per patch), 2
+  // classes. Patch 0: all cells 0.9 class 1 -> one-hot class 1. Patch 1:
+  // cells 0.7 / 0.8 / 0.8 / 0.7 class 0 (mean 0.75, the share itself) ->
+  // one-hot class 0. Patch 2: 0.6 class 1 (below the share) -> DINO's row.
+  // Patches 3-5: ties (0.5 / 0.5, below) -> DINO's rows.
+  const cv::Size fine(6, 4);
+  nn::RowMatrix fine_soft = nn::RowMatrix::Constant(fine.area(), 2, 0.5f);
+  auto set = [&](int px, int py, std::vector<float> class0) {
+    for (int i = 0; i < 4; ++i) {
+      const int cell = (2 * py + i / 2) * fine.width + 2 * px + i % 2;
+      fine_soft(cell, 0) = class0[i];
+      fine_soft(cell, 1) = 1.0f - class0[i];
+    }
+  };
+  set(0, 0, {0.1f, 0.1f, 0.1f, 0.1f});
+  set(1, 0, {0.7f, 0.8f, 0.8f, 0.7f});
+  set(2, 0, {0.4f, 0.4f, 0.4f, 0.4f});
+  nn::RowMatrix dino(6, 2);
+  dino << 0.2f, 0.3f, 0.9f, 0.05f, 0.1f, 0.4f, 0.3f, 0.3f, 0.5f, 0.2f, 0.0f,
+      0.6f;
+  auto out = FusedContextLabels(fine_soft, fine, dino, 2, 3, 8, 4, 0.75f);
+  ASSERT_TRUE(out.ok()) << out.status();
+  nn::RowMatrix expected = dino;
+  expected.row(0) << 0.0f, 1.0f;
+  expected.row(1) << 1.0f, 0.0f;
+  EXPECT_EQ((*out - expected).cwiseAbs().maxCoeff(), 0.0f) << *out;
+  // Patch 14 on a 4 px grid: cells straddle patches; cell x belongs to
+  // floor((x + 0.5) * 4 / 14). 1 x 2 patches -> ceil(28 / 4) = 7 cells:
+  // cells 0-2 to patch 0, 3-6 (3.5 * 4 / 14 = 1) to patch 1.
+  const cv::Size fine14(7, 4);
+  nn::RowMatrix soft14(fine14.area(), 2);
+  for (int y = 0; y < 4; ++y) {
+    for (int x = 0; x < 7; ++x) {
+      soft14.row(y * 7 + x) << (x < 3 ? 1.0f : 0.0f), (x < 3 ? 0.0f : 1.0f);
+    }
+  }
+  nn::RowMatrix dino14 = nn::RowMatrix::Constant(2, 2, 0.5f);
+  auto out14 = FusedContextLabels(soft14, fine14, dino14, 1, 2, 14, 4, 1.0f);
+  ASSERT_TRUE(out14.ok()) << out14.status();
+  nn::RowMatrix expected14(2, 2);
+  expected14 << 1.0f, 0.0f, 0.0f, 1.0f;
+  EXPECT_EQ((*out14 - expected14).cwiseAbs().maxCoeff(), 0.0f) << *out14;
+  EXPECT_FALSE(
+      FusedContextLabels(fine_soft, fine, dino, 2, 2, 8, 4, 0.75f).ok());
+  EXPECT_FALSE(
+      FusedContextLabels(fine_soft, cv::Size(5, 4), dino, 2, 3, 8, 4, 0.75f)
+          .ok());
+  EXPECT_FALSE(
+      FusedContextLabels(fine_soft, fine, dino, 2, 3, 8, 4, 0.0f).ok());
+}
+
 TEST(FlowGuidedPassTest, Errors) {
   EXPECT_FALSE(FlowGuidedPass::Create({.stride = 0}, 2).ok());
   EXPECT_FALSE(FlowGuidedPass::Create({.flow_weight = 1.5f}, 2).ok());
   EXPECT_FALSE(FlowGuidedPass::Create({.guide_radius = -1}, 2).ok());
   EXPECT_FALSE(FlowGuidedPass::Create({.guide_eps = 0.0f}, 2).ok());
   EXPECT_FALSE(FlowGuidedPass::Create({.consistency_sigma = -1.0f}, 2).ok());
+  const absl::Status share =
+      FlowGuidedPass::Create({.fused_context_share = 1.5f}, 2).status();
+  EXPECT_EQ(share.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(share.message().find("fused context share"),
+            absl::string_view::npos)
+      << share;
+  EXPECT_TRUE(FlowGuidedPass::Create({.fused_context_share = 0.0f}, 2).ok());
   EXPECT_FALSE(FlowGuidedPass::Create({}, 0).ok());
   auto pass = FlowGuidedPass::Create({}, 2);
   ASSERT_TRUE(pass.ok());

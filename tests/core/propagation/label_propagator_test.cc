@@ -171,6 +171,59 @@ TEST(LabelPropagatorTest, ReplacedKeyframeIsThisFramesContextOnly) {
               HasSubstr("replacement keyframe"));
 }
 
+TEST(LabelPropagatorTest, RelabelledContextEntryIsWhatLaterFramesVoteFrom) {
+  // Keyframe (seq[0]) all class 1; the next frame's FIFO entry relabelled
+  // to class 2 everywhere. With the keyframe's weight out of reach (its
+  // labels are all class 1 either way) the frame after votes class 2 from
+  // that entry only where it beats the keyframe, so it differs from a
+  // plain run, and equals the dense DINO loop whose FIFO holds the same
+  // relabelled entry.
+  const int h = 6, w = 7, dim = 4;
+  const std::vector<features::FeatureMap> seq = DriftingSequence(4, h, w, dim);
+  const cv::Mat labels(h, w, CV_8UC1, cv::Scalar(1));
+  PropagationOptions options;
+  options.n_last_frames = 2;
+  options.neighborhood = 3;
+  auto plain = LabelPropagator::Create(options, {1, 2});
+  auto relabelled = LabelPropagator::Create(options, {1, 2});
+  ASSERT_TRUE(plain.ok() && relabelled.ok());
+  for (auto* prop : {&*plain, &*relabelled}) {
+    ASSERT_TRUE((*prop)->SetKeyframe(seq[0], labels).ok());
+  }
+  EXPECT_EQ((*relabelled)->newest_context_labels(), nullptr);
+  EXPECT_EQ((*relabelled)
+                ->SetNewestContextLabels(nn::RowMatrix::Zero(h * w, 2))
+                .code(),
+            absl::StatusCode::kFailedPrecondition);
+  ASSERT_TRUE((*plain)->PushSoft(seq[1]).ok());
+  auto first = (*relabelled)->PushSoft(seq[1]);
+  ASSERT_TRUE(first.ok());
+  ASSERT_NE((*relabelled)->newest_context_labels(), nullptr);
+  EXPECT_EQ(
+      (*(*relabelled)->newest_context_labels() - *first).cwiseAbs().maxCoeff(),
+      0.0f);
+  nn::RowMatrix class2 = nn::RowMatrix::Zero(h * w, 2);
+  class2.col(1).setOnes();
+  EXPECT_THAT((*relabelled)
+                  ->SetNewestContextLabels(nn::RowMatrix::Zero(h * w, 3))
+                  .message(),
+              HasSubstr("differ from the entry"));
+  ASSERT_TRUE((*relabelled)->SetNewestContextLabels(class2).ok());
+  auto a = (*plain)->PushSoft(seq[2]);
+  auto b = (*relabelled)->PushSoft(seq[2]);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ(a->col(1).maxCoeff(), 0.0f);
+  EXPECT_GT(b->col(1).maxCoeff(), 0.0f);
+  ContextFrame key;
+  key.features = L2NormalizeRows(seq[0].patches);
+  key.soft = OneHot(labels, {1, 2});
+  testing::DenseDinoLoop dino({&key}, h, w, options);
+  dino.Step(L2NormalizeRows(seq[1].patches));
+  dino.RelabelNewest(class2);
+  const ContextFrame& expected = dino.Step(L2NormalizeRows(seq[2].patches));
+  EXPECT_LT((*b - expected.soft).cwiseAbs().maxCoeff(), 1e-5f);
+}
+
 TEST(LabelPropagatorTest, Errors) {
   std::mt19937 rng(1);
   EXPECT_FALSE(LabelPropagator::Create({}, {}).ok());
