@@ -116,17 +116,22 @@ struct FlowGuidedOptions {
   // DIS takes an output of the right size as its initial flow) instead of
   // from zero. false = each frame's flow from zero.
   bool warm_start_flow = false;
-  // Step 6 (the fused context): the frame's entry in DINO's FIFO, which
-  // the next frames vote from, takes the fused labels where they are
-  // decided: each patch whose mean of S_t over its fine cells has a largest
-  // share >= fused_context_share gets that class one-hot; the others keep
-  // DINO's own soft labels. Without it the FIFO holds DINO's labels alone,
-  // and what the flow kept (a car's side as it drives into a shadow and
-  // stops looking like the sunlit car) is voted away again by the frames
-  // that lost it. One-hot, not S_t itself: feeding the soft fused map back
-  // blurred the labels a little more every frame. 0 = off (DINO's FIFO as
-  // is); otherwise in (0, 1].
-  float fused_context_share = 0.75f;
+  // Step 6 (the fused context, off by default): the frame's entry in
+  // DINO's FIFO, which the next frames vote from, takes the fused labels
+  // where they are decided: each patch whose mean of S_t over its fine
+  // cells has a largest share >= fused_context_share gets that class
+  // one-hot; the others keep DINO's own soft labels. Without it the FIFO
+  // holds DINO's labels alone, and what the flow kept (a car's side as it
+  // drives into a shadow and stops looking like the sunlit car) is voted
+  // away again by the frames that lost it. One-hot, not S_t itself: feeding
+  // the soft fused map back blurred the labels a little more every frame.
+  // Measured (docs/benchmarks.md "Issue 19: lightness and the fused
+  // context"): at 0.75, DAVIS car-shadow from 1 keyframe +0.05-0.07 J&F,
+  // but the synthetic seeds from 1 keyframe -0.04 to -0.10 mIoU (wrong
+  // flow made permanent) and RUGD level; at 0.85 the synthetic loss is
+  // gone and so is most of the gain. 0 = off (DINO's FIFO as is);
+  // otherwise in (0, 1].
+  float fused_context_share = 0.0f;
 };
 
 // Errors: INVALID_ARGUMENT naming the field for stride < 1, flow_weight

@@ -11,6 +11,7 @@
 #include "core/data/ontology.h"
 #include "core/data/synthetic.h"
 #include "core/features/builtin_feature_extractor.h"
+#include "core/propagation/flow_guided_pass.h"
 #include "core/propagation/label_propagator.h"
 #include "core/vit/preprocess.h"
 #include "gmock/gmock.h"
@@ -173,6 +174,70 @@ TEST_F(PropagateSequenceTest, BidirectionalMatchesTheTwoPassesByHand) {
     EXPECT_EQ(cv::countNonZero(sink.frames[3].labels != expected), 0);
     EXPECT_EQ(sink.frames[3].confidence, MeanMaxProbability(fused));
   }
+}
+
+// The flow method's fused context (FlowGuidedOptions::fused_context_share)
+// by hand: keyframe 2, forward; after each frame's Step, the FIFO entry
+// DINO's propagator just pushed is relabelled with FusedContextLabels, so
+// frame 4's vote reads frame 3's fused labels. Without the fused context
+// the labels differ (the option is not a no-op here).
+TEST_F(PropagateSequenceTest, FusedContextMatchesTheStepsByHand) {
+  options_.method = PropagationMethod::kFlowGuided;
+  options_.flow.fused_context_share = 0.6f;
+  RecordingSink sink;
+  auto summary = Run(Keyframes({2}), sink);
+  ASSERT_TRUE(summary.ok()) << summary.status();
+  ASSERT_EQ(sink.frames.size(), 8u);
+
+  auto propagator =
+      LabelPropagator::Create(options_.propagation, summary->class_ids);
+  auto pass = FlowGuidedPass::Create(
+      options_.flow, static_cast<int>(summary->class_ids.size()));
+  ASSERT_TRUE(propagator.ok() && pass.ok());
+  const features::FeatureMap key = Features(2);
+  const cv::Size fine = FineGridSize(key.grid_h, key.grid_w, key.patch_size,
+                                     options_.flow.stride);
+  auto guide = [&](int t) {
+    cv::Mat bgr = *frames_->Read(t), resized;
+    cv::resize(bgr, resized,
+               vit::DavisResizeTarget(bgr.rows, bgr.cols, options_.short_side),
+               0, 0, cv::INTER_LINEAR);
+    return FineGuide(resized, fine);
+  };
+  ASSERT_TRUE((*propagator)->SetKeyframe(key, labels_[2]).ok());
+  ASSERT_TRUE(
+      (*pass)
+          ->Start(guide(2), OneHot(ResizeLabelsNearest(labels_[2], fine),
+                                   summary->class_ids))
+          .ok());
+  for (int t = 3; t <= 4; ++t) {
+    const features::FeatureMap f = Features(t);
+    auto vote = (*propagator)->PushSoft(f);
+    ASSERT_TRUE(vote.ok()) << vote.status();
+    auto step = (*pass)->Step(guide(t), *vote, f.grid_h, f.grid_w);
+    ASSERT_TRUE(step.ok()) << step.status();
+    if (t == 4) {
+      const cv::Mat expected =
+          DecodeFineLabels(*step, fine, summary->class_ids, labels_[4].size());
+      EXPECT_EQ(cv::countNonZero(sink.frames[4].labels != expected), 0);
+      EXPECT_EQ(sink.frames[4].confidence, MeanMaxProbability(*step));
+    }
+    auto context = FusedContextLabels(
+        *step, fine, *(*propagator)->newest_context_labels(), f.grid_h,
+        f.grid_w, f.patch_size, options_.flow.stride,
+        options_.flow.fused_context_share);
+    ASSERT_TRUE(context.ok()) << context.status();
+    ASSERT_TRUE((*propagator)->SetNewestContextLabels(*context).ok());
+  }
+
+  options_.flow.fused_context_share = 0.0f;
+  RecordingSink off;
+  ASSERT_TRUE(Run(Keyframes({2}), off).ok());
+  int differ = 0;
+  for (int t = 3; t < 8; ++t) {
+    differ += cv::countNonZero(off.frames[t].labels != sink.frames[t].labels);
+  }
+  EXPECT_GT(differ, 0);
 }
 
 // What holding the maps in half precision changes on a real clip: DAVIS
