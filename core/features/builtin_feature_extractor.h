@@ -26,7 +26,7 @@ struct BuiltinFeatureOptions {
   // chromaticity: a car that drives into a shadow keeps most of its hue
   // and loses half its L. At 0.5, DAVIS J&F (1 keyframe) rose on car-shadow
   // (+0.027) and cows (+0.008), RUGD creek mIoU on every row (+0.004 to
-  // +0.009), with DINO's propagation and the flow-guided one alike; the
+  // +0.012), with DINO's propagation and the flow-guided one alike; the
   // synthetic world, whose classes differ in lightness under flat light,
   // lost 0.001-0.022 (docs/benchmarks.md "Issue 19: lightness and the
   // fused context").

@@ -126,11 +126,11 @@ struct FlowGuidedOptions {
   // away again by the frames that lost it. One-hot, not S_t itself: feeding
   // the soft fused map back blurred the labels a little more every frame.
   // Measured (docs/benchmarks.md "Issue 19: lightness and the fused
-  // context"): at 0.75, DAVIS car-shadow from 1 keyframe +0.05-0.07 J&F,
-  // but the synthetic seeds from 1 keyframe -0.04 to -0.10 mIoU (wrong
-  // flow made permanent) and RUGD level; at 0.85 the synthetic loss is
-  // gone and so is most of the gain. 0 = off (DINO's FIFO as is);
-  // otherwise in (0, 1].
+  // context"): at 0.75, DAVIS car-shadow from 1 keyframe +0.027 J&F over
+  // the default (+0.068 with lightness 1), but the synthetic seeds from 1
+  // keyframe -0.04 to -0.09 mIoU (wrong flow made permanent), cows -0.008
+  // and RUGD level; at 0.85 the synthetic loss is mostly gone and so is
+  // the gain. 0 = off (DINO's FIFO as is); otherwise in (0, 1].
   float fused_context_share = 0.0f;
 };
 
