@@ -59,6 +59,14 @@ cv::Mat FlowMap(const cv::Mat& flow) {
   return map;
 }
 
+// The patch along one axis (of `size` patches) that fine-grid coordinate
+// `cell` lies in, on a grid of `cells_per_patch` cells per patch (the patch
+// size over the stride): the patch under the cell's centre, clamped.
+int PatchOfCell(float cell, float cells_per_patch, int size) {
+  const int p = static_cast<int>(std::floor((cell + 0.5f) / cells_per_patch));
+  return std::clamp(p, 0, size - 1);
+}
+
 }  // namespace
 
 absl::Status ValidateFlowGuidedOptions(const FlowGuidedOptions& options) {
@@ -111,18 +119,15 @@ absl::StatusOr<nn::RowMatrix> FusedContextLabels(const nn::RowMatrix& fine_soft,
     return absl::InvalidArgumentError(
         absl::StrCat("fused context: share ", share, " must be in (0, 1]"));
   }
-  auto patch_of = [&](int cell, int size) {
-    const int p = static_cast<int>(
-        std::floor((cell + 0.5) * stride / static_cast<double>(patch_size)));
-    return std::clamp(p, 0, size - 1);
-  };
+  const float cells_per_patch = static_cast<float>(patch_size) / stride;
   nn::RowMatrix mean = nn::RowMatrix::Zero(patches, fine_soft.cols());
   Eigen::VectorXf cells = Eigen::VectorXf::Zero(patches);
   for (int y = 0; y < fine.height; ++y) {
     const Eigen::Index row =
-        static_cast<Eigen::Index>(patch_of(y, grid_h)) * grid_w;
+        static_cast<Eigen::Index>(PatchOfCell(y, cells_per_patch, grid_h)) *
+        grid_w;
     for (int x = 0; x < fine.width; ++x) {
-      const Eigen::Index p = row + patch_of(x, grid_w);
+      const Eigen::Index p = row + PatchOfCell(x, cells_per_patch, grid_w);
       mean.row(p) +=
           fine_soft.row(static_cast<Eigen::Index>(y) * fine.width + x);
       cells[p] += 1.0f;
@@ -306,18 +311,15 @@ absl::StatusOr<const ContextFrame*> FlowGuidedPass::Track(
         static_cast<int>(std::lround((p + 0.5f) * cells_per_patch - 0.5f));
     return std::clamp(f, 0, size - 1);
   };
-  auto patch = [&](float f, int size) {
-    const int p = static_cast<int>(std::floor((f + 0.5f) / cells_per_patch));
-    return std::clamp(p, 0, size - 1);
-  };
   for (int py = 0; py < grid_h_; ++py) {
     const cv::Point2f* row =
         track_.ptr<cv::Point2f>(fine_cell(py, track_.rows));
     for (int px = 0; px < grid_w_; ++px) {
       const cv::Point2f k = row[fine_cell(px, track_.cols)];
-      const Eigen::Index src =
-          static_cast<Eigen::Index>(patch(k.y, grid_h_)) * grid_w_ +
-          patch(k.x, grid_w_);
+      const Eigen::Index src = static_cast<Eigen::Index>(
+                                   PatchOfCell(k.y, cells_per_patch, grid_h_)) *
+                                   grid_w_ +
+                               PatchOfCell(k.x, cells_per_patch, grid_w_);
       const Eigen::Index dst = static_cast<Eigen::Index>(py) * grid_w_ + px;
       tracked_.features.row(dst) = keyframe_.features.row(src);
       tracked_.soft.row(dst) = keyframe_.soft.row(src);

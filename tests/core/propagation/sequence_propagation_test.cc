@@ -96,15 +96,19 @@ class PropagateSequenceTest : public ::testing::Test {
                              *extractor_, options_, sink);
   }
 
-  // Features of frame t at the DAVIS resize, as PropagateSequence computes
-  // them.
-  features::FeatureMap Features(int t) {
+  // Frame t at the DAVIS resize, as PropagateSequence resizes it.
+  cv::Mat Resized(int t) {
     cv::Mat bgr = *frames_->Read(t);
     cv::Mat resized;
     cv::resize(bgr, resized,
                vit::DavisResizeTarget(bgr.rows, bgr.cols, options_.short_side),
                0, 0, cv::INTER_LINEAR);
-    return *extractor_->Extract(resized);
+    return resized;
+  }
+
+  // Features of frame t, as PropagateSequence computes them.
+  features::FeatureMap Features(int t) {
+    return *extractor_->Extract(Resized(t));
   }
 
   std::vector<cv::Mat> labels_;
@@ -197,13 +201,7 @@ TEST_F(PropagateSequenceTest, FusedContextMatchesTheStepsByHand) {
   const features::FeatureMap key = Features(2);
   const cv::Size fine = FineGridSize(key.grid_h, key.grid_w, key.patch_size,
                                      options_.flow.stride);
-  auto guide = [&](int t) {
-    cv::Mat bgr = *frames_->Read(t), resized;
-    cv::resize(bgr, resized,
-               vit::DavisResizeTarget(bgr.rows, bgr.cols, options_.short_side),
-               0, 0, cv::INTER_LINEAR);
-    return FineGuide(resized, fine);
-  };
+  auto guide = [&](int t) { return FineGuide(Resized(t), fine); };
   ASSERT_TRUE((*propagator)->SetKeyframe(key, labels_[2]).ok());
   ASSERT_TRUE(
       (*pass)
