@@ -412,40 +412,62 @@ int RunCost(int n, propagation::PropagationMethod method) {
   return 0;
 }
 
+// One "name=number" of a variant flag's "name=number,..." list.
+struct NamedNumber {
+  std::string text;  // "name=number" as given
+  std::string name;
+  double value = 0.0;
+};
+
+// The entries of `text`; errors name `flag` and the entry that is not
+// name=number.
+absl::StatusOr<std::vector<NamedNumber>> ParseNamedNumbers(
+    absl::string_view text, absl::string_view flag) {
+  std::vector<NamedNumber> out;
+  for (absl::string_view part : absl::StrSplit(text, ',', absl::SkipEmpty())) {
+    const std::vector<std::string> kv = absl::StrSplit(part, '=');
+    NamedNumber entry{std::string(part), kv[0]};
+    if (kv.size() != 2 || !absl::SimpleAtod(kv[1], &entry.value)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(flag, ": '", part, "' is not name=number"));
+    }
+    out.push_back(std::move(entry));
+  }
+  return out;
+}
+
 // Flow-guided options from "name=value,..." over the defaults (names:
 // stride, weight, radius, eps, sigma, confidence, track, warm, context), for
 // measuring variants.
 absl::StatusOr<propagation::FlowGuidedOptions> ParseFlowOptions(
     absl::string_view text) {
   propagation::FlowGuidedOptions o;
-  for (absl::string_view part : absl::StrSplit(text, ',', absl::SkipEmpty())) {
-    const std::vector<std::string> kv = absl::StrSplit(part, '=');
-    double v = 0.0;
-    if (kv.size() != 2 || !absl::SimpleAtod(kv[1], &v)) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("--flow: '", part, "' is not name=number"));
-    }
-    if (kv[0] == "stride") {
+  TRANSEG_ASSIGN_OR_RETURN(const std::vector<NamedNumber> entries,
+                           ParseNamedNumbers(text, "--flow"));
+  for (const NamedNumber& entry : entries) {
+    const std::string& name = entry.name;
+    const double v = entry.value;
+    if (name == "stride") {
       o.stride = static_cast<int>(v);
-    } else if (kv[0] == "weight") {
+    } else if (name == "weight") {
       o.flow_weight = static_cast<float>(v);
-    } else if (kv[0] == "radius") {
+    } else if (name == "radius") {
       o.guide_radius = static_cast<int>(v);
-    } else if (kv[0] == "eps") {
+    } else if (name == "eps") {
       o.guide_eps = static_cast<float>(v);
-    } else if (kv[0] == "sigma") {
+    } else if (name == "sigma") {
       o.consistency_sigma = static_cast<float>(v);
-    } else if (kv[0] == "confidence") {
+    } else if (name == "confidence") {
       o.confidence_fusion = v != 0.0;
-    } else if (kv[0] == "context") {
+    } else if (name == "context") {
       o.fused_context_share = static_cast<float>(v);
-    } else if (kv[0] == "track") {
+    } else if (name == "track") {
       o.track_keyframe = v != 0.0;
-    } else if (kv[0] == "warm") {
+    } else if (name == "warm") {
       o.warm_start_flow = v != 0.0;
     } else {
       return absl::InvalidArgumentError(
-          absl::StrCat("--flow: unknown option '", kv[0], "'"));
+          absl::StrCat("--flow: unknown option '", name, "'"));
     }
   }
   TRANSEG_RETURN_IF_ERROR(propagation::ValidateFlowGuidedOptions(o));
@@ -557,27 +579,25 @@ struct DpVariant {
 absl::StatusOr<DpVariant> ParseDpVariant(absl::string_view text) {
   DpVariant variant;
   selection::PropagationKeyframeOptions& o = variant.options;
-  for (absl::string_view part : absl::StrSplit(text, ',', absl::SkipEmpty())) {
-    const std::vector<std::string> kv = absl::StrSplit(part, '=');
-    double v = 0.0;
-    if (kv.size() != 2 || !absl::SimpleAtod(kv[1], &v)) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("--dp_variants: '", part, "' is not name=number"));
-    }
-    if (kv[0] == "weight") {
+  TRANSEG_ASSIGN_OR_RETURN(const std::vector<NamedNumber> entries,
+                           ParseNamedNumbers(text, "--dp_variants"));
+  for (const NamedNumber& entry : entries) {
+    const std::string& name = entry.name;
+    const double v = entry.value;
+    if (name == "weight") {
       o.feature_weight = v;
-    } else if (kv[0] == "forward") {
+    } else if (name == "forward") {
       o.assignment = v != 0.0 ? selection::BatchAssignment::kForward
                               : selection::BatchAssignment::kBidirectional;
-    } else if (kv[0] == "first") {
+    } else if (name == "first") {
       o.first_new = static_cast<int>(v);
-    } else if (kv[0] == "shift") {
+    } else if (name == "shift") {
       variant.shift = static_cast<int>(v);
-    } else if (kv[0] == "steps" && (v == 0.0 || v == 1.0 || v == 2.0)) {
+    } else if (name == "steps" && (v == 0.0 || v == 1.0 || v == 2.0)) {
       variant.steps = static_cast<StepMeasure>(static_cast<int>(v));
     } else {
       return absl::InvalidArgumentError(
-          absl::StrCat("--dp_variants: unknown option '", part, "'"));
+          absl::StrCat("--dp_variants: unknown option '", entry.text, "'"));
     }
   }
   return variant;
