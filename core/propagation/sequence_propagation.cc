@@ -155,6 +155,30 @@ nn::RowMatrix FuseSoftLabels(const nn::RowMatrix& f, const nn::RowMatrix& b,
   return out;
 }
 
+float PassDisagreement(const nn::RowMatrix& a, const nn::RowMatrix& b) {
+  const Eigen::Index c = a.cols();
+  std::vector<int64_t> both(c, 0), either(c, 0);
+  for (Eigen::Index i = 0; i < a.rows(); ++i) {
+    Eigen::Index ia = 0, ib = 0;
+    a.row(i).maxCoeff(&ia);
+    b.row(i).maxCoeff(&ib);
+    ++either[ia];
+    if (ia == ib) {
+      ++both[ia];
+    } else {
+      ++either[ib];
+    }
+  }
+  double iou = 0.0;
+  int classes = 0;
+  for (Eigen::Index k = 0; k < c; ++k) {
+    if (either[k] == 0) continue;
+    iou += static_cast<double>(both[k]) / either[k];
+    ++classes;
+  }
+  return classes == 0 ? 0.0f : static_cast<float>(1.0 - iou / classes);
+}
+
 absl::StatusOr<PropagationMode> ParsePropagationMode(const std::string& text) {
   if (text == "forward") return PropagationMode::kForward;
   if (text == "bidirectional") return PropagationMode::kBidirectional;
@@ -344,10 +368,13 @@ absl::StatusOr<PropagateSequenceSummary> PropagateSequence(
     return absl::OkStatus();
   };
   // Decodes a propagated frame and hands it to the sink.
-  auto emit = [&](int t, PendingFrame frame) -> absl::Status {
+  auto emit = [&](int t, PendingFrame frame,
+                  std::optional<float> disagreement =
+                      std::nullopt) -> absl::Status {
     const auto start = Clock::now();
     SequenceFrame out;
     out.position = t;
+    out.disagreement = disagreement;
     out.labels = flow_guided
                      ? DecodeFineLabels(frame.soft, flow_pass->fine_size(),
                                         summary.class_ids, frame.size)
@@ -405,10 +432,12 @@ absl::StatusOr<PropagateSequenceSummary> PropagateSequence(
           const auto start = Clock::now();
           const PendingFrame backward = pending[t - a].Release();
           const float forward_weight = (end - t) / span;
+          const float disagreement =
+              PassDisagreement(forward.soft, backward.soft);
           forward.soft = FuseSoftLabels(forward.soft, backward.soft,
                                         options.fusion, forward_weight);
           forward.seconds += backward.seconds + SecondsSince(start);
-          return emit(t, std::move(forward));
+          return emit(t, std::move(forward), disagreement);
         }));
   }
   return summary;

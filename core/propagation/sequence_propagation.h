@@ -31,6 +31,7 @@
 #ifndef TRANSEG_CORE_PROPAGATION_SEQUENCE_PROPAGATION_H_
 #define TRANSEG_CORE_PROPAGATION_SEQUENCE_PROPAGATION_H_
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -146,6 +147,12 @@ struct SequenceFrame {
   float confidence = 0.0f;
   // Whether the frame is a keyframe.
   bool keyframe = false;
+  // kBidirectional frames strictly between two keyframes: how much the two
+  // passes disagree, PassDisagreement(forward map, backward map), measured
+  // before fusion; what later rounds of keyframe selection insert into
+  // (core/selection/propagation_keyframes.h, DisagreementWeights). Unset for
+  // keyframes and for frames labelled by one pass.
+  std::optional<float> disagreement;
   // Wall time spent on this frame: reading it, its features and propagation
   // in each direction, fusion and decoding.
   double seconds = 0.0;
@@ -204,6 +211,15 @@ absl::StatusOr<features::FeatureMap> DavisFeatures(
 // Positions where both maps are all zero stay zero under kConfidence.
 nn::RowMatrix FuseSoftLabels(const nn::RowMatrix& f, const nn::RowMatrix& b,
                              FusionRule rule, float forward_weight);
+
+// How much two soft maps of one frame ([N, C] each, the same shape) disagree,
+// in [0, 1]: 1 - the mean over channels of the IoU of the positions where
+// each map's argmax (the first maximum) is that channel, over the channels
+// that are the argmax somewhere in either map; 0 when the argmaxes agree
+// everywhere (and for N = 0). Class-balanced like the mIoU and J the
+// propagation is scored by, so that a small class the passes lose counts as
+// much as a large one.
+float PassDisagreement(const nn::RowMatrix& a, const nn::RowMatrix& b);
 
 // "forward" / "bidirectional". Errors: INVALID_ARGUMENT naming the value.
 absl::StatusOr<PropagationMode> ParsePropagationMode(const std::string& text);

@@ -5,56 +5,91 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <optional>
 
 #include "absl/strings/str_cat.h"
 
 namespace transeg::selection {
 namespace {
 
-// Sums of |P(t) - P(k)| over frame ranges in O(1) / O(log N).
+// Weighted sums of |P(t) - P(k)| (and of the bidirectional variance) over
+// frame ranges in O(1), from prefix sums of w(t), w(t) P(t) and w(t) P(t)^2.
 class PathCosts {
  public:
-  explicit PathCosts(std::vector<double> path) : path_(std::move(path)) {
-    prefix_.assign(path_.size() + 1, 0.0);
-    squares_.assign(path_.size() + 1, 0.0);
-    for (size_t t = 0; t < path_.size(); ++t) {
-      prefix_[t + 1] = prefix_[t] + path_[t];
-      squares_[t + 1] = squares_[t] + path_[t] * path_[t];
+  // `weights`: empty (every frame 1) or one per frame of `path`.
+  PathCosts(std::vector<double> path, const std::vector<double>& weights)
+      : path_(std::move(path)) {
+    const size_t n = path_.size();
+    weight_.assign(n + 1, 0.0);
+    prefix_.assign(n + 1, 0.0);
+    squares_.assign(n + 1, 0.0);
+    for (size_t t = 0; t < n; ++t) {
+      const double w = weights.empty() ? 1.0 : weights[t];
+      weight_[t + 1] = weight_[t] + w;
+      prefix_[t + 1] = prefix_[t] + w * path_[t];
+      squares_[t + 1] = squares_[t] + w * path_[t] * path_[t];
     }
   }
   int size() const { return static_cast<int>(path_.size()); }
 
-  // Frames [a, b) labelled from a keyframe k <= a: sum P(t) - P(k).
+  // Frames [a, b) labelled from a keyframe k <= a: sum w(t) (P(t) - P(k)).
   double After(int k, int a, int b) const {
     if (a >= b) return 0.0;
-    return (prefix_[b] - prefix_[a]) - (b - a) * path_[k];
+    return (prefix_[b] - prefix_[a]) - (weight_[b] - weight_[a]) * path_[k];
   }
-  // Frames [a, b) labelled from a keyframe k >= b: sum P(k) - P(t).
+  // Frames [a, b) labelled from a keyframe k >= b: sum w(t) (P(k) - P(t)).
   double Before(int k, int a, int b) const {
     if (a >= b) return 0.0;
-    return (b - a) * path_[k] - (prefix_[b] - prefix_[a]);
+    return (weight_[b] - weight_[a]) * path_[k] - (prefix_[b] - prefix_[a]);
   }
   // Frames strictly between keyframes k1 < k2.
   double Between(int k1, int k2, BatchAssignment assignment) const {
     if (assignment == BatchAssignment::kForward) {
       return After(k1, k1 + 1, k2);
     }
-    // Sum of (x - a)(b - x) / (b - a) over the frames' x = P(t), from the
-    // sums of x and x^2.
+    // Sum of w (x - a)(b - x) / (b - a) over the frames' x = P(t), from the
+    // weighted sums of 1, x and x^2.
     const double a = path_[k1];
     const double b = path_[k2];
     if (b <= a) return 0.0;
-    const int n = k2 - k1 - 1;
+    const double s0 = weight_[k2] - weight_[k1 + 1];
     const double s1 = prefix_[k2] - prefix_[k1 + 1];
     const double s2 = squares_[k2] - squares_[k1 + 1];
-    return (-s2 + (a + b) * s1 - n * a * b) / (b - a);
+    return (-s2 + (a + b) * s1 - s0 * a * b) / (b - a);
   }
 
  private:
   std::vector<double> path_;
+  std::vector<double> weight_;
   std::vector<double> prefix_;
   std::vector<double> squares_;
 };
+
+// The predicted error of each frame (unweighted, path units) with
+// `keyframes` (ascending, distinct, in range): 0 at a keyframe.
+std::vector<double> FrameErrors(const std::vector<double>& path,
+                                const std::vector<int>& keyframes,
+                                BatchAssignment assignment) {
+  const int n = static_cast<int>(path.size());
+  std::vector<double> error(n, 0.0);
+  for (int t = 0; t < keyframes.front(); ++t) {
+    error[t] = path[keyframes.front()] - path[t];
+  }
+  for (size_t i = 0; i < keyframes.size(); ++i) {
+    const int a = keyframes[i];
+    const int b = i + 1 < keyframes.size() ? keyframes[i + 1] : n;
+    for (int t = a + 1; t < b; ++t) {
+      const double d1 = path[t] - path[a];
+      if (b == n || assignment == BatchAssignment::kForward) {
+        error[t] = d1;
+        continue;
+      }
+      const double d2 = path[b] - path[t];
+      error[t] = d1 + d2 > 0.0 ? d1 * d2 / (d1 + d2) : 0.0;
+    }
+  }
+  return error;
+}
 
 }  // namespace
 
@@ -155,7 +190,20 @@ absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
   absl::StatusOr<std::vector<double>> path =
       PropagationPath(steps, options.feature_weight);
   if (!path.ok()) return path.status();
-  const PathCosts costs(std::move(*path));
+  const std::vector<double>& weights = options.frame_weights;
+  if (!weights.empty() && static_cast<int>(weights.size()) != frames) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("keyframes: ", weights.size(), " frame weights for ",
+                     frames, " frames"));
+  }
+  for (size_t t = 0; t < weights.size(); ++t) {
+    if (!(weights[t] >= 0.0 && std::isfinite(weights[t]))) {
+      return absl::InvalidArgumentError(absl::StrCat("keyframes: frame weight ",
+                                                     t, " is ", weights[t],
+                                                     ", not finite and >= 0"));
+    }
+  }
+  const PathCosts costs(std::move(*path), weights);
   const int n = costs.size();
   std::sort(fixed.begin(), fixed.end());
   std::vector<char> is_fixed(n, 0);
@@ -236,6 +284,61 @@ absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
     if (!is_fixed[k]) out.added.push_back(k);
   }
   return out;
+}
+
+absl::StatusOr<std::vector<double>> DisagreementWeights(
+    const std::vector<double>& steps, const std::vector<int>& keyframes,
+    const std::vector<std::optional<double>>& disagreement,
+    const PropagationKeyframeOptions& options) {
+  const int n = static_cast<int>(steps.size());
+  if (static_cast<int>(disagreement.size()) != n) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("keyframes: ", disagreement.size(), " disagreements for ",
+                     n, " frames"));
+  }
+  if (keyframes.empty()) {
+    return absl::InvalidArgumentError(
+        "keyframes: disagreement weights need the keyframes it was measured "
+        "with");
+  }
+  std::vector<int> keys = keyframes;
+  std::sort(keys.begin(), keys.end());
+  for (size_t i = 0; i < keys.size(); ++i) {
+    if (keys[i] < 0 || keys[i] >= n || (i > 0 && keys[i] == keys[i - 1])) {
+      return absl::InvalidArgumentError(absl::StrCat("keyframes: keyframe ",
+                                                     keys[i], " is outside 0..",
+                                                     n - 1, " or given twice"));
+    }
+  }
+  absl::StatusOr<std::vector<double>> path =
+      PropagationPath(steps, options.feature_weight);
+  if (!path.ok()) return path.status();
+  const std::vector<double> predicted =
+      FrameErrors(*path, keys, options.assignment);
+  double measured = 0.0, modelled = 0.0;
+  for (int t = 0; t < n; ++t) {
+    if (!disagreement[t].has_value()) continue;
+    const double d = *disagreement[t];
+    if (!(d >= 0.0 && d <= 1.0)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("keyframes: disagreement of frame ", t, " is ", d,
+                       ", not in [0, 1]"));
+    }
+    if (predicted[t] <= 0.0) continue;
+    measured += d;
+    modelled += predicted[t];
+  }
+  // No measured error (no frame between two keyframes, or the passes agree
+  // everywhere): nothing to correct the model by.
+  const double pooled = measured > 0.0 ? measured / modelled : 0.0;
+  std::vector<double> weights(n, 1.0);
+  if (pooled == 0.0) return weights;
+  for (int t = 0; t < n; ++t) {
+    weights[t] = disagreement[t].has_value() && predicted[t] > 0.0
+                     ? *disagreement[t] / predicted[t] / pooled
+                     : 1.0;
+  }
+  return weights;
 }
 
 std::vector<int> UniformKeyframes(int n, int k) {

@@ -45,6 +45,7 @@
 #ifndef TRANSEG_CORE_SELECTION_PROPAGATION_KEYFRAMES_H_
 #define TRANSEG_CORE_SELECTION_PROPAGATION_KEYFRAMES_H_
 
+#include <optional>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -72,6 +73,11 @@ struct PropagationKeyframeOptions {
   // counted in the budget (a caller's chosen first pick); the others are
   // chosen optimally around it.
   int first_new = -1;
+  // Empty (every frame weighs 1), or one weight per frame, each finite and
+  // >= 0: frame t's predicted error is multiplied by frame_weights[t]. Later
+  // rounds pass DisagreementWeights, which calibrate the model to what the
+  // last propagation measured.
+  std::vector<double> frame_weights = {};
 };
 
 struct PropagationKeyframes {
@@ -109,7 +115,8 @@ absl::StatusOr<std::vector<double>> PropagationPath(
 // result is theirs alone).
 // Errors: INVALID_ARGUMENT for a negative budget, budget 0 without fixed
 // keyframes or with first_new, a fixed keyframe or first_new outside
-// [0, N), a repeated fixed keyframe, first_new among them, and those of
+// [0, N), a repeated fixed keyframe, first_new among them, frame weights
+// of another count than the frames or not finite and >= 0, and those of
 // PropagationPath.
 absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
     const nn::RowMatrix& descriptors, int budget,
@@ -117,6 +124,29 @@ absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
 // The same on steps d(t) of another measure of change (PropagationPath).
 absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
     const std::vector<double>& steps, int budget,
+    const PropagationKeyframeOptions& options);
+
+// Later rounds, where the passes of the last propagation disagree (issue 19:
+// "insert where the bidirectional passes disagree most"). `keyframes` were
+// propagated bidirectionally and `disagreement[t]` (in [0, 1]) is
+// propagation::PassDisagreement of frame t, set for the frames between two
+// keyframes (SequenceFrame::disagreement) and unset for the others. The
+// model's error of frame t with those keyframes is v(t) (the file comment's
+// variance, options' feature weight and assignment); the disagreement
+// measures it, so the weight that calibrates the model frame by frame is
+// w(t) = D(t) / v(t), divided by the pooled ratio sum D / sum v over the
+// measured frames so that the frames with no measurement (before the first
+// keyframe, after the last) keep weight 1, the model as it is. With
+// options.frame_weights = w the DP then predicts each new keyframe's gain
+// as w(t) (v(t) - v'(t)) summed over the frames it relabels: large where
+// the passes disagreed, nothing where they agreed. All weights are 1 when
+// nothing was measured or the passes agree everywhere.
+// Errors: INVALID_ARGUMENT when disagreement has another size than steps,
+// for no keyframes, one outside [0, N) or repeated, a disagreement outside
+// [0, 1], and those of PropagationPath.
+absl::StatusOr<std::vector<double>> DisagreementWeights(
+    const std::vector<double>& steps, const std::vector<int>& keyframes,
+    const std::vector<std::optional<double>>& disagreement,
     const PropagationKeyframeOptions& options);
 
 // The baseline every strategy is measured against: `k` evenly spaced

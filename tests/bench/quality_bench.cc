@@ -30,7 +30,9 @@
 //     [--lightness=0.5] (BuiltinFeatureOptions::lightness_weight)
 //     [--flow_only] (skip the copy, flow-alone and DINO columns: -1)
 //     [--strategies=fps,dp,uniform,random] (the strategy columns to run;
-//     the others print as "–")
+//     the others print as "–"; "rounds" adds the two-round table: K - K/2
+//     keyframes by the DP, propagated, then K/2 more by the DP around them,
+//     plain and on DisagreementWeights)
 //     [--dp_variants=NAME:weight=0.5,forward=0,first=-1,steps=0,shift=0;...]
 //     (DP options over the defaults, and the steps it runs on: 0 the
 //     descriptors', 1 the flow residual, 2 the flow missing fraction
@@ -57,6 +59,7 @@
 #include <filesystem>
 #include <functional>
 #include <map>
+#include <optional>
 #include <random>
 #include <string>
 #include <string_view>
@@ -208,9 +211,12 @@ class Collect : public propagation::SequenceSink {
   absl::Status BeforeFrame() override { return absl::OkStatus(); }
   absl::Status Write(propagation::SequenceFrame frame) override {
     labels[frame.position] = std::move(frame.labels);
+    disagreement[frame.position] = frame.disagreement;
     return absl::OkStatus();
   }
   std::vector<cv::Mat> labels;
+  std::vector<std::optional<double>> disagreement =
+      std::vector<std::optional<double>>(labels.size());
 };
 
 struct Score {
@@ -219,6 +225,8 @@ struct Score {
   // Per frame: 1 - (J + F) / 2 (DAVIS; 0 for the dropped first and last
   // frames) or the fraction of valid pixels labelled wrong (mIoU clips).
   std::vector<double> frame_error;
+  // Per frame: SequenceFrame::disagreement of the propagation scored.
+  std::vector<std::optional<double>> disagreement;
 };
 
 Score ScoreClip(const Clip& clip, const std::vector<cv::Mat>& pred) {
@@ -315,7 +323,9 @@ struct Runner {
                    std::string(summary.status().message()).c_str());
       std::exit(1);
     }
-    return ScoreClip(clip, sink.labels);
+    Score score = ScoreClip(clip, sink.labels);
+    score.disagreement = std::move(sink.disagreement);
+    return score;
   }
 };
 
@@ -643,7 +653,7 @@ int Run(const std::vector<std::string>& kinds,
       "## methods (evenly spaced keyframes)\n\n| clip | K | copy nearest | "
       "flow alone | DINO | flow-guided |\n|---|---|---|---|---|---|\n");
   std::vector<std::string> strategy_rows, class_rows, dp_rows, variant_rows,
-      given_rows;
+      given_rows, round_rows;
   for (const auto& load : loaders) {
     absl::StatusOr<Clip> clip = load();
     if (!clip.ok()) {
@@ -803,6 +813,33 @@ int Run(const std::vector<std::string>& kinds,
           signed_cell(dp && uni, s_dp.value - s_uni.value),
           signed_cell(dp && random, s_dp.value - mean)));
       std::fprintf(stderr, "%s\n", strategy_rows.back().c_str());
+      if (wanted("rounds") && k >= 2) {
+        // Two rounds of K - K/2 and K/2 keyframes: the DP, then the DP
+        // around the first round's keyframes, with the model as it is
+        // ("plain") and calibrated by the first propagation's disagreement.
+        auto first = selection::SelectPropagationKeyframes(*phi, k - k / 2, {});
+        if (!first.ok()) return 1;
+        const Score& measured = propagate(first->keyframes);
+        selection::PropagationKeyframeOptions around;
+        around.fixed_keyframes = first->keyframes;
+        auto plain = selection::SelectPropagationKeyframes(*phi, k / 2, around);
+        auto weights = selection::DisagreementWeights(
+            descriptor_steps, first->keyframes, measured.disagreement, {});
+        if (!plain.ok() || !weights.ok()) return 1;
+        around.frame_weights = *weights;
+        auto inserted =
+            selection::SelectPropagationKeyframes(*phi, k / 2, around);
+        if (!inserted.ok()) return 1;
+        round_rows.push_back(absl::StrFormat(
+            "| %s | %d | %s (%.3f) | %s (%.3f) | %s (%.3f) | %s | %s | %s |",
+            clip->name, k, Keys(first->keyframes), measured.value,
+            Keys(plain->keyframes), propagate(plain->keyframes).value,
+            Keys(inserted->keyframes), propagate(inserted->keyframes).value,
+            cell(dp, s_dp.value), cell(uni, s_uni.value),
+            signed_cell(uni,
+                        propagate(inserted->keyframes).value - s_uni.value)));
+        std::fprintf(stderr, "%s\n", round_rows.back().c_str());
+      }
       for (const DpVariant& variant : config.dp_variants) {
         const std::vector<double>& steps =
             variant.steps == StepMeasure::kFlowResidual  ? flow_steps.residual
@@ -863,6 +900,14 @@ int Run(const std::vector<std::string>& kinds,
     for (const std::string& row : variant_rows) {
       std::printf("%s\n", row.c_str());
     }
+  }
+  if (!round_rows.empty()) {
+    std::printf(
+        "\n## two rounds (K - K/2 by the DP, then K/2 around them)\n\n| clip "
+        "| K | round 1 (score) | + DP (score) | + DP on disagreement (score) | "
+        "DP, one round | uniform | disagreement − uniform "
+        "|\n|---|---|---|---|---|---|---|---|\n");
+    for (const std::string& row : round_rows) std::printf("%s\n", row.c_str());
   }
   if (!given_rows.empty()) {
     std::printf(

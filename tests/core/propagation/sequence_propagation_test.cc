@@ -177,6 +177,14 @@ TEST_F(PropagateSequenceTest, BidirectionalMatchesTheTwoPassesByHand) {
     const cv::Mat expected = (*propagator)->Decode(fused, labels_[3].size());
     EXPECT_EQ(cv::countNonZero(sink.frames[3].labels != expected), 0);
     EXPECT_EQ(sink.frames[3].confidence, MeanMaxProbability(fused));
+    // The two passes' disagreement, measured before fusion; frames 3 and 4
+    // alone lie between two keyframes.
+    EXPECT_EQ(sink.frames[3].disagreement,
+              PassDisagreement(*forward, held_backward));
+    for (int t = 0; t < 8; ++t) {
+      EXPECT_EQ(sink.frames[t].disagreement.has_value(), t == 3 || t == 4)
+          << "frame " << t;
+    }
   }
 }
 
@@ -330,6 +338,23 @@ TEST_F(PropagateSequenceTest, BadKeyframes) {
   EXPECT_THAT(Run(empty, sink).status().message(),
               HasSubstr("no non-void class"));
   EXPECT_TRUE(sink.frames.empty());
+}
+
+TEST(PassDisagreementTest, OneMinusTheMeanIouOfTheArgmaxRegions) {
+  // Argmaxes a = 0 0 0 1 1 2 and b = 0 0 1 1 1 1 (rows of 3 channels).
+  nn::RowMatrix a(6, 3), b(6, 3);
+  a << 1, 0, 0, 1, 0, 0, 0.6f, 0.4f, 0, 0, 1, 0, 0, 1, 0, 0, 0.2f, 0.8f;
+  b << 1, 0, 0, 1, 0, 0, 0.4f, 0.6f, 0, 0, 1, 0, 0, 1, 0, 0, 0.9f, 0.1f;
+  // IoU: class 0 2/3, class 1 2/4, class 2 0/1.
+  EXPECT_FLOAT_EQ(PassDisagreement(a, b), 1.0f - (2.0f / 3 + 0.5f + 0) / 3);
+  EXPECT_FLOAT_EQ(PassDisagreement(b, a), PassDisagreement(a, b));
+  EXPECT_EQ(PassDisagreement(a, a), 0.0f);
+  // A class neither argmax holds does not count: one channel of two.
+  nn::RowMatrix c(2, 2), d(2, 2);
+  c << 1, 0, 1, 0;
+  d << 1, 0, 0.2f, 0.1f;
+  EXPECT_EQ(PassDisagreement(c, d), 0.0f);
+  EXPECT_EQ(PassDisagreement(nn::RowMatrix(0, 2), nn::RowMatrix(0, 2)), 0.0f);
 }
 
 TEST(FuseSoftLabelsTest, TemporalDistanceAndConfidence) {

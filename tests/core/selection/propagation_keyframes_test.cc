@@ -6,32 +6,40 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <random>
 
 namespace transeg::selection {
 namespace {
 
-// The predicted error of `keys` (ascending) by its definition, frame by
-// frame: no prefix sums, no DP.
+// The predicted error of frame t with `keys` (ascending) by its definition:
+// no prefix sums, no DP.
+double FrameErrorByDefinition(const std::vector<double>& path,
+                              const std::vector<int>& keys,
+                              BatchAssignment assignment, int t) {
+  int before = -1, after = -1;
+  for (int k : keys) {
+    if (k <= t) before = k;
+    if (k >= t && after < 0) after = k;
+  }
+  if (before < 0) before = after;  // frames before the first keyframe
+  const double d1 = std::abs(path[t] - path[before]);
+  if (assignment == BatchAssignment::kForward || after < 0 || after == before) {
+    return d1;
+  }
+  const double d2 = std::abs(path[after] - path[t]);
+  return d1 + d2 > 0 ? d1 * d2 / (d1 + d2) : 0.0;
+}
+
+// The sum over frames, each weighted by `weights` (empty: 1).
 double ErrorByDefinition(const std::vector<double>& path,
                          const std::vector<int>& keys,
-                         BatchAssignment assignment) {
+                         BatchAssignment assignment,
+                         const std::vector<double>& weights = {}) {
   double total = 0.0;
   for (int t = 0; t < static_cast<int>(path.size()); ++t) {
-    int before = -1, after = -1;
-    for (int k : keys) {
-      if (k <= t) before = k;
-      if (k >= t && after < 0) after = k;
-    }
-    if (before < 0) before = after;  // frames before the first keyframe
-    const double d1 = std::abs(path[t] - path[before]);
-    if (assignment == BatchAssignment::kForward || after < 0 ||
-        after == before) {
-      total += d1;
-      continue;
-    }
-    const double d2 = std::abs(path[after] - path[t]);
-    total += d1 + d2 > 0 ? d1 * d2 / (d1 + d2) : 0.0;
+    total += (weights.empty() ? 1.0 : weights[t]) *
+             FrameErrorByDefinition(path, keys, assignment, t);
   }
   return total;
 }
@@ -40,7 +48,8 @@ double ErrorByDefinition(const std::vector<double>& path,
 // of `fixed` besides its K new ones.
 double BruteForce(const std::vector<double>& path, int k,
                   BatchAssignment assignment,
-                  const std::vector<int>& fixed = {}) {
+                  const std::vector<int>& fixed = {},
+                  const std::vector<double>& weights = {}) {
   const int n = static_cast<int>(path.size());
   unsigned required = 0;
   for (int f : fixed) required |= 1u << f;
@@ -52,7 +61,7 @@ double BruteForce(const std::vector<double>& path, int k,
     for (int t = 0; t < n; ++t) {
       if (mask & (1u << t)) keys.push_back(t);
     }
-    best = std::min(best, ErrorByDefinition(path, keys, assignment));
+    best = std::min(best, ErrorByDefinition(path, keys, assignment, weights));
   }
   return best;
 }
@@ -327,6 +336,105 @@ TEST(PropagationKeyframesTest, AllocateBudgetAroundExistingKeyframes) {
       AllocateBudget({std::numeric_limits<double>::infinity()}, {{}}, 1).ok());
 }
 
+TEST(PropagationKeyframesTest, WeightedFramesGiveTheExhaustiveOptimum) {
+  // Frame weights (some 0) with and without fixed keyframes, both
+  // assignments, against every choice of the new frames.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 2.0);
+  for (unsigned seed = 1; seed <= 3; ++seed) {
+    const nn::RowMatrix phi = RandomWalk(13, 3, seed);
+    std::vector<double> weights(13);
+    for (double& w : weights) w = u(rng) < 0.4 ? 0.0 : u(rng);
+    for (const std::vector<int>& fixed :
+         {std::vector<int>{}, std::vector<int>{3, 9}}) {
+      for (BatchAssignment a :
+           {BatchAssignment::kBidirectional, BatchAssignment::kForward}) {
+        PropagationKeyframeOptions options;
+        options.assignment = a;
+        options.fixed_keyframes = fixed;
+        options.frame_weights = weights;
+        auto path = PropagationPath(phi, options.feature_weight);
+        auto picked = SelectPropagationKeyframes(phi, 3, options);
+        ASSERT_TRUE(picked.ok()) << picked.status();
+        SCOPED_TRACE(::testing::Message()
+                     << "seed " << seed << " fixed " << fixed.size());
+        for (int k = 1; k <= 3; ++k) {
+          EXPECT_NEAR(picked->predicted_error[k - 1],
+                      BruteForce(*path, k, a, fixed, weights), 1e-9);
+        }
+        EXPECT_NEAR(ErrorByDefinition(*path, picked->keyframes, a, weights),
+                    picked->predicted_error.back(), 1e-9);
+      }
+    }
+  }
+  // Equal weights scale the error and keep the picks.
+  const nn::RowMatrix phi = RandomWalk(20, 3, 4);
+  auto plain = SelectPropagationKeyframes(phi, 4, {});
+  auto scaled = SelectPropagationKeyframes(
+      phi, 4, {.frame_weights = std::vector<double>(20, 2.5)});
+  ASSERT_TRUE(plain.ok() && scaled.ok());
+  EXPECT_EQ(plain->keyframes, scaled->keyframes);
+  EXPECT_NEAR(scaled->predicted_error.back(),
+              2.5 * plain->predicted_error.back(), 1e-9);
+}
+
+TEST(PropagationKeyframesTest, DisagreementWeightsCalibrateTheModelPerFrame) {
+  const nn::RowMatrix phi = RandomWalk(13, 3, 7);
+  const std::vector<double> steps = DescriptorSteps(phi);
+  const std::vector<int> keys = {9, 2};  // any order
+  std::vector<std::optional<double>> d(13);
+  const std::vector<double> measured = {0.1, 0.0, 0.3, 0.2, 0.05, 0.4};
+  for (int t = 3; t <= 8; ++t) d[t] = measured[t - 3];
+  auto weights = DisagreementWeights(steps, keys, d, {});
+  ASSERT_TRUE(weights.ok()) << weights.status();
+  ASSERT_EQ(weights->size(), 13u);
+  const std::vector<double> path = *PropagationPath(steps, 0.5);
+  const std::vector<int> sorted = {2, 9};
+  // w(t) = D(t) / v(t) / (sum D / sum v) between the keyframes, 1 elsewhere.
+  double sum_d = 0.0, sum_v = 0.0;
+  for (int t = 3; t <= 8; ++t) {
+    sum_d += *d[t];
+    sum_v += FrameErrorByDefinition(path, sorted,
+                                    BatchAssignment::kBidirectional, t);
+  }
+  for (int t = 0; t < 13; ++t) {
+    const double v = FrameErrorByDefinition(path, sorted,
+                                            BatchAssignment::kBidirectional, t);
+    const double expected =
+        d[t].has_value() ? *d[t] / v / (sum_d / sum_v) : 1.0;
+    EXPECT_NEAR((*weights)[t], expected, 1e-12) << "frame " << t;
+  }
+  // Nothing measured, or the passes agree everywhere: the model as it is.
+  for (int t = 3; t <= 8; ++t) d[t] = 0.0;
+  EXPECT_EQ(*DisagreementWeights(steps, keys, d, {}),
+            std::vector<double>(13, 1.0));
+  EXPECT_EQ(*DisagreementWeights(steps, keys,
+                                 std::vector<std::optional<double>>(13), {}),
+            std::vector<double>(13, 1.0));
+}
+
+TEST(PropagationKeyframesTest, LaterRoundsInsertWhereThePassesDisagree) {
+  // Time alone (a steady path): keyframes 5, 15, 25 of 31 frames. Where
+  // the measured disagreement is, the next keyframe goes: into the batch
+  // 15..25 when its frames disagree, into 5..15 when those do.
+  const std::vector<double> steps(31, 0.0);
+  const std::vector<int> keys = {5, 15, 25};
+  for (const auto& [noisy, quiet] :
+       {std::pair<int, int>{15, 5}, std::pair<int, int>{5, 15}}) {
+    std::vector<std::optional<double>> d(31);
+    for (int t = noisy + 1; t < noisy + 10; ++t) d[t] = 0.5;
+    for (int t = quiet + 1; t < quiet + 10; ++t) d[t] = 0.01;
+    auto weights = DisagreementWeights(steps, keys, d, {});
+    ASSERT_TRUE(weights.ok()) << weights.status();
+    auto picked = SelectPropagationKeyframes(
+        steps, 1, {.fixed_keyframes = keys, .frame_weights = *weights});
+    ASSERT_TRUE(picked.ok()) << picked.status();
+    ASSERT_EQ(picked->added.size(), 1u);
+    EXPECT_GT(picked->added[0], noisy);
+    EXPECT_LT(picked->added[0], noisy + 10);
+  }
+}
+
 TEST(PropagationKeyframesTest, Errors) {
   EXPECT_FALSE(SelectPropagationKeyframes(nn::RowMatrix(0, 2), 1, {}).ok());
   EXPECT_FALSE(
@@ -344,6 +452,25 @@ TEST(PropagationKeyframesTest, Errors) {
   fixed.fixed_keyframes = {1};
   EXPECT_FALSE(
       SelectPropagationKeyframes(nn::RowMatrix::Zero(4, 2), -1, fixed).ok());
+  EXPECT_EQ(SelectPropagationKeyframes(nn::RowMatrix::Zero(4, 2), 1,
+                                       {.frame_weights = {1.0, 1.0}})
+                .status()
+                .message(),
+            "keyframes: 2 frame weights for 4 frames");
+  EXPECT_EQ(SelectPropagationKeyframes(nn::RowMatrix::Zero(4, 2), 1,
+                                       {.frame_weights = {1.0, -1.0, 1.0, 1.0}})
+                .status()
+                .message(),
+            "keyframes: frame weight 1 is -1, not finite and >= 0");
+  const std::vector<double> steps(4, 0.0);
+  std::vector<std::optional<double>> d(4);
+  EXPECT_FALSE(DisagreementWeights(steps, {}, d, {}).ok());
+  EXPECT_FALSE(DisagreementWeights(steps, {0, 4}, d, {}).ok());
+  EXPECT_FALSE(DisagreementWeights(steps, {1, 1}, d, {}).ok());
+  EXPECT_FALSE(DisagreementWeights(steps, {0}, {std::nullopt}, {}).ok());
+  d[2] = 1.5;
+  EXPECT_EQ(DisagreementWeights(steps, {0, 3}, d, {}).status().message(),
+            "keyframes: disagreement of frame 2 is 1.5, not in [0, 1]");
   EXPECT_FALSE(AllocateBudget({}, 1).ok());
   EXPECT_FALSE(AllocateBudget({{1.0}, {}}, 2).ok());
   EXPECT_FALSE(AllocateBudget({{1.0}, {2.0}}, 1).ok());
