@@ -59,6 +59,7 @@ class FolderWriter final : public SequenceSink {
         data::WriteIndexedPng(path, frame.labels, palette_));
     result_->outputs.push_back(path);
     result_->confidence.push_back(frame.confidence);
+    result_->disagreement.push_back(frame.disagreement);
     return absl::OkStatus();
   }
 

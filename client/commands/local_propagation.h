@@ -16,6 +16,7 @@
 #define TRANSEG_CLIENT_COMMANDS_LOCAL_PROPAGATION_H_
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -57,6 +58,9 @@ struct PropagateFolderResult {
   std::vector<std::filesystem::path> outputs;
   // Per frame: mean max-probability of its soft labels; 1 for keyframes.
   std::vector<float> confidence;
+  // Per frame: SequenceFrame::disagreement (set for bidirectional frames
+  // between two keyframes).
+  std::vector<std::optional<float>> disagreement;
   // The keyframes used, ascending.
   std::vector<int> keyframes;
   // The label channels: ids present (and not void) in some keyframe.

@@ -142,6 +142,9 @@ class PredictionSink final : public propagation::SequenceSink {
     message.set_model(model_);
     message.set_seconds(frame.seconds);
     message.set_keyframe(frame.keyframe);
+    if (frame.disagreement.has_value()) {
+      message.set_disagreement(*frame.disagreement);
+    }
     message.set_ontology(ontology_);
     message.set_job_id(context_.job().id);
     return context_.Emit(message.SerializeAsString());

@@ -58,6 +58,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <functional>
+#include <limits>
 #include <map>
 #include <optional>
 #include <random>
@@ -579,7 +580,78 @@ struct DpVariant {
   // much the score moves with the picks alone, the resolution of a
   // comparison of two strategies on one clip.
   int shift = 0;
+  // Facility-location cost instead of the path: frame t labelled from
+  // keyframe k costs (1 - w) |t - k| + w ||Phi_t - Phi_k|| / mean step
+  // (the direct distance, which saturates as the error does, where the
+  // path length keeps growing); fused frames d1 d2 / (d1 + d2).
+  bool direct = false;
 };
+
+// The K keyframes of least facility-location cost (DpVariant::direct), by
+// DP over the pairwise costs: O(N^3).
+std::vector<int> DirectDistanceKeyframes(const nn::RowMatrix& phi, int k,
+                                         double w) {
+  const int n = static_cast<int>(phi.rows());
+  k = std::min(k, n);
+  const std::vector<double> steps = selection::DescriptorSteps(phi);
+  double mean = 0.0;
+  for (int t = 1; t < n; ++t) mean += steps[t] / std::max(1, n - 1);
+  if (mean <= 0.0) mean = 1.0;
+  std::vector<std::vector<double>> d(n, std::vector<double>(n, 0.0));
+  for (int a = 0; a < n; ++a) {
+    for (int b = 0; b < n; ++b) {
+      d[a][b] = (1.0 - w) * std::abs(a - b) +
+                w * (phi.row(a) - phi.row(b)).norm() / mean;
+    }
+  }
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  std::vector<std::vector<double>> between(n, std::vector<double>(n, 0.0));
+  for (int a = 0; a < n; ++a) {
+    for (int b = a + 1; b < n; ++b) {
+      double c = 0.0;
+      for (int t = a + 1; t < b; ++t) {
+        const double s = d[t][a] + d[t][b];
+        c += s > 0.0 ? d[t][a] * d[t][b] / s : 0.0;
+      }
+      between[a][b] = c;
+    }
+  }
+  std::vector<std::vector<double>> best(k + 1, std::vector<double>(n, kInf));
+  std::vector<std::vector<int>> from(k + 1, std::vector<int>(n, -1));
+  for (int key = 0; key < n; ++key) {
+    double c = 0.0;
+    for (int t = 0; t < key; ++t) c += d[t][key];
+    best[1][key] = c;
+  }
+  for (int j = 2; j <= k; ++j) {
+    for (int key = 0; key < n; ++key) {
+      for (int p = 0; p < key; ++p) {
+        const double c = best[j - 1][p] + between[p][key];
+        if (c < best[j][key]) {
+          best[j][key] = c;
+          from[j][key] = p;
+        }
+      }
+    }
+  }
+  double total = kInf;
+  int last = 0;
+  for (int key = 0; key < n; ++key) {
+    double c = best[k][key];
+    for (int t = key + 1; t < n; ++t) c += d[t][key];
+    if (c < total) {
+      total = c;
+      last = key;
+    }
+  }
+  std::vector<int> keys;
+  for (int j = k, key = last; key >= 0 && j >= 1; --j) {
+    keys.push_back(key);
+    key = from[j][key];
+  }
+  std::reverse(keys.begin(), keys.end());
+  return keys;
+}
 
 // A DP variant from "name=value,..." over the defaults (names: weight =
 // feature_weight, forward = 1 for BatchAssignment::kForward, first =
@@ -603,6 +675,8 @@ absl::StatusOr<DpVariant> ParseDpVariant(absl::string_view text) {
       o.first_new = static_cast<int>(v);
     } else if (name == "shift") {
       variant.shift = static_cast<int>(v);
+    } else if (name == "direct") {
+      variant.direct = v != 0.0;
     } else if (name == "steps" && (v == 0.0 || v == 1.0 || v == 2.0)) {
       variant.steps = static_cast<StepMeasure>(static_cast<int>(v));
     } else {
@@ -847,6 +921,10 @@ int Run(const std::vector<std::string>& kinds,
                                                          : descriptor_steps;
         auto picks =
             selection::SelectPropagationKeyframes(steps, k, variant.options);
+        if (picks.ok() && variant.direct) {
+          picks->keyframes = DirectDistanceKeyframes(
+              *phi, k, variant.options.feature_weight);
+        }
         if (!picks.ok()) {
           std::fprintf(stderr, "%s: %s\n", variant.name.c_str(),
                        std::string(picks.status().message()).c_str());

@@ -169,6 +169,14 @@ TEST_F(PropagationServiceTest, StreamsEveryFrameInOrderAsCorePropagates) {
       EXPECT_GE(r.confidence(), 0.0);
       EXPECT_LE(r.confidence(), 1.0);
       EXPECT_NEAR(r.confidence(), core->confidence[i], 1e-6);
+      // Bidirectional from frames 0 and kFrames - 1: every other frame
+      // carries the two passes' disagreement, as the core computed it.
+      ASSERT_EQ(r.has_disagreement(), core->disagreement[i].has_value());
+      EXPECT_EQ(r.has_disagreement(),
+                mode == v1::PROPAGATION_MODE_BIDIRECTIONAL && !r.keyframe());
+      if (r.has_disagreement()) {
+        EXPECT_NEAR(r.disagreement(), *core->disagreement[i], 1e-7);
+      }
       EXPECT_GT(r.seconds(), 0.0);
       EXPECT_EQ(r.labels().width(), 854);
       EXPECT_EQ(r.labels().height(), 480);
@@ -190,6 +198,7 @@ TEST_F(PropagationServiceTest, StreamsEveryFrameInOrderAsCorePropagates) {
       EXPECT_EQ(stored[i].model(), "builtin");
       EXPECT_EQ(stored[i].frames_done(), i + 1);
       EXPECT_FLOAT_EQ(stored[i].confidence(), results[i].confidence());
+      EXPECT_FALSE(stored[i].has_disagreement());
     }
     if (mode == v1::PROPAGATION_MODE_FORWARD) {
       for (const v1::FrameSegmentation& r : results) {
