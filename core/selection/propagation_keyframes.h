@@ -42,6 +42,10 @@
 // a state every path must pass through (no step jumps over one), so the
 // result is the least predicted error of fixed + new over every choice of
 // the new frames.
+// A later round may also weigh each frame by what the last propagation
+// measured (frame_weights from DisagreementWeights). Measured on issue 19's
+// 21 rows (docs/benchmarks.md "later rounds where the passes disagree"):
+// +0.001 over the plain later round, so SelectFrames keeps the plain one.
 #ifndef TRANSEG_CORE_SELECTION_PROPAGATION_KEYFRAMES_H_
 #define TRANSEG_CORE_SELECTION_PROPAGATION_KEYFRAMES_H_
 
