@@ -67,6 +67,31 @@ int PatchOfCell(float cell, float cells_per_patch, int size) {
   return std::clamp(p, 0, size - 1);
 }
 
+// Bilinear sampling positions of PyTorch's interpolate(align_corners=False)
+// from `in` cells to `out` pixels along one axis: pixel i reads cells lo[i]
+// and hi[i] with weight w[i] on hi (src = (i + 0.5) in / out - 0.5, clamped
+// at 0 below and at the last cell above).
+struct AxisSamples {
+  std::vector<int> lo, hi;
+  std::vector<float> w;
+};
+
+AxisSamples LinearSamples(int in, int out) {
+  AxisSamples s;
+  s.lo.resize(out);
+  s.hi.resize(out);
+  s.w.resize(out);
+  const double ratio = static_cast<double>(in) / out;
+  for (int i = 0; i < out; ++i) {
+    const double src = std::max(0.0, (i + 0.5) * ratio - 0.5);
+    const int lo = std::min(static_cast<int>(src), in - 1);
+    s.lo[i] = lo;
+    s.hi[i] = std::min(lo + 1, in - 1);
+    s.w[i] = static_cast<float>(src - lo);
+  }
+  return s;
+}
+
 }  // namespace
 
 absl::Status ValidateFlowGuidedOptions(const FlowGuidedOptions& options) {
@@ -423,24 +448,60 @@ cv::Mat DecodeFineLabels(const nn::RowMatrix& soft, cv::Size fine,
   // the map, so that a small object's channel competes at its own scale.
   const Eigen::RowVectorXf lo = soft.colwise().minCoeff();
   const Eigen::RowVectorXf hi = soft.colwise().maxCoeff();
-  Eigen::RowVectorXf scale(soft.cols()), offset(soft.cols());
-  for (Eigen::Index c = 0; c < soft.cols(); ++c) {
+  const Eigen::Index num_classes = soft.cols();
+  Eigen::RowVectorXf scale(num_classes), offset(num_classes);
+  for (Eigen::Index c = 0; c < num_classes; ++c) {
     const bool spread = hi[c] > 0.0f && hi[c] > lo[c];
     scale[c] = spread ? 1.0f / (hi[c] - lo[c]) : 0.0f;
     offset[c] = spread ? lo[c] : 0.0f;
   }
-  cv::Mat ids(fine, CV_8UC1);
-  for (int y = 0; y < fine.height; ++y) {
-    uint8_t* row = ids.ptr<uint8_t>(y);
-    for (int x = 0; x < fine.width; ++x) {
-      Eigen::Index best = 0;
-      ((soft.row(static_cast<Eigen::Index>(y) * fine.width + x) - offset)
-           .cwiseProduct(scale))
-          .maxCoeff(&best);
-      row[x] = static_cast<uint8_t>(class_ids[best]);
+  const nn::RowMatrix normalised =
+      (soft.rowwise() - offset).array().rowwise() * scale.array();
+  // The normalised map upsampled bilinearly to the output, then the argmax
+  // per pixel (the first maximum), as DINO decodes its patch grid: a
+  // boundary falls where the two classes' interpolated scores cross, not
+  // on the 4 px cells. Where the four cells a pixel reads share their
+  // argmax, it is the pixel's too (a convex combination of rows whose first
+  // maximum is c keeps c first), so only pixels next to a boundary are
+  // interpolated, and no upsampled channel is ever held.
+  std::vector<int> cell_best(fine.area());
+  for (int i = 0; i < fine.area(); ++i) {
+    Eigen::Index best = 0;
+    normalised.row(i).maxCoeff(&best);
+    cell_best[i] = static_cast<int>(best);
+  }
+  const AxisSamples xs = LinearSamples(fine.width, output_size.width);
+  const AxisSamples ys = LinearSamples(fine.height, output_size.height);
+  cv::Mat ids(output_size, CV_8UC1);
+  for (int y = 0; y < output_size.height; ++y) {
+    const float wy = ys.w[y];
+    const int row0 = ys.lo[y] * fine.width;
+    const int row1 = ys.hi[y] * fine.width;
+    uint8_t* out = ids.ptr<uint8_t>(y);
+    for (int x = 0; x < output_size.width; ++x) {
+      const int cells[4] = {row0 + xs.lo[x], row0 + xs.hi[x], row1 + xs.lo[x],
+                            row1 + xs.hi[x]};
+      const int first = cell_best[cells[0]];
+      int best = first;
+      if (cell_best[cells[1]] != first || cell_best[cells[2]] != first ||
+          cell_best[cells[3]] != first) {
+        const float wx = xs.w[x];
+        const float weights[4] = {(1.0f - wy) * (1.0f - wx), (1.0f - wy) * wx,
+                                  wy * (1.0f - wx), wy * wx};
+        float top = -1.0f;
+        for (Eigen::Index c = 0; c < num_classes; ++c) {
+          float v = 0.0f;
+          for (int k = 0; k < 4; ++k) v += weights[k] * normalised(cells[k], c);
+          if (v > top) {
+            top = v;
+            best = static_cast<int>(c);
+          }
+        }
+      }
+      out[x] = static_cast<uint8_t>(class_ids[best]);
     }
   }
-  return ResizeLabelsNearest(ids, output_size);
+  return ids;
 }
 
 }  // namespace transeg::propagation

@@ -43,8 +43,8 @@
 // refined map forward, measured worse (DAVIS J&F 0.821 and 0.553 against
 // 0.851, docs/benchmarks.md "Flow-guided propagation"): both blur the
 // labels a little more every frame. Decoding is DINO's per-channel min-max
-// normalisation, then the argmax on the fine grid, then PIL-nearest to the
-// frame's size.
+// normalisation, the normalised map upsampled bilinearly to the frame's
+// size, then the argmax (DecodeFineLabels).
 //
 // Measured and left off (docs/benchmarks.md "Issue 19: propagation
 // variants"; DAVIS blackswan / car-shadow / cows mean J&F at 1 keyframe /
@@ -241,8 +241,17 @@ class FlowGuidedPass {
   ContextFrame tracked_;
 };
 
-// Label map at `output_size` from a fine map [fine.area(), C]: argmax (the
-// first maximum, ids class_ids[c]) on the fine grid, then PIL-nearest.
+// Label map at `output_size` from a fine map [fine.area(), C] covering the
+// same image: each channel min-max normalised over the map (DINO's
+// norm_mask; a channel whose max is 0 or flat stays 0), upsampled
+// bilinearly (PyTorch's interpolate, align_corners = false: pixel x reads
+// cell (x + 0.5) fine / output - 0.5, clamped to the grid), then the argmax
+// per pixel (the first maximum), ids class_ids[c]. Bilinear rather than the
+// nearest cell, as DINO upsamples its patch grid: boundaries fall where the
+// classes' scores cross, not on the cells (measured on every clip of issue
+// 19, docs/benchmarks.md "Issue 19: the flow method decodes bilinearly").
+// Preconditions: soft.rows() == fine.area(), soft.cols() == class_ids.size()
+// >= 1, ids 0..255.
 cv::Mat DecodeFineLabels(const nn::RowMatrix& soft, cv::Size fine,
                          const std::vector<int>& class_ids,
                          cv::Size output_size);

@@ -24,6 +24,7 @@
 #include <sys/resource.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -37,6 +38,7 @@
 #include "client/commands/local_propagation.h"
 #include "core/eval/score.h"
 #include "core/features/builtin_feature_extractor.h"
+#include "core/propagation/flow_guided_pass.h"
 #include "core/propagation/label_propagator.h"
 #include "core/propagation/propagation_kernel.h"
 #include "core/util/temp_dir.h"
@@ -111,6 +113,58 @@ BENCHMARK(BM_DenseStep)
     ->Iterations(2)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
+
+// The flow method's decode (DecodeFineLabels: the normalised fine map
+// upsampled bilinearly to the frame, then the argmax) of an 854 x 480 frame
+// from its 214 x 120 fine grid (4 px cells), range(0) classes in soft
+// regions, against the
+// decode it replaced in the same run (range(1) = 0: the argmax on the fine
+// grid, then PIL-nearest to the frame).
+void BM_DecodeFineLabels(benchmark::State& state) {
+  const int classes = static_cast<int>(state.range(0));
+  const bool bilinear = state.range(1) == 1;
+  const cv::Size fine(214, 120), frame(854, 480);
+  // Regions as a frame has them: each cell's scores fall with its distance
+  // to each class's centre (a soft Voronoi map, boundaries between).
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::vector<cv::Point2f> centres(classes);
+  for (cv::Point2f& c : centres) {
+    c = {u(rng) * fine.width, u(rng) * fine.height};
+  }
+  nn::RowMatrix soft(fine.area(), classes);
+  for (int i = 0; i < fine.area(); ++i) {
+    const cv::Point2f p(i % fine.width, i / fine.width);
+    for (int c = 0; c < classes; ++c) {
+      soft(i, c) = std::exp(-cv::norm(p - centres[c]) / 20.0f);
+    }
+    soft.row(i) /= soft.row(i).sum();
+  }
+  std::vector<int> ids(classes);
+  for (int c = 0; c < classes; ++c) ids[c] = c;
+  for (auto _ : state) {
+    cv::Mat labels;
+    if (bilinear) {
+      labels = propagation::DecodeFineLabels(soft, fine, ids, frame);
+    } else {
+      cv::Mat grid(fine, CV_8UC1);
+      for (int i = 0; i < fine.area(); ++i) {
+        Eigen::Index best = 0;
+        soft.row(i).maxCoeff(&best);
+        grid.data[i] = static_cast<uint8_t>(best);
+      }
+      labels = propagation::ResizeLabelsNearest(grid, frame);
+    }
+    benchmark::DoNotOptimize(labels.data);
+  }
+}
+BENCHMARK(BM_DecodeFineLabels)
+    ->ArgNames({"classes", "bilinear"})
+    ->Args({2, 0})
+    ->Args({2, 1})
+    ->Args({13, 0})
+    ->Args({13, 1})
+    ->Unit(benchmark::kMillisecond);
 
 double CurrentRssMiB() {
   std::ifstream statm("/proc/self/statm");

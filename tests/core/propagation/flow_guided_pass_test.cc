@@ -302,6 +302,23 @@ TEST(FlowGuidedPassTest, DecodeIsTheNormalisedArgmax) {
   for (int x = 0; x < 8; ++x) EXPECT_EQ(labels.at<uint8_t>(0, x), expected[x]);
 }
 
+TEST(FlowGuidedPassTest, DecodeUpsamplesBilinearlyBeforeTheArgmax) {
+  // Three cells to 12 pixels: channel 0 is 1, 1, 0 and channel 1 0, 0.6, 1
+  // (both already min-max normalised). Pixel x samples cell (x + 0.5) / 4 -
+  // 0.5; the scores cross between cells 1 and 2 at 1.29, so pixel 7 (cell
+  // 1.375: 0.625 against 0.75) is channel 1's, where the nearest cell would
+  // have given it channel 0.
+  const cv::Size fine(3, 1);
+  nn::RowMatrix soft(3, 2);
+  soft << 1.0f, 0.0f, 1.0f, 0.6f, 0.0f, 1.0f;
+  const cv::Mat labels = DecodeFineLabels(soft, fine, {3, 7}, cv::Size(12, 2));
+  for (int y = 0; y < 2; ++y) {
+    for (int x = 0; x < 12; ++x) {
+      EXPECT_EQ(labels.at<uint8_t>(y, x), x < 7 ? 3 : 7) << "pixel " << x;
+    }
+  }
+}
+
 TEST(FlowGuidedPassTest, FusedContextIsOneHotWhereDecided) {
   // 2 x 3 patches of 8 px on a 4 px fine grid (2 x 2 cells per patch), 2
   // classes. Patch 0: all cells 0.9 class 1 -> one-hot class 1. Patch 1:
