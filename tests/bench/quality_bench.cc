@@ -922,8 +922,8 @@ int Run(const std::vector<std::string>& kinds,
         auto picks =
             selection::SelectPropagationKeyframes(steps, k, variant.options);
         if (picks.ok() && variant.direct) {
-          picks->keyframes = DirectDistanceKeyframes(
-              *phi, k, variant.options.feature_weight);
+          picks->keyframes =
+              DirectDistanceKeyframes(*phi, k, variant.options.feature_weight);
         }
         if (!picks.ok()) {
           std::fprintf(stderr, "%s: %s\n", variant.name.c_str(),
