@@ -121,6 +121,10 @@ absl::Status ValidateFlowGuidedOptions(const FlowGuidedOptions& options) {
         absl::StrCat("fused context share ", options.fused_context_share,
                      " must be in [0, 1] (0 = off)"));
   }
+  if (options.flow_finest_scale < 0) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "flow finest scale ", options.flow_finest_scale, " must be >= 0"));
+  }
   return absl::OkStatus();
 }
 
@@ -234,7 +238,9 @@ FlowGuidedPass::FlowGuidedPass(const FlowGuidedOptions& options,
       num_classes_(num_classes),
       // PRESET_MEDIUM: at the fine grid (120 x 208 for 480p at stride 4)
       // it costs a few milliseconds, small beside the features.
-      flow_(cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM)) {}
+      flow_(cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM)) {
+  flow_->setFinestScale(options.flow_finest_scale);
+}
 
 FlowGuidedPass::~FlowGuidedPass() = default;
 

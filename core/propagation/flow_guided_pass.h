@@ -14,8 +14,10 @@
 //              is computed with the keyframe's context entry warped along
 //              it (Track), so that its window follows the motion;
 //   1. flow    u = DIS(g_t -> g_{t-1}) (OpenCV's DISOpticalFlow, Kroeger et
-//              al. ECCV 2016): g_t(x) ~ g_{t-1}(x + u(x)); from zero, or
-//              from the last frame's flow (warm_start_flow, off);
+//              al. ECCV 2016, PRESET_MEDIUM refined down to the fine grid
+//              itself, flow_finest_scale 0): g_t(x) ~ g_{t-1}(x + u(x));
+//              from zero, or from the last frame's flow (warm_start_flow,
+//              off);
 //   2. prior   W(x) = S_{t-1}(x + u(x)) (bilinear, borders replicated): the
 //              labels move with the pixels, as in classical flow propagation
 //              (OFL, Tsai et al. CVPR 2016, without its graph);
@@ -132,11 +134,21 @@ struct FlowGuidedOptions {
   // and RUGD level; at 0.85 the synthetic loss is mostly gone and so is
   // the gain. 0 = off (DINO's FIFO as is); otherwise in (0, 1].
   float fused_context_share = 0.0f;
+  // The coarsest pyramid level at which DIS stops refining the flow (its
+  // finest scale; the level's flow is upsampled to the fine grid): 0 = the
+  // fine grid itself. PRESET_MEDIUM stops at 1, half the input's resolution,
+  // which suits full-resolution frames; the fine grid is already a quarter
+  // of the feature image, so at 1 the flow had one vector per 8 px of it.
+  // Measured (docs/benchmarks.md "Issue 19: the flow at the fine grid's
+  // resolution"): 0 raised 18 of the 21 quality entries (RUGD creek and the
+  // synthetic drives by up to 0.011) and lowered car-shadow from 1
+  // keyframe by 0.005.
+  int flow_finest_scale = 0;
 };
 
 // Errors: INVALID_ARGUMENT naming the field for stride < 1, flow_weight
 // outside [0, 1], guide_radius < 0, guide_eps <= 0, consistency_sigma
-// < 0 or fused_context_share outside [0, 1].
+// < 0, fused_context_share outside [0, 1] or flow_finest_scale < 0.
 absl::Status ValidateFlowGuidedOptions(const FlowGuidedOptions& options);
 
 // The fine grid of a feature image of grid_h x grid_w patches of

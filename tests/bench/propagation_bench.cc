@@ -42,6 +42,9 @@
 #include "core/propagation/label_propagator.h"
 #include "core/propagation/propagation_kernel.h"
 #include "core/util/temp_dir.h"
+#include "opencv2/imgcodecs.hpp"
+#include "opencv2/video/tracking.hpp"
+#include "tests/bench/bench_sample_data.h"
 #include "tests/core/propagation/dense_reference.h"
 
 namespace transeg {
@@ -164,6 +167,39 @@ BENCHMARK(BM_DecodeFineLabels)
     ->Args({2, 1})
     ->Args({13, 0})
     ->Args({13, 1})
+    ->Unit(benchmark::kMillisecond);
+
+// The flow-guided pass's flow (DIS PRESET_MEDIUM) between DAVIS blackswan
+// frames 10 and 11 on their fine guides (854 x 480 at 4 px cells: 214 x
+// 120), refined down to the scale range(0) (FlowGuidedOptions::
+// flow_finest_scale: 0 = the fine grid itself, 1 = PRESET_MEDIUM's own).
+void BM_FineGridFlow(benchmark::State& state) {
+  const cv::Size fine = propagation::FineGridSize(60, 107, 8, 4);
+  auto guide_u8 = [&](int t) {
+    const std::string bytes =
+        bench::ReadBytesOrExit(bench::BlackswanFramePath(t));
+    const cv::Mat bgr =
+        cv::imdecode(cv::Mat(1, static_cast<int>(bytes.size()), CV_8UC1,
+                             const_cast<char*>(bytes.data())),
+                     cv::IMREAD_COLOR);
+    cv::Mat u8;
+    propagation::FineGuide(bgr, fine).convertTo(u8, CV_8U, 255.0);
+    return u8;
+  };
+  const cv::Mat current = guide_u8(11), previous = guide_u8(10);
+  auto dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
+  dis->setFinestScale(static_cast<int>(state.range(0)));
+  cv::Mat flow;
+  for (auto _ : state) {
+    flow.release();
+    dis->calc(current, previous, flow);
+    benchmark::DoNotOptimize(flow.data);
+  }
+}
+BENCHMARK(BM_FineGridFlow)
+    ->ArgName("finest_scale")
+    ->Arg(1)
+    ->Arg(0)
     ->Unit(benchmark::kMillisecond);
 
 double CurrentRssMiB() {

@@ -384,6 +384,10 @@ TEST(FlowGuidedPassTest, Errors) {
             absl::string_view::npos)
       << share;
   EXPECT_TRUE(FlowGuidedPass::Create({.fused_context_share = 0.0f}, 2).ok());
+  EXPECT_EQ(
+      FlowGuidedPass::Create({.flow_finest_scale = -1}, 2).status().message(),
+      "flow finest scale -1 must be >= 0");
+  EXPECT_TRUE(FlowGuidedPass::Create({.flow_finest_scale = 1}, 2).ok());
   EXPECT_FALSE(FlowGuidedPass::Create({}, 0).ok());
   auto pass = FlowGuidedPass::Create({}, 2);
   ASSERT_TRUE(pass.ok());
