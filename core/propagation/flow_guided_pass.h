@@ -141,7 +141,7 @@ struct FlowGuidedOptions {
   // of the feature image, so at 1 the flow had one vector per 8 px of it.
   // Measured (docs/benchmarks.md "Issue 19: the flow at the fine grid's
   // resolution"): 0 raised 18 of the 21 quality entries (RUGD creek and the
-  // synthetic drives by up to 0.011) and lowered car-shadow from 1
+  // synthetic drives by up to 0.010) and lowered car-shadow from 1
   // keyframe by 0.005.
   int flow_finest_scale = 0;
 };
