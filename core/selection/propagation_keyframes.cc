@@ -8,6 +8,8 @@
 #include <optional>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/string_view.h"
+#include "core/util/status_macros.h"
 
 namespace transeg::selection {
 namespace {
@@ -64,6 +66,24 @@ class PathCosts {
   std::vector<double> prefix_;
   std::vector<double> squares_;
 };
+
+// Sorts `frames` ascending. Errors: INVALID_ARGUMENT naming one (as
+// `what`) that is outside [0, n) or given twice.
+absl::Status SortFrames(std::vector<int>& frames, int n,
+                        absl::string_view what) {
+  std::sort(frames.begin(), frames.end());
+  for (size_t i = 0; i < frames.size(); ++i) {
+    if (frames[i] < 0 || frames[i] >= n) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "keyframes: ", what, " ", frames[i], " is outside 0..", n - 1));
+    }
+    if (i > 0 && frames[i] == frames[i - 1]) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("keyframes: ", what, " ", frames[i], " is given twice"));
+    }
+  }
+  return absl::OkStatus();
+}
 
 // The predicted error of each frame (unweighted, path units) with
 // `keyframes` (ascending, distinct, in range): 0 at a keyframe.
@@ -205,19 +225,9 @@ absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
   }
   const PathCosts costs(std::move(*path), weights);
   const int n = costs.size();
-  std::sort(fixed.begin(), fixed.end());
+  TRANSEG_RETURN_IF_ERROR(SortFrames(fixed, n, "fixed keyframe"));
   std::vector<char> is_fixed(n, 0);
-  for (size_t i = 0; i < fixed.size(); ++i) {
-    if (fixed[i] < 0 || fixed[i] >= n) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "keyframes: fixed keyframe ", fixed[i], " is outside 0..", n - 1));
-    }
-    if (i > 0 && fixed[i] == fixed[i - 1]) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "keyframes: fixed keyframe ", fixed[i], " is given twice"));
-    }
-    is_fixed[fixed[i]] = 1;
-  }
+  for (int f : fixed) is_fixed[f] = 1;
   // fixed_before[k]: the last fixed keyframe before k, -1 when none. A step
   // from keyframe p to keyframe k may not pass a fixed one, so p >= it.
   std::vector<int> fixed_before(n, -1);
@@ -302,14 +312,7 @@ absl::StatusOr<std::vector<double>> DisagreementWeights(
         "with");
   }
   std::vector<int> keys = keyframes;
-  std::sort(keys.begin(), keys.end());
-  for (size_t i = 0; i < keys.size(); ++i) {
-    if (keys[i] < 0 || keys[i] >= n || (i > 0 && keys[i] == keys[i - 1])) {
-      return absl::InvalidArgumentError(absl::StrCat("keyframes: keyframe ",
-                                                     keys[i], " is outside 0..",
-                                                     n - 1, " or given twice"));
-    }
-  }
+  TRANSEG_RETURN_IF_ERROR(SortFrames(keys, n, "keyframe"));
   absl::StatusOr<std::vector<double>> path =
       PropagationPath(steps, options.feature_weight);
   if (!path.ok()) return path.status();

@@ -704,6 +704,18 @@ struct StrategyConfig {
   bool profile = false;
 };
 
+// A markdown table on stdout: "## title", the header of `columns`, then
+// `rows` (each a whole "| ... |" line).
+void PrintTable(const std::string& title,
+                const std::vector<std::string>& columns,
+                const std::vector<std::string>& rows) {
+  std::printf("\n## %s\n\n| %s |\n|", title.c_str(),
+              absl::StrJoin(columns, " | ").c_str());
+  for (size_t c = 0; c < columns.size(); ++c) std::printf("---|");
+  std::printf("\n");
+  for (const std::string& row : rows) std::printf("%s\n", row.c_str());
+}
+
 int Run(const std::vector<std::string>& kinds,
         const std::vector<int>& method_ks, const std::vector<int>& strategy_ks,
         const propagation::FlowGuidedOptions& flow, bool flow_only,
@@ -907,14 +919,14 @@ int Run(const std::vector<std::string>& kinds,
         auto inserted =
             selection::SelectPropagationKeyframes(*phi, k / 2, around);
         if (!inserted.ok()) return 1;
+        const double inserted_score = propagate(inserted->keyframes).value;
         round_rows.push_back(absl::StrFormat(
             "| %s | %d | %s (%.3f) | %s (%.3f) | %s (%.3f) | %s | %s | %s |",
             clip->name, k, Keys(first->keyframes), measured.value,
             Keys(plain->keyframes), propagate(plain->keyframes).value,
-            Keys(inserted->keyframes), propagate(inserted->keyframes).value,
-            cell(dp, s_dp.value), cell(uni, s_uni.value),
-            signed_cell(uni,
-                        propagate(inserted->keyframes).value - s_uni.value)));
+            Keys(inserted->keyframes), inserted_score, cell(dp, s_dp.value),
+            cell(uni, s_uni.value),
+            signed_cell(uni, inserted_score - s_uni.value)));
         std::fprintf(stderr, "%s\n", round_rows.back().c_str());
       }
       for (const DpVariant& variant : config.dp_variants) {
@@ -963,43 +975,31 @@ int Run(const std::vector<std::string>& kinds,
     std::fprintf(stderr, "%s: %.3f s per propagated frame (features reused)\n",
                  clip->name.c_str(), runner.seconds / runner.frames);
   }
-  std::printf(
-      "\n## default strategy, methods' resolution (flow-guided, "
-      "bidirectional)\n\n| clip | K | keyframes | score "
-      "|\n|---|---|---|---|\n");
-  for (const std::string& row : dp_rows) std::printf("%s\n", row.c_str());
-  std::printf(
-      "\n## strategies (flow-guided, bidirectional; DAVIS at short side "
-      "240)\n\n| clip | K | eq. 2 | "
-      "DP (picks) | uniform | random mean ± sd | DP − uniform | DP − random "
-      "|\n|---|---|---|---|---|---|---|---|\n");
-  for (const std::string& row : strategy_rows) std::printf("%s\n", row.c_str());
+  PrintTable(
+      "default strategy, methods' resolution (flow-guided, bidirectional)",
+      {"clip", "K", "keyframes", "score"}, dp_rows);
+  PrintTable("strategies (flow-guided, bidirectional; DAVIS at short side 240)",
+             {"clip", "K", "eq. 2", "DP (picks)", "uniform", "random mean ± sd",
+              "DP − uniform", "DP − random"},
+             strategy_rows);
   if (!variant_rows.empty()) {
-    std::printf(
-        "\n## DP variants (flow-guided, bidirectional)\n\n| clip | K | variant "
-        "| picks | score |\n|---|---|---|---|---|\n");
-    for (const std::string& row : variant_rows) {
-      std::printf("%s\n", row.c_str());
-    }
+    PrintTable("DP variants (flow-guided, bidirectional)",
+               {"clip", "K", "variant", "picks", "score"}, variant_rows);
   }
   if (!round_rows.empty()) {
-    std::printf(
-        "\n## two rounds (K - K/2 by the DP, then K/2 around them)\n\n| clip "
-        "| K | round 1 (score) | + DP (score) | + DP on disagreement (score) | "
-        "DP, one round | uniform | disagreement − uniform "
-        "|\n|---|---|---|---|---|---|---|---|\n");
-    for (const std::string& row : round_rows) std::printf("%s\n", row.c_str());
+    PrintTable("two rounds (K - K/2 by the DP, then K/2 around them)",
+               {"clip", "K", "round 1 (score)", "+ DP (score)",
+                "+ DP on disagreement (score)", "DP, one round", "uniform",
+                "disagreement − uniform"},
+               round_rows);
   }
   if (!given_rows.empty()) {
-    std::printf(
-        "\n## given keyframes (flow-guided)\n\n| clip | keyframes | score "
-        "|\n|---|---|---|\n");
-    for (const std::string& row : given_rows) std::printf("%s\n", row.c_str());
+    PrintTable("given keyframes (flow-guided)", {"clip", "keyframes", "score"},
+               given_rows);
   }
-  std::printf(
-      "\n## per-class IoU (mIoU clips)\n\n| clip | configuration | mIoU | "
-      "IoU per class present |\n|---|---|---|---|\n");
-  for (const std::string& row : class_rows) std::printf("%s\n", row.c_str());
+  PrintTable("per-class IoU (mIoU clips)",
+             {"clip", "configuration", "mIoU", "IoU per class present"},
+             class_rows);
   return 0;
 }
 
