@@ -125,7 +125,75 @@ absl::Status ValidateFlowGuidedOptions(const FlowGuidedOptions& options) {
     return absl::InvalidArgumentError(absl::StrCat(
         "flow finest scale ", options.flow_finest_scale, " must be >= 0"));
   }
+  if (!(options.motion_weight >= 0.0f)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("motion weight ", options.motion_weight, " must be >= 0"));
+  }
   return absl::OkStatus();
+}
+
+absl::StatusOr<nn::RowMatrix> WithMotionChannels(const nn::RowMatrix& patches,
+                                                 int grid_h, int grid_w,
+                                                 int patch_size, int stride,
+                                                 const cv::Mat& flow,
+                                                 float weight) {
+  const Eigen::Index n = static_cast<Eigen::Index>(grid_h) * grid_w;
+  if (grid_h < 1 || grid_w < 1 || patch_size < 1 || stride < 1 ||
+      patches.rows() != n || flow.type() != CV_32FC2 ||
+      flow.size() != FineGridSize(grid_h, grid_w, patch_size, stride)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("motion channels: ", patches.rows(), " patches on a ",
+                     grid_w, "x", grid_h, " grid of ", patch_size, " px and a ",
+                     flow.cols, "x", flow.rows, " flow (type ", flow.type(),
+                     ") do not fit at stride ", stride));
+  }
+  if (!(weight >= 0.0f)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("motion channels: weight ", weight, " must be >= 0"));
+  }
+  // m(p): the mean flow over each patch's fine cells.
+  const float cells_per_patch = static_cast<float>(patch_size) / stride;
+  std::vector<Eigen::Vector2f> motion(n, Eigen::Vector2f::Zero());
+  std::vector<int> cells(n, 0);
+  for (int y = 0; y < flow.rows; ++y) {
+    const Eigen::Index row =
+        static_cast<Eigen::Index>(PatchOfCell(y, cells_per_patch, grid_h)) *
+        grid_w;
+    const cv::Point2f* u = flow.ptr<cv::Point2f>(y);
+    for (int x = 0; x < flow.cols; ++x) {
+      const Eigen::Index p = row + PatchOfCell(x, cells_per_patch, grid_w);
+      motion[p] += Eigen::Vector2f(u[x].x, u[x].y);
+      ++cells[p];
+    }
+  }
+  std::vector<float> xs(n), ys(n);
+  for (Eigen::Index p = 0; p < n; ++p) {
+    if (cells[p] > 0) motion[p] /= static_cast<float>(cells[p]);
+    xs[p] = motion[p].x();
+    ys[p] = motion[p].y();
+  }
+  // Against the frame's median motion (per component), in units of the
+  // residual's spread, not below one cell.
+  std::nth_element(xs.begin(), xs.begin() + n / 2, xs.end());
+  std::nth_element(ys.begin(), ys.begin() + n / 2, ys.end());
+  const Eigen::Vector2f median(xs[n / 2], ys[n / 2]);
+  double squares = 0.0;
+  for (Eigen::Vector2f& m : motion) {
+    m -= median;
+    squares += m.squaredNorm();
+  }
+  const float spread = std::max(
+      1.0f, static_cast<float>(std::sqrt(squares / static_cast<double>(n))));
+  const float scale = weight / spread;
+  const Eigen::Index d = patches.cols();
+  nn::RowMatrix out(n, d + 2);
+  for (Eigen::Index p = 0; p < n; ++p) {
+    const float norm = patches.row(p).norm();
+    out.row(p).head(d) = patches.row(p) / (norm > 0.0f ? norm : 1.0f);
+    out(p, d) = scale * motion[p].x();
+    out(p, d + 1) = scale * motion[p].y();
+  }
+  return out;
 }
 
 absl::StatusOr<nn::RowMatrix> FusedContextLabels(const nn::RowMatrix& fine_soft,
@@ -314,6 +382,11 @@ absl::Status FlowGuidedPass::ComputeFlow(const cv::Mat& guide) {
                      " differs from the keyframe's ", fine_size_.width, "x",
                      fine_size_.height));
   }
+  // Already computed for this guide (by FlowToPrevious or Track; Step
+  // forgets it), which holds the guide's buffer until then.
+  if (!flow_guide_.empty() && flow_guide_.data == guide.data) {
+    return absl::OkStatus();
+  }
   guide.convertTo(current_u8_, CV_8U, 255.0);
   previous_guide_.convertTo(previous_u8_, CV_8U, 255.0);
   if (!options_.warm_start_flow) flow_field_.release();
@@ -359,6 +432,11 @@ absl::StatusOr<const ContextFrame*> FlowGuidedPass::Track(
   return &tracked_;
 }
 
+absl::StatusOr<cv::Mat> FlowGuidedPass::FlowToPrevious(const cv::Mat& guide) {
+  TRANSEG_RETURN_IF_ERROR(ComputeFlow(guide));
+  return flow_field_;
+}
+
 absl::StatusOr<nn::RowMatrix> FlowGuidedPass::Step(const cv::Mat& guide,
                                                    const nn::RowMatrix& vote,
                                                    int grid_h, int grid_w) {
@@ -375,10 +453,8 @@ absl::StatusOr<nn::RowMatrix> FlowGuidedPass::Step(const cv::Mat& guide,
   }
   const float a = options_.flow_weight;
   // 1-2: the previous labels warped along the flow from this frame to it
-  // (computed by Track for this guide, or now).
-  if (flow_guide_.data != guide.data) {
-    TRANSEG_RETURN_IF_ERROR(ComputeFlow(guide));
-  }
+  // (computed by FlowToPrevious or Track for this guide, or now).
+  TRANSEG_RETURN_IF_ERROR(ComputeFlow(guide));
   flow_guide_.release();
   const cv::Mat& flow = flow_field_;
   const cv::Mat& current_u8 = current_u8_;

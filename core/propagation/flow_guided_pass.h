@@ -13,6 +13,9 @@
 //              map from frame t's cells to the keyframe's; DINO's vote v_t
 //              is computed with the keyframe's context entry warped along
 //              it (Track), so that its window follows the motion;
+//   0b. motion (motion_weight, 0.1) DINO's vote v_t compares features with
+//              two channels appended: each patch's flow (step 1) against
+//              the frame's median, standardised (WithMotionChannels);
 //   1. flow    u = DIS(g_t -> g_{t-1}) (OpenCV's DISOpticalFlow, Kroeger et
 //              al. ECCV 2016, PRESET_MEDIUM refined down to the fine grid
 //              itself, flow_finest_scale 0): g_t(x) ~ g_{t-1}(x + u(x));
@@ -144,11 +147,31 @@ struct FlowGuidedOptions {
   // synthetic drives by up to 0.010) and lowered car-shadow from 1
   // keyframe by 0.005.
   int flow_finest_scale = 0;
+  // Step 0b, motion channels: the features DINO's vote compares are each
+  // patch's appearance (its row L2-normalised) with two channels appended,
+  // the patch's motion against the frame's, w (m(p) - med) / max(s, 1):
+  // m(p) the mean of step 1's flow u over the patch's fine cells (in
+  // cells), med its per-component median over the frame (the camera's
+  // motion where the background covers most of the frame), s the root
+  // mean square length of m - med over the frame, w = motion_weight. The
+  // keyframe, which has no previous frame in its pass, takes the first
+  // frame's motion. Patches that look alike but move apart (a car driving
+  // into a shadow, against the shadowed road it passes) then stop voting
+  // for each other; a car that moves with its own labels keeps them.
+  // Standardised by s because a clip's motion sets its scale: the RUGD creek
+  // frames (every 5th of the drive) and the synthetic drives move 3-11
+  // cells rms, DAVIS 0.2-2; unscaled (w 0.1 per cell), RUGD lost up to
+  // 0.020 and synthetic seed 1 0.084 from 1 keyframe. The floor of 1 cell
+  // keeps a still frame's flow noise from being blown up to unit spread.
+  // Measured (docs/benchmarks.md "Issue 19: motion channels"). 0 = off
+  // (the extractor's features as they are).
+  float motion_weight = 0.1f;
 };
 
 // Errors: INVALID_ARGUMENT naming the field for stride < 1, flow_weight
 // outside [0, 1], guide_radius < 0, guide_eps <= 0, consistency_sigma
-// < 0, fused_context_share outside [0, 1] or flow_finest_scale < 0.
+// < 0, fused_context_share outside [0, 1], flow_finest_scale < 0 or
+// motion_weight < 0.
 absl::Status ValidateFlowGuidedOptions(const FlowGuidedOptions& options);
 
 // The fine grid of a feature image of grid_h x grid_w patches of
@@ -190,6 +213,19 @@ absl::StatusOr<nn::RowMatrix> FusedContextLabels(const nn::RowMatrix& fine_soft,
                                                  int patch_size, int stride,
                                                  float share);
 
+// Step 0b: `patches` [grid_h * grid_w, D] of a grid_h x grid_w patch grid
+// of `patch_size` px, each row L2-normalised (a zero row stays zero), with
+// the two motion channels of FlowGuidedOptions::motion_weight appended
+// ([N, D + 2]): `flow` (CV_32FC2, in cells) is on the fine grid of
+// `stride` px (FineGridSize), fine cell (x, y) belongs to patch
+// (floor((x + 0.5) stride / patch_size), likewise y), clamped to the grid.
+// Errors: INVALID_ARGUMENT when the shapes disagree or weight < 0.
+absl::StatusOr<nn::RowMatrix> WithMotionChannels(const nn::RowMatrix& patches,
+                                                 int grid_h, int grid_w,
+                                                 int patch_size, int stride,
+                                                 const cv::Mat& flow,
+                                                 float weight);
+
 class FlowGuidedPass {
  public:
   // `num_classes` channels (>= 1). Errors: those of
@@ -220,6 +256,12 @@ class FlowGuidedPass {
   // INVALID_ARGUMENT for a guide of another size.
   absl::StatusOr<const ContextFrame*> Track(const cv::Mat& guide);
 
+  // Step 1 alone for the next frame (its guide), ahead of its Track and
+  // Step, which reuse it: the flow u from this frame to the previous frame
+  // of the pass (CV_32FC2 of fine_size(), in cells). Errors: as Step's for
+  // the guide.
+  absl::StatusOr<cv::Mat> FlowToPrevious(const cv::Mat& guide);
+
   // Steps 1-5 of the file comment for the next frame of the pass: its guide
   // and DINO's vote [grid_h * grid_w, C]. Returns S_t [fine cells, C].
   // Errors: FAILED_PRECONDITION before Start; INVALID_ARGUMENT when the
@@ -237,7 +279,8 @@ class FlowGuidedPass {
   int num_classes_;
   cv::Ptr<cv::DISOpticalFlow> flow_;
   cv::Size fine_size_;
-  // The flow of the frame Track saw (g_t -> g_{t-1}), for its Step.
+  // The flow g_t -> g_{t-1} of the frame whose guide is `guide`, unless
+  // FlowToPrevious or Track computed it already, for its Step.
   absl::Status ComputeFlow(const cv::Mat& guide);
 
   cv::Mat previous_guide_;

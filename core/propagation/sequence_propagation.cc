@@ -87,6 +87,44 @@ struct Keyframe {
   double seconds = 0.0;
 };
 
+// Step 0b of flow_guided_pass.h for `frame` of a pass from `key`: the
+// motion channels appended to its features from its flow to the previous
+// frame of the pass (which its Track and Step then reuse). The keyframe has
+// no previous frame in its pass: on the pass's first frame it is set again
+// with that frame's motion (and its track restarted from it).
+absl::Status AddMotionChannels(const Keyframe& key, bool first_frame,
+                               const FlowGuidedOptions& options,
+                               FlowGuidedPass& pass,
+                               LabelPropagator& propagator,
+                               LoadedFrame& frame) {
+  TRANSEG_ASSIGN_OR_RETURN(const cv::Mat flow,
+                           pass.FlowToPrevious(frame.guide));
+  auto with_motion = [&](const features::FeatureMap& f)
+      -> absl::StatusOr<features::FeatureMap> {
+    features::FeatureMap out;
+    out.grid_h = f.grid_h;
+    out.grid_w = f.grid_w;
+    out.patch_size = f.patch_size;
+    out.global = f.global;
+    TRANSEG_ASSIGN_OR_RETURN(
+        out.patches,
+        WithMotionChannels(f.patches, f.grid_h, f.grid_w, f.patch_size,
+                           options.stride, flow, options.motion_weight));
+    return out;
+  };
+  if (first_frame) {
+    TRANSEG_ASSIGN_OR_RETURN(const features::FeatureMap key_features,
+                             with_motion(key.features));
+    TRANSEG_RETURN_IF_ERROR(
+        propagator.SetKeyframe(key_features, key.annotation.labels));
+    TRANSEG_RETURN_IF_ERROR(
+        pass.StartTracking(propagator.keyframe_context(), key.features.grid_h,
+                           key.features.grid_w, key.features.patch_size));
+  }
+  TRANSEG_ASSIGN_OR_RETURN(frame.features, with_motion(frame.features));
+  return absl::OkStatus();
+}
+
 // A frame's soft map as computed, before it is emitted.
 struct PendingFrame {
   nn::RowMatrix soft;
@@ -340,6 +378,11 @@ absl::StatusOr<PropagateSequenceSummary> PropagateSequence(
       TRANSEG_ASSIGN_OR_RETURN(LoadedFrame loaded,
                                LoadFrame(frames, extractor, options, t));
       frame.size = loaded.size;
+      if (flow_guided && options.flow.motion_weight > 0.0f) {
+        absl::Status s = AddMotionChannels(key, t == from, options.flow,
+                                           *flow_pass, *propagator, loaded);
+        if (!s.ok()) return AtFrame(frames, t, s);
+      }
       absl::StatusOr<const ContextFrame*> tracked = nullptr;
       if (flow_guided) tracked = flow_pass->Track(loaded.guide);
       if (!tracked.ok()) return AtFrame(frames, t, tracked.status());

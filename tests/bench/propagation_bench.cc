@@ -17,6 +17,7 @@
 //     [--short_side=480] [--builtin=colour,context,spread,orientation,bias]
 //     [--only=<substring of a configuration label>] [--keep=DIR]
 //     [--method=dino|flow] [--flow=weight,guide_radius,guide_eps,stride]
+//     [--motion=W] (FlowGuidedOptions::motion_weight; 0 = off)
 // propagates blackswan, car-shadow and cows with the builtin extractor,
 // forward and bidirectional (both fusion rules) from 1, 3 and 5 evenly
 // spaced keyframes, scores with core/eval and prints a markdown table.
@@ -404,6 +405,9 @@ int main(int argc, char** argv) {
       flow.guide_radius = static_cast<int>(w[1]);
       flow.guide_eps = w[2];
       flow.stride = static_cast<int>(w[3]);
+    }
+    if (const char* v = value("--motion=")) {
+      if (!absl::SimpleAtof(v, &flow.motion_weight)) return 2;
     }
     if (const char* v = value("--builtin=")) {
       std::vector<float> w;

@@ -371,6 +371,82 @@ TEST(FlowGuidedPassTest, FusedContextIsOneHotWhereDecided) {
       FusedContextLabels(fine_soft, fine, dino, 2, 3, 8, 4, 0.0f).ok());
 }
 
+// A 2 x 3 patch grid of 8 px at stride 4 (fine grid 6 x 4 cells) whose
+// flow is (2, -1) cells everywhere (the camera) but on patch 0's cells,
+// where it is (2 + dx, -1).
+cv::Mat CameraAndObjectFlow(float dx) {
+  cv::Mat flow(4, 6, CV_32FC2, cv::Scalar(2.0f, -1.0f));
+  for (int y = 0; y < 2; ++y) {
+    for (int x = 0; x < 2; ++x) flow.at<cv::Point2f>(y, x).x += dx;
+  }
+  return flow;
+}
+
+TEST(FlowGuidedPassTest, MotionChannelsAreTheMotionAgainstTheFrames) {
+  nn::RowMatrix patches(6, 3);
+  patches << 3, 4, 0, 0, 0, 2, 1, 1, 1, 0, 0, 0, 5, 0, 0, 0, 1, 0;
+  // Patch 0 moves 3 cells against the median (the camera's (2, -1)); the
+  // residual's rms over the 6 patches is sqrt(9 / 6) > 1 cell.
+  auto moving =
+      WithMotionChannels(patches, 2, 3, 8, 4, CameraAndObjectFlow(3.0f), 0.1f);
+  ASSERT_TRUE(moving.ok()) << moving.status();
+  ASSERT_EQ(moving->cols(), 5);
+  EXPECT_NEAR((*moving)(0, 0), 0.6f, 1e-6f);  // appearance L2-normalised
+  EXPECT_NEAR((*moving)(0, 1), 0.8f, 1e-6f);
+  EXPECT_NEAR((*moving)(1, 2), 1.0f, 1e-6f);
+  EXPECT_EQ(moving->row(3).head(3).norm(), 0.0f);  // a zero row stays zero
+  EXPECT_NEAR((*moving)(0, 3), 0.1f * 3.0f / std::sqrt(9.0f / 6.0f), 1e-6f);
+  EXPECT_NEAR((*moving)(0, 4), 0.0f, 1e-6f);
+  for (int p = 1; p < 6; ++p) {
+    EXPECT_NEAR((*moving)(p, 3), 0.0f, 1e-6f) << p;
+    EXPECT_NEAR((*moving)(p, 4), 0.0f, 1e-6f) << p;
+  }
+  // Below one cell of rms the motion is not blown up: 0.6 cells stay 0.6.
+  auto slow =
+      WithMotionChannels(patches, 2, 3, 8, 4, CameraAndObjectFlow(0.6f), 0.1f);
+  ASSERT_TRUE(slow.ok()) << slow.status();
+  EXPECT_NEAR((*slow)(0, 3), 0.1f * 0.6f, 1e-6f);
+  // Weight 0: the channels are there, and zero.
+  auto off =
+      WithMotionChannels(patches, 2, 3, 8, 4, CameraAndObjectFlow(3.0f), 0.0f);
+  ASSERT_TRUE(off.ok());
+  EXPECT_EQ(off->rightCols(2).cwiseAbs().maxCoeff(), 0.0f);
+
+  EXPECT_FALSE(
+      WithMotionChannels(patches, 2, 3, 8, 2, CameraAndObjectFlow(3.0f), 0.1f)
+          .ok());  // the flow is not the fine grid at stride 2
+  EXPECT_FALSE(WithMotionChannels(patches.topRows(5), 2, 3, 8, 4,
+                                  CameraAndObjectFlow(3.0f), 0.1f)
+                   .ok());
+  EXPECT_FALSE(
+      WithMotionChannels(patches, 2, 3, 8, 4, CameraAndObjectFlow(3.0f), -0.1f)
+          .ok());
+}
+
+TEST(FlowGuidedPassTest, StepAfterFlowToPreviousEqualsStepAlone) {
+  // FlowToPrevious computes the flow that Step then reuses.
+  FlowGuidedOptions options;
+  options.stride = 2;
+  auto first = FlowGuidedPass::Create(options, 2);
+  auto second = FlowGuidedPass::Create(options, 2);
+  ASSERT_TRUE(first.ok() && second.ok());
+  ASSERT_TRUE((*first)->Start(EdgeGuide(36), EdgeLabels(36)).ok());
+  ASSERT_TRUE((*second)->Start(EdgeGuide(36), EdgeLabels(36)).ok());
+  const cv::Mat next = EdgeGuide(40);
+  auto flow = (*first)->FlowToPrevious(next);
+  ASSERT_TRUE(flow.ok()) << flow.status();
+  ASSERT_EQ(flow->size(), (*first)->fine_size());
+  // The edge moved 4 px right: the flow points back by about 4.
+  EXPECT_NEAR(flow->at<cv::Point2f>(16, 39).x, -4.0f, 1.0f);
+  auto a = (*first)->Step(next, BlurredVote(), 8, 16);
+  auto b = (*second)->Step(next, BlurredVote(), 8, 16);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ((*a - *b).cwiseAbs().maxCoeff(), 0.0f);
+  EXPECT_EQ(
+      (*first)->FlowToPrevious(EdgeGuide(40).colRange(0, 10)).status().code(),
+      absl::StatusCode::kInvalidArgument);
+}
+
 TEST(FlowGuidedPassTest, Errors) {
   EXPECT_FALSE(FlowGuidedPass::Create({.stride = 0}, 2).ok());
   EXPECT_FALSE(FlowGuidedPass::Create({.flow_weight = 1.5f}, 2).ok());
@@ -388,6 +464,10 @@ TEST(FlowGuidedPassTest, Errors) {
       FlowGuidedPass::Create({.flow_finest_scale = -1}, 2).status().message(),
       "flow finest scale -1 must be >= 0");
   EXPECT_TRUE(FlowGuidedPass::Create({.flow_finest_scale = 1}, 2).ok());
+  EXPECT_EQ(
+      FlowGuidedPass::Create({.motion_weight = -1.0f}, 2).status().message(),
+      "motion weight -1 must be >= 0");
+  EXPECT_TRUE(FlowGuidedPass::Create({.motion_weight = 0.0f}, 2).ok());
   EXPECT_FALSE(FlowGuidedPass::Create({}, 0).ok());
   auto pass = FlowGuidedPass::Create({}, 2);
   ASSERT_TRUE(pass.ok());

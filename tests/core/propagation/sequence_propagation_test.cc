@@ -196,6 +196,7 @@ TEST_F(PropagateSequenceTest, BidirectionalMatchesTheTwoPassesByHand) {
 TEST_F(PropagateSequenceTest, FusedContextMatchesTheStepsByHand) {
   options_.method = PropagationMethod::kFlowGuided;
   options_.flow.fused_context_share = 0.6f;
+  options_.flow.motion_weight = 0.0f;  // MotionChannelsMatchTheStepsByHand
   RecordingSink sink;
   auto summary = Run(Keyframes({2}), sink);
   ASSERT_TRUE(summary.ok()) << summary.status();
@@ -237,6 +238,71 @@ TEST_F(PropagateSequenceTest, FusedContextMatchesTheStepsByHand) {
   }
 
   options_.flow.fused_context_share = 0.0f;
+  RecordingSink off;
+  ASSERT_TRUE(Run(Keyframes({2}), off).ok());
+  int differ = 0;
+  for (int t = 3; t < 8; ++t) {
+    differ += cv::countNonZero(off.frames[t].labels != sink.frames[t].labels);
+  }
+  EXPECT_GT(differ, 0);
+}
+
+// The flow method's motion channels (FlowGuidedOptions::motion_weight, on
+// by default) by hand: keyframe 2, forward; each frame's features get the
+// channels of its flow to the previous frame, and the keyframe, set again
+// on the first frame, that frame's. Without them the labels differ (the
+// option is not a no-op here).
+TEST_F(PropagateSequenceTest, MotionChannelsMatchTheStepsByHand) {
+  options_.method = PropagationMethod::kFlowGuided;
+  ASSERT_GT(options_.flow.motion_weight, 0.0f);
+  RecordingSink sink;
+  auto summary = Run(Keyframes({2}), sink);
+  ASSERT_TRUE(summary.ok()) << summary.status();
+  ASSERT_EQ(sink.frames.size(), 8u);
+
+  auto propagator =
+      LabelPropagator::Create(options_.propagation, summary->class_ids);
+  auto pass = FlowGuidedPass::Create(
+      options_.flow, static_cast<int>(summary->class_ids.size()));
+  ASSERT_TRUE(propagator.ok() && pass.ok());
+  const features::FeatureMap key = Features(2);
+  const cv::Size fine = FineGridSize(key.grid_h, key.grid_w, key.patch_size,
+                                     options_.flow.stride);
+  auto guide = [&](int t) { return FineGuide(Resized(t), fine); };
+  auto with_motion = [&](features::FeatureMap f, const cv::Mat& flow) {
+    auto patches = WithMotionChannels(f.patches, f.grid_h, f.grid_w,
+                                      f.patch_size, options_.flow.stride, flow,
+                                      options_.flow.motion_weight);
+    EXPECT_TRUE(patches.ok()) << patches.status();
+    f.patches = *patches;
+    return f;
+  };
+  ASSERT_TRUE(
+      (*pass)
+          ->Start(guide(2), OneHot(ResizeLabelsNearest(labels_[2], fine),
+                                   summary->class_ids))
+          .ok());
+  for (int t = 3; t <= 4; ++t) {
+    const cv::Mat g = guide(t);
+    auto flow = (*pass)->FlowToPrevious(g);
+    ASSERT_TRUE(flow.ok()) << flow.status();
+    if (t == 3) {
+      ASSERT_TRUE(
+          (*propagator)->SetKeyframe(with_motion(key, *flow), labels_[2]).ok());
+    }
+    const features::FeatureMap f = with_motion(Features(t), *flow);
+    auto vote = (*propagator)->PushSoft(f);
+    ASSERT_TRUE(vote.ok()) << vote.status();
+    auto step = (*pass)->Step(g, *vote, f.grid_h, f.grid_w);
+    ASSERT_TRUE(step.ok()) << step.status();
+    const cv::Mat expected =
+        DecodeFineLabels(*step, fine, summary->class_ids, labels_[t].size());
+    EXPECT_EQ(cv::countNonZero(sink.frames[t].labels != expected), 0)
+        << "frame " << t;
+    EXPECT_EQ(sink.frames[t].confidence, MeanMaxProbability(*step));
+  }
+
+  options_.flow.motion_weight = 0.0f;
   RecordingSink off;
   ASSERT_TRUE(Run(Keyframes({2}), off).ok());
   int differ = 0;
