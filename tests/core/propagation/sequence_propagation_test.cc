@@ -111,6 +111,55 @@ class PropagateSequenceTest : public ::testing::Test {
     return *extractor_->Extract(Resized(t));
   }
 
+  // Runs the flow method forward from keyframe k into `sink`, then sets up
+  // the same by hand: DINO's propagator (its keyframe not yet set) and the
+  // flow pass started at k, with the run's classes.
+  struct FlowByHand {
+    std::vector<int> class_ids;
+    std::unique_ptr<LabelPropagator> propagator;
+    std::unique_ptr<FlowGuidedPass> pass;
+    cv::Size fine;
+    cv::Mat Guide(PropagateSequenceTest& test, int t) const {
+      return FineGuide(test.Resized(t), fine);
+    }
+  };
+  void RunFlowByHand(int k, RecordingSink& sink, FlowByHand& hand) {
+    options_.method = PropagationMethod::kFlowGuided;
+    auto summary = Run(Keyframes({k}), sink);
+    ASSERT_TRUE(summary.ok()) << summary.status();
+    ASSERT_EQ(sink.frames.size(), labels_.size());
+    hand.class_ids = summary->class_ids;
+    auto propagator =
+        LabelPropagator::Create(options_.propagation, hand.class_ids);
+    auto pass = FlowGuidedPass::Create(options_.flow,
+                                       static_cast<int>(hand.class_ids.size()));
+    ASSERT_TRUE(propagator.ok() && pass.ok());
+    hand.propagator = std::move(*propagator);
+    hand.pass = std::move(*pass);
+    const features::FeatureMap key = Features(k);
+    hand.fine = FineGridSize(key.grid_h, key.grid_w, key.patch_size,
+                             options_.flow.stride);
+    ASSERT_TRUE(hand.pass
+                    ->Start(hand.Guide(*this, k),
+                            OneHot(ResizeLabelsNearest(labels_[k], hand.fine),
+                                   hand.class_ids))
+                    .ok());
+  }
+
+  // Pixels whose labels differ between `sink` and a run from `keyframes`
+  // with the current options, over the propagated frames after `from`.
+  int LabelsThatDifferFrom(const RecordingSink& sink,
+                           const std::vector<int>& keyframes, int from) {
+    RecordingSink other;
+    EXPECT_TRUE(Run(Keyframes(keyframes), other).ok());
+    int differ = 0;
+    for (size_t t = from + 1; t < other.frames.size(); ++t) {
+      differ +=
+          cv::countNonZero(other.frames[t].labels != sink.frames[t].labels);
+    }
+    return differ;
+  }
+
   std::vector<cv::Mat> labels_;
   std::unique_ptr<MemoryFrames> frames_;
   std::unique_ptr<features::FeatureExtractor> extractor_;
@@ -194,57 +243,35 @@ TEST_F(PropagateSequenceTest, BidirectionalMatchesTheTwoPassesByHand) {
 // frame 4's vote reads frame 3's fused labels. Without the fused context
 // the labels differ (the option is not a no-op here).
 TEST_F(PropagateSequenceTest, FusedContextMatchesTheStepsByHand) {
-  options_.method = PropagationMethod::kFlowGuided;
   options_.flow.fused_context_share = 0.6f;
   options_.flow.motion_weight = 0.0f;  // MotionChannelsMatchTheStepsByHand
   RecordingSink sink;
-  auto summary = Run(Keyframes({2}), sink);
-  ASSERT_TRUE(summary.ok()) << summary.status();
-  ASSERT_EQ(sink.frames.size(), 8u);
-
-  auto propagator =
-      LabelPropagator::Create(options_.propagation, summary->class_ids);
-  auto pass = FlowGuidedPass::Create(
-      options_.flow, static_cast<int>(summary->class_ids.size()));
-  ASSERT_TRUE(propagator.ok() && pass.ok());
-  const features::FeatureMap key = Features(2);
-  const cv::Size fine = FineGridSize(key.grid_h, key.grid_w, key.patch_size,
-                                     options_.flow.stride);
-  auto guide = [&](int t) { return FineGuide(Resized(t), fine); };
-  ASSERT_TRUE((*propagator)->SetKeyframe(key, labels_[2]).ok());
-  ASSERT_TRUE(
-      (*pass)
-          ->Start(guide(2), OneHot(ResizeLabelsNearest(labels_[2], fine),
-                                   summary->class_ids))
-          .ok());
+  FlowByHand hand;
+  ASSERT_NO_FATAL_FAILURE(RunFlowByHand(2, sink, hand));
+  ASSERT_TRUE(hand.propagator->SetKeyframe(Features(2), labels_[2]).ok());
   for (int t = 3; t <= 4; ++t) {
     const features::FeatureMap f = Features(t);
-    auto vote = (*propagator)->PushSoft(f);
+    auto vote = hand.propagator->PushSoft(f);
     ASSERT_TRUE(vote.ok()) << vote.status();
-    auto step = (*pass)->Step(guide(t), *vote, f.grid_h, f.grid_w);
+    auto step =
+        hand.pass->Step(hand.Guide(*this, t), *vote, f.grid_h, f.grid_w);
     ASSERT_TRUE(step.ok()) << step.status();
     if (t == 4) {
       const cv::Mat expected =
-          DecodeFineLabels(*step, fine, summary->class_ids, labels_[4].size());
+          DecodeFineLabels(*step, hand.fine, hand.class_ids, labels_[4].size());
       EXPECT_EQ(cv::countNonZero(sink.frames[4].labels != expected), 0);
       EXPECT_EQ(sink.frames[4].confidence, MeanMaxProbability(*step));
     }
     auto context = FusedContextLabels(
-        *step, fine, *(*propagator)->newest_context_labels(), f.grid_h,
+        *step, hand.fine, *hand.propagator->newest_context_labels(), f.grid_h,
         f.grid_w, f.patch_size, options_.flow.stride,
         options_.flow.fused_context_share);
     ASSERT_TRUE(context.ok()) << context.status();
-    ASSERT_TRUE((*propagator)->SetNewestContextLabels(*context).ok());
+    ASSERT_TRUE(hand.propagator->SetNewestContextLabels(*context).ok());
   }
 
   options_.flow.fused_context_share = 0.0f;
-  RecordingSink off;
-  ASSERT_TRUE(Run(Keyframes({2}), off).ok());
-  int differ = 0;
-  for (int t = 3; t < 8; ++t) {
-    differ += cv::countNonZero(off.frames[t].labels != sink.frames[t].labels);
-  }
-  EXPECT_GT(differ, 0);
+  EXPECT_GT(LabelsThatDifferFrom(sink, {2}, 2), 0);
 }
 
 // The flow method's motion channels (FlowGuidedOptions::motion_weight, on
@@ -253,22 +280,10 @@ TEST_F(PropagateSequenceTest, FusedContextMatchesTheStepsByHand) {
 // on the first frame, that frame's. Without them the labels differ (the
 // option is not a no-op here).
 TEST_F(PropagateSequenceTest, MotionChannelsMatchTheStepsByHand) {
-  options_.method = PropagationMethod::kFlowGuided;
   ASSERT_GT(options_.flow.motion_weight, 0.0f);
   RecordingSink sink;
-  auto summary = Run(Keyframes({2}), sink);
-  ASSERT_TRUE(summary.ok()) << summary.status();
-  ASSERT_EQ(sink.frames.size(), 8u);
-
-  auto propagator =
-      LabelPropagator::Create(options_.propagation, summary->class_ids);
-  auto pass = FlowGuidedPass::Create(
-      options_.flow, static_cast<int>(summary->class_ids.size()));
-  ASSERT_TRUE(propagator.ok() && pass.ok());
-  const features::FeatureMap key = Features(2);
-  const cv::Size fine = FineGridSize(key.grid_h, key.grid_w, key.patch_size,
-                                     options_.flow.stride);
-  auto guide = [&](int t) { return FineGuide(Resized(t), fine); };
+  FlowByHand hand;
+  ASSERT_NO_FATAL_FAILURE(RunFlowByHand(2, sink, hand));
   auto with_motion = [&](features::FeatureMap f, const cv::Mat& flow) {
     auto patches = WithMotionChannels(f.patches, f.grid_h, f.grid_w,
                                       f.patch_size, options_.flow.stride, flow,
@@ -277,39 +292,29 @@ TEST_F(PropagateSequenceTest, MotionChannelsMatchTheStepsByHand) {
     f.patches = *patches;
     return f;
   };
-  ASSERT_TRUE(
-      (*pass)
-          ->Start(guide(2), OneHot(ResizeLabelsNearest(labels_[2], fine),
-                                   summary->class_ids))
-          .ok());
   for (int t = 3; t <= 4; ++t) {
-    const cv::Mat g = guide(t);
-    auto flow = (*pass)->FlowToPrevious(g);
+    const cv::Mat guide = hand.Guide(*this, t);
+    auto flow = hand.pass->FlowToPrevious(guide);
     ASSERT_TRUE(flow.ok()) << flow.status();
     if (t == 3) {
-      ASSERT_TRUE(
-          (*propagator)->SetKeyframe(with_motion(key, *flow), labels_[2]).ok());
+      ASSERT_TRUE(hand.propagator
+                      ->SetKeyframe(with_motion(Features(2), *flow), labels_[2])
+                      .ok());
     }
     const features::FeatureMap f = with_motion(Features(t), *flow);
-    auto vote = (*propagator)->PushSoft(f);
+    auto vote = hand.propagator->PushSoft(f);
     ASSERT_TRUE(vote.ok()) << vote.status();
-    auto step = (*pass)->Step(g, *vote, f.grid_h, f.grid_w);
+    auto step = hand.pass->Step(guide, *vote, f.grid_h, f.grid_w);
     ASSERT_TRUE(step.ok()) << step.status();
     const cv::Mat expected =
-        DecodeFineLabels(*step, fine, summary->class_ids, labels_[t].size());
+        DecodeFineLabels(*step, hand.fine, hand.class_ids, labels_[t].size());
     EXPECT_EQ(cv::countNonZero(sink.frames[t].labels != expected), 0)
         << "frame " << t;
     EXPECT_EQ(sink.frames[t].confidence, MeanMaxProbability(*step));
   }
 
   options_.flow.motion_weight = 0.0f;
-  RecordingSink off;
-  ASSERT_TRUE(Run(Keyframes({2}), off).ok());
-  int differ = 0;
-  for (int t = 3; t < 8; ++t) {
-    differ += cv::countNonZero(off.frames[t].labels != sink.frames[t].labels);
-  }
-  EXPECT_GT(differ, 0);
+  EXPECT_GT(LabelsThatDifferFrom(sink, {2}, 2), 0);
 }
 
 // What holding the maps in half precision changes on a real clip: DAVIS
