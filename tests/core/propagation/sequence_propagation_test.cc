@@ -280,41 +280,57 @@ TEST_F(PropagateSequenceTest, FusedContextMatchesTheStepsByHand) {
 // on the first frame, that frame's. Without them the labels differ (the
 // option is not a no-op here).
 TEST_F(PropagateSequenceTest, MotionChannelsMatchTheStepsByHand) {
-  ASSERT_GT(options_.flow.motion_weight, 0.0f);
-  RecordingSink sink;
-  FlowByHand hand;
-  ASSERT_NO_FATAL_FAILURE(RunFlowByHand(2, sink, hand));
-  auto with_motion = [&](features::FeatureMap f, const cv::Mat& flow) {
-    auto patches = WithMotionChannels(f.patches, f.grid_h, f.grid_w,
-                                      f.patch_size, options_.flow.stride, flow,
-                                      options_.flow.motion_weight);
-    EXPECT_TRUE(patches.ok()) << patches.status();
-    f.patches = *patches;
-    return f;
-  };
-  for (int t = 3; t <= 4; ++t) {
-    const cv::Mat guide = hand.Guide(*this, t);
-    auto flow = hand.pass->FlowToPrevious(guide);
-    ASSERT_TRUE(flow.ok()) << flow.status();
-    if (t == 3) {
-      ASSERT_TRUE(hand.propagator
-                      ->SetKeyframe(with_motion(Features(2), *flow), labels_[2])
-                      .ok());
+  const float weight = options_.flow.motion_weight;
+  ASSERT_GT(weight, 0.0f);
+  // Also with track_keyframe: the track restarts from the keyframe set
+  // again with the first frame's motion.
+  for (bool track : {false, true}) {
+    SCOPED_TRACE(track ? "track_keyframe" : "no tracking");
+    options_.flow.track_keyframe = track;
+    options_.flow.motion_weight = weight;
+    RecordingSink sink;
+    FlowByHand hand;
+    ASSERT_NO_FATAL_FAILURE(RunFlowByHand(2, sink, hand));
+    auto with_motion = [&](features::FeatureMap f, const cv::Mat& flow) {
+      auto patches =
+          WithMotionChannels(f.patches, f.grid_h, f.grid_w, f.patch_size,
+                             options_.flow.stride, flow, weight);
+      EXPECT_TRUE(patches.ok()) << patches.status();
+      f.patches = *patches;
+      return f;
+    };
+    for (int t = 3; t <= 4; ++t) {
+      const cv::Mat guide = hand.Guide(*this, t);
+      auto flow = hand.pass->FlowToPrevious(guide);
+      ASSERT_TRUE(flow.ok()) << flow.status();
+      const features::FeatureMap f = with_motion(Features(t), *flow);
+      if (t == 3) {
+        ASSERT_TRUE(
+            hand.propagator
+                ->SetKeyframe(with_motion(Features(2), *flow), labels_[2])
+                .ok());
+        ASSERT_TRUE(hand.pass
+                        ->StartTracking(hand.propagator->keyframe_context(),
+                                        f.grid_h, f.grid_w, f.patch_size)
+                        .ok());
+      }
+      auto tracked = hand.pass->Track(guide);
+      ASSERT_TRUE(tracked.ok()) << tracked.status();
+      EXPECT_EQ(*tracked != nullptr, track);
+      auto vote = hand.propagator->PushSoft(f, *tracked);
+      ASSERT_TRUE(vote.ok()) << vote.status();
+      auto step = hand.pass->Step(guide, *vote, f.grid_h, f.grid_w);
+      ASSERT_TRUE(step.ok()) << step.status();
+      const cv::Mat expected =
+          DecodeFineLabels(*step, hand.fine, hand.class_ids, labels_[t].size());
+      EXPECT_EQ(cv::countNonZero(sink.frames[t].labels != expected), 0)
+          << "frame " << t;
+      EXPECT_EQ(sink.frames[t].confidence, MeanMaxProbability(*step));
     }
-    const features::FeatureMap f = with_motion(Features(t), *flow);
-    auto vote = hand.propagator->PushSoft(f);
-    ASSERT_TRUE(vote.ok()) << vote.status();
-    auto step = hand.pass->Step(guide, *vote, f.grid_h, f.grid_w);
-    ASSERT_TRUE(step.ok()) << step.status();
-    const cv::Mat expected =
-        DecodeFineLabels(*step, hand.fine, hand.class_ids, labels_[t].size());
-    EXPECT_EQ(cv::countNonZero(sink.frames[t].labels != expected), 0)
-        << "frame " << t;
-    EXPECT_EQ(sink.frames[t].confidence, MeanMaxProbability(*step));
-  }
 
-  options_.flow.motion_weight = 0.0f;
-  EXPECT_GT(LabelsThatDifferFrom(sink, {2}, 2), 0);
+    options_.flow.motion_weight = 0.0f;
+    EXPECT_GT(LabelsThatDifferFrom(sink, {2}, 2), 0);
+  }
 }
 
 // What holding the maps in half precision changes on a real clip: DAVIS
