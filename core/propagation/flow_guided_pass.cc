@@ -67,6 +67,35 @@ int PatchOfCell(float cell, float cells_per_patch, int size) {
   return std::clamp(p, 0, size - 1);
 }
 
+// The sums of `fine_rows` [fine.area(), C] over each patch's fine cells on
+// a grid_h x grid_w patch grid of `patch_size` px (fine cell (x, y) in patch
+// (PatchOfCell(x), PatchOfCell(y)) at `stride` px), and how many cells each
+// patch has (0 for a patch that no cell's centre falls in).
+struct PatchSums {
+  nn::RowMatrix sums;
+  Eigen::VectorXf cells;
+};
+
+PatchSums SumOverPatches(const nn::RowMatrix& fine_rows, cv::Size fine,
+                         int grid_h, int grid_w, int patch_size, int stride) {
+  const Eigen::Index patches = static_cast<Eigen::Index>(grid_h) * grid_w;
+  const float cells_per_patch = static_cast<float>(patch_size) / stride;
+  PatchSums out{nn::RowMatrix::Zero(patches, fine_rows.cols()),
+                Eigen::VectorXf::Zero(patches)};
+  for (int y = 0; y < fine.height; ++y) {
+    const Eigen::Index row =
+        static_cast<Eigen::Index>(PatchOfCell(y, cells_per_patch, grid_h)) *
+        grid_w;
+    for (int x = 0; x < fine.width; ++x) {
+      const Eigen::Index p = row + PatchOfCell(x, cells_per_patch, grid_w);
+      out.sums.row(p) +=
+          fine_rows.row(static_cast<Eigen::Index>(y) * fine.width + x);
+      out.cells[p] += 1.0f;
+    }
+  }
+  return out;
+}
+
 // Bilinear sampling positions of PyTorch's interpolate(align_corners=False)
 // from `in` cells to `out` pixels along one axis: pixel i reads cells lo[i]
 // and hi[i] with weight w[i] on hi (src = (i + 0.5) in / out - 0.5, clamped
@@ -152,35 +181,23 @@ absl::StatusOr<nn::RowMatrix> WithMotionChannels(const nn::RowMatrix& patches,
         absl::StrCat("motion channels: weight ", weight, " must be >= 0"));
   }
   // m(p): the mean flow over each patch's fine cells.
-  const float cells_per_patch = static_cast<float>(patch_size) / stride;
-  std::vector<Eigen::Vector2f> motion(n, Eigen::Vector2f::Zero());
-  std::vector<int> cells(n, 0);
-  for (int y = 0; y < flow.rows; ++y) {
-    const Eigen::Index row =
-        static_cast<Eigen::Index>(PatchOfCell(y, cells_per_patch, grid_h)) *
-        grid_w;
-    const cv::Point2f* u = flow.ptr<cv::Point2f>(y);
-    for (int x = 0; x < flow.cols; ++x) {
-      const Eigen::Index p = row + PatchOfCell(x, cells_per_patch, grid_w);
-      motion[p] += Eigen::Vector2f(u[x].x, u[x].y);
-      ++cells[p];
-    }
-  }
+  PatchSums motion = SumOverPatches(FromImage(flow), flow.size(), grid_h,
+                                    grid_w, patch_size, stride);
   std::vector<float> xs(n), ys(n);
   for (Eigen::Index p = 0; p < n; ++p) {
-    if (cells[p] > 0) motion[p] /= static_cast<float>(cells[p]);
-    xs[p] = motion[p].x();
-    ys[p] = motion[p].y();
+    if (motion.cells[p] > 0.0f) motion.sums.row(p) /= motion.cells[p];
+    xs[p] = motion.sums(p, 0);
+    ys[p] = motion.sums(p, 1);
   }
   // Against the frame's median motion (per component), in units of the
   // residual's spread, not below one cell.
   std::nth_element(xs.begin(), xs.begin() + n / 2, xs.end());
   std::nth_element(ys.begin(), ys.begin() + n / 2, ys.end());
-  const Eigen::Vector2f median(xs[n / 2], ys[n / 2]);
+  const Eigen::RowVector2f median(xs[n / 2], ys[n / 2]);
+  motion.sums.rowwise() -= median;
   double squares = 0.0;
-  for (Eigen::Vector2f& m : motion) {
-    m -= median;
-    squares += m.squaredNorm();
+  for (Eigen::Index p = 0; p < n; ++p) {
+    squares += motion.sums.row(p).squaredNorm();
   }
   const float spread = std::max(
       1.0f, static_cast<float>(std::sqrt(squares / static_cast<double>(n))));
@@ -190,8 +207,8 @@ absl::StatusOr<nn::RowMatrix> WithMotionChannels(const nn::RowMatrix& patches,
   for (Eigen::Index p = 0; p < n; ++p) {
     const float norm = patches.row(p).norm();
     out.row(p).head(d) = patches.row(p) / (norm > 0.0f ? norm : 1.0f);
-    out(p, d) = scale * motion[p].x();
-    out(p, d + 1) = scale * motion[p].y();
+    out(p, d) = scale * motion.sums(p, 0);
+    out(p, d + 1) = scale * motion.sums(p, 1);
   }
   return out;
 }
@@ -216,25 +233,13 @@ absl::StatusOr<nn::RowMatrix> FusedContextLabels(const nn::RowMatrix& fine_soft,
     return absl::InvalidArgumentError(
         absl::StrCat("fused context: share ", share, " must be in (0, 1]"));
   }
-  const float cells_per_patch = static_cast<float>(patch_size) / stride;
-  nn::RowMatrix mean = nn::RowMatrix::Zero(patches, fine_soft.cols());
-  Eigen::VectorXf cells = Eigen::VectorXf::Zero(patches);
-  for (int y = 0; y < fine.height; ++y) {
-    const Eigen::Index row =
-        static_cast<Eigen::Index>(PatchOfCell(y, cells_per_patch, grid_h)) *
-        grid_w;
-    for (int x = 0; x < fine.width; ++x) {
-      const Eigen::Index p = row + PatchOfCell(x, cells_per_patch, grid_w);
-      mean.row(p) +=
-          fine_soft.row(static_cast<Eigen::Index>(y) * fine.width + x);
-      cells[p] += 1.0f;
-    }
-  }
+  const PatchSums sum =
+      SumOverPatches(fine_soft, fine, grid_h, grid_w, patch_size, stride);
   nn::RowMatrix out = dino_soft;
   for (Eigen::Index p = 0; p < patches; ++p) {
-    if (cells[p] == 0.0f) continue;
+    if (sum.cells[p] == 0.0f) continue;
     Eigen::Index best = 0;
-    const float top = mean.row(p).maxCoeff(&best) / cells[p];
+    const float top = sum.sums.row(p).maxCoeff(&best) / sum.cells[p];
     if (top >= share) {
       out.row(p).setZero();
       out(p, best) = 1.0f;
