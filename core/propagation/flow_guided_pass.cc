@@ -12,6 +12,13 @@
 #include "opencv2/video/tracking.hpp"
 
 namespace transeg::propagation {
+
+static_assert(static_cast<int>(FlowPreset::kUltrafast) ==
+              cv::DISOpticalFlow::PRESET_ULTRAFAST);
+static_assert(static_cast<int>(FlowPreset::kFast) ==
+              cv::DISOpticalFlow::PRESET_FAST);
+static_assert(static_cast<int>(FlowPreset::kMedium) ==
+              cv::DISOpticalFlow::PRESET_MEDIUM);
 namespace {
 
 // A [rows * cols, C] row-major map seen as a rows x cols C-channel image
@@ -158,6 +165,16 @@ absl::Status ValidateFlowGuidedOptions(const FlowGuidedOptions& options) {
     return absl::InvalidArgumentError(
         absl::StrCat("motion weight ", options.motion_weight, " must be >= 0"));
   }
+  const int preset = static_cast<int>(options.flow_preset);
+  if (preset < 0 || preset > 2) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("flow preset ", preset,
+                     " must be ultrafast (0), fast (1) or medium (2)"));
+  }
+  if (options.flow_scale < 1 || options.flow_scale > 8) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("flow scale ", options.flow_scale, " must be in [1, 8]"));
+  }
   return absl::OkStatus();
 }
 
@@ -253,12 +270,17 @@ cv::Size FineGridSize(int grid_h, int grid_w, int patch_size, int stride) {
                   (grid_h * patch_size + stride - 1) / stride);
 }
 
-cv::Mat FineGuide(const cv::Mat& resized_bgr, cv::Size fine) {
-  cv::Mat grey, small;
+cv::Mat FrameGuide(const cv::Mat& resized_bgr, cv::Size fine, int flow_scale) {
+  cv::Mat grey, sized;
   cv::cvtColor(resized_bgr, grey, cv::COLOR_BGR2GRAY);
-  cv::resize(grey, small, fine, 0, 0, cv::INTER_AREA);
+  const cv::Size size(fine.width * flow_scale, fine.height * flow_scale);
+  if (grey.size() == size) {
+    sized = grey;
+  } else {
+    cv::resize(grey, sized, size, 0, 0, cv::INTER_AREA);
+  }
   cv::Mat out;
-  small.convertTo(out, CV_32F, 1.0 / 255.0);
+  sized.convertTo(out, CV_32F, 1.0 / 255.0);
   return out;
 }
 
@@ -309,9 +331,7 @@ FlowGuidedPass::FlowGuidedPass(const FlowGuidedOptions& options,
                                int num_classes)
     : options_(options),
       num_classes_(num_classes),
-      // PRESET_MEDIUM: at the fine grid (120 x 208 for 480p at stride 4)
-      // it costs a few milliseconds, small beside the features.
-      flow_(cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM)) {
+      flow_(cv::DISOpticalFlow::create(static_cast<int>(options.flow_preset))) {
   flow_->setFinestScale(options.flow_finest_scale);
 }
 
@@ -329,19 +349,27 @@ absl::StatusOr<std::unique_ptr<FlowGuidedPass>> FlowGuidedPass::Create(
 }
 
 absl::Status FlowGuidedPass::Start(const cv::Mat& guide, nn::RowMatrix onehot) {
-  if (guide.type() != CV_32FC1 || guide.empty() ||
-      onehot.rows() != static_cast<Eigen::Index>(guide.total()) ||
+  const int scale = options_.flow_scale;
+  if (guide.type() != CV_32FC1 || guide.empty() || guide.cols % scale != 0 ||
+      guide.rows % scale != 0) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "flow pass: keyframe guide ", guide.cols, "x", guide.rows,
+        " is not a grey image of a multiple of the flow scale ", scale));
+  }
+  const cv::Size fine(guide.cols / scale, guide.rows / scale);
+  if (onehot.rows() != static_cast<Eigen::Index>(fine.area()) ||
       onehot.cols() != num_classes_) {
     return absl::InvalidArgumentError(
         absl::StrCat("flow pass: keyframe labels [", onehot.rows(), ", ",
-                     onehot.cols(), "] do not match its ", guide.cols, "x",
-                     guide.rows, " guide and ", num_classes_, " classes"));
+                     onehot.cols(), "] do not match its ", fine.width, "x",
+                     fine.height, " fine grid and ", num_classes_, " classes"));
   }
-  fine_size_ = guide.size();
+  fine_size_ = fine;
   previous_guide_ = guide.clone();
   previous_ = std::move(onehot);
   flow_guide_.release();
   flow_field_.release();
+  dis_flow_.release();
   grid_h_ = grid_w_ = patch_size_ = 0;
   return absl::OkStatus();
 }
@@ -381,11 +409,11 @@ absl::Status FlowGuidedPass::ComputeFlow(const cv::Mat& guide) {
   if (previous_guide_.empty()) {
     return absl::FailedPreconditionError("flow pass: Step before Start");
   }
-  if (guide.size() != fine_size_ || guide.type() != CV_32FC1) {
+  if (guide.size() != previous_guide_.size() || guide.type() != CV_32FC1) {
     return absl::InvalidArgumentError(
         absl::StrCat("flow pass: frame guide ", guide.cols, "x", guide.rows,
-                     " differs from the keyframe's ", fine_size_.width, "x",
-                     fine_size_.height));
+                     " differs from the keyframe's ", previous_guide_.cols, "x",
+                     previous_guide_.rows));
   }
   // Already computed for this guide (by FlowToPrevious or Track; Step
   // forgets it), which holds the guide's buffer until then.
@@ -394,10 +422,20 @@ absl::Status FlowGuidedPass::ComputeFlow(const cv::Mat& guide) {
   }
   guide.convertTo(current_u8_, CV_8U, 255.0);
   previous_guide_.convertTo(previous_u8_, CV_8U, 255.0);
-  if (!options_.warm_start_flow) flow_field_.release();
-  flow_->calc(current_u8_, previous_u8_, flow_field_);
+  if (!options_.warm_start_flow) dis_flow_.release();
+  flow_->calc(current_u8_, previous_u8_, dis_flow_);
+  flow_field_ = OnFineGrid(dis_flow_);
   flow_guide_ = guide;
   return absl::OkStatus();
+}
+
+cv::Mat FlowGuidedPass::OnFineGrid(const cv::Mat& dis_flow) const {
+  if (options_.flow_scale == 1) return dis_flow;
+  // The mean displacement over each cell's flow_scale^2 input pixels,
+  // in cells.
+  cv::Mat fine;
+  cv::resize(dis_flow, fine, fine_size_, 0, 0, cv::INTER_AREA);
+  return fine * (1.0 / options_.flow_scale);
 }
 
 absl::StatusOr<const ContextFrame*> FlowGuidedPass::Track(
@@ -448,13 +486,13 @@ absl::StatusOr<nn::RowMatrix> FlowGuidedPass::Step(const cv::Mat& guide,
   if (previous_guide_.empty()) {
     return absl::FailedPreconditionError("flow pass: Step before Start");
   }
-  if (guide.size() != fine_size_ || guide.type() != CV_32FC1 ||
+  if (guide.size() != previous_guide_.size() || guide.type() != CV_32FC1 ||
       vote.cols() != num_classes_ || vote.rows() != grid_h * grid_w) {
     return absl::InvalidArgumentError(
         absl::StrCat("flow pass: frame guide ", guide.cols, "x", guide.rows,
                      " / vote [", vote.rows(), ", ", vote.cols(),
-                     "] differ from the keyframe's ", fine_size_.width, "x",
-                     fine_size_.height, " / ", num_classes_, " classes"));
+                     "] differ from the keyframe's ", previous_guide_.cols, "x",
+                     previous_guide_.rows, " / ", num_classes_, " classes"));
   }
   const float a = options_.flow_weight;
   // 1-2: the previous labels warped along the flow from this frame to it
@@ -477,7 +515,8 @@ absl::StatusOr<nn::RowMatrix> FlowGuidedPass::Step(const cv::Mat& guide,
   if (options_.consistency_sigma > 0.0f) {
     cv::Mat back;
     flow_->calc(previous_u8, current_u8, back);
-    weight = FlowConsistencyWeight(flow, back, a, options_.consistency_sigma);
+    weight = FlowConsistencyWeight(flow, OnFineGrid(back), a,
+                                   options_.consistency_sigma);
   }
   // 3: the vote upsampled (cv::resize's half-pixel centres are PyTorch's
   // align_corners = false).
@@ -485,14 +524,17 @@ absl::StatusOr<nn::RowMatrix> FlowGuidedPass::Step(const cv::Mat& guide,
   std::vector<cv::Mat> voted;
   cv::split(AsImage(vote_copy, cv::Size(grid_w, grid_h)), voted);
   // 4-5: fused, then refined against the guide.
-  cv::Mat mean_i, var_i;
+  cv::Mat mean_i, var_i, fine_guide = guide;
   const int r = options_.guide_radius;
+  if (r > 0 && options_.flow_scale > 1) {
+    cv::resize(guide, fine_guide, fine_size_, 0, 0, cv::INTER_AREA);
+  }
   if (r > 0) {
     const cv::Size box(2 * r + 1, 2 * r + 1);
-    cv::boxFilter(guide, mean_i, CV_32F, box, cv::Point(-1, -1), true,
+    cv::boxFilter(fine_guide, mean_i, CV_32F, box, cv::Point(-1, -1), true,
                   cv::BORDER_REFLECT);
-    cv::boxFilter(guide.mul(guide), var_i, CV_32F, box, cv::Point(-1, -1), true,
-                  cv::BORDER_REFLECT);
+    cv::boxFilter(fine_guide.mul(fine_guide), var_i, CV_32F, box,
+                  cv::Point(-1, -1), true, cv::BORDER_REFLECT);
     var_i -= mean_i.mul(mean_i);
   }
   std::vector<cv::Mat> fused(num_classes_), refined(num_classes_),
@@ -510,7 +552,7 @@ absl::StatusOr<nn::RowMatrix> FlowGuidedPass::Step(const cv::Mat& guide,
     } else {
       fused[c] = up[c] + weight.mul(warped[c] - up[c]);
     }
-    refined[c] = r > 0 ? GuidedFilter(guide, mean_i, var_i, fused[c], r,
+    refined[c] = r > 0 ? GuidedFilter(fine_guide, mean_i, var_i, fused[c], r,
                                       options_.guide_eps)
                        : fused[c];
     cv::max(refined[c], 0.0f, refined[c]);

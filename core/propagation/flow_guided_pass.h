@@ -17,8 +17,11 @@
 //              two channels appended: each patch's flow (step 1) against
 //              the frame's median, standardised (WithMotionChannels);
 //   1. flow    u = DIS(g_t -> g_{t-1}) (OpenCV's DISOpticalFlow, Kroeger et
-//              al. ECCV 2016, PRESET_MEDIUM refined down to the fine grid
-//              itself, flow_finest_scale 0): g_t(x) ~ g_{t-1}(x + u(x));
+//              al. ECCV 2016, PRESET_MEDIUM refined down to its input
+//              itself, flow_finest_scale 0): g_t(x) ~ g_{t-1}(x + u(x)),
+//              on the grey frames at flow_scale (2) times the fine grid's
+//              resolution, then area-averaged to the fine grid (in
+//              cells);
 //              from zero, or from the last frame's flow (warm_start_flow,
 //              off);
 //   2. prior   W(x) = S_{t-1}(x + u(x)) (bilinear, borders replicated): the
@@ -65,8 +68,9 @@
 // costs cows 0.02-0.10; warm_start_flow: DAVIS level, RUGD at 5 keyframes
 // -0.016 (uniform) / +0.013 (DP keyframes).
 //
-// Memory: one fine map and one grey image per pass, whatever the sequence
-// length.
+// Memory: one fine map and one grey image per pass (at flow_scale times
+// the fine grid: half the feature image's size by default), whatever the
+// sequence length.
 #ifndef TRANSEG_CORE_PROPAGATION_FLOW_GUIDED_PASS_H_
 #define TRANSEG_CORE_PROPAGATION_FLOW_GUIDED_PASS_H_
 
@@ -84,6 +88,12 @@ class DISOpticalFlow;
 }  // namespace cv
 
 namespace transeg::propagation {
+
+// OpenCV's DIS presets (cv::DISOpticalFlow::PRESET_*): patch 8 / 8 / 12
+// px, patch stride 4 / 4 / 3, 12 / 16 / 25 gradient descent iterations per
+// patch, 0 / 5 / 5 variational refinement iterations per level. The finest
+// scale is FlowGuidedOptions::flow_finest_scale's, whatever the preset.
+enum class FlowPreset { kUltrafast = 0, kFast = 1, kMedium = 2 };
 
 struct FlowGuidedOptions {
   // Pixels of the feature image per fine-grid cell.
@@ -138,15 +148,34 @@ struct FlowGuidedOptions {
   // the gain. 0 = off (DINO's FIFO as is); otherwise in (0, 1].
   float fused_context_share = 0.0f;
   // The coarsest pyramid level at which DIS stops refining the flow (its
-  // finest scale; the level's flow is upsampled to the fine grid): 0 = the
-  // fine grid itself. PRESET_MEDIUM stops at 1, half the input's resolution,
-  // which suits full-resolution frames; the fine grid is already a quarter
-  // of the feature image, so at 1 the flow had one vector per 8 px of it.
-  // Measured (docs/benchmarks.md "Issue 19: the flow at the fine grid's
+  // finest scale; the level's flow is upsampled to DIS's input): 0 = the
+  // input itself. PRESET_MEDIUM stops at 1, half the input's resolution.
+  // Measured with the flow on the fine grid (flow_scale 1;
+  // docs/benchmarks.md "Issue 19: the flow at the fine grid's
   // resolution"): 0 raised 18 of the 21 quality entries (RUGD creek and the
   // synthetic drives by up to 0.010) and lowered car-shadow from 1
   // keyframe by 0.005.
   int flow_finest_scale = 0;
+  // Step 1's input resolution: DIS reads the grey frames at flow_scale
+  // times the fine grid's size each way (FrameGuide), and its flow is
+  // area-averaged down to the fine grid, where the labels are warped.
+  // 1 = the fine grid itself (a quarter of the feature image at stride 4:
+  // 214 x 120 at 480p, where PRESET_MEDIUM's 12-cell patches span 48 px
+  // of the frame, so a moving object's flow bleeds into its background and
+  // its labels lag behind it); 2 = half the feature image; 4 = the
+  // feature image itself. Measured (docs/benchmarks.md "Issue 19: the
+  // flow at the feature image's resolution"), against 1: 2 raised 16 of
+  // the 21 DAVIS, RUGD creek and synthetic entries at 1 and 5 keyframes
+  // (DAVIS from 1 keyframe 0.889 -> 0.895, RUGD creek +0.002 to +0.006),
+  // kept 3 and lowered car-shadow at 5 keyframes by 0.002 / 0.001, for
+  // 1.2x the time a frame; 4 with MEDIUM reached 0.900 from 1 keyframe at
+  // 2.1x the time forward (with two flows a frame, bidirectional would
+  // pass the 0.25 s budget); 4 with ULTRAFAST reached 0.900 at 1.3x but
+  // cost RUGD creek 0.025 at 5 keyframes.
+  // In [1, 8].
+  int flow_scale = 2;
+  // DIS's preset (see FlowPreset).
+  FlowPreset flow_preset = FlowPreset::kMedium;
   // Step 0b, motion channels: the features DINO's vote compares are each
   // patch's appearance (its row L2-normalised) with two channels appended,
   // the patch's motion against the frame's, w (m(p) - med) / max(s, 1):
@@ -170,17 +199,20 @@ struct FlowGuidedOptions {
 
 // Errors: INVALID_ARGUMENT naming the field for stride < 1, flow_weight
 // outside [0, 1], guide_radius < 0, guide_eps <= 0, consistency_sigma
-// < 0, fused_context_share outside [0, 1], flow_finest_scale < 0 or
-// motion_weight < 0.
+// < 0, fused_context_share outside [0, 1], flow_finest_scale < 0,
+// motion_weight < 0, flow_scale outside [1, 8] or a flow_preset that is
+// none of FlowPreset's.
 absl::Status ValidateFlowGuidedOptions(const FlowGuidedOptions& options);
 
 // The fine grid of a feature image of grid_h x grid_w patches of
 // `patch_size` pixels: ceil(grid * patch_size / stride) cells each way.
 cv::Size FineGridSize(int grid_h, int grid_w, int patch_size, int stride);
 
-// The guide of a frame: its grey image (CV_32F in [0, 1]) area-resized to
-// `fine` from the feature image `resized_bgr` (8-bit BGR).
-cv::Mat FineGuide(const cv::Mat& resized_bgr, cv::Size fine);
+// The guide of a frame for a pass whose fine grid is `fine`: its grey
+// image (CV_32F in [0, 1]) area-resized from the feature image
+// `resized_bgr` (8-bit BGR) to `flow_scale` times `fine` each way
+// (FlowGuidedOptions::flow_scale). Preconditions: flow_scale >= 1.
+cv::Mat FrameGuide(const cv::Mat& resized_bgr, cv::Size fine, int flow_scale);
 
 // Step 2b's per-cell flow weight: a * exp(-e^2 / (2 sigma^2)), e(x) =
 // |u(x) + u'(x + u(x))|, u = `flow` (frame t -> t-1) and u' = `back`
@@ -234,10 +266,12 @@ class FlowGuidedPass {
       const FlowGuidedOptions& options, int num_classes);
   ~FlowGuidedPass();
 
-  // Starts a pass at a keyframe: its guide (FineGuide) and its labels as
-  // one-hot rows on the fine grid ([fine cells, C], OneHot of the mask
-  // PIL-nearest resized to the fine grid).
-  // Errors: INVALID_ARGUMENT when the shapes disagree.
+  // Starts a pass at a keyframe: its guide (FrameGuide: the fine grid is
+  // its size divided by flow_scale) and its labels as one-hot rows on the
+  // fine grid ([fine cells, C], OneHot of the mask PIL-nearest resized to
+  // the fine grid).
+  // Errors: INVALID_ARGUMENT when the guide's size is not a multiple of
+  // flow_scale or the shapes disagree.
   absl::Status Start(const cv::Mat& guide, nn::RowMatrix onehot);
 
   // With track_keyframe (no-op otherwise): the keyframe's context entry
@@ -283,10 +317,14 @@ class FlowGuidedPass {
   // FlowToPrevious or Track computed it already, for its Step.
   absl::Status ComputeFlow(const cv::Mat& guide);
 
+  // `dis_flow` (CV_32FC2, on DIS's input) on the fine grid, in cells.
+  cv::Mat OnFineGrid(const cv::Mat& dis_flow) const;
+
   cv::Mat previous_guide_;
   nn::RowMatrix previous_;
-  // ComputeFlow's result and the guide it was computed for.
-  cv::Mat flow_guide_, flow_field_, current_u8_, previous_u8_;
+  // ComputeFlow's result on the fine grid, the guide it was computed for,
+  // DIS's own flow on its input (the warm start's) and its inputs.
+  cv::Mat flow_guide_, flow_field_, dis_flow_, current_u8_, previous_u8_;
   // track_keyframe: the keyframe's context entry, its patch grid, the
   // track (CV_32FC2: keyframe fine coordinates of each fine cell of the
   // last frame) and the warped entry Track returned.

@@ -54,7 +54,7 @@ struct LoadedFrame {
   // Size of the original frame.
   cv::Size size;
   features::FeatureMap features;
-  // kFlowGuided only: FineGuide of the resized frame.
+  // kFlowGuided only: FrameGuide of the resized frame.
   cv::Mat guide;
 };
 
@@ -71,9 +71,11 @@ absl::StatusOr<LoadedFrame> LoadFrame(
   if (!map.ok()) return AtFrame(frames, t, map.status());
   out.features = std::move(*map);
   if (options.method == PropagationMethod::kFlowGuided) {
-    out.guide = FineGuide(
-        *resized, FineGridSize(out.features.grid_h, out.features.grid_w,
-                               out.features.patch_size, options.flow.stride));
+    out.guide =
+        FrameGuide(*resized,
+                   FineGridSize(out.features.grid_h, out.features.grid_w,
+                                out.features.patch_size, options.flow.stride),
+                   options.flow.flow_scale);
   }
   return out;
 }
@@ -365,8 +367,12 @@ absl::StatusOr<PropagateSequenceSummary> PropagateSequence(
     if (flow_guided) {
       TRANSEG_RETURN_IF_ERROR(flow_pass->Start(
           key.guide,
-          OneHot(ResizeLabelsNearest(key.annotation.labels, key.guide.size()),
-                 summary.class_ids)));
+          OneHot(
+              ResizeLabelsNearest(
+                  key.annotation.labels,
+                  FineGridSize(key.features.grid_h, key.features.grid_w,
+                               key.features.patch_size, options.flow.stride)),
+              summary.class_ids)));
       TRANSEG_RETURN_IF_ERROR(flow_pass->StartTracking(
           propagator->keyframe_context(), key.features.grid_h,
           key.features.grid_w, key.features.patch_size));

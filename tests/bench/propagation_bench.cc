@@ -18,6 +18,8 @@
 //     [--only=<substring of a configuration label>] [--keep=DIR]
 //     [--method=dino|flow] [--flow=weight,guide_radius,guide_eps,stride]
 //     [--motion=W] (FlowGuidedOptions::motion_weight; 0 = off)
+//     [--flow_scale=S] [--finest=F] [--preset=P] (flow_scale,
+//     flow_finest_scale, flow_preset: 0 ultrafast, 1 fast, 2 medium)
 // propagates blackswan, car-shadow and cows with the builtin extractor,
 // forward and bidirectional (both fusion rules) from 1, 3 and 5 evenly
 // spaced keyframes, scores with core/eval and prints a markdown table.
@@ -170,12 +172,16 @@ BENCHMARK(BM_DecodeFineLabels)
     ->Args({13, 1})
     ->Unit(benchmark::kMillisecond);
 
-// The flow-guided pass's flow (DIS PRESET_MEDIUM) between DAVIS blackswan
-// frames 10 and 11 on their fine guides (854 x 480 at 4 px cells: 214 x
-// 120), refined down to the scale range(0) (FlowGuidedOptions::
-// flow_finest_scale: 0 = the fine grid itself, 1 = PRESET_MEDIUM's own).
+// The flow-guided pass's flow between DAVIS blackswan frames 10 and 11
+// (854 x 480, fine grid of 4 px cells: 214 x 120): DIS with the preset
+// range(2) (FlowGuidedOptions::flow_preset: 0 ultrafast, 2 medium) on the
+// frames' guides at range(1) times the fine grid (flow_scale: 1 = the fine
+// grid, 2 = 428 x 240, 4 = the frame's own 856 x 480), refined down to
+// the scale range(0) (flow_finest_scale: 0 = DIS's input itself), then
+// area-averaged to the fine grid.
 void BM_FineGridFlow(benchmark::State& state) {
   const cv::Size fine = propagation::FineGridSize(60, 107, 8, 4);
+  const int scale = static_cast<int>(state.range(1));
   auto guide_u8 = [&](int t) {
     const std::string bytes =
         bench::ReadBytesOrExit(bench::BlackswanFramePath(t));
@@ -184,23 +190,28 @@ void BM_FineGridFlow(benchmark::State& state) {
                              const_cast<char*>(bytes.data())),
                      cv::IMREAD_COLOR);
     cv::Mat u8;
-    propagation::FineGuide(bgr, fine).convertTo(u8, CV_8U, 255.0);
+    propagation::FrameGuide(bgr, fine, scale).convertTo(u8, CV_8U, 255.0);
     return u8;
   };
   const cv::Mat current = guide_u8(11), previous = guide_u8(10);
-  auto dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
+  auto dis = cv::DISOpticalFlow::create(static_cast<int>(state.range(2)));
   dis->setFinestScale(static_cast<int>(state.range(0)));
-  cv::Mat flow;
+  cv::Mat flow, on_fine;
   for (auto _ : state) {
     flow.release();
     dis->calc(current, previous, flow);
+    if (scale > 1) cv::resize(flow, on_fine, fine, 0, 0, cv::INTER_AREA);
     benchmark::DoNotOptimize(flow.data);
+    benchmark::DoNotOptimize(on_fine.data);
   }
 }
 BENCHMARK(BM_FineGridFlow)
-    ->ArgName("finest_scale")
-    ->Arg(1)
-    ->Arg(0)
+    ->ArgNames({"finest_scale", "flow_scale", "preset"})
+    ->Args({0, 1, 2})  // MEDIUM on the fine grid (the last default)
+    ->Args({0, 2, 2})  // MEDIUM on half the frame (the default)
+    ->Args({0, 4, 2})
+    ->Args({0, 4, 1})
+    ->Args({0, 4, 0})
     ->Unit(benchmark::kMillisecond);
 
 double CurrentRssMiB() {
@@ -408,6 +419,17 @@ int main(int argc, char** argv) {
     }
     if (const char* v = value("--motion=")) {
       if (!absl::SimpleAtof(v, &flow.motion_weight)) return 2;
+    }
+    if (const char* v = value("--flow_scale=")) {
+      if (!absl::SimpleAtoi(v, &flow.flow_scale)) return 2;
+    }
+    if (const char* v = value("--finest=")) {
+      if (!absl::SimpleAtoi(v, &flow.flow_finest_scale)) return 2;
+    }
+    if (const char* v = value("--preset=")) {
+      int preset = 0;
+      if (!absl::SimpleAtoi(v, &preset)) return 2;
+      flow.flow_preset = static_cast<transeg::propagation::FlowPreset>(preset);
     }
     if (const char* v = value("--builtin=")) {
       std::vector<float> w;

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "opencv2/imgproc.hpp"
+#include "opencv2/video/tracking.hpp"
 
 namespace transeg::propagation {
 namespace {
@@ -14,18 +15,21 @@ namespace {
 constexpr int kW = 64;
 constexpr int kH = 32;
 
-// A textured grey guide (so that the flow has something to track) whose
-// left part is dark and right part bright, the edge at column `edge`.
-cv::Mat EdgeGuide(int edge) {
-  cv::Mat guide(kH, kW, CV_32F);
-  for (int y = 0; y < kH; ++y) {
-    for (int x = 0; x < kW; ++x) {
+// A textured grey guide (so that the flow has something to track) of
+// `scale` times kW x kH whose left part is dark and right part bright, the
+// edge at column edge * scale.
+cv::Mat ScaledEdgeGuide(int edge, int scale) {
+  cv::Mat guide(kH * scale, kW * scale, CV_32F);
+  for (int y = 0; y < guide.rows; ++y) {
+    for (int x = 0; x < guide.cols; ++x) {
       const float texture = 0.05f * ((x * 7 + y * 13) % 5) / 4.0f;
-      guide.at<float>(y, x) = (x >= edge ? 0.75f : 0.2f) + texture;
+      guide.at<float>(y, x) = (x >= edge * scale ? 0.75f : 0.2f) + texture;
     }
   }
   return guide;
 }
+
+cv::Mat EdgeGuide(int edge) { return ScaledEdgeGuide(edge, 1); }
 
 // One-hot [kH * kW, 2]: class 1 right of `edge`.
 nn::RowMatrix EdgeLabels(int edge) {
@@ -71,6 +75,7 @@ TEST(FlowGuidedPassTest, RefinementMovesTheVoteTowardsTheImageEdge) {
   // towards the edge.
   FlowGuidedOptions options;
   options.stride = 2;
+  options.flow_scale = 1;  // guides on the fine grid
   options.flow_weight = 0.0f;
   options.guide_radius = 3;
   options.guide_eps = 1e-3f;
@@ -99,6 +104,7 @@ TEST(FlowGuidedPassTest, FlowCarriesTheLabelsWithTheImage) {
   // the keyframe's labels move with it.
   FlowGuidedOptions options;
   options.stride = 2;
+  options.flow_scale = 1;  // guides on the fine grid
   options.flow_weight = 1.0f;
   options.guide_radius = 0;
   auto pass = FlowGuidedPass::Create(options, 2);
@@ -154,6 +160,7 @@ nn::RowMatrix StillStep(const FlowGuidedOptions& options) {
 TEST(FlowGuidedPassTest, ConsistentFlowKeepsTheFixedWeight) {
   FlowGuidedOptions options;
   options.stride = 2;
+  options.flow_scale = 1;  // guides on the fine grid
   const nn::RowMatrix fixed = StillStep(options);
   options.consistency_sigma = 1.0f;
   const nn::RowMatrix checked = StillStep(options);
@@ -171,6 +178,7 @@ TEST(FlowGuidedPassTest, ConfidenceFusionLeansOnTheDecidedPrior) {
   // 2/3 + 1/3 * 0.5 = 5/6 instead of 0.75, on both sides of the edge.
   FlowGuidedOptions options;
   options.stride = 2;
+  options.flow_scale = 1;  // guides on the fine grid
   options.confidence_fusion = true;
   const nn::RowMatrix out = StillStep(options);
   ASSERT_EQ(out.rows(), kH * kW);
@@ -200,6 +208,7 @@ TEST(FlowGuidedPassTest, TrackedKeyframeFollowsTheImage) {
   // the features and labels of one same keyframe patch.
   FlowGuidedOptions options;
   options.stride = 2;
+  options.flow_scale = 1;  // guides on the fine grid
   options.track_keyframe = true;
   auto pass = FlowGuidedPass::Create(options, 2);
   ASSERT_TRUE(pass.ok());
@@ -224,6 +233,7 @@ TEST(FlowGuidedPassTest, StepAfterTrackEqualsStepAlone) {
   // Track computes the flow Step then reuses: the fused map is the same.
   FlowGuidedOptions options;
   options.stride = 2;
+  options.flow_scale = 1;  // guides on the fine grid
   auto plain = FlowGuidedPass::Create(options, 2);
   options.track_keyframe = true;
   auto tracking = FlowGuidedPass::Create(options, 2);
@@ -245,6 +255,7 @@ TEST(FlowGuidedPassTest, StepAfterTrackEqualsStepAlone) {
 TEST(FlowGuidedPassTest, TrackingErrors) {
   FlowGuidedOptions options;
   options.stride = 2;
+  options.flow_scale = 1;  // guides on the fine grid
   options.track_keyframe = true;
   auto pass = FlowGuidedPass::Create(options, 2);
   ASSERT_TRUE(pass.ok());
@@ -282,6 +293,7 @@ TEST(FlowGuidedPassTest, StartForgetsTheFlowWithOrWithoutWarmStart) {
   // start each flow starts from zero, with it Start drops the last flow.
   FlowGuidedOptions options;
   options.stride = 2;
+  options.flow_scale = 1;  // guides on the fine grid
   for (bool warm : {false, true}) {
     options.warm_start_flow = warm;
     const nn::RowMatrix fresh = SecondStepAfter(options, 0);
@@ -427,6 +439,7 @@ TEST(FlowGuidedPassTest, StepAfterFlowToPreviousEqualsStepAlone) {
   // FlowToPrevious computes the flow that Step then reuses.
   FlowGuidedOptions options;
   options.stride = 2;
+  options.flow_scale = 1;  // guides on the fine grid
   auto first = FlowGuidedPass::Create(options, 2);
   auto second = FlowGuidedPass::Create(options, 2);
   ASSERT_TRUE(first.ok() && second.ok());
@@ -445,6 +458,48 @@ TEST(FlowGuidedPassTest, StepAfterFlowToPreviousEqualsStepAlone) {
   EXPECT_EQ(
       (*first)->FlowToPrevious(EdgeGuide(40).colRange(0, 10)).status().code(),
       absl::StatusCode::kInvalidArgument);
+}
+
+TEST(FlowGuidedPassTest, FlowAtTheGuidesResolutionIsAveragedToTheFineGrid) {
+  // flow_scale 4: the guides are 4x the fine grid each way; the flow is
+  // DIS's on them, area-averaged to the fine grid and counted in cells.
+  FlowGuidedOptions options;
+  options.stride = 2;
+  options.flow_scale = 4;
+  options.flow_weight = 1.0f;  // the warp alone, as FlowCarriesTheLabels...
+  auto pass = FlowGuidedPass::Create(options, 2);
+  ASSERT_TRUE(pass.ok());
+  ASSERT_TRUE((*pass)->Start(ScaledEdgeGuide(36, 4), EdgeLabels(36)).ok());
+  EXPECT_EQ((*pass)->fine_size(), cv::Size(kW, kH));
+  const cv::Mat next = ScaledEdgeGuide(40, 4);
+  auto flow = (*pass)->FlowToPrevious(next);
+  ASSERT_TRUE(flow.ok()) << flow.status();
+  ASSERT_EQ(flow->size(), cv::Size(kW, kH));
+  // The edge moved 16 px of the guide right, 4 cells: the flow points back
+  // by about 4 cells.
+  EXPECT_NEAR(flow->at<cv::Point2f>(16, 39).x, -4.0f, 1.0f);
+  // Exactly DIS's flow on the 8-bit guides, area-averaged and divided by 4.
+  cv::Mat current_u8, previous_u8, dis_flow, expected;
+  next.convertTo(current_u8, CV_8U, 255.0);
+  ScaledEdgeGuide(36, 4).convertTo(previous_u8, CV_8U, 255.0);
+  auto dis = cv::DISOpticalFlow::create(static_cast<int>(options.flow_preset));
+  dis->setFinestScale(options.flow_finest_scale);
+  dis->calc(current_u8, previous_u8, dis_flow);
+  cv::resize(dis_flow, expected, cv::Size(kW, kH), 0, 0, cv::INTER_AREA);
+  expected *= 0.25;
+  EXPECT_EQ(cv::norm(*flow, expected, cv::NORM_INF), 0.0);
+  auto step = (*pass)->Step(next, BlurredVote(), 8, 16);
+  ASSERT_TRUE(step.ok()) << step.status();
+  EXPECT_EQ(step->rows(), kH * kW);
+  // The labels moved with the edge.
+  EXPECT_NEAR(ClassOneColumns(*step, kH / 2), kW - 40, 1);
+  // A guide that is no multiple of the scale, or labels of the guide's own
+  // size instead of the fine grid's, are refused.
+  const absl::Status odd =
+      (*pass)->Start(ScaledEdgeGuide(36, 4).colRange(0, 254), EdgeLabels(36));
+  EXPECT_EQ(odd.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(odd.message().find("254x128"), absl::string_view::npos) << odd;
+  EXPECT_FALSE((*pass)->Start(EdgeGuide(36), EdgeLabels(36)).ok());
 }
 
 TEST(FlowGuidedPassTest, Errors) {
@@ -469,7 +524,15 @@ TEST(FlowGuidedPassTest, Errors) {
       "motion weight -1 must be >= 0");
   EXPECT_TRUE(FlowGuidedPass::Create({.motion_weight = 0.0f}, 2).ok());
   EXPECT_FALSE(FlowGuidedPass::Create({}, 0).ok());
-  auto pass = FlowGuidedPass::Create({}, 2);
+  EXPECT_EQ(FlowGuidedPass::Create({.flow_scale = 0}, 2).status().message(),
+            "flow scale 0 must be in [1, 8]");
+  EXPECT_FALSE(FlowGuidedPass::Create({.flow_scale = 9}, 2).ok());
+  EXPECT_EQ(
+      FlowGuidedPass::Create({.flow_preset = static_cast<FlowPreset>(3)}, 2)
+          .status()
+          .message(),
+      "flow preset 3 must be ultrafast (0), fast (1) or medium (2)");
+  auto pass = FlowGuidedPass::Create({.flow_scale = 1}, 2);
   ASSERT_TRUE(pass.ok());
   EXPECT_EQ((*pass)->Step(EdgeGuide(40), BlurredVote(), 8, 16).status().code(),
             absl::StatusCode::kFailedPrecondition);

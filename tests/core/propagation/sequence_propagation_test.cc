@@ -120,7 +120,7 @@ class PropagateSequenceTest : public ::testing::Test {
     std::unique_ptr<FlowGuidedPass> pass;
     cv::Size fine;
     cv::Mat Guide(PropagateSequenceTest& test, int t) const {
-      return FineGuide(test.Resized(t), fine);
+      return FrameGuide(test.Resized(t), fine, test.options_.flow.flow_scale);
     }
   };
   void RunFlowByHand(int k, RecordingSink& sink, FlowByHand& hand) {
