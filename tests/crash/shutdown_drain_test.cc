@@ -201,10 +201,13 @@ TEST_P(ShutdownDrainTest, SigtermDuringAnUploadLetsItFinish) {
   ASSERT_NO_FATAL_FAILURE(Start(/*grace_seconds=*/20));
   HealthWatch health(client_->channel());
   constexpr int kFrames = 12;
+  // Frame i of the upload (and of its retry, byte for byte).
+  auto frame = [](int i) {
+    return server::MakeFrame("drive", i, testing::NoiseJpeg(64, 48, i));
+  };
   std::unique_ptr<client::Client::UploadStream> upload = client_->StartUpload();
   for (int i = 0; i < kFrames / 2; ++i) {
-    ASSERT_TRUE(upload->Write(
-        server::MakeFrame("drive", i, testing::NoiseJpeg(64, 48, i))));
+    ASSERT_TRUE(upload->Write(frame(i)));
   }
   // The upload is a call in flight on the server once a frame is stored.
   for (int i = 0; i < 1000; ++i) {
@@ -219,9 +222,7 @@ TEST_P(ShutdownDrainTest, SigtermDuringAnUploadLetsItFinish) {
       << "health never said NOT_SERVING" << Log();
   health.Stop();
   for (int i = kFrames / 2; i < kFrames; ++i) {
-    ASSERT_TRUE(upload->Write(
-        server::MakeFrame("drive", i, testing::NoiseJpeg(64, 48, i))))
-        << "frame " << i << Log();
+    ASSERT_TRUE(upload->Write(frame(i))) << "frame " << i << Log();
   }
   // The call completes on the server. gRPC then closes the connection as
   // soon as the drained server's last call has sent its status, and a
@@ -255,8 +256,7 @@ TEST_P(ShutdownDrainTest, SigtermDuringAnUploadLetsItFinish) {
     std::unique_ptr<client::Client::UploadStream> again =
         client_->StartUpload();
     for (int i = 0; i < kFrames; ++i) {
-      ASSERT_TRUE(again->Write(
-          server::MakeFrame("drive", i, testing::NoiseJpeg(64, 48, i))));
+      ASSERT_TRUE(again->Write(frame(i)));
     }
     absl::StatusOr<v1::UploadSummary> retried = again->Finish();
     ASSERT_TRUE(retried.ok()) << retried.status();
