@@ -161,6 +161,11 @@ absl::Status ValidateFlowGuidedOptions(const FlowGuidedOptions& options) {
     return absl::InvalidArgumentError(absl::StrCat(
         "flow finest scale ", options.flow_finest_scale, " must be >= 0"));
   }
+  if (options.flow_refinement_iterations < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("flow refinement iterations ",
+                     options.flow_refinement_iterations, " must be >= 0"));
+  }
   if (!(options.motion_weight >= 0.0f)) {
     return absl::InvalidArgumentError(
         absl::StrCat("motion weight ", options.motion_weight, " must be >= 0"));
@@ -333,6 +338,7 @@ FlowGuidedPass::FlowGuidedPass(const FlowGuidedOptions& options,
       num_classes_(num_classes),
       flow_(cv::DISOpticalFlow::create(static_cast<int>(options.flow_preset))) {
   flow_->setFinestScale(options.flow_finest_scale);
+  flow_->setVariationalRefinementIterations(options.flow_refinement_iterations);
 }
 
 FlowGuidedPass::~FlowGuidedPass() = default;

@@ -17,11 +17,12 @@
 //              two channels appended: each patch's flow (step 1) against
 //              the frame's median, standardised (WithMotionChannels);
 //   1. flow    u = DIS(g_t -> g_{t-1}) (OpenCV's DISOpticalFlow, Kroeger et
-//              al. ECCV 2016, PRESET_MEDIUM refined down to its input
-//              itself, flow_finest_scale 0): g_t(x) ~ g_{t-1}(x + u(x)),
-//              on the grey frames at flow_scale (2) times the fine grid's
-//              resolution, then area-averaged to the fine grid (in
-//              cells);
+//              al. ECCV 2016, PRESET_MEDIUM's patch search down to its
+//              input itself, flow_finest_scale 0, without its variational
+//              refinement, flow_refinement_iterations 0):
+//              g_t(x) ~ g_{t-1}(x + u(x)), on the grey frames at
+//              flow_scale (3) times the fine grid's resolution, then
+//              area-averaged to the fine grid (in cells);
 //              from zero, or from the last frame's flow (warm_start_flow,
 //              off);
 //   2. prior   W(x) = S_{t-1}(x + u(x)) (bilinear, borders replicated): the
@@ -69,8 +70,8 @@
 // -0.016 (uniform) / +0.013 (DP keyframes).
 //
 // Memory: one fine map and one grey image per pass (at flow_scale times
-// the fine grid: half the feature image's size by default), whatever the
-// sequence length.
+// the fine grid: three quarters of the feature image's size each way by
+// default), whatever the sequence length.
 #ifndef TRANSEG_CORE_PROPAGATION_FLOW_GUIDED_PASS_H_
 #define TRANSEG_CORE_PROPAGATION_FLOW_GUIDED_PASS_H_
 
@@ -92,7 +93,9 @@ namespace transeg::propagation {
 // OpenCV's DIS presets (cv::DISOpticalFlow::PRESET_*): patch 8 / 8 / 12
 // px, patch stride 4 / 4 / 3, 12 / 16 / 25 gradient descent iterations per
 // patch, 0 / 5 / 5 variational refinement iterations per level. The finest
-// scale is FlowGuidedOptions::flow_finest_scale's, whatever the preset.
+// scale is FlowGuidedOptions::flow_finest_scale's and the refinement
+// iterations are FlowGuidedOptions::flow_refinement_iterations', whatever
+// the preset.
 enum class FlowPreset { kUltrafast = 0, kFast = 1, kMedium = 2 };
 
 struct FlowGuidedOptions {
@@ -162,20 +165,32 @@ struct FlowGuidedOptions {
   // 1 = the fine grid itself (a quarter of the feature image at stride 4:
   // 214 x 120 at 480p, where PRESET_MEDIUM's 12-cell patches span 48 px
   // of the frame, so a moving object's flow bleeds into its background and
-  // its labels lag behind it); 2 = half the feature image; 4 = the
-  // feature image itself. Measured (docs/benchmarks.md "Issue 19: the
-  // flow at the feature image's resolution"), against 1: 2 raised 16 of
-  // the 21 DAVIS, RUGD creek and synthetic entries at 1 and 5 keyframes
-  // (DAVIS from 1 keyframe 0.889 -> 0.895, RUGD creek +0.002 to +0.006),
-  // kept 3 and lowered car-shadow at 5 keyframes by 0.002 / 0.001, for
-  // 1.2x the time a frame; 4 with MEDIUM reached 0.900 from 1 keyframe at
-  // 2.1x the time forward (with two flows a frame, bidirectional would
-  // pass the 0.25 s budget); 4 with ULTRAFAST reached 0.900 at 1.3x but
-  // cost RUGD creek 0.025 at 5 keyframes.
+  // its labels lag behind it); 2 = half the feature image; 3 = three
+  // quarters of it (642 x 360); 4 = the feature image itself. Measured
+  // (docs/benchmarks.md "Issue 19: the flow at the feature image's
+  // resolution"), against 1: 2 raised 16 of the 21 DAVIS, RUGD creek and
+  // synthetic entries at 1 and 5 keyframes (DAVIS from 1 keyframe 0.889 ->
+  // 0.895), for 1.2x the time a frame; 4 with MEDIUM's refinement reached
+  // 0.900 from 1 keyframe at 2.1x the time forward (with two flows a
+  // frame, bidirectional would pass the 0.25 s budget); 4 with ULTRAFAST
+  // reached 0.900 at 1.3x but cost RUGD creek 0.025 at 5 keyframes. With
+  // the refinement off (below), 3 costs 1.2x what 2 did with it.
   // In [1, 8].
-  int flow_scale = 2;
+  int flow_scale = 3;
   // DIS's preset (see FlowPreset).
   FlowPreset flow_preset = FlowPreset::kMedium;
+  // DIS's variational refinement iterations on each pyramid level (its
+  // setVariationalRefinementIterations; the presets' own are 0 / 5 / 5):
+  // an energy minimisation that smooths the patch search's flow. It is
+  // half of MEDIUM's time, and the patch search at a finer input buys more
+  // (docs/benchmarks.md "Issue 19: the flow without DIS's refinement"):
+  // on the feature image, 0 kept RUGD creek (0.689 at 5 keyframes) and
+  // DAVIS from 1 keyframe (0.900) where a sparser patch stride lost RUGD
+  // 0.022; on three quarters of it, 0 against the last default (half, 5
+  // iterations) raised 15 of the 21 entries (DAVIS from 1 keyframe 0.895
+  // -> 0.898, RUGD creek +0.002 to +0.005), kept 3 and lowered 3 by up to
+  // 0.003, for 1.2x the time a frame (one flow 67 against 48 ms). >= 0.
+  int flow_refinement_iterations = 0;
   // Step 0b, motion channels: the features DINO's vote compares are each
   // patch's appearance (its row L2-normalised) with two channels appended,
   // the patch's motion against the frame's, w (m(p) - med) / max(s, 1):
@@ -200,8 +215,8 @@ struct FlowGuidedOptions {
 // Errors: INVALID_ARGUMENT naming the field for stride < 1, flow_weight
 // outside [0, 1], guide_radius < 0, guide_eps <= 0, consistency_sigma
 // < 0, fused_context_share outside [0, 1], flow_finest_scale < 0,
-// motion_weight < 0, flow_scale outside [1, 8] or a flow_preset that is
-// none of FlowPreset's.
+// motion_weight < 0, flow_scale outside [1, 8], a flow_preset that is
+// none of FlowPreset's or flow_refinement_iterations < 0.
 absl::Status ValidateFlowGuidedOptions(const FlowGuidedOptions& options);
 
 // The fine grid of a feature image of grid_h x grid_w patches of

@@ -18,8 +18,9 @@
 //     [--only=<substring of a configuration label>] [--keep=DIR]
 //     [--method=dino|flow] [--flow=weight,guide_radius,guide_eps,stride]
 //     [--motion=W] (FlowGuidedOptions::motion_weight; 0 = off)
-//     [--flow_scale=S] [--finest=F] [--preset=P] (flow_scale,
-//     flow_finest_scale, flow_preset: 0 ultrafast, 1 fast, 2 medium)
+//     [--flow_scale=S] [--finest=F] [--preset=P] [--refinement=R]
+//     (flow_scale, flow_finest_scale, flow_preset: 0 ultrafast, 1 fast,
+//     2 medium; flow_refinement_iterations)
 // propagates blackswan, car-shadow and cows with the builtin extractor,
 // forward and bidirectional (both fusion rules) from 1, 3 and 5 evenly
 // spaced keyframes, scores with core/eval and prints a markdown table.
@@ -176,8 +177,10 @@ BENCHMARK(BM_DecodeFineLabels)
 // (854 x 480, fine grid of 4 px cells: 214 x 120): DIS with the preset
 // range(2) (FlowGuidedOptions::flow_preset: 0 ultrafast, 2 medium) on the
 // frames' guides at range(1) times the fine grid (flow_scale: 1 = the fine
-// grid, 2 = 428 x 240, 4 = the frame's own 856 x 480), refined down to
-// the scale range(0) (flow_finest_scale: 0 = DIS's input itself), then
+// grid, 2 = 428 x 240, 3 = 642 x 360, 4 = the frame's own 856 x 480),
+// refined down to the scale range(0) (flow_finest_scale: 0 = DIS's input
+// itself) with range(3) variational refinement iterations a level
+// (flow_refinement_iterations; the presets' own: 0, 5, 5), then
 // area-averaged to the fine grid.
 void BM_FineGridFlow(benchmark::State& state) {
   const cv::Size fine = propagation::FineGridSize(60, 107, 8, 4);
@@ -196,6 +199,7 @@ void BM_FineGridFlow(benchmark::State& state) {
   const cv::Mat current = guide_u8(11), previous = guide_u8(10);
   auto dis = cv::DISOpticalFlow::create(static_cast<int>(state.range(2)));
   dis->setFinestScale(static_cast<int>(state.range(0)));
+  dis->setVariationalRefinementIterations(static_cast<int>(state.range(3)));
   cv::Mat flow, on_fine;
   for (auto _ : state) {
     flow.release();
@@ -206,12 +210,16 @@ void BM_FineGridFlow(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_FineGridFlow)
-    ->ArgNames({"finest_scale", "flow_scale", "preset"})
-    ->Args({0, 1, 2})  // MEDIUM on the fine grid (the last default)
-    ->Args({0, 2, 2})  // MEDIUM on half the frame (the default)
-    ->Args({0, 4, 2})
-    ->Args({0, 4, 1})
-    ->Args({0, 4, 0})
+    ->ArgNames({"finest_scale", "flow_scale", "preset", "refinement"})
+    ->Args({0, 1, 2, 5})  // MEDIUM on the fine grid (two defaults ago)
+    ->Args({0, 2, 2, 5})  // MEDIUM on half the frame (the last default)
+    ->Args({0, 2, 2, 0})
+    ->Args({0, 3, 2, 5})
+    ->Args({0, 3, 2, 0})  // three quarters of the frame, unrefined (default)
+    ->Args({0, 4, 2, 5})
+    ->Args({0, 4, 2, 0})
+    ->Args({0, 4, 1, 5})
+    ->Args({0, 4, 0, 0})
     ->Unit(benchmark::kMillisecond);
 
 double CurrentRssMiB() {
@@ -425,6 +433,9 @@ int main(int argc, char** argv) {
     }
     if (const char* v = value("--finest=")) {
       if (!absl::SimpleAtoi(v, &flow.flow_finest_scale)) return 2;
+    }
+    if (const char* v = value("--refinement=")) {
+      if (!absl::SimpleAtoi(v, &flow.flow_refinement_iterations)) return 2;
     }
     if (const char* v = value("--preset=")) {
       int preset = 0;

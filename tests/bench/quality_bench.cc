@@ -26,7 +26,7 @@
 //     [--method_k=1,3,5] [--strategy_k=3,5,10] (empty lists skip a table)
 //     [--flow=weight=0.5,stride=4,radius=0,eps=1e-3,sigma=0,confidence=0,
 //     track=0,warm=0,context=0,finest=0,motion=0.1,scale=4,
-//     preset=0] (the flow-guided options,
+//     preset=0,refine=0] (the flow-guided options,
 //     FlowGuidedOptions, over their defaults)
 //     [--lightness=0.5] (BuiltinFeatureOptions::lightness_weight)
 //     [--flow_only] (skip the copy, flow-alone and DINO columns: -1)
@@ -450,7 +450,7 @@ absl::StatusOr<std::vector<NamedNumber>> ParseNamedNumbers(
 
 // Flow-guided options from "name=value,..." over the defaults (names:
 // stride, weight, radius, eps, sigma, confidence, track, warm, context,
-// finest, motion, scale, preset), for measuring variants.
+// finest, motion, scale, preset, refine), for measuring variants.
 absl::StatusOr<propagation::FlowGuidedOptions> ParseFlowOptions(
     absl::string_view text) {
   propagation::FlowGuidedOptions o;
@@ -485,6 +485,8 @@ absl::StatusOr<propagation::FlowGuidedOptions> ParseFlowOptions(
       o.flow_scale = static_cast<int>(v);
     } else if (name == "preset") {
       o.flow_preset = static_cast<propagation::FlowPreset>(static_cast<int>(v));
+    } else if (name == "refine") {
+      o.flow_refinement_iterations = static_cast<int>(v);
     } else {
       return absl::InvalidArgumentError(
           absl::StrCat("--flow: unknown option '", name, "'"));

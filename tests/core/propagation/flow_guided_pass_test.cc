@@ -478,16 +478,36 @@ TEST(FlowGuidedPassTest, FlowAtTheGuidesResolutionIsAveragedToTheFineGrid) {
   // The edge moved 16 px of the guide right, 4 cells: the flow points back
   // by about 4 cells.
   EXPECT_NEAR(flow->at<cv::Point2f>(16, 39).x, -4.0f, 1.0f);
-  // Exactly DIS's flow on the 8-bit guides, area-averaged and divided by 4.
-  cv::Mat current_u8, previous_u8, dis_flow, expected;
+  // Exactly DIS's flow on the 8-bit guides with the options' finest scale
+  // and refinement iterations, area-averaged and divided by 4.
+  cv::Mat current_u8, previous_u8;
   next.convertTo(current_u8, CV_8U, 255.0);
   ScaledEdgeGuide(36, 4).convertTo(previous_u8, CV_8U, 255.0);
-  auto dis = cv::DISOpticalFlow::create(static_cast<int>(options.flow_preset));
-  dis->setFinestScale(options.flow_finest_scale);
-  dis->calc(current_u8, previous_u8, dis_flow);
-  cv::resize(dis_flow, expected, cv::Size(kW, kH), 0, 0, cv::INTER_AREA);
-  expected *= 0.25;
-  EXPECT_EQ(cv::norm(*flow, expected, cv::NORM_INF), 0.0);
+  auto by_hand = [&](int refinement_iterations) {
+    auto dis =
+        cv::DISOpticalFlow::create(static_cast<int>(options.flow_preset));
+    dis->setFinestScale(options.flow_finest_scale);
+    dis->setVariationalRefinementIterations(refinement_iterations);
+    cv::Mat dis_flow, expected;
+    dis->calc(current_u8, previous_u8, dis_flow);
+    cv::resize(dis_flow, expected, cv::Size(kW, kH), 0, 0, cv::INTER_AREA);
+    return cv::Mat(expected * 0.25);
+  };
+  EXPECT_EQ(cv::norm(*flow, by_hand(options.flow_refinement_iterations),
+                     cv::NORM_INF),
+            0.0);
+  // The preset's own refinement (5 iterations for MEDIUM) gives another
+  // flow, and a pass asked for it computes that one.
+  FlowGuidedOptions refined = options;
+  refined.flow_refinement_iterations = 5;
+  auto refined_pass = FlowGuidedPass::Create(refined, 2);
+  ASSERT_TRUE(refined_pass.ok());
+  ASSERT_TRUE(
+      (*refined_pass)->Start(ScaledEdgeGuide(36, 4), EdgeLabels(36)).ok());
+  auto refined_flow = (*refined_pass)->FlowToPrevious(next);
+  ASSERT_TRUE(refined_flow.ok()) << refined_flow.status();
+  EXPECT_EQ(cv::norm(*refined_flow, by_hand(5), cv::NORM_INF), 0.0);
+  EXPECT_GT(cv::norm(*refined_flow, *flow, cv::NORM_INF), 0.0);
   auto step = (*pass)->Step(next, BlurredVote(), 8, 16);
   ASSERT_TRUE(step.ok()) << step.status();
   EXPECT_EQ(step->rows(), kH * kW);
@@ -519,6 +539,12 @@ TEST(FlowGuidedPassTest, Errors) {
       FlowGuidedPass::Create({.flow_finest_scale = -1}, 2).status().message(),
       "flow finest scale -1 must be >= 0");
   EXPECT_TRUE(FlowGuidedPass::Create({.flow_finest_scale = 1}, 2).ok());
+  EXPECT_EQ(FlowGuidedPass::Create({.flow_refinement_iterations = -1}, 2)
+                .status()
+                .message(),
+            "flow refinement iterations -1 must be >= 0");
+  EXPECT_TRUE(
+      FlowGuidedPass::Create({.flow_refinement_iterations = 5}, 2).ok());
   EXPECT_EQ(
       FlowGuidedPass::Create({.motion_weight = -1.0f}, 2).status().message(),
       "motion weight -1 must be >= 0");
