@@ -371,7 +371,7 @@ absl::Status FlowGuidedPass::Start(const cv::Mat& guide, nn::RowMatrix onehot) {
                      fine.height, " fine grid and ", num_classes_, " classes"));
   }
   fine_size_ = fine;
-  previous_guide_ = guide.clone();
+  guide.convertTo(previous_u8_, CV_8U, 255.0);
   previous_ = std::move(onehot);
   flow_guide_.release();
   flow_field_.release();
@@ -384,7 +384,7 @@ absl::Status FlowGuidedPass::StartTracking(const ContextFrame& keyframe,
                                            int grid_h, int grid_w,
                                            int patch_size) {
   if (!options_.track_keyframe) return absl::OkStatus();
-  if (previous_guide_.empty()) {
+  if (previous_u8_.empty()) {
     return absl::FailedPreconditionError(
         "flow pass: StartTracking before Start");
   }
@@ -412,14 +412,14 @@ absl::Status FlowGuidedPass::StartTracking(const ContextFrame& keyframe,
 }
 
 absl::Status FlowGuidedPass::ComputeFlow(const cv::Mat& guide) {
-  if (previous_guide_.empty()) {
+  if (previous_u8_.empty()) {
     return absl::FailedPreconditionError("flow pass: Step before Start");
   }
-  if (guide.size() != previous_guide_.size() || guide.type() != CV_32FC1) {
+  if (guide.size() != previous_u8_.size() || guide.type() != CV_32FC1) {
     return absl::InvalidArgumentError(
         absl::StrCat("flow pass: frame guide ", guide.cols, "x", guide.rows,
-                     " differs from the keyframe's ", previous_guide_.cols, "x",
-                     previous_guide_.rows));
+                     " differs from the keyframe's ", previous_u8_.cols, "x",
+                     previous_u8_.rows));
   }
   // Already computed for this guide (by FlowToPrevious or Track; Step
   // forgets it), which holds the guide's buffer until then.
@@ -427,7 +427,6 @@ absl::Status FlowGuidedPass::ComputeFlow(const cv::Mat& guide) {
     return absl::OkStatus();
   }
   guide.convertTo(current_u8_, CV_8U, 255.0);
-  previous_guide_.convertTo(previous_u8_, CV_8U, 255.0);
   if (!options_.warm_start_flow) dis_flow_.release();
   flow_->calc(current_u8_, previous_u8_, dis_flow_);
   flow_field_ = OnFineGrid(dis_flow_);
@@ -489,16 +488,16 @@ absl::StatusOr<cv::Mat> FlowGuidedPass::FlowToPrevious(const cv::Mat& guide) {
 absl::StatusOr<nn::RowMatrix> FlowGuidedPass::Step(const cv::Mat& guide,
                                                    const nn::RowMatrix& vote,
                                                    int grid_h, int grid_w) {
-  if (previous_guide_.empty()) {
+  if (previous_u8_.empty()) {
     return absl::FailedPreconditionError("flow pass: Step before Start");
   }
-  if (guide.size() != previous_guide_.size() || guide.type() != CV_32FC1 ||
+  if (guide.size() != previous_u8_.size() || guide.type() != CV_32FC1 ||
       vote.cols() != num_classes_ || vote.rows() != grid_h * grid_w) {
     return absl::InvalidArgumentError(
         absl::StrCat("flow pass: frame guide ", guide.cols, "x", guide.rows,
                      " / vote [", vote.rows(), ", ", vote.cols(),
-                     "] differ from the keyframe's ", previous_guide_.cols, "x",
-                     previous_guide_.rows, " / ", num_classes_, " classes"));
+                     "] differ from the keyframe's ", previous_u8_.cols, "x",
+                     previous_u8_.rows, " / ", num_classes_, " classes"));
   }
   const float a = options_.flow_weight;
   // 1-2: the previous labels warped along the flow from this frame to it
@@ -565,7 +564,9 @@ absl::StatusOr<nn::RowMatrix> FlowGuidedPass::Step(const cv::Mat& guide,
   }
   cv::Mat merged;
   cv::merge(fused, merged);
-  previous_guide_ = guide.clone();
+  // This frame's 8-bit guide, converted by ComputeFlow, is the next
+  // frame's previous one.
+  cv::swap(previous_u8_, current_u8_);
   previous_ = FromImage(merged);
   cv::merge(refined, merged);
   nn::RowMatrix out = FromImage(merged);

@@ -335,11 +335,13 @@ class FlowGuidedPass {
   // `dis_flow` (CV_32FC2, on DIS's input) on the fine grid, in cells.
   cv::Mat OnFineGrid(const cv::Mat& dis_flow) const;
 
-  cv::Mat previous_guide_;
+  // The previous frame's guide in 8 bits (DIS's input; the keyframe's
+  // after Start) and its fused map.
+  cv::Mat previous_u8_;
   nn::RowMatrix previous_;
   // ComputeFlow's result on the fine grid, the guide it was computed for,
-  // DIS's own flow on its input (the warm start's) and its inputs.
-  cv::Mat flow_guide_, flow_field_, dis_flow_, current_u8_, previous_u8_;
+  // DIS's own flow on its input (the warm start's) and the guide in 8 bits.
+  cv::Mat flow_guide_, flow_field_, dis_flow_, current_u8_;
   // track_keyframe: the keyframe's context entry, its patch grid, the
   // track (CV_32FC2: keyframe fine coordinates of each fine cell of the
   // last frame) and the warped entry Track returned.

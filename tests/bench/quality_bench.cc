@@ -25,8 +25,8 @@
 //   build/tests/bench/quality_bench [--clips=davis,rugd,synthetic]
 //     [--method_k=1,3,5] [--strategy_k=3,5,10] (empty lists skip a table)
 //     [--flow=weight=0.5,stride=4,radius=0,eps=1e-3,sigma=0,confidence=0,
-//     track=0,warm=0,context=0,finest=0,motion=0.1,scale=4,
-//     preset=0,refine=0] (the flow-guided options,
+//     track=0,warm=0,context=0,finest=0,motion=0.1,scale=3,
+//     preset=2,refine=0] (the flow-guided options,
 //     FlowGuidedOptions, over their defaults)
 //     [--lightness=0.5] (BuiltinFeatureOptions::lightness_weight)
 //     [--flow_only] (skip the copy, flow-alone and DINO columns: -1)
