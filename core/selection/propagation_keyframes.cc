@@ -19,20 +19,17 @@ namespace {
 class PathCosts {
  public:
   // `weights`: empty (every frame 1) or one per frame of `path`.
-  PathCosts(std::vector<double> path, const std::vector<double>& weights,
-            double backward_ratio)
-      : path_(std::move(path)), backward_ratio_(backward_ratio) {
+  PathCosts(std::vector<double> path, const std::vector<double>& weights)
+      : path_(std::move(path)) {
     const size_t n = path_.size();
     weight_.assign(n + 1, 0.0);
     prefix_.assign(n + 1, 0.0);
     squares_.assign(n + 1, 0.0);
-    cubes_.assign(n + 1, 0.0);
     for (size_t t = 0; t < n; ++t) {
       const double w = weights.empty() ? 1.0 : weights[t];
       weight_[t + 1] = weight_[t] + w;
       prefix_[t + 1] = prefix_[t] + w * path_[t];
       squares_[t + 1] = squares_[t] + w * path_[t] * path_[t];
-      cubes_[t + 1] = cubes_[t] + w * path_[t] * path_[t] * path_[t];
     }
   }
   int size() const { return static_cast<int>(path_.size()); }
@@ -42,34 +39,25 @@ class PathCosts {
     if (a >= b) return 0.0;
     return (prefix_[b] - prefix_[a]) - (weight_[b] - weight_[a]) * path_[k];
   }
-  // Frames [a, b) labelled backward from a keyframe k >= b:
-  // beta sum w(t) (P(k) - P(t)).
+  // Frames [a, b) labelled from a keyframe k >= b: sum w(t) (P(k) - P(t)).
   double Before(int k, int a, int b) const {
     if (a >= b) return 0.0;
-    return backward_ratio_ *
-           ((weight_[b] - weight_[a]) * path_[k] - (prefix_[b] - prefix_[a]));
+    return (weight_[b] - weight_[a]) * path_[k] - (prefix_[b] - prefix_[a]);
   }
   // Frames strictly between keyframes k1 < k2.
   double Between(int k1, int k2, BatchAssignment assignment) const {
     if (assignment == BatchAssignment::kForward) {
       return After(k1, k1 + 1, k2);
     }
-    // Sum of w u v (v + beta u) / L^2 over the frames' x = P(t), u = x - a,
-    // v = b - x, L = b - a: the symmetric part u v / L (beta = 1) plus
-    // (beta - 1) u^2 v / L^2, from the weighted sums of 1, x, x^2 and x^3.
+    // Sum of w (x - a)(b - x) / (b - a) over the frames' x = P(t), from the
+    // weighted sums of 1, x and x^2.
     const double a = path_[k1];
     const double b = path_[k2];
     if (b <= a) return 0.0;
     const double s0 = weight_[k2] - weight_[k1 + 1];
     const double s1 = prefix_[k2] - prefix_[k1 + 1];
     const double s2 = squares_[k2] - squares_[k1 + 1];
-    const double symmetric = (-s2 + (a + b) * s1 - s0 * a * b) / (b - a);
-    if (backward_ratio_ == 1.0) return symmetric;
-    const double s3 = cubes_[k2] - cubes_[k1 + 1];
-    // u^2 v = -x^3 + (b + 2a) x^2 - (2ab + a^2) x + a^2 b.
-    const double u2v =
-        -s3 + (b + 2.0 * a) * s2 - (2.0 * a * b + a * a) * s1 + a * a * b * s0;
-    return symmetric + (backward_ratio_ - 1.0) * u2v / ((b - a) * (b - a));
+    return (-s2 + (a + b) * s1 - s0 * a * b) / (b - a);
   }
 
  private:
@@ -77,8 +65,6 @@ class PathCosts {
   std::vector<double> weight_;
   std::vector<double> prefix_;
   std::vector<double> squares_;
-  std::vector<double> cubes_;
-  double backward_ratio_;
 };
 
 // Sorts `frames` ascending. Errors: INVALID_ARGUMENT naming one (as
@@ -103,12 +89,11 @@ absl::Status SortFrames(std::vector<int>& frames, int n,
 // `keyframes` (ascending, distinct, in range): 0 at a keyframe.
 std::vector<double> FrameErrors(const std::vector<double>& path,
                                 const std::vector<int>& keyframes,
-                                BatchAssignment assignment,
-                                double backward_ratio) {
+                                BatchAssignment assignment) {
   const int n = static_cast<int>(path.size());
   std::vector<double> error(n, 0.0);
   for (int t = 0; t < keyframes.front(); ++t) {
-    error[t] = backward_ratio * (path[keyframes.front()] - path[t]);
+    error[t] = path[keyframes.front()] - path[t];
   }
   for (size_t i = 0; i < keyframes.size(); ++i) {
     const int a = keyframes[i];
@@ -120,8 +105,7 @@ std::vector<double> FrameErrors(const std::vector<double>& path,
         continue;
       }
       const double d2 = path[b] - path[t];
-      const double l = d1 + d2;
-      error[t] = l > 0.0 ? d1 * d2 * (d2 + backward_ratio * d1) / (l * l) : 0.0;
+      error[t] = d1 + d2 > 0.0 ? d1 * d2 / (d1 + d2) : 0.0;
     }
   }
   return error;
@@ -239,14 +223,7 @@ absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
                                                      ", not finite and >= 0"));
     }
   }
-  if (!(options.backward_error_ratio > 0.0 &&
-        std::isfinite(options.backward_error_ratio))) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("keyframes: backward error ratio ",
-                     options.backward_error_ratio, " must be finite and > 0"));
-  }
-  const PathCosts costs(std::move(*path), weights,
-                        options.backward_error_ratio);
+  const PathCosts costs(std::move(*path), weights);
   const int n = costs.size();
   TRANSEG_RETURN_IF_ERROR(SortFrames(fixed, n, "fixed keyframe"));
   std::vector<char> is_fixed(n, 0);
@@ -339,8 +316,8 @@ absl::StatusOr<std::vector<double>> DisagreementWeights(
   absl::StatusOr<std::vector<double>> path =
       PropagationPath(steps, options.feature_weight);
   if (!path.ok()) return path.status();
-  const std::vector<double> predicted = FrameErrors(
-      *path, keys, options.assignment, options.backward_error_ratio);
+  const std::vector<double> predicted =
+      FrameErrors(*path, keys, options.assignment);
   double measured = 0.0, modelled = 0.0;
   for (int t = 0; t < n; ++t) {
     if (!disagreement[t].has_value()) continue;

@@ -82,13 +82,6 @@ struct PropagationKeyframeOptions {
   // rounds pass DisagreementWeights, which calibrate the model to what the
   // last propagation measured.
   std::vector<double> frame_weights = {};
-  // beta: the error of a frame labelled backward (from a later keyframe) is
-  // beta times that of one labelled forward over the same path, >= 1 where a
-  // camera driving forward sees content leave the view (docs/benchmarks.md,
-  // per-frame error). A fused frame between k1 and k2, with the fusion's
-  // weights v / L and u / L (u = d1, v = d2, L = u + v), has variance
-  // u v (v + beta u) / L^2; frames before the first keyframe beta d.
-  double backward_error_ratio = 1.0;
 };
 
 struct PropagationKeyframes {

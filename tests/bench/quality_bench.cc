@@ -666,9 +666,9 @@ std::vector<int> DirectDistanceKeyframes(const nn::RowMatrix& phi, int k,
 
 // A DP variant from "name=value,..." over the defaults (names: weight =
 // feature_weight, forward = 1 for BatchAssignment::kForward, first =
-// first_new, backward = backward_error_ratio, steps = 0 descriptor / 1 flow
-// residual / 2 flow missing fraction, shift = DpVariant::shift), for measuring
-// variants of the default strategy.
+// first_new, steps = 0 descriptor / 1 flow residual / 2 flow missing
+// fraction, shift = DpVariant::shift), for measuring variants of the
+// default strategy.
 absl::StatusOr<DpVariant> ParseDpVariant(absl::string_view text) {
   DpVariant variant;
   selection::PropagationKeyframeOptions& o = variant.options;
@@ -686,8 +686,6 @@ absl::StatusOr<DpVariant> ParseDpVariant(absl::string_view text) {
       o.first_new = static_cast<int>(v);
     } else if (name == "shift") {
       variant.shift = static_cast<int>(v);
-    } else if (name == "backward") {
-      o.backward_error_ratio = v;
     } else if (name == "direct") {
       variant.direct = v != 0.0;
     } else if (name == "steps" && (v == 0.0 || v == 1.0 || v == 2.0)) {

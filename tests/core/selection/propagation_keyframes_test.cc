@@ -16,38 +16,30 @@ namespace {
 // no prefix sums, no DP.
 double FrameErrorByDefinition(const std::vector<double>& path,
                               const std::vector<int>& keys,
-                              BatchAssignment assignment, int t,
-                              double backward_ratio = 1.0) {
+                              BatchAssignment assignment, int t) {
   int before = -1, after = -1;
   for (int k : keys) {
     if (k <= t) before = k;
     if (k >= t && after < 0) after = k;
   }
-  if (before < 0) {  // frames before the first keyframe, backward from it
-    return backward_ratio * (path[after] - path[t]);
-  }
-  const double d1 = path[t] - path[before];
+  if (before < 0) before = after;  // frames before the first keyframe
+  const double d1 = std::abs(path[t] - path[before]);
   if (assignment == BatchAssignment::kForward || after < 0 || after == before) {
     return d1;
   }
-  // The forward estimate (variance d1) weighs d2 / L, the backward one
-  // (variance beta d2) d1 / L.
-  const double d2 = path[after] - path[t];
-  const double l = d1 + d2;
-  if (l <= 0) return 0.0;
-  return (d2 / l) * (d2 / l) * d1 + (d1 / l) * (d1 / l) * backward_ratio * d2;
+  const double d2 = std::abs(path[after] - path[t]);
+  return d1 + d2 > 0 ? d1 * d2 / (d1 + d2) : 0.0;
 }
 
 // The sum over frames, each weighted by `weights` (empty: 1).
 double ErrorByDefinition(const std::vector<double>& path,
                          const std::vector<int>& keys,
                          BatchAssignment assignment,
-                         const std::vector<double>& weights = {},
-                         double backward_ratio = 1.0) {
+                         const std::vector<double>& weights = {}) {
   double total = 0.0;
   for (int t = 0; t < static_cast<int>(path.size()); ++t) {
     total += (weights.empty() ? 1.0 : weights[t]) *
-             FrameErrorByDefinition(path, keys, assignment, t, backward_ratio);
+             FrameErrorByDefinition(path, keys, assignment, t);
   }
   return total;
 }
@@ -57,8 +49,7 @@ double ErrorByDefinition(const std::vector<double>& path,
 double BruteForce(const std::vector<double>& path, int k,
                   BatchAssignment assignment,
                   const std::vector<int>& fixed = {},
-                  const std::vector<double>& weights = {},
-                  double backward_ratio = 1.0) {
+                  const std::vector<double>& weights = {}) {
   const int n = static_cast<int>(path.size());
   unsigned required = 0;
   for (int f : fixed) required |= 1u << f;
@@ -70,8 +61,7 @@ double BruteForce(const std::vector<double>& path, int k,
     for (int t = 0; t < n; ++t) {
       if (mask & (1u << t)) keys.push_back(t);
     }
-    best = std::min(best, ErrorByDefinition(path, keys, assignment, weights,
-                                            backward_ratio));
+    best = std::min(best, ErrorByDefinition(path, keys, assignment, weights));
   }
   return best;
 }
@@ -130,24 +120,21 @@ TEST(PropagationKeyframesTest, DpEqualsExhaustiveSearch) {
     const nn::RowMatrix phi = RandomWalk(13, 3, seed);
     for (BatchAssignment a :
          {BatchAssignment::kBidirectional, BatchAssignment::kForward}) {
-      for (double beta : {1.0, 1.7, 0.6}) {
-        PropagationKeyframeOptions options;
-        options.assignment = a;
-        options.feature_weight = 0.7;
-        options.backward_error_ratio = beta;
-        auto path = PropagationPath(phi, options.feature_weight);
-        auto picked = SelectPropagationKeyframes(phi, 4, options);
-        ASSERT_TRUE(picked.ok()) << picked.status();
-        ASSERT_EQ(picked->keyframes.size(), 4u);
-        ASSERT_EQ(picked->predicted_error.size(), 4u);
-        for (int k = 1; k <= 4; ++k) {
-          EXPECT_NEAR(picked->predicted_error[k - 1],
-                      BruteForce(*path, k, a, {}, {}, beta), 1e-9)
-              << "seed " << seed << " k " << k << " beta " << beta;
-        }
-        EXPECT_NEAR(ErrorByDefinition(*path, picked->keyframes, a, {}, beta),
-                    picked->predicted_error.back(), 1e-9);
+      PropagationKeyframeOptions options;
+      options.assignment = a;
+      options.feature_weight = 0.7;
+      auto path = PropagationPath(phi, options.feature_weight);
+      auto picked = SelectPropagationKeyframes(phi, 4, options);
+      ASSERT_TRUE(picked.ok()) << picked.status();
+      ASSERT_EQ(picked->keyframes.size(), 4u);
+      ASSERT_EQ(picked->predicted_error.size(), 4u);
+      for (int k = 1; k <= 4; ++k) {
+        EXPECT_NEAR(picked->predicted_error[k - 1], BruteForce(*path, k, a),
+                    1e-9)
+            << "seed " << seed << " k " << k;
       }
+      EXPECT_NEAR(ErrorByDefinition(*path, picked->keyframes, a),
+                  picked->predicted_error.back(), 1e-9);
     }
   }
 }
