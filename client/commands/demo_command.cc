@@ -5,7 +5,10 @@
 // off-road drive), it:
 //   1. uploads the frames (resumable: a re-run sends nothing),
 //   2. picks keyframes with automatic data selection (SelectFrames, the
-//      service's default strategy: least predicted propagation error),
+//      service's default strategy: least predicted propagation error); a
+//      store whose sequence holds annotations that are not picks (an
+//      earlier demo's, whose picks a later version replaced) seeds that
+//      selection, which the demo prints and the report says,
 //   3. annotates them from ground truth, as a simulated annotator would
 //      (SubmitMasks), and uploads the ground truth of every frame for
 //      scoring (SubmitMasks, kind GROUND_TRUTH, what CI does),
@@ -26,6 +29,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <functional>
+#include <iterator>
 #include <optional>
 
 #include "absl/strings/str_cat.h"
@@ -302,6 +306,23 @@ absl::StatusOr<DemoSequenceResult> RunLoop(Client& client,
     return UploadInput(client, input, show_progress);
   }));
 
+  // Annotations that are not picks (of an earlier demo whose picks were
+  // replaced, or pushed by hand) seed the selection: SelectFrames keeps them
+  // as keyframes and picks around them (SelectRequest.round), so the picks
+  // are then not a fresh choice of K, and the demo propagates them alone.
+  TRANSEG_ASSIGN_OR_RETURN(const v1::AnnotationStatus status,
+                           client.GetAnnotationStatus(id));
+  std::set_difference(status.annotated().begin(), status.annotated().end(),
+                      status.picked().begin(), status.picked().end(),
+                      std::back_inserter(result.earlier_annotations));
+  if (!result.earlier_annotations.empty()) {
+    std::printf(
+        "[%s] warning: annotated but not picked:%s; the selection keeps "
+        "these as keyframes and picks around them, so the picks below are "
+        "not a fresh choice and score low alone (a new --data-dir starts "
+        "clean)\n",
+        id.c_str(), JoinIndices(result.earlier_annotations).c_str());
+  }
   TRANSEG_RETURN_IF_ERROR(
       Timed(absl::StrCat(id, ": select keyframes (ADS)"), timings, [&] {
         v1::SelectRequest request;

@@ -149,6 +149,17 @@ std::string SequenceSection(const DemoSequenceResult& r,
                   absl::StrJoin(r.keyframes, ", "),
                   "; the simulated annotator labelled these from ground truth "
                   "and every other frame was propagated.</p>\n");
+  if (!r.earlier_annotations.empty()) {
+    absl::StrAppend(
+        &html,
+        "<p><strong>Not a fresh choice:</strong> annotated before this run "
+        "but not picked: ",
+        absl::StrJoin(r.earlier_annotations, ", "),
+        ". The selection kept these as keyframes and picked around them, "
+        "and the picks were propagated without them. Run the demo on a new "
+        "store (--data-dir) to compare a fresh choice with the "
+        "baseline.</p>\n");
+  }
   if (!r.uniform_keyframes.empty()) {
     absl::StrAppend(
         &html,

@@ -48,6 +48,11 @@ struct DemoSequenceResult {
   std::string model;
   // Keyframes chosen by SelectFrames, in pick order.
   std::vector<int64_t> keyframes;
+  // Frames annotated before the run that were not picks (ascending): the
+  // selection kept them as keyframes and chose `keyframes` around them, so
+  // those are no fresh choice of K (and are propagated without them). Empty
+  // on a fresh store, and on a re-run of the same demo.
+  std::vector<int64_t> earlier_annotations;
   // Per frame, in index order: the frame (BGR), its ground-truth ids and the
   // server's predicted ids (CV_8UC1, frame size).
   std::vector<cv::Mat> frames;

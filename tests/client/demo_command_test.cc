@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
 #include "client/commands/commands.h"
 #include "core/io/file.h"
 #include "core/io/image.h"
@@ -153,6 +154,70 @@ TEST(DemoCommandTest, AServedVitPutsItsAttentionMapsInTheReport) {
     ASSERT_TRUE(got.ok() && want.ok()) << shown;
     EXPECT_TRUE(*got == *want) << shown;
   }
+}
+
+// The picks of the sequence `id` in `store_dir`, in pick order.
+std::vector<int64_t> PicksIn(const fs::path& store_dir, const std::string& id) {
+  auto store = store::OpenSqliteStore({.data_dir = store_dir});
+  EXPECT_TRUE(store.ok()) << store.status();
+  if (!store.ok()) return {};
+  auto picks = (*store)->ListPicks(id);
+  EXPECT_TRUE(picks.ok()) << picks.status();
+  std::vector<int64_t> out;
+  if (!picks.ok()) return out;
+  for (const store::PickRecord& p : *picks) out.push_back(p.index);
+  return out;
+}
+
+TEST(DemoCommandTest, ARerunRepeatsItsPicksAndAnnotationsOutsideThemAreNamed) {
+  testing::ScopedTempDir tmp;
+  const fs::path store_dir = tmp.path() / "store";
+  const fs::path out = tmp.path() / "demo";
+  const std::vector<std::string> args = {
+      "--out",      out.string(), "--data-dir",   store_dir.string(),
+      "--frames",   "8",          "--width",      "96",
+      "--height",   "64",         "--budget",     "2",
+      "--no-davis", "--no-rugd",  "--no-progress"};
+  const std::string id = "demo-offroad-seed1-96x64-8f-d50";
+  const std::string note = "Not a fresh choice:";
+  ASSERT_EQ(RunDemo(args), 0);
+  const std::vector<int64_t> first = PicksIn(store_dir, id);
+  ASSERT_EQ(first.size(), 2u);
+  EXPECT_EQ(ReadText(out / "report/index.html").find(note), std::string::npos);
+  // A re-run replaces round 0 with the same picks: its own annotations do
+  // not seed it.
+  ASSERT_EQ(RunDemo(args), 0);
+  EXPECT_EQ(PicksIn(store_dir, id), first);
+  EXPECT_EQ(ReadText(out / "report/index.html").find(note), std::string::npos);
+
+  // An annotation of a frame that is no pick (its ground truth, pushed by
+  // hand) seeds the next selection, and the report says so.
+  int64_t extra = 0;
+  while (std::count(first.begin(), first.end(), extra)) ++extra;
+  {
+    auto store = store::OpenSqliteStore({.data_dir = store_dir});
+    ASSERT_TRUE(store.ok()) << store.status();
+    auto gt = (*store)->ReadMask(id, extra, store::MaskKind::kGroundTruth);
+    ASSERT_TRUE(gt.ok()) << gt.status();
+    auto records = (*store)->ListMasks(id, store::MaskKind::kGroundTruth);
+    ASSERT_TRUE(records.ok() && !records->empty());
+    store::MaskUpload mask;
+    mask.sequence_id = id;
+    mask.index = extra;
+    mask.png = *gt;
+    mask.ontology = records->front().ontology;
+    mask.author = "by hand";
+    ASSERT_TRUE((*store)->PutMask(mask).ok());
+  }
+  ASSERT_EQ(RunDemo(args), 0);
+  const std::vector<int64_t> around = PicksIn(store_dir, id);
+  EXPECT_EQ(around.size(), 2u);
+  EXPECT_EQ(std::count(around.begin(), around.end(), extra), 0);
+  EXPECT_THAT(ReadText(out / "report/index.html"),
+              HasSubstr(absl::StrCat("<strong>", note,
+                                     "</strong> annotated before this run "
+                                     "but not picked: ",
+                                     extra, ".")));
 }
 
 TEST(DemoCommandTest, AnUnknownModelFailsBeforeUploading) {

@@ -106,6 +106,23 @@ TEST(DemoReportTest, UniformBaselineBesideThePicks) {
   EXPECT_EQ(html.find("Baseline"), html.rfind("Baseline"));
 }
 
+TEST(DemoReportTest, AnnotationsThatSeededThePicksAreNamed) {
+  testing::ScopedTempDir dir;
+  DemoSequenceResult fresh = SmallResult();
+  DemoSequenceResult seeded = SmallResult();
+  seeded.sequence_id = "seeded";
+  seeded.earlier_annotations = {2, 4};
+  ASSERT_TRUE(WriteDemoReport({fresh, seeded}, {}, dir.path()).ok());
+  const std::string html = ReadText(dir.path() / "index.html");
+  const size_t note = html.find(
+      "<strong>Not a fresh choice:</strong> annotated before this run but "
+      "not picked: 2, 4.");
+  ASSERT_NE(note, std::string::npos) << html;
+  // Only in the seeded sequence's section.
+  EXPECT_GT(note, html.find("<h2>seeded</h2>"));
+  EXPECT_EQ(html.find("Not a fresh choice"), html.rfind("Not a fresh choice"));
+}
+
 TEST(DemoReportTest, JfResultsShowJAndFWithoutChart) {
   testing::ScopedTempDir dir;
   DemoSequenceResult r = SmallResult();
