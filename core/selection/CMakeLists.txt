@@ -2,6 +2,7 @@ transeg_cc_library(NAME transeg_core_selection
   SRCS
     descriptors.cc
     fps.cc
+    frame_indices.cc
     student_soft_labels.cc
     propagation_keyframes.cc
     sequence_selection.cc

@@ -8,7 +8,7 @@
 #include <optional>
 
 #include "absl/strings/str_cat.h"
-#include "absl/strings/string_view.h"
+#include "core/selection/frame_indices.h"
 #include "core/util/status_macros.h"
 
 namespace transeg::selection {
@@ -66,24 +66,6 @@ class PathCosts {
   std::vector<double> prefix_;
   std::vector<double> squares_;
 };
-
-// Sorts `frames` ascending. Errors: INVALID_ARGUMENT naming one (as
-// `what`) that is outside [0, n) or given twice.
-absl::Status SortFrames(std::vector<int>& frames, int n,
-                        absl::string_view what) {
-  std::sort(frames.begin(), frames.end());
-  for (size_t i = 0; i < frames.size(); ++i) {
-    if (frames[i] < 0 || frames[i] >= n) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "keyframes: ", what, " ", frames[i], " is outside 0..", n - 1));
-    }
-    if (i > 0 && frames[i] == frames[i - 1]) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("keyframes: ", what, " ", frames[i], " is given twice"));
-    }
-  }
-  return absl::OkStatus();
-}
 
 // The predicted error of each frame (unweighted, path units) with
 // `keyframes` (ascending, distinct, in range): 0 at a keyframe.
@@ -225,7 +207,8 @@ absl::StatusOr<PropagationKeyframes> SelectPropagationKeyframes(
   }
   const PathCosts costs(std::move(*path), weights);
   const int n = costs.size();
-  TRANSEG_RETURN_IF_ERROR(SortFrames(fixed, n, "fixed keyframe"));
+  TRANSEG_RETURN_IF_ERROR(
+      SortDistinctFrames(fixed, n, "keyframes: fixed keyframe"));
   std::vector<char> is_fixed(n, 0);
   for (int f : fixed) is_fixed[f] = 1;
   // fixed_before[k]: the last fixed keyframe before k, -1 when none. A step
@@ -312,7 +295,7 @@ absl::StatusOr<std::vector<double>> DisagreementWeights(
         "with");
   }
   std::vector<int> keys = keyframes;
-  TRANSEG_RETURN_IF_ERROR(SortFrames(keys, n, "keyframe"));
+  TRANSEG_RETURN_IF_ERROR(SortDistinctFrames(keys, n, "keyframes: keyframe"));
   absl::StatusOr<std::vector<double>> path =
       PropagationPath(steps, options.feature_weight);
   if (!path.ok()) return path.status();

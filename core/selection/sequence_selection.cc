@@ -6,6 +6,7 @@
 
 #include "absl/status/status.h"
 #include "absl/strings/str_cat.h"
+#include "core/selection/frame_indices.h"
 #include "core/util/status_macros.h"
 
 namespace transeg::selection {
@@ -64,18 +65,11 @@ absl::StatusOr<std::vector<Batch>> SplitIntoBatches(
   if (keyframes.empty()) {
     return absl::InvalidArgumentError("selection: no keyframes to split at");
   }
-  std::sort(keyframes.begin(), keyframes.end());
+  TRANSEG_RETURN_IF_ERROR(
+      SortDistinctFrames(keyframes, num_frames, "selection: keyframe"));
   std::vector<Batch> batches;
   for (size_t b = 0; b < keyframes.size(); ++b) {
     const int k = keyframes[b];
-    if (k < 0 || k >= num_frames) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "selection: keyframe ", k, " is outside 0..", num_frames - 1));
-    }
-    if (b > 0 && k == keyframes[b - 1]) {
-      return absl::InvalidArgumentError(
-          absl::StrCat("selection: keyframe ", k, " appears twice"));
-    }
     const int begin = b == 0 ? 0 : k;
     const int end = b + 1 == keyframes.size() ? num_frames : keyframes[b + 1];
     batches.push_back(Batch{k, begin, end});

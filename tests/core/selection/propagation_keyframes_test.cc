@@ -444,11 +444,15 @@ TEST(PropagationKeyframesTest, Errors) {
                    .ok());
   PropagationKeyframeOptions fixed;
   fixed.fixed_keyframes = {4};
-  EXPECT_FALSE(
-      SelectPropagationKeyframes(nn::RowMatrix::Zero(4, 2), 1, fixed).ok());
+  EXPECT_EQ(SelectPropagationKeyframes(nn::RowMatrix::Zero(4, 2), 1, fixed)
+                .status()
+                .message(),
+            "keyframes: fixed keyframe 4 is outside 0..3");
   fixed.fixed_keyframes = {1, 1};
-  EXPECT_FALSE(
-      SelectPropagationKeyframes(nn::RowMatrix::Zero(4, 2), 1, fixed).ok());
+  EXPECT_EQ(SelectPropagationKeyframes(nn::RowMatrix::Zero(4, 2), 1, fixed)
+                .status()
+                .message(),
+            "keyframes: fixed keyframe 1 is given twice");
   fixed.fixed_keyframes = {1};
   EXPECT_FALSE(
       SelectPropagationKeyframes(nn::RowMatrix::Zero(4, 2), -1, fixed).ok());
@@ -465,8 +469,10 @@ TEST(PropagationKeyframesTest, Errors) {
   const std::vector<double> steps(4, 0.0);
   std::vector<std::optional<double>> d(4);
   EXPECT_FALSE(DisagreementWeights(steps, {}, d, {}).ok());
-  EXPECT_FALSE(DisagreementWeights(steps, {0, 4}, d, {}).ok());
-  EXPECT_FALSE(DisagreementWeights(steps, {1, 1}, d, {}).ok());
+  EXPECT_EQ(DisagreementWeights(steps, {0, 4}, d, {}).status().message(),
+            "keyframes: keyframe 4 is outside 0..3");
+  EXPECT_EQ(DisagreementWeights(steps, {1, 1}, d, {}).status().message(),
+            "keyframes: keyframe 1 is given twice");
   EXPECT_FALSE(DisagreementWeights(steps, {0}, {std::nullopt}, {}).ok());
   d[2] = 1.5;
   EXPECT_EQ(DisagreementWeights(steps, {0, 3}, d, {}).status().message(),

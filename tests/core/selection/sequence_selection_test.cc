@@ -30,10 +30,14 @@ TEST(SplitIntoBatchesTest, OneBatchPerSortedKeyframeCoveringTheSequence) {
   EXPECT_EQ((*batches)[1].end, 7);
   EXPECT_EQ((*batches)[2].keyframe, 7);
   EXPECT_EQ((*batches)[2].end, 10);
-  EXPECT_THAT(SplitIntoBatches(10, {3, 3}).status().message(),
-              HasSubstr("twice"));
-  EXPECT_THAT(SplitIntoBatches(10, {10}).status().message(),
-              HasSubstr("keyframe 10"));
+  // The check propagation_keyframes.h's fixed keyframes get too
+  // (frame_indices.h).
+  EXPECT_EQ(SplitIntoBatches(10, {3, 7, 3}).status().message(),
+            "selection: keyframe 3 is given twice");
+  EXPECT_EQ(SplitIntoBatches(10, {10}).status().message(),
+            "selection: keyframe 10 is outside 0..9");
+  EXPECT_EQ(SplitIntoBatches(10, {-1, 4}).status().message(),
+            "selection: keyframe -1 is outside 0..9");
 }
 
 TEST(SelectPerSequenceTest, EachSequenceIsItsOwnFps) {
