@@ -53,6 +53,7 @@
 // service does (not reused); prints seconds per frame (both passes, all
 // work of PropagateSequence) and the peak RSS.
 //   build/tests/bench/quality_bench --cost=1000 [--method=dino|flow]
+//       [--flow=...]
 #include <sys/resource.h>
 
 #include <chrono>
@@ -372,7 +373,8 @@ double PeakRssMiB() {
   return static_cast<double>(usage.ru_maxrss) / 1024.0;  // KiB on Linux.
 }
 
-int RunCost(int n, propagation::PropagationMethod method) {
+int RunCost(int n, propagation::PropagationMethod method,
+            const propagation::FlowGuidedOptions& flow) {
   data::SyntheticOptions o;
   o.num_frames = n;
   o.width = 854;
@@ -391,6 +393,7 @@ int RunCost(int n, propagation::PropagationMethod method) {
   options.propagation.num_threads = 2;
   options.mode = propagation::PropagationMode::kBidirectional;
   options.method = method;
+  options.flow = flow;
   SyntheticFrames frames(*sequence);
   double frame_seconds = 0.0;
   struct Timing : propagation::SequenceSink {
@@ -1094,7 +1097,7 @@ int main(int argc, char** argv) {
       }
     }
   }
-  if (cost_frames > 0) return transeg::RunCost(cost_frames, method);
+  if (cost_frames > 0) return transeg::RunCost(cost_frames, method, flow);
   return transeg::Run(kinds, method_ks, strategy_ks, flow, flow_only, config,
                       builtin_options);
 }
